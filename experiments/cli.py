@@ -1,0 +1,79 @@
+"""The `verlet-bench` command line: one module per subcommand in experiments.commands.
+
+Each command module defines NAME, HELP, EXAMPLE, ``add_arguments(parser)`` and
+``run(args) -> int``; it imports heavy packages (numba, engines) inside ``run`` only,
+so ``verlet-bench --help`` answers fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = ("list", "run", "suite", "report", "check", "bench")
+
+
+class UsageError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        print(f"verlet-bench: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _load(name: str):  # type: ignore[no-untyped-def]
+    try:
+        return importlib.import_module(f"experiments.commands.{name}_cmd")
+    except ModuleNotFoundError as exc:
+        if exc.name == f"experiments.commands.{name}_cmd":
+            return None
+        raise
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="verlet-bench",
+        description="Validate and compare position-based (Verlet) physics against "
+        "pymunk, pybullet, MuJoCo and exact solutions.",
+        epilog="example: verlet-bench run pendulum --set amplitude=60 --dt 1/240",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        mod = _load(name)
+        if mod is None:
+            continue
+        p = sub.add_parser(
+            mod.NAME,
+            help=mod.HELP,
+            description=mod.HELP,
+            epilog=f"example: {mod.EXAMPLE}",
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_run", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._run(args) or 0)
+    except UsageError as exc:
+        print(f"verlet-bench: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(
+            "verlet-bench: interrupted; finished cells are kept, rerun to resume", file=sys.stderr
+        )
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

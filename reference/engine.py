@@ -1,0 +1,164 @@
+"""The engine protocol every reference engine follows, and its shared validation.
+
+An engine turns a `verlet.Model` into a `verlet.Trajectory`:
+
+    engine.supports(model) -> bool
+    engine.unsupported_reason(model) -> str | None
+    engine.simulate(model, dt, steps, **settings) -> Trajectory
+
+Settings are declared per engine as `Setting`s; `validate_settings` fills defaults and
+rejects unknown names or values with an error that names them and lists the valid ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from verlet import Model, Trajectory
+
+
+class EngineError(ValueError):
+    """Base of the errors an engine raises for bad input."""
+
+
+class UnsupportedModel(EngineError):
+    """The engine cannot represent this model; the message gives the reason."""
+
+
+class SettingError(EngineError):
+    """An unknown setting or a bad value; the message names it and lists the valid ones."""
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One engine setting.
+
+    kind: ``int``, ``float``, ``bool`` or ``choice``; choices lists the valid values of
+    a ``choice``; low / high bound numbers (inclusive); unit for help texts.
+    """
+
+    name: str
+    kind: str
+    default: Any
+    help: str
+    choices: tuple[Any, ...] = ()
+    low: float | None = None
+    high: float | None = None
+    unit: str = ""
+
+    def coerce(self, engine: str, value: Any) -> Any:
+        """Return ``value`` converted to this setting's kind, or raise SettingError."""
+        where = f"{engine} setting {self.name}"
+        if self.kind == "choice":
+            if value not in self.choices:
+                valid = ", ".join(map(str, self.choices))
+                raise SettingError(f"{where}: {value!r} is not one of {valid}")
+            return value
+        if self.kind == "bool":
+            if isinstance(value, (bool, np.bool_)):
+                return bool(value)
+            if isinstance(value, str) and value.lower() in ("true", "false", "1", "0"):
+                return value.lower() in ("true", "1")
+            raise SettingError(f"{where}: {value!r} is not true or false")
+        try:
+            if isinstance(value, bool):
+                raise TypeError
+            if self.kind == "int":
+                out: Any = int(value)
+                if out != float(value):
+                    raise ValueError
+            else:
+                out = float(value)
+        except (TypeError, ValueError):
+            raise SettingError(
+                f"{where}: {value!r} is not a{'n' * (self.kind == 'int')} {self.kind}"
+            ) from None
+        if not np.isfinite(out):
+            raise SettingError(f"{where}: {value!r} is not finite")
+        if self.low is not None and out < self.low:
+            raise SettingError(f"{where}: {value!r} is below the minimum {self.low}")
+        if self.high is not None and out > self.high:
+            raise SettingError(f"{where}: {value!r} is above the maximum {self.high}")
+        return out
+
+
+# Settings that several engines share carry the same name and meaning.
+RECORD_EVERY = Setting("record_every", "int", 1, "keep every k-th step", low=1)
+SUBSTEPS = Setting("substeps", "int", 1, "substeps of dt / substeps per step", low=1)
+
+
+def validate_settings(
+    engine: str, spec: Mapping[str, Setting], settings: Mapping[str, Any]
+) -> dict[str, Any]:
+    """Defaults of ``spec`` updated by ``settings``, each value coerced and checked."""
+    unknown = sorted(set(settings) - set(spec))
+    if unknown:
+        valid = ", ".join(sorted(spec)) or "none"
+        raise SettingError(f"{engine}: unknown setting {unknown[0]!r}; valid settings: {valid}")
+    out = {name: s.default for name, s in spec.items()}
+    for name, value in settings.items():
+        out[name] = spec[name].coerce(engine, value)
+    return out
+
+
+def check_step(dt: float, steps: int) -> tuple[float, int]:
+    """Validate a time step [s] and a step count, returning them as float and int."""
+    try:
+        dt_f = float(dt)
+    except (TypeError, ValueError):
+        raise EngineError(f"dt: {dt!r} is not a number") from None
+    if not (np.isfinite(dt_f) and dt_f > 0):
+        raise EngineError(f"dt: {dt!r} must be a finite time step > 0 [s]")
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
+        raise EngineError(f"steps: {steps!r} must be an integer >= 0")
+    return dt_f, int(steps)
+
+
+@runtime_checkable
+class Engine(Protocol):
+    """What the harness needs of an engine."""
+
+    name: str
+    settings_spec: Mapping[str, Setting]
+
+    def supports(self, model: Model) -> bool: ...
+
+    def unsupported_reason(self, model: Model) -> str | None: ...
+
+    def simulate(self, model: Model, dt: float, steps: int, **settings: Any) -> Trajectory: ...
+
+
+class EngineBase:
+    """Shared plumbing: `supports` from `unsupported_reason`, settings validation.
+
+    Subclasses set ``name``, ``settings_spec`` and ``version``, implement
+    ``unsupported_reason`` and ``_simulate(model, dt, steps, settings)`` (settings
+    already validated and complete).
+    """
+
+    name: str = "engine"
+    version: str = "unknown"
+    settings_spec: Mapping[str, Setting] = {}
+
+    def unsupported_reason(self, model: Model) -> str | None:
+        return None
+
+    def supports(self, model: Model) -> bool:
+        return self.unsupported_reason(model) is None
+
+    def simulate(self, model: Model, dt: float, steps: int, **settings: Any) -> Trajectory:
+        dt, steps = check_step(dt, steps)
+        full = validate_settings(self.name, self.settings_spec, settings)
+        reason = self.unsupported_reason(model)
+        if reason is not None:
+            raise UnsupportedModel(f"{self.name}: {reason}")
+        return self._simulate(model, dt, steps, full)
+
+    def _simulate(
+        self, model: Model, dt: float, steps: int, settings: dict[str, Any]
+    ) -> Trajectory:
+        raise NotImplementedError

@@ -1,0 +1,42 @@
+"""The reference solver behind the engine protocol (a thin adapter over verlet.simulate)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from verlet import DEFAULT_ITERATIONS, INTEGRATORS, METHODS, Model, Trajectory, simulate
+from verlet.solver import STARTS
+
+
+class VerletEngine(EngineBase):
+    name = "verlet"
+    version = "verlet-bench"
+    settings_spec = {
+        "method": Setting("method", "choice", "shake", "constraint projection", METHODS),
+        "integrator": Setting("integrator", "choice", "verlet", "time integrator", INTEGRATORS),
+        "iterations": Setting(
+            "iterations",
+            "int",
+            0,
+            "sweeps per substep (shake: cap); 0 = method default",
+            low=0,
+        ),
+        "tolerance": Setting(
+            "tolerance", "float", 1e-10, "shake: max |r^2-L^2|/(2L^2)", low=1e-15, high=0.5
+        ),
+        "damping": Setting(
+            "damping", "float", 1.0, "velocity factor per substep (1 = none)", low=1e-6, high=1
+        ),
+        "start": Setting("start", "choice", "taylor", "first step", STARTS),
+        "substeps": SUBSTEPS,
+        "record_every": RECORD_EVERY,
+    }
+
+    def _simulate(
+        self, model: Model, dt: float, steps: int, settings: dict[str, Any]
+    ) -> Trajectory:
+        s = dict(settings)
+        if s["iterations"] == 0:
+            s["iterations"] = DEFAULT_ITERATIONS[s["method"]]
+        return simulate(model, dt, steps, **s)

@@ -1,0 +1,165 @@
+"""Whole-trajectory kernels: one numba call runs every step of a simulation.
+
+State arrays are float64, positions shape (n, d) [m]. ``acc`` (shape (n, d) [m/s^2]) is
+the constant acceleration of each particle (gravity plus wind / mass, zero when pinned).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from verlet.projections import (
+    JAKOBSEN,
+    SHAKE,
+    project_jakobsen,
+    project_shake,
+    project_xpbd,
+)
+
+VERLET = 0
+EULER = 1
+SYMPLECTIC_EULER = 2
+
+
+@njit(cache=True)
+def _project(method, x, x_old, w, ci, cj, rest, compliance, lam, h, iterations, tolerance):
+    if method == JAKOBSEN:
+        return project_jakobsen(x, w, ci, cj, rest, iterations)
+    if method == SHAKE:
+        return project_shake(x, x_old, w, ci, cj, rest, tolerance, iterations)
+    lam[:] = 0.0
+    return project_xpbd(x, w, ci, cj, rest, compliance, lam, h, iterations)
+
+
+@njit(cache=True)
+def _all_finite(x):
+    for v in x.ravel():
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
+def run_trajectory(
+    x0,
+    x_prev0,
+    v0,
+    w,
+    acc,
+    ci,
+    cj,
+    rest,
+    compliance,
+    h,
+    substeps,
+    steps,
+    record_every,
+    method,
+    integrator,
+    iterations,
+    tolerance,
+    vel_factor,
+    start_taylor,
+    drag,
+    out_pos,
+    out_vel,
+    out_iters,
+):
+    """Run ``steps`` outer steps of ``substeps`` substeps of length h [s].
+
+    Verlet: x_next = x + f (x - x_prev) + acc_eff h^2, f = vel_factor (the caller passes
+    damping times the exact drag decay exp(-drag h)); acc_eff = acc (1 - f_drag) / (drag h),
+    the exact two-step map for constant forces under linear drag (-> acc as drag -> 0).
+    With ``start_taylor`` the first substep is x1 = x0 + v0 h + (acc - drag v0) h^2 / 2;
+    otherwise ``x_prev0`` is taken as the previous position (the tutorial's start when
+    x_prev0 = x0, or a continuation). Euler and symplectic Euler keep v explicitly and
+    update it from the position correction: v += (x_projected - x_predicted) / h; for
+    them vel_factor is the damping alone and drag enters the acceleration.
+
+    Samples are written every ``record_every`` outer steps into out_pos / out_vel
+    (shape (k, n, d)); Verlet velocities are central differences (x_{s+1} - x_{s-1}) / 2h.
+    out_iters (shape (steps,)) gets the largest projection sweep count of each step.
+    Returns (samples written, first non-finite outer step or -1).
+    """
+    n, d = x0.shape
+    x = x0.copy()
+    xp = x_prev0.copy()
+    xn = np.empty_like(x)
+    v = v0.copy()
+    lam = np.zeros(ci.shape[0])
+    record_stride = substeps * record_every
+    total = steps * substeps
+    h2 = h * h
+    if drag > 0.0:
+        f_drag = np.exp(-drag * h)
+        acc_scale = (1.0 - f_drag) / (drag * h)
+    else:
+        acc_scale = 1.0
+    out_pos[0] = x
+    out_vel[0] = v
+    k = 1
+    # Without the Taylor start, sample 0's velocity is the central difference too.
+    pending = 0 if (integrator == VERLET and not start_taylor) else -1
+    blown = -1
+    step_iters = 0
+    # One look-ahead substep past the end gives the last sample its central velocity.
+    for s in range(total + 1):
+        if integrator == VERLET:
+            if s == 0 and start_taylor:
+                for p in range(n):
+                    for q in range(d):
+                        xn[p, q] = x[p, q] + v[p, q] * h + 0.5 * h2 * (acc[p, q] - drag * v[p, q])
+            else:
+                for p in range(n):
+                    for q in range(d):
+                        xn[p, q] = (
+                            x[p, q] + vel_factor * (x[p, q] - xp[p, q]) + acc_scale * acc[p, q] * h2
+                        )
+        else:
+            for p in range(n):
+                for q in range(d):
+                    if integrator == EULER:
+                        xn[p, q] = x[p, q] + v[p, q] * h
+                        v[p, q] = vel_factor * (v[p, q] + h * (acc[p, q] - drag * v[p, q]))
+                    else:
+                        v[p, q] = vel_factor * (v[p, q] + h * (acc[p, q] - drag * v[p, q]))
+                        xn[p, q] = x[p, q] + v[p, q] * h
+            xp[:] = xn
+        used = _project(method, xn, x, w, ci, cj, rest, compliance, lam, h, iterations, tolerance)
+        if used > step_iters:
+            step_iters = used
+        if integrator != VERLET:
+            for p in range(n):
+                for q in range(d):
+                    v[p, q] += (xn[p, q] - xp[p, q]) / h
+        # Verlet central velocity of the pending sample at substep s (= x_{s+1} - x_{s-1}).
+        if pending >= 0 and integrator == VERLET:
+            for p in range(n):
+                for q in range(d):
+                    out_vel[pending, p, q] = (xn[p, q] - xp[p, q]) / (2.0 * h)
+            pending = -1
+        xp[:] = x
+        x[:] = xn
+        if s == total:
+            break
+        if (s + 1) % substeps == 0:
+            outer = (s + 1) // substeps
+            out_iters[outer - 1] = step_iters
+            step_iters = 0
+            if not _all_finite(x):
+                blown = outer
+                break
+            if (s + 1) % record_stride == 0:
+                out_pos[k] = x
+                if integrator == VERLET:
+                    pending = k
+                else:
+                    out_vel[k] = v
+                k += 1
+    if pending >= 0:
+        # The look-ahead failed (blew up): fall back to the backward difference.
+        for p in range(n):
+            for q in range(d):
+                out_vel[pending, p, q] = (x[p, q] - xp[p, q]) / h
+    return k, blown

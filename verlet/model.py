@@ -1,0 +1,194 @@
+"""The one neutral description of a particle system that every engine builds from.
+
+A `Model` is immutable: its arrays are read-only copies made at construction.
+Units are SI throughout: metres, kilograms, seconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class ModelError(ValueError):
+    """A model field has a bad value. The message names the field and the value."""
+
+
+def _as_array(name: str, value: object, ndim: int, dtype: type = np.float64) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(f"{name}: cannot be read as an array of {dtype.__name__}: {exc}") from None
+    if arr.ndim != ndim:
+        raise ModelError(f"{name}: expected {ndim} dimension(s), got shape {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """A system of point masses joined by distance constraints.
+
+    Attributes:
+        positions: shape (n, d) [m], d = 2 (planar, gravity along -y) or 3, at t = 0.
+        velocities: shape (n, d) [m/s] at t = 0; zeros when omitted.
+        masses: shape (n,) [kg]; ``inf`` marks a pinned particle (inverse mass 0).
+        i, j: shape (m,) int64, the particles each distance constraint joins.
+        rest: shape (m,) [m], rest lengths; the initial distances when omitted.
+        compliance: shape (m,) [m/N], inverse stiffness; 0 is rigid (the default).
+        gravity: shape (d,) [m/s^2]; (0, -9.81) or (0, 0, -9.81) when omitted.
+        wind: shape (d,) [N], a constant force on every free particle; zeros when omitted.
+        drag: linear drag rate [1/s]: the acceleration -drag * v acts on every free particle.
+        name: a label for reports.
+    """
+
+    positions: np.ndarray
+    masses: np.ndarray
+    i: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    j: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    rest: np.ndarray | None = None
+    compliance: np.ndarray | None = None
+    velocities: np.ndarray | None = None
+    gravity: np.ndarray | None = None
+    wind: np.ndarray | None = None
+    drag: float = 0.0
+    name: str = "model"
+
+    def __post_init__(self) -> None:
+        s = object.__setattr__
+        pos = _as_array("positions", self.positions, 2)
+        n, d = pos.shape
+        if d not in (2, 3):
+            raise ModelError(f"positions: dimension d must be 2 or 3, got {d}")
+        if n == 0:
+            raise ModelError("positions: a model needs at least one particle, got 0")
+        if not np.all(np.isfinite(pos)):
+            bad = int(np.argwhere(~np.isfinite(pos))[0][0])
+            raise ModelError(f"positions: particle {bad} is not finite: {pos[bad].tolist()}")
+        s(self, "positions", pos)
+
+        vel = np.zeros((n, d)) if self.velocities is None else self.velocities
+        vel = _as_array("velocities", vel, 2)
+        if vel.shape != (n, d):
+            raise ModelError(f"velocities: shape {vel.shape} disagrees with positions {(n, d)}")
+        if not np.all(np.isfinite(vel)):
+            bad = int(np.argwhere(~np.isfinite(vel))[0][0])
+            raise ModelError(f"velocities: particle {bad} is not finite: {vel[bad].tolist()}")
+        s(self, "velocities", vel)
+
+        mass = _as_array("masses", self.masses, 1)
+        if mass.shape != (n,):
+            raise ModelError(f"masses: shape {mass.shape} disagrees with {n} particles")
+        for k, m in enumerate(mass):
+            if np.isnan(m) or m <= 0:
+                raise ModelError(f"masses: particle {k} has mass {m}; must be > 0 (inf = pinned)")
+        s(self, "masses", mass)
+        inv = np.where(np.isinf(mass), 0.0, 1.0 / mass)
+        inv.setflags(write=False)
+        s(self, "inverse_masses", inv)
+
+        ci = _as_array("i", self.i, 1, np.int64)
+        cj = _as_array("j", self.j, 1, np.int64)
+        if ci.shape != cj.shape:
+            raise ModelError(f"j: shape {cj.shape} disagrees with i {ci.shape}")
+        m_count = ci.shape[0]
+        for name, idx in (("i", ci), ("j", cj)):
+            out = np.flatnonzero((idx < 0) | (idx >= n))
+            if out.size:
+                k = int(out[0])
+                raise ModelError(
+                    f"{name}: constraint {k} refers to particle {int(idx[k])}, "
+                    f"out of range 0..{n - 1}"
+                )
+        same = np.flatnonzero(ci == cj)
+        if same.size:
+            k = int(same[0])
+            raise ModelError(f"i, j: constraint {k} joins particle {int(ci[k])} to itself")
+        s(self, "i", ci)
+        s(self, "j", cj)
+
+        if self.rest is None:
+            rest = np.linalg.norm(pos[cj] - pos[ci], axis=1) if m_count else np.zeros(0)
+        else:
+            rest = self.rest
+        rest = _as_array("rest", rest, 1)
+        if rest.shape != (m_count,):
+            raise ModelError(f"rest: shape {rest.shape} disagrees with {m_count} constraints")
+        bad = np.flatnonzero(~(rest > 0) | ~np.isfinite(rest))
+        if bad.size:
+            k = int(bad[0])
+            raise ModelError(f"rest: constraint {k} has rest length {rest[k]}; must be > 0")
+        s(self, "rest", rest)
+
+        comp = np.zeros(m_count) if self.compliance is None else self.compliance
+        comp = _as_array("compliance", comp, 1)
+        if comp.shape != (m_count,):
+            raise ModelError(f"compliance: shape {comp.shape} disagrees with {m_count} constraints")
+        bad = np.flatnonzero(~(comp >= 0) | ~np.isfinite(comp))
+        if bad.size:
+            k = int(bad[0])
+            raise ModelError(f"compliance: constraint {k} has compliance {comp[k]}; must be >= 0")
+        s(self, "compliance", comp)
+
+        default_g = np.zeros(d)
+        default_g[1 if d == 2 else 2] = -9.81
+        for name, value, default in (
+            ("gravity", self.gravity, default_g),
+            ("wind", self.wind, np.zeros(d)),
+        ):
+            arr = _as_array(name, default if value is None else value, 1)
+            if arr.shape != (d,):
+                raise ModelError(f"{name}: shape {arr.shape} disagrees with dimension {d}")
+            if not np.all(np.isfinite(arr)):
+                raise ModelError(f"{name}: not finite: {arr.tolist()}")
+            s(self, name, arr)
+
+        drag = float(self.drag)
+        if not np.isfinite(drag) or drag < 0:
+            raise ModelError(f"drag: {self.drag}; must be a finite rate >= 0 [1/s]")
+        s(self, "drag", drag)
+
+    inverse_masses: np.ndarray = field(init=False, repr=False)
+
+    @property
+    def particle_count(self) -> int:
+        return int(self.positions.shape[0])
+
+    @property
+    def constraint_count(self) -> int:
+        return int(self.i.shape[0])
+
+    @property
+    def dim(self) -> int:
+        return int(self.positions.shape[1])
+
+    @property
+    def pinned(self) -> np.ndarray:
+        """shape (n,) bool: particles with inverse mass 0."""
+        return self.inverse_masses == 0.0
+
+    @property
+    def up_axis(self) -> int:
+        """Index of the vertical axis: 1 (y) for planar models, 2 (z) in 3-D."""
+        return 1 if self.dim == 2 else 2
+
+    def strain(self, positions: np.ndarray) -> np.ndarray:
+        """Relative constraint error |length - rest| / rest.
+
+        positions: shape (..., n, d) [m]. Returns shape (..., m), dimensionless.
+        """
+        seg = positions[..., self.j, :] - positions[..., self.i, :]
+        return np.abs(np.linalg.norm(seg, axis=-1) - self.rest) / self.rest
+
+    def energy(self, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+        """Kinetic plus gravitational potential energy of the free particles [J].
+
+        positions, velocities: shape (..., n, d). Returns shape (...). Wind, drag and
+        the elastic energy of compliant constraints are not included.
+        """
+        free = ~self.pinned
+        m = np.where(free, self.masses, 0.0)
+        kin = 0.5 * np.einsum("n,...nd,...nd->...", m, velocities, velocities)
+        pot = -np.einsum("n,...nd,d->...", m, positions, self.gravity)
+        return kin + pot

@@ -1,0 +1,143 @@
+"""Constraint projections: numba kernels over flat float64 arrays.
+
+Every function here moves the predicted positions ``x`` (shape (n, d) [m]) so that the
+distance constraints ``|x[j] - x[i]| = rest`` hold better, splitting each correction by
+inverse mass ``w`` (shape (n,) [1/kg]); pinned particles (w = 0) never move.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+JAKOBSEN = 0
+SHAKE = 1
+XPBD = 2
+
+
+@njit(cache=True, fastmath=False)
+def project_jakobsen(x, w, ci, cj, rest, iterations):
+    """The tutorial's relaxation: Gauss-Seidel sweeps along the *current* bond.
+
+    Returns the number of sweeps done (always ``iterations``).
+    """
+    d = x.shape[1]
+    m = ci.shape[0]
+    for _ in range(iterations):
+        for c in range(m):
+            a = ci[c]
+            b = cj[c]
+            wa = w[a]
+            wb = w[b]
+            ws = wa + wb
+            if ws == 0.0:
+                continue
+            dist2 = 0.0
+            for k in range(d):
+                dk = x[b, k] - x[a, k]
+                dist2 += dk * dk
+            dist = np.sqrt(dist2)
+            if dist == 0.0:
+                continue
+            diff = (dist - rest[c]) / (dist * ws)
+            for k in range(d):
+                dk = (x[b, k] - x[a, k]) * diff
+                x[a, k] += dk * wa
+                x[b, k] -= dk * wb
+    return iterations
+
+
+@njit(cache=True, fastmath=False)
+def shake_residual(x, ci, cj, rest):
+    """max over constraints of |r^2 - L^2| / (2 L^2), dimensionless."""
+    d = x.shape[1]
+    worst = 0.0
+    for c in range(ci.shape[0]):
+        r2 = 0.0
+        for k in range(d):
+            dk = x[cj[c], k] - x[ci[c], k]
+            r2 += dk * dk
+        L2 = rest[c] * rest[c]
+        e = abs(r2 - L2) / (2.0 * L2)
+        if e > worst:
+            worst = e
+    return worst
+
+
+@njit(cache=True, fastmath=False)
+def project_shake(x, x_old, w, ci, cj, rest, tolerance, max_iterations):
+    """SHAKE (Ryckaert, Ciccotti, Berendsen 1977): corrections along the bond of the
+    previous step ``x_old`` (shape (n, d)), Gauss-Seidel until the relative error
+    max |r^2 - L^2| / (2 L^2) < tolerance or ``max_iterations`` sweeps.
+
+    A sweep that finds every constraint within tolerance changes nothing and ends the
+    loop, so on return every constraint holds to the tolerance. Returns the number of
+    correcting sweeps (``max_iterations + 1`` flags no convergence).
+    """
+    d = x.shape[1]
+    m = ci.shape[0]
+    for it in range(max_iterations + 1):
+        corrected = False
+        for c in range(m):
+            a = ci[c]
+            b = cj[c]
+            wa = w[a]
+            wb = w[b]
+            ws = wa + wb
+            if ws == 0.0:
+                continue
+            r2 = 0.0
+            sr = 0.0
+            for k in range(d):
+                sk = x[b, k] - x[a, k]
+                r2 += sk * sk
+                sr += sk * (x_old[b, k] - x_old[a, k])
+            L2 = rest[c] * rest[c]
+            if abs(r2 - L2) < tolerance * 2.0 * L2 or sr == 0.0:
+                continue
+            if it == max_iterations:
+                return max_iterations + 1
+            corrected = True
+            g = (L2 - r2) / (2.0 * ws * sr)
+            for k in range(d):
+                rk = (x_old[b, k] - x_old[a, k]) * g
+                x[a, k] -= rk * wa
+                x[b, k] += rk * wb
+        if not corrected:
+            return it
+    return max_iterations + 1
+
+
+@njit(cache=True, fastmath=False)
+def project_xpbd(x, w, ci, cj, rest, compliance, lam, h, iterations):
+    """XPBD (Macklin, Muller, Chentanez 2016) with accumulated multipliers ``lam``
+    (shape (m,) [N s^2], reset by the caller each substep); compliance [m/N]."""
+    d = x.shape[1]
+    m = ci.shape[0]
+    inv_h2 = 1.0 / (h * h)
+    for _ in range(iterations):
+        for c in range(m):
+            a = ci[c]
+            b = cj[c]
+            wa = w[a]
+            wb = w[b]
+            alpha = compliance[c] * inv_h2
+            denom = wa + wb + alpha
+            if denom == 0.0:
+                continue
+            dist2 = 0.0
+            for k in range(d):
+                dk = x[b, k] - x[a, k]
+                dist2 += dk * dk
+            dist = np.sqrt(dist2)
+            if dist == 0.0:
+                continue
+            C = dist - rest[c]
+            dlam = (-C - alpha * lam[c]) / denom
+            lam[c] += dlam
+            s = dlam / dist
+            for k in range(d):
+                nk = (x[b, k] - x[a, k]) * s
+                x[a, k] -= nk * wa
+                x[b, k] += nk * wb
+    return iterations
