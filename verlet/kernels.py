@@ -12,8 +12,10 @@ from numba import njit
 from verlet.projections import (
     JAKOBSEN,
     SHAKE,
+    constraint_accelerations,
     project_jakobsen,
     project_shake,
+    project_velocities,
     project_xpbd,
 )
 
@@ -68,14 +70,21 @@ def run_trajectory(
 ):
     """Run ``steps`` outer steps of ``substeps`` substeps of length h [s].
 
-    Verlet: x_next = x + f (x - x_prev) + acc_eff h^2, f = vel_factor (the caller passes
-    damping times the exact drag decay exp(-drag h)); acc_eff = acc (1 - f_drag) / (drag h),
-    the exact two-step map for constant forces under linear drag (-> acc as drag -> 0).
+    Verlet: x_next = x + f (x - x_prev) + acc h^2, f = vel_factor (the caller passes
+    damping times the drag decay exp(-drag h), exact per step for the free velocity, as
+    pymunk's per-second damping is). The forcing is not rescaled by the drag, so static
+    equilibria (the sag of compliant constraints) are exact; the terminal velocity is the
+    recurrence's fixed point acc h / (1 - f), within drag h / 2 relative of acc / drag.
     With ``start_taylor`` the first substep is x1 = x0 + v0 h + (acc - drag v0) h^2 / 2;
     otherwise ``x_prev0`` is taken as the previous position (the tutorial's start when
-    x_prev0 = x0, or a continuation). Euler and symplectic Euler keep v explicitly and
-    update it from the position correction: v += (x_projected - x_predicted) / h; for
-    them vel_factor is the damping alone and drag enters the acceleration.
+    x_prev0 = x0, or a continuation). Euler and symplectic Euler keep v explicitly; for
+    them vel_factor is the damping alone and drag enters the acceleration. Symplectic
+    Euler (v += a h, x += v h, project) takes v from the position correction,
+    v += (x_projected - x_predicted) / h, as position-based dynamics does. Explicit Euler
+    (x += v h with the old v, v += a h, project) is the textbook explicit Euler of the
+    constrained equations of motion: a includes the constraint forces of the current
+    state (`constraint_accelerations`), and v is projected onto the constraints' tangent
+    space at the new positions to stop drift.
 
     Samples are written every ``record_every`` outer steps into out_pos / out_vel
     (shape (k, n, d)); Verlet velocities are central differences (x_{s+1} - x_{s-1}) / 2h.
@@ -88,14 +97,11 @@ def run_trajectory(
     xn = np.empty_like(x)
     v = v0.copy()
     lam = np.zeros(ci.shape[0])
+    a_tot = np.empty_like(x)
+    cap = max(iterations, 1000)
     record_stride = substeps * record_every
     total = steps * substeps
     h2 = h * h
-    if drag > 0.0:
-        f_drag = np.exp(-drag * h)
-        acc_scale = (1.0 - f_drag) / (drag * h)
-    else:
-        acc_scale = 1.0
     out_pos[0] = x
     out_vel[0] = v
     k = 1
@@ -113,15 +119,15 @@ def run_trajectory(
             else:
                 for p in range(n):
                     for q in range(d):
-                        xn[p, q] = (
-                            x[p, q] + vel_factor * (x[p, q] - xp[p, q]) + acc_scale * acc[p, q] * h2
-                        )
+                        xn[p, q] = x[p, q] + vel_factor * (x[p, q] - xp[p, q]) + acc[p, q] * h2
         else:
+            if integrator == EULER:
+                constraint_accelerations(x, v, acc, w, ci, cj, tolerance, cap, a_tot)
             for p in range(n):
                 for q in range(d):
                     if integrator == EULER:
                         xn[p, q] = x[p, q] + v[p, q] * h
-                        v[p, q] = vel_factor * (v[p, q] + h * (acc[p, q] - drag * v[p, q]))
+                        v[p, q] = vel_factor * (v[p, q] + h * (a_tot[p, q] - drag * v[p, q]))
                     else:
                         v[p, q] = vel_factor * (v[p, q] + h * (acc[p, q] - drag * v[p, q]))
                         xn[p, q] = x[p, q] + v[p, q] * h
@@ -129,10 +135,12 @@ def run_trajectory(
         used = _project(method, xn, x, w, ci, cj, rest, compliance, lam, h, iterations, tolerance)
         if used > step_iters:
             step_iters = used
-        if integrator != VERLET:
+        if integrator == SYMPLECTIC_EULER:
             for p in range(n):
                 for q in range(d):
                     v[p, q] += (xn[p, q] - xp[p, q]) / h
+        elif integrator == EULER:
+            project_velocities(xn, v, w, ci, cj, tolerance, cap)
         # Verlet central velocity of the pending sample at substep s (= x_{s+1} - x_{s-1}).
         if pending >= 0 and integrator == VERLET:
             for p in range(n):

@@ -141,3 +141,100 @@ def project_xpbd(x, w, ci, cj, rest, compliance, lam, h, iterations):
                 x[a, k] -= nk * wa
                 x[b, k] += nk * wb
     return iterations
+
+
+@njit(cache=True, fastmath=False)
+def project_velocities(x, v, w, ci, cj, tolerance, max_iterations):
+    """Remove the velocity components that stretch constraints: Gauss-Seidel on
+    n . (v[j] - v[i]) = 0 along each current bond n, split by inverse mass, until every
+    |n . dv| is below ``tolerance`` times the largest speed, or ``max_iterations`` sweeps.
+
+    v: shape (n, d) [m/s], changed in place. Returns the number of correcting sweeps.
+    """
+    d = x.shape[1]
+    m = ci.shape[0]
+    vmax = 0.0
+    for p in range(v.shape[0]):
+        s = 0.0
+        for k in range(d):
+            s += v[p, k] * v[p, k]
+        vmax = max(vmax, np.sqrt(s))
+    bound = tolerance * max(vmax, 1e-300)
+    for it in range(max_iterations):
+        corrected = False
+        for c in range(m):
+            a = ci[c]
+            b = cj[c]
+            ws = w[a] + w[b]
+            if ws == 0.0:
+                continue
+            dist2 = 0.0
+            rel = 0.0
+            for k in range(d):
+                nk = x[b, k] - x[a, k]
+                dist2 += nk * nk
+                rel += nk * (v[b, k] - v[a, k])
+            if dist2 == 0.0:
+                continue
+            rel /= np.sqrt(dist2)
+            if abs(rel) <= bound:
+                continue
+            corrected = True
+            s = rel / (np.sqrt(dist2) * ws)
+            for k in range(d):
+                nk = (x[b, k] - x[a, k]) * s
+                v[a, k] += nk * w[a]
+                v[b, k] -= nk * w[b]
+        if not corrected:
+            return it
+    return max_iterations
+
+
+@njit(cache=True, fastmath=False)
+def constraint_accelerations(x, v, acc, w, ci, cj, tolerance, max_iterations, out):
+    """Accelerations [m/s^2] of the constrained system at the state (x, v): the external
+    ``acc`` (shape (n, d)) plus the constraint forces that keep every rigid distance,
+    i.e. (x_j - x_i) . (a_j - a_i) + |v_j - v_i|^2 = 0, solved by Gauss-Seidel on the
+    multipliers until each residual / L is below tolerance * (1 + max |acc|).
+
+    Written into ``out`` (shape (n, d)). Returns the number of correcting sweeps.
+    """
+    d = x.shape[1]
+    m = ci.shape[0]
+    out[:] = acc
+    amax = 0.0
+    for p in range(acc.shape[0]):
+        for k in range(d):
+            amax = max(amax, abs(acc[p, k]))
+    bound = tolerance * (1.0 + amax)
+    for it in range(max_iterations):
+        corrected = False
+        for c in range(m):
+            a = ci[c]
+            b = cj[c]
+            ws = w[a] + w[b]
+            if ws == 0.0:
+                continue
+            r2 = 0.0
+            ra = 0.0
+            vv = 0.0
+            for k in range(d):
+                rk = x[b, k] - x[a, k]
+                dv = v[b, k] - v[a, k]
+                r2 += rk * rk
+                ra += rk * (out[b, k] - out[a, k])
+                vv += dv * dv
+            if r2 == 0.0:
+                continue
+            res = ra + vv
+            if abs(res) <= bound * np.sqrt(r2):
+                continue
+            corrected = True
+            s = res / (ws * r2)
+            for k in range(d):
+                rk = (x[b, k] - x[a, k]) * s
+                out[a, k] += rk * w[a]
+                out[b, k] -= rk * w[b]
+        if not corrected:
+            return it
+    return max_iterations

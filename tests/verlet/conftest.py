@@ -1,0 +1,46 @@
+"""Shared truths for the solver tests: closed forms and a DOP853 pendulum."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import verlet
+
+G = 9.81
+
+
+def pendulum_truth(times: np.ndarray, amplitude_rad: float, length: float = 1.0) -> np.ndarray:
+    """Bob positions (k, 2) [m] of the exact pendulum (DOP853, rtol = atol = 1e-12)."""
+    sol = solve_ivp(
+        lambda t, y: [y[1], -G / length * np.sin(y[0])],
+        (0.0, float(times[-1])),
+        [amplitude_rad, 0.0],
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-12,
+        t_eval=times,
+    )
+    th = sol.y[0]
+    return np.stack([length * np.sin(th), -length * np.cos(th)], axis=1)
+
+
+def max_error(traj: verlet.Trajectory, amplitude_rad: float) -> float:
+    """Largest bob position error [m] of a pendulum trajectory against the exact one."""
+    ref = pendulum_truth(traj.times, amplitude_rad)
+    return float(np.linalg.norm(traj.positions[:, 1] - ref, axis=1).max())
+
+
+def energy_range_fraction(model: verlet.Model, traj: verlet.Trajectory) -> np.ndarray:
+    """(E(t) - E(0)) / (E(0) - V_min) for a chain hanging from its pivot, shape (k,)."""
+    e = model.energy(traj.positions, traj.velocities)
+    free = ~model.pinned
+    depth = np.sum(model.masses[free] * G * np.cumsum(model.rest)[: free.sum()])
+    v_min = -depth  # every bob straight below the pivot (pivot at y = 0)
+    return (e - e[0]) / (e[0] - v_min)
+
+
+@pytest.fixture(scope="session")
+def pendulum60() -> verlet.Model:
+    return verlet.chain([np.radians(60.0)], 1.0, 1.0, name="pendulum")
