@@ -1,0 +1,282 @@
+"""pymunk (Chipmunk2D) behind the engine protocol: point masses joined by PinJoints.
+
+A planar model maps onto pymunk as follows (ENGINE_NOTES.md section 2 lists the traps):
+- every free particle is a ``pymunk.Body(m, inf)``: a point mass with no shapes, so nothing
+  ever collides; its position and velocity are set before any joint is made, because a
+  ``PinJoint`` measures its length at creation (the length is then set to the model's rest
+  length explicitly);
+- pinned particles are world points on the space's static body (static-body anchors are
+  world points); a constraint between two pinned particles is left out (nothing moves it);
+- every constraint is a ``PinJoint`` between the body centres, ``collide_bodies = False``;
+- gravity is set explicitly (pymunk's default is zero);
+- drag [1/s] is ``space.damping = exp(-drag)``: pymunk multiplies v by damping**h each step,
+  so the speed decays by exp(-drag t) exactly;
+- wind is a constant force set on every free body before each ``space.step`` (pymunk clears
+  body forces at the end of a step);
+- the state is read with ``pymunk.batch.get_space_bodies`` straight into a numpy array.
+
+pymunk's step order: positions are integrated first with the old velocity (plus the joints'
+bias velocity), then gravity and the joints update the velocity. Sample k holds pymunk's
+state after step k: x_k (integrated with v_(k-1)) and v_k as pymunk holds it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import pymunk
+from pymunk.batch import BodyFields, Buffer, get_space_bodies, set_space_bodies
+
+from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from verlet import Model, Trajectory
+
+
+def _pymunk_error_bias() -> float:
+    """pymunk's own default joint error_bias: 0.9**60 with 0.9 rounded to float32 (1.797e-3)."""
+    body = pymunk.Body(1.0, float("inf"))
+    return pymunk.PinJoint(body, pymunk.Body(1.0, float("inf"))).error_bias
+
+
+# The fraction of joint error left after 1 s; pymunk's own default, read from pymunk.
+DEFAULT_ERROR_BIAS = _pymunk_error_bias()
+VELOCITY_PAIRING = (
+    "after-step: sample k holds x_k and pymunk's v_k; x_k was integrated with v_(k-1)"
+)
+_STATE_FIELDS = BodyFields.POSITION | BodyFields.VELOCITY
+# pymunk's batch arrays grow (realloc) when fewer than 3 free slots remain before a push;
+# a numpy buffer handed to set_float_buf must never be reallocated, so it gets spare room.
+_SPARE_FLOATS = 8
+
+
+class PymunkWorld:
+    """A model built as a pymunk space, with a batch readout of its bodies.
+
+    Attributes:
+        space: the pymunk.Space (gravity, damping, iterations set).
+        bodies: one entry per particle: its dynamic Body, or ``space.static_body`` if pinned.
+        joints: one PinJoint per model constraint, None for a constraint between two
+            pinned particles (left out).
+        free: shape (f,), indices of the free particles in the order of the readout records.
+        state: shape (records, 4) view [px, py, vx, vy] filled by `fetch`; records are the
+            f free bodies, then the static body (pymunk appends it once it was accessed).
+        wind_forces: shape (records, 2) [N] the force set on each record before each step,
+            or None when the model has no wind.
+    """
+
+    def __init__(
+        self,
+        model: Model,
+        *,
+        iterations: int = 10,
+        error_bias: float = DEFAULT_ERROR_BIAS,
+        max_bias: float | None = None,
+    ) -> None:
+        if model.dim != 2:
+            raise ValueError(f"positions: pymunk needs a planar model (d = 2), got d = {model.dim}")
+        space = pymunk.Space()
+        space.gravity = tuple(float(g) for g in model.gravity)
+        space.damping = math.exp(-model.drag)
+        space.iterations = int(iterations)
+        space.sleep_time_threshold = float("inf")
+        pinned = model.pinned
+        free = np.flatnonzero(~pinned)
+        static = space.static_body
+        bodies: list[pymunk.Body] = []
+        for p in range(model.particle_count):
+            if pinned[p]:
+                bodies.append(static)
+                continue
+            body = pymunk.Body(float(model.masses[p]), float("inf"))
+            # Position and velocity before any joint: a PinJoint measures its length now.
+            body.position = tuple(float(x) for x in model.positions[p])
+            body.velocity = tuple(float(v) for v in model.velocities[p])
+            space.add(body)
+            bodies.append(body)
+        joints: list[pymunk.PinJoint | None] = []
+        for a, b, rest in zip(model.i, model.j, model.rest, strict=True):
+            if pinned[a] and pinned[b]:
+                joints.append(None)
+                continue
+            # A static-body anchor is a world point; a dynamic body's anchor is its centre.
+            anchor_a = tuple(float(x) for x in model.positions[a]) if pinned[a] else (0.0, 0.0)
+            anchor_b = tuple(float(x) for x in model.positions[b]) if pinned[b] else (0.0, 0.0)
+            joint = pymunk.PinJoint(bodies[a], bodies[b], anchor_a, anchor_b)
+            joint.distance = float(rest)
+            joint.collide_bodies = False
+            joint.error_bias = float(error_bias)
+            if max_bias is not None:
+                joint.max_bias = float(max_bias)
+            space.add(joint)
+            joints.append(joint)
+        self.model = model
+        self.space = space
+        self.bodies = bodies
+        self.joints = joints
+        self.free = self._record_order(free)
+        records = self.free.size + 1
+        self._storage = np.zeros(4 * records + _SPARE_FLOATS)
+        self.state = self._storage[: 4 * records].reshape(records, 4)
+        self._buffer = Buffer()
+        self._buffer.set_float_buf(self._storage)
+        self._dst: slice | np.ndarray = _as_slice(self.free)
+        self.wind_forces: np.ndarray | None = None
+        if np.any(model.wind != 0.0):
+            self._forces = np.zeros(2 * records + _SPARE_FLOATS)
+            self.wind_forces = self._forces[: 2 * records].reshape(records, 2)
+            self.wind_forces[: self.free.size] = model.wind
+            self._force_buffer = Buffer()
+            self._force_buffer.set_float_buf(self._forces)
+
+    def _record_order(self, free: np.ndarray) -> np.ndarray:
+        """The free particles in the order pymunk iterates their bodies (checked by id)."""
+        buf = Buffer()
+        get_space_bodies(self.space, BodyFields.BODY_ID, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
+        static_id = self.space.static_body.id
+        if ids.size != free.size + 1 or int(ids[-1]) != static_id:
+            raise RuntimeError(
+                f"pymunk batch readout: expected {free.size} bodies then the static body, "
+                f"got {ids.size} records"
+            )
+        particle_of = {self.bodies[p].id: int(p) for p in free}
+        return np.array([particle_of[int(i)] for i in ids[:-1]], dtype=np.int64)
+
+    def fetch(self) -> np.ndarray:
+        """Read every body's position and velocity into ``state`` (returned)."""
+        self._buffer.clear()
+        get_space_bodies(self.space, _STATE_FIELDS, self._buffer)
+        return self.state
+
+    def store(self, positions: np.ndarray, velocities: np.ndarray) -> None:
+        """Copy the free rows of the last `fetch` into positions, velocities: shape (n, 2)."""
+        f = self.free.size
+        positions[self._dst] = self.state[:f, 0:2]
+        velocities[self._dst] = self.state[:f, 2:4]
+
+    def apply_wind(self) -> None:
+        """Set the wind force on every free body (pymunk clears forces after a step)."""
+        if self.wind_forces is not None:
+            set_space_bodies(self.space, BodyFields.FORCE, self._force_buffer)
+
+
+def _as_slice(rows: np.ndarray) -> slice | np.ndarray:
+    """A slice equal to the index array ``rows`` where it is a contiguous range."""
+    if rows.size and np.array_equal(rows, np.arange(rows[0], rows[0] + rows.size)):
+        return slice(int(rows[0]), int(rows[0]) + rows.size)
+    return rows
+
+
+class PymunkEngine(EngineBase):
+    """pymunk 7: point-mass bodies joined by rigid PinJoints (planar models only)."""
+
+    name = "pymunk"
+    version = pymunk.version
+    settings_spec = {
+        "iterations": Setting(
+            "iterations", "int", 10, "space.iterations: joint solver passes per step", low=1
+        ),
+        "error_bias": Setting(
+            "error_bias",
+            "float",
+            DEFAULT_ERROR_BIAS,
+            "joint error fraction left after 1 s (pymunk default ~0.9**60)",
+            low=0.0,
+            high=1.0,
+        ),
+        "max_bias": Setting(
+            "max_bias",
+            "float",
+            None,
+            "cap on the joints' error-correction speed; unset = pymunk default (inf)",
+            low=0.0,
+            unit="m/s",
+        ),
+        "substeps": SUBSTEPS,
+        "record_every": RECORD_EVERY,
+    }
+
+    def unsupported_reason(self, model: Model) -> str | None:
+        if model.dim != 2:
+            return f"pymunk is a 2-D engine; the model is {model.dim}-D (d = {model.dim})"
+        soft = np.flatnonzero(model.compliance > 0)
+        if soft.size:
+            k = int(soft[0])
+            return (
+                f"pymunk PinJoints are rigid; constraint {k} has compliance "
+                f"{model.compliance[k]} m/N (compliant constraints are not mapped)"
+            )
+        return None
+
+    def _simulate(
+        self, model: Model, dt: float, steps: int, settings: dict[str, Any]
+    ) -> Trajectory:
+        substeps = settings["substeps"]
+        every = settings["record_every"]
+        world = PymunkWorld(
+            model,
+            iterations=settings["iterations"],
+            error_bias=settings["error_bias"],
+            max_bias=settings["max_bias"],
+        )
+        n = model.particle_count
+        k_max = steps // every + 1
+        positions = np.empty((k_max, n, 2))
+        velocities = np.empty((k_max, n, 2))
+        positions[:] = model.positions
+        velocities[:] = np.where(model.pinned[:, None], 0.0, model.velocities)
+        space = world.space
+        fetch, store, apply_wind = world.fetch, world.store, world.apply_wind
+        windy = world.wind_forces is not None
+        h = dt / substeps
+        isfinite = math.isfinite
+        k = 1
+        blown = None
+        t0 = time.perf_counter()
+        for step in range(1, steps + 1):
+            for _ in range(substeps):
+                if windy:
+                    apply_wind()
+                space.step(h)
+            state = fetch()
+            if not isfinite(state.sum()):
+                blown = step
+                break
+            if step % every == 0:
+                store(positions[k], velocities[k])
+                k += 1
+        wall = time.perf_counter() - t0
+        positions, velocities = positions[:k], velocities[:k]
+        used = {
+            "engine": self.name,
+            "version": self.version,
+            "dt": dt,
+            "steps": steps,
+            **settings,
+            "gravity": [float(g) for g in model.gravity],
+            "drag_mapping": f"space.damping = exp(-drag) = {space.damping!r} (v *= damping**h)",
+            "space_damping": space.damping,
+            "wind_mapping": (
+                f"body.force = {[float(w) for w in model.wind]} N on every free body "
+                "before each space.step"
+                if windy
+                else "none (no wind)"
+            ),
+            "velocity_pairing": VELOCITY_PAIRING,
+            "body": "pymunk.Body(m, inf): point mass, no shapes",
+            "joint": "PinJoint at body centres, distance = rest, collide_bodies = False",
+        }
+        return Trajectory(
+            times=np.arange(k) * (dt * every),
+            positions=positions,
+            velocities=velocities,
+            wall_seconds=wall,
+            settings=used,
+            blew_up_at=None if blown is None else blown * dt,
+            info={
+                "energy": model.energy(positions, velocities),
+                "skipped_constraints": [c for c, j in enumerate(world.joints) if j is None],
+            },
+        )
