@@ -89,6 +89,21 @@ def test_pinned_particles_never_move():
     assert np.abs(traj.positions[-1, ~pins] - model.positions[~pins]).max() > 4e-3
 
 
+def test_constraints_between_pinned_particles_are_left_out():
+    net = verlet.grid(3, 2, 0.1, 0.05, pinned=(0, 1, 2))
+    net = dataclasses.replace(net, velocities=np.where(net.pinned[:, None], 0.0, [0.5, 0.0]))
+    both = np.flatnonzero(net.pinned[net.i] & net.pinned[net.j])
+    world = PymunkWorld(net)
+    assert [c for c, j in enumerate(world.joints) if j is None] == both.tolist() == [0, 1]
+    assert len(world.space.constraints) == net.constraint_count - both.size
+    traj = ENGINE.simulate(net, 1 / 240, 240)
+    assert traj.info["skipped_constraints"] == [0, 1]
+    # The swinging row moved (1.5 cm measured) and kept its links: stretch measured 5.3e-3,
+    # bound 2x that.
+    assert np.abs(traj.positions[-1] - net.positions).max() > 1e-2
+    assert net.strain(traj.positions).max() < 1.1e-2
+
+
 def test_small_pendulum_period_matches_elliptic_closed_form():
     amplitude = np.radians(10.0)
     traj = ENGINE.simulate(pendulum(10.0), 1e-3, 10_000)
