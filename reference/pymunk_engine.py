@@ -226,7 +226,9 @@ class PymunkEngine(EngineBase):
         positions = np.empty((k_max, n, 2))
         velocities = np.empty((k_max, n, 2))
         positions[:] = model.positions
-        velocities[:] = np.where(model.pinned[:, None], 0.0, model.velocities)
+        velocities[:] = 0.0  # pinned rows; free rows are overwritten by pymunk's state
+        world.fetch()
+        world.store(positions[0], velocities[0])  # sample 0: the state pymunk was given
         space = world.space
         fetch, store, apply_wind = world.fetch, world.store, world.apply_wind
         windy = world.wind_forces is not None
