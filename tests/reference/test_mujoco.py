@@ -1,0 +1,374 @@
+"""The MuJoCo adapter: matching state, exact-solution accuracy, and MuJoCo's traps."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.special import ellipk
+
+import verlet
+from reference.engine import SettingError, UnsupportedModel, validate_settings
+from reference.mujoco_engine import INTEGRATORS, MujocoEngine, build_mjcf, layout_of
+from reference.registry import get_engine
+from reference.topology import tree_of
+from tests.reference.helpers import pendulum, period_from_crossings
+
+ENGINE = MujocoEngine()
+G = 9.81
+
+
+def chain_truth(
+    model: verlet.Model, times: np.ndarray, wind: tuple[float, float] = (0.0, 0.0)
+) -> np.ndarray:
+    """Positions (k, n, 2) of a planar point-mass chain (``verlet.chain``) by DOP853.
+
+    Absolute angles theta: M theta'' = -(c + g) - drag M theta' + Q_wind, with
+    M_jk = mu_max(j,k) l_j l_k cos(theta_j - theta_k), mu_k = sum of masses from bob k on.
+    """
+    n = model.particle_count - 1
+    lengths, masses = model.rest, model.masses[1:]
+    mu = np.cumsum(masses[::-1])[::-1]
+    mu_jk = mu[np.maximum.outer(np.arange(n), np.arange(n))]
+    ll = np.outer(lengths, lengths) * mu_jk
+    d = np.diff(model.positions, axis=0)
+    v = np.diff(model.velocities, axis=0)
+    theta0 = np.arctan2(d[:, 0], -d[:, 1])
+    omega0 = (d[:, 0] * v[:, 1] - d[:, 1] * v[:, 0]) / lengths**2
+    count = n - np.arange(n)  # particles at or beyond link j feel d x / d theta_j
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        th, om = y[:n], y[n:]
+        delta = th[:, None] - th[None, :]
+        mass = ll * np.cos(delta)
+        coriolis = (ll * np.sin(delta)) @ om**2
+        gravity = G * mu * lengths * np.sin(th)
+        wind_q = count * lengths * (wind[0] * np.cos(th) + wind[1] * np.sin(th))
+        acc = np.linalg.solve(mass, -coriolis - gravity - model.drag * mass @ om + wind_q)
+        return np.concatenate([om, acc])
+
+    sol = solve_ivp(
+        rhs,
+        (0.0, float(times[-1])),
+        np.concatenate([theta0, omega0]),
+        method="DOP853",
+        t_eval=times,
+        rtol=1e-12,
+        atol=1e-12,
+    )
+    th = sol.y[:n].T
+    steps = np.stack([lengths * np.sin(th), -lengths * np.cos(th)], axis=-1)
+    return np.concatenate([np.zeros((len(times), 1, 2)), np.cumsum(steps, axis=1)], axis=1)
+
+
+def max_error(trajectory: verlet.Trajectory, truth: np.ndarray) -> float:
+    return float(np.abs(trajectory.positions - truth).max())
+
+
+def branched() -> verlet.Model:
+    """A planar Y: root 0 - 1, then 1 - 2 and 1 - 3, then 2 - 4, moving rigidly at t = 0."""
+    angles = {1: 0.4, 2: -0.7, 3: 1.1, 4: 0.2}
+    rates = {1: 1.5, 2: -2.0, 3: 0.5, 4: 3.0}
+    parent = {1: 0, 2: 1, 3: 1, 4: 2}
+    lengths = {1: 0.5, 2: 0.3, 3: 0.4, 4: 0.2}
+    pos, vel = np.zeros((5, 2)), np.zeros((5, 2))
+    for k in (1, 2, 3, 4):
+        a, w, ln = angles[k], rates[k], lengths[k]
+        pos[k] = pos[parent[k]] + ln * np.array([np.sin(a), -np.cos(a)])
+        vel[k] = vel[parent[k]] + ln * w * np.array([np.cos(a), np.sin(a)])
+    return verlet.Model(
+        positions=pos,
+        velocities=vel,
+        masses=[np.inf, 1.0, 0.5, 0.7, 0.2],
+        i=[0, 1, 1, 2],
+        j=[1, 2, 3, 4],
+        name="branched",
+    )
+
+
+def defaults(**overrides):
+    """The engine's complete settings with ``overrides`` (as `simulate` fills them)."""
+    return validate_settings(ENGINE.name, ENGINE.settings_spec, overrides)
+
+
+SPINNING_CHAIN = verlet.chain(
+    np.linspace(0.3, 1.2, 10), 0.1, 0.1, angular_velocities=np.linspace(-2.0, 3.0, 10)
+)
+
+
+def test_registry_gives_the_mujoco_engine():
+    assert isinstance(get_engine("mujoco"), MujocoEngine)
+
+
+@pytest.mark.parametrize(
+    "model",
+    [pendulum(60.0), SPINNING_CHAIN, branched()],
+    ids=["pendulum-60deg", "chain10-spinning", "branched-tree"],
+)
+def test_initial_state_matches_the_model(model):
+    traj = ENGINE.simulate(model, 1 / 240, 1)
+    # Bit-for-bit up to trig round-off of a few ulps (positions ~1 m, speeds ~3 m/s).
+    np.testing.assert_allclose(traj.positions[0], model.positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(traj.velocities[0], model.velocities, rtol=0, atol=1e-12)
+
+
+def test_bob_is_the_centre_of_mass_not_the_joint_frame():
+    model = SPINNING_CHAIN
+    setup = ENGINE.setup(model, 1 / 240, defaults())
+    xipos, xpos = setup.mjdata.xipos[1:, ::2], setup.mjdata.xpos[1:, ::2]
+    np.testing.assert_allclose(xipos, model.positions[1:], rtol=0, atol=1e-12)  # round-off
+    # xpos is the joint, i.e. the parent particle: one link (0.1 m) away from the bob.
+    np.testing.assert_allclose(np.linalg.norm(xpos - model.positions[1:], axis=1), 0.1)
+
+
+@pytest.mark.parametrize("integrator", list(INTEGRATORS), ids=list(INTEGRATORS))
+def test_ten_degree_period_matches_the_closed_form(integrator):
+    amplitude = np.radians(10.0)
+    exact = 4.0 * np.sqrt(1.0 / G) * ellipk(np.sin(amplitude / 2) ** 2)
+    traj = ENGINE.simulate(pendulum(10.0), 1e-3, 8000, integrator=integrator)
+    period = period_from_crossings(traj.times, traj.positions[:, 1, 0])
+    # Measured 4.0e-7 (Euler = implicitfast) and 5e-10 (RK4); bound 25x the worst, far
+    # inside the 0.5 % a wrong timestep or integrator would break.
+    assert abs(period / exact - 1) < 1e-5
+
+
+@pytest.fixture(scope="module")
+def sixty_truth():
+    times = np.arange(2401) * (1 / 240)
+    return times, chain_truth(pendulum(60.0), times)
+
+
+@pytest.mark.parametrize(
+    ("integrator", "low", "high"),
+    [("rk4", 0.0, 1e-7), ("euler", 5.5e-3, 7.5e-3), ("implicitfast", 5.5e-3, 7.5e-3)],
+    ids=["rk4", "euler", "implicitfast"],
+)
+def test_sixty_degree_pendulum_against_dop853(sixty_truth, integrator, low, high):
+    times, truth = sixty_truth
+    model = pendulum(60.0)
+    traj = ENGINE.simulate(model, 1 / 240, 2400, integrator=integrator)
+    np.testing.assert_array_equal(traj.times, times)
+    err = max_error(traj, truth)
+    # RK4 measured 1.9e-8 (bound 5x; the notes' 2.0e-7 is the stale post-step readout,
+    # which this bound rejects); Euler = implicitfast: notes 6.52e-3, measured 6.63e-3, +-15 %.
+    assert low <= err < high
+    energy = model.energy(traj.positions, traj.velocities)
+    drift = np.abs(energy - energy[0]).max() / abs(energy[0])
+    # RK4 measured 1.1e-9 (bound 9x; notes 1.4e-7 with the stale readout); Euler 0.62 %.
+    assert drift < (1e-8 if integrator == "rk4" else 1e-2)
+
+
+def test_without_damping_euler_and_implicitfast_are_the_same_method():
+    model = SPINNING_CHAIN
+    euler = ENGINE.simulate(model, 1 / 240, 120, integrator="euler")
+    implicit = ENGINE.simulate(model, 1 / 240, 120, integrator="implicitfast")
+    rk4 = ENGINE.simulate(model, 1 / 240, 120, integrator="rk4")
+    # No velocity-dependent force: the implicit correction vanishes (round-off only).
+    np.testing.assert_allclose(implicit.positions, euler.positions, rtol=0, atol=1e-12)
+    # ...while the integrator setting does reach MuJoCo: RK4 differs at first order in dt.
+    assert np.abs(rk4.positions - euler.positions).max() > 1e-4
+
+
+@pytest.mark.parametrize("substeps", [1, 4], ids=["substeps-1", "substeps-4"])
+def test_timestep_is_dt_over_substeps_not_the_mjcf_default(substeps):
+    dt = 1 / 240
+    setup = ENGINE.setup(pendulum(60.0), dt, defaults(substeps=substeps))
+    assert setup.mjmodel.opt.timestep == dt / substeps
+    assert setup.mjmodel.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    bare = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    # MuJoCo's own defaults, which the adapter must not fall back to.
+    assert bare.opt.timestep == 0.002
+    assert bare.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    traj = ENGINE.simulate(pendulum(60.0), dt, 24, substeps=substeps)
+    assert traj.settings["timestep"] == dt / substeps
+    assert setup.mjdata.time == 0.0
+
+
+def test_substeps_are_first_order_for_euler(sixty_truth):
+    _, truth = sixty_truth
+    err = [
+        max_error(
+            ENGINE.simulate(pendulum(60.0), 1 / 240, 2400, integrator="euler", substeps=s), truth
+        )
+        for s in (1, 4)
+    ]
+    # First order: 4 substeps cut the error 4x (measured 6.63e-3 -> 1.64e-3); +-25 %.
+    assert 3.0 < err[0] / err[1] < 5.0
+
+
+def test_readout_is_the_state_after_the_step():
+    """After mj_step, xipos and cvel still describe the state before the integration."""
+    a, h = np.radians(60.0), 1 / 240
+    traj = ENGINE.simulate(pendulum(60.0), h, 1, integrator="euler")
+    # Semi-implicit Euler from rest: w1 = -h g sin(a), q1 = a + h w1 (closed form).
+    w1 = -h * G * np.sin(a)
+    q1 = a + h * w1
+    np.testing.assert_allclose(traj.positions[1, 1], [np.sin(q1), -np.cos(q1)], atol=1e-14)
+    np.testing.assert_allclose(
+        traj.velocities[1, 1], w1 * np.array([np.cos(q1), np.sin(q1)]), atol=1e-14
+    )
+    # The stale readout (no refresh after mj_step) would still show the start pose.
+    setup = ENGINE.setup(pendulum(60.0), h, defaults(integrator="euler"))
+    mujoco.mj_step(setup.mjmodel, setup.mjdata)
+    stale = setup.mjdata.xipos[1, ::2]
+    assert np.abs(stale - traj.positions[0, 1]).max() < 1e-14
+    assert np.abs(stale - traj.positions[1, 1]).max() > 1e-4
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"], ids=["euler", "rk4"])
+def test_recorded_mujoco_energy_is_current(integrator):
+    model = SPINNING_CHAIN
+    traj = ENGINE.simulate(model, 1 / 240, 48, integrator=integrator, energy=True, inertia=1e-12)
+    mine = model.energy(traj.positions, traj.velocities)
+    # MuJoCo adds only the bobs' 1e-12 kg m^2 spin energy (measured 2.3e-11 J); 40x.
+    np.testing.assert_allclose(traj.info["energy"], mine, rtol=0, atol=1e-9)
+    # data.energy read straight after mj_step lags: it is the energy before the step.
+    setup = ENGINE.setup(model, 1 / 240, defaults(integrator=integrator, inertia=1e-12))
+    mujoco.mj_step(setup.mjmodel, setup.mjdata)
+    lagged = setup.mjdata.energy.sum()
+    # Measured lag 2.3e-4 J (Euler: the energy before the step) / 2.1e-8 J (RK4: its last
+    # stage); thresholds 2x and 5x below, both far above the current value's 2.3e-11 J.
+    assert abs(lagged - mine[1]) > (1e-4 if integrator == "euler" else 4e-9)
+
+
+@pytest.fixture
+def horizontal_100():
+    return verlet.chain(np.full(100, np.pi / 2), 0.01, 0.01, name="chain100-horizontal")
+
+
+def test_blow_up_ends_the_run_without_a_silent_reset(horizontal_100, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    model = horizontal_100
+    traj = ENGINE.simulate(model, 1 / 240, 240)
+    # ENGINE_NOTES table C: MuJoCo RK4 fails at about 0.4 s (measured 0.408 s).
+    assert traj.blew_up_at is not None and 0.3 < traj.blew_up_at < 0.5
+    assert traj.times[-1] < traj.blew_up_at
+    assert np.isfinite(traj.positions).all() and np.isfinite(traj.velocities).all()
+    assert "BADQACC" in "".join(traj.info["warning_counts"])
+    assert any("QACC" in text for text in traj.info["warnings"])
+    # Rigid links to round-off until the end: the kept samples are good ones.
+    assert model.strain(traj.positions).max() < 1e-9
+    # The hanging pose qpos0 (every bob straight below the pivot) never appears.
+    assert np.abs(traj.positions[:, 1:, 0]).max(axis=1).min() > 0.05
+    # MuJoCo's clock ran on through the failing step: it was not reset to 0.
+    assert traj.info["mujoco_time"] == pytest.approx(traj.blew_up_at + 1 / 240, abs=1e-12)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert mujoco.get_mju_user_warning() is None  # the default handler is back
+
+
+def test_mujoco_defaults_would_reset_silently(horizontal_100, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    layout = layout_of(tree_of(horizontal_100))
+    xml = build_mjcf(horizontal_100, layout, timestep=1 / 240, integrator="rk4", inertia=1e-9)
+    m = mujoco.MjModel.from_xml_string(xml)  # autoreset left on, the default
+    d = mujoco.MjData(m)
+    d.qpos[0] = np.pi / 2
+    mujoco.mj_forward(m, d)
+    for _ in range(240):
+        mujoco.mj_step(m, d)
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            break
+    assert d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 1
+    # Reset to the hanging pose and the clock restarted: nothing else tells the caller.
+    assert np.abs(d.qpos).max() == 0.0 and d.time < 0.01
+    assert (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_record_every_keeps_every_kth_sample():
+    full = ENGINE.simulate(SPINNING_CHAIN, 1 / 240, 60)
+    sparse = ENGINE.simulate(SPINNING_CHAIN, 1 / 240, 60, record_every=7)
+    np.testing.assert_allclose(sparse.times, np.arange(9) * 7 / 240, rtol=0, atol=1e-15)
+    # Readout only refreshes derived quantities: the same states, bit for bit.
+    np.testing.assert_array_equal(sparse.positions, full.positions[::7])
+
+
+def test_branched_tree_conserves_energy():
+    model = branched()
+    traj = ENGINE.simulate(model, 1 / 480, 960)
+    energy = model.energy(traj.positions, traj.velocities)
+    # A conservative system under RK4 (O(dt^4)); measured 2.8e-7 J of 3 J, bound 7x.
+    assert np.abs(energy - energy[0]).max() < 2e-6
+    assert model.strain(traj.positions).max() < 1e-12  # reduced coordinates: rigid links
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        verlet.chain([0.5], 1.0, 1.0, drag=0.5, name="pendulum"),
+        verlet.chain([1.0, 0.2, -0.5], [0.4, 0.3, 0.3], [0.5, 0.3, 0.2], drag=0.8, name="chain3"),
+    ],
+    ids=["pendulum", "chain3"],
+)
+def test_drag_and_wind_match_the_ode(model):
+    wind = (0.6, 0.2)
+    model = verlet.Model(
+        positions=model.positions,
+        velocities=model.velocities,
+        masses=model.masses,
+        i=model.i,
+        j=model.j,
+        wind=wind,
+        drag=model.drag,
+    )
+    traj = ENGINE.simulate(model, 1 / 240, 1200)
+    err = max_error(traj, chain_truth(model, traj.times, wind))
+    # Drag is re-evaluated at every RK4 stage, so RK4 keeps its order: measured 1.4e-9
+    # (pendulum) and 8.9e-8 (chain3), bound 11x the worst; a drag force held over each
+    # step errs 1.0e-3 / 2.2e-3 here.
+    assert err < 1e-6
+    assert "every force evaluation" in traj.settings["drag"]
+    assert "xfrc_applied" in traj.settings["wind"]
+    assert mujoco.get_mjcb_passive() is None  # the hook is removed after the run
+
+
+def test_settings_record_engine_version_and_mappings():
+    traj = ENGINE.simulate(pendulum(10.0), 1 / 240, 2, integrator="euler", substeps=2)
+    s = traj.settings
+    assert (s["engine"], s["version"]) == ("mujoco", mujoco.__version__)
+    assert (s["integrator"], s["substeps"], s["record_every"]) == ("euler", 2, 1)
+    assert s["inertia"] == 1e-9 and s["timestep"] == 1 / 480
+    assert s["drag"].startswith("none") and s["wind"].startswith("none")
+
+
+def test_unknown_setting_lists_the_valid_ones():
+    valid = "valid settings: energy, inertia, integrator, record_every, substeps"
+    with pytest.raises(SettingError, match=rf"unknown setting 'iteration'; {valid}$"):
+        ENGINE.simulate(pendulum(10.0), 1 / 240, 1, iteration=3)
+
+
+def test_bogus_integrator_is_rejected():
+    with pytest.raises(SettingError, match="integrator: 'bogus' is not one of euler, rk4"):
+        ENGINE.simulate(pendulum(10.0), 1 / 240, 1, integrator="bogus")
+
+
+@pytest.mark.parametrize(
+    ("model", "reason"),
+    [
+        (verlet.grid(4, 3, 0.1, 0.1, pinned=[0, 3]), "exactly one pinned particle"),
+        (verlet.grid(3, 3, 0.1, 0.1, pinned=[0]), "needs a tree"),
+        (verlet.grid(2, 1, 0.1, 0.1, pinned=[0], plane="xz"), "planar models"),
+        (
+            verlet.Model(
+                positions=[[0, 0], [0, -1.2]], masses=[np.inf, 1], i=[0], j=[1], rest=[1.0]
+            ),
+            "initial lengths equal to rest",
+        ),
+        (
+            verlet.Model(
+                positions=[[0, 0], [0, -1]],
+                velocities=[[0, 0], [0, 0.5]],
+                masses=[np.inf, 1],
+                i=[0],
+                j=[1],
+            ),
+            "moves along its link",
+        ),
+    ],
+    ids=["cloth-two-pins", "cloth-one-pin", "3d-model", "stretched", "radial-velocity"],
+)
+def test_unsupported_models_say_why(model, reason):
+    assert reason in ENGINE.unsupported_reason(model)
+    assert not ENGINE.supports(model)
+    with pytest.raises(UnsupportedModel, match=reason):
+        ENGINE.simulate(model, 1 / 240, 1)
