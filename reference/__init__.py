@@ -1,5 +1,6 @@
 """Reference engines behind one protocol, and the exact truth, all built from a Model."""
 
+from reference.closed_forms import hanging_shape, normal_modes, pendulum_period
 from reference.engine import (
     Engine,
     EngineBase,
@@ -22,5 +23,8 @@ __all__ = [
     "UnsupportedModel",
     "engine_names",
     "get_engine",
+    "hanging_shape",
+    "normal_modes",
+    "pendulum_period",
     "validate_settings",
 ]

@@ -1,0 +1,161 @@
+"""The exact truth: a planar pendulum chain integrated in generalized coordinates.
+
+The model's serial chain hanging from one pinned particle is rewritten in the absolute
+link angles (``reference.npendulum``) and integrated with scipy's DOP853 at tight
+tolerances; gravity, wind and drag enter exactly. With ``link_inertia`` > 0 every bob
+is a rigid body of that inertia about its centre carried by its link: the system a
+maximal-coordinate rope of sphere bobs (pybullet-p2p) actually simulates.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import scipy
+
+from reference import npendulum, truth_cache
+from reference.engine import RECORD_EVERY, EngineBase, Setting
+from reference.topology import Tree, tree_of
+from verlet import Model, Trajectory
+
+# A state the rigid links cannot hold (stretched links, radial velocities) is refused
+# beyond this relative error: the engine must reproduce the model's t = 0 state.
+STATE_TOLERANCE = 1e-12
+
+
+def _tree(model: Model) -> Tree | str:
+    if model.dim != 2:
+        return f"needs a planar model (d = 2), the model has d = {model.dim}"
+    if model.gravity[0] != 0.0:
+        return f"needs gravity along -y (gravity[0] == 0), the model has {model.gravity.tolist()}"
+    tree = tree_of(model)
+    if isinstance(tree, str):
+        return tree
+    if not tree.is_serial:
+        return "needs a serial chain, the model's links branch"
+    return tree
+
+
+class ExactEngine(EngineBase):
+    name = "exact"
+    version = scipy.__version__
+    settings_spec = {
+        "rtol": Setting("rtol", "float", 1e-12, "DOP853 relative tolerance", low=2.3e-14, high=0.1),
+        "atol": Setting("atol", "float", 1e-12, "DOP853 absolute tolerance", low=1e-16, high=0.1),
+        "link_inertia": Setting(
+            "link_inertia",
+            "float",
+            0.0,
+            "inertia of each bob about its centre, carried by its link (0 = point masses)",
+            low=0.0,
+            unit="kg m^2",
+        ),
+        "cache": Setting("cache", "bool", True, "serve and store solutions in the truth cache"),
+        "record_every": RECORD_EVERY,
+    }
+
+    def unsupported_reason(self, model: Model) -> str | None:
+        tree = _tree(model)
+        if isinstance(tree, str):
+            return tree
+        system = npendulum.chain_system(model, tree)
+        _, _, length_error, radial_error = npendulum.angles_from_state(system, model, tree)
+        if length_error > STATE_TOLERANCE:
+            return f"needs initial positions at the rest lengths, off by {length_error:.3g}"
+        if radial_error > STATE_TOLERANCE:
+            return f"needs initial velocities along the links' normals, radial {radial_error:.3g}"
+        return None
+
+    def _simulate(
+        self, model: Model, dt: float, steps: int, settings: dict[str, Any]
+    ) -> Trajectory:
+        tree = _tree(model)
+        assert not isinstance(tree, str)
+        inertia = settings["link_inertia"]
+        every = settings["record_every"]
+        system = npendulum.chain_system(model, tree, inertia)
+        params = {
+            "dt": dt,
+            "steps": steps,
+            "record_every": every,
+            "rtol": settings["rtol"],
+            "atol": settings["atol"],
+            "link_inertia": inertia,
+            "equations": npendulum.EQUATIONS_VERSION,
+        }
+        key = truth_cache.truth_key(model, params)
+        data = truth_cache.load(key) if settings["cache"] else None
+        cached = data is not None
+        if data is None:
+            data = self._solve(model, tree, system, dt, steps, settings)
+            if settings["cache"]:
+                truth_cache.store(key, data)
+        failed = float(data["failed_at"])
+        energy = data["energy"]
+        e_range = float(energy[0] - data["energy_min"]) if energy.size else 0.0
+        drift = float(np.max(np.abs(energy - energy[0]))) if energy.size else 0.0
+        used = {
+            "engine": self.name,
+            "version": self.version,
+            "truth": "dop853-rigid-link" if inertia > 0 else "dop853-point-mass",
+            "integrator": "DOP853",
+            "dt": dt,
+            "steps": steps,
+            **settings,
+            "cached": cached,
+            "gravity_mapping": "exact: generalized force of m g on every bob",
+            "wind_mapping": "exact: constant force on every bob",
+            "drag_mapping": "exact: generalized force -drag * M(theta) @ omega (translation)",
+            "damping_mapping": "none: the exact chain has no numerical damping",
+        }
+        return Trajectory(
+            times=data["times"],
+            positions=data["positions"],
+            velocities=data["velocities"],
+            wall_seconds=float(data["wall_seconds"]),
+            settings=used,
+            blew_up_at=None if np.isnan(failed) else failed,
+            info={
+                "energy": energy,
+                "energy_range": e_range,
+                "energy_drift": drift / e_range if e_range > 0 else float("nan"),
+                "theta": data["theta"],
+                "omega": data["omega"],
+                "nfev": int(data["nfev"]),
+                "message": str(data["message"]),
+                "cache_key": key,
+            },
+        )
+
+    @staticmethod
+    def _solve(
+        model: Model,
+        tree: Tree,
+        system: npendulum.ChainSystem,
+        dt: float,
+        steps: int,
+        settings: dict[str, Any],
+    ) -> dict[str, np.ndarray]:
+        every = settings["record_every"]
+        times = np.arange(steps // every + 1) * (dt * every)
+        theta0, omega0, _, _ = npendulum.angles_from_state(system, model, tree)
+        npendulum.warm_up()
+        t0 = time.perf_counter()
+        sol = npendulum.integrate(system, theta0, omega0, times, settings["rtol"], settings["atol"])
+        pos, vel = npendulum.cartesian(system, sol.theta, sol.omega, model.particle_count)
+        wall = time.perf_counter() - t0
+        return {
+            "times": times[: sol.theta.shape[0]],
+            "positions": pos,
+            "velocities": vel,
+            "theta": sol.theta,
+            "omega": sol.omega,
+            "energy": npendulum.energy(system, sol.theta, sol.omega),
+            "energy_min": np.float64(npendulum.potential_minimum(system)),
+            "wall_seconds": np.float64(wall),
+            "failed_at": np.float64(np.nan if sol.failed_at is None else sol.failed_at),
+            "nfev": np.int64(sol.nfev),
+            "message": np.array(sol.message),
+        }

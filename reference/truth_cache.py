@@ -1,0 +1,92 @@
+"""An on-disk cache of exact solutions, keyed by everything that determines them.
+
+A cached truth is one ``.npz`` file named by the sha256 of the model's arrays, the
+sampling (dt, steps, record_every), the solver tolerances, the engine's own parameters
+and a version constant of the equations. The folder is ``$VERLET_BENCH_CACHE`` or
+``~/.cache/verlet-bench/truth``. Files are written to a temporary name and renamed, so
+a reader never sees half a file; an unreadable file counts as a miss.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import zipfile
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from verlet import Model
+
+CACHE_ENV = "VERLET_BENCH_CACHE"
+
+
+def cache_dir() -> Path:
+    """The cache folder (not created here)."""
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env).expanduser()
+    return Path.home() / ".cache" / "verlet-bench" / "truth"
+
+
+def _model_arrays(model: Model) -> dict[str, np.ndarray]:
+    return {
+        "positions": model.positions,
+        "velocities": model.velocities,
+        "masses": model.masses,
+        "i": model.i,
+        "j": model.j,
+        "rest": model.rest,
+        "compliance": model.compliance,
+        "gravity": model.gravity,
+        "wind": model.wind,
+        "drag": np.array([model.drag]),
+    }
+
+
+def truth_key(model: Model, params: Mapping[str, float | int | str | bool]) -> str:
+    """sha256 hex digest of the model's arrays and ``params`` (e.g. dt, steps, rtol)."""
+    h = hashlib.sha256()
+    for name, arr in _model_arrays(model).items():
+        a = np.ascontiguousarray(arr)
+        h.update(f"{name}:{a.dtype.str}:{a.shape};".encode())
+        h.update(a.tobytes())
+    for name in sorted(params):
+        value = params[name]
+        text = float(value).hex() if isinstance(value, float) else repr(value)
+        h.update(f"{name}={text};".encode())
+    return h.hexdigest()
+
+
+def cache_path(key: str) -> Path:
+    return cache_dir() / f"{key}.npz"
+
+
+def load(key: str) -> dict[str, np.ndarray] | None:
+    """The arrays stored under ``key``, or None when absent or unreadable."""
+    path = cache_path(key)
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {name: data[name] for name in data.files}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return None
+
+
+def store(key: str, arrays: Mapping[str, np.ndarray]) -> Path:
+    """Write ``arrays`` under ``key`` atomically (temporary file, then rename)."""
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = cache_path(key)
+    fd, tmp = tempfile.mkstemp(prefix=f".{key[:16]}-", suffix=".npz.tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
