@@ -1,0 +1,191 @@
+"""What the two pybullet adapters share: a private physics client, the plane mapping, the
+world reset and the stepping loop.
+
+pybullet is 3-D with gravity along -z. A planar model's (x, y) goes into pybullet's
+(x, z) plane (y = 0), and every readout maps back, so trajectories are in the model's axes.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet
+from pybullet_utils import bullet_client
+
+from verlet import Model, Trajectory
+
+VERSION = importlib.metadata.version("pybullet")
+
+# Substeps are k calls of stepSimulation with fixedTimeStep = dt / k and numSubSteps = 0.
+# pybullet's own numSubSteps = k runs Bullet's fixed-step accumulator, which drops a substep
+# when k * (dt / k) rounds below dt (dt = 0.1, k = 11 does 10 on some steps); numSubSteps = 0
+# and 1 both mean one plain step of fixedTimeStep (bit-identical).
+SUBSTEPPING = "k stepSimulation calls of fixedTimeStep = dt / k (numSubSteps = 0)"
+
+
+def to_engine(xy: np.ndarray) -> np.ndarray:
+    """Planar model vectors (..., 2) -> pybullet vectors (..., 3) in the x-z plane."""
+    xy = np.asarray(xy, dtype=float)
+    out = np.zeros((*xy.shape[:-1], 3))
+    out[..., 0] = xy[..., 0]
+    out[..., 2] = xy[..., 1]
+    return out
+
+
+def from_engine(xyz: np.ndarray) -> np.ndarray:
+    """pybullet vectors (..., 3) -> planar model vectors (..., 2): (x, z) -> (x, y)."""
+    return np.asarray(xyz, dtype=float)[..., ::2]
+
+
+def planar_reason(model: Model) -> str | None:
+    """Why a model is not planar, or None."""
+    if model.dim != 2:
+        return f"needs a planar model (d = 2), got d = {model.dim}"
+    return None
+
+
+def link_kinematics(model: Model, parent: np.ndarray, child: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Absolute angle and angular velocity of planar links at t = 0.
+
+    parent, child: shape (links,) particle indices. Returns theta (links,) [rad] from
+    straight down, positive toward +x, and omega (links,) [rad/s] = (r x v_rel) / |r|^2.
+    """
+    r = model.positions[child] - model.positions[parent]
+    v = model.velocities[child] - np.where(
+        model.pinned[parent][:, None], 0.0, model.velocities[parent]
+    )
+    theta = np.arctan2(r[:, 0], -r[:, 1])
+    omega = (r[:, 0] * v[:, 1] - r[:, 1] * v[:, 0]) / np.einsum("kd,kd->k", r, r)
+    return theta, omega
+
+
+class Client:
+    """A private pybullet physics server (DIRECT mode), created on first use.
+
+    Every engine instance owns one, so engines never share or disturb each other's
+    world. ``reset`` clears the world and sets every parameter again, because
+    resetSimulation keeps fixedTimeStep and numSubSteps but resets gravity and the
+    solver iterations.
+    """
+
+    def __init__(self) -> None:
+        self._client: bullet_client.BulletClient | None = None
+
+    @property
+    def api(self) -> bullet_client.BulletClient:
+        """The pybullet module bound to this client's server."""
+        if self._client is None:
+            self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        return self._client
+
+    def reset(self, h: float, iterations: int, gravity: np.ndarray, erp: float | None = None):
+        """Empty the world; set fixedTimeStep h [s], numSubSteps 0, numSolverIterations,
+        gravity (3,) [m/s^2] and, if given, the global erp. Returns the client."""
+        c = self.api
+        c.resetSimulation()
+        params: dict[str, float | int] = {
+            "fixedTimeStep": h,
+            "numSubSteps": 0,
+            "numSolverIterations": iterations,
+        }
+        if erp is not None:
+            params["erp"] = erp
+        c.setPhysicsEngineParameter(**params)
+        c.setGravity(*map(float, gravity))
+        return c
+
+
+@dataclass(frozen=True)
+class Run:
+    """Samples of a stepped run in the model's axes.
+
+    times (k,) [s], positions and velocities (k, n, d), wall_seconds of the loop alone,
+    blew_up_at [s] or None.
+    """
+
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    wall_seconds: float
+    blew_up_at: float | None
+
+
+def step_loop(
+    client,
+    model: Model,
+    moving: np.ndarray,
+    read: Callable[[], tuple[np.ndarray, np.ndarray]],
+    dt: float,
+    steps: int,
+    substeps: int,
+    record_every: int,
+    push: Callable[[np.ndarray], None] | None = None,
+) -> Run:
+    """Step the client's world and record the state.
+
+    moving: shape (k,) indices of the model particles that ``read`` returns, in its
+    order; the others keep their t = 0 position and zero velocity. read() gives the
+    engine-axes positions and velocities, each (k, 3). push(positions) applies this
+    step's external forces before each substep (pybullet clears them after every
+    stepSimulation). The state is read after every step; the first non-finite one ends
+    the run and sets blew_up_at.
+    """
+    n, d = model.positions.shape
+    k = steps // record_every + 1
+    pos = np.empty((k, n, d))
+    vel = np.empty((k, n, d))
+    pos[:] = model.positions
+    vel[:] = 0.0
+    p3, v3 = read()
+    pos[0, moving] = from_engine(p3)
+    vel[0, moving] = from_engine(v3)
+    written, blown = 1, None
+    step = client.stepSimulation
+    t0 = time.perf_counter()
+    for s in range(1, steps + 1):
+        for _ in range(substeps):
+            if push is not None:
+                push(p3)
+            step()
+            if push is not None and substeps > 1:
+                p3, v3 = read()
+        if push is None or substeps == 1:
+            p3, v3 = read()
+        if not (np.isfinite(p3).all() and np.isfinite(v3).all()):
+            blown = s * dt
+            break
+        if s % record_every == 0:
+            pos[written, moving] = from_engine(p3)
+            vel[written, moving] = from_engine(v3)
+            written += 1
+    wall = time.perf_counter() - t0
+    return Run(
+        times=np.arange(written) * dt * record_every,
+        positions=pos[:written],
+        velocities=vel[:written],
+        wall_seconds=wall,
+        blew_up_at=blown,
+    )
+
+
+def trajectory(model: Model, run: Run, settings: dict, info: dict) -> Trajectory:
+    """The Trajectory of a Run. info gains the largest t = 0 differences from the model
+    [m, m/s] (nonzero when the model's state is not one of rigid links)."""
+    info = {
+        **info,
+        "initial_position_error": float(np.abs(run.positions[0] - model.positions).max()),
+        "initial_velocity_error": float(np.abs(run.velocities[0] - model.velocities).max()),
+    }
+    return Trajectory(
+        times=run.times,
+        positions=run.positions,
+        velocities=run.velocities,
+        wall_seconds=run.wall_seconds,
+        settings=settings,
+        blew_up_at=run.blew_up_at,
+        info=info,
+    )
