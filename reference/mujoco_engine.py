@@ -25,11 +25,12 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
+from xml.sax.saxutils import quoteattr
 
 import mujoco
 import numpy as np
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting, UnsupportedModel
 from reference.topology import Tree, tree_of
 from verlet import Model, Trajectory
 
@@ -118,7 +119,7 @@ def build_mjcf(
         )
 
     return (
-        f'<mujoco model="{model.name}">'
+        f"<mujoco model={quoteattr(model.name)}>"
         '<compiler angle="radian" inertiafromgeom="false"/>'
         f'<option timestep="{_num(timestep)}" gravity="{_num(g[0])} 0 {_num(g[1])}" '
         f'integrator="{INTEGRATORS[integrator][0]}">'
@@ -200,11 +201,18 @@ def _external_forces(model: Model, setup: Setup) -> Callable[[Any, Any], None] |
     data.xfrc_applied[1:, :3] = wind
     if model.drag == 0:
         return None
-    rate_mass = model.drag * model.masses[layout.particles][:, None]
+    rate_mass = model.drag * model.masses[layout.particles]
+    root = np.asarray(setup.mjmodel.body_rootid)[1:]
+    wind_x, wind_z = wind[0], wind[2]
 
-    def hook(m: Any, d: Any) -> None:
-        v = _com_velocity(d.xipos[None], d.cvel[None], d.subtree_com[None], m.body_rootid)
-        d.xfrc_applied[1:, :3] = wind - rate_mass * v[0]
+    def hook(_m: Any, d: Any) -> None:
+        # Planar hinges about y: w = (0, w_y, 0) exactly, so v = lin + w x r in (x, z) is
+        # (lin_x + w_y r_z, lin_z - w_y r_x) (the lean form of _com_velocity).
+        cvel = d.cvel[1:]
+        r = d.xipos[1:] - d.subtree_com[root]
+        force = d.xfrc_applied
+        force[1:, 0] = wind_x - rate_mass * (cvel[:, 3] + cvel[:, 1] * r[:, 2])
+        force[1:, 2] = wind_z - rate_mass * (cvel[:, 5] - cvel[:, 1] * r[:, 0])
 
     return hook
 
@@ -277,7 +285,8 @@ class MujocoEngine(EngineBase):
     def setup(self, model: Model, dt: float, settings: dict[str, Any]) -> Setup:
         """Compile the world for validated ``settings`` and set the t = 0 state."""
         tree = tree_of(model)
-        assert not isinstance(tree, str), tree
+        if isinstance(tree, str):
+            raise UnsupportedModel(f"{self.name}: {tree}")
         layout = layout_of(tree)
         timestep = dt / settings["substeps"]
         xml = build_mjcf(
@@ -343,22 +352,20 @@ class MujocoEngine(EngineBase):
             positions, velocities = self._to_model_axes(model, layout, xi, cv, sc, recorded, m)
             wall = time.perf_counter() - t0
 
-        times = np.arange(recorded) * (every * dt)
-        blew_up_at: float | None = None
-        if failed_step is not None:
-            blew_up_at = failed_step * dt
+        # The first bad step: the one MuJoCo flagged (its start state had a bad qpos, qvel
+        # or qacc), or the first recorded non-finite sample; samples from it on are dropped.
+        sample_step = np.arange(recorded) * every
+        bad_step = failed_step
         finite = np.isfinite(positions).all(axis=(1, 2)) & np.isfinite(velocities).all(axis=(1, 2))
         if not finite.all():
-            first = int(np.argmin(finite))
-            blew_up_at = float(times[first]) if blew_up_at is None else blew_up_at
-            blew_up_at = min(blew_up_at, float(times[first]))
-        if blew_up_at is not None:
-            keep = times < blew_up_at
-            times, positions, velocities = times[keep], positions[keep], velocities[keep]
-            if energy is not None:
-                energy = energy[:recorded][keep]
-        elif energy is not None:
-            energy = energy[:recorded]
+            first = int(sample_step[np.argmin(finite)])
+            bad_step = first if bad_step is None else min(bad_step, first)
+        keep = slice(None) if bad_step is None else sample_step < bad_step
+        times = (np.arange(recorded) * dt * every)[keep]
+        positions, velocities = positions[keep], velocities[keep]
+        if energy is not None:
+            energy = energy[:recorded][keep]
+        blew_up_at = None if bad_step is None else bad_step * dt
 
         info: dict[str, Any] = {
             "warnings": messages,
@@ -393,8 +400,7 @@ class MujocoEngine(EngineBase):
         xi, cv, sc = xi[:recorded], cv[:recorded], sc[:recorded]
         n = model.particle_count
         positions = np.broadcast_to(model.positions, (recorded, n, 2)).copy()
-        velocities = np.zeros((recorded, n, 2))
-        velocities[:] = np.where(model.pinned[:, None], 0.0, model.velocities)
+        velocities = np.zeros((recorded, n, 2))  # the pinned root never moves
         positions[:, layout.particles] = xi[:, 1:, ::2]
         v = _com_velocity(xi, cv, sc, np.asarray(m.body_rootid))
         velocities[:, layout.particles] = v[:, :, ::2]
