@@ -237,12 +237,16 @@ def horizontal_100():
     return verlet.chain(np.full(100, np.pi / 2), 0.01, 0.01, name="chain100-horizontal")
 
 
-def test_blow_up_ends_the_run_without_a_silent_reset(horizontal_100, tmp_path, monkeypatch):
+@pytest.mark.parametrize("every", [1, 7], ids=["record-every-1", "record-every-7"])
+def test_blow_up_ends_the_run_without_a_silent_reset(horizontal_100, every, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     model = horizontal_100
-    traj = ENGINE.simulate(model, 1 / 240, 240)
+    traj = ENGINE.simulate(model, 1 / 240, 240, record_every=every)
     # ENGINE_NOTES table C: MuJoCo RK4 fails at about 0.4 s (measured 0.408 s).
     assert traj.blew_up_at is not None and 0.3 < traj.blew_up_at < 0.5
+    # Every recorded step before the flagged one is kept, none from it on.
+    bad_step = round(traj.blew_up_at * 240)
+    assert len(traj.times) == -(-bad_step // every)
     assert traj.times[-1] < traj.blew_up_at
     assert np.isfinite(traj.positions).all() and np.isfinite(traj.velocities).all()
     assert "BADQACC" in "".join(traj.info["warning_counts"])
@@ -292,33 +296,38 @@ def test_branched_tree_conserves_energy():
     assert model.strain(traj.positions).max() < 1e-12  # reduced coordinates: rigid links
 
 
-@pytest.mark.parametrize(
-    "model",
-    [
-        verlet.chain([0.5], 1.0, 1.0, drag=0.5, name="pendulum"),
-        verlet.chain([1.0, 0.2, -0.5], [0.4, 0.3, 0.3], [0.5, 0.3, 0.2], drag=0.8, name="chain3"),
-    ],
-    ids=["pendulum", "chain3"],
-)
-def test_drag_and_wind_match_the_ode(model):
-    wind = (0.6, 0.2)
-    model = verlet.Model(
-        positions=model.positions,
-        velocities=model.velocities,
-        masses=model.masses,
-        i=model.i,
-        j=model.j,
-        wind=wind,
-        drag=model.drag,
+def forced(links: int, wind: tuple[float, float], drag: float) -> verlet.Model:
+    """A 1- or 3-link chain released at rest, with constant wind [N] and drag [1/s]."""
+    base = (
+        verlet.chain([0.5], 1.0, 1.0)
+        if links == 1
+        else verlet.chain([1.0, 0.2, -0.5], [0.4, 0.3, 0.3], [0.5, 0.3, 0.2])
     )
-    traj = ENGINE.simulate(model, 1 / 240, 1200)
-    err = max_error(traj, chain_truth(model, traj.times, wind))
-    # Drag is re-evaluated at every RK4 stage, so RK4 keeps its order: measured 1.4e-9
-    # (pendulum) and 8.9e-8 (chain3), bound 11x the worst; a drag force held over each
-    # step errs 1.0e-3 / 2.2e-3 here.
-    assert err < 1e-6
-    assert "every force evaluation" in traj.settings["drag"]
-    assert "xfrc_applied" in traj.settings["wind"]
+    return verlet.Model(
+        positions=base.positions, masses=base.masses, i=base.i, j=base.j, wind=wind, drag=drag
+    )
+
+
+@pytest.mark.parametrize(
+    ("links", "wind", "drag"),
+    [(1, (0.6, 0.2), 0.5), (3, (0.6, 0.2), 0.8), (3, (0.6, 0.2), 0.0), (3, (0.0, 0.0), 0.8)],
+    ids=["pendulum-wind-drag", "chain3-wind-drag", "chain3-wind", "chain3-drag"],
+)
+def test_drag_and_wind_match_the_ode(links, wind, drag):
+    model = forced(links, wind, drag)
+    # inertia 1e-12: the bobs' spin (I / (m L^2) ~ 5e-8 at 1e-9) would floor the error.
+    errors = []
+    for substeps in (1, 2):
+        traj = ENGINE.simulate(model, 1 / 240, 1200, substeps=substeps, inertia=1e-12)
+        errors.append(max_error(traj, chain_truth(model, traj.times, wind)))
+    # Measured at dt = 1/240: 4.5e-10 (pendulum) .. 6.8e-7 (chain3, wind only); bound 3x.
+    # A drag force held over each step instead errs 1.0e-3 / 2.2e-3 here.
+    assert errors[0] < 2e-6
+    # Drag is re-evaluated at every RK4 stage, so RK4 keeps fourth order: halving the step
+    # cuts the error 16x (measured 15.3 .. 18.7).
+    assert 11 < errors[0] / errors[1] < 22
+    assert ("every force evaluation" in traj.settings["drag"]) == (drag > 0)
+    assert ("xfrc_applied" in traj.settings["wind"]) == any(wind)
     assert mujoco.get_mjcb_passive() is None  # the hook is removed after the run
 
 
