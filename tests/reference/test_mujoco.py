@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from scipy.special import ellipk
 
 import verlet
+from reference.closed_forms import pendulum_period
 from reference.engine import SettingError, UnsupportedModel, validate_settings
 from reference.mujoco_engine import INTEGRATORS, MujocoEngine, build_mjcf, layout_of
 from reference.registry import get_engine
@@ -125,7 +125,7 @@ def test_bob_is_the_centre_of_mass_not_the_joint_frame():
 @pytest.mark.parametrize("integrator", list(INTEGRATORS), ids=list(INTEGRATORS))
 def test_ten_degree_period_matches_the_closed_form(integrator):
     amplitude = np.radians(10.0)
-    exact = 4.0 * np.sqrt(1.0 / G) * ellipk(np.sin(amplitude / 2) ** 2)
+    exact = pendulum_period(1.0, G, amplitude)
     traj = ENGINE.simulate(pendulum(10.0), 1e-3, 8000, integrator=integrator)
     period = period_from_crossings(traj.times, traj.positions[:, 1, 0])
     # Measured 4.0e-7 (Euler = implicitfast) and 5e-10 (RK4); bound 25x the worst, far
