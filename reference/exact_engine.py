@@ -39,6 +39,18 @@ def _tree(model: Model) -> Tree | str:
 
 
 class ExactEngine(EngineBase):
+    """Exact truth of a planar serial chain hanging from one pinned particle.
+
+    Settings: rtol, atol (DOP853), link_inertia [kg m^2], cache, record_every. The
+    Trajectory's settings add ``truth`` (``dop853-point-mass`` or ``dop853-rigid-link``)
+    and ``cached``; on a cache hit ``wall_seconds`` is that of the original solve.
+    info: ``energy`` shape (k,) [J] (kinetic + potential of gravity and wind),
+    ``energy_range`` E(0) - V_min [J] (V_min: every link along its load, i.e. straight
+    down without wind), ``energy_drift`` max |E - E(0)| / energy_range, ``theta`` and
+    ``omega`` shape (k, links) [rad, rad/s] (absolute link angles from straight down),
+    ``nfev``, ``message`` (the solver's), ``cache_key``.
+    """
+
     name = "exact"
     version = scipy.__version__
     settings_spec = {
@@ -100,7 +112,7 @@ class ExactEngine(EngineBase):
             "engine": self.name,
             "version": self.version,
             "truth": "dop853-rigid-link" if inertia > 0 else "dop853-point-mass",
-            "integrator": "DOP853",
+            "integrator": "scipy.integrate.solve_ivp DOP853",
             "dt": dt,
             "steps": steps,
             **settings,
@@ -139,7 +151,7 @@ class ExactEngine(EngineBase):
         settings: dict[str, Any],
     ) -> dict[str, np.ndarray]:
         every = settings["record_every"]
-        times = np.arange(steps // every + 1) * (dt * every)
+        times = np.arange(steps // every + 1) * dt * every  # as verlet.simulate samples
         theta0, omega0, _, _ = npendulum.angles_from_state(system, model, tree)
         npendulum.warm_up()
         t0 = time.perf_counter()

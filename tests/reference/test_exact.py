@@ -182,6 +182,18 @@ def test_first_sample_reproduces_the_model_state(n):
 
 
 @pytest.mark.parametrize(
+    "steps, every", [(0, 1), (7, 3), (240, 5)], ids=["0steps", "7by3", "240by5"]
+)
+def test_samples_fall_on_the_solver_times(steps, every):
+    model = _moving_chain(3, seed=5)
+    traj = run(model, 0.01, steps, record_every=every)
+    ref = verlet.simulate(model, 0.01, steps, record_every=every)
+    # Bit-equal times let metrics pair samples of different engines without searching.
+    assert np.array_equal(traj.times, ref.times)
+    assert traj.positions.shape == ref.positions.shape == (steps // every + 1, 4, 2)
+
+
+@pytest.mark.parametrize(
     "inertia, amplitude_deg",
     [(0.01, 5.0), (0.1, 5.0), (0.1, 60.0)],
     ids=["I=0.01-5deg", "I=0.1-5deg", "I=0.1-60deg"],
