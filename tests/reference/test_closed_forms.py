@@ -144,8 +144,9 @@ def test_hanging_shape_is_where_a_damped_shake_rope_settles(case):
     shape = hanging_shape(model)
     # Link lengths hold to rounding: positions are sums of unit tension directions.
     assert np.max(model.strain(shape)) < 1e-13
-    # Shake's Gauss-Seidel on a rope between two pins needs up to ~2100 sweeps per step at
-    # tolerance 1e-13 (measured): the default cap of 1000 stops it at strains ~1e-8.
+    # Shake's Gauss-Seidel on a rope between two pins needs up to 2100 (uniform) and 2700
+    # (uneven) sweeps per step at tolerance 1e-13 (measured): the default cap of 1000
+    # stops it at strains ~1e-8 and positions ~5e-9 m off.
     traj = verlet.simulate(
         model, 1 / 240, 2400, method="shake", tolerance=1e-13, iterations=5000, record_every=240
     )
