@@ -102,10 +102,16 @@ def test_modes_reject_models_without_a_hanging_equilibrium():
 
 
 def v_rope(
-    lengths: np.ndarray, masses: np.ndarray, down: float, up: float, drag: float = 0.0
+    lengths: np.ndarray,
+    masses: np.ndarray,
+    down: float,
+    up: float,
+    drag: float = 0.0,
+    wind: tuple[float, float] = (0.0, 0.0),
 ) -> verlet.Model:
     """A rope pinned at both ends, laid out as a V: the first half of its links at the
-    angle ``down`` below horizontal, the rest ``up`` above it; masses of the free bobs."""
+    angle ``down`` below horizontal, the rest ``up`` above it; masses of the free bobs,
+    ``wind`` the constant force on each [N]."""
     n = lengths.size
     half = n // 2
     ang = np.where(np.arange(n) < half, -down, up)
@@ -118,13 +124,17 @@ def v_rope(
         j=np.arange(1, n + 1),
         rest=lengths,
         drag=drag,
+        wind=wind,
         name="rope",
     )
 
 
-def uniform_rope(links: int, span_fraction: float = 0.8, drag: float = 0.0) -> verlet.Model:
+def uniform_rope(
+    links: int, span_fraction: float = 0.8, drag: float = 0.0, wind: float = 0.0
+) -> verlet.Model:
     angle = np.arccos(span_fraction)
-    return v_rope(np.full(links, 1.0 / links), np.full(links - 1, 0.01), angle, angle, drag)
+    lengths, masses = np.full(links, 1.0 / links), np.full(links - 1, 0.01)
+    return v_rope(lengths, masses, angle, angle, drag, (wind, 0.0))
 
 
 def _uneven_rope(drag: float) -> verlet.Model:
@@ -134,6 +144,8 @@ def _uneven_rope(drag: float) -> verlet.Model:
 
 ROPES = {
     "uniform-21-span0.8": lambda drag: uniform_rope(20, 0.8, drag),
+    # 0.03 N sideways on 0.098 N of weight per bob: the rope leans by about 17 degrees.
+    "uniform-in-side-wind": lambda drag: uniform_rope(20, 0.8, drag, wind=0.03),
     "uneven-masses-lengths-pins": _uneven_rope,
 }
 
