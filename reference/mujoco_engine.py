@@ -42,6 +42,9 @@ INTEGRATORS: dict[str, tuple[str, int]] = {
 
 # Initial lengths and rates must agree with the rigid links to this relative tolerance.
 _CONSISTENCY = 1e-9
+# Deepest body nesting MuJoCo's XML parser accepts (measured: 497 nested bodies fail with
+# XML_ELEMENT_DEPTH_EXCEEDED).
+MAX_DEPTH = 496
 
 
 @dataclass(frozen=True)
@@ -98,25 +101,26 @@ def build_mjcf(
     root = model.positions[int(np.flatnonzero(model.pinned)[0])]
     g = model.gravity
     masses = model.masses[layout.particles]
-    nodes: list[list[int]] = [[] for _ in range(len(layout.particles) + 1)]
-    for b, parent in enumerate(layout.parent_body):
-        nodes[int(parent)].append(b + 1)
-
-    def body(b: int) -> str:
-        k = b - 1
-        parent = int(layout.parent_body[k])
+    inertial = " ".join([_num(inertia)] * 3)
+    parts: list[str] = []
+    open_bodies = [0]  # bodies come in depth-first order: close back up to the parent
+    for k, parent in enumerate(layout.parent_body):
+        while open_bodies[-1] != parent:
+            parts.append("</body>")
+            open_bodies.pop()
         pos = (
             f"{_num(root[0])} 0 {_num(root[1])}"
             if parent == 0
             else f"0 0 {_num(-layout.lengths[parent - 1])}"
         )
-        inner = "".join(body(c) for c in nodes[b])
-        return (
+        parts.append(
             f'<body name="link{k}" pos="{pos}">'
             f'<joint name="hinge{k}" type="hinge" axis="0 -1 0"/>'
             f'<inertial pos="0 0 {_num(-layout.lengths[k])}" mass="{_num(masses[k])}" '
-            f'diaginertia="{_num(inertia)} {_num(inertia)} {_num(inertia)}"/>{inner}</body>'
+            f'diaginertia="{inertial}"/>'
         )
+        open_bodies.append(k + 1)
+    parts.extend(["</body>"] * (len(open_bodies) - 1))
 
     return (
         f"<mujoco model={quoteattr(model.name)}>"
@@ -124,7 +128,7 @@ def build_mjcf(
         f'<option timestep="{_num(timestep)}" gravity="{_num(g[0])} 0 {_num(g[1])}" '
         f'integrator="{INTEGRATORS[integrator][0]}">'
         '<flag contact="disable" energy="enable"/></option>'
-        f"<worldbody>{''.join(body(c) for c in nodes[0])}</worldbody></mujoco>"
+        f"<worldbody>{''.join(parts)}</worldbody></mujoco>"
     )
 
 
@@ -240,6 +244,13 @@ class MujocoEngine(EngineBase):
             "integrator", "choice", "rk4", "MuJoCo integrator", tuple(INTEGRATORS)
         ),
         "substeps": SUBSTEPS,
+        "iterations": Setting(
+            "iterations",
+            "int",
+            100,
+            "constraint solver iterations (opt.iterations); no effect without contacts",
+            low=1,
+        ),
         "record_every": RECORD_EVERY,
         "inertia": Setting(
             "inertia", "float", 1e-9, "diagonal inertia of each bob", low=1e-12, unit="kg m^2"
@@ -256,6 +267,14 @@ class MujocoEngine(EngineBase):
         if isinstance(tree, str):
             return tree
         layout = layout_of(tree)
+        depth = np.zeros(len(layout.particles) + 1, dtype=np.int64)
+        for k, parent in enumerate(layout.parent_body):
+            depth[k + 1] = depth[parent] + 1
+        if depth.max() > MAX_DEPTH:
+            return (
+                f"the tree is {depth.max()} links deep; MuJoCo's MJCF parser nests at most "
+                f"{MAX_DEPTH} bodies"
+            )
         root = tree.root
         parents = np.array(
             [root if pb == 0 else layout.particles[pb - 1] for pb in layout.parent_body]
@@ -299,6 +318,7 @@ class MujocoEngine(EngineBase):
         mjmodel = mujoco.MjModel.from_xml_string(xml)
         mjmodel.opt.timestep = timestep
         mjmodel.opt.integrator = INTEGRATORS[settings["integrator"]][1]
+        mjmodel.opt.iterations = settings["iterations"]
         mjmodel.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         mjdata = mujoco.MjData(mjmodel)
         qpos, qvel = joint_state(model, layout)

@@ -10,7 +10,13 @@ from scipy.integrate import solve_ivp
 import verlet
 from reference.closed_forms import pendulum_period
 from reference.engine import SettingError, UnsupportedModel, validate_settings
-from reference.mujoco_engine import INTEGRATORS, MujocoEngine, build_mjcf, layout_of
+from reference.mujoco_engine import (
+    INTEGRATORS,
+    MAX_DEPTH,
+    MujocoEngine,
+    build_mjcf,
+    layout_of,
+)
 from reference.registry import get_engine
 from reference.topology import tree_of
 from tests.reference.helpers import pendulum, period_from_crossings
@@ -331,6 +337,14 @@ def test_drag_and_wind_match_the_ode(links, wind, drag):
     assert mujoco.get_mjcb_passive() is None  # the hook is removed after the run
 
 
+def test_iterations_have_no_effect_without_contacts():
+    few = ENGINE.simulate(SPINNING_CHAIN, 1 / 240, 120, iterations=1)
+    many = ENGINE.simulate(SPINNING_CHAIN, 1 / 240, 120, iterations=500)
+    # No contact or equality constraint: the constraint solver never runs (bit-identical).
+    np.testing.assert_array_equal(few.positions, many.positions)
+    assert (few.settings["iterations"], many.settings["iterations"]) == (1, 500)
+
+
 def test_settings_record_engine_version_and_mappings():
     traj = ENGINE.simulate(pendulum(10.0), 1 / 240, 2, integrator="euler", substeps=2)
     s = traj.settings
@@ -341,7 +355,7 @@ def test_settings_record_engine_version_and_mappings():
 
 
 def test_unknown_setting_lists_the_valid_ones():
-    valid = "valid settings: energy, inertia, integrator, record_every, substeps"
+    valid = "valid settings: energy, inertia, integrator, iterations, record_every, substeps"
     with pytest.raises(SettingError, match=rf"unknown setting 'iteration'; {valid}$"):
         ENGINE.simulate(pendulum(10.0), 1 / 240, 1, iteration=3)
 
@@ -373,11 +387,18 @@ def test_bogus_integrator_is_rejected():
             ),
             "moves along its link",
         ),
+        (verlet.chain(np.full(MAX_DEPTH + 1, 0.1), 0.01, 0.01), "links deep"),
     ],
-    ids=["cloth-two-pins", "cloth-one-pin", "3d-model", "stretched", "radial-velocity"],
+    ids=["cloth-two-pins", "cloth-one-pin", "3d-model", "stretched", "radial-velocity", "too-deep"],
 )
 def test_unsupported_models_say_why(model, reason):
     assert reason in ENGINE.unsupported_reason(model)
     assert not ENGINE.supports(model)
     with pytest.raises(UnsupportedModel, match=reason):
         ENGINE.simulate(model, 1 / 240, 1)
+
+
+def test_the_deepest_supported_chain_compiles():
+    model = verlet.chain(np.full(MAX_DEPTH, 0.1), 0.01, 0.01)
+    traj = ENGINE.simulate(model, 1 / 1000, 1)
+    np.testing.assert_allclose(traj.positions[0], model.positions, rtol=0, atol=1e-12)
