@@ -53,11 +53,13 @@ class Layout:
 
     particles: shape (links,), the particle carried by body b + 1 (MuJoCo's body order,
     depth-first as written in the MJCF). parent_body: shape (links,), the MuJoCo body id
-    of each link's parent body (0 = world). lengths: shape (links,) [m].
+    of each link's parent body (0 = world). parent_particle: shape (links,), the particle
+    each link hangs from. lengths: shape (links,) [m].
     """
 
     particles: np.ndarray
     parent_body: np.ndarray
+    parent_particle: np.ndarray
     lengths: np.ndarray
 
 
@@ -80,6 +82,7 @@ def layout_of(tree: Tree) -> Layout:
     return Layout(
         particles=tree.order[idx].copy(),
         parent_body=np.array(parents, dtype=np.int64),
+        parent_particle=tree.parent[idx].copy(),
         lengths=tree.lengths[idx].copy(),
     )
 
@@ -138,12 +141,8 @@ def joint_state(model: Model, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
     Absolute angle from straight down: theta = atan2(dx, -dy) of each link; q is theta
     minus the parent link's theta (0 for links on the root).
     """
-    parent_particle = np.empty_like(layout.particles)
-    root = int(np.flatnonzero(model.pinned)[0])
-    for k, pb in enumerate(layout.parent_body):
-        parent_particle[k] = root if pb == 0 else layout.particles[pb - 1]
-    d = model.positions[layout.particles] - model.positions[parent_particle]
-    v = model.velocities[layout.particles] - model.velocities[parent_particle]
+    d = model.positions[layout.particles] - model.positions[layout.parent_particle]
+    v = model.velocities[layout.particles] - model.velocities[layout.parent_particle]
     theta = np.arctan2(d[:, 0], -d[:, 1])
     omega = (d[:, 0] * v[:, 1] - d[:, 1] * v[:, 0]) / np.einsum("kd,kd->k", d, d)
     pb = layout.parent_body
@@ -275,10 +274,7 @@ class MujocoEngine(EngineBase):
                 f"the tree is {depth.max()} links deep; MuJoCo's MJCF parser nests at most "
                 f"{MAX_DEPTH} bodies"
             )
-        root = tree.root
-        parents = np.array(
-            [root if pb == 0 else layout.particles[pb - 1] for pb in layout.parent_body]
-        )
+        parents = layout.parent_particle
         d = model.positions[layout.particles] - model.positions[parents]
         length = np.linalg.norm(d, axis=1)
         bad = np.flatnonzero(np.abs(length - layout.lengths) > _CONSISTENCY * layout.lengths)
