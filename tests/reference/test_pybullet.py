@@ -10,9 +10,9 @@ import numpy as np
 import pybullet
 import pytest
 from scipy.integrate import solve_ivp
-from scipy.special import ellipk
 
 import verlet
+from reference.closed_forms import pendulum_period
 from reference.engine import SettingError, UnsupportedModel
 from reference.pybullet_engine import MAX_LINKS, PybulletEngine, build_multibody
 from reference.registry import get_engine
@@ -40,11 +40,6 @@ def exact_pendulum(amplitude: float, length: float, times: np.ndarray) -> np.nda
     )
     th = sol.y[0]
     return np.stack([length * np.sin(th), -length * np.cos(th)], axis=1)
-
-
-def period(length: float, amplitude: float) -> float:
-    """Closed-form period [s] of a pendulum of (equivalent) length [m]."""
-    return float(4 * np.sqrt(length / G) * ellipk(np.sin(amplitude / 2) ** 2))
 
 
 def swing_energy(model: verlet.Model, tr: verlet.Trajectory, amplitude: float) -> np.ndarray:
@@ -96,7 +91,7 @@ def test_small_swing_period(engine):
     tr = engine.simulate(pendulum(10), 1 / 1000, 10_000)
     measured = period_from_crossings(tr.times, tr.positions[:, 1, 0])
     # the task's bound; symplectic Euler's period error is ~(w dt)^2 / 24 = 4e-7 here
-    assert measured / period(1.0, a) == pytest.approx(1, abs=5e-3)
+    assert measured / pendulum_period(1.0, G, a) == pytest.approx(1, abs=5e-3)
 
 
 def test_energy_kept_without_damping_and_lost_with_default(engine):
@@ -152,7 +147,7 @@ def test_link_inertia_is_set(engine, inertia):
     assert info[2] == pytest.approx((inertia,) * 3, rel=1e-12)  # stored as given
     measured = period_from_crossings(tr.times, tr.positions[:, 1, 0])
     # a physical pendulum: equivalent length (m L^2 + I) / (m L); Euler's period error 4e-7
-    assert measured / period(1.0 + inertia, a) == pytest.approx(1, abs=1e-4)
+    assert measured / pendulum_period(1.0 + inertia, G, a) == pytest.approx(1, abs=1e-4)
 
 
 def test_shape_derived_link_inertia_is_wrong(engine):

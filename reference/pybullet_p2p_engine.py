@@ -1,0 +1,233 @@
+"""pybullet rigid spheres joined by point-to-point constraints (maximal coordinates).
+
+Each free particle is a sphere; its rod to its parent is a JOINT_POINT2POINT constraint
+from the sphere's body point P_parent - P_i to the parent's centre, so the rod is rigid
+in the sphere and the sphere turns with it. The system is therefore a chain of rigid
+links, each with its mass at the bob and a moment of inertia I about it; its truth is
+the rigid-link chain (the ``exact`` engine with ``link_inertia`` = I). A pinned root is
+a static mass-0 anchor body: maximal-coordinate bodies cannot be constrained to the
+world. ENGINE_NOTES 3b lists the defaults set here: mass and inertia in one
+changeDynamics call, maxForce 1e9, the global erp, solver iterations, sleeping off,
+collisions off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pybullet
+
+from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from reference.pybullet_common import (
+    SUBSTEPPING,
+    VERSION,
+    Client,
+    link_kinematics,
+    planar_reason,
+    step_loop,
+    to_engine,
+    trajectory,
+)
+from reference.topology import Tree, tree_of
+from verlet import Model, Trajectory
+
+MAX_FORCE = 1e9  # [N]; pybullet's default of 500 N lets a heavy bob fall through
+INERTIA_RATIO = 1e-2  # default sphere inertia, I = 1e-2 m l^2 (ENGINE_NOTES 3b, trap 3)
+
+
+@dataclass(frozen=True)
+class Spheres:
+    """A built p2p world. anchor: the static root body; bodies: shape (links,) sphere ids
+    in the order of ``moving`` (model particle indices); constraints: one per sphere;
+    inertia: shape (links,) [kg m^2]."""
+
+    anchor: int
+    bodies: list[int]
+    constraints: list[int]
+    moving: np.ndarray
+    inertia: np.ndarray
+
+
+def sphere_inertia(model: Model, tree: Tree, inertia: float) -> np.ndarray:
+    """Per-sphere moment of inertia [kg m^2], shape (links,): ``inertia`` if > 0, else
+    1e-2 m l^2 of each sphere's link."""
+    if inertia > 0:
+        return np.full(len(tree.order), inertia)
+    return INERTIA_RATIO * model.masses[tree.order] * tree.lengths**2
+
+
+def build_spheres(
+    c, model: Model, tree: Tree, *, inertia: np.ndarray, radius: float, linear_damping: float
+) -> Spheres:
+    """Create the anchor, the spheres and their constraints in client ``c`` with the
+    t = 0 state: linear velocities from the model, angular velocity of each sphere =
+    its link's (about -y), so the rods start rigid. linear_damping: Bullet's rigid-body
+    linearDamping d, which scales the velocity by (1 - d)^h every step of h [s]."""
+    pos = to_engine(model.positions)
+    anchor = c.createMultiBody(
+        baseMass=0,
+        baseCollisionShapeIndex=-1,
+        basePosition=pos[tree.root].tolist(),
+        useMaximalCoordinates=True,
+    )
+    shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=radius)
+    _, omega = link_kinematics(model, tree.parent, tree.order)
+    vel = to_engine(model.velocities)
+    body_of = {tree.root: anchor}
+    bodies, constraints = [], []
+    for k, (p, q) in enumerate(zip(tree.parent.tolist(), tree.order.tolist(), strict=True)):
+        m = float(model.masses[q])
+        b = c.createMultiBody(
+            baseMass=m,
+            baseCollisionShapeIndex=shape,
+            basePosition=pos[q].tolist(),
+            useMaximalCoordinates=True,
+        )
+        # mass must come with localInertiaDiagonal, or a stale mass (0 after a reset) is set
+        c.changeDynamics(
+            b,
+            -1,
+            mass=m,
+            localInertiaDiagonal=[float(inertia[k])] * 3,
+            linearDamping=linear_damping,
+            angularDamping=0.0,
+            activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING,
+        )
+        c.setCollisionFilterGroupMask(b, -1, 0, 0)
+        c.resetBaseVelocity(b, vel[q].tolist(), [0.0, -float(omega[k]), 0.0])
+        con = c.createConstraint(
+            b,
+            -1,
+            body_of[p],
+            -1,
+            pybullet.JOINT_POINT2POINT,
+            [0.0, 0.0, 0.0],
+            (pos[p] - pos[q]).tolist(),
+            [0.0, 0.0, 0.0],
+        )
+        c.changeConstraint(con, maxForce=MAX_FORCE)
+        body_of[q] = b
+        bodies.append(b)
+        constraints.append(con)
+    for b in bodies:
+        c.setCollisionFilterPair(anchor, b, -1, -1, 0)
+    return Spheres(anchor, bodies, constraints, tree.order, np.asarray(inertia, float))
+
+
+class PybulletP2PEngine(EngineBase):
+    """pybullet spheres + point-to-point rods: planar trees pinned at one particle."""
+
+    name = "pybullet-p2p"
+    version = VERSION
+    settings_spec = {
+        "substeps": SUBSTEPS,
+        "iterations": Setting("iterations", "int", 50, "numSolverIterations", low=1),
+        "erp": Setting(
+            "erp", "float", 0.8, "global error reduction (pybullet's default 0.2)", low=0, high=1
+        ),
+        "inertia": Setting(
+            "inertia",
+            "float",
+            0.0,
+            "sphere moment of inertia; 0 = 1e-2 m l^2 of each link",
+            low=0,
+            unit="kg m^2",
+        ),
+        "radius": Setting(
+            "radius",
+            "float",
+            0.01,
+            "sphere radius; collisions are off and inertia is set, yet Bullet's solve "
+            "shifts slightly with it (60-degree pendulum error 6.5e-3 at 0.01, 5.3e-3 at 0.5)",
+            low=1e-6,
+            unit="m",
+        ),
+        "record_every": RECORD_EVERY,
+    }
+
+    def __init__(self) -> None:
+        self.client = Client()
+        self.last: Spheres | None = None
+
+    def unsupported_reason(self, model: Model) -> str | None:
+        reason = planar_reason(model)
+        if reason is not None:
+            return reason
+        tree = tree_of(model)
+        if isinstance(tree, str):
+            if model.constraint_count >= model.particle_count:
+                return (
+                    f"{tree}; graphs with loops (cloth) cannot be built: two offset "
+                    "point-to-point rods on one sphere make it rigid"
+                )
+            return tree
+        return None
+
+    def _simulate(
+        self, model: Model, dt: float, steps: int, settings: dict[str, Any]
+    ) -> Trajectory:
+        tree = tree_of(model)
+        assert not isinstance(tree, str)
+        k = settings["substeps"]
+        c = self.client.reset(
+            dt / k, settings["iterations"], to_engine(model.gravity), erp=settings["erp"]
+        )
+        inertia = sphere_inertia(model, tree, settings["inertia"])
+        # Bullet scales a rigid body's velocity by (1 - d)^h each step: d = 1 - exp(-drag)
+        # is the model's linear drag exactly (exp(-drag h), as the Verlet solver applies it)
+        damping = -float(np.expm1(-model.drag))
+        world = build_spheres(
+            c, model, tree, inertia=inertia, radius=settings["radius"], linear_damping=damping
+        )
+        self.last = world
+        bodies = world.bodies
+        get_pos, get_vel = c.getBasePositionAndOrientation, c.getBaseVelocity
+
+        def read() -> tuple[np.ndarray, np.ndarray]:
+            return (
+                np.array([get_pos(b)[0] for b in bodies]),
+                np.array([get_vel(b)[0] for b in bodies]),
+            )
+
+        push = None
+        wind = to_engine(model.wind)
+        if np.any(wind != 0):
+            force = wind.tolist()
+            frame = pybullet.WORLD_FRAME
+
+            def push(p3: np.ndarray) -> None:
+                for b, at in zip(bodies, p3.tolist(), strict=True):
+                    c.applyExternalForce(b, -1, force, at, frame)
+
+        run = step_loop(c, model, world.moving, read, dt, steps, k, settings["record_every"], push)
+        uniform = bool(np.all(inertia == inertia[0]))
+        per_particle = np.zeros(model.particle_count)
+        per_particle[tree.order] = inertia
+        out = {
+            "engine": self.name,
+            "version": self.version,
+            "dt": dt,
+            "steps": steps,
+            **settings,
+            "inertia": float(inertia[0]) if uniform else per_particle.tolist(),
+            "substepping": SUBSTEPPING,
+            "fixedTimeStep": dt / k,
+            "numSubSteps": 0,
+            "numSolverIterations": settings["iterations"],
+            "maxForce": MAX_FORCE,
+            "damping": f"linearDamping = {damping!r} (from drag), angularDamping = 0",
+            "wind": (
+                "applyExternalForce at each sphere centre (WORLD_FRAME) every substep"
+                if push is not None
+                else "none"
+            ),
+            "drag": (
+                f"linearDamping = 1 - exp(-drag) = {damping!r}: v *= exp(-drag h) per step"
+                if model.drag > 0
+                else "none"
+            ),
+        }
+        info = {"spheres": len(bodies), "anchor": world.anchor}
+        return trajectory(model, run, out, info)

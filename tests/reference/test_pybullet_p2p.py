@@ -1,0 +1,304 @@
+"""pybullet p2p rope adapter: matched initial state, its truth is the rigid-link chain with
+sphere inertia, and every trap of ENGINE_NOTES 3b shown to matter and fixed."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import re
+
+import numpy as np
+import pybullet
+import pytest
+
+import verlet
+from reference.closed_forms import pendulum_period
+from reference.engine import SettingError, UnsupportedModel
+from reference.exact_engine import ExactEngine
+from reference.pybullet_p2p_engine import MAX_FORCE, PybulletP2PEngine
+from reference.registry import get_engine
+from tests.reference.helpers import pendulum, period_from_crossings
+
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def engine() -> PybulletP2PEngine:
+    return PybulletP2PEngine()
+
+
+def truth(model: verlet.Model, tr: verlet.Trajectory) -> verlet.Trajectory:
+    """The rigid-link chain with the sphere inertia the run recorded, at the run's samples."""
+    every = tr.settings["record_every"]
+    steps = (len(tr.times) - 1) * every
+    return ExactEngine().simulate(
+        model,
+        tr.settings["dt"],
+        steps,
+        link_inertia=tr.settings["inertia"],
+        record_every=every,
+        cache=False,
+    )
+
+
+def bob_error(tr: verlet.Trajectory, ref: verlet.Trajectory) -> float:
+    """Largest bob position error [m] over the run."""
+    return float(np.linalg.norm(tr.positions - ref.positions, axis=-1).max())
+
+
+def chain10(angle: float | None = None) -> verlet.Model:
+    rng = np.random.default_rng(7)
+    if angle is not None:
+        return verlet.chain([angle] * 10, 0.1, 0.1)
+    return verlet.chain(rng.uniform(-2, 2, 10), 0.1, 0.1, angular_velocities=rng.uniform(-3, 3, 10))
+
+
+MODELS = {
+    "pendulum": lambda: verlet.chain([0.7], 1.0, 1.0, angular_velocities=[1.5]),
+    "chain10": chain10,
+}
+
+
+@pytest.mark.parametrize("make", MODELS.values(), ids=MODELS.keys())
+def test_initial_state_is_the_model(engine, make):
+    model = make()
+    tr = engine.simulate(model, 1 / 240, 2)
+    # the t = 0 sample is the model mapped into (x, z) and back: only rounding differs
+    np.testing.assert_allclose(tr.positions[0], model.positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tr.velocities[0], model.velocities, rtol=0, atol=1e-12)
+
+
+def test_spheres_start_turning_with_their_rods(engine):
+    model = chain10()
+    engine.simulate(model, 1 / 240, 0)
+    c = engine.client.api
+    spin = np.array([c.getBaseVelocity(b)[1] for b in engine.last.bodies])
+    r = np.diff(model.positions, axis=0)
+    v = np.diff(model.velocities, axis=0)
+    omega = (r[:, 0] * v[:, 1] - r[:, 1] * v[:, 0]) / np.einsum("kd,kd->k", r, r)
+    # a rod fixed in its sphere: the sphere turns at the link's rate, about -y
+    np.testing.assert_allclose(spin, np.stack([0 * omega, -omega, 0 * omega], 1), atol=1e-12)
+
+
+@pytest.mark.parametrize("inertia", [0.0, 0.1], ids=["default-inertia", "inertia-0.1"])
+def test_small_swing_is_the_physical_pendulum(engine, inertia):
+    a = np.radians(10)
+    tr = engine.simulate(pendulum(10), 1 / 1000, 10_000, inertia=inertia)
+    used = tr.settings["inertia"]
+    assert used == pytest.approx(inertia or 1e-2, rel=1e-12)  # default 1e-2 m l^2
+    measured = period_from_crossings(tr.times, tr.positions[:, 1, 0])
+    # the task's bound, around the sphere's equivalent length (m l^2 + I) / (m l);
+    # measured 4e-7 off; I = 0.1 is 4.9 % away from the point mass, so this tells them apart
+    assert measured / pendulum_period(1.0 + used, G, a) == pytest.approx(1, abs=5e-3)
+
+
+def test_pendulum_follows_its_truth(engine):
+    model = pendulum(60)
+    tr = engine.simulate(model, 1 / 240, 2400)
+    ref = truth(model, tr)
+    # ENGINE_NOTES 5A: p2p at I = 1e-2 is 6.2e-3 off its NPendulum(c, I) truth; margin 2x
+    assert bob_error(tr, ref) < 1.2e-2
+    # and scored against point masses it is far worse (notes: 0.14)
+    point = ExactEngine().simulate(model, 1 / 240, 2400, cache=False)
+    assert bob_error(tr, point) > 5 * bob_error(tr, ref)
+
+
+def test_world_attachment_needs_an_anchor_body(engine):
+    model = pendulum(60)
+    tr = engine.simulate(model, 1 / 240, 240)
+    c = engine.client.api
+    b = engine.last.bodies[0]
+    # the trap: a maximal-coordinate body cannot be constrained to the world (-1)
+    with pytest.raises(pybullet.error):
+        c.createConstraint(
+            b, -1, -1, -1, pybullet.JOINT_POINT2POINT, [0, 0, 0], [0, 0, 1], [0, 0, 0]
+        )
+    info = c.getConstraintInfo(engine.last.constraints[0])
+    assert info[2] == engine.last.anchor  # the rod ends on the anchor body
+    assert c.getDynamicsInfo(engine.last.anchor, -1)[0] == 0.0  # static: mass 0
+    np.testing.assert_array_equal(tr.positions[:, 0], 0.0)  # the pinned root never moves
+
+
+def test_mass_is_kept_with_the_inertia(engine):
+    model = verlet.chain([0.3, 0.2, 0.1], [0.1, 0.2, 0.3], [0.5, 1.0, 2.0])
+    tr = engine.simulate(model, 1 / 240, 1)
+    c = engine.client.api
+    masses, inertias = [0.5, 1.0, 2.0], tr.settings["inertia"][1:]
+    for b, m, inertia in zip(engine.last.bodies, masses, inertias, strict=True):
+        info = c.getDynamicsInfo(b, -1)
+        assert info[0] == m and info[2] == pytest.approx((inertia,) * 3, rel=1e-12)
+    # the trap: inertia without mass in the call sets a stale mass (0 after a reset)
+    c.changeDynamics(engine.last.bodies[0], -1, localInertiaDiagonal=[1e-3] * 3)
+    assert c.getDynamicsInfo(engine.last.bodies[0], -1)[0] != 0.5
+
+
+def test_inertia_per_link_is_recorded(engine):
+    uniform = engine.simulate(chain10(), 1 / 240, 1).settings["inertia"]
+    assert uniform == pytest.approx(1e-2 * 0.1 * 0.1**2, rel=1e-12)
+    mixed = verlet.chain([0.3, 0.2], [0.1, 0.2], [0.5, 1.0])
+    per = engine.simulate(mixed, 1 / 240, 1).settings["inertia"]
+    # one per particle, 0 for the pinned root: 1e-2 m l^2 of each link
+    assert per == pytest.approx([0.0, 1e-2 * 0.5 * 0.01, 1e-2 * 1.0 * 0.04], rel=1e-12)
+    assert engine.simulate(mixed, 1 / 240, 1, inertia=3e-4).settings["inertia"] == 3e-4
+
+
+def test_heavy_bob_is_held(engine):
+    # 200 kg: the rod tension reaches m g (3 - 2 cos 60) = 3900 N, above the 500 N default
+    model = verlet.chain([np.radians(60)], 1.0, 200.0)
+    tr = engine.simulate(model, 1 / 240, 2400)
+    c = engine.client.api
+    assert c.getConstraintInfo(engine.last.constraints[0])[10] == MAX_FORCE
+    # ENGINE_NOTES 3b trap 5: erp 0.8 keeps the drift at 1.05e-4 (mass-independent); 2x margin
+    assert model.strain(tr.positions).max() < 2e-4
+    b = c.createMultiBody(baseMass=1.0, useMaximalCoordinates=True)
+    default = c.createConstraint(
+        b, -1, engine.last.anchor, -1, pybullet.JOINT_POINT2POINT, [0, 0, 0], [0, 0, 1], [0, 0, 0]
+    )
+    assert c.getConstraintInfo(default)[10] == 500.0  # pybullet's default
+
+
+@pytest.mark.parametrize(("erp", "bound"), [(0.8, 2e-4), (0.2, 1e-3)], ids=["0.8", "0.2"])
+def test_erp_sets_the_rod_drift(engine, erp, bound):
+    model = pendulum(60)
+    drift = model.strain(engine.simulate(model, 1 / 240, 2400, erp=erp).positions).max()
+    # ENGINE_NOTES 3b trap 5: 1.05e-4 at 0.8, 4.2e-4 at pybullet's 0.2; margin ~2x
+    assert drift < bound
+    if erp == 0.2:
+        strong = model.strain(engine.simulate(model, 1 / 240, 2400).positions).max()
+        assert drift > 2.5 * strong  # measured 4.0x
+
+
+def test_iterations_hold_the_chain(engine):
+    model = chain10(np.radians(30))
+    strain = {
+        it: model.strain(engine.simulate(model, 1 / 240, 240, iterations=it).positions).max()
+        for it in (10, 50, 500)
+    }
+    # measured 4.6e-2, 1.05e-2, 1.2e-3 over 1 s: each step up cuts the stretch > 4x
+    assert strain[10] > 3 * strain[50] > 3 * 3 * strain[500]
+    assert strain[50] < 2e-2  # the default, measured 1.05e-2, margin ~2x
+
+
+def test_collisions_are_off(engine):
+    # radius 0.08 > half a 0.1 m link: neighbouring spheres overlap all the time
+    engine.simulate(chain10(), 1 / 240, 120, radius=0.08)
+    c = engine.client.api
+    c.performCollisionDetection()
+    assert c.getContactPoints() == ()
+    # the trap: with pybullet's default filter the overlapping spheres collide
+    for b in engine.last.bodies:
+        c.setCollisionFilterGroupMask(b, -1, 1, 1)
+    c.performCollisionDetection()
+    assert len(c.getContactPoints()) > 0
+
+
+def test_bodies_have_no_damping(engine):
+    # zero gravity, spinning at 2 rad/s: a rigid rotor keeps its speed
+    model = verlet.chain([0.0], 1.0, 1.0, angular_velocities=[2.0], gravity=0.0)
+    tr = engine.simulate(model, 1 / 240, 480)
+    speed = np.linalg.norm(tr.velocities[:, 1], axis=1)
+    # measured 4.5e-5 relative drift (constraint solver); a 0.04 damping would cost 8 %
+    assert np.abs(speed / 2.0 - 1).max() < 2e-4
+
+
+def test_drag_is_exact_linear_drag(engine):
+    drag, inertia = 0.5, 1e-2
+    model = verlet.chain([0.0], 1.0, 1.0, angular_velocities=[2.0], gravity=0.0, drag=drag)
+    tr = engine.simulate(model, 1 / 240, 480)
+    omega = np.linalg.norm(tr.velocities[:, 1], axis=1)
+    # drag on the bob only: (m l^2 + I) w' = -drag m l^2 w
+    expected = 2.0 * np.exp(-drag / (1 + inertia) * tr.times)
+    # measured 5.4e-5, the same as without drag (constraint solver); margin ~4x
+    np.testing.assert_allclose(omega, expected, rtol=2e-4)
+    assert "linearDamping" in tr.settings["drag"]
+
+
+def test_drag_swing_follows_its_truth(engine):
+    model = verlet.chain([np.radians(60)], 1.0, 1.0, drag=0.3)
+    tr = engine.simulate(model, 1 / 240, 1200)
+    # same bound as without drag (ENGINE_NOTES 5A, 6.2e-3 with margin 2x)
+    assert bob_error(tr, truth(model, tr)) < 1.2e-2
+    undamped = engine.simulate(pendulum(60), 1 / 240, 1200)
+    assert bob_error(tr, undamped) > 0.1
+
+
+def test_wind_is_a_constant_force_at_each_sphere(engine):
+    base = verlet.chain([0.3, 0.5, -0.2], 0.1, 0.1)
+    windy = verlet.Model(
+        positions=base.positions, masses=base.masses, i=base.i, j=base.j, wind=(0.2, 0.0)
+    )
+    tilted = verlet.Model(
+        positions=base.positions, masses=base.masses, i=base.i, j=base.j, gravity=(2.0, -G)
+    )
+    a = engine.simulate(windy, 1 / 240, 500)
+    b = engine.simulate(tilted, 1 / 240, 500)
+    # equal masses: wind / m adds to gravity; applied at the centre it adds no torque
+    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)
+    assert np.abs(a.positions[-1] - engine.simulate(base, 1 / 240, 500).positions[-1]).max() > 0.01
+
+
+def test_reuse_equals_a_fresh_engine(engine):
+    model = chain10()
+    engine.simulate(model, 1 / 100, 50, substeps=3, iterations=5, erp=0.1)
+    again = engine.simulate(model, 1 / 240, 100)
+    fresh = PybulletP2PEngine().simulate(model, 1 / 240, 100)
+    np.testing.assert_array_equal(again.positions, fresh.positions)
+
+
+def test_substeps_are_k_steps_of_dt_over_k(engine):
+    model = pendulum(60)
+    sub = engine.simulate(model, 0.1, 20, substeps=11)
+    small = engine.simulate(model, 0.1 / 11, 220, record_every=11)
+    np.testing.assert_array_equal(sub.positions, small.positions)
+
+
+def test_blow_up_keeps_the_good_samples(engine):
+    base = verlet.chain([0.5, 0.3], 1.0, 1e-6)
+    # 1e305 N on 1 microgram overflows the acceleration to inf
+    model = verlet.Model(
+        positions=base.positions, masses=base.masses, i=base.i, j=base.j, wind=(1e305, 0.0)
+    )
+    tr = engine.simulate(model, 1 / 240, 50)
+    assert tr.blew_up_at == pytest.approx(1 / 240)
+    assert len(tr.times) == 1 and np.isfinite(tr.positions).all()
+
+
+def test_settings_are_recorded(engine):
+    tr = engine.simulate(pendulum(10), 1 / 240, 3, substeps=2, erp=0.5, iterations=20)
+    s = tr.settings
+    assert s["engine"] == "pybullet-p2p"
+    assert s["version"] == importlib.metadata.version("pybullet")
+    for name in engine.settings_spec:
+        assert name in s
+    assert (s["erp"], s["numSolverIterations"], s["fixedTimeStep"]) == (0.5, 20, 1 / 480)
+    assert s["maxForce"] == MAX_FORCE and s["drag"] == "none"
+    assert get_engine("pybullet-p2p").name == "pybullet-p2p"
+
+
+def test_unknown_setting_lists_the_valid_ones(engine):
+    with pytest.raises(SettingError, match=r"unknown setting 'inertiaa'.*erp.*inertia"):
+        engine.simulate(pendulum(10), 1 / 240, 1, inertiaa=0.5)
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [("erp", 1.5), ("iterations", 0), ("inertia", -1.0), ("radius", 0.0)],
+    ids=["erp-above-1", "iterations-0", "inertia-negative", "radius-0"],
+)
+def test_bad_setting_value_is_named(engine, name, value):
+    with pytest.raises(SettingError, match=re.escape(f"setting {name}: {value!r}")):
+        engine.simulate(pendulum(10), 1 / 240, 1, **{name: value})
+
+
+@pytest.mark.parametrize(
+    ("model", "words"),
+    [
+        (verlet.grid(3, 3, 0.1, 0.1, pinned=[0]), "loops"),
+        (verlet.grid(3, 2, 0.1, 0.1, pinned=[0, 2]), "exactly one pinned"),
+        (verlet.grid(2, 1, 0.1, 0.1, pinned=[0], plane="xz"), "planar"),
+    ],
+    ids=["cloth", "two-pins", "3d"],
+)
+def test_unsupported_model_has_a_reason(engine, model, words):
+    assert words in engine.unsupported_reason(model)
+    with pytest.raises(UnsupportedModel, match=words):
+        engine.simulate(model, 1 / 240, 1)
