@@ -63,7 +63,7 @@ def tree_y() -> verlet.Model:
 
 
 MODELS = {
-    "pendulum": lambda: verlet.chain([0.7], 1.0, 1.0, angular_velocities=[1.5]),
+    "pendulum": lambda: verlet.chain([0.7], 1.0, 1.0, pivot=(0.5, 2.0), angular_velocities=[1.5]),
     "chain10": chain10,
     "tree": tree_y,
 }

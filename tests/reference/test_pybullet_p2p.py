@@ -17,6 +17,7 @@ from reference.exact_engine import ExactEngine
 from reference.pybullet_p2p_engine import MAX_FORCE, PybulletP2PEngine
 from reference.registry import get_engine
 from tests.reference.helpers import pendulum, period_from_crossings
+from tests.reference.test_pybullet import tree_y
 
 G = 9.81
 
@@ -53,8 +54,9 @@ def chain10(angle: float | None = None) -> verlet.Model:
 
 
 MODELS = {
-    "pendulum": lambda: verlet.chain([0.7], 1.0, 1.0, angular_velocities=[1.5]),
+    "pendulum": lambda: verlet.chain([0.7], 1.0, 1.0, pivot=(0.5, 2.0), angular_velocities=[1.5]),
     "chain10": chain10,
+    "tree": tree_y,
 }
 
 
