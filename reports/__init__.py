@@ -1,0 +1,61 @@
+"""The report: reads a results folder, writes index.html, report.md and figures/.
+
+    from reports import write_report
+    write_report("results/standard")          # -> results/standard/index.html
+
+Modules: `load` (the results folder as tidy records), `tables` (headline tables),
+`series` (derived time series), `figures`, `claims` (the tutorial's claims, tested),
+`player` and `animation` (motion), `html`, `markdown`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+ANIMATED = ("chain", "cloth")  # headline scenarios that get a GIF
+
+
+def write_report(results_dir: str | Path, out_dir: str | Path | None = None) -> Path:
+    """Write index.html, report.md and figures/*.png (+ GIFs) for ``results_dir`` into
+    ``out_dir`` (default: the results folder itself). Returns the index.html path.
+
+    Raises reports.load.ResultsError when ``results_dir`` is not a results folder.
+    """
+    from reports import animation, figures, html, markdown, player
+    from reports.claims import tutorial_claims
+    from reports.load import load_results
+    from reports.tables import headline_tables
+
+    results = load_results(results_dir)
+    out = Path(results_dir if out_dir is None else out_dir)
+    figs_dir = out / "figures"
+    figs_dir.mkdir(parents=True, exist_ok=True)
+    for old in [*figs_dir.glob("*.png"), *figs_dir.glob("*.gif")]:
+        old.unlink()
+    tables = headline_tables(results)
+    made: dict[str, Path | None] = {}
+    for t in tables:
+        made[f"scenario_{t.slug}"] = figures.scenario_figure(
+            results, t, figs_dir / f"scenario_{t.slug}.png"
+        )
+    for name in (
+        "work_precision",
+        "observed_order",
+        "iterations_stretch",
+        "stability_map",
+        "integrators",
+        "energy",
+        "damping",
+    ):
+        made[name] = getattr(figures, name)(results, figs_dir / f"{name}.png")
+    claims = tutorial_claims(results)
+    motion = player.player_data(results, tables)
+    gifs: dict[str, Path | None] = {}
+    for scene in motion["scenes"]:
+        if scene["scenario"] in ANIMATED:
+            gifs[scene["title"]] = animation.write_gif(scene, figs_dir / f"{scene['slug']}.gif")
+    command = f"verlet-bench report {results_dir}" + (f" --out {out_dir}" if out_dir else "")
+    index = out / "index.html"
+    index.write_text(html.page(results, tables, claims, made, gifs, motion, out, command))
+    (out / "report.md").write_text(markdown.report(results, tables, claims, made, out, command))
+    return index

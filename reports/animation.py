@@ -1,0 +1,76 @@
+"""GIFs of the engines side by side (matplotlib PillowWriter), for the chain and the cloth."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.animation import FuncAnimation, PillowWriter
+
+FPS = 12
+MAX_PANELS = 6
+DPI = 60
+
+
+def write_gif(scene: Mapping[str, Any], path: Path, frames: int = 36) -> Path | None:
+    """Animate one player scene (`reports.player.scene`) to ``path``; None if it is empty.
+
+    Frames are taken evenly from the scene's frames; each engine gets a panel.
+    """
+    runs = list(scene["runs"])[:MAX_PANELS]
+    if not runs:
+        return None
+    times = np.asarray(scene["times"])
+    picks = np.unique(np.linspace(0, len(times) - 1, min(frames, len(times))).round().astype(int))
+    x0, x1, y0, y1 = scene["bounds"]
+    pad = 0.08 * max(x1 - x0, y1 - y0, 1e-3)
+    bonds = np.asarray(scene["bonds"], int).reshape(-1, 2)
+    fig, axes = plt.subplots(1, len(runs), figsize=(2.3 * len(runs), 2.6), squeeze=False)
+    artists = []
+    for ax, run in zip(axes.flat, runs, strict=True):
+        ax.set_xlim(x0 - pad, x1 + pad)
+        ax.set_ylim(y0 - pad, y1 + pad)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(run["label"], color=run["colour"], fontsize=9)
+        lines = ax.plot(*np.zeros((2, 0)), color=run["colour"], lw=1.2)[0]
+        dots = ax.plot([], [], "o", color=run["colour"], ms=2.5)[0]
+        note = ax.text(
+            0.5, 0.5, "", transform=ax.transAxes, ha="center", color="#b00020", fontsize=8
+        )
+        artists.append((run, lines, dots, note))
+    stamp = fig.suptitle("")
+    fig.tight_layout()
+
+    def update(k: int) -> list[Any]:
+        out: list[Any] = [stamp]
+        stamp.set_text(f"{scene['title']}   t = {times[k]:.2f} s")
+        for run, lines, dots, note in artists:
+            f = run["frames"][k]
+            if f is None:
+                lines.set_data([], [])
+                dots.set_data([], [])
+                note.set_text(run["note"] or "no data")
+            else:
+                p = np.asarray(f).reshape(-1, 2)
+                seg = np.full((len(bonds) * 3, 2), np.nan)
+                seg[0::3], seg[1::3] = p[bonds[:, 0]], p[bonds[:, 1]]
+                lines.set_data(seg[:, 0], seg[:, 1])
+                dots.set_data(p[:, 0], p[:, 1])
+                note.set_text("")
+            out += [lines, dots, note]
+        return out
+
+    anim = FuncAnimation(fig, update, frames=picks, blit=False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    anim.save(path, writer=PillowWriter(fps=FPS), dpi=DPI)
+    plt.close(fig)
+    return path

@@ -1,0 +1,286 @@
+"""The Verlet tutorial's claims (verlet-tutorial.txt), each checked against the results.
+
+Each check reads one spec group and returns a `Claim`: the tutorial's words, the measured
+evidence, a verdict (``holds`` / ``holds only when ...`` / ``does not hold``, or ``not
+measured`` when the group is missing) and the figure that shows it. The thresholds are
+module constants, quoted in the evidence so a reader can disagree with them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from experiments.metrics import STRETCHED_STRAIN
+from reports.figures import order_fits
+from reports.load import CellRecord, Results
+from reports.tables import fmt, fmt_dt, label_key, scenario_title
+
+SECOND_ORDER = 1.8  # an observed order >= 2 - 10 % counts as second order
+REVERSIBLE = 1e-6  # reversal error below 1e-6 x system size: round-off, not truncation
+ROUND_OFF = 1e-9  # relative energy error this small is conservation to round-off
+BOUNDED = 0.01  # relative energy error within 1 % over the run: bounded, no real loss
+GENTLE = 0.5  # "gentle" damping leaves at least half the energy range after 1 s
+HEAVY = 0.1  # "heavy" damping leaves at most a tenth of it
+STIFF_ITERATIONS = 10  # the tutorial's "10+ iterations"
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim. kind: ``holds``, ``partly`` (holds only when ...), ``fails``, ``missing``."""
+
+    claim: str
+    evidence: str
+    verdict: str
+    kind: str
+    figure: str | None
+
+
+def _verlet(cells: Sequence[CellRecord]) -> list[CellRecord]:
+    return [c for c in cells if c.engine == "verlet" and not c.is_truth]
+
+
+def _missing(claim: str, group: str, figure: str | None) -> Claim:
+    return Claim(
+        claim,
+        f"no cells of the '{group}' group in these results",
+        "not measured",
+        "missing",
+        figure,
+    )
+
+
+def second_order(results: Results) -> Claim:
+    text = '"Verlet ... is second-order accurate"'
+    cells = _verlet(results.group("dt-ladder"))
+    fits = order_fits(cells)
+    if not fits:
+        return _missing(text, "dt-ladder", "observed_order.png")
+    dts = sorted({d for _, ds, _ in fits.values() for d in ds})
+    parts = [f"{lab}: {slope:.2f}" for lab, (slope, _, _) in fits.items()]
+    good = [lab for lab, (slope, _, _) in fits.items() if slope >= SECOND_ORDER]
+    bad = [lab for lab in fits if lab not in good]
+    evidence = (
+        f"observed order (slope of log max error vs log dt, {fmt_dt(dts[-1])} to "
+        f"{fmt_dt(dts[0])}, {scenario_title(cells[0], [])}): {'; '.join(parts)}; "
+        f"second order means >= {SECOND_ORDER}"
+    )
+    if not bad:
+        return Claim(text, evidence, "holds", "holds", "observed_order.png")
+    if good:
+        verdict = f"holds only with {', '.join(good)} ({', '.join(bad)}: first order)"
+        return Claim(text, evidence, verdict, "partly", "observed_order.png")
+    return Claim(text, evidence, "does not hold", "fails", "observed_order.png")
+
+
+def reversible(results: Results) -> Claim:
+    text = '"Verlet ... is time-reversible"'
+    from reports.tables import scenario_of
+
+    worst: dict[str, float] = {}
+    for c in _verlet(results.group("headline")):
+        if float(c.settings.get("damping", 1.0)) != 1.0:
+            continue  # damping is irreversible by design
+        v = c.value("reversal_error")
+        scen = scenario_of(c)
+        if v is None or scen is None or c.status != "ok":
+            continue
+        rel = v / max(float(scen.size), 1e-12)
+        worst[c.label] = max(worst.get(c.label, 0.0), rel)
+    if not worst:
+        return _missing(text, "headline", "observed_order.png")
+    order = sorted(worst, key=label_key)
+    evidence = (
+        "largest reversal error (run T forward, reverse, run T back) / system size: "
+        + "; ".join(f"{lab}: {fmt(worst[lab])}" for lab in order)
+        + f"; reversible means < {REVERSIBLE:g}"
+    )
+    good = [lab for lab in order if worst[lab] < REVERSIBLE]
+    if len(good) == len(order):
+        return Claim(text, evidence, "holds", "holds", None)
+    if good:
+        rest = ", ".join(lab for lab in order if lab not in good)
+        return Claim(
+            text, evidence, f"holds only with {', '.join(good)} (not {rest})", "partly", None
+        )
+    return Claim(text, evidence, "does not hold", "fails", None)
+
+
+def _survives(c: CellRecord) -> bool:
+    return c.status == "ok" and c.metrics.get("stability") in ("stable", "stretched")
+
+
+def stable_vs_euler(results: Results) -> Claim:
+    text = '"Euler ... can become unstable with large timesteps"; Verlet is "more stable"'
+    cells = _verlet(results.group("integrators"))
+    if not cells:
+        return _missing(text, "integrators", "integrators.png")
+    by_int: dict[str, list[CellRecord]] = {}
+    for c in cells:
+        by_int.setdefault(str(c.settings.get("integrator", "verlet")), []).append(c)
+    largest = {k: max((c.dt for c in v if _survives(c)), default=0.0) for k, v in by_int.items()}
+    top = max(c.dt for c in cells)
+
+    def at_top(k: str) -> str:
+        c = next((c for c in by_int[k] if c.dt == top), None)
+        if c is None:
+            return "not run"
+        e = c.value("energy_error_max")
+        word = c.status if c.status != "ok" else str(c.metrics.get("stability", "ok"))
+        return f"{word}, energy error {fmt(e)}" if e is not None else word
+
+    evidence = "; ".join(
+        f"{k}: survives up to dt = {fmt_dt(largest[k]) if largest[k] else 'none'}"
+        f" (at {fmt_dt(top)}: {at_top(k)})"
+        for k in by_int
+    )
+    v, e, se = largest.get("verlet", 0.0), largest.get("euler"), largest.get("symplectic-euler")
+    if e is None:
+        return Claim(
+            text, evidence, "not measured (no explicit Euler cells)", "missing", "integrators.png"
+        )
+    if v > e and (se is None or v > se):
+        return Claim(text, evidence, "holds", "holds", "integrators.png")
+    if v > e:
+        return Claim(
+            text,
+            evidence,
+            "holds only against explicit Euler: symplectic Euler is as stable",
+            "partly",
+            "integrators.png",
+        )
+    return Claim(text, evidence, "does not hold", "fails", "integrators.png")
+
+
+def conserves_energy(results: Results) -> Claim:
+    text = '"Without damping, a Verlet system conserves energy perfectly"'
+    cells = [c for c in _verlet(results.group("energy")) if c.value("energy_error_max") is not None]
+    if not cells:
+        return _missing(text, "energy", "energy.png")
+
+    def describe(c: CellRecord) -> tuple[str, str]:
+        err = c.value("energy_error_max") or 0.0
+        if err <= ROUND_OFF:
+            cls = "round-off"
+        elif err <= BOUNDED:
+            cls = "bounded"
+        else:
+            cls = "lost"
+        span = f" over {c.duration:g} s" if c.duration else ""
+        return cls, f"{c.scenario} {c.label}: max energy error {fmt(err)}{span}"
+
+    rows = [describe(c) for c in cells]
+    evidence = "; ".join(r[1] for r in rows) + (
+        f" (relative to E(0) - V_min; round-off <= {ROUND_OFF:g}, bounded <= {BOUNDED:g})"
+    )
+    kinds = {r[0] for r in rows}
+    if kinds == {"round-off"}:
+        return Claim(text, evidence, "holds", "holds", "energy.png")
+    pairs = list(zip(cells, rows, strict=True))
+    exact = sorted({c.scenario for c, r in pairs if r[0] == "round-off"})
+    near = sorted({c.label for c, r in pairs if r[0] == "bounded"})
+    lost = sorted({f"{c.label} ({c.scenario})" for c, r in pairs if r[0] == "lost"})
+    if exact or near:
+        when = []
+        if exact:
+            when.append(f"to round-off for {', '.join(exact)} (no constraints)")
+        if near:
+            when.append(f"to O(dt²) without drift with {', '.join(near)}")
+        tail = f"; {', '.join(lost)} lose energy" if lost else ""
+        return Claim(
+            text, evidence, f"holds only {' and '.join(when)}{tail}", "partly", "energy.png"
+        )
+    return Claim(text, evidence, "does not hold", "fails", "energy.png")
+
+
+def damping_words(results: Results) -> Claim:
+    text = '"0.99 gives gentle air resistance; 0.95 gives heavy damping"'
+    cells = [c for c in _verlet(results.group("damping")) if c.value("energy_left_1s") is not None]
+    if not cells:
+        return _missing(text, "damping", "damping.png")
+    dts = sorted({c.dt for c in cells}, reverse=True)
+
+    def left(f: float, dt: float) -> float | None:
+        v = [
+            c.value("energy_left_1s")
+            for c in cells
+            if c.dt == dt and float(c.settings.get("damping", 1.0)) == f
+        ]
+        return v[0] if v else None
+
+    holds_at = []
+    parts = []
+    for dt in dts:
+        a, b = left(0.99, dt), left(0.95, dt)
+        parts.append(
+            f"dt {fmt_dt(dt)}: 0.99 leaves {fmt(a) if a is not None else '-'}, "
+            f"0.95 leaves {fmt(b) if b is not None else '-'}"
+        )
+        if a is not None and b is not None and a >= GENTLE and b <= HEAVY:
+            holds_at.append(dt)
+    evidence = (
+        "energy range left after 1 s: "
+        + "; ".join(parts)
+        + f" (gentle: >= {GENTLE:g} left, heavy: <= {HEAVY:g}; the factor acts per step)"
+    )
+    if len(holds_at) == len(dts):
+        return Claim(text, evidence, "holds", "holds", "damping.png")
+    if holds_at:
+        at = ", ".join(fmt_dt(d) for d in holds_at)
+        return Claim(
+            text,
+            evidence,
+            f"holds only at dt = {at}: a per-step factor, so its effect depends on the frame rate",
+            "partly",
+            "damping.png",
+        )
+    return Claim(text, evidence, "does not hold at any dt measured", "fails", "damping.png")
+
+
+def iterations_words(results: Results) -> Claim:
+    text = '"1 iteration (very stretchy) and 10+ iterations (stiff fabric)"'
+    cells = [c for c in results.group("iterations") if c.value("max_strain") is not None]
+    if not cells:
+        return _missing(text, "iterations", "iterations_stretch.png")
+    per: dict[tuple[str, str], dict[int, float]] = {}
+    for c in cells:
+        it = int(c.settings.get("iterations", 0) or 0)
+        per.setdefault((c.label, c.scenario), {})[it] = c.value("max_strain") or 0.0
+    parts, holds, fails = [], [], []
+    for (label, scen), strains in sorted(per.items(), key=lambda kv: label_key(kv[0][0])):
+        if 1 not in strains or not any(k >= STIFF_ITERATIONS for k in strains):
+            continue
+        ten = min(k for k in strains if k >= STIFF_ITERATIONS)
+        s1, s10 = strains[1], strains[ten]
+        parts.append(f"{scen} {label}: {fmt(s1)} at 1, {fmt(s10)} at {ten}")
+        ok = s1 > STRETCHED_STRAIN and s10 <= STRETCHED_STRAIN
+        (holds if ok else fails).append(f"{scen} {label}")
+    if not parts:
+        return _missing(text, "iterations", "iterations_stretch.png")
+    evidence = (
+        "max strain: "
+        + "; ".join(parts)
+        + (f" (stretchy: > {STRETCHED_STRAIN:.0%}, stiff: <= {STRETCHED_STRAIN:.0%})")
+    )
+    if not fails:
+        return Claim(text, evidence, "holds", "holds", "iterations_stretch.png")
+    if holds:
+        return Claim(
+            text, evidence, f"holds only for {', '.join(holds)}", "partly", "iterations_stretch.png"
+        )
+    return Claim(text, evidence, "does not hold", "fails", "iterations_stretch.png")
+
+
+CHECKS: tuple[Callable[[Results], Claim], ...] = (
+    second_order,
+    reversible,
+    stable_vs_euler,
+    conserves_energy,
+    damping_words,
+    iterations_words,
+)
+
+
+def tutorial_claims(results: Results) -> list[Claim]:
+    """Every claim of the tutorial, checked (see the module docstring)."""
+    return [check(results) for check in CHECKS]

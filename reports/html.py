@@ -1,0 +1,234 @@
+"""index.html: one self-contained page (CSS, JS and player data inlined; the figures are
+PNG files next to it). No network access is needed to view it."""
+
+from __future__ import annotations
+
+import html
+import json
+from collections.abc import Mapping, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from reports.claims import Claim
+from reports.figures import colour
+from reports.load import Results
+from reports.tables import Row, Table, fmt_dt
+
+KIND_WORDS = {"holds": "holds", "partly": "holds only when", "fails": "does not hold"}
+
+
+def e(text: object) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def asset(name: str) -> str:
+    return resources.files("reports").joinpath("assets", name).read_text()
+
+
+def _status_class(row: Row) -> str:
+    if row.status.startswith("n/a"):
+        return "status na"
+    if row.status.startswith("exploded"):
+        return "status exploded"
+    if row.status.startswith("failed"):
+        return "status failed"
+    return "status"
+
+
+def headline_table(table: Table) -> str:
+    """The HTML <table> of one headline scenario (best value of each column highlighted)."""
+    head = "".join(f"<th>{e(c.label)}<br><small>[{e(c.unit)}]</small></th>" for c in table.columns)
+    body = []
+    for row in table.rows:
+        tds = "".join(
+            f'<td class="{"best" if best else ("na" if v == "n/a" else "")}">{e(v)}</td>'
+            for v, best in zip(row.values, row.best, strict=True)
+        )
+        sw = f'<span class="swatch" style="background:{colour(row.label)}"></span>'
+        body.append(
+            f'<tr><td class="label">{sw}{e(row.label)}</td>'
+            f'<td class="{_status_class(row)}">{e(row.status)}</td>{tds}</tr>'
+        )
+    return (
+        f'<table class="headline" data-scenario="{e(table.slug)}">'
+        f'<thead><tr><th class="label">engine</th><th class="label">status</th>{head}</tr></thead>'
+        f"<tbody>{''.join(body)}</tbody></table>"
+    )
+
+
+def figure(path: Path | None, out_dir: Path, caption: str) -> str:
+    if path is None:
+        return ""
+    rel = path.relative_to(out_dir).as_posix()
+    return (
+        f'<figure><a href="{e(rel)}"><img src="{e(rel)}" alt="{e(caption)}" loading="eager">'
+        f"</a><figcaption>{e(caption)}</figcaption></figure>"
+    )
+
+
+def claims_table(claims: Sequence[Claim], figures: Mapping[str, Path | None], out: Path) -> str:
+    rows = []
+    for c in claims:
+        fig = figures.get(c.figure.removesuffix(".png")) if c.figure else None
+        link = (
+            f'<a href="{e(fig.relative_to(out).as_posix())}">{e(c.figure)}</a>'
+            if fig is not None
+            else "-"
+        )
+        rows.append(
+            f"<tr><td>{e(c.claim)}</td><td>{e(c.evidence)}</td>"
+            f'<td class="{e(c.kind)}"><b>{e(c.verdict)}</b></td><td>{link}</td></tr>'
+        )
+    return (
+        '<table class="claims"><thead><tr><th>the tutorial says</th><th>measured</th>'
+        f"<th>verdict</th><th>figure</th></tr></thead><tbody>{''.join(rows)}</tbody></table>"
+    )
+
+
+def failures_table(results: Results) -> str:
+    failed = [c for c in results.cells if c.failure is not None]
+    if not failed:
+        return "<p>Every cell produced a trajectory.</p>"
+    rows = "".join(
+        f'<tr><td class="label">{e(c.scenario)}</td><td class="label">{e(c.label)}</td>'
+        f"<td>{e(fmt_dt(c.dt))}</td><td>{e(', '.join(sorted(c.groups)) or '-')}</td>"
+        f'<td class="label">{e(c.failure.kind)}</td>'
+        f'<td class="status">{e(c.failure.reason)}</td></tr>'
+        for c in failed
+        if c.failure is not None
+    )
+    return (
+        '<table class="failures"><thead><tr><th class="label">scenario</th>'
+        '<th class="label">engine</th><th>dt [s]</th><th>groups</th><th class="label">kind</th>'
+        f'<th class="label">reason</th></tr></thead><tbody>{rows}</tbody></table>'
+    )
+
+
+def footer(results: Results, command: str) -> str:
+    m = results.manifest
+    versions = m.get("versions", {}) or {}
+    vtext = ", ".join(f"{k} {v}" for k, v in versions.items()) or "not recorded"
+    spec_text = m.get("spec_text") or ""
+    spec = (
+        f"<details><summary>spec {e(m.get('spec_name', '?'))}</summary>"
+        f"<pre>{e(spec_text)}</pre></details>"
+        if spec_text
+        else f"<p>spec: {e(m.get('spec_name', 'not recorded'))}</p>"
+    )
+    return (
+        "<footer>"
+        f"<p><b>versions:</b> {e(vtext)}</p>"
+        f"<p><b>CPU:</b> {e(m.get('cpu', 'not recorded'))} &middot; "
+        f"<b>git commit:</b> {e(m.get('git_commit') or 'not recorded')} &middot; "
+        f"<b>results created:</b> {e(m.get('created', 'not recorded'))}</p>"
+        f"<p><b>results made by:</b> <code>{e(m.get('command', 'not recorded'))}</code><br>"
+        f"<b>this report:</b> <code>{e(command)}</code></p>{spec}</footer>"
+    )
+
+
+def page(
+    results: Results,
+    tables: Sequence[Table],
+    claims: Sequence[Claim],
+    figures: Mapping[str, Path | None],
+    animations: Mapping[str, Path | None],
+    player: Mapping[str, Any],
+    out_dir: Path,
+    command: str,
+) -> str:
+    """The whole index.html as text."""
+    m = results.manifest
+    name = m.get("spec_name") or results.root.name
+    failed = [c for c in results.cells if c.failure is not None]
+    exploded = [c for c in results.cells if c.status == "exploded"]
+    summary = (
+        f"{len(results.cells)} cells, {len(failed)} without a trajectory "
+        f"({sum(c.status == 'unsupported' for c in failed)} n/a), {len(exploded)} exploded."
+    )
+    problems = results.all_problems
+    probs = (
+        "<p><b>Could not read:</b></p><ul>"
+        + "".join(f"<li>{e(p)}</li>" for p in problems)
+        + "</ul>"
+        if problems
+        else ""
+    )
+    sections = []
+    for t in tables:
+        meta = [t.description] if t.description else []
+        if t.dt:
+            meta.append(f"dt = {fmt_dt(t.dt)} s")
+        if t.duration:
+            meta.append(f"{t.duration:g} s simulated")
+        if t.truth:
+            have = "" if t.truth_cell is not None else " (no truth trajectory in these results)"
+            meta.append(f"scored against: {t.truth}{have}")
+        sections.append(
+            f'<section id="scenario-{e(t.slug)}"><h3>{e(t.title)}</h3>'
+            f'<p class="meta">{e(" · ".join(meta))}</p>{headline_table(t)}'
+            + figure(
+                figures.get(f"scenario_{t.slug}"),
+                out_dir,
+                f"{t.title}: tip path, distance from the truth, energy error and strain "
+                "vs time (× marks a run that blew up)",
+            )
+            + "</section>"
+        )
+    fig = {k: v for k, v in figures.items() if not k.startswith("scenario_")}
+    captions = {
+        "work_precision": "Work-precision: max position error vs wall time per simulated "
+        "second, one line per engine across the dt ladder (down-left is better).",
+        "observed_order": "Observed order: max position error vs dt; the legend gives each "
+        "line's fitted slope (2 = second order).",
+        "iterations_stretch": "Iterations vs stretch: max strain vs solver iterations "
+        "(the tutorial's 1 iteration stretchy, 10+ stiff).",
+        "stability_map": "Stability maps: dt × iterations per engine, stable / stretched "
+        "(strain > 1 %) / exploded.",
+        "integrators": "Verlet vs explicit and symplectic Euler across time steps.",
+        "energy": "Energy error vs time without damping.",
+        "damping": "Energy left after 1 s for damping 1.0, 0.99, 0.95 at two frame rates.",
+    }
+    figs_html = "".join(figure(fig.get(k), out_dir, c) for k, c in captions.items())
+    anims = [
+        f'<li><a href="{e(p.relative_to(out_dir).as_posix())}">{e(k)} (GIF)</a></li>'
+        for k, p in animations.items()
+        if p is not None
+    ]
+    anim_html = (
+        f"<p>Animations of the engines side by side:</p><ul>{''.join(anims)}</ul>" if anims else ""
+    )
+    data = json.dumps(player, separators=(",", ":")).replace("</", "<\\/")
+    spec = m.get("spec")
+    description = spec.get("description", "") if isinstance(spec, dict) else ""
+    nav = "".join(f'<li><a href="#scenario-{e(t.slug)}">{e(t.title)}</a></li>' for t in tables)
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<link rel="icon" href="data:,">
+<title>verlet-bench report: {e(name)}</title>
+<style>{asset("report.css")}</style></head><body>
+<h1>verlet-bench report: {e(name)}</h1>
+<p class="meta">{e(description)}</p>
+<p>{e(summary)} Best value of each column in <span style="background:#d8f5d0">green</span>;
+"n/a" says why an engine cannot run a scenario.</p>{probs}
+<h2 id="claims">Claims of the Verlet tutorial, tested</h2>
+{claims_table(claims, figures, out_dir)}
+<h2 id="headline">Headline: every scenario, every engine</h2><ul>{nav}</ul>
+{"".join(sections) or "<p>No headline cells in these results.</p>"}
+<h2 id="figures">Accuracy, cost, stiffness and stability</h2>
+{figs_html or "<p>No ladder, iteration or stability cells in these results.</p>"}
+<h2 id="player">Trajectory player</h2>
+<div class="controls"><select id="player-scene" aria-label="scenario"></select>
+<button id="player-play" type="button">play</button>
+<input id="player-slider" type="range" min="0" max="0" value="0" step="1" aria-label="time">
+<span id="player-time"></span></div>
+<canvas id="player-canvas" width="920" height="260"></canvas>
+{anim_html}
+<h2 id="failures">Cells without a trajectory</h2>
+{failures_table(results)}
+{footer(results, command)}
+<script id="player-data" type="application/json">{data}</script>
+<script>{asset("player.js")}</script>
+</body></html>
+"""

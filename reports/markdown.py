@@ -1,0 +1,86 @@
+"""report.md: the headline tables, the claims and the figure list as plain text."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from reports.claims import Claim
+from reports.load import Results
+from reports.tables import Table, fmt_dt
+
+
+def cell_text(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def headline_table(table: Table) -> str:
+    """A pipe table: engine, status, one column per metric; the best value in **bold**."""
+    head = ["engine", "status", *(f"{c.label} [{c.unit}]" for c in table.columns)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in table.rows:
+        vals = [f"**{v}**" if best else v for v, best in zip(row.values, row.best, strict=True)]
+        lines.append("| " + " | ".join(cell_text(x) for x in [row.label, row.status, *vals]) + " |")
+    return "\n".join(lines)
+
+
+def report(
+    results: Results,
+    tables: Sequence[Table],
+    claims: Sequence[Claim],
+    figures: Mapping[str, Path | None],
+    out_dir: Path,
+    command: str,
+) -> str:
+    """The whole report.md as text."""
+    m = results.manifest
+    out = [f"# verlet-bench report: {m.get('spec_name') or results.root.name}", ""]
+    out += ["Best value of each column in **bold**; n/a says why an engine cannot run it.", ""]
+    out += ["## Claims of the Verlet tutorial, tested", ""]
+    out += ["| the tutorial says | measured | verdict | figure |", "|---|---|---|---|"]
+    for c in claims:
+        out.append(
+            f"| {cell_text(c.claim)} | {cell_text(c.evidence)} | **{c.verdict}** | "
+            f"{c.figure or '-'} |"
+        )
+    out += ["", "## Headline", ""]
+    for t in tables:
+        meta = [t.description] if t.description else []
+        if t.dt:
+            meta.append(f"dt = {fmt_dt(t.dt)} s")
+        if t.duration:
+            meta.append(f"{t.duration:g} s simulated")
+        if t.truth:
+            meta.append(f"scored against: {t.truth}")
+        out += [f"### {t.title}", "", " · ".join(meta), "", headline_table(t), ""]
+        fig = figures.get(f"scenario_{t.slug}")
+        if fig is not None:
+            out += [f"![{t.title}]({fig.relative_to(out_dir).as_posix()})", ""]
+    out += ["## Figures", ""]
+    for name, path in figures.items():
+        if path is not None and not name.startswith("scenario_"):
+            out.append(f"- [{name}]({path.relative_to(out_dir).as_posix()})")
+    failed = [c for c in results.cells if c.failure is not None]
+    out += ["", "## Cells without a trajectory", ""]
+    if failed:
+        out += ["| scenario | engine | dt [s] | kind | reason |", "|---|---|---|---|---|"]
+        for c in failed:
+            assert c.failure is not None
+            out.append(
+                f"| {c.scenario} | {c.label} | {fmt_dt(c.dt)} | {c.failure.kind} | "
+                f"{cell_text(c.failure.reason)} |"
+            )
+    else:
+        out.append("Every cell produced a trajectory.")
+    versions = ", ".join(f"{k} {v}" for k, v in (m.get("versions") or {}).items())
+    out += [
+        "",
+        "---",
+        f"versions: {versions or 'not recorded'}  ",
+        f"CPU: {m.get('cpu', 'not recorded')} · git commit: {m.get('git_commit') or 'not recorded'}"
+        f" · results created: {m.get('created', 'not recorded')}  ",
+        f"spec: {m.get('spec_name', 'not recorded')} · results made by: "
+        f"`{m.get('command', 'not recorded')}` · this report: `{command}`",
+        "",
+    ]
+    return "\n".join(out)

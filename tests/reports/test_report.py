@@ -1,0 +1,130 @@
+"""Acceptance 1, 3 and 4 of the report on the fixture results folder: index.html's images
+are valid PNGs, every headline table has a row per engine, report.md holds the same
+tables, and failed / unsupported / exploded cells are shown with their reason or time."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from reports.load import load_results
+from reports.tables import headline_tables
+from tests.reports.pages import PNG_SIGNATURE, markdown_tables, parse_page
+
+
+def engines_per_scenario(root: Path) -> dict[str, set[str]]:
+    """Engine labels each headline scenario has a cell for (run or failure), truth aside."""
+    results = load_results(root)
+    return {t.slug: {r.label for r in t.rows} for t in headline_tables(results)}
+
+
+def test_every_image_is_a_png_that_exists(fixture_report: Path):
+    page = parse_page(fixture_report / "index.html")
+    assert len(page.images) >= 8, page.images  # 3 scenarios + 7 group figures in the fixture
+    for src in page.images:
+        path = fixture_report / src
+        assert path.is_file(), src
+        assert path.read_bytes()[:8] == PNG_SIGNATURE, src
+        with Image.open(path) as img:
+            img.verify()
+        with Image.open(path) as img:
+            assert img.width >= 300 and img.height >= 200, (src, img.size)
+
+
+def test_every_headline_table_has_a_row_per_engine(fixture_report: Path):
+    page = parse_page(fixture_report / "index.html")
+    tables = {t.scenario: t for t in page.tables}
+    expected = engines_per_scenario(fixture_report)
+    assert set(tables) == set(expected)
+    for slug, labels in expected.items():
+        assert {row[0] for row in tables[slug].rows} == labels, slug
+    # the folder's own cells, read without the report's code: every engine with a
+    # pendulum headline cell is a row (the verlet methods and the failed verlet run)
+    assert {"verlet shake", "verlet jakobsen", "verlet xpbd"} <= expected["pendulum"]
+
+
+def test_best_value_is_the_smallest_error(fixture_report: Path):
+    page = parse_page(fixture_report / "index.html")
+    table = next(t for t in page.tables if t.scenario == "pendulum")
+    col = next(k for k, h in enumerate(table.header) if h.startswith("max position error"))
+    values = {r[0]: float(r[col]) for r in table.rows if r[col] not in ("n/a", "-")}
+    best = [r[0] for r, b in zip(table.rows, table.best, strict=True) if b[col]]
+    assert best == [min(values, key=values.get)]
+    # second-order shake beats the first-order projections at dt = 1/240 by far more than
+    # 10x (DESIGN.md: 4.7e-4 vs 5.6e-1 m over 10 s); the table must show that
+    assert values["verlet shake"] * 10 < min(values["verlet jakobsen"], values["verlet xpbd"])
+
+
+def test_markdown_holds_the_same_tables(fixture_report: Path):
+    page = parse_page(fixture_report / "index.html")
+    md = markdown_tables((fixture_report / "report.md").read_text())
+    headline = [t for t in md if t[0][:2] == ["engine", "status"]]
+    assert len(headline) == len(page.tables)
+    for html_table, md_table in zip(page.tables, headline, strict=True):
+        rows = [[c.replace("**", "") for c in r] for r in md_table[1:]]
+        assert rows == html_table.rows, html_table.scenario
+        md_header = [h.replace(" ", "") for h in md_table[0]]
+        assert md_header == [h.replace(" ", "") for h in html_table.header]
+        bold = [[c.startswith("**") for c in r] for r in md_table[1:]]
+        assert bold == html_table.best, html_table.scenario
+
+
+def test_markdown_marks_the_best_values_in_bold(fixture_report: Path):
+    text = (fixture_report / "report.md").read_text()
+    pend = next(t for t in markdown_tables(text) if any("verlet shake" in r[0] for r in t[1:]))
+    shake = next(r for r in pend if r[0] == "verlet shake")
+    assert any(c.startswith("**") for c in shake[2:])
+
+
+def blow_up_time(root: Path, engine_label: str, scenario: str) -> float:
+    """blew_up_at of the headline cell, read from its cells/*.npz with numpy alone."""
+    for path in (root / "cells").glob("*.npz"):
+        with np.load(path) as z:
+            cfg = json.loads(str(z["config"]))
+            s = cfg["settings"]
+            label = f"{cfg['engine']} {s.get('integrator')}+{s.get('method')}"
+            if cfg["scenario"] == scenario and label == engine_label:
+                return float(z["blew_up_at"])
+    raise LookupError(engine_label)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "label", "expected"),
+    [
+        ("cloth", "verlet euler+jakobsen", "exploded at t = {t:.3g} s"),
+        ("pendulum", "verlet symplectic-euler+shake", "failed (error): SettingError"),
+    ],
+    ids=["exploded-cloth", "error-pendulum"],
+)
+def test_failed_and_exploded_cells_are_shown(fixture_report, scenario, label, expected):
+    if "{t" in expected:
+        t = blow_up_time(fixture_report, label, scenario)
+        assert 0 < t < 2.0  # it blew up within the 2 s run
+        expected = expected.format(t=t)
+    page = parse_page(fixture_report / "index.html")
+    table = next(t for t in page.tables if t.scenario == scenario)
+    row = next(r for r in table.rows if r[0] == label)
+    assert row[1].startswith(expected)
+    md = (fixture_report / "report.md").read_text()
+    assert expected in md
+
+
+def test_unsupported_cell_shows_na_with_its_reason(fixture_report: Path):
+    text = (fixture_report / "index.html").read_text()
+    results = load_results(fixture_report)
+    unsupported = [c for c in results.cells if c.status == "unsupported"]
+    assert unsupported
+    for c in unsupported:
+        assert c.failure is not None and c.failure.reason
+        assert c.failure.reason.replace('"', "&quot;") in text
+
+
+def test_footer_names_versions_commit_and_command(fixture_report: Path):
+    text = (fixture_report / "index.html").read_text()
+    footer = text[text.index("<footer>") :]
+    for needle in ("numpy", "CPU", "git commit", "report-fixture", "verlet-bench report"):
+        assert needle in footer, needle
