@@ -118,7 +118,7 @@ def step_loop(
     client,
     model: Model,
     moving: np.ndarray,
-    read: Callable[[], tuple[np.ndarray, np.ndarray]],
+    read: Callable[[], np.ndarray],
     dt: float,
     steps: int,
     substeps: int,
@@ -129,44 +129,44 @@ def step_loop(
 
     moving: shape (k,) indices of the model particles that ``read`` returns, in its
     order; the others keep their t = 0 position and zero velocity. read() gives the
-    engine-axes positions and velocities, each (k, 3). push(positions) applies this
-    step's external forces before each substep (pybullet clears them after every
+    engine-axes state, shape (k, 6): position [m] then velocity [m/s]. push(state)
+    applies this substep's external forces (pybullet clears them after every
     stepSimulation). The state is read after every step; the first non-finite one ends
     the run and sets blew_up_at.
     """
-    n, d = model.positions.shape
     k = steps // record_every + 1
-    pos = np.empty((k, n, d))
-    vel = np.empty((k, n, d))
-    pos[:] = model.positions
-    vel[:] = 0.0
-    p3, v3 = read()
-    pos[0, moving] = from_engine(p3)
-    vel[0, moving] = from_engine(v3)
+    raw = np.empty((k, len(moving), 6))
+    state = raw[0] = read()
     written, blown = 1, None
-    step = client.stepSimulation
+    step, finite = client.stepSimulation, np.isfinite
     t0 = time.perf_counter()
     for s in range(1, steps + 1):
         for _ in range(substeps):
             if push is not None:
-                push(p3)
-            step()
-            if push is not None and substeps > 1:
-                p3, v3 = read()
-        if push is None or substeps == 1:
-            p3, v3 = read()
-        if not (np.isfinite(p3).all() and np.isfinite(v3).all()):
+                push(state)
+                step()
+                state = read()
+            else:
+                step()
+        if push is None:
+            state = read()
+        if not finite(state).all():
             blown = s * dt
             break
         if s % record_every == 0:
-            pos[written, moving] = from_engine(p3)
-            vel[written, moving] = from_engine(v3)
+            raw[written] = state
             written += 1
     wall = time.perf_counter() - t0
+    n, d = model.positions.shape
+    pos = np.empty((written, n, d))
+    vel = np.zeros((written, n, d))
+    pos[:] = model.positions
+    pos[:, moving] = from_engine(raw[:written, :, :3])
+    vel[:, moving] = from_engine(raw[:written, :, 3:])
     return Run(
         times=np.arange(written) * dt * record_every,
-        positions=pos[:written],
-        velocities=vel[:written],
+        positions=pos,
+        velocities=vel,
         wall_seconds=wall,
         blew_up_at=blown,
     )

@@ -179,23 +179,22 @@ class PybulletEngine(EngineBase):
         )
         self.last = mb
         body, links = mb.body, mb.links
+        get_states = c.getLinkStates  # bound once: BulletClient builds it on each lookup
 
-        def read() -> tuple[np.ndarray, np.ndarray]:
-            states = c.getLinkStates(body, links, computeLinkVelocity=1)
-            return (
-                np.array([s[0] for s in states]),
-                np.array([s[6] for s in states]),
-            )
+        def read() -> np.ndarray:
+            states = get_states(body, links, computeLinkVelocity=1)
+            return np.array([s[0] + s[6] for s in states])
 
         push = None
         wind = to_engine(model.wind)
         if np.any(wind != 0):
             force = wind.tolist()
             frame = pybullet.WORLD_FRAME
+            apply = c.applyExternalForce
 
-            def push(p3: np.ndarray) -> None:
-                for link, at in zip(links, p3.tolist(), strict=True):
-                    c.applyExternalForce(body, link, force, at, frame)
+            def push(state: np.ndarray) -> None:
+                for link, at in zip(links, state[:, :3].tolist(), strict=True):
+                    apply(body, link, force, at, frame)
 
         run = step_loop(c, model, mb.moving, read, dt, steps, k, settings["record_every"], push)
         nominal = np.linalg.norm(model.positions[tree.order] - model.positions[tree.parent], axis=1)

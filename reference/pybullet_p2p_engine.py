@@ -185,21 +185,19 @@ class PybulletP2PEngine(EngineBase):
         bodies = world.bodies
         get_pos, get_vel = c.getBasePositionAndOrientation, c.getBaseVelocity
 
-        def read() -> tuple[np.ndarray, np.ndarray]:
-            return (
-                np.array([get_pos(b)[0] for b in bodies]),
-                np.array([get_vel(b)[0] for b in bodies]),
-            )
+        def read() -> np.ndarray:
+            return np.array([get_pos(b)[0] + get_vel(b)[0] for b in bodies])
 
         push = None
         wind = to_engine(model.wind)
         if np.any(wind != 0):
             force = wind.tolist()
             frame = pybullet.WORLD_FRAME
+            apply = c.applyExternalForce
 
-            def push(p3: np.ndarray) -> None:
-                for b, at in zip(bodies, p3.tolist(), strict=True):
-                    c.applyExternalForce(b, -1, force, at, frame)
+            def push(state: np.ndarray) -> None:
+                for b, at in zip(bodies, state[:, :3].tolist(), strict=True):
+                    apply(b, -1, force, at, frame)
 
         run = step_loop(c, model, world.moving, read, dt, steps, k, settings["record_every"], push)
         uniform = bool(np.all(inertia == inertia[0]))
