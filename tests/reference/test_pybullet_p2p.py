@@ -193,6 +193,23 @@ def test_collisions_are_off(engine):
     assert len(c.getContactPoints()) > 0
 
 
+def test_slow_swing_never_sleeps(engine):
+    # 0.5 degrees: 0.03 m/s, far below Bullet's 0.8 m/s sleeping threshold, for 4 s
+    a = np.radians(0.5)
+    tr = engine.simulate(verlet.chain([a], 1.0, 1.0), 1 / 240, 960)
+    # still swinging at full amplitude in the last second (undamped; 1 % for sampling)
+    assert np.abs(tr.positions[-240:, 1, 0]).max() > 0.99 * np.sin(a)
+    c = engine.client.api
+    b = engine.last.bodies[0]
+    c.changeDynamics(b, -1, activationState=pybullet.ACTIVATION_STATE_ENABLE_SLEEPING)
+    x = []
+    for _ in range(960):
+        c.stepSimulation()
+        x.append(c.getBasePositionAndOrientation(b)[0][0])
+    # the trap: with sleeping allowed the bob freezes after Bullet's 2 s deactivation time
+    assert np.ptp(x[-240:]) == 0.0
+
+
 def test_bodies_have_no_damping(engine):
     # zero gravity, spinning at 2 rad/s: a rigid rotor keeps its speed
     model = verlet.chain([0.0], 1.0, 1.0, angular_velocities=[2.0], gravity=0.0)
