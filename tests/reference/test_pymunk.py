@@ -9,9 +9,9 @@ import pymunk
 import pytest
 from pymunk.batch import BodyFields, Buffer, get_space_bodies
 from scipy.integrate import solve_ivp
-from scipy.special import ellipk
 
 import verlet
+from reference.closed_forms import pendulum_period
 from reference.engine import SettingError, UnsupportedModel
 from reference.pymunk_engine import DEFAULT_ERROR_BIAS, PymunkEngine, PymunkWorld
 from reference.registry import get_engine
@@ -108,7 +108,7 @@ def test_small_pendulum_period_matches_elliptic_closed_form():
     amplitude = np.radians(10.0)
     traj = ENGINE.simulate(pendulum(10.0), 1e-3, 10_000)
     period = period_from_crossings(traj.times, traj.positions[:, 1, 0])
-    exact = 4 * np.sqrt(1.0 / G) * ellipk(np.sin(amplitude / 2) ** 2)
+    exact = pendulum_period(1.0, G, amplitude)
     # The task's bound: 0.5 % (measured 1e-5 relative: first-order method at dt = 1 ms).
     assert period == pytest.approx(exact, rel=5e-3)
 
