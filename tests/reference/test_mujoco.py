@@ -161,7 +161,8 @@ def test_sixty_degree_pendulum_against_dop853(sixty_truth, integrator, low, high
     assert low <= err < high
     energy = model.energy(traj.positions, traj.velocities)
     drift = np.abs(energy - energy[0]).max() / abs(energy[0])
-    # RK4 measured 1.1e-9 (bound 9x; notes 1.4e-7 with the stale readout); Euler 0.62 %.
+    # RK4 measured 1.1e-9 (bound 9x; notes 1.4e-7, a stale post-step readout 6.5e-8);
+    # Euler measured 0.62 % (notes +-0.6 %).
     assert drift < (1e-8 if integrator == "rk4" else 1e-2)
 
 
@@ -172,7 +173,8 @@ def test_without_damping_euler_and_implicitfast_are_the_same_method():
     rk4 = ENGINE.simulate(model, 1 / 240, 120, integrator="rk4")
     # No velocity-dependent force: the implicit correction vanishes (round-off only).
     np.testing.assert_allclose(implicit.positions, euler.positions, rtol=0, atol=1e-12)
-    # ...while the integrator setting does reach MuJoCo: RK4 differs at first order in dt.
+    # ...while the integrator setting does reach MuJoCo: RK4 differs by Euler's own O(dt)
+    # error, measured 8.2e-3 m after 0.5 s (bound 80x below).
     assert np.abs(rk4.positions - euler.positions).max() > 1e-4
 
 
