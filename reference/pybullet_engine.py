@@ -126,11 +126,12 @@ class PybulletEngine(EngineBase):
         "inertia": Setting(
             "inertia", "float", 1e-9, "localInertiaDiagonal of every link", low=0, unit="kg m^2"
         ),
-        "damping": Setting(
-            "damping",
+        "link_damping": Setting(
+            "link_damping",
             "float",
             0.0,
-            "linearDamping = angularDamping of every link (pybullet's default is 0.04)",
+            "linearDamping = angularDamping of every link, F = -m d v (1 + |v|); "
+            "pybullet's default is 0.04, 0 = none",
             low=0,
         ),
         "max_joint_velocity": Setting(
@@ -174,7 +175,7 @@ class PybulletEngine(EngineBase):
             model,
             tree,
             inertia=settings["inertia"],
-            damping=settings["damping"],
+            damping=settings["link_damping"],
             max_joint_velocity=settings["max_joint_velocity"],
         )
         self.last = mb

@@ -215,7 +215,8 @@ class PybulletP2PEngine(EngineBase):
             "numSubSteps": 0,
             "numSolverIterations": settings["iterations"],
             "maxForce": MAX_FORCE,
-            "damping": f"linearDamping = {damping!r} (from drag), angularDamping = 0",
+            "linearDamping": damping,
+            "angularDamping": 0.0,
             "wind": (
                 "applyExternalForce at each sphere centre (WORLD_FRAME) every substep"
                 if push is not None

@@ -98,7 +98,7 @@ def test_energy_kept_without_damping_and_lost_with_default(engine):
     a = np.radians(60)
     model = pendulum(60)
     fixed = swing_energy(model, engine.simulate(model, 1 / 240, 2400), a)
-    default = swing_energy(model, engine.simulate(model, 1 / 240, 2400, damping=0.04), a)
+    default = swing_energy(model, engine.simulate(model, 1 / 240, 2400, link_damping=0.04), a)
     # ENGINE_NOTES 5A: the fixed multibody stays within 0.6 % of the swing energy
     assert np.abs(fixed).max() < 0.01
     # pybullet's default damping 0.04 costs 69 % in 10 s (ENGINE_NOTES 3a trap 2)
