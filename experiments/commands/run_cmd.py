@@ -1,0 +1,221 @@
+"""`verlet-bench run SCENARIO`: one scenario on every engine that supports it."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+from typing import Any
+
+NAME = "run"
+HELP = (
+    "Run one scenario on every engine that supports it (the exact truth included) and "
+    "write a results folder with metrics, trajectories and the report."
+)
+EXAMPLE = "verlet-bench run pendulum --set amplitude=60 --dt 1/240 --duration 10 --out results/p60"
+VERLET_METHODS = ("shake", "jakobsen", "xpbd")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", help="a scenario name (see `verlet-bench list`)")
+    parser.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a scenario parameter, e.g. amplitude=60 (repeatable)",
+    )
+    parser.add_argument("--engines", help="comma-separated engines (default: all that support it)")
+    parser.add_argument("--dt", help="time step [s]: 1/240 or 0.004 (default: the scenario's)")
+    parser.add_argument("--duration", help="simulated seconds (default: the scenario's)")
+    parser.add_argument("--method", help="verlet projection: shake, jakobsen, xpbd (default: all)")
+    parser.add_argument("--iterations", help="solver iterations, for engines that have them")
+    parser.add_argument("--substeps", help="substeps per step, for engines that have them")
+    add_common(parser, "results/<scenario>")
+
+
+def add_common(parser: argparse.ArgumentParser, default_out: str) -> None:
+    """--out, --workers, --quiet, --no-report (shared with `suite`)."""
+    parser.add_argument("--out", help=f"results folder (default: {default_out})")
+    parser.add_argument("--workers", help="worker processes (default: the core count)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    parser.add_argument("--no-report", action="store_true", help="do not write the report")
+
+
+def check_common(args: argparse.Namespace, default_out: str) -> tuple[Path, int | None]:
+    """The results folder and worker count, or UsageError naming the option."""
+    from experiments.cli import UsageError
+
+    out = Path(args.out or default_out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: {str(out)!r} exists and is not a folder")
+    workers = None
+    if args.workers is not None:
+        try:
+            workers = int(args.workers)
+        except ValueError:
+            raise UsageError(f"--workers: {args.workers!r} is not an integer") from None
+        if workers < 1:
+            raise UsageError(f"--workers: {args.workers!r} must be at least 1")
+    return out, workers
+
+
+def _sets(items: list[str], scenario: str) -> dict[str, Any]:
+    from experiments.cli import UsageError
+    from experiments.scenarios import ScenarioError, check_params
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. amplitude=60")
+        if key in out:
+            raise UsageError(f"--set {key}: given twice")
+        try:
+            check_params(scenario, {key: value.strip()})
+        except ScenarioError as exc:
+            raise UsageError(f"--set {key}: {exc}") from None
+        out[key] = value.strip()
+    return out
+
+
+def _option_settings(args: argparse.Namespace) -> dict[str, Any]:
+    return {
+        name: getattr(args, name)
+        for name in ("iterations", "substeps", "method")
+        if getattr(args, name) is not None
+    }
+
+
+def build_spec(args: argparse.Namespace) -> Any:
+    """The in-memory spec of a `run` command; UsageError for any bad input."""
+    from experiments.cli import UsageError
+    from experiments.scenarios import ScenarioError, make_scenario, scenario_type
+    from experiments.spec import SpecError, parse_dt, parse_duration, parse_spec
+    from reference import EngineError, engine_names, get_engine, validate_settings
+
+    try:
+        scenario_type(args.scenario)
+    except ScenarioError as exc:
+        raise UsageError(str(exc)) from None
+    params = _sets(args.sets, args.scenario)
+    try:
+        dt = parse_dt(args.dt, "--dt") if args.dt is not None else "default"
+        duration = (
+            parse_duration(args.duration, "--duration") if args.duration is not None else "default"
+        )
+    except SpecError as exc:
+        raise UsageError(str(exc)) from None
+    scen = make_scenario(args.scenario, params)
+    if args.engines is not None:
+        names = [n.strip() for n in args.engines.split(",") if n.strip()]
+        if not names:
+            raise UsageError(f"--engines: {args.engines!r} names no engine")
+        for n in names:
+            if n not in engine_names():
+                valid = ", ".join(engine_names())
+                raise UsageError(f"--engines: {n!r} is unknown; valid engines: {valid}")
+    else:
+        names = []
+        for n in engine_names():
+            try:
+                if get_engine(n).supports(scen.model):
+                    names.append(n)
+            except EngineError:
+                continue
+    options = _option_settings(args)
+    runs = []
+    for n in names:
+        try:
+            spec = get_engine(n).settings_spec
+        except EngineError:
+            runs.append({"engine": n})
+            continue
+        run = {k: v for k, v in options.items() if k in spec}
+        for key, value in run.items():
+            try:
+                validate_settings(n, spec, {key: value})
+            except EngineError as exc:
+                raise UsageError(f"--{key}: {exc}") from None
+            except Exception:
+                raise UsageError(f"--{key}: {value!r} is not a valid value for {n}") from None
+        if n == "verlet" and "method" not in run:
+            run["method"] = list(VERLET_METHODS)
+        runs.append({"engine": n, **run})
+    for option in options:
+        if not any(option in r for r in runs):
+            raise UsageError(f"--{option}: none of the engines {', '.join(names)} has it")
+    grid = {
+        "group": "headline",
+        "scenario": args.scenario,
+        "params": params,
+        "dt": dt,
+        "duration": duration,
+        "runs": runs,
+    }
+    try:
+        return parse_spec({"name": args.scenario, "grid": [grid]}, args.scenario)
+    except SpecError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The command that reproduces this run."""
+    parts = ["verlet-bench", "run", args.scenario]
+    for item in args.sets:
+        parts += ["--set", item]
+    for name in ("engines", "dt", "duration", "method", "iterations", "substeps", "out"):
+        if getattr(args, name) is not None:
+            parts += [f"--{name}", str(getattr(args, name))]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def execute(
+    spec: Any, out: Path, text: str, command: str, workers: int | None, quiet: bool, report: bool
+) -> int:
+    """Run the spec into ``out`` and write the report; the exit status."""
+    from experiments.runner import run_entries
+    from experiments.store import ResultsStore, manifest
+
+    store = ResultsStore(out)
+    store.prepare()
+    store.write_manifest(manifest(spec.data, spec.name, text, command, len(spec.cells)))
+    summary = run_entries(
+        spec.entries, out, workers=workers, quiet=quiet, timeout=spec.timeout, desc=spec.name
+    )
+    if not quiet:
+        print(f"{out}: {summary.line()}")
+    return write_report(out, quiet) if report else 0
+
+
+def write_report(out: Path, quiet: bool) -> int:
+    """Write the report into ``out`` if `reports.write_report` exists; one line either way."""
+    try:
+        from reports import write_report as report
+    except ImportError:
+        print(
+            f"report: not written (reports.write_report is not available); "
+            f"later: verlet-bench report {out}"
+        )
+        return 0
+    try:
+        path = report(out)
+    except Exception as exc:
+        text = " ".join(str(exc).split())
+        print(f"verlet-bench: report failed: {type(exc).__name__}: {text}", file=sys.stderr)
+        return 1
+    if not quiet:
+        print(f"report: {path}")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+
+    spec = build_spec(args)
+    out, workers = check_common(args, f"results/{args.scenario}")
+    text = json.dumps(spec.data, indent=2, sort_keys=True)
+    return execute(spec, out, text, command_line(args), workers, args.quiet, not args.no_report)

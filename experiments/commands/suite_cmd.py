@@ -1,0 +1,38 @@
+"""`verlet-bench suite [SPEC.toml]`: run an experiment spec (default: the standard suite)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+
+NAME = "suite"
+HELP = (
+    "Run an experiment spec (TOML; default: the standard comparison suite) into a results "
+    "folder and write the report. Rerunning skips finished cells."
+)
+EXAMPLE = "verlet-bench suite --out results/standard --workers 2"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from experiments.commands.run_cmd import add_common
+
+    parser.add_argument(
+        "spec", nargs="?", help="an experiment spec (default: experiments/specs/standard.toml)"
+    )
+    add_common(parser, "results/<spec name>")
+
+
+def run(args: argparse.Namespace) -> int:
+    from experiments.cli import UsageError
+    from experiments.commands.run_cmd import check_common, execute
+    from experiments.spec import STANDARD, SpecError, read_spec
+
+    try:
+        spec, text = read_spec(args.spec or STANDARD)
+    except SpecError as exc:
+        raise UsageError(str(exc)) from None
+    out, workers = check_common(args, f"results/{spec.name}")
+    parts = ["verlet-bench", "suite"] + ([args.spec] if args.spec else [])
+    parts += ["--out", str(out)]
+    command = " ".join(shlex.quote(p) for p in parts)
+    return execute(spec, out, text, command, workers, args.quiet, not args.no_report)

@@ -1,0 +1,460 @@
+"""The scenario catalog: each scenario is a `verlet.Model` plus how to run and score it.
+
+A scenario function takes keyword parameters (declared as `Param`s, so `--set` values and
+spec files are validated before anything runs) and returns a frozen `Scenario`.
+`make_scenario(name, params)` is the validating entry point; `SCENARIOS` lists them all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+import verlet
+from verlet import Model
+
+TRUTHS = ("exact", "converged", "hanging-shape", "closed-form")
+
+
+class ScenarioError(ValueError):
+    """An unknown scenario or a bad parameter; the message names it."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """One scenario parameter: kind ``float`` or ``int``, default, unit, inclusive bounds."""
+
+    name: str
+    kind: str
+    default: float | int
+    unit: str
+    help: str
+    low: float | None = None
+    high: float | None = None
+
+    def coerce(self, scenario: str, value: Any) -> float | int:
+        """``value`` (a number, or text such as ``"60"``) as this kind; ScenarioError if bad."""
+        where = f"{scenario} parameter {self.name}"
+        try:
+            if isinstance(value, bool):
+                raise TypeError
+            number = float(value)
+            if self.kind == "int":
+                if number != int(number):
+                    raise ValueError
+                number = int(number)
+        except (TypeError, ValueError, OverflowError):
+            kind = "an integer" if self.kind == "int" else "a number"
+            raise ScenarioError(f"{where}: {value!r} is not {kind}") from None
+        if not np.isfinite(number):
+            raise ScenarioError(f"{where}: {value!r} is not finite")
+        if self.low is not None and number < self.low:
+            raise ScenarioError(f"{where}: {value!r} is below the minimum {self.low:g}")
+        if self.high is not None and number > self.high:
+            raise ScenarioError(f"{where}: {value!r} is above the maximum {self.high:g}")
+        return number
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A model with its run defaults and its scoring rules.
+
+    name: catalog name. params: the parameter values used (defaults filled).
+    model: the system at t = 0. dt [s], duration [s]: defaults of a run.
+    truth: what it is scored against, one of TRUTHS (``exact``: the exact engine;
+        ``converged``: verlet shake at a much smaller dt; ``hanging-shape``: the static
+        hanging shape for the settled state plus a converged reference for the motion;
+        ``closed-form``: the ballistic parabola).
+    chaotic: True when nearby trajectories diverge (score by predictability_horizon).
+    periodic: True for a single pendulum (period_error applies).
+    size [m]: the system's size (total chain length from the pin to the farthest
+        particle), the scale of predictability_horizon.
+    description: one line.
+    """
+
+    name: str
+    params: Mapping[str, float | int]
+    model: Model
+    dt: float
+    duration: float
+    truth: str
+    chaotic: bool
+    periodic: bool
+    size: float
+    description: str
+
+
+@dataclass(frozen=True)
+class ScenarioType:
+    """A catalog entry: the builder, its parameters, and a one-line description."""
+
+    name: str
+    build: Callable[..., Scenario]
+    params: tuple[Param, ...]
+    description: str
+    truth: str
+    chaotic: bool = False
+
+    def param(self, name: str) -> Param:
+        for p in self.params:
+            if p.name == name:
+                return p
+        valid = ", ".join(p.name for p in self.params) or "none"
+        raise ScenarioError(f"{self.name}: unknown parameter {name!r}; valid parameters: {valid}")
+
+
+def _scenario(model: Model, **kw: Any) -> Scenario:
+    return Scenario(model=model, **kw)
+
+
+def chain_length(model: Model) -> float:
+    """Largest distance along the constraints from a pinned particle [m] (0 if unpinned)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    pins = np.flatnonzero(model.pinned)
+    if pins.size == 0 or model.constraint_count == 0:
+        return 0.0
+    n = model.particle_count
+    graph = coo_matrix((model.rest, (model.i, model.j)), shape=(n, n))
+    dist = dijkstra(graph, directed=False, indices=pins, min_only=True)
+    return float(np.max(dist[np.isfinite(dist)]))
+
+
+def pendulum(amplitude: float = 60.0, length: float = 1.0, mass: float = 1.0) -> Scenario:
+    model = verlet.chain([np.radians(amplitude)], length, mass, name="pendulum")
+    return _scenario(
+        model,
+        name="pendulum",
+        params={"amplitude": amplitude, "length": length, "mass": mass},
+        dt=1 / 240,
+        duration=10.0,
+        truth="exact",
+        chaotic=False,
+        periodic=True,
+        size=length,
+        description=f"point-mass pendulum released from rest at {amplitude:g} deg",
+    )
+
+
+def double_pendulum(
+    angle1: float = 120.0,
+    angle2: float = 150.0,
+    mass1: float = 1.0,
+    mass2: float = 1.0,
+    length1: float = 1.0,
+    length2: float = 1.0,
+) -> Scenario:
+    model = verlet.chain(
+        np.radians([angle1, angle2]), [length1, length2], [mass1, mass2], name="double-pendulum"
+    )
+    return _scenario(
+        model,
+        name="double-pendulum",
+        params={
+            "angle1": angle1,
+            "angle2": angle2,
+            "mass1": mass1,
+            "mass2": mass2,
+            "length1": length1,
+            "length2": length2,
+        },
+        dt=1 / 240,
+        duration=10.0,
+        truth="exact",
+        chaotic=True,
+        periodic=False,
+        size=length1 + length2,
+        description="double pendulum released from rest (chaotic)",
+    )
+
+
+def chain(
+    links: int = 10, angle: float = 90.0, link_length: float = 0.1, mass: float = 0.1
+) -> Scenario:
+    model = verlet.chain(np.full(links, np.radians(angle)), link_length, mass, name="chain")
+    return _scenario(
+        model,
+        name="chain",
+        params={"links": links, "angle": angle, "link_length": link_length, "mass": mass},
+        dt=1 / 240,
+        duration=2.0,
+        truth="exact",
+        chaotic=True,
+        periodic=False,
+        size=links * link_length,
+        description=f"{links}-link rigid chain released straight at {angle:g} deg from down",
+    )
+
+
+def rope(
+    particles: int = 50, length: float = 1.0, mass: float = 1.0, angle: float = 45.0
+) -> Scenario:
+    links = particles - 1
+    model = verlet.chain(
+        np.full(links, np.radians(angle)), length / links, mass / links, name="rope"
+    )
+    return _scenario(
+        model,
+        name="rope",
+        params={"particles": particles, "length": length, "mass": mass, "angle": angle},
+        dt=1 / 240,
+        duration=2.0,
+        truth="exact",
+        chaotic=True,
+        periodic=False,
+        size=length,
+        description=f"{particles}-particle rope released straight at {angle:g} deg from down",
+    )
+
+
+def hanging_rope_positions(particles: int, span: float, length: float) -> np.ndarray:
+    """A V (flat-bottomed when the link count is odd) from (0, 0) to (span, 0), shape (n, 2)."""
+    links = particles - 1
+    seg = length / links
+    flat = links % 2
+    cos_phi = (span - flat * seg) / (length - flat * seg)
+    phi = np.arccos(cos_phi)
+    half = links // 2
+    angles = np.concatenate([np.full(half, -phi), np.zeros(flat), np.full(half, phi)])
+    steps = seg * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    pos = np.vstack([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
+    pos[-1] = (span, 0.0)  # exact by construction up to round-off; pin it exactly
+    return pos
+
+
+def hanging_rope(
+    particles: int = 21, span: float = 0.8, slack: float = 0.2, mass: float = 1.0, drag: float = 2.0
+) -> Scenario:
+    length = span + slack
+    links = particles - 1
+    pos = hanging_rope_positions(particles, span, length)
+    masses = np.full(particles, mass / (particles - 2))
+    masses[[0, -1]] = np.inf
+    model = Model(
+        positions=pos,
+        masses=masses,
+        i=np.arange(links),
+        j=np.arange(1, particles),
+        rest=np.full(links, length / links),
+        drag=drag,
+        name="hanging-rope",
+    )
+    return _scenario(
+        model,
+        name="hanging-rope",
+        params={"particles": particles, "span": span, "slack": slack, "mass": mass, "drag": drag},
+        dt=1 / 240,
+        duration=10.0,
+        truth="hanging-shape",
+        chaotic=False,
+        periodic=False,
+        size=length / 2,
+        description="rope pinned at both ends, released from a V, damped until it hangs still",
+    )
+
+
+def cloth_positions(width: int, height: int, spacing: float, sag: float) -> np.ndarray:
+    """A net whose top row hangs as a V between its two corners (span (1 - sag) times
+    its length) with every column straight below its top particle: every link is
+    ``spacing`` long and no row is taut between the pins. Shape (height * width, 2)."""
+    top = hanging_rope_positions(width, (1 - sag) * (width - 1) * spacing, (width - 1) * spacing)
+    rows = np.arange(height, dtype=float)[:, None] * spacing
+    return np.stack(
+        [np.broadcast_to(top[:, 0], (height, width)), top[None, :, 1] - rows], axis=-1
+    ).reshape(-1, 2)
+
+
+def cloth(
+    width: int = 6,
+    height: int = 6,
+    spacing: float = 0.1,
+    mass: float = 0.36,
+    wind: float = 0.02,
+    sag: float = 0.05,
+) -> Scenario:
+    net = verlet.grid(width, height, spacing, mass / (width * height - 2), pinned=(0, width - 1))
+    model = Model(
+        positions=cloth_positions(width, height, spacing, sag),
+        masses=net.masses,
+        i=net.i,
+        j=net.j,
+        rest=np.full(net.constraint_count, spacing),
+        wind=(wind, 0.0),
+        name="cloth",
+    )
+    return _scenario(
+        model,
+        name="cloth",
+        params={
+            "width": width,
+            "height": height,
+            "spacing": spacing,
+            "mass": mass,
+            "wind": wind,
+            "sag": sag,
+        },
+        dt=1 / 240,
+        duration=2.0,
+        truth="converged",
+        chaotic=True,
+        periodic=False,
+        size=chain_length(model),
+        description=f"planar {width}x{height} net hanging from its top corners, in a side wind",
+    )
+
+
+def projectile(speed: float = 5.0, angle: float = 60.0, mass: float = 1.0) -> Scenario:
+    a = np.radians(angle)
+    model = Model(
+        positions=np.zeros((1, 2)),
+        velocities=[[speed * np.cos(a), speed * np.sin(a)]],
+        masses=[mass],
+        name="projectile",
+    )
+    return _scenario(
+        model,
+        name="projectile",
+        params={"speed": speed, "angle": angle, "mass": mass},
+        dt=1 / 240,
+        duration=10.0,
+        truth="closed-form",
+        chaotic=False,
+        periodic=False,
+        size=max(speed, 1e-3) ** 2 / 9.81,
+        description="a free particle thrown upward (no constraints: a parabola)",
+    )
+
+
+def _p(name: str, kind: str, default: float, unit: str, help: str, low: float, high: float):
+    return Param(name, kind, default, unit, help, low, high)
+
+
+_ANGLE = "deg from straight down"
+SCENARIOS: dict[str, ScenarioType] = {
+    t.name: t
+    for t in (
+        ScenarioType(
+            "pendulum",
+            pendulum,
+            (
+                _p("amplitude", "float", 60.0, "deg", "release angle from straight down", 0, 179),
+                _p("length", "float", 1.0, "m", "rod length", 1e-3, 1e3),
+                _p("mass", "float", 1.0, "kg", "bob mass", 1e-6, 1e6),
+            ),
+            "point-mass pendulum released from rest",
+            "exact",
+        ),
+        ScenarioType(
+            "double-pendulum",
+            double_pendulum,
+            (
+                _p("angle1", "float", 120.0, "deg", f"upper link, {_ANGLE}", -180, 180),
+                _p("angle2", "float", 150.0, "deg", f"lower link, {_ANGLE}", -180, 180),
+                _p("mass1", "float", 1.0, "kg", "upper bob", 1e-6, 1e6),
+                _p("mass2", "float", 1.0, "kg", "lower bob", 1e-6, 1e6),
+                _p("length1", "float", 1.0, "m", "upper link", 1e-3, 1e3),
+                _p("length2", "float", 1.0, "m", "lower link", 1e-3, 1e3),
+            ),
+            "double pendulum released from rest",
+            "exact",
+            chaotic=True,
+        ),
+        ScenarioType(
+            "chain",
+            chain,
+            (
+                _p("links", "int", 10, "", "number of rigid links", 1, 200),
+                _p("angle", "float", 90.0, "deg", f"release angle, {_ANGLE}", -180, 180),
+                _p("link_length", "float", 0.1, "m", "length of each link", 1e-3, 1e3),
+                _p("mass", "float", 0.1, "kg", "mass of each bob", 1e-6, 1e6),
+            ),
+            "rigid-link chain released straight (the tutorial's chain)",
+            "exact",
+            chaotic=True,
+        ),
+        ScenarioType(
+            "rope",
+            rope,
+            (
+                _p("particles", "int", 50, "", "particles, the pinned one included", 2, 500),
+                _p("length", "float", 1.0, "m", "total length", 1e-3, 1e3),
+                _p("mass", "float", 1.0, "kg", "total mass of the free particles", 1e-6, 1e6),
+                _p("angle", "float", 45.0, "deg", f"release tilt, {_ANGLE}", -180, 180),
+            ),
+            "many-particle rope released straight at a tilt",
+            "exact",
+            chaotic=True,
+        ),
+        ScenarioType(
+            "hanging-rope",
+            hanging_rope,
+            (
+                _p("particles", "int", 21, "", "particles, both pins included", 3, 500),
+                _p("span", "float", 0.8, "m", "horizontal distance between the pins", 1e-3, 1e3),
+                _p("slack", "float", 0.2, "m", "rope length minus span", 1e-6, 1e3),
+                _p("mass", "float", 1.0, "kg", "total mass of the free particles", 1e-6, 1e6),
+                _p("drag", "float", 2.0, "1/s", "linear drag rate", 0, 1e3),
+            ),
+            "rope pinned at both ends, damped, settles to the hanging shape",
+            "hanging-shape",
+        ),
+        ScenarioType(
+            "cloth",
+            cloth,
+            (
+                _p("width", "int", 6, "", "particles per row", 3, 100),
+                _p("height", "int", 6, "", "rows", 2, 100),
+                _p("spacing", "float", 0.1, "m", "rest length of each link", 1e-3, 1e3),
+                _p("mass", "float", 0.36, "kg", "total mass of the free particles", 1e-6, 1e6),
+                _p("wind", "float", 0.02, "N", "side force on each particle, +x", -1e3, 1e3),
+                _p("sag", "float", 0.05, "", "1 - pin distance / top row length", 1e-3, 0.9),
+            ),
+            "planar net pinned at its top corners in a side wind (the tutorial's demo)",
+            "converged",
+            chaotic=True,
+        ),
+        ScenarioType(
+            "projectile",
+            projectile,
+            (
+                _p("speed", "float", 5.0, "m/s", "launch speed", 0, 1e3),
+                _p("angle", "float", 60.0, "deg", "launch angle above horizontal", -90, 90),
+                _p("mass", "float", 1.0, "kg", "particle mass", 1e-6, 1e6),
+            ),
+            "free particle, no constraints (a parabola)",
+            "closed-form",
+        ),
+    )
+}
+
+
+def scenario_type(name: str) -> ScenarioType:
+    """The catalog entry ``name``; ScenarioError listing the valid names if unknown."""
+    if name not in SCENARIOS:
+        valid = ", ".join(SCENARIOS)
+        raise ScenarioError(f"scenario: {name!r} is unknown; valid scenarios: {valid}")
+    return SCENARIOS[name]
+
+
+def check_params(name: str, params: Mapping[str, Any]) -> dict[str, float | int]:
+    """All parameters of scenario ``name``: defaults updated by ``params``, each coerced."""
+    kind = scenario_type(name)
+    out: dict[str, float | int] = {p.name: p.default for p in kind.params}
+    for key, value in params.items():
+        out[key] = kind.param(str(key)).coerce(name, value)
+    if name == "hanging-rope" and out["particles"] < 3:
+        raise ScenarioError("hanging-rope parameter particles: needs at least 3")
+    return out
+
+
+def make_scenario(name: str, params: Mapping[str, Any] | None = None) -> Scenario:
+    """The scenario ``name`` built with ``params`` (validated, defaults filled)."""
+    full = check_params(name, params or {})
+    try:
+        return scenario_type(name).build(**full)
+    except verlet.ModelError as exc:
+        raise ScenarioError(f"{name}: {exc}") from None

@@ -1,0 +1,116 @@
+"""Which truth each cell is scored against, and the truths that are not cells.
+
+Rules (by the scenario's ``truth``):
+- ``exact``: the exact engine at the same dt, duration and record_every, a cell of role
+  ``truth`` run before the cells it scores. pybullet-p2p simulates rigid links (a sphere
+  carried by each rod), so its truth is the exact engine with ``link_inertia`` = the
+  inertia the p2p run used (``exact-rigid-link``, computed after that run; the exact
+  engine's disk cache shares it between cells).
+- ``converged``: verlet shake (tolerance 1e-8) at dt / REFINE (16; cloth 4), recorded every REFINE
+  steps so its samples fall on the cell's times: a cell of role ``reference``. Its own
+  error is estimated by self-convergence (a second run at dt / (2 REFINE)) and stored as
+  its metric ``reference_error_estimate``.
+- ``hanging-shape``: the converged reference for the motion and, for
+  final_position_error, the exact static shape `reference.closed_forms.hanging_shape`.
+- ``closed-form``: the ballistic parabola x0 + v0 t + g t^2 / 2 (+ wind / m).
+Cells of the exact engine are truths themselves (role ``truth``, not scored).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from experiments.scenarios import Scenario
+from experiments.spec import Cell, engine_settings
+
+REFINE = {"cloth": 4}  # dt / REFINE for the converged reference; 16 when not listed
+REFERENCE_TOLERANCE = 1e-8  # shake's strain bound: ~1e-9 m, far below any engine's error
+REFERENCE_ITERATIONS = 20_000  # sweep cap: shake needs ~1000-2000 sweeps a step on a net
+RIGID_LINK = "exact-rigid-link"
+CLOSED_FORM = "closed-form"
+
+
+def _freeze(mapping: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
+    return tuple(sorted(mapping.items()))
+
+
+def truth_cell(scen: Scenario, dt: float, duration: float, record_every: int) -> Cell | None:
+    """The truth or reference cell for runs of ``scen`` at this dt [s] and duration [s]."""
+    params = _freeze(scen.params)
+    if scen.truth == "exact":
+        settings = engine_settings("exact", {"record_every": record_every}, "truth")
+        return Cell(scen.name, params, "exact", _freeze(settings), dt, duration, role="truth")
+    if scen.truth in ("converged", "hanging-shape"):
+        refine = REFINE.get(scen.name, 16)
+        settings = engine_settings(
+            "verlet",
+            {
+                "method": "shake",
+                "tolerance": REFERENCE_TOLERANCE,
+                "iterations": REFERENCE_ITERATIONS,
+                "record_every": refine * record_every,
+            },
+            "reference",
+        )
+        return Cell(
+            scen.name, params, "verlet", _freeze(settings), dt / refine, duration, role="reference"
+        )
+    return None
+
+
+def run_cell(
+    scen: Scenario,
+    engine: str,
+    settings: Mapping[str, Any],
+    dt: float,
+    duration: float,
+    repeats: int = 1,
+) -> list[Cell]:
+    """The cells one requested run needs: its truth cell first (when it is a cell), then
+    the run itself with ``truth`` naming what it is scored against."""
+    params = _freeze(scen.params)
+    frozen = _freeze(settings)
+    if engine == "exact":
+        return [Cell(scen.name, params, engine, frozen, dt, duration, role="truth")]
+    every = int(settings.get("record_every", 1))
+    if scen.truth == "exact" and engine == "pybullet-p2p":
+        return [Cell(scen.name, params, engine, frozen, dt, duration, "run", RIGID_LINK, repeats)]
+    if scen.truth == CLOSED_FORM:
+        return [Cell(scen.name, params, engine, frozen, dt, duration, "run", CLOSED_FORM, repeats)]
+    truth = truth_cell(scen, dt, duration, every)
+    assert truth is not None
+    run = Cell(scen.name, params, engine, frozen, dt, duration, "run", truth.key, repeats)
+    return [truth, run]
+
+
+def closed_form_positions(scen: Scenario, times: np.ndarray) -> np.ndarray:
+    """Ballistic positions (k, n, d) [m] of an unconstrained model (pinned ones fixed)."""
+    m = scen.model
+    free = ~m.pinned
+    acc = np.where(free[:, None], m.gravity + m.wind * m.inverse_masses[:, None], 0.0)
+    vel = np.where(free[:, None], m.velocities, 0.0)
+    t = times[:, None, None]
+    return m.positions[None] + vel[None] * t + 0.5 * acc[None] * t**2
+
+
+def final_shape(scen: Scenario) -> np.ndarray | None:
+    """The settled shape (n, d) [m] a run should end in, where one is known."""
+    if scen.truth != "hanging-shape":
+        return None
+    from reference.closed_forms import hanging_shape
+
+    return np.asarray(hanging_shape(scen.model), float)
+
+
+def true_period(scen: Scenario) -> float | None:
+    """The exact period [s] of a single pendulum (elliptic integral), else None."""
+    if not scen.periodic:
+        return None
+    from reference.closed_forms import pendulum_period
+
+    p = scen.params
+    g = -float(scen.model.gravity[1])
+    return float(pendulum_period(float(p["length"]), g, float(np.radians(float(p["amplitude"])))))

@@ -1,0 +1,129 @@
+"""Metrics against closed forms: known signals with known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import verlet
+from experiments import metrics as mt
+
+
+def test_period_error_of_an_exact_sine_is_zero():
+    times = np.arange(0, 20, 1 / 240)
+    x = np.sin(2 * np.pi * times / 1.7 + 0.3)
+    # linear interpolation of a crossing errs by O(dt^2 x''/x') = 0 at a sine's zero (x'' = 0)
+    assert abs(mt.period_error(times, x, 1.7)) < 1e-9
+
+
+def test_period_error_sees_a_one_percent_slower_swing():
+    times = np.arange(0, 20, 1 / 240)
+    x = np.sin(2 * np.pi * times / (1.7 * 1.01))
+    assert mt.period_error(times, x, 1.7) == pytest.approx(0.01, rel=1e-6)  # exact up to round-off
+
+
+def test_energy_drift_of_a_linear_trend_is_its_slope():
+    times = np.linspace(0, 10, 1001)
+    scale = 4.0
+    e = 10.0 + scale * 0.002 * times
+    assert mt.energy_drift(times, e, scale) == pytest.approx(0.002, rel=1e-9)  # exact fit
+
+
+def test_energy_error_max_of_a_wobble_is_its_amplitude_over_the_range():
+    times = np.linspace(0, 10, 100_001)
+    scale = 4.0
+    e = 10.0 + scale * 0.01 * np.sin(3 * times)
+    # the grid resolves the peak of sin to 1 - cos(3 * 5e-5) ~ 1e-8 relative
+    assert mt.energy_error_max(e, scale) == pytest.approx(0.01, rel=1e-8)
+
+
+def test_energy_left_of_an_exponential_decay():
+    times = np.linspace(0, 3, 3001)
+    v_min, scale = -5.0, 2.0
+    e = v_min + scale * np.exp(-0.7 * times)
+    # the grid has a sample at t = 1 exactly, so the interpolation is exact
+    assert mt.energy_left(times, e, v_min, scale) == pytest.approx(np.exp(-0.7), rel=1e-12)
+
+
+def test_energy_floor_of_a_pendulum_is_the_straight_down_state():
+    model = verlet.chain([np.radians(60)], 2.0, 3.0)
+    v_min, scale = mt.energy_range(model)
+    assert v_min == pytest.approx(-3.0 * 9.81 * 2.0, rel=1e-14)  # m g L below the pivot
+    assert scale == pytest.approx(3.0 * 9.81 * 2.0 * (1 - np.cos(np.radians(60))), rel=1e-12)
+
+
+def test_energy_floor_of_a_chain_includes_wind():
+    model = verlet.Model(
+        positions=[[0, 0], [1, 0]], masses=[np.inf, 2.0], i=[0], j=[1], wind=[2.0 * 9.81, 0.0]
+    )  # wind = m g sideways: the force points 45 deg down
+    force = np.hypot(2.0 * 9.81, 2.0 * 9.81)
+    assert mt.energy_floor(model) == pytest.approx(-force * 1.0, rel=1e-14)
+
+
+def test_observed_order_of_c_dt_squared_is_two():
+    dts = np.array([1 / 60, 1 / 120, 1 / 240, 1 / 480])
+    assert mt.observed_order(dts, 3.7 * dts**2) == pytest.approx(2.0, abs=1e-12)
+
+
+def test_observed_order_needs_two_usable_points():
+    assert np.isnan(mt.observed_order([0.1, 0.1], [1.0, 2.0]))
+
+
+def test_position_errors_on_known_offsets():
+    truth = np.zeros((4, 2, 2))
+    pos = truth.copy()
+    pos[:, 1, 0] = [0.0, 3.0, 0.0, 4.0]  # one particle off by 3 m then 4 m
+    assert mt.max_position_error(pos, truth) == 4.0
+    assert mt.rms_position_error(pos, truth) == pytest.approx(np.sqrt((9 + 16) / 8), rel=1e-15)
+    assert mt.final_position_error(pos[-1], truth[-1]) == 4.0
+
+
+def test_sample_at_is_exact_on_shared_times_and_linear_between():
+    times = np.arange(5) * 0.25
+    values = (times**2)[:, None, None] * np.ones((5, 1, 2))
+    assert np.array_equal(mt.sample_at(times, values, times[1:4]), values[1:4])
+    mid = mt.sample_at(times, values, np.array([0.125]))
+    assert mid[0, 0, 0] == pytest.approx(0.5 * (0 + 0.0625), rel=1e-15)
+
+
+def test_predictability_horizon_is_the_first_crossing_of_one_percent():
+    times = np.linspace(0, 10, 101)
+    error = 1e-4 * np.exp(times)  # crosses 0.01 * 2 m = 0.02 m at t = ln(200) = 5.298 s
+    # the first sample past the crossing is t = 5.3 s
+    assert mt.predictability_horizon(times, error, 2.0) == pytest.approx(5.3, abs=1e-12)
+    assert mt.predictability_horizon(times, 0 * error, 2.0) == 10.0  # never: the end
+
+
+@pytest.mark.parametrize(
+    ("blew_up", "gain", "strain", "verdict"),
+    [
+        (False, 0.0, 0.0, "stable"),
+        (False, 0.1, 0.005, "stable"),
+        (False, 0.0, 0.02, "stretched"),
+        (False, 0.6, 0.0, "exploded"),
+        (False, 0.0, 12.0, "exploded"),
+        (True, 0.0, 0.0, "exploded"),
+        (False, float("nan"), 0.0, "exploded"),
+    ],
+    ids=["still", "small-gain", "two-percent-strain", "energy-gain", "torn", "blew-up", "nan"],
+)
+def test_stability_rule(blew_up, gain, strain, verdict):
+    assert mt.stability(blew_up, gain, strain) == verdict
+
+
+def test_max_strain_matches_the_model():
+    model = verlet.chain([0.0], 1.0, 1.0)
+    pos = np.array([model.positions, model.positions * [1, 1.05]])
+    assert mt.max_strain(model, pos) == pytest.approx(0.05, rel=1e-12)
+
+
+def test_reversal_error_is_the_largest_distance():
+    start = np.zeros((3, 2))
+    back = start.copy()
+    back[2] = [0.3, 0.4]
+    assert mt.reversal_error(start, back) == pytest.approx(0.5, rel=1e-15)
+
+
+def test_every_metric_has_a_unit_and_a_description():
+    for name, (unit, text) in mt.METRICS.items():
+        assert isinstance(unit, str) and text, name
