@@ -58,13 +58,28 @@ def sphere_inertia(model: Model, tree: Tree, inertia: float) -> np.ndarray:
     return INERTIA_RATIO * model.masses[tree.order] * tree.lengths**2
 
 
+def sphere_radius(model: Model, tree: Tree, inertia: np.ndarray, radius: float) -> np.ndarray:
+    """Per-sphere radius [m], shape (links,): ``radius`` if > 0, else the solid sphere
+    whose own inertia 2/5 m r^2 is the inertia used."""
+    if radius > 0:
+        return np.full(len(tree.order), radius)
+    return np.sqrt(2.5 * inertia / model.masses[tree.order])
+
+
 def build_spheres(
-    c, model: Model, tree: Tree, *, inertia: np.ndarray, radius: float, linear_damping: float
+    c,
+    model: Model,
+    tree: Tree,
+    *,
+    inertia: np.ndarray,
+    radius: np.ndarray,
+    linear_damping: float,
 ) -> Spheres:
     """Create the anchor, the spheres and their constraints in client ``c`` with the
     t = 0 state: linear velocities from the model, angular velocity of each sphere =
-    its link's (about -y), so the rods start rigid. linear_damping: Bullet's rigid-body
-    linearDamping d, which scales the velocity by (1 - d)^h every step of h [s]."""
+    its link's (about -y), so the rods start rigid. inertia, radius: shape (links,)
+    [kg m^2], [m]. linear_damping: Bullet's rigid-body linearDamping d, which scales the
+    velocity by (1 - d)^h every step of h [s]."""
     pos = to_engine(model.positions)
     anchor = c.createMultiBody(
         baseMass=0,
@@ -72,13 +87,13 @@ def build_spheres(
         basePosition=pos[tree.root].tolist(),
         useMaximalCoordinates=True,
     )
-    shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=radius)
     _, omega = link_kinematics(model, tree.parent, tree.order)
     vel = to_engine(model.velocities)
     body_of = {tree.root: anchor}
     bodies, constraints = [], []
     for k, (p, q) in enumerate(zip(tree.parent.tolist(), tree.order.tolist(), strict=True)):
         m = float(model.masses[q])
+        shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=float(radius[k]))
         b = c.createMultiBody(
             baseMass=m,
             baseCollisionShapeIndex=shape,
@@ -138,10 +153,11 @@ class PybulletP2PEngine(EngineBase):
         "radius": Setting(
             "radius",
             "float",
-            0.01,
-            "sphere radius; collisions are off and inertia is set, yet Bullet's solve "
-            "shifts slightly with it (60-degree pendulum error 6.5e-3 at 0.01, 5.3e-3 at 0.5)",
-            low=1e-6,
+            0.0,
+            "sphere radius; 0 = the solid sphere of the inertia used, sqrt(5 I / (2 m)). "
+            "Collisions are off and the inertia is set, yet Bullet's solve shifts slightly "
+            "with the shape (60-degree pendulum error 6.5e-3 at 0.001 m, 5.3e-3 at 0.5 m)",
+            low=0,
             unit="m",
         ),
         "record_every": RECORD_EVERY,
@@ -178,8 +194,9 @@ class PybulletP2PEngine(EngineBase):
         # Bullet scales a rigid body's velocity by (1 - d)^h each step: d = 1 - exp(-drag)
         # is the model's linear drag exactly (exp(-drag h), as the Verlet solver applies it)
         damping = -float(np.expm1(-model.drag))
+        radius = sphere_radius(model, tree, inertia, settings["radius"])
         world = build_spheres(
-            c, model, tree, inertia=inertia, radius=settings["radius"], linear_damping=damping
+            c, model, tree, inertia=inertia, radius=radius, linear_damping=damping
         )
         self.last = world
         bodies = world.bodies
@@ -200,16 +217,23 @@ class PybulletP2PEngine(EngineBase):
                     apply(b, -1, force, at, frame)
 
         run = step_loop(c, model, world.moving, read, dt, steps, k, settings["record_every"], push)
-        uniform = bool(np.all(inertia == inertia[0]))
-        per_particle = np.zeros(model.particle_count)
-        per_particle[tree.order] = inertia
+
+        def per_sphere(values: np.ndarray) -> float | list[float]:
+            """One number if every sphere shares it, else one per particle (root 0)."""
+            if np.all(values == values[0]):
+                return float(values[0])
+            out = np.zeros(model.particle_count)
+            out[tree.order] = values
+            return out.tolist()
+
         out = {
             "engine": self.name,
             "version": self.version,
             "dt": dt,
             "steps": steps,
             **settings,
-            "inertia": float(inertia[0]) if uniform else per_particle.tolist(),
+            "inertia": per_sphere(inertia),
+            "radius": per_sphere(radius),
             "substepping": SUBSTEPPING,
             "fixedTimeStep": dt / k,
             "numSubSteps": 0,

@@ -143,6 +143,19 @@ def test_inertia_per_link_is_recorded(engine):
     assert engine.simulate(mixed, 1 / 240, 1, inertia=3e-4).settings["inertia"] == 3e-4
 
 
+def test_default_sphere_has_the_inertia_used(engine):
+    model = verlet.chain([0.3, 0.2], [0.1, 0.2], [0.5, 1.0])
+    s = engine.simulate(model, 1 / 240, 1).settings
+    radius = np.array(s["radius"][1:])
+    # a uniform solid sphere: I = 2/5 m r^2, so pybullet's own shape inertia matches
+    np.testing.assert_allclose(0.4 * np.array([0.5, 1.0]) * radius**2, s["inertia"][1:])
+    c = engine.client.api
+    shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=float(radius[1]))
+    b = c.createMultiBody(baseMass=1.0, baseCollisionShapeIndex=shape, useMaximalCoordinates=True)
+    assert c.getDynamicsInfo(b, -1)[2][0] == pytest.approx(s["inertia"][2], rel=1e-12)
+    assert engine.simulate(model, 1 / 240, 1, radius=0.02).settings["radius"] == 0.02
+
+
 def test_heavy_bob_is_held(engine):
     # 200 kg: the rod tension reaches m g (3 - 2 cos 60) = 3900 N, above the 500 N default
     model = verlet.chain([np.radians(60)], 1.0, 200.0)
@@ -300,8 +313,8 @@ def test_unknown_setting_lists_the_valid_ones(engine):
 
 @pytest.mark.parametrize(
     ("name", "value"),
-    [("erp", 1.5), ("iterations", 0), ("inertia", -1.0), ("radius", 0.0)],
-    ids=["erp-above-1", "iterations-0", "inertia-negative", "radius-0"],
+    [("erp", 1.5), ("iterations", 0), ("inertia", -1.0), ("radius", -0.1)],
+    ids=["erp-above-1", "iterations-0", "inertia-negative", "radius-negative"],
 )
 def test_bad_setting_value_is_named(engine, name, value):
     with pytest.raises(SettingError, match=re.escape(f"setting {name}: {value!r}")):
