@@ -18,7 +18,9 @@ from reports.tables import fmt, fmt_dt, label_key, scenario_title
 
 SECOND_ORDER = 1.8  # an observed order >= 2 - 10 % counts as second order
 REVERSIBLE = 1e-6  # reversal error below 1e-6 x system size: round-off, not truncation
-ROUND_OFF = 1e-9  # relative energy error this small is conservation to round-off
+# Round-off in the two-step recurrence grows ~ n^2 eps |x|: ~1e-8 relative after 2400 steps
+# of a 400 m fall; 1e-6 leaves margin and stays 50x below shake's O(dt^2) error at 1/240.
+ROUND_OFF = 1e-6
 BOUNDED = 0.01  # relative energy error within 1 % over the run: bounded, no real loss
 GENTLE = 0.5  # "gentle" damping leaves at least half the energy range after 1 s
 HEAVY = 0.1  # "heavy" damping leaves at most a tenth of it
@@ -78,20 +80,25 @@ def reversible(results: Results) -> Claim:
     from reports.tables import scenario_of
 
     worst: dict[str, float] = {}
+    used: set[str] = set()
     for c in _verlet(results.group("headline")):
         if float(c.settings.get("damping", 1.0)) != 1.0:
             continue  # damping is irreversible by design
         v = c.value("reversal_error")
         scen = scenario_of(c)
-        if v is None or scen is None or c.status != "ok":
-            continue
+        if v is None or scen is None or c.status != "ok" or scen.chaotic:
+            continue  # chaos amplifies round-off exponentially: no method reverses it
+        if scen.model.drag > 0:
+            continue  # drag dissipates: the equations themselves are not reversible
+        used.add(scenario_title(c, results.group("headline")))
         rel = v / max(float(scen.size), 1e-12)
         worst[c.label] = max(worst.get(c.label, 0.0), rel)
     if not worst:
         return _missing(text, "headline", "observed_order.png")
     order = sorted(worst, key=label_key)
     evidence = (
-        "largest reversal error (run T forward, reverse, run T back) / system size: "
+        f"conservative non-chaotic scenarios ({', '.join(sorted(used))}): largest reversal error "
+        "(run T forward, reverse, run T back) / system size: "
         + "; ".join(f"{lab}: {fmt(worst[lab])}" for lab in order)
         + f"; reversible means < {REVERSIBLE:g}"
     )
@@ -210,7 +217,10 @@ def damping_words(results: Results) -> Claim:
 
     holds_at = []
     parts = []
-    for dt in dts:
+    measured = [dt for dt in dts if left(0.99, dt) is not None and left(0.95, dt) is not None]
+    if not measured:
+        return _missing(text, "damping (factors 0.99 and 0.95)", "damping.png")
+    for dt in measured:
         a, b = left(0.99, dt), left(0.95, dt)
         parts.append(
             f"dt {fmt_dt(dt)}: 0.99 leaves {fmt(a) if a is not None else '-'}, "
@@ -223,7 +233,7 @@ def damping_words(results: Results) -> Claim:
         + "; ".join(parts)
         + f" (gentle: >= {GENTLE:g} left, heavy: <= {HEAVY:g}; the factor acts per step)"
     )
-    if len(holds_at) == len(dts):
+    if len(holds_at) == len(measured):
         return Claim(text, evidence, "holds", "holds", "damping.png")
     if holds_at:
         at = ", ".join(fmt_dt(d) for d in holds_at)

@@ -65,6 +65,14 @@ plt.rcParams.update(
 )
 
 
+# Dashed where a variant often coincides with another (rigid XPBD is Jakobsen exactly).
+DASHED = {"verlet xpbd": (0, (5, 3)), "mujoco rk4": (0, (5, 3))}
+
+
+def dash(label: str) -> object:
+    return DASHED.get(label, "-")
+
+
 def colour(label: str) -> str:
     """The colour of an engine + variant label (fixed for known ones, stable otherwise)."""
     if label in PALETTE:
@@ -80,7 +88,7 @@ def _save(fig: Figure, path: Path) -> Path:
 
 
 def _legend_below(fig: Figure, labels: Sequence[str], truth: bool = False) -> None:
-    handles = [Line2D([], [], color=colour(lab), lw=2, label=lab) for lab in labels]
+    handles = [Line2D([], [], color=colour(lab), ls=dash(lab), lw=2, label=lab) for lab in labels]
     if truth:
         handles.insert(0, Line2D([], [], color="k", lw=1.5, ls="--", label="truth"))
     fig.legend(handles=handles, loc="lower center", ncol=min(4, len(handles)), frameon=False)
@@ -95,7 +103,9 @@ def _positive(values: np.ndarray) -> np.ndarray:
 def _panel_tip(ax: Axes, series: list[Series], truth: Series | None) -> None:
     for rank, s in enumerate(series):
         good = np.all(np.isfinite(s.tip), axis=1)
-        ax.plot(s.tip[good, 0], s.tip[good, 1], color=colour(s.label), lw=_width(rank))
+        ax.plot(
+            s.tip[good, 0], s.tip[good, 1], color=colour(s.label), lw=_width(rank), ls=dash(s.label)
+        )
         if s.blew_up_at is not None and good.any():
             last = s.tip[good][-1]
             ax.plot(*last, marker="x", color=colour(s.label), ms=7, mew=2)
@@ -144,7 +154,9 @@ def _panel_time(ax: Axes, series: list[Series], attr: str, ylabel: str, title: s
         y = np.asarray(y[1:], float)
         t = s.times[1:]
         y = np.where(np.isfinite(y), y, lim[1])
-        ax.plot(t, np.clip(y, lim[0], lim[1]), color=colour(s.label), lw=_width(rank))
+        ax.plot(
+            t, np.clip(y, lim[0], lim[1]), color=colour(s.label), lw=_width(rank), ls=dash(s.label)
+        )
         if s.blew_up_at is not None:
             ax.plot(t[-1], min(y[-1], lim[1]), "x", color=colour(s.label), ms=8, mew=2)
     if lim is not None:

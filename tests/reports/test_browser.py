@@ -1,0 +1,80 @@
+"""Acceptance 2: index.html in headless Chromium: images load, the player draws, the
+slider moves the frame, the console stays clean. Fails (never skips) without chromium."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from tests.reports.browser import chromium
+
+# JS: a digest of the canvas pixels: count of non-white pixels and a rolling checksum.
+CANVAS_DIGEST = """
+const c = document.getElementById('player-canvas');
+const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+let ink = 0, sum = 0;
+for (let i = 0; i < d.length; i += 4) {
+  if (d[i] < 250 || d[i + 1] < 250 || d[i + 2] < 250) {
+    ink += 1;
+    sum = (sum * 31 + i) % 1000000007;
+  }
+}
+return [ink, sum, c.width, c.height];
+"""
+
+SET_SLIDER = """
+const s = document.getElementById('player-slider');
+s.value = arguments[0];
+s.dispatchEvent(new Event('input'));
+return [Number(s.max), document.getElementById('player-time').textContent];
+"""
+
+
+def wait_for(driver: object, script: str, timeout: float = 20.0) -> object:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = driver.execute_script(script)
+        if value:
+            return value
+        time.sleep(0.1)
+    return driver.execute_script(script)
+
+
+def test_page_renders_in_chromium(fixture_report: Path):
+    with chromium() as driver:
+        driver.get((fixture_report / "index.html").resolve().as_uri())
+        assert wait_for(driver, "return document.readyState === 'complete'")
+        images = driver.execute_script(
+            "return Array.from(document.images).map(i => [i.getAttribute('src'), "
+            "i.complete, i.naturalWidth]);"
+        )
+        assert len(images) >= 8
+        for src, complete, width in images:
+            assert complete and width > 0, src
+
+        ink0, sum0, w, h = driver.execute_script(CANVAS_DIGEST)
+        assert w > 0 and h > 0
+        # a frame draws every engine's particles and bonds: well over 100 coloured pixels
+        assert ink0 > 100, "the player canvas is blank"
+
+        top, label = driver.execute_script(SET_SLIDER, "0")
+        assert top > 10 and label == "t = 0.00 s"
+        _, label = driver.execute_script(SET_SLIDER, str(top // 2))
+        assert label != "t = 0.00 s"
+        ink1, sum1, _, _ = driver.execute_script(CANVAS_DIGEST)
+        assert ink1 > 100
+        assert sum1 != sum0, "moving the slider did not change the frame"
+
+        # the scene selector switches to another scenario and draws it
+        n_scenes = driver.execute_script(
+            "const s = document.getElementById('player-scene');"
+            "s.value = String(s.options.length - 1);"
+            "s.dispatchEvent(new Event('change')); return s.options.length;"
+        )
+        assert n_scenes >= 3
+        ink2, _, _, _ = driver.execute_script(CANVAS_DIGEST)
+        assert ink2 > 100
+
+        logs = driver.get_log("browser")
+        errors = [entry for entry in logs if entry["level"] in ("SEVERE", "ERROR")]
+        assert not errors, errors
