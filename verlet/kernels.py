@@ -12,9 +12,11 @@ from numba import njit
 from verlet.projections import (
     JAKOBSEN,
     SHAKE,
+    SHAKE_DIRECT,
     constraint_accelerations,
     project_jakobsen,
     project_shake,
+    project_shake_direct,
     project_velocities,
     project_xpbd,
 )
@@ -24,17 +26,20 @@ EULER = 1
 SYMPLECTIC_EULER = 2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _project(method, x, x_old, w, ci, cj, rest, compliance, lam, h, iterations, tolerance):
     if method == JAKOBSEN:
         return project_jakobsen(x, w, ci, cj, rest, iterations)
     if method == SHAKE:
         return project_shake(x, x_old, w, ci, cj, rest, tolerance, iterations)
-    lam[:] = 0.0
-    return project_xpbd(x, w, ci, cj, rest, compliance, lam, h, iterations)
+    if method == SHAKE_DIRECT:
+        # lam doubles as the (4, m) Newton scratch for the direct solve
+        return project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, iterations, lam)
+    lam[0, :] = 0.0
+    return project_xpbd(x, w, ci, cj, rest, compliance, lam[0], h, iterations)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _all_finite(x):
     for v in x.ravel():
         if not np.isfinite(v):
@@ -42,7 +47,7 @@ def _all_finite(x):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_trajectory(
     x0,
     x_prev0,
@@ -96,7 +101,7 @@ def run_trajectory(
     xp = x_prev0.copy()
     xn = np.empty_like(x)
     v = v0.copy()
-    lam = np.zeros(ci.shape[0])
+    lam = np.zeros((4, ci.shape[0]))
     a_tot = np.empty_like(x)
     cap = max(iterations, 1000)
     record_stride = substeps * record_every

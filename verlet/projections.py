@@ -13,9 +13,10 @@ from numba import njit
 JAKOBSEN = 0
 SHAKE = 1
 XPBD = 2
+SHAKE_DIRECT = 3
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def project_jakobsen(x, w, ci, cj, rest, iterations):
     """The tutorial's relaxation: Gauss-Seidel sweeps along the *current* bond.
 
@@ -47,7 +48,7 @@ def project_jakobsen(x, w, ci, cj, rest, iterations):
     return iterations
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def shake_residual(x, ci, cj, rest):
     """max over constraints of |r^2 - L^2| / (2 L^2), dimensionless."""
     d = x.shape[1]
@@ -64,7 +65,7 @@ def shake_residual(x, ci, cj, rest):
     return worst
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def project_shake(x, x_old, w, ci, cj, rest, tolerance, max_iterations):
     """SHAKE (Ryckaert, Ciccotti, Berendsen 1977): corrections along the bond of the
     previous step ``x_old`` (shape (n, d)), Gauss-Seidel until the relative error
@@ -108,7 +109,7 @@ def project_shake(x, x_old, w, ci, cj, rest, tolerance, max_iterations):
     return max_iterations + 1
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def project_xpbd(x, w, ci, cj, rest, compliance, lam, h, iterations):
     """XPBD (Macklin, Muller, Chentanez 2016) with accumulated multipliers ``lam``
     (shape (m,) [N s^2], reset by the caller each substep); compliance [m/N]."""
@@ -143,7 +144,7 @@ def project_xpbd(x, w, ci, cj, rest, compliance, lam, h, iterations):
     return iterations
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def project_velocities(x, v, w, ci, cj, tolerance, max_iterations):
     """Remove the velocity components that stretch constraints: Gauss-Seidel on
     n . (v[j] - v[i]) = 0 along each current bond n, split by inverse mass, until every
@@ -190,7 +191,7 @@ def project_velocities(x, v, w, ci, cj, tolerance, max_iterations):
     return max_iterations
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def constraint_accelerations(x, v, acc, w, ci, cj, tolerance, max_iterations, out):
     """Accelerations [m/s^2] of the constrained system at the state (x, v): the external
     ``acc`` (shape (n, d)) plus the constraint forces that keep every rigid distance,
@@ -238,3 +239,105 @@ def constraint_accelerations(x, v, acc, w, ci, cj, tolerance, max_iterations, ou
         if not corrected:
             return it
     return max_iterations
+
+
+@njit(cache=True, error_model="numpy")
+def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, work):
+    """SHAKE solved by Newton's method on all constraints at once, for chains.
+
+    The constraints must be ordered and oriented along the chain: constraint c + 1 is
+    coupled to c only when cj[c] == ci[c + 1] (otherwise the chain breaks there), so the
+    Newton matrix of g_c = |x_j - x_i|^2 - L_c^2 in the multipliers is tridiagonal and
+    each iteration is one O(m) Thomas solve. Corrections are along the previous step's
+    bonds (x_old), split by inverse mass, as in `project_shake`. work: shape (4, m)
+    scratch. Returns the Newton iterations used (max_iterations + 1: not converged).
+    """
+    d = x.shape[1]
+    m = ci.shape[0]
+    diag = work[0]
+    upper = work[1]
+    lower = work[2]
+    rhs = work[3]
+    for it in range(max_iterations + 1):
+        worst = 0.0
+        for c in range(m):
+            a = ci[c]
+            b = cj[c]
+            r2 = 0.0
+            for k in range(d):
+                sk = x[b, k] - x[a, k]
+                r2 += sk * sk
+            L2 = rest[c] * rest[c]
+            rhs[c] = L2 - r2
+            if w[a] + w[b] > 0.0:
+                worst = max(worst, abs(r2 - L2) / (2.0 * L2))
+        if worst < tolerance:
+            return it
+        if it == max_iterations:
+            break
+        # Jacobian rows: d s_c / d lam_c = (w_a + w_b) r_c, d s_c / d lam_(c+1) =
+        # -w_b r_(c+1), d s_c / d lam_(c-1) = -w_a r_(c-1), all dotted with 2 s_c.
+        for c in range(m):
+            a = ci[c]
+            b = cj[c]
+            sr = 0.0
+            su = 0.0
+            sl = 0.0
+            for k in range(d):
+                sk = x[b, k] - x[a, k]
+                sr += sk * (x_old[b, k] - x_old[a, k])
+                if c + 1 < m and cj[c] == ci[c + 1]:
+                    su += sk * (x_old[cj[c + 1], k] - x_old[ci[c + 1], k])
+                if c > 0 and ci[c] == cj[c - 1]:
+                    sl += sk * (x_old[cj[c - 1], k] - x_old[ci[c - 1], k])
+            ws = w[a] + w[b]
+            if ws == 0.0 or sr == 0.0:
+                diag[c] = 1.0
+                upper[c] = 0.0
+                lower[c] = 0.0
+                rhs[c] = 0.0
+            else:
+                diag[c] = 2.0 * ws * sr
+                upper[c] = -2.0 * w[b] * su
+                lower[c] = -2.0 * w[a] * sl
+        # Thomas algorithm: forward sweep, then back substitution (rhs becomes dlam).
+        for c in range(1, m):
+            f = lower[c] / diag[c - 1]
+            diag[c] -= f * upper[c - 1]
+            rhs[c] -= f * rhs[c - 1]
+        rhs[m - 1] /= diag[m - 1]
+        for c in range(m - 2, -1, -1):
+            rhs[c] = (rhs[c] - upper[c] * rhs[c + 1]) / diag[c]
+        # Damped Newton: halve the step until the largest residual shrinks (the matrix
+        # of a nearly straight chain is ill-conditioned, cond ~ m^2, and a full step can
+        # overshoot through the quadratic term).
+        alpha = 1.0
+        for _ in range(30):
+            trial = 0.0
+            for c in range(m):
+                g = rhs[c] * alpha
+                for k in range(d):
+                    rk = (x_old[cj[c], k] - x_old[ci[c], k]) * g
+                    x[ci[c], k] -= rk * w[ci[c]]
+                    x[cj[c], k] += rk * w[cj[c]]
+            for c in range(m):
+                a = ci[c]
+                b = cj[c]
+                if w[a] + w[b] == 0.0:
+                    continue
+                r2 = 0.0
+                for k in range(d):
+                    sk = x[b, k] - x[a, k]
+                    r2 += sk * sk
+                L2 = rest[c] * rest[c]
+                trial = max(trial, abs(r2 - L2) / (2.0 * L2))
+            if trial < worst:
+                break
+            for c in range(m):  # undo and retry with half the step
+                g = rhs[c] * alpha
+                for k in range(d):
+                    rk = (x_old[cj[c], k] - x_old[ci[c], k]) * g
+                    x[ci[c], k] += rk * w[ci[c]]
+                    x[cj[c], k] -= rk * w[cj[c]]
+            alpha *= 0.5
+    return max_iterations + 1

@@ -13,6 +13,8 @@ from verlet.trajectory import Trajectory
 METHODS = ("jakobsen", "shake", "xpbd")
 INTEGRATORS = ("verlet", "euler", "symplectic-euler")
 STARTS = ("taylor", "tutorial")
+SOLVERS = ("gauss-seidel", "direct")
+ORDERINGS = ("sequential", "colored")
 DEFAULT_ITERATIONS = {"jakobsen": 10, "xpbd": 10, "shake": 1000}
 
 
@@ -34,6 +36,11 @@ class SolverSettings:
     record_every: keep every k-th step.
     start: ``taylor`` (x1 = x0 + v0 h + a h^2 / 2, projected: second order) or
         ``tutorial`` (previous = position: first order, ignores v0).
+    solver: for shake, ``gauss-seidel`` sweeps or ``direct`` (Newton with a tridiagonal
+        solve per iteration, chains only; ``iterations`` caps the Newton iterations).
+    ordering: constraint order of the sweeps, ``sequential`` (the model's) or
+        ``colored`` (grouped so that no two neighbours share a particle: no sequential
+        dependency, a different but equally valid Gauss-Seidel).
     """
 
     method: str = "shake"
@@ -44,6 +51,8 @@ class SolverSettings:
     damping: float = 1.0
     record_every: int = 1
     start: str = "taylor"
+    solver: str = "gauss-seidel"
+    ordering: str = "sequential"
 
     def __post_init__(self) -> None:
         def fail(name: str, value: object, rule: str) -> None:
@@ -55,6 +64,12 @@ class SolverSettings:
             fail("integrator", self.integrator, f"is not one of {', '.join(INTEGRATORS)}")
         if self.start not in STARTS:
             fail("start", self.start, f"is not one of {', '.join(STARTS)}")
+        if self.solver not in SOLVERS:
+            fail("solver", self.solver, f"is not one of {', '.join(SOLVERS)}")
+        if self.ordering not in ORDERINGS:
+            fail("ordering", self.ordering, f"is not one of {', '.join(ORDERINGS)}")
+        if self.solver == "direct" and self.method != "shake":
+            fail("solver", self.solver, f"applies to method shake only, not {self.method!r}")
         for name in ("iterations", "substeps", "record_every"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
@@ -78,6 +93,8 @@ def simulate(
     record_every: int = 1,
     integrator: str = "verlet",
     start: str = "taylor",
+    solver: str = "gauss-seidel",
+    ordering: str = "sequential",
     previous_positions: np.ndarray | None = None,
 ) -> Trajectory:
     """Simulate ``model`` for ``steps`` steps of ``dt`` [s] with the reference solver.
@@ -89,7 +106,9 @@ def simulate(
     if the state turned non-finite, with ``blew_up_at`` set); ``info`` holds
     ``iterations_used`` (shape (steps,), largest sweep count of each step).
     """
-    from verlet import kernels  # numba compiles on first use, not on import
+    # numba compiles on first use, not on import
+    from verlet import kernels, projections
+    from verlet import ordering as ordering_mod
 
     if iterations is None:
         iterations = DEFAULT_ITERATIONS.get(method, 10)
@@ -102,6 +121,8 @@ def simulate(
         damping=damping,
         record_every=record_every,
         start=start,
+        solver=solver,
+        ordering=ordering,
     )
     dt = float(dt)
     if not (np.isfinite(dt) and dt > 0):
@@ -133,32 +154,51 @@ def simulate(
     out_pos = np.empty((k, n, d))
     out_vel = np.empty((k, n, d))
     out_iters = np.zeros(max(steps, 1), dtype=np.int64)
-    t0 = time.perf_counter()
-    written, blown = kernels.run_trajectory(
+    ci, cj, rest, comp = model.i, model.j, model.rest, model.compliance
+    method_code = METHODS.index(cfg.method)
+    if cfg.solver == "direct":
+        path = ordering_mod.chain_order(ci, cj, n)
+        if path is None:
+            raise SolverSettingError(
+                "solver: 'direct' needs constraints forming chains (no particle with more "
+                "than two constraints, no loops)"
+            )
+        key = {(int(a), int(b)): c for c, (a, b) in enumerate(zip(ci, cj, strict=True))}
+        key.update({(int(b), int(a)): c for c, (a, b) in enumerate(zip(ci, cj, strict=True))})
+        perm = np.array([key[(int(a), int(b))] for a, b in zip(*path, strict=True)], np.int64)
+        ci, cj, rest, comp = path[0], path[1], rest[perm], comp[perm]
+        method_code = projections.SHAKE_DIRECT
+    elif cfg.ordering == "colored":
+        perm, _ = ordering_mod.color_order(ci, cj, n)
+        ci, cj, rest, comp = ci[perm], cj[perm], rest[perm], comp[perm]
+    args = (
         x0,
         x_prev,
         np.ascontiguousarray(v0),
         w,
         np.ascontiguousarray(acc),
-        model.i,
-        model.j,
-        model.rest,
-        model.compliance,
+        np.ascontiguousarray(ci),
+        np.ascontiguousarray(cj),
+        np.ascontiguousarray(rest),
+        np.ascontiguousarray(comp),
         h,
         cfg.substeps,
         steps,
         cfg.record_every,
-        METHODS.index(cfg.method),
+        method_code,
         INTEGRATORS.index(cfg.integrator),
         cfg.iterations,
         cfg.tolerance,
         vel_factor,
         taylor,
         model.drag,
-        out_pos,
-        out_vel,
-        out_iters,
     )
+    # A zero-step call first, so that compiling (or loading the cache) is not timed.
+    kernels.run_trajectory(
+        *args[:11], 0, *args[12:], out_pos[:1].copy(), out_vel[:1].copy(), out_iters.copy()
+    )
+    t0 = time.perf_counter()
+    written, blown = kernels.run_trajectory(*args, out_pos, out_vel, out_iters)
     wall = time.perf_counter() - t0
     times = np.arange(written) * dt * cfg.record_every
     used = out_iters[: steps if blown < 0 else blown]
