@@ -129,15 +129,13 @@ def test_colored_gauss_seidel_converges_to_the_same_solution():
     np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-10)
 
 
-def test_colored_jakobsen_reaches_the_constraints_with_a_second_order_difference():
-    # the tutorial's relaxation is a nearest-point projection whose result depends on the
-    # sweep order; run to convergence, both orders satisfy every constraint (1e-12), and the
-    # two answers differ by much less than the corrections made (below 5 %: the difference
-    # is second order in the correction).
+def test_colored_jakobsen_converges_to_the_same_projection():
+    # the tutorial's relaxation run to convergence from a crumpled cloth: both orders satisfy
+    # every constraint (1e-12) and land on the same point (measured 4e-15 of the corrections
+    # apart; the bound 1e-10 m is rounding with a wide margin)
     cloth = cloth_model()
     a = verlet.simulate(cloth, 1 / 60, 1, method="jakobsen", iterations=5000)
     b = verlet.simulate(cloth, 1 / 60, 1, method="jakobsen", iterations=5000, ordering="colored")
     for traj in (a, b):
         assert cloth.strain(traj.positions[-1]).max() < 1e-12
-    moved = np.abs(a.positions[-1] - a.positions[0]).max()
-    assert np.abs(a.positions[-1] - b.positions[-1]).max() < 0.05 * moved
+    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-10)
