@@ -228,6 +228,9 @@ def execute(cell: Cell, group: str, root: str | Path) -> tuple[str, str]:
 
 # --- the worker pool -----------------------------------------------------------------
 def _worker_main(conn: Connection, root: str, parent: int) -> None:
+    import faulthandler
+
+    faulthandler.disable()  # the parent reports a crash as one line
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)  # engines print to the C-level stdout (pybullet's "argv[0]=")

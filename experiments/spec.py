@@ -200,7 +200,7 @@ def engine_settings(engine: str, settings: Mapping[str, Any], where: str) -> dic
     out = validate_settings(engine, eng.settings_spec, {})
     for key, value in settings.items():
         try:
-            out.update(validate_settings(engine, eng.settings_spec, {key: value}))
+            out[key] = validate_settings(engine, eng.settings_spec, {key: value})[key]
         except EngineError as exc:
             raise SpecError(f"{where}.{key}: {exc}") from None
         except Exception as exc:  # a setting's own check failed unexpectedly

@@ -118,6 +118,7 @@ class ResultsStore:
         if velocities is not None:
             arrays["velocities"] = np.asarray(velocities, float)
         path = self.cell_path(cell.key)
+        self.prepare()
         _atomic_write(path, lambda fh: np.savez(fh, **arrays), ".npz")
         self.failure_path(cell.key).unlink(missing_ok=True)
         return path
@@ -125,6 +126,7 @@ class ResultsStore:
     def write_failure(self, cell: Cell, group: str, kind: str, reason: str) -> None:
         record = {"config": cell.config(group), "kind": kind, "reason": reason}
         text = json.dumps(record, sort_keys=True).encode()
+        self.prepare()
         _atomic_write(self.failure_path(cell.key), lambda fh: fh.write(text), ".json")
 
     def read_cell(self, key: str) -> dict[str, Any]:

@@ -1,0 +1,290 @@
+"""The `verlet-bench` CLI: the issue's acceptance points 1-3, help texts, the report hook."""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import types
+
+import pytest
+
+from experiments.cli import main
+from experiments.store import TIMING_METRICS
+
+EXE = [shutil.which("verlet-bench") or "verlet-bench"]  # the installed console script
+
+
+def rows(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+# --- acceptance 1 -----------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def pendulum_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("p60") / "D"
+    cmd = "run pendulum --set amplitude=60 --dt 1/240 --duration 10 --no-report --quiet"
+    done = subprocess.run([*EXE, *cmd.split(), "--out", str(out)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+EXPECTED_ENGINES = {
+    ("exact", ""),
+    ("verlet", "shake"),
+    ("verlet", "jakobsen"),
+    ("verlet", "xpbd"),
+    ("pymunk", ""),
+    ("pybullet", ""),
+    ("pybullet-p2p", ""),
+    ("mujoco", ""),
+}
+
+
+def test_acceptance_1_a_metrics_row_per_engine_and_metric(pendulum_run):
+    table = rows(pendulum_run / "metrics.csv")
+    assert {(r["engine"], r["method"]) for r in table} == EXPECTED_ENGINES
+    scored = {(r["engine"], r["method"]) for r in table if r["metric"] == "max_position_error"}
+    assert scored == EXPECTED_ENGINES - {("exact", "")}  # the truth is not scored
+    for r in table:
+        assert r["dt"] == repr(1 / 240) and r["duration"] == "10.0"
+    assert (pendulum_run / "manifest.json").exists() and (pendulum_run / "failures.csv").exists()
+
+
+# Values of the engine notes and DESIGN.md (60 deg, L = 1 m, dt = 1/240, 10 s, max error),
+# with the relative margin that covers round-off and the engines' own re-measurements.
+AGREED = [
+    ("verlet", "shake", "", 4.7e-4, 0.05),  # DESIGN: shake + Stormer start 4.7e-4
+    ("verlet", "jakobsen", "", 5.6e-1, 0.05),  # DESIGN: jakobsen 5.6e-1
+    ("pymunk", "", "", 2.13e-2, 0.05),  # ENGINE_NOTES 5A: PinJoint it=10 2.13e-2
+    ("pybullet", "", "", 6.52e-3, 0.05),  # ENGINE_NOTES 5A: multibody, fixed 6.52e-3
+    ("pybullet-p2p", "", "", 6.2e-3, 0.10),  # ENGINE_NOTES 5A: p2p vs rigid-link truth 6.2e-3
+]
+
+
+@pytest.mark.parametrize(
+    ("engine", "method", "integrator", "value", "margin"),
+    AGREED,
+    ids=[f"{a}-{b or c or 'default'}" for a, b, c, _, _ in AGREED],
+)
+def test_acceptance_1_numbers_agree_with_the_engine_notes(
+    pendulum_run, engine, method, integrator, value, margin
+):
+    (row,) = [
+        r
+        for r in rows(pendulum_run / "metrics.csv")
+        if r["engine"] == engine
+        and r["method"] == method
+        and r["metric"] == "max_position_error"
+        and (not integrator or f'"integrator":"{integrator}"' in r["settings"])
+    ]
+    assert float(row["value"]) == pytest.approx(value, rel=margin)
+
+
+def test_acceptance_1_mujoco_rk4_is_near_exact(pendulum_run):
+    (row,) = [
+        r
+        for r in rows(pendulum_run / "metrics.csv")
+        if r["engine"] == "mujoco"
+        and r["metric"] == "max_position_error"
+        and '"integrator":"rk4"' in r["settings"]
+    ]
+    assert float(row["value"]) < 1e-6  # fourth order: ENGINE_NOTES 2.0e-7 at this dt
+
+
+def test_acceptance_1_shake_is_time_reversible_and_conserves_energy(pendulum_run):
+    table = {
+        r["metric"]: float(r["value"])
+        for r in rows(pendulum_run / "metrics.csv")
+        if r["method"] == "shake" and r["metric"] != "stability"
+    }
+    assert table["reversal_error"] < 1e-9  # symmetric method: round-off over 2400 steps
+    assert table["energy_error_max"] < 1e-3  # second order, bounded: 5.3e-5 measured
+    assert abs(table["period_error"]) < 1e-4  # O(dt^2) phase error: 1.6e-5 measured
+
+
+# --- acceptance 2 -----------------------------------------------------------------------
+SMALL_SPEC = """
+name = "small"
+[[grid]]
+group = "dt-ladder"
+scenario = "pendulum"
+params = { amplitude = 60 }
+duration = 5
+dt = ["1/240", "1/480"]
+runs = [
+  { engine = "verlet", method = ["shake", "jakobsen", "xpbd"] },
+  { engine = "pymunk" },
+  { engine = "pybullet" },
+  { engine = "mujoco", integrator = ["euler", "rk4"] },
+]
+"""
+
+
+def comparable(path):
+    """metrics.csv rows with the timing values blanked (they differ between runs)."""
+    out = []
+    for r in rows(path):
+        if r["metric"] in TIMING_METRICS:
+            r["value"] = "timing"
+        out.append(r)
+    return out
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    base = tmp_path_factory.mktemp("small")
+    spec = base / "small.toml"
+    spec.write_text(SMALL_SPEC)
+    out = base / "whole"
+    cmd = [*EXE, "suite", str(spec), "--out", str(out), "--quiet", "--no-report"]
+    subprocess.run(cmd, check=True, capture_output=True)
+    return spec, out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["kill", "ctrl-c"])
+def test_acceptance_2_an_interrupted_suite_resumes_to_the_same_metrics(
+    uninterrupted, tmp_path, sig
+):
+    spec, whole = uninterrupted
+    out = tmp_path / "cut"
+    cmd = [*EXE, "suite", str(spec), "--out", str(out), "--quiet", "--no-report", "--workers", "1"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if len(list(out.glob("cells/*.npz"))) >= 4:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the suite finished before it could be interrupted"
+    os.killpg(proc.pid, sig)  # the whole process group, as a terminal's Ctrl-C does
+    _, err = proc.communicate(timeout=30)
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130 and "rerun to resume" in err
+    finished = len(list(out.glob("cells/*.npz")))
+    assert 4 <= finished < 14  # stopped midway: 14 cells in all
+    subprocess.run(cmd, check=True, capture_output=True)
+    assert comparable(out / "metrics.csv") == comparable(whole / "metrics.csv")
+
+
+# --- acceptance 3 -----------------------------------------------------------------------
+USER_ERRORS = {
+    "unknown-scenario": (["run", "pendullum"], "pendullum"),
+    "unknown-engine": (["run", "pendulum", "--engines", "verlet,bullet"], "bullet"),
+    "unknown-param": (["run", "pendulum", "--set", "ampl=3"], "ampl"),
+    "bad-param": (["run", "pendulum", "--set", "amplitude=wide"], "amplitude"),
+    "set-without-equals": (["run", "pendulum", "--set", "amplitude"], "--set"),
+    "bad-dt": (["run", "pendulum", "--dt", "1/0"], "--dt"),
+    "negative-dt": (["run", "pendulum", "--dt", "-0.01"], "--dt"),
+    "bad-duration": (["run", "pendulum", "--duration", "long"], "--duration"),
+    "bad-iterations": (["run", "pendulum", "--iterations", "many"], "--iterations"),
+    "bad-method": (["run", "pendulum", "--method", "rk4"], "--method"),
+    "method-nobody-has": (
+        ["run", "pendulum", "--engines", "pymunk", "--method", "shake"],
+        "method",
+    ),
+    "bad-workers": (["run", "pendulum", "--workers", "0"], "--workers"),
+    "missing-spec": (["suite", "no/such/spec.toml"], "spec.toml"),
+}
+
+
+@pytest.mark.parametrize(("argv", "named"), list(USER_ERRORS.values()), ids=list(USER_ERRORS))
+def test_acceptance_3_user_errors_are_one_line_exit_2_and_touch_nothing(
+    argv, named, tmp_path, capsys
+):
+    out = tmp_path / "D"
+    out.mkdir()
+    (out / "keep.txt").write_text("untouched")
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("verlet-bench: error:") and named in err
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["[[grid]\nscenario =", "[[grid]]\ngroup = 'a'\nscenario = 'pendulum'\nruns = 3\n"],
+    ids=["invalid-toml", "bad-runs"],
+)
+def test_acceptance_3_bad_spec_files(text, tmp_path, capsys):
+    spec = tmp_path / "bad.toml"
+    spec.write_text(text)
+    assert main(["suite", str(spec), "--out", str(tmp_path / "D")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bad" in err
+    assert not (tmp_path / "D").exists()
+
+
+def test_acceptance_3_out_is_a_file(tmp_path, capsys):
+    target = tmp_path / "file"
+    target.write_text("x")
+    assert main(["run", "pendulum", "--out", str(target)]) == 2
+    assert "--out" in capsys.readouterr().err and target.read_text() == "x"
+
+
+def test_acceptance_3_no_traceback_from_the_real_command(tmp_path):
+    done = subprocess.run(
+        [*EXE, "run", "pendulum", "--set", "amplitude=x", "--out", str(tmp_path / "D")],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert done.stderr.strip().count("\n") == 0 and not (tmp_path / "D").exists()
+
+
+def test_argparse_errors_are_one_line_too(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["run"])
+    assert stop.value.code == 2 and capsys.readouterr().err.count("\n") == 1
+
+
+# --- help -------------------------------------------------------------------------------
+@pytest.mark.parametrize("command", ["list", "run", "suite"])
+def test_every_subcommand_has_help_with_an_example(command, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main([command, "--help"])
+    assert stop.value.code == 0
+    assert f"example: verlet-bench {command}" in capsys.readouterr().out
+
+
+def test_top_level_help_answers_in_half_a_second():
+    best = min(_timed([*EXE, "--help"]) for _ in range(3))  # best of 3: the machine is shared
+    assert best < 0.5
+
+
+def _timed(cmd):
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def test_list_shows_scenarios_engines_metrics_and_the_rules(capsys):
+    assert main(["list"]) == 0
+    text = capsys.readouterr().out
+    for word in ("amplitude = 60 [deg]", "pymunk", "max_position_error [m]", "STABILITY RULE"):
+        assert word in text
+
+
+# --- the report hook --------------------------------------------------------------------
+QUICK = ["run", "pendulum", "--duration", "0.5", "--engines", "verlet", "--method", "shake"]
+
+
+def test_run_writes_the_report_when_reports_has_write_report(tmp_path, monkeypatch, capsys):
+    calls = []
+    fake = types.ModuleType("reports")
+    fake.write_report = lambda path: calls.append(path) or path / "index.html"
+    monkeypatch.setitem(sys.modules, "reports", fake)
+    assert main([*QUICK, "--out", str(tmp_path / "D")]) == 0
+    assert calls == [tmp_path / "D"]
+    assert main([*QUICK, "--out", str(tmp_path / "E"), "--no-report"]) == 0
+    assert len(calls) == 1
+
+
+def test_run_succeeds_with_one_line_when_reports_cannot_write(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "reports", types.ModuleType("reports"))
+    assert main([*QUICK, "--out", str(tmp_path / "D"), "--quiet"]) == 0
+    assert capsys.readouterr().out.count("report: not written") == 1

@@ -1,0 +1,105 @@
+"""The runner: crash isolation, timeouts, errors, unsupported models, resume, truth first."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from experiments.runner import run_entries
+from experiments.spec import Cell, Entry, parse_spec
+from experiments.store import ResultsStore
+from reference import registry
+from tests.experiments.fake_engines import FAKE
+
+PENDULUM = (("amplitude", 60.0), ("length", 1.0), ("mass", 1.0))
+
+
+@pytest.fixture
+def fake_engines(monkeypatch):
+    """Register the misbehaving engines (forked workers inherit the registry)."""
+    for name, target in FAKE.items():
+        monkeypatch.setitem(registry.ENGINES, name, target)
+
+
+def fake_cell(engine: str, scenario: str = "pendulum", params=PENDULUM) -> Entry:
+    return Entry("headline", Cell(scenario, params, engine, (), 1 / 240, 0.5))
+
+
+def small_spec():
+    data = {
+        "grid": [
+            {
+                "group": "headline",
+                "scenario": "pendulum",
+                "duration": 1,
+                "runs": [{"engine": "verlet", "method": ["shake", "jakobsen"]}],
+            }
+        ]
+    }
+    return parse_spec(data, "small")
+
+
+def failures(root) -> list[dict[str, str]]:
+    with open(root / "failures.csv") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_a_segfault_costs_only_its_own_cell(tmp_path, fake_engines):
+    entries = [fake_cell("segfault"), *small_spec().entries]
+    summary = run_entries(entries, tmp_path, workers=2, quiet=True)
+    assert summary.failed == {"crash": 1}
+    assert summary.done == len(small_spec().cells)  # truth + both verlet runs finished
+    (row,) = failures(tmp_path)
+    assert row["kind"] == "crash" and "SIGSEGV" in row["reason"] and row["engine"] == "segfault"
+
+
+def test_a_hanging_cell_times_out_and_the_run_goes_on(tmp_path, fake_engines):
+    entries = [fake_cell("hang"), *small_spec().entries]
+    summary = run_entries(entries, tmp_path, workers=2, quiet=True, timeout=2.0)
+    assert summary.failed == {"timeout": 1}
+    assert summary.done == len(small_spec().cells)
+
+
+def test_an_exception_is_an_error_with_a_one_line_reason(tmp_path, fake_engines):
+    run_entries([fake_cell("raise")], tmp_path, workers=1, quiet=True)
+    (row,) = failures(tmp_path)
+    assert row["kind"] == "error"
+    assert row["reason"] == "RuntimeError: solver diverged at step 3"
+
+
+def test_unsupported_is_recorded_as_na_with_the_reason_and_not_rerun(tmp_path, fake_engines):
+    chain = (("angle", 90.0), ("link_length", 0.1), ("links", 10), ("mass", 0.1))
+    entry = fake_cell("tiny", "chain", chain)
+    run_entries([entry], tmp_path, workers=1, quiet=True)
+    (row,) = failures(tmp_path)
+    assert row["kind"] == "unsupported"
+    assert row["reason"] == "tiny: needs at most 2 particles, the model has 11"
+    again = run_entries([entry], tmp_path, workers=1, quiet=True)
+    assert again.skipped == 1 and again.done == 0
+
+
+def test_resume_skips_finished_cells_and_rebuilds_the_same_tables(tmp_path):
+    spec = small_spec()
+    first = run_entries(spec.entries, tmp_path, workers=2, quiet=True)
+    assert first.done == len(spec.cells) and not first.failed
+    table = (tmp_path / "metrics.csv").read_text()
+    (tmp_path / "metrics.csv").unlink()
+    second = run_entries(spec.entries, tmp_path, workers=2, quiet=True)
+    assert second.skipped == len(spec.cells) and second.done == 0
+    assert (tmp_path / "metrics.csv").read_text() == table  # rebuilt from cells/ alone
+
+
+def test_runs_are_scored_against_a_truth_that_ran_first(tmp_path):
+    spec = small_spec()
+    run_entries(spec.entries, tmp_path, workers=2, quiet=True)
+    store = ResultsStore(tmp_path)
+    for cell in spec.cells.values():
+        metrics = store.read_metrics(cell.key)
+        if cell.role == "run":
+            truth = store.read_cell(cell.truth)
+            assert truth["config"]["engine"] == "exact"
+            assert np.isfinite(metrics["max_position_error"])
+        else:
+            assert "max_position_error" not in metrics  # a truth is not scored

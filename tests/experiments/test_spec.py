@@ -1,0 +1,317 @@
+"""Specs: cells and their keys, and validation errors that name the key."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from experiments.cli import UsageError
+from experiments.commands.run_cmd import _sets
+from experiments.spec import STANDARD, Cell, SpecError, parse_dt, parse_spec, read_spec
+
+
+def grid(**over):
+    base = {
+        "group": "headline",
+        "scenario": "pendulum",
+        "params": {"amplitude": 60},
+        "duration": 1,
+        "runs": [{"engine": "verlet", "method": "shake"}],
+    }
+    base.update(over)
+    return base
+
+
+def only_run_cell(data):
+    spec = parse_spec(data, "t")
+    (run,) = [c for c in spec.cells.values() if c.role == "run"]
+    return run
+
+
+def test_a_known_config_keeps_its_key():
+    cell = Cell("pendulum", (("amplitude", 60.0),), "verlet", (("method", "shake"),), 1 / 240, 10.0)
+    assert cell.key == "430bc43e284d36ef"  # pinned: a change here orphans every results folder
+
+
+def test_the_group_does_not_change_the_key():
+    a = only_run_cell({"grid": [grid(group="headline")]})
+    b = only_run_cell({"grid": [grid(group="dt-ladder")]})
+    assert a.key == b.key
+
+
+def test_spelling_defaults_out_gives_the_same_key():
+    a = only_run_cell({"grid": [grid()]})
+    spelled = [{"engine": "verlet", "method": "shake", "tolerance": 1e-10, "iterations": 0}]
+    b = only_run_cell({"grid": [grid(params={"amplitude": "60", "length": 1.0}, runs=spelled)]})
+    assert a.key == b.key
+
+
+def test_a_different_dt_gives_a_different_key():
+    a = only_run_cell({"grid": [grid(dt="1/240")]})
+    b = only_run_cell({"grid": [grid(dt="1/120")]})
+    assert a.key != b.key
+
+
+def test_a_cell_in_two_groups_runs_once_and_is_listed_twice():
+    spec = parse_spec({"grid": [grid(group="a"), grid(group="b")]}, "t")
+    assert len(spec.cells) == 2  # the truth and the run
+    assert sorted({e.group for e in spec.entries}) == ["a", "b"] and len(spec.entries) == 4
+
+
+def test_grids_are_products_of_their_axes():
+    runs = [{"engine": "verlet", "method": ["shake", "xpbd"], "iterations": [1, 2, 3]}]
+    spec = parse_spec({"grid": [grid(dt=["1/60", "1/120"], runs=runs)]}, "t")
+    runs_only = [c for c in spec.cells.values() if c.role == "run"]
+    assert len(runs_only) == 2 * 2 * 3
+
+
+def test_wildcard_settings_go_only_to_engines_that_have_them():
+    spec = parse_spec({"grid": [grid(runs=[{"engine": "*", "integrator": "euler"}])]}, "t")
+    by_engine = {c.engine: dict(c.settings) for c in spec.cells.values()}
+    assert by_engine["verlet"]["integrator"] == "euler"
+    assert by_engine["mujoco"]["integrator"] == "euler"
+    assert "integrator" not in by_engine["pymunk"]
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [("1/240", 1 / 240), ("0.004", 0.004), (0.004, 0.004), (" 1/60 ", 1 / 60)],
+    ids=["fraction", "decimal-text", "number", "spaces"],
+)
+def test_dt_accepts_fractions_and_decimals(text, value):
+    assert parse_dt(text) == value  # 1/240 parsed exactly as Python's 1/240
+
+
+@pytest.mark.parametrize(
+    ("data", "named"),
+    [
+        ({"grid": [grid(scenario="pendullum")]}, "scenario"),
+        ({"grid": [grid(params={"amplitude": "wide"})]}, "amplitude"),
+        ({"grid": [grid(params={"amplitud": 3})]}, "amplitud"),
+        ({"grid": [grid(dt="fast")]}, "dt"),
+        ({"grid": [grid(dt=-1)]}, "dt"),
+        ({"grid": [grid(duration=0)]}, "duration"),
+        ({"grid": [grid(repeats=0)]}, "repeats"),
+        ({"grid": [grid(group="")]}, "group"),
+        ({"grid": [grid(runs=[])]}, "runs"),
+        ({"grid": [grid(runs=[{"engine": "bullet"}])]}, "engine"),
+        ({"grid": [grid(runs=[{"method": "shake"}])]}, "engine"),
+        ({"grid": [grid(runs=[{"engine": "verlet", "method": "euler"}])]}, "method"),
+        ({"grid": [grid(runs=[{"engine": "pymunk", "iterations": 0}])]}, "iterations"),
+        ({"grid": [grid(runs=[{"engine": "pymunk", "iterations": math.inf}])]}, "iterations"),
+        ({"grid": [grid(runs=[{"engine": "verlet", "methd": "shake"}])]}, "methd"),
+        ({"grid": [grid(extra=1)]}, "extra"),
+        ({"grid": [], "name": "x"}, "grid"),
+        ({"grid": [grid()], "timeout": -1}, "timeout"),
+        ({"grid": [grid()], "nmae": "x"}, "nmae"),
+        ({"grid": [grid(params={"amplitude": [[1]]})]}, "amplitude"),
+        ({"grid": [grid(duration=1e9)]}, "duration"),
+    ],
+    ids=[
+        "unknown-scenario",
+        "param-not-number",
+        "unknown-param",
+        "dt-text",
+        "dt-negative",
+        "duration-zero",
+        "repeats-zero",
+        "group-empty",
+        "runs-empty",
+        "unknown-engine",
+        "engine-missing",
+        "bad-choice",
+        "below-minimum",
+        "infinite-int",
+        "unknown-setting",
+        "unknown-grid-key",
+        "no-grid",
+        "bad-timeout",
+        "unknown-top-key",
+        "nested-list",
+        "too-many-steps",
+    ],
+)
+def test_bad_specs_are_one_line_errors_naming_the_key(data, named):
+    with pytest.raises(SpecError) as err:
+        parse_spec(data, "bad")
+    message = str(err.value)
+    assert named in message and "\n" not in message
+
+
+def test_unreadable_and_invalid_spec_files(tmp_path):
+    with pytest.raises(SpecError, match="cannot be read"):
+        read_spec(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[[grid]\nscenario = ")
+    with pytest.raises(SpecError, match="not valid TOML"):
+        read_spec(bad)
+
+
+def test_the_standard_suite_has_every_agreed_group():
+    spec, _ = read_spec(STANDARD)
+    groups = {e.group for e in spec.entries}
+    assert groups == {
+        "headline",
+        "dt-ladder",
+        "integrators",
+        "energy",
+        "damping",
+        "iterations",
+        "stability-map",
+    }
+    headline = {e.cell.scenario for e in spec.entries if e.group == "headline"}
+    assert headline == {
+        "pendulum",
+        "double-pendulum",
+        "chain",
+        "rope",
+        "hanging-rope",
+        "cloth",
+    }
+    for e in spec.entries:  # every scored run has a truth
+        assert e.cell.role != "run" or e.cell.truth is not None
+
+
+# --- hypothesis: malformed specs never give a traceback ---------------------------------
+JUNK = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**20), 10**20),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8),
+    st.lists(st.integers(), max_size=3),
+    st.dictionaries(st.text(max_size=4), st.integers(), max_size=2),
+)
+KEYS = st.sampled_from(
+    [
+        "group",
+        "scenario",
+        "params",
+        "dt",
+        "duration",
+        "repeats",
+        "runs",
+        "engine",
+        "method",
+        "iterations",
+        "amplitude",
+        "grid",
+        "name",
+        "timeout",
+        "bogus",
+    ]
+)
+TREE = st.recursive(
+    JUNK,
+    lambda inner: st.one_of(st.lists(inner, max_size=3), st.dictionaries(KEYS, inner, max_size=4)),
+    max_leaves=12,
+)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.dictionaries(KEYS, TREE, max_size=4))
+def test_arbitrary_structures_give_spec_errors_only(data):
+    try:
+        parse_spec(data, "fuzz")
+    except SpecError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith("spec fuzz")
+
+
+# For each key: values that are never valid there (so the error must name that key).
+BAD_VALUES = {
+    "amplitude": st.one_of(
+        st.booleans(),
+        st.text().filter(lambda s: not _is_number(s)),
+        st.floats().filter(lambda x: not 0 <= x <= 179),
+        st.dictionaries(st.text(max_size=3), st.integers(), min_size=1, max_size=2),
+    ),
+    "dt": st.one_of(
+        st.booleans(),
+        st.floats().filter(lambda x: not 0 < x <= 1),
+        st.text().filter(lambda s: s != "default" and not _is_fraction(s)),
+    ),
+    "duration": st.one_of(
+        st.booleans(),
+        st.floats().filter(lambda x: not 0 < x <= 10_000),
+        st.text().filter(lambda s: s != "default" and not _is_fraction(s)),
+    ),
+    "repeats": st.one_of(
+        st.booleans(), st.integers().filter(lambda i: not 1 <= i <= 100), st.floats(), st.text()
+    ),
+    "method": st.one_of(
+        st.text().filter(lambda s: s not in ("shake", "jakobsen", "xpbd")), st.integers()
+    ),
+    "iterations": st.one_of(
+        st.integers(max_value=-1),
+        st.text().filter(lambda s: not _is_int(s)),
+        st.floats().filter(lambda x: not float(x).is_integer()),
+    ),
+    "scenario": st.text(max_size=12).filter(lambda s: s not in _scenarios()),
+    "group": st.one_of(st.just(""), st.integers(), st.lists(st.text(), max_size=2)),
+    "bogus": JUNK,
+}
+
+
+def _is_number(s: str) -> bool:
+    try:
+        return 0 <= float(s) <= 179
+    except ValueError:
+        return False
+
+
+def _is_fraction(s: str) -> bool:
+    from fractions import Fraction
+
+    try:
+        Fraction(s.strip())
+    except (ValueError, ZeroDivisionError):
+        return False
+    return True
+
+
+def _is_int(s: str) -> bool:
+    try:
+        return float(s) >= 0 and float(s).is_integer()
+    except (ValueError, OverflowError):
+        return False
+
+
+def _scenarios() -> set[str]:
+    from experiments.scenarios import SCENARIOS
+
+    return set(SCENARIOS)
+
+
+@st.composite
+def mutated(draw):
+    key = draw(st.sampled_from(sorted(BAD_VALUES)))
+    value = draw(BAD_VALUES[key])
+    g = grid()
+    if key == "amplitude":
+        g["params"] = {"amplitude": value}
+    elif key in ("method", "iterations"):
+        g["runs"] = [{"engine": "verlet", key: value}]
+    else:
+        g[key] = value
+    return key, {"grid": [g]}
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=mutated())
+def test_a_bad_value_is_an_error_naming_its_key(case):
+    key, data = case
+    with pytest.raises(SpecError) as err:
+        parse_spec(data, "fuzz")
+    assert key in str(err.value) and "\n" not in str(err.value)
+
+
+@settings(max_examples=150, deadline=None)
+@given(key=st.sampled_from(["amplitude", "length", "mass", "amp"]), value=st.text(max_size=10))
+def test_set_values_are_checked_with_errors_naming_the_key(key, value):
+    try:
+        _sets([f"{key}={value}"], "pendulum")
+    except UsageError as exc:
+        assert str(exc).startswith(f"--set {key}") and "\n" not in str(exc)

@@ -1,0 +1,107 @@
+"""The results folder: cell files, metrics.csv and failures.csv as docs/RESULTS.md says."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from experiments.runner import execute, run_entries
+from experiments.spec import Entry, parse_spec
+from experiments.store import FAILURE_COLUMNS, METRIC_COLUMNS, ResultsStore
+
+SPEC = {
+    "grid": [
+        {
+            "group": "headline",
+            "scenario": "pendulum",
+            "duration": 2,
+            "runs": [{"engine": "verlet", "method": "shake"}, {"engine": "pymunk"}],
+        },
+        {
+            "group": "headline",
+            "scenario": "cloth",
+            "params": {"width": 3, "height": 2},
+            "runs": [{"engine": "mujoco"}],
+        },
+    ]
+}
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    root = tmp_path_factory.mktemp("results")
+    spec = parse_spec(SPEC, "store")
+    run_entries(spec.entries, root, workers=2, quiet=True)
+    return root, spec
+
+
+def read(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_cell_files_hold_the_trajectory_and_its_config(folder):
+    root, spec = folder
+    store = ResultsStore(root)
+    run = next(c for c in spec.cells.values() if c.engine == "verlet")
+    data = store.read_cell(run.key)
+    assert data["positions"].shape == (481, 2, 2) and data["velocities"].shape == (481, 2, 2)
+    assert data["times"][-1] == pytest.approx(2.0, rel=1e-12)
+    assert data["config"]["settings"]["method"] == "shake" and data["config"]["group"] == "headline"
+    assert data["settings_used"]["engine"] == "verlet"
+    assert np.isnan(data["blew_up_at"])
+    assert not list((root / "cells").glob(".tmp-*"))  # renamed into place, nothing left over
+
+
+def test_metrics_csv_has_the_documented_columns_and_one_row_per_metric(folder):
+    root, spec = folder
+    rows = read(root / "metrics.csv")
+    assert tuple(rows[0]) == METRIC_COLUMNS
+    run = next(c for c in spec.cells.values() if c.engine == "verlet")
+    mine = {r["metric"]: r for r in rows if r["cell"] == run.key}
+    metrics = ResultsStore(root).read_metrics(run.key)
+    assert set(mine) == set(metrics)
+    assert mine["max_position_error"]["unit"] == "m"
+    assert mine["max_position_error"]["truth"] == "exact"
+    assert float(mine["max_position_error"]["value"]) == metrics["max_position_error"]
+    assert mine["stability"]["method"] == "shake" and mine["stability"]["substeps"] == "1"
+
+
+def test_unsupported_cells_are_na_rows_with_the_reason(folder):
+    root, _ = folder
+    rows = read(root / "failures.csv")
+    assert tuple(rows[0]) == FAILURE_COLUMNS
+    (row,) = [r for r in rows if r["engine"] == "mujoco"]
+    assert row["kind"] == "unsupported" and row["scenario"] == "cloth"
+    assert "pinned" in row["reason"]  # MuJoCo needs a tree on one pin; the cloth has two
+
+
+def test_config_json_names_every_setting(folder):
+    root, spec = folder
+    run = next(c for c in spec.cells.values() if c.engine == "pymunk")
+    with np.load(root / "cells" / f"{run.key}.npz") as data:
+        config = json.loads(str(data["config"]))
+    assert {"iterations", "substeps", "error_bias"} <= set(config["settings"])
+
+
+def test_a_cell_written_by_hand_is_atomic_and_readable(tmp_path):
+    spec = parse_spec(SPEC, "store")
+    entry = next(e for e in spec.entries if e.cell.role == "truth")
+    assert execute(entry.cell, entry.group, tmp_path) == ("done", "")
+    store = ResultsStore(tmp_path)
+    assert store.finished(entry.cell.key)
+    assert store.read_metrics(entry.cell.key)["stability"] == "stable"
+
+
+def test_tables_list_a_shared_cell_once_per_group(tmp_path):
+    spec = parse_spec(SPEC, "store")
+    entries = [Entry("other", e.cell) for e in spec.entries] + list(spec.entries)
+    run_entries(entries, tmp_path, workers=2, quiet=True)
+    rows = read(tmp_path / "metrics.csv")
+    groups = {(r["cell"], r["metric"]): set() for r in rows}
+    for r in rows:
+        groups[(r["cell"], r["metric"])].add(r["group"])
+    assert all(g == {"headline", "other"} for g in groups.values())
