@@ -183,7 +183,9 @@ class PybulletEngine(EngineBase):
         get_states = c.getLinkStates  # bound once: BulletClient builds it on each lookup
 
         def read() -> np.ndarray:
-            states = get_states(body, links, computeLinkVelocity=1)
+            # without computeForwardKinematics the link poses are those of the step
+            # before, and every sample would lag one step behind the state
+            states = get_states(body, links, computeLinkVelocity=1, computeForwardKinematics=1)
             return np.array([s[0] + s[6] for s in states])
 
         push = None

@@ -86,6 +86,19 @@ def test_links_stay_rigid(engine, make):
     assert model.strain(tr.positions).max() < 1e-12
 
 
+@pytest.mark.parametrize("make", MODELS.values(), ids=MODELS.keys())
+def test_samples_are_the_state_after_each_step(engine, make):
+    # getLinkStates returns the poses of the step before unless computeForwardKinematics is
+    # set; with it, pybullet's semi-implicit Euler in joint space is MuJoCo's Euler bit for
+    # bit (ENGINE_NOTES 3a trap 8) at every sample, not one sample late (a lag would show
+    # as ~4e-4 m per step on the pendulum).
+    model = make()
+    mj = get_engine("mujoco").simulate(model, 1 / 240, 120, integrator="euler")
+    pb = engine.simulate(model, 1 / 240, 120)
+    np.testing.assert_allclose(pb.positions, mj.positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pb.velocities, mj.velocities, rtol=0, atol=1e-10)
+
+
 def test_small_swing_period(engine):
     a = np.radians(10)
     tr = engine.simulate(pendulum(10), 1 / 1000, 10_000)
