@@ -1,6 +1,10 @@
 """Reference engines behind one protocol, and the exact truth, all built from a Model."""
 
-from reference.closed_forms import hanging_shape, normal_modes, pendulum_period
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 from reference.engine import (
     Engine,
     EngineBase,
@@ -28,3 +32,14 @@ __all__ = [
     "pendulum_period",
     "validate_settings",
 ]
+
+# The closed forms need scipy; import them on first use so `import reference` stays light.
+_LAZY = {
+    name: "reference.closed_forms" for name in ("hanging_shape", "normal_modes", "pendulum_period")
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'reference' has no attribute {name!r}")
