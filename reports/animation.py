@@ -15,8 +15,9 @@ import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 
 FPS = 12
-MAX_PANELS = 6
-DPI = 60
+MAX_PANELS = 10
+COLUMNS = 5
+DPI = 65
 
 
 def write_gif(scene: Mapping[str, Any], path: Path, frames: int = 36) -> Path | None:
@@ -32,9 +33,14 @@ def write_gif(scene: Mapping[str, Any], path: Path, frames: int = 36) -> Path | 
     x0, x1, y0, y1 = scene["bounds"]
     pad = 0.08 * max(x1 - x0, y1 - y0, 1e-3)
     bonds = np.asarray(scene["bonds"], int).reshape(-1, 2)
-    fig, axes = plt.subplots(1, len(runs), figsize=(2.3 * len(runs), 2.6), squeeze=False)
+    cols = min(COLUMNS, len(runs))
+    rows = -(-len(runs) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.3 * cols, 2.3 * rows + 0.4), squeeze=False)
+    for ax in list(axes.flat)[len(runs) :]:
+        ax.remove()
+    pinned = np.asarray(scene.get("pinned", []), int)
     artists = []
-    for ax, run in zip(axes.flat, runs, strict=True):
+    for ax, run in zip(axes.flat, runs, strict=False):
         ax.set_xlim(x0 - pad, x1 + pad)
         ax.set_ylim(y0 - pad, y1 + pad)
         ax.set_aspect("equal")
@@ -43,12 +49,18 @@ def write_gif(scene: Mapping[str, Any], path: Path, frames: int = 36) -> Path | 
         ax.set_title(run["label"], color=run["colour"], fontsize=9)
         lines = ax.plot(*np.zeros((2, 0)), color=run["colour"], lw=1.2)[0]
         dots = ax.plot([], [], "o", color=run["colour"], ms=2.5)[0]
+        if pinned.size and run["frames"][0] is not None:
+            p0 = np.asarray(run["frames"][0]).reshape(-1, 2)[pinned]
+            ax.plot(p0[:, 0], p0[:, 1], "ks", ms=4)
         note = ax.text(
             0.5, 0.5, "", transform=ax.transAxes, ha="center", color="#b00020", fontsize=8
         )
         artists.append((run, lines, dots, note))
-    stamp = fig.suptitle("")
-    fig.tight_layout()
+    stamp = fig.suptitle("", fontsize=10)
+    height = 2.3 * rows + 0.4
+    fig.subplots_adjust(
+        left=0.02, right=0.98, bottom=0.02, top=1 - 0.55 / height, hspace=0.25, wspace=0.08
+    )
 
     def update(k: int) -> list[Any]:
         out: list[Any] = [stamp]

@@ -254,7 +254,7 @@ def iterations_words(results: Results) -> Claim:
         return _missing(text, "iterations", "iterations_stretch.png")
     per: dict[tuple[str, str], dict[int, float]] = {}
     for c in cells:
-        it = int(c.settings.get("iterations", 0) or 0)
+        it = c.iterations
         per.setdefault((c.label, c.scenario), {})[it] = c.value("max_strain") or 0.0
     parts, holds, fails = [], [], []
     for (label, scen), strains in sorted(per.items(), key=lambda kv: label_key(kv[0][0])):

@@ -327,7 +327,7 @@ def iterations_stretch(results: Results, path: Path) -> Path | None:
     for ax, cells in zip(axes.flat, groups, strict=True):
         for label, runs in _by_label(cells).items():
             pts = sorted(
-                (int(c.settings.get("iterations", 0) or 0), c.value("max_strain"), c.status)
+                (c.iterations, c.value("max_strain"), c.status)
                 for c in runs
                 if c.value("max_strain") is not None
             )
@@ -379,11 +379,11 @@ def stability_map(results: Results, path: Path) -> Path | None:
     nrow = -(-len(panels) // ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow + 0.5), squeeze=False)
     for ax, (title, label, runs) in zip(axes.flat, panels, strict=False):
-        its = sorted({int(c.settings.get("iterations", 0) or 0) for c in runs})
+        its = sorted({c.iterations for c in runs})
         dts = sorted({c.dt for c in runs}, reverse=True)
         grid = np.full((len(dts), len(its)), kinds.index("failed"))
         for c in runs:
-            r, k = dts.index(c.dt), its.index(int(c.settings.get("iterations", 0) or 0))
+            r, k = dts.index(c.dt), its.index(c.iterations)
             verdict = c.metrics.get("stability")
             kind = verdict if verdict in STABILITY_COLOURS else "failed"
             if c.status == "exploded":

@@ -13,7 +13,7 @@ from typing import Any
 from reports.claims import Claim
 from reports.figures import colour
 from reports.load import Results
-from reports.tables import Row, Table, fmt_dt
+from reports.tables import Row, Table, failure_lines, fmt_dt
 
 KIND_WORDS = {"holds": "holds", "partly": "holds only when", "fails": "does not hold"}
 
@@ -87,21 +87,21 @@ def claims_table(claims: Sequence[Claim], figures: Mapping[str, Path | None], ou
 
 
 def failures_table(results: Results) -> str:
-    failed = [c for c in results.cells if c.failure is not None]
-    if not failed:
+    lines = failure_lines(results)
+    if not lines:
         return "<p>Every cell produced a trajectory.</p>"
     rows = "".join(
-        f'<tr><td class="label">{e(c.scenario)}</td><td class="label">{e(c.label)}</td>'
-        f"<td>{e(fmt_dt(c.dt))}</td><td>{e(', '.join(sorted(c.groups)) or '-')}</td>"
-        f'<td class="label">{e(c.failure.kind)}</td>'
-        f'<td class="status">{e(c.failure.reason)}</td></tr>'
-        for c in failed
-        if c.failure is not None
+        f'<tr><td class="label">{e(f.scenario)}</td><td class="label">{e(f.label)}</td>'
+        f'<td class="label">{e(f.kind)}</td><td class="status">{e(f.reason)}</td>'
+        f"<td>{f.count}</td><td>{e(', '.join(fmt_dt(d) for d in f.dts))}</td>"
+        f'<td class="label">{e(", ".join(f.groups) or "-")}</td></tr>'
+        for f in lines
     )
     return (
         '<table class="failures"><thead><tr><th class="label">scenario</th>'
-        '<th class="label">engine</th><th>dt [s]</th><th>groups</th><th class="label">kind</th>'
-        f'<th class="label">reason</th></tr></thead><tbody>{rows}</tbody></table>'
+        '<th class="label">engine</th><th class="label">kind</th><th class="label">reason</th>'
+        '<th>cells</th><th>dt [s]</th><th class="label">groups</th></tr></thead>'
+        f"<tbody>{rows}</tbody></table>"
     )
 
 

@@ -55,6 +55,17 @@ def label_of(engine: str, settings: Mapping[str, Any]) -> str:
     return f"{engine} {variant}" if variant else engine
 
 
+def iterations_of(engine: str, settings: Mapping[str, Any]) -> int:
+    """The solver iterations a run used: its ``iterations`` setting, verlet's 0 read as the
+    method's default (verlet.DEFAULT_ITERATIONS); 0 when the engine has no such setting."""
+    it = int(settings.get("iterations", 0) or 0)
+    if engine == "verlet" and it == 0:
+        from verlet import DEFAULT_ITERATIONS
+
+        return int(DEFAULT_ITERATIONS.get(str(settings.get("method", "shake")), 0))
+    return it
+
+
 def _number(text: str) -> float | str:
     try:
         return float(text)
@@ -103,6 +114,10 @@ class CellRecord:
     @property
     def label(self) -> str:
         return label_of(self.engine, self.settings)
+
+    @property
+    def iterations(self) -> int:
+        return iterations_of(self.engine, self.settings)
 
     @property
     def params_key(self) -> str:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from reports.claims import Claim
 from reports.load import Results
-from reports.tables import Table, fmt_dt
+from reports.tables import Table, failure_lines, fmt_dt
 
 
 def cell_text(text: str) -> str:
@@ -60,15 +60,15 @@ def report(
     for name, path in figures.items():
         if path is not None and not name.startswith("scenario_"):
             out.append(f"- [{name}]({path.relative_to(out_dir).as_posix()})")
-    failed = [c for c in results.cells if c.failure is not None]
+    lines = failure_lines(results)
     out += ["", "## Cells without a trajectory", ""]
-    if failed:
-        out += ["| scenario | engine | dt [s] | kind | reason |", "|---|---|---|---|---|"]
-        for c in failed:
-            assert c.failure is not None
+    if lines:
+        out += ["| scenario | engine | kind | reason | cells | dt [s] |", "|---" * 6 + "|"]
+        for f in lines:
+            dts = ", ".join(fmt_dt(d) for d in f.dts)
             out.append(
-                f"| {c.scenario} | {c.label} | {fmt_dt(c.dt)} | {c.failure.kind} | "
-                f"{cell_text(c.failure.reason)} |"
+                f"| {f.scenario} | {f.label} | {f.kind} | {cell_text(f.reason)} | {f.count} | "
+                f"{dts} |"
             )
     else:
         out.append("Every cell produced a trajectory.")

@@ -155,7 +155,7 @@ def headline_cells(results: Results) -> list[list[CellRecord]]:
     without a group (older failures.csv) join the scenario they name when that engine
     has no headline row there yet."""
     cells = results.group(HEADLINE)
-    keys = distinct((c.scenario, c.params_key) for c in cells)
+    keys = sorted(distinct((c.scenario, c.params_key) for c in cells), key=_catalog_order)
     out = []
     for key in keys:
         mine = [c for c in cells if (c.scenario, c.params_key) == key]
@@ -167,6 +167,21 @@ def headline_cells(results: Results) -> list[list[CellRecord]]:
                     have.add(c.label)
         out.append(mine)
     return out
+
+
+def _catalog_order(key: tuple[str, str]) -> tuple[int, str, tuple[float, ...]]:
+    """Scenarios in the catalog's order, instances by their numeric parameters."""
+    import json
+
+    try:
+        from experiments.scenarios import SCENARIOS
+
+        rank = list(SCENARIOS).index(key[0]) if key[0] in SCENARIOS else len(SCENARIOS)
+    except ImportError:
+        rank = 0
+    params = json.loads(key[1])
+    nums = tuple(float(v) for _, v in sorted(params.items()) if isinstance(v, (int, float)))
+    return rank, key[0], nums
 
 
 def _best(values: list[float | None], better: str, usable: list[bool]) -> list[bool]:
@@ -237,3 +252,37 @@ def headline_tables(results: Results) -> list[Table]:
             )
         )
     return tables
+
+
+@dataclass(frozen=True)
+class FailureLine:
+    """Cells that failed the same way, one line: scenario, engine label, kind, reason,
+    the time steps [s] and groups involved, and how many cells."""
+
+    scenario: str
+    label: str
+    kind: str
+    reason: str
+    dts: tuple[float, ...]
+    groups: tuple[str, ...]
+    count: int
+
+
+def failure_lines(results: Results) -> list[FailureLine]:
+    """Every cell without a trajectory, cells failing alike merged into one line."""
+    merged: dict[tuple[str, str, str, str], list[CellRecord]] = {}
+    for c in results.cells:
+        if c.failure is not None:
+            merged.setdefault((c.scenario, c.label, c.failure.kind, c.failure.reason), []).append(c)
+    return [
+        FailureLine(
+            scenario=k[0],
+            label=k[1],
+            kind=k[2],
+            reason=k[3],
+            dts=tuple(sorted({c.dt for c in v}, reverse=True)),
+            groups=tuple(sorted({g for c in v for g in c.groups})),
+            count=len(v),
+        )
+        for k, v in sorted(merged.items(), key=lambda kv: (kv[0][0], label_key(kv[0][1])))
+    ]

@@ -13,7 +13,7 @@
   var ctx = canvas.getContext("2d");
   var scene = data.scenes[0];
   var timer = null;
-  var PANEL = 230, HEAD = 22, PAD = 12;
+  var PANEL = 190, HEAD = 22, PAD = 10;
 
   data.scenes.forEach(function (s, k) {
     var opt = document.createElement("option");
@@ -23,7 +23,7 @@
   });
 
   function layout() {
-    var cols = Math.min(4, scene.runs.length);
+    var cols = Math.min(5, scene.runs.length);
     var rows = Math.ceil(scene.runs.length / cols);
     canvas.width = cols * PANEL;
     canvas.height = rows * (PANEL + HEAD);
