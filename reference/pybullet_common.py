@@ -7,6 +7,7 @@ pybullet is 3-D with gravity along -z. A planar model's (x, y) goes into pybulle
 
 from __future__ import annotations
 
+import atexit
 import importlib.metadata
 import time
 from collections.abc import Callable
@@ -80,7 +81,20 @@ class Client:
         """The pybullet module bound to this client's server."""
         if self._client is None:
             self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+            # BulletClient.__del__ fails at interpreter exit (pybullet is torn down
+            # first); disconnecting while the module still exists avoids that noise.
+            atexit.register(self.close)
         return self._client
+
+    def close(self) -> None:
+        """Disconnect the server (idempotent)."""
+        client, self._client = self._client, None
+        if client is not None and client._client >= 0:
+            try:
+                pybullet.disconnect(physicsClientId=client._client)
+            except pybullet.error:
+                pass
+            client._client = -1
 
     def reset(self, h: float, iterations: int, gravity: np.ndarray, erp: float | None = None):
         """Empty the world; set fixedTimeStep h [s], numSubSteps 0, numSolverIterations,
