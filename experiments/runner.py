@@ -159,6 +159,8 @@ def score(
     out["stability"] = mt.stability(blown, gain, out["max_strain"])
     if cell.role == "reference":
         out["reference_error_estimate"] = _self_convergence(cell, scen, traj)
+    if cell.engine == "pybullet-p2p":
+        notes["energy"] = "point-mass energy: the spheres' spin energy is not included"
     if cell.role != "run":
         return out, notes
     truth = _truth_arrays(cell, scen, traj, store)

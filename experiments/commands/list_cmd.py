@@ -68,6 +68,9 @@ def lines() -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from experiments.commands.run_cmd import load_engines
+
     del args
+    load_engines()
     print("\n".join(lines()))
     return 0

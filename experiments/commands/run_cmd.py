@@ -62,6 +62,34 @@ def check_common(args: argparse.Namespace, default_out: str) -> tuple[Path, int 
     return out, workers
 
 
+def load_engines() -> None:
+    """Import every engine once with the C-level stdout and stderr muted (pybullet prints
+    its build time on import); an engine that cannot be imported fails its cells later."""
+    import ctypes
+    import os
+
+    from reference import EngineError, engine_names, get_engine
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        for name in engine_names():
+            try:
+                get_engine(name)
+            except EngineError:
+                continue
+    finally:
+        ctypes.CDLL(None).fflush(None)  # C stdio may buffer it; drop it while muted
+        for fd, copy in zip((1, 2), saved, strict=True):
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+
+
 def _sets(items: list[str], scenario: str) -> dict[str, Any]:
     from experiments.cli import UsageError
     from experiments.scenarios import ScenarioError, check_params
@@ -101,6 +129,7 @@ def build_spec(args: argparse.Namespace) -> Any:
         scenario_type(args.scenario)
     except ScenarioError as exc:
         raise UsageError(str(exc)) from None
+    load_engines()
     params = _sets(args.sets, args.scenario)
     try:
         dt = parse_dt(args.dt, "--dt") if args.dt is not None else "default"

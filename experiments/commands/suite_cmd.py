@@ -24,9 +24,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.cli import UsageError
-    from experiments.commands.run_cmd import check_common, execute
+    from experiments.commands.run_cmd import check_common, execute, load_engines
     from experiments.spec import STANDARD, SpecError, read_spec
 
+    load_engines()
     try:
         spec, text = read_spec(args.spec or STANDARD)
     except SpecError as exc:

@@ -288,3 +288,39 @@ def test_run_succeeds_with_one_line_when_reports_cannot_write(tmp_path, monkeypa
     monkeypatch.setitem(sys.modules, "reports", types.ModuleType("reports"))
     assert main([*QUICK, "--out", str(tmp_path / "D"), "--quiet"]) == 0
     assert capsys.readouterr().out.count("report: not written") == 1
+
+
+# --- what `run` asks for ----------------------------------------------------------------
+def planned(argv):
+    from experiments.cli import build_parser
+    from experiments.commands.run_cmd import build_spec
+
+    spec = build_spec(build_parser().parse_args(["run", *argv]))
+    return [c for c in spec.cells.values() if c.role == "run"]
+
+
+def test_run_options_go_only_to_engines_that_have_them():
+    cells = planned(
+        [
+            "rope",
+            "--engines",
+            "verlet,pymunk,pybullet-p2p",
+            "--method",
+            "jakobsen",
+            "--iterations",
+            "5",
+            "--substeps",
+            "2",
+        ]
+    )
+    by_engine = {c.engine: dict(c.settings) for c in cells}
+    assert by_engine["verlet"]["method"] == "jakobsen" and by_engine["verlet"]["iterations"] == 5
+    assert by_engine["pymunk"]["iterations"] == 5 and by_engine["pymunk"]["substeps"] == 2
+    assert "method" not in by_engine["pymunk"] and by_engine["pybullet-p2p"]["substeps"] == 2
+
+
+def test_run_defaults_to_the_engines_that_support_the_scenario():
+    engines = {c.engine for c in planned(["cloth"])}
+    assert engines == {"verlet", "pymunk"}  # the others need a tree hanging from one pin
+    methods = {dict(c.settings)["method"] for c in planned(["cloth"]) if c.engine == "verlet"}
+    assert methods == {"shake", "jakobsen", "xpbd"}

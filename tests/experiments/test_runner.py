@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import io
+import sys
 
 import numpy as np
 import pytest
@@ -103,3 +105,24 @@ def test_runs_are_scored_against_a_truth_that_ran_first(tmp_path):
             assert np.isfinite(metrics["max_position_error"])
         else:
             assert "max_position_error" not in metrics  # a truth is not scored
+
+
+class FakeTerminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+@pytest.mark.parametrize(
+    ("terminal", "quiet", "shows"),
+    [(True, False, True), (True, True, False), (False, False, False)],
+    ids=["terminal", "quiet", "not-a-terminal"],
+)
+def test_progress_bar_only_on_a_terminal(tmp_path, monkeypatch, terminal, quiet, shows):
+    stream = FakeTerminal() if terminal else io.StringIO()
+    monkeypatch.setattr(sys, "stderr", stream)
+    spec = small_spec()
+    run_entries(spec.entries, tmp_path, workers=1, quiet=quiet, desc="small")
+    text = stream.getvalue()
+    total = len(spec.cells)
+    assert ("small: 100%" in text and f"{total}/{total}" in text) == shows
+    assert shows or text == ""
