@@ -136,11 +136,14 @@ def stable_vs_euler(results: Results) -> Claim:
         word = c.status if c.status != "ok" else str(c.metrics.get("stability", "ok"))
         return f"{word}, energy error {fmt(e)}" if e is not None else word
 
-    evidence = "; ".join(
-        f"{k}: survives up to dt = {fmt_dt(largest[k]) if largest[k] else 'none'}"
-        f" (at {fmt_dt(top)}: {at_top(k)})"
-        for k in by_int
-    )
+    low = min(c.dt for c in cells)
+
+    def reach(k: str) -> str:
+        if largest[k]:
+            return f"survives up to dt = {fmt_dt(largest[k])}"
+        return f"explodes at every dt down to {fmt_dt(low)}"
+
+    evidence = "; ".join(f"{k}: {reach(k)} (at {fmt_dt(top)}: {at_top(k)})" for k in by_int)
     v, e, se = largest.get("verlet", 0.0), largest.get("euler"), largest.get("symplectic-euler")
     if e is None:
         return Claim(

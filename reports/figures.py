@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 
@@ -25,7 +26,7 @@ from matplotlib.lines import Line2D
 from experiments import metrics as em
 from reports.load import CellRecord, Results, distinct
 from reports.series import FLOOR, Series, series_of
-from reports.tables import Table, fmt_dt, label_key, scenario_title
+from reports.tables import Table, fmt_dt, label_key, scenario_of, scenario_title
 
 # One palette for every figure, the player and the GIFs: engine + variant -> colour.
 PALETTE: dict[str, str] = {
@@ -52,6 +53,7 @@ STABILITY_COLOURS = {
     "failed": "#bdbdbd",
 }
 DPI = 110
+STRAIN_CAP = 10.0  # strains of exploded runs (up to 1e150) are drawn at this value
 MIN_LADDER = 3  # dt values an order fit needs (as experiments.store's observed_order rows)
 plt.rcParams.update(
     {
@@ -114,11 +116,12 @@ def _panel_tip(ax: Axes, series: list[Series], truth: Series | None) -> None:
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if truth is not None:
         ax.plot(truth.tip[:, 0], truth.tip[:, 1], "k--", lw=1.2)
-    if len(pts):
+    if len(pts):  # a square window around the reference path: equal scales, no sliver
         lo, hi = pts.min(0), pts.max(0)
-        pad = 0.08 * max(float(np.max(hi - lo)), 1e-3)
-        ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        half = 0.54 * max(float(np.max(hi - lo)), 1e-3)
+        mid = (lo + hi) / 2
+        ax.set_xlim(mid[0] - half, mid[0] + half)
+        ax.set_ylim(mid[1] - half, mid[1] + half)
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("height [m]")
@@ -128,6 +131,23 @@ def _panel_tip(ax: Axes, series: list[Series], truth: Series | None) -> None:
 def _width(rank: int) -> float:
     """Line widths that shrink with the draw order, so identical runs stay visible."""
     return max(0.9, 3.0 - 0.6 * rank)
+
+
+def _line(
+    ax: Axes, x: Sequence[float], y: Sequence[float], key: str, rank: int, **kw: object
+) -> None:
+    """A marked line in the colour and dash of label ``key``, thinner the later it is drawn."""
+    lw = max(0.9, 2.6 - 0.4 * rank)
+    ax.plot(x, y, marker="o", ms=4, color=colour(key), ls=dash(key), lw=lw, **kw)
+
+
+def _dt_axis(ax: Axes, dts: Sequence[float]) -> None:
+    """A log dt axis ticked at the time steps used, labelled 1/60, 1/240, ..."""
+    ladder = sorted(set(dts))
+    ax.set_xscale("log")
+    ax.set_xticks(ladder, [fmt_dt(d) for d in ladder])
+    ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    ax.set_xlabel("time step dt [s]")
 
 
 def _limits(series: list[Series], attr: str) -> tuple[float, float] | None:
@@ -193,7 +213,12 @@ def scenario_figure(results: Results, table: Table, path: Path) -> Path | None:
         elif name == "error":
             _panel_time(ax, series, "error", "position error [m]", "distance from the truth")
         elif name == "energy":
-            _panel_time(ax, series, "energy", "|E − E₀| / (E₀ − V_min)", "energy error")
+            damped = any(
+                getattr(scenario_of(c), "model", None) is not None and scenario_of(c).model.drag > 0
+                for c in cells[:1]
+            )
+            title = "energy change (drag removes energy)" if damped else "energy error"
+            _panel_time(ax, series, "energy", "|E − E₀| / (E₀ − V_min)", title)
         else:
             _panel_time(ax, series, "strain", "max |l − l₀| / l₀", "constraint strain")
     for ax in list(axes.flat)[len(panels) :]:
@@ -240,7 +265,7 @@ def work_precision(results: Results, path: Path) -> Path | None:
     drawn = set()
     for ax, cells in zip(axes.flat, groups, strict=True):
         ladder: set[float] = set()
-        for label, runs in _by_label(cells).items():
+        for rank, (label, runs) in enumerate(_by_label(cells).items()):
             pts = [
                 (c.value("wall_per_sim_second"), c.value("max_position_error"), c.dt)
                 for c in runs
@@ -250,7 +275,7 @@ def work_precision(results: Results, path: Path) -> Path | None:
             if not pts:
                 continue
             x, y, dts = zip(*pts, strict=True)
-            ax.plot(x, y, "o-", color=colour(label), ms=4, lw=1.2)
+            _line(ax, x, y, label, rank)
             drawn.add(label)
             ladder.update(dts)
         ax.set_xscale("log")
@@ -278,19 +303,11 @@ def observed_order(results: Results, path: Path) -> Path | None:
     fits_all = [order_fits(cells) for cells in groups]
     if not any(fits_all):
         return None
-    fig, axes = plt.subplots(1, len(groups), figsize=(6.4 * len(groups), 4.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(groups), figsize=(8.8 * len(groups), 4.6), squeeze=False)
     for ax, cells, fits in zip(axes.flat, groups, fits_all, strict=True):
         dmin, dmax = np.inf, 0.0
-        for label, (slope, dts, errs) in fits.items():
-            ax.plot(
-                dts,
-                errs,
-                "o-",
-                color=colour(label),
-                ms=4,
-                lw=1.2,
-                label=f"{label} (slope {slope:.2f})",
-            )
+        for rank, (label, (slope, dts, errs)) in enumerate(fits.items()):
+            _line(ax, dts, errs, label, rank, label=f"{label} (slope {slope:.2f})")
             dmin, dmax = min(dmin, min(dts)), max(dmax, max(dts))
         if fits:
             anchor = min(min(e) for _, _, e in fits.values()) / 4
@@ -304,15 +321,11 @@ def observed_order(results: Results, path: Path) -> Path | None:
                     lw=1,
                     label=f"slope {order} (reference)",
                 )
-        ax.set_xscale("log")
         ax.set_yscale("log")
-        ladder = sorted({d for _, dts, _ in fits.values() for d in dts})
-        ax.set_xticks(ladder, [fmt_dt(d) for d in ladder])
-        ax.minorticks_off()
-        ax.set_xlabel("time step dt [s]")
+        _dt_axis(ax, [d for _, dts, _ in fits.values() for d in dts])
         ax.set_ylabel("max position error [m]")
         ax.set_title(f"observed order: {scenario_title(cells[0], [])}")
-        ax.legend(loc="best", ncol=1 if len(fits) < 6 else 2)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -325,7 +338,8 @@ def iterations_stretch(results: Results, path: Path) -> Path | None:
     fig, axes = plt.subplots(1, len(groups), figsize=(5.2 * len(groups), 4.4), squeeze=False)
     labels: set[str] = set()
     for ax, cells in zip(axes.flat, groups, strict=True):
-        for label, runs in _by_label(cells).items():
+        ticks: set[int] = set()
+        for rank, (label, runs) in enumerate(_by_label(cells).items()):
             pts = sorted(
                 (c.iterations, c.value("max_strain"), c.status)
                 for c in runs
@@ -334,28 +348,32 @@ def iterations_stretch(results: Results, path: Path) -> Path | None:
             if not pts:
                 continue
             it, strain, status = zip(*pts, strict=True)
-            y = np.clip(np.array(strain, float), FLOOR, 10.0)
-            ax.plot(it, y, "o-", color=colour(label), ms=4, lw=1.2)
+            y = np.clip(np.array(strain, float), FLOOR, STRAIN_CAP)
+            _line(ax, it, y, label, rank)
+            ticks.update(it)
             bad = [k for k, s in enumerate(status) if s == "exploded"]
             if bad:
                 ax.plot(np.array(it)[bad], y[bad], "x", color=colour(label), ms=8, mew=2)
             labels.add(label)
         ax.axhline(em.STRETCHED_STRAIN, color="0.3", ls="--", lw=1)
         ax.text(
-            1.0,
+            0.01,
             em.STRETCHED_STRAIN,
-            " stretched above 1 %",
+            "stretched above 1 %",
             va="bottom",
+            ha="left",
             fontsize=7,
             color="0.3",
             transform=ax.get_yaxis_transform(),
-            ha="right",
         )
         ax.set_xscale("log")
         ax.set_yscale("log")
+        if ticks:
+            ax.set_xticks(sorted(ticks), [str(t) for t in sorted(ticks)])
+            ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         ax.set_xlabel("iterations per step")
         ax.set_ylabel("max strain |l − l₀| / l₀")
-        ax.set_title(scenario_title(cells[0], []))
+        ax.set_title(f"{scenario_title(cells[0], [])} (× exploded, drawn at most {STRAIN_CAP:g})")
     if not labels:
         plt.close(fig)
         return None
@@ -420,19 +438,18 @@ def integrators(results: Results, path: Path) -> Path | None:
         (axes[0], "energy_error_max", "max |E − E₀| / (E₀ − V_min)"),
         (axes[1], "max_position_error", "max position error [m]"),
     ):
-        for label, runs in lines.items():
+        for rank, (label, runs) in enumerate(lines.items()):
             pts = [(c.dt, c.value(metric), c.status) for c in runs if c.value(metric) is not None]
             if not pts:
                 continue
             d, v, st = zip(*pts, strict=True)
             y = np.clip(np.array(v, float), FLOOR, 1e3)
-            ax.plot(d, y, "o-", color=colour(label), ms=4, lw=1.2)
+            _line(ax, d, y, label, rank)
             bad = [k for k, s in enumerate(st) if s == "exploded"]
             if bad:
                 ax.plot(np.array(d)[bad], y[bad], "x", color=colour(label), ms=9, mew=2)
-        ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("time step dt [s]")
+        _dt_axis(ax, [c.dt for c in cells])
         ax.set_ylabel(ylabel)
     axes[0].set_title("energy error (× = exploded)")
     axes[1].set_title("accuracy")

@@ -24,9 +24,10 @@ from experiments.scenarios import check_params, make_scenario
 from reference import EngineError, UnsupportedModel, get_engine
 
 COLUMNS = (
-    "cell,scenario,params,engine,method,dt,substeps,iterations,settings,group,metric,value,unit"
+    "cell,scenario,params,engine,method,dt,substeps,iterations,settings,group,metric,value,unit,"
+    "role,truth,truth_cell,duration"
 ).split(",")
-FAIL_COLUMNS = "cell,scenario,params,engine,settings,dt,kind,reason".split(",")
+FAIL_COLUMNS = "cell,scenario,params,engine,settings,dt,kind,reason,group".split(",")
 UNITS = {
     "max_position_error": "m",
     "rms_position_error": "m",
@@ -238,6 +239,10 @@ class Writer:
                     "metric": name,
                     "value": value if isinstance(value, str) else repr(float(value)),
                     "unit": UNITS[name],
+                    "role": cfg["role"],
+                    "truth": "exact" if cfg.get("truth") else "",
+                    "truth_cell": cfg.get("truth") or "",
+                    "duration": repr(float(cfg["duration"])),
                 }
             )
 
@@ -252,6 +257,7 @@ class Writer:
                 "dt": repr(cfg["dt"]),
                 "kind": kind,
                 "reason": reason,
+                "group": cfg["group"],
             }
         )
 
