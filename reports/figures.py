@@ -102,20 +102,28 @@ def _positive(values: np.ndarray) -> np.ndarray:
     return np.maximum(v, FLOOR)
 
 
-def _panel_tip(ax: Axes, series: list[Series], truth: Series | None) -> None:
+def _until(s: Series, t_end: float | None) -> np.ndarray:
+    """The tip samples up to t_end [s] (all when None), finite ones only."""
+    keep = np.all(np.isfinite(s.tip), axis=1)
+    if t_end is not None:
+        keep &= s.times <= t_end + 1e-9
+    return s.tip[keep]
+
+
+def _panel_tip(
+    ax: Axes, series: list[Series], truth: Series | None, t_end: float | None = None
+) -> None:
+    """Tip paths (up to t_end [s] for chaotic scenarios, where later paths diverge)."""
     for rank, s in enumerate(series):
-        good = np.all(np.isfinite(s.tip), axis=1)
-        ax.plot(
-            s.tip[good, 0], s.tip[good, 1], color=colour(s.label), lw=_width(rank), ls=dash(s.label)
-        )
-        if s.blew_up_at is not None and good.any():
-            last = s.tip[good][-1]
-            ax.plot(*last, marker="x", color=colour(s.label), ms=7, mew=2)
+        tip = _until(s, t_end)
+        ax.plot(tip[:, 0], tip[:, 1], color=colour(s.label), lw=_width(rank), ls=dash(s.label))
+        if s.blew_up_at is not None and len(tip) and (t_end is None or s.blew_up_at <= t_end):
+            ax.plot(*tip[-1], marker="x", color=colour(s.label), ms=7, mew=2)
     ref = [truth] if truth is not None else [s for s in series if s.blew_up_at is None]
-    pts = np.concatenate([r.tip for r in ref]) if ref else np.zeros((0, 2))
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    pts = np.concatenate([_until(r, t_end) for r in ref]) if ref else np.zeros((0, 2))
     if truth is not None:
-        ax.plot(truth.tip[:, 0], truth.tip[:, 1], "k--", lw=1.2)
+        tip = _until(truth, t_end)
+        ax.plot(tip[:, 0], tip[:, 1], "k--", lw=1.2)
     if len(pts):  # a square window around the reference path: equal scales, no sliver
         lo, hi = pts.min(0), pts.max(0)
         half = 0.54 * max(float(np.max(hi - lo)), 1e-3)
@@ -125,7 +133,7 @@ def _panel_tip(ax: Axes, series: list[Series], truth: Series | None) -> None:
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("height [m]")
-    ax.set_title("tip path")
+    ax.set_title("tip path" if t_end is None else f"tip path, first {t_end:.2g} s (chaotic)")
 
 
 def _width(rank: int) -> float:
@@ -187,6 +195,18 @@ def _panel_time(ax: Axes, series: list[Series], attr: str, ylabel: str, title: s
     ax.set_title(title)
 
 
+def _chaotic_window(cells: Sequence[CellRecord]) -> float | None:
+    """For a chaotic scenario, the time [s] up to which tip paths are worth comparing:
+    the median predictability horizon of the runs (at least 1 s); None otherwise."""
+    scen = scenario_of(cells[0]) if cells else None
+    if scen is None or not scen.chaotic:
+        return None
+    horizons = [h for c in cells if (h := c.value("predictability_horizon")) is not None]
+    t = max(1.0, float(np.median(horizons))) if horizons else 1.0
+    end = max((c.duration or 0.0) for c in cells)
+    return None if end and t >= end else t
+
+
 def scenario_figure(results: Results, table: Table, path: Path) -> Path | None:
     """Tip path, position error, energy error and strain vs time for one headline scenario
     (panels without data are left out)."""
@@ -209,7 +229,7 @@ def scenario_figure(results: Results, table: Table, path: Path) -> Path | None:
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.5 * rows + 0.6), squeeze=False)
     for ax, name in zip(axes.flat, panels, strict=False):
         if name == "tip":
-            _panel_tip(ax, series, truth)
+            _panel_tip(ax, series, truth, _chaotic_window(cells))
         elif name == "error":
             _panel_time(ax, series, "error", "position error [m]", "distance from the truth")
         elif name == "energy":
@@ -509,12 +529,20 @@ def damping(results: Results, path: Path) -> Path | None:
             vals.append(v[0] if v else np.nan)
         x = np.arange(len(factors)) + (k - (len(dts) - 1) / 2) * width
         bars = ax.bar(x, vals, width, color=shades[k], label=f"dt = {fmt_dt(dt)} s")
-        ax.bar_label(bars, fmt="%.2f", fontsize=7, padding=2)
+        rates = [-np.log(f) / dt for f in factors]  # the per-step factor as a decay rate
+        texts = [
+            "" if np.isnan(v) else f"{v:.2f}" + (f"\n{r:.2g}/s" if r > 0 else "")
+            for v, r in zip(vals, rates, strict=True)
+        ]
+        ax.bar_label(bars, labels=texts, fontsize=7, padding=2)
     ax.set_xticks(range(len(factors)), [f"{f:g}" for f in factors])
     ax.set_xlabel("damping factor per step")
     ax.set_ylabel("energy range left after 1 s")
-    ax.set_ylim(0, 1.15)
-    ax.set_title(f"damping: {scenario_title(cells[0], [])}")
+    ax.set_ylim(0, 1.2)
+    ax.set_title(
+        f"damping: {scenario_title(cells[0], [])}; under each value the decay rate "
+        "−ln(f)/dt the factor f means at that dt"
+    )
     ax.legend(loc="upper right")
     fig.tight_layout()
     return _save(fig, path)

@@ -106,7 +106,10 @@ def failures_table(results: Results) -> str:
 
 
 def footer(results: Results, command: str) -> str:
+    import datetime
+
     m = results.manifest
+    written = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     versions = m.get("versions", {}) or {}
     vtext = ", ".join(f"{k} {v}" for k, v in versions.items()) or "not recorded"
     spec_text = m.get("spec_text") or ""
@@ -121,7 +124,8 @@ def footer(results: Results, command: str) -> str:
         f"<p><b>versions:</b> {e(vtext)}</p>"
         f"<p><b>CPU:</b> {e(m.get('cpu', 'not recorded'))} &middot; "
         f"<b>git commit:</b> {e(m.get('git_commit') or 'not recorded')} &middot; "
-        f"<b>results created:</b> {e(m.get('created', 'not recorded'))}</p>"
+        f"<b>results created:</b> {e(m.get('created', 'not recorded'))} &middot; "
+        f"<b>report written:</b> {e(written)}</p>"
         f"<p><b>results made by:</b> <code>{e(m.get('command', 'not recorded'))}</code><br>"
         f"<b>this report:</b> <code>{e(command)}</code></p>{spec}</footer>"
     )
@@ -187,7 +191,10 @@ def page(
         "(strain > 1 %) / exploded.",
         "integrators": "Verlet vs explicit and symplectic Euler across time steps.",
         "energy": "Energy error vs time without damping.",
-        "damping": "Energy left after 1 s for damping 1.0, 0.99, 0.95 at two frame rates.",
+        "damping": "Energy left after 1 s for damping 1.0, 0.99, 0.95 at two frame rates. "
+        "A factor f per step is a decay rate −ln(f)/dt: the same f damps 4x harder at 240 Hz "
+        "than at 60 Hz, and a rate above 2√(g/L) (6.3/s for a 1 m pendulum) is overdamped: "
+        "the bob creeps down and keeps part of its potential energy.",
     }
     figs_html = "".join(figure(fig.get(k), out_dir, c) for k, c in captions.items())
     anims = [

@@ -72,13 +72,16 @@ def report(
             )
     else:
         out.append("Every cell produced a trajectory.")
+    import datetime
+
+    written = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     versions = ", ".join(f"{k} {v}" for k, v in (m.get("versions") or {}).items())
     out += [
         "",
         "---",
         f"versions: {versions or 'not recorded'}  ",
         f"CPU: {m.get('cpu', 'not recorded')} · git commit: {m.get('git_commit') or 'not recorded'}"
-        f" · results created: {m.get('created', 'not recorded')}  ",
+        f" · results created: {m.get('created', 'not recorded')} · report written: {written}  ",
         f"spec: {m.get('spec_name', 'not recorded')} · results made by: "
         f"`{m.get('command', 'not recorded')}` · this report: `{command}`",
         "",
