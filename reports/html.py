@@ -218,7 +218,7 @@ def page(
 <h1>verlet-bench report: {e(name)}</h1>
 <p class="meta">{e(description)}</p>
 <p>{e(summary)} Best value of each column in <span style="background:#d8f5d0">green</span>;
-"n/a" says why an engine cannot run a scenario.</p>{probs}
+"n/a" says why an engine cannot run a scenario; values below 1e-12 are round-off and tie.</p>{probs}
 <h2 id="claims">Claims of the Verlet tutorial, tested</h2>
 {claims_table(claims, figures, out_dir)}
 <h2 id="headline">Headline: every scenario, every engine</h2><ul>{nav}</ul>

@@ -35,7 +35,11 @@ def report(
     """The whole report.md as text."""
     m = results.manifest
     out = [f"# verlet-bench report: {m.get('spec_name') or results.root.name}", ""]
-    out += ["Best value of each column in **bold**; n/a says why an engine cannot run it.", ""]
+    out += [
+        "Best value of each column in **bold** (below 1e-12: round-off, a tie); "
+        "n/a says why an engine cannot run it.",
+        "",
+    ]
     out += ["## Claims of the Verlet tutorial, tested", ""]
     out += ["| the tutorial says | measured | verdict | figure |", "|---|---|---|---|"]
     for c in claims:

@@ -15,6 +15,7 @@ from typing import Any
 from reports.load import CellRecord, Results, distinct
 
 HEADLINE = "headline"
+ROUND_OFF = 1e-12  # errors below this are round-off: they tie for best
 
 
 @dataclass(frozen=True)
@@ -186,7 +187,9 @@ def _catalog_order(key: tuple[str, str]) -> tuple[int, str, tuple[float, ...]]:
 
 def _best(values: list[float | None], better: str, usable: list[bool]) -> list[bool]:
     def score(v: float) -> float:
-        return {"low": v, "high": -v, "abs": abs(v)}[better]
+        if better == "high":
+            return -v
+        return max(abs(v) if better == "abs" else v, ROUND_OFF)
 
     scores = [score(v) for v, ok in zip(values, usable, strict=True) if ok and v is not None]
     if len(scores) < 2:

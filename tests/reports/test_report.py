@@ -128,3 +128,31 @@ def test_footer_names_versions_commit_and_command(fixture_report: Path):
     footer = text[text.index("<footer>") :]
     for needle in ("numpy", "CPU", "git commit", "report-fixture", "verlet-bench report"):
         assert needle in footer, needle
+
+
+def synthetic(strains: dict[str, float], tmp: Path):
+    from reports.load import CellRecord, Results
+
+    cells = tuple(
+        CellRecord(
+            key=f"k{n}",
+            scenario="pendulum",
+            params={"amplitude": 60.0, "length": 1.0, "mass": 1.0},
+            engine=label.split(" ")[0],
+            settings={"method": label.split(" ")[1]} if " " in label else {},
+            dt=1 / 240,
+            group="headline",
+            groups=frozenset({"headline"}),
+            metrics={"max_strain": value, "stability": "stable"},
+        )
+        for n, (label, value) in enumerate(strains.items())
+    )
+    return Results(root=tmp, manifest={}, cells=cells, problems=())
+
+
+def test_round_off_values_tie_for_best(tmp_path: Path):
+    # 1e-16 and 2e-16 are both round-off of a rigid constraint: neither is "better"
+    strains = {"verlet shake": 2e-16, "pybullet": 1e-16, "pymunk": 3e-3}
+    (table,) = headline_tables(synthetic(strains, tmp_path))
+    best = {row.label: row.best[0] for row in table.rows}
+    assert best == {"verlet shake": True, "pybullet": True, "pymunk": False}
