@@ -1,0 +1,326 @@
+"""`verlet-bench check [SPEC]`: run a regression spec and compare it with its baseline.
+
+Exit status: 0 when every compared value holds (improvements included), 1 on a
+regression, a missing value, or a cell without a baseline (the command that creates it is
+printed), 2 on a usage error (unknown spec, malformed baseline, bad --fail-on rule).
+``--update`` rewrites the baseline from this run and prints what changed. The rules and
+defaults are in `experiments.regression`; how to use it in CI: docs/CHECK.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import shlex
+import shutil
+import tempfile
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+NAME = "check"
+HELP = (
+    "Run the regression spec (default: experiments/specs/regression.toml) and compare its "
+    "accuracy metrics with the stored baseline; exit 1 on a regression."
+)
+EXAMPLE = "verlet-bench check --fail-on max_position_error:5% --quiet"
+SPECS = Path(__file__).resolve().parents[1] / "specs"
+DEFAULT_SPEC = SPECS / "regression.toml"
+COLUMNS = ("cell", "metric", "baseline", "now", "change", "verdict")
+
+
+class CheckError(ValueError):
+    """A bad SPEC or --out; the message is one line naming it."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "spec",
+        nargs="?",
+        metavar="SPEC",
+        help="a spec file or a name in experiments/specs (default: regression)",
+    )
+    parser.add_argument(
+        "--baselines", metavar="DIR", help="baseline folder (default: experiments/baselines)"
+    )
+    parser.add_argument(
+        "--fail-on",
+        dest="fail_on",
+        action="append",
+        default=[],
+        metavar="METRIC:RULE",
+        help="override a metric's rule: 5%%, rel=1e-9, abs=1e-12 or rank (repeatable)",
+    )
+    parser.add_argument(
+        "--update", action="store_true", help="rewrite the baseline from this run, show the diff"
+    )
+    parser.add_argument("--out", metavar="DIR", help="keep the results here (a new folder)")
+    parser.add_argument("--workers", help="worker processes (default: the core count)")
+    parser.add_argument("--quiet", action="store_true", help="only the rows that are not ok")
+
+
+def resolve_spec(spec: str | Path | None) -> Path:
+    """The spec file: a path, or a name in experiments/specs; CheckError naming it."""
+    if spec is None:
+        return DEFAULT_SPEC
+    path = Path(spec)
+    if path.is_file():
+        return path
+    named = SPECS / f"{spec}.toml"
+    if named.is_file():
+        return named
+    known = ", ".join(sorted(p.stem for p in SPECS.glob("*.toml")))
+    raise CheckError(f"SPEC: {str(spec)!r} is not a file nor a spec name ({known})")
+
+
+# --- a results folder as baseline cells -------------------------------------------------
+def _dt_text(dt: str) -> str:
+    from fractions import Fraction
+
+    if not dt:
+        return "dt ladder"
+    value = float(dt)
+    frac = Fraction(value).limit_denominator(1_000_000)
+    if frac.numerator == 1 and abs(float(frac) - value) <= 1e-12 * value:
+        return f"dt=1/{frac.denominator}"
+    return f"dt={value:g}"
+
+
+def label(row: Mapping[str, str], defaults: Callable[[str], Mapping[str, Any]]) -> str:
+    """A readable cell name: group, scenario (non-default parameters), engine:method,
+    non-default settings, dt, duration."""
+    from experiments.scenarios import check_params
+
+    base = check_params(row["scenario"], {})
+    params = json.loads(row["params"])
+    changed = [f"{k}={v:g}" for k, v in sorted(params.items()) if base.get(k) != v]
+    scen = row["scenario"] + (f"({','.join(changed)})" if changed else "")
+    engine = row["engine"] + (f":{row['method']}" if row["method"] else "")
+    extra = ["reference"] if row["role"] == "reference" else []
+    if row["role"] != "reference":
+        settings, spec = json.loads(row["settings"]), defaults(row["engine"])
+        extra = [
+            f"{k}={v}" for k, v in sorted(settings.items()) if k != "method" and spec.get(k) != v
+        ]
+    duration = f"{float(row['duration']):g}s"
+    return " ".join([f"{row['group']}:", scen, engine, *extra, _dt_text(row["dt"]), duration])
+
+
+def measured(root: Path) -> tuple[dict[str, Any], dict[str, str]]:
+    """(cells by ``group/key`` as `BaselineCell`s without rules, failed cells' reasons) of
+    a results folder: runs and references, every compared metric."""
+    import csv
+
+    from experiments.regression import TIMING, BaselineCell, Stored, parse_rule
+    from reference import EngineError, get_engine
+
+    def defaults(engine: str) -> dict[str, Any]:
+        try:
+            return {k: s.default for k, s in get_engine(engine).settings_spec.items()}
+        except EngineError:
+            return {}
+
+    placeholder = parse_rule("rel=0")
+    cells: dict[str, Any] = {}
+    with open(root / "metrics.csv", newline="") as fh:
+        for row in csv.DictReader(fh):
+            if row["role"] not in ("run", "reference") or row["metric"] in TIMING:
+                continue
+            ident = f"{row['group']}/{row['cell']}"
+            if ident not in cells:
+                config: dict[str, Any] = {k: row[k] for k in ("scenario", "engine", "role")}
+                config.update({k: float(row[k]) if row[k] else None for k in ("dt", "duration")})
+                config.update(
+                    params=json.loads(row["params"]), settings=json.loads(row["settings"])
+                )
+                info = row["engine"] != "verlet"
+                cells[ident] = BaselineCell(label(row, defaults), info, {}, config)
+            text = row["value"]
+            value = text if row["metric"] == "stability" else float(text)
+            cells[ident].metrics[row["metric"]] = Stored(value, placeholder)  # type: ignore[index]
+    failed = {}
+    with open(root / "failures.csv", newline="") as fh:
+        for row in csv.DictReader(fh):
+            if row["kind"] != "unsupported":
+                failed[f"{row['group']}/{row['cell']}"] = f"{row['kind']}: {row['reason']}"
+    return cells, failed
+
+
+# --- the check --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Outcome:
+    """What a check did: exit status, the comparison (None for --update), printed lines."""
+
+    status: int
+    comparison: Any
+    lines: tuple[str, ...]
+    results: Path | None
+
+
+def table(rows: Iterable[Any], new_cells: Iterable[str] = ()) -> list[str]:
+    """The comparison table, one line per row, columns COLUMNS; a cell without a baseline
+    (listed in ``new_cells``) gets one line."""
+    from experiments.regression import show
+
+    rows = list(rows)
+    unbased = set(new_cells)
+    sizes: dict[str, int] = {}
+    for r in rows:
+        sizes[r.cell] = sizes.get(r.cell, 0) + 1
+    body = []
+    for r in rows:
+        if r.cell not in unbased:
+            body.append((r.label, r.metric, show(r.base), show(r.now), r.change, r.shown_verdict))
+        elif r.cell in sizes:
+            body.append((r.label, f"({sizes.pop(r.cell)} metrics)", "-", "-", "-", r.shown_verdict))
+    widths = [max([len(c)] + [len(b[i]) for b in body]) for i, c in enumerate(COLUMNS)]
+    fmt = "  ".join(f"{{:<{w}}}" for w in widths)
+    return [fmt.format(*COLUMNS).rstrip()] + [fmt.format(*b).rstrip() for b in body]
+
+
+def _command(spec: str | Path | None, baselines: str | Path | None, extra: list[str]) -> str:
+    parts = ["verlet-bench", "check"] + ([str(spec)] if spec is not None else [])
+    parts += ["--baselines", str(baselines)] if baselines is not None else []
+    return " ".join(shlex.quote(p) for p in parts + extra)
+
+
+def check(
+    spec: str | Path | None = None,
+    baselines: str | Path | None = None,
+    fail_on: Iterable[str] = (),
+    *,
+    update: bool = False,
+    out: str | Path | None = None,
+    workers: int | None = None,
+    quiet: bool = False,
+    echo: Callable[[str], None] = print,
+) -> Outcome:
+    """Run ``spec`` and compare it with (or, with ``update``, write) its baseline.
+
+    Raises CheckError, SpecError or BaselineError (one line) for a usage error; every
+    check runs the solver afresh in a new results folder (``out`` or a temporary one).
+    """
+    from experiments import regression as rg
+    from experiments.runner import run_entries
+    from experiments.spec import read_spec
+    from experiments.store import ResultsStore, cpu_name, git_commit, manifest, versions
+
+    path = resolve_spec(spec)
+    the_spec, text = read_spec(path)
+    rules = rg.parse_fail_on(fail_on)
+    target = rg.baseline_path(the_spec.name, baselines)
+    lines: list[str] = []
+
+    def say(line: str) -> None:
+        lines.append(line)
+        echo(line)
+
+    try:
+        old = rg.load_baseline(target, the_spec.name)
+    except rg.BaselineError as exc:
+        if not update:
+            raise
+        say(f"replacing an unreadable baseline ({exc})")
+        old = None
+    if (
+        out is not None
+        and Path(out).exists()
+        and (not Path(out).is_dir() or any(Path(out).iterdir()))
+    ):
+        raise CheckError(f"--out: {str(out)!r} exists and is not an empty folder")
+    root = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="verlet-bench-check-"))
+    try:
+        command = _command(spec, baselines, ["--update"] if update else [])
+        store = ResultsStore(root)
+        store.prepare()
+        store.write_manifest(
+            manifest(the_spec.data, the_spec.name, text, command, len(the_spec.cells))
+        )
+        summary = run_entries(
+            the_spec.entries,
+            root,
+            workers=workers,
+            quiet=quiet,
+            timeout=the_spec.timeout,
+            desc=the_spec.name,
+        )
+        if not quiet:
+            say(f"{the_spec.name}: {summary.line()}")
+        cells, failed = measured(root)
+    finally:
+        if out is None:
+            shutil.rmtree(root, ignore_errors=True)
+    digest = hashlib.sha256(text.encode()).hexdigest()
+    if update:
+        if failed:
+            for ident, reason in sorted(failed.items()):
+                say(f"{ident}: {reason}")
+            say(f"--update: {len(failed)} cells failed; baseline {target} not written")
+            return Outcome(1, None, tuple(lines), Path(out) if out else None)
+        new = rg.with_rules(cells, old, rules)
+        provenance = {
+            "created": _now(),
+            "commit": git_commit(),
+            "versions": versions(),
+            "cpu": cpu_name(),
+            "command": command,
+        }
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(rg.baseline_json(new, the_spec.name, digest, provenance))
+        changes = rg.diff(old, new)
+        for _, line in changes:
+            say(line)
+        values = sum(len(c.metrics) for c in new.values())
+        kinds = [k for k, _ in changes]
+        counts = ", ".join(f"{kinds.count(k)} {k}" for k in ("changed", "added", "removed"))
+        say(f"baseline {target}: {len(new)} cells, {values} values; {counts}")
+        return Outcome(0, None, tuple(lines), Path(out) if out else None)
+    comparison = rg.compare(old, cells, failed, rules)
+    shown = [r for r in comparison.rows if r.verdict != rg.OK] if quiet else comparison.rows
+    if shown:
+        for line in table(shown, comparison.new_cells):
+            say(line)
+    if old is not None and old.spec_sha256 != digest:
+        say(f"note: {path.name} changed since the baseline was made (commit {old.commit})")
+    if comparison.new_cells:
+        fix = _command(spec, baselines, ["--update"])
+        say(f"no baseline for {len(comparison.new_cells)} cells; create it with: {fix}")
+    say(comparison.summary())
+    status = 1 if comparison.failed else 0
+    return Outcome(status, comparison, tuple(lines), Path(out) if out else None)
+
+
+def _now() -> str:
+    import datetime
+
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def run(args: argparse.Namespace) -> int:
+    from experiments.cli import UsageError
+    from experiments.regression import BaselineError
+    from experiments.spec import SpecError
+
+    workers = None
+    if args.workers is not None:
+        try:
+            workers = int(args.workers)
+        except ValueError:
+            raise UsageError(f"--workers: {args.workers!r} is not an integer") from None
+        if workers < 1:
+            raise UsageError(f"--workers: {args.workers!r} must be at least 1")
+    try:
+        outcome = check(
+            args.spec,
+            args.baselines,
+            args.fail_on,
+            update=args.update,
+            out=args.out,
+            workers=workers,
+            quiet=args.quiet,
+        )
+    except (CheckError, SpecError, BaselineError) as exc:
+        raise UsageError(str(exc)) from None
+    return outcome.status
