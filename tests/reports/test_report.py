@@ -156,3 +156,19 @@ def test_round_off_values_tie_for_best(tmp_path: Path):
     (table,) = headline_tables(synthetic(strains, tmp_path))
     best = {row.label: row.best[0] for row in table.rows}
     assert best == {"verlet shake": True, "pybullet": True, "pymunk": False}
+
+
+@pytest.mark.parametrize("name", ["chain", "cloth"], ids=["chain", "cloth"])
+def test_animation_gif_shows_motion(fixture_report: Path, name: str):
+    path = fixture_report / "figures" / f"{name}.gif"
+    assert f'href="figures/{name}.gif"' in (fixture_report / "index.html").read_text()
+    with Image.open(path) as gif:
+        assert gif.format == "GIF" and gif.n_frames >= 20
+        gif.seek(0)
+        first = np.asarray(gif.convert("RGB"), dtype=int)
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert("RGB"), dtype=int)
+    # the bodies swing under gravity: below the title (its time stamp changes anyway) a
+    # visible share of the pixels changes; measured 2.3 % (chain) and 18 % (cloth)
+    top = first.shape[0] // 8
+    assert np.mean(np.any(first[top:] != last[top:], axis=-1)) > 0.005
