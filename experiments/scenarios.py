@@ -307,6 +307,52 @@ def cloth(
     )
 
 
+def cloth_3d(
+    width: int = 6,
+    height: int = 6,
+    spacing: float = 0.1,
+    mass: float = 0.36,
+    wind: float = 0.02,
+    sag: float = 0.05,
+) -> Scenario:
+    net = verlet.grid(width, height, spacing, mass / (width * height - 2), pinned=(0, width - 1))
+    flat = cloth_positions(width, height, spacing, sag)  # (x, y) of the planar net
+    top = flat[:width, 1]
+    rows = np.arange(height, dtype=float)[:, None] * spacing
+    positions = np.stack(
+        [flat[:, 0], np.broadcast_to(rows, (height, width)).ravel(), np.tile(top, height)], axis=1
+    )
+    model = Model(
+        positions=positions,
+        masses=net.masses,
+        i=net.i,
+        j=net.j,
+        rest=np.full(net.constraint_count, spacing),
+        gravity=(0.0, 0.0, -9.81),
+        wind=(wind, 0.0, 0.0),
+        name="cloth-3d",
+    )
+    return _scenario(
+        model,
+        name="cloth-3d",
+        params={
+            "width": width,
+            "height": height,
+            "spacing": spacing,
+            "mass": mass,
+            "wind": wind,
+            "sag": sag,
+        },
+        dt=1 / 240,
+        duration=1.0,  # chaotic: references at dt/4 and dt/8 part by 1e-2 m after 1.5 s
+        truth="converged",
+        chaotic=True,
+        periodic=False,
+        size=chain_length(model),
+        description=f"3-D {width}x{height} sheet held horizontal by two corners, falling, in wind",
+    )
+
+
 def projectile(speed: float = 5.0, angle: float = 60.0, mass: float = 1.0) -> Scenario:
     a = np.radians(angle)
     model = Model(
@@ -414,6 +460,21 @@ SCENARIOS: dict[str, ScenarioType] = {
                 _p("sag", "float", 0.05, "", "1 - pin distance / top row length", 1e-3, 0.9),
             ),
             "planar net pinned at its top corners in a side wind (the tutorial's demo)",
+            "converged",
+            chaotic=True,
+        ),
+        ScenarioType(
+            "cloth-3d",
+            cloth_3d,
+            (
+                _p("width", "int", 6, "", "particles per row", 3, 100),
+                _p("height", "int", 6, "", "rows", 2, 100),
+                _p("spacing", "float", 0.1, "m", "rest length of each link", 1e-3, 1e3),
+                _p("mass", "float", 0.36, "kg", "total mass of the free particles", 1e-6, 1e6),
+                _p("wind", "float", 0.02, "N", "side force on each particle, +x", -1e3, 1e3),
+                _p("sag", "float", 0.05, "", "1 - pin distance / top row length", 1e-3, 0.9),
+            ),
+            "3-D sheet pinned at two corners, falling from horizontal (for 3-D engines)",
             "converged",
             chaotic=True,
         ),

@@ -6,7 +6,7 @@ Rules (by the scenario's ``truth``):
   carried by each rod), so its truth is the exact engine with ``link_inertia`` = the
   inertia the p2p run used (``exact-rigid-link``, computed after that run; the exact
   engine's disk cache shares it between cells).
-- ``converged``: verlet shake (tolerance 1e-8) at dt / REFINE (16; cloth 4), recorded every REFINE
+- ``converged``: verlet shake (tolerance 1e-8) at dt / REFINE (16; cloths 4), recorded every REFINE
   steps so its samples fall on the cell's times: a cell of role ``reference``. Its own
   error is estimated by self-convergence (a second run at dt / (2 REFINE)) and stored as
   its metric ``reference_error_estimate``.
@@ -26,7 +26,7 @@ import numpy as np
 from experiments.scenarios import Scenario
 from experiments.spec import Cell, engine_settings
 
-REFINE = {"cloth": 4}  # dt / REFINE for the converged reference; 16 when not listed
+REFINE = {"cloth": 4, "cloth-3d": 4}  # dt / REFINE for the converged reference; 16 when not listed
 REFERENCE_TOLERANCE = 1e-8  # shake's strain bound: ~1e-9 m, far below any engine's error
 REFERENCE_ITERATIONS = 20_000  # sweep cap: shake needs ~1000-2000 sweeps a step on a net
 RIGID_LINK = "exact-rigid-link"

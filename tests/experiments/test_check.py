@@ -20,6 +20,7 @@ import reference.verlet_engine
 from experiments import regression as rg
 from experiments.cli import main
 from experiments.commands.check_cmd import check, table
+from tests.test_project import readme_commands
 
 ROOT = Path(__file__).resolve().parents[2]
 EXE = [shutil.which("verlet-bench") or "verlet-bench"]
@@ -89,9 +90,7 @@ def test_acceptance_1_check_passes_on_main(first_run):
 
 def test_acceptance_1_ci_runs_check_after_the_readme_test_command():
     ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
-    readme = (ROOT / "README.md").read_text()
-    tests = next(line.split("#")[0].strip() for line in readme.splitlines() if "pytest" in line)
-    assert ci.index("verlet-bench check --quiet") > ci.index(tests)
+    assert ci.index("verlet-bench check --quiet") > ci.index(readme_commands()[1])
 
 
 def test_no_check_rewrites_the_baseline_implicitly(first_run):

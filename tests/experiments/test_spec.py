@@ -170,6 +170,7 @@ def test_the_standard_suite_has_every_agreed_group():
         "rope",
         "hanging-rope",
         "cloth",
+        "cloth-3d",
     }
     for e in spec.entries:  # every scored run has a truth
         assert e.cell.role != "run" or e.cell.truth is not None

@@ -1,0 +1,66 @@
+"""Truths: which cell scores which, and converged references good enough to score by."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from experiments.runner import run_entries
+from experiments.scenarios import make_scenario
+from experiments.spec import parse_spec
+from experiments.truth import RIGID_LINK, closed_form_positions, run_cell
+
+
+def test_p2p_is_scored_against_the_rigid_link_truth():
+    (cell,) = run_cell(make_scenario("pendulum"), "pybullet-p2p", {}, 1 / 240, 1.0)
+    assert cell.truth == RIGID_LINK
+
+
+def test_a_run_and_its_exact_truth_share_dt_duration_and_sampling():
+    truth, run = run_cell(make_scenario("chain"), "pymunk", {"record_every": 2}, 1 / 120, 1.0)
+    assert truth.engine == "exact" and truth.role == "truth" and run.truth == truth.key
+    assert (truth.dt, truth.duration) == (run.dt, run.duration)
+    assert dict(truth.settings)["record_every"] == 2
+
+
+def test_the_cloth_reference_runs_at_a_quarter_dt_on_the_same_samples():
+    ref, _ = run_cell(make_scenario("cloth"), "verlet", {"record_every": 1}, 1 / 240, 1.0)
+    assert ref.role == "reference" and ref.dt == pytest.approx(1 / 960, rel=1e-15)
+    assert dict(ref.settings)["record_every"] == 4 and dict(ref.settings)["method"] == "shake"
+
+
+def test_the_projectile_closed_form_is_the_parabola():
+    scen = make_scenario("projectile", {"speed": 10.0, "angle": 90.0})
+    times = np.array([0.0, 1.0, 2.0])
+    pos = closed_form_positions(scen, times)[:, 0]
+    assert np.allclose(pos[:, 1], 10.0 * times - 0.5 * 9.81 * times**2, atol=1e-12)
+    assert np.allclose(pos[:, 0], 0.0, atol=1e-12)  # cos(90 deg) = 6e-17
+
+
+CONVERGED = """
+[[grid]]
+group = "headline"
+scenario = "cloth"
+runs = [{ engine = "verlet", method = "shake" }, { engine = "pymunk" }]
+[[grid]]
+group = "headline"
+scenario = "hanging-rope"
+runs = [{ engine = "verlet", method = "shake" }, { engine = "pymunk" }]
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["cloth", "hanging-rope"])
+def test_converged_references_are_ten_times_better_than_the_best_engine(tmp_path, scenario):
+    import tomllib
+
+    data = tomllib.loads(CONVERGED)
+    data["grid"] = [g for g in data["grid"] if g["scenario"] == scenario]
+    run_entries(parse_spec(data, "converged").entries, tmp_path, workers=2, quiet=True)
+    with open(tmp_path / "metrics.csv") as fh:
+        (ratio,) = [
+            float(r["value"]) for r in csv.DictReader(fh) if r["metric"] == "converged_ratio"
+        ]
+    assert ratio < 0.1  # the task's rule; measured 0.067 (cloth), 0.031 (hanging rope)
