@@ -78,13 +78,13 @@ class Scenario:
     name: str
     params: Mapping[str, float | int]
     model: Model
-    dt: float
     duration: float
     truth: str
-    chaotic: bool
-    periodic: bool
     size: float
     description: str
+    dt: float = 1 / 240
+    chaotic: bool = False
+    periodic: bool = False
 
 
 @dataclass(frozen=True)
@@ -106,10 +106,6 @@ class ScenarioType:
         raise ScenarioError(f"{self.name}: unknown parameter {name!r}; valid parameters: {valid}")
 
 
-def _scenario(model: Model, **kw: Any) -> Scenario:
-    return Scenario(model=model, **kw)
-
-
 def chain_length(model: Model) -> float:
     """Largest distance along the constraints from a pinned particle [m] (0 if unpinned)."""
     from scipy.sparse import coo_matrix
@@ -126,14 +122,12 @@ def chain_length(model: Model) -> float:
 
 def pendulum(amplitude: float = 60.0, length: float = 1.0, mass: float = 1.0) -> Scenario:
     model = verlet.chain([np.radians(amplitude)], length, mass, name="pendulum")
-    return _scenario(
-        model,
+    return Scenario(
+        model=model,
         name="pendulum",
         params={"amplitude": amplitude, "length": length, "mass": mass},
-        dt=1 / 240,
         duration=10.0,
         truth="exact",
-        chaotic=False,
         periodic=True,
         size=length,
         description=f"point-mass pendulum released from rest at {amplitude:g} deg",
@@ -151,8 +145,8 @@ def double_pendulum(
     model = verlet.chain(
         np.radians([angle1, angle2]), [length1, length2], [mass1, mass2], name="double-pendulum"
     )
-    return _scenario(
-        model,
+    return Scenario(
+        model=model,
         name="double-pendulum",
         params={
             "angle1": angle1,
@@ -162,11 +156,9 @@ def double_pendulum(
             "length1": length1,
             "length2": length2,
         },
-        dt=1 / 240,
         duration=10.0,
         truth="exact",
         chaotic=True,
-        periodic=False,
         size=length1 + length2,
         description="double pendulum released from rest (chaotic)",
     )
@@ -176,15 +168,13 @@ def chain(
     links: int = 10, angle: float = 90.0, link_length: float = 0.1, mass: float = 0.1
 ) -> Scenario:
     model = verlet.chain(np.full(links, np.radians(angle)), link_length, mass, name="chain")
-    return _scenario(
-        model,
+    return Scenario(
+        model=model,
         name="chain",
         params={"links": links, "angle": angle, "link_length": link_length, "mass": mass},
-        dt=1 / 240,
         duration=2.0,
         truth="exact",
         chaotic=True,
-        periodic=False,
         size=links * link_length,
         description=f"{links}-link rigid chain released straight at {angle:g} deg from down",
     )
@@ -197,15 +187,13 @@ def rope(
     model = verlet.chain(
         np.full(links, np.radians(angle)), length / links, mass / links, name="rope"
     )
-    return _scenario(
-        model,
+    return Scenario(
+        model=model,
         name="rope",
         params={"particles": particles, "length": length, "mass": mass, "angle": angle},
-        dt=1 / 240,
         duration=2.0,
         truth="exact",
         chaotic=True,
-        periodic=False,
         size=length,
         description=f"{particles}-particle rope released straight at {angle:g} deg from down",
     )
@@ -243,15 +231,12 @@ def hanging_rope(
         drag=drag,
         name="hanging-rope",
     )
-    return _scenario(
-        model,
+    return Scenario(
+        model=model,
         name="hanging-rope",
         params={"particles": particles, "span": span, "slack": slack, "mass": mass, "drag": drag},
-        dt=1 / 240,
         duration=10.0,
         truth="hanging-shape",
-        chaotic=False,
-        periodic=False,
         size=length / 2,
         description="rope pinned at both ends, released from a V, damped until it hangs still",
     )
@@ -268,6 +253,45 @@ def cloth_positions(width: int, height: int, spacing: float, sag: float) -> np.n
     ).reshape(-1, 2)
 
 
+def _net(
+    dim: int, width: int, height: int, spacing: float, mass: float, wind: float, sag: float
+) -> Scenario:
+    """The cloth: planar (dim 2, hanging in the gravity plane) or 3-D (dim 3, a sheet held
+    horizontal by two corners that falls and swings about them)."""
+    net = verlet.grid(width, height, spacing, mass / (width * height - 2), pinned=(0, width - 1))
+    flat = cloth_positions(width, height, spacing, sag)
+    if dim == 2:
+        positions, gravity, name = flat, (0.0, -9.81), "cloth"
+        duration, what = 2.0, f"planar {width}x{height} net hanging from its top corners"
+    else:  # top row's V in z, rows along y: every link is still `spacing` long
+        rows = np.repeat(np.arange(height, dtype=float) * spacing, width)
+        positions = np.stack([flat[:, 0], rows, np.tile(flat[:width, 1], height)], axis=1)
+        gravity, name = (0.0, 0.0, -9.81), "cloth-3d"
+        # chaotic: converged references at dt/4 and dt/8 part by 1e-2 m after 1.5 s
+        duration, what = 1.0, f"3-D {width}x{height} sheet falling from two corners"
+    model = Model(
+        positions=positions,
+        masses=net.masses,
+        i=net.i,
+        j=net.j,
+        rest=np.full(net.constraint_count, spacing),
+        gravity=gravity,
+        wind=(wind, *([0.0] * (dim - 1))),
+        name=name,
+    )
+    params = {"width": width, "height": height, "spacing": spacing, "mass": mass}
+    return Scenario(
+        model=model,
+        name=name,
+        params={**params, "wind": wind, "sag": sag},
+        duration=duration,
+        truth="converged",
+        chaotic=True,
+        size=chain_length(model),
+        description=f"{what}, in a side wind",
+    )
+
+
 def cloth(
     width: int = 6,
     height: int = 6,
@@ -276,35 +300,7 @@ def cloth(
     wind: float = 0.02,
     sag: float = 0.05,
 ) -> Scenario:
-    net = verlet.grid(width, height, spacing, mass / (width * height - 2), pinned=(0, width - 1))
-    model = Model(
-        positions=cloth_positions(width, height, spacing, sag),
-        masses=net.masses,
-        i=net.i,
-        j=net.j,
-        rest=np.full(net.constraint_count, spacing),
-        wind=(wind, 0.0),
-        name="cloth",
-    )
-    return _scenario(
-        model,
-        name="cloth",
-        params={
-            "width": width,
-            "height": height,
-            "spacing": spacing,
-            "mass": mass,
-            "wind": wind,
-            "sag": sag,
-        },
-        dt=1 / 240,
-        duration=2.0,
-        truth="converged",
-        chaotic=True,
-        periodic=False,
-        size=chain_length(model),
-        description=f"planar {width}x{height} net hanging from its top corners, in a side wind",
-    )
+    return _net(2, width, height, spacing, mass, wind, sag)
 
 
 def cloth_3d(
@@ -315,42 +311,7 @@ def cloth_3d(
     wind: float = 0.02,
     sag: float = 0.05,
 ) -> Scenario:
-    net = verlet.grid(width, height, spacing, mass / (width * height - 2), pinned=(0, width - 1))
-    flat = cloth_positions(width, height, spacing, sag)  # (x, y) of the planar net
-    top = flat[:width, 1]
-    rows = np.arange(height, dtype=float)[:, None] * spacing
-    positions = np.stack(
-        [flat[:, 0], np.broadcast_to(rows, (height, width)).ravel(), np.tile(top, height)], axis=1
-    )
-    model = Model(
-        positions=positions,
-        masses=net.masses,
-        i=net.i,
-        j=net.j,
-        rest=np.full(net.constraint_count, spacing),
-        gravity=(0.0, 0.0, -9.81),
-        wind=(wind, 0.0, 0.0),
-        name="cloth-3d",
-    )
-    return _scenario(
-        model,
-        name="cloth-3d",
-        params={
-            "width": width,
-            "height": height,
-            "spacing": spacing,
-            "mass": mass,
-            "wind": wind,
-            "sag": sag,
-        },
-        dt=1 / 240,
-        duration=1.0,  # chaotic: references at dt/4 and dt/8 part by 1e-2 m after 1.5 s
-        truth="converged",
-        chaotic=True,
-        periodic=False,
-        size=chain_length(model),
-        description=f"3-D {width}x{height} sheet held horizontal by two corners, falling, in wind",
-    )
+    return _net(3, width, height, spacing, mass, wind, sag)
 
 
 def projectile(speed: float = 5.0, angle: float = 60.0, mass: float = 1.0) -> Scenario:
@@ -361,15 +322,12 @@ def projectile(speed: float = 5.0, angle: float = 60.0, mass: float = 1.0) -> Sc
         masses=[mass],
         name="projectile",
     )
-    return _scenario(
-        model,
+    return Scenario(
+        model=model,
         name="projectile",
         params={"speed": speed, "angle": angle, "mass": mass},
-        dt=1 / 240,
         duration=10.0,
         truth="closed-form",
-        chaotic=False,
-        periodic=False,
         size=max(speed, 1e-3) ** 2 / 9.81,
         description="a free particle thrown upward (no constraints: a parabola)",
     )
@@ -380,6 +338,14 @@ def _p(name: str, kind: str, default: float, unit: str, help: str, low: float, h
 
 
 _ANGLE = "deg from straight down"
+_CLOTH = (
+    _p("width", "int", 6, "", "particles per row", 3, 100),
+    _p("height", "int", 6, "", "rows", 2, 100),
+    _p("spacing", "float", 0.1, "m", "rest length of each link", 1e-3, 1e3),
+    _p("mass", "float", 0.36, "kg", "total mass of the free particles", 1e-6, 1e6),
+    _p("wind", "float", 0.02, "N", "side force on each particle, +x", -1e3, 1e3),
+    _p("sag", "float", 0.05, "", "1 - pin distance / top row length", 1e-3, 0.9),
+)
 SCENARIOS: dict[str, ScenarioType] = {
     t.name: t
     for t in (
@@ -451,14 +417,7 @@ SCENARIOS: dict[str, ScenarioType] = {
         ScenarioType(
             "cloth",
             cloth,
-            (
-                _p("width", "int", 6, "", "particles per row", 3, 100),
-                _p("height", "int", 6, "", "rows", 2, 100),
-                _p("spacing", "float", 0.1, "m", "rest length of each link", 1e-3, 1e3),
-                _p("mass", "float", 0.36, "kg", "total mass of the free particles", 1e-6, 1e6),
-                _p("wind", "float", 0.02, "N", "side force on each particle, +x", -1e3, 1e3),
-                _p("sag", "float", 0.05, "", "1 - pin distance / top row length", 1e-3, 0.9),
-            ),
+            _CLOTH,
             "planar net pinned at its top corners in a side wind (the tutorial's demo)",
             "converged",
             chaotic=True,
@@ -466,14 +425,7 @@ SCENARIOS: dict[str, ScenarioType] = {
         ScenarioType(
             "cloth-3d",
             cloth_3d,
-            (
-                _p("width", "int", 6, "", "particles per row", 3, 100),
-                _p("height", "int", 6, "", "rows", 2, 100),
-                _p("spacing", "float", 0.1, "m", "rest length of each link", 1e-3, 1e3),
-                _p("mass", "float", 0.36, "kg", "total mass of the free particles", 1e-6, 1e6),
-                _p("wind", "float", 0.02, "N", "side force on each particle, +x", -1e3, 1e3),
-                _p("sag", "float", 0.05, "", "1 - pin distance / top row length", 1e-3, 0.9),
-            ),
+            _CLOTH,
             "3-D sheet pinned at two corners, falling from horizontal (for 3-D engines)",
             "converged",
             chaotic=True,

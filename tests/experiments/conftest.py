@@ -1,11 +1,14 @@
-"""Shared fixtures of the experiments tests: a private truth cache, small specs."""
+"""Shared fixtures of the experiments tests."""
 
 from __future__ import annotations
 
 import pytest
 
 
-@pytest.fixture(autouse=True)
-def private_truth_cache(tmp_path_factory, monkeypatch):
-    """Each test session writes exact-engine truths to its own folder (also for subprocesses)."""
-    monkeypatch.setenv("VERLET_BENCH_CACHE", str(tmp_path_factory.getbasetemp() / "truth"))
+@pytest.fixture(scope="session")
+def private_truth_cache(tmp_path_factory):
+    """The test session writes exact-engine truths to its own folder (subprocesses too):
+    results do not depend on what an earlier run left in the user's cache."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("VERLET_BENCH_CACHE", str(tmp_path_factory.mktemp("truth")))
+        yield

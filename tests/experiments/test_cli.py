@@ -16,6 +16,8 @@ import pytest
 from experiments.cli import main
 from experiments.store import TIMING_METRICS
 
+pytestmark = pytest.mark.usefixtures("private_truth_cache")
+
 EXE = [shutil.which("verlet-bench") or "verlet-bench"]  # the installed console script
 
 
@@ -26,7 +28,7 @@ def rows(path):
 
 # --- acceptance 1 -----------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def pendulum_run(tmp_path_factory):
+def pendulum_run(tmp_path_factory, private_truth_cache):
     out = tmp_path_factory.mktemp("p60") / "D"
     cmd = "run pendulum --set amplitude=60 --dt 1/240 --duration 10 --no-report --quiet"
     done = subprocess.run([*EXE, *cmd.split(), "--out", str(out)], capture_output=True, text=True)
@@ -137,7 +139,7 @@ def comparable(path):
 
 
 @pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory):
+def uninterrupted(tmp_path_factory, private_truth_cache):
     base = tmp_path_factory.mktemp("small")
     spec = base / "small.toml"
     spec.write_text(SMALL_SPEC)

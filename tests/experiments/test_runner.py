@@ -15,6 +15,8 @@ from experiments.store import ResultsStore
 from reference import registry
 from tests.experiments.fake_engines import FAKE
 
+pytestmark = pytest.mark.usefixtures("private_truth_cache")
+
 PENDULUM = (("amplitude", 60.0), ("length", 1.0), ("mass", 1.0))
 
 

@@ -12,6 +12,8 @@ from experiments.runner import execute, run_entries
 from experiments.spec import Entry, parse_spec
 from experiments.store import FAILURE_COLUMNS, METRIC_COLUMNS, ResultsStore
 
+pytestmark = pytest.mark.usefixtures("private_truth_cache")
+
 SPEC = {
     "grid": [
         {
@@ -31,7 +33,7 @@ SPEC = {
 
 
 @pytest.fixture(scope="module")
-def folder(tmp_path_factory):
+def folder(tmp_path_factory, private_truth_cache):
     root = tmp_path_factory.mktemp("results")
     spec = parse_spec(SPEC, "store")
     run_entries(spec.entries, root, workers=2, quiet=True)

@@ -12,6 +12,8 @@ from experiments.scenarios import make_scenario
 from experiments.spec import parse_spec
 from experiments.truth import RIGID_LINK, closed_form_positions, run_cell
 
+pytestmark = pytest.mark.usefixtures("private_truth_cache")
+
 
 def test_p2p_is_scored_against_the_rigid_link_truth():
     (cell,) = run_cell(make_scenario("pendulum"), "pybullet-p2p", {}, 1 / 240, 1.0)
