@@ -158,6 +158,20 @@ class ResultsStore:
         failure = self.read_failure(key)
         return failure is not None and failure["kind"] == "unsupported"
 
+    def entries(self) -> list[Entry]:
+        """Every cell in cells/ (trajectories and failure records) under the group that
+        produced it: enough to rebuild metrics.csv and failures.csv without the spec."""
+        out = []
+        for path in sorted(self.cells_dir.glob("*.npz")):
+            with np.load(path, allow_pickle=False) as data:
+                config = json.loads(str(data["config"]))
+            out.append(Entry(config.get("group", ""), Cell.from_config(config)))
+        for path in sorted(self.cells_dir.glob("*.fail.json")):
+            config = json.loads(path.read_text())["config"]
+            if not self.cell_path(path.name.split(".")[0]).exists():
+                out.append(Entry(config.get("group", ""), Cell.from_config(config)))
+        return out
+
     # tables --------------------------------------------------------------------------
     def metric_rows(self, entries: Iterable[Entry]) -> list[dict[str, str]]:
         """Rows of metrics.csv for ``entries`` (finished cells only), derived rows included."""

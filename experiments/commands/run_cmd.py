@@ -138,7 +138,10 @@ def build_spec(args: argparse.Namespace) -> Any:
         )
     except SpecError as exc:
         raise UsageError(str(exc)) from None
-    scen = make_scenario(args.scenario, params)
+    try:
+        scen = make_scenario(args.scenario, params)
+    except ScenarioError as exc:
+        raise UsageError(f"--set: {exc}") from None
     if args.engines is not None:
         names = [n.strip() for n in args.engines.split(",") if n.strip()]
         if not names:

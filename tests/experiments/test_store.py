@@ -107,3 +107,16 @@ def test_tables_list_a_shared_cell_once_per_group(tmp_path):
     for r in rows:
         groups[(r["cell"], r["metric"])].add(r["group"])
     assert all(g == {"headline", "other"} for g in groups.values())
+
+
+def test_tables_rebuild_from_cells_alone(folder, tmp_path):
+    root, _ = folder
+    store = ResultsStore(root)
+    copy = ResultsStore(tmp_path)
+    copy.prepare()
+    for path in (root / "cells").iterdir():
+        (tmp_path / "cells" / path.name).write_bytes(path.read_bytes())
+    copy.write_tables(copy.entries())  # no spec: the groups come from the cell configs
+    for name in ("metrics.csv", "failures.csv"):
+        assert (tmp_path / name).read_text() == (root / name).read_text()
+    assert {e.cell.key for e in copy.entries()} == {e.cell.key for e in store.entries()}
