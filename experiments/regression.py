@@ -32,9 +32,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from experiments.store import TIMING_METRICS as TIMING
+
 FORMAT = 1
 BASELINES = Path(__file__).resolve().parent / "baselines"
-TIMING = ("wall_per_sim_second", "realtime_factor")
 DEFAULT_RULE = "rel=1e-9"
 INFO_RULE = "5%"
 RANKS = {"stable": 0, "stretched": 1, "exploded": 2}
@@ -57,8 +58,17 @@ DIRECTIONS = {
     "converged_ratio": LOWER,
 }
 OK, IMPROVED, REGRESSED, MISSING, NEW = "ok", "improved", "REGRESSED", "missing", "new"
-TOP_FIELDS = ("format", "spec", "spec_sha256", "created", "commit", "versions", "cells")
-CELL_FIELDS = ("label", "informational", "metrics")
+TOP_FIELDS = {
+    "format": int,
+    "spec": str,
+    "spec_sha256": str,
+    "created": str,
+    "commit": (str, type(None)),
+    "versions": dict,
+    "cells": dict,
+}
+CELL_FIELDS = {"label": str, "informational": bool, "metrics": dict}
+METRIC_FIELDS = {"value": (int, float, str), "rule": str}
 
 
 class BaselineError(ValueError):
@@ -234,12 +244,6 @@ def decode(metric: str, value: Any, where: str) -> float | str:
     return float(value)
 
 
-def show(value: float | str | None) -> str:
-    if value is None:
-        return "-"
-    return value if isinstance(value, str) else f"{value:.6g}"
-
-
 # --- baselines ---------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Stored:
@@ -271,62 +275,49 @@ def baseline_path(spec_name: str, directory: str | Path | None = None) -> Path:
     return Path(directory if directory is not None else BASELINES) / f"{spec_name}.json"
 
 
-def _need(mapping: Any, key: str, kind: type | tuple[type, ...], where: str) -> Any:
-    if key not in mapping:
-        raise BaselineError(f"{where}: field {key!r} is missing")
-    value = mapping[key]
-    if not isinstance(value, kind):
-        raise BaselineError(f"{where}.{key}: {value!r} has the wrong type")
-    return value
+def _fields(obj: Any, fields: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """``obj`` if it is a JSON object holding every field with the listed type."""
+    if not isinstance(obj, dict):
+        raise BaselineError(f"{where}: {obj!r} is not a JSON object")
+    for key, kind in fields.items():
+        if key not in obj:
+            raise BaselineError(f"{where}: field {key!r} is missing")
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        value = obj[key]
+        if not isinstance(value, kinds) or (isinstance(value, bool) and bool not in kinds):
+            names = " or ".join(k.__name__ for k in kinds)
+            raise BaselineError(f"{where}: field {key!r}: {value!r} is not {names}")
+    return obj
+
+
+def _at(where: str, function: Any, *args: Any) -> Any:
+    """``function(*args)``, its BaselineError prefixed with ``where``."""
+    try:
+        return function(*args)
+    except BaselineError as exc:
+        raise BaselineError(f"{where}: {exc}") from None
 
 
 def parse_baseline(data: Any, where: str) -> Baseline:
     """A Baseline from decoded JSON; BaselineError naming the file and field otherwise."""
-    if not isinstance(data, dict):
-        raise BaselineError(f"{where}: the top level must be a JSON object")
-    for key in TOP_FIELDS:
-        if key not in data:
-            raise BaselineError(f"{where}: field {key!r} is missing")
-    if data["format"] != FORMAT:
-        raise BaselineError(f"{where}: format {data['format']!r} is not {FORMAT}")
+    top = _fields(data, TOP_FIELDS, where)
+    if top["format"] != FORMAT:
+        raise BaselineError(f"{where}: format {top['format']!r} is not {FORMAT}")
     cells: dict[str, BaselineCell] = {}
-    for ident, entry in _need(data, "cells", dict, where).items():
+    for ident, entry in top["cells"].items():
         w = f"{where}: cells[{ident!r}]"
-        if not isinstance(entry, dict):
-            raise BaselineError(f"{w}: {entry!r} is not an object")
-        for key in CELL_FIELDS:
-            _need(entry, key, (str, bool, dict)[CELL_FIELDS.index(key)], w)
+        _fields(entry, CELL_FIELDS, w)
         metrics: dict[str, Stored] = {}
         for name, stored in entry["metrics"].items():
             wm = f"{w}.metrics[{name!r}]"
-            try:
-                check_metric(name)
-            except BaselineError as exc:
-                raise BaselineError(f"{wm}: {exc}") from None
-            if not isinstance(stored, dict):
-                raise BaselineError(f"{wm}: {stored!r} is not an object")
-            for key in ("value", "rule"):
-                if key not in stored:
-                    raise BaselineError(f"{wm}: field {key!r} is missing")
-            try:
-                rule = parse_rule(stored["rule"], name)
-            except BaselineError as exc:
-                raise BaselineError(f"{wm}.rule: {exc}") from None
+            _at(wm, check_metric, name)
+            rule = _at(wm, parse_rule, _fields(stored, METRIC_FIELDS, wm)["rule"], name)
             metrics[name] = Stored(decode(name, stored["value"], f"{wm}.value"), rule)
-        config = entry.get("config", {})
-        cells[ident] = BaselineCell(
-            entry["label"],
-            entry["informational"],
-            metrics,
-            config if isinstance(config, dict) else {},
-        )
+        config = entry.get("config")
+        info = entry["informational"]
+        cells[ident] = BaselineCell(entry["label"], info, metrics, config if config else {})
     return Baseline(
-        spec=_need(data, "spec", str, where),
-        spec_sha256=_need(data, "spec_sha256", str, where),
-        created=_need(data, "created", str, where),
-        commit=_need(data, "commit", (str, type(None)), where),
-        versions=_need(data, "versions", dict, where),
-        cells=cells,
+        top["spec"], top["spec_sha256"], top["created"], top["commit"], top["versions"], cells
     )
 
 
@@ -370,6 +361,13 @@ def baseline_json(
 
 
 # --- comparison ----------------------------------------------------------------------------
+def same(a: float | str | None, b: float | str | None) -> bool:
+    """Equal values (NaN equals NaN)."""
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
 @dataclass(frozen=True)
 class Row:
     """One (cell, metric) verdict. ``fails``: it makes the check exit 1."""
@@ -384,28 +382,11 @@ class Row:
     informational: bool
     fails: bool
 
-    @property
-    def change(self) -> str:
-        b, n = self.base, self.now
-        if b is None or n is None:
-            return "-"
-        if isinstance(b, str) or isinstance(n, str):
-            return "=" if b == n else f"{b} -> {n}"
-        if b == n or (math.isnan(b) and math.isnan(n)):
-            return "0"
-        if math.isfinite(b) and math.isfinite(n):
-            return f"{100 * (n - b) / abs(b):+.3g}%" if b != 0 else f"{n - b:+.3g}"
-        return f"{show(b)} -> {show(n)}"
-
-    @property
-    def shown_verdict(self) -> str:
-        return (
-            f"{self.verdict} (info)" if self.informational and self.verdict != OK else self.verdict
-        )
-
 
 @dataclass(frozen=True)
 class Comparison:
+    """Every row of a check; ``new_cells``: the measured cells that have no baseline."""
+
     rows: tuple[Row, ...]
     new_cells: tuple[str, ...]
 
@@ -432,93 +413,62 @@ def with_rules(
     else the default."""
     out = {}
     for ident, cell in cells.items():
-        stored = old.cells.get(ident) if old is not None else None
+        stored = old.cells[ident].metrics if old is not None and ident in old.cells else {}
         metrics = {}
         for name, s in cell.metrics.items():
-            rule = fail_on.get(name)
-            if rule is None and stored is not None and name in stored.metrics:
-                rule = stored.metrics[name].rule
+            rule = fail_on.get(name) or (stored[name].rule if name in stored else None)
             metrics[name] = Stored(s.value, rule or default_rule(name, cell.informational))
         out[ident] = BaselineCell(cell.label, cell.informational, metrics, cell.config)
     return out
 
 
+def _judge(name: str, old: Stored | None, now: Stored | None) -> tuple[str, str]:
+    """(verdict, rule text) of one metric."""
+    if old is not None and now is not None:
+        return now.rule.judge(name, old.value, now.value), now.rule.text
+    if old is not None:
+        return MISSING, old.rule.text
+    assert now is not None
+    return NEW, now.rule.text
+
+
 def compare(
     baseline: Baseline | None,
     measured: Mapping[str, BaselineCell],
-    failed: Mapping[str, str] | None = None,
     fail_on: Mapping[str, RegressionRule] | None = None,
 ) -> Comparison:
-    """Judge every (cell, metric) of ``measured`` and of ``baseline``.
-
-    measured: cells by ``group/key`` (values and labels; rules are taken from ``fail_on``,
-    then the baseline, then the defaults). failed: cells that produced no metrics, by id,
-    with the reason. A cell without a baseline is ``new`` and fails; a metric missing from
-    a baselined cell is ``new`` and does not; a baselined value not measured is ``missing``.
-    """
+    """Judge every (cell, metric) of ``measured`` (cells by ``group/key``) and of
+    ``baseline``. Rules: ``fail_on``, then the baseline's, then the defaults. A cell
+    without a baseline is ``new`` and fails; a new metric of a baselined cell is ``new``
+    and does not; a baselined value not measured (the cell failed) is ``missing``."""
     cells = with_rules(measured, baseline, fail_on or {})
     stored = dict(baseline.cells) if baseline is not None else {}
     rows: list[Row] = []
-    new_cells = tuple(ident for ident in cells if ident not in stored)
     for ident in list(cells) + [i for i in stored if i not in cells]:
         now_cell, old_cell = cells.get(ident), stored.get(ident)
-        info = (now_cell or old_cell).informational  # type: ignore[union-attr]
-        label = (now_cell or old_cell).label  # type: ignore[union-attr]
-        old_metrics = old_cell.metrics if old_cell else {}
-        now_metrics = now_cell.metrics if now_cell else {}
-        for name in sorted(set(old_metrics) | set(now_metrics)):
-            old, now = old_metrics.get(name), now_metrics.get(name)
-            if old is not None and now is not None:
-                verdict = now.rule.judge(name, old.value, now.value)
-                rule = now.rule.text
-                fails = verdict == REGRESSED and not info
-            elif old is not None:
-                verdict, rule = MISSING, old.rule.text
-                fails = not info
-            else:
-                assert now is not None
-                verdict, rule, fails = NEW, now.rule.text, old_cell is None
+        cell = now_cell or old_cell
+        assert cell is not None
+        olds = old_cell.metrics if old_cell else {}
+        nows = now_cell.metrics if now_cell else {}
+        for name in sorted(set(olds) | set(nows)):
+            old, now = olds.get(name), nows.get(name)
+            verdict, rule = _judge(name, old, now)
+            unbased = verdict == NEW and old_cell is None  # fails, informational or not
+            fails = unbased or (verdict in (REGRESSED, MISSING) and not cell.informational)
+            base_value = old.value if old else None
+            now_value = now.value if now else None
             rows.append(
                 Row(
                     ident,
-                    label,
+                    cell.label,
                     name,
-                    old.value if old else None,
-                    now.value
-                    if now
-                    else (f"failed: {failed[ident]}" if failed and ident in failed else None),
+                    base_value,
+                    now_value,
                     rule,
                     verdict,
-                    info,
+                    cell.informational,
                     fails,
                 )
             )
+    new_cells = tuple(ident for ident in cells if ident not in stored)
     return Comparison(tuple(rows), new_cells)
-
-
-def diff(old: Baseline | None, new: Mapping[str, BaselineCell]) -> list[tuple[str, str]]:
-    """What an update changes: (kind, line) per (cell, metric), kind ``changed`` (the line
-    says ``old -> new``), ``added`` or ``removed``."""
-    before = dict(old.cells) if old is not None else {}
-    out = []
-    for ident in sorted(set(before) | set(new)):
-        a, b = before.get(ident), new.get(ident)
-        label = (b or a).label  # type: ignore[union-attr]
-        am = a.metrics if a else {}
-        bm = b.metrics if b else {}
-        for name in sorted(set(am) | set(bm)):
-            x, y = am.get(name), bm.get(name)
-            if x is not None and y is not None:
-                same = Row(ident, label, name, x.value, y.value, "", "", False, False).change
-                if same in ("0", "=") and x.rule.text == y.rule.text:
-                    continue
-                kind, text = "changed", f"{show(x.value)} -> {show(y.value)}"
-                if x.rule.text != y.rule.text:
-                    text += f" (rule {x.rule.text} -> {y.rule.text})"
-            elif x is not None:
-                kind, text = "removed", f"removed (was {show(x.value)})"
-            else:
-                assert y is not None
-                kind, text = "added", f"added {show(y.value)} ({y.rule.text})"
-            out.append((kind, f"{label}  {name}: {text}"))
-    return out

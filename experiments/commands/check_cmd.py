@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import math
 import shlex
 import shutil
 import tempfile
@@ -159,11 +160,33 @@ class Outcome:
     results: Path | None
 
 
-def table(rows: Iterable[Any], new_cells: Iterable[str] = ()) -> list[str]:
-    """The comparison table, one line per row, columns COLUMNS; a cell without a baseline
-    (listed in ``new_cells``) gets one line."""
-    from experiments.regression import show
+def show(value: float | str | None) -> str:
+    if value is None:
+        return "-"
+    return value if isinstance(value, str) else f"{value:.6g}"
 
+
+def change(base: float | str | None, now: float | str | None) -> str:
+    """Relative change (absolute when the baseline is 0), or ``old -> new``."""
+    from experiments.regression import same
+
+    if base is None or now is None:
+        return "-"
+    if same(base, now):
+        return "0"
+    if isinstance(base, float) and isinstance(now, float) and math.isfinite(base + now):
+        return f"{100 * (now - base) / abs(base):+.3g}%" if base != 0 else f"{now - base:+.3g}"
+    return f"{show(base)} -> {show(now)}"
+
+
+def verdict_text(row: Any) -> str:
+    """The verdict as shown: an informational row that is not ok says so."""
+    return f"{row.verdict} (info)" if row.informational and row.verdict != "ok" else row.verdict
+
+
+def table(rows: Iterable[Any], new_cells: Iterable[str] = ()) -> list[str]:
+    """The comparison table, one line per `Row`, columns COLUMNS; a cell without a baseline
+    (listed in ``new_cells``) gets one line."""
     rows = list(rows)
     unbased = set(new_cells)
     sizes: dict[str, int] = {}
@@ -172,12 +195,41 @@ def table(rows: Iterable[Any], new_cells: Iterable[str] = ()) -> list[str]:
     body = []
     for r in rows:
         if r.cell not in unbased:
-            body.append((r.label, r.metric, show(r.base), show(r.now), r.change, r.shown_verdict))
+            cols = (show(r.base), show(r.now), change(r.base, r.now), verdict_text(r))
+            body.append((r.label, r.metric, *cols))
         elif r.cell in sizes:
-            body.append((r.label, f"({sizes.pop(r.cell)} metrics)", "-", "-", "-", r.shown_verdict))
+            body.append((r.label, f"({sizes.pop(r.cell)} metrics)", "-", "-", "-", r.verdict))
     widths = [max([len(c)] + [len(b[i]) for b in body]) for i, c in enumerate(COLUMNS)]
     fmt = "  ".join(f"{{:<{w}}}" for w in widths)
     return [fmt.format(*COLUMNS).rstrip()] + [fmt.format(*b).rstrip() for b in body]
+
+
+def diff(old: Any, new: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """What an update changes: (kind, line) per (cell, metric), kind ``changed`` (the line
+    says ``old -> new``, and any rule change), ``added`` or ``removed``."""
+    from experiments.regression import same
+
+    before = dict(old.cells) if old is not None else {}
+    out = []
+    for ident in sorted(set(before) | set(new)):
+        a, b = before.get(ident), new.get(ident)
+        label = (b or a).label
+        am = a.metrics if a else {}
+        bm = b.metrics if b else {}
+        for name in sorted(set(am) | set(bm)):
+            x, y = am.get(name), bm.get(name)
+            if x is not None and y is not None:
+                if same(x.value, y.value) and x.rule.text == y.rule.text:
+                    continue
+                kind, text = "changed", f"{show(x.value)} -> {show(y.value)}"
+                if x.rule.text != y.rule.text:
+                    text += f" (rule {x.rule.text} -> {y.rule.text})"
+            elif x is not None:
+                kind, text = "removed", f"removed (was {show(x.value)})"
+            else:
+                kind, text = "added", f"added {show(y.value)} ({y.rule.text})"
+            out.append((kind, f"{label}  {name}: {text}"))
+    return out
 
 
 def _command(spec: str | Path | None, baselines: str | Path | None, extra: list[str]) -> str:
@@ -210,6 +262,8 @@ def check(
     path = resolve_spec(spec)
     the_spec, text = read_spec(path)
     rules = rg.parse_fail_on(fail_on)
+    if baselines is not None and Path(baselines).exists() and not Path(baselines).is_dir():
+        raise CheckError(f"--baselines: {str(baselines)!r} is not a folder")
     target = rg.baseline_path(the_spec.name, baselines)
     lines: list[str] = []
 
@@ -269,7 +323,7 @@ def check(
         }
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_text(rg.baseline_json(new, the_spec.name, digest, provenance))
-        changes = rg.diff(old, new)
+        changes = diff(old, new)
         for _, line in changes:
             say(line)
         values = sum(len(c.metrics) for c in new.values())
@@ -277,11 +331,13 @@ def check(
         counts = ", ".join(f"{kinds.count(k)} {k}" for k in ("changed", "added", "removed"))
         say(f"baseline {target}: {len(new)} cells, {values} values; {counts}")
         return Outcome(0, None, tuple(lines), Path(out) if out else None)
-    comparison = rg.compare(old, cells, failed, rules)
+    comparison = rg.compare(old, cells, rules)
     shown = [r for r in comparison.rows if r.verdict != rg.OK] if quiet else comparison.rows
     if shown:
         for line in table(shown, comparison.new_cells):
             say(line)
+    for ident, reason in sorted(failed.items()):
+        say(f"{ident}: {reason}")
     if old is not None and old.spec_sha256 != digest:
         say(f"note: {path.name} changed since the baseline was made (commit {old.commit})")
     if comparison.new_cells:

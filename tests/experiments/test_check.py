@@ -6,7 +6,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import re
 import shutil
 import subprocess
@@ -19,9 +18,10 @@ import pytest
 import reference.verlet_engine
 from experiments import regression as rg
 from experiments.cli import main
-from experiments.commands.check_cmd import check, table
+from experiments.commands.check_cmd import check, table, verdict_text
 from tests.test_project import readme_commands
 
+pytestmark = pytest.mark.usefixtures("private_truth_cache")  # truths of this session only
 ROOT = Path(__file__).resolve().parents[2]
 EXE = [shutil.which("verlet-bench") or "verlet-bench"]
 BASELINE = rg.BASELINES / "regression.json"
@@ -44,13 +44,8 @@ def regressed(table_rows: dict[tuple[str, str], list[str]]) -> set[tuple[str, st
     return {key for key, cols in table_rows.items() if cols[3] == rg.REGRESSED}
 
 
-def env_with_cache(factory: pytest.TempPathFactory) -> dict[str, str]:
-    # module fixtures run before the autouse private cache: set it for the subprocess here
-    return {**os.environ, "VERLET_BENCH_CACHE": str(factory.getbasetemp() / "truth")}
-
-
 @pytest.fixture(scope="module")
-def first_run(tmp_path_factory):
+def first_run(tmp_path_factory, private_truth_cache):
     """`verlet-bench check --out A` as CI runs it (full table), with its wall time [s]."""
     out = tmp_path_factory.mktemp("check") / "A"
     t0 = time.perf_counter()
@@ -58,7 +53,6 @@ def first_run(tmp_path_factory):
         [*EXE, "check", "--out", str(out)],
         capture_output=True,
         text=True,
-        env=env_with_cache(tmp_path_factory),
     )
     return out, done, time.perf_counter() - t0
 
@@ -91,6 +85,12 @@ def test_acceptance_1_check_passes_on_main(first_run):
 def test_acceptance_1_ci_runs_check_after_the_readme_test_command():
     ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
     assert ci.index("verlet-bench check --quiet") > ci.index(readme_commands()[1])
+
+
+def test_help_has_an_example(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["check", "--help"])
+    assert stop.value.code == 0 and "example: verlet-bench check" in capsys.readouterr().out
 
 
 def test_no_check_rewrites_the_baseline_implicitly(first_run):
@@ -395,7 +395,7 @@ def test_peer_engines_are_informational_and_never_fail():
     ).rows
     info = [r for r in rows if r.informational]
     assert info and all(r.verdict == rg.REGRESSED and not r.fails for r in info)
-    assert all(r.shown_verdict == "REGRESSED (info)" for r in info)
+    assert all(verdict_text(r) == "REGRESSED (info)" for r in info)
 
 
 # --- the pytest entry point ---------------------------------------------------------------
