@@ -4,8 +4,8 @@
     write_report("results/standard")          # -> results/standard/index.html
 
 Modules: `load` (the results folder as tidy records), `tables` (headline tables),
-`series` (derived time series), `figures`, `claims` (the tutorial's claims, tested),
-`player` and `animation` (motion), `html`, `markdown`.
+`series` (derived time series), `figures` and `sweep_figures`, `claims` (the tutorial's
+claims, tested), `player` and `animation` (motion), `html`, `markdown`.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ def write_report(results_dir: str | Path, out_dir: str | Path | None = None) -> 
 
     Raises reports.load.ResultsError when ``results_dir`` is not a results folder.
     """
-    from reports import animation, figures, html, markdown, player
+    from reports import animation, figures, html, markdown, player, sweep_figures
     from reports.claims import tutorial_claims
     from reports.load import load_results
     from reports.tables import headline_tables
@@ -47,7 +47,7 @@ def write_report(results_dir: str | Path, out_dir: str | Path | None = None) -> 
         "energy",
         "damping",
     ):
-        made[name] = getattr(figures, name)(results, figs_dir / f"{name}.png")
+        made[name] = getattr(sweep_figures, name)(results, figs_dir / f"{name}.png")
     claims = tutorial_claims(results)
     motion = player.player_data(results, tables)
     gifs: dict[str, Path | None] = {}

@@ -12,8 +12,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from experiments.metrics import STRETCHED_STRAIN
-from reports.figures import order_fits
 from reports.load import CellRecord, Results
+from reports.sweep_figures import order_fits
 from reports.tables import fmt, fmt_dt, label_key, scenario_title
 
 SECOND_ORDER = 1.8  # an observed order >= 2 - 10 % counts as second order

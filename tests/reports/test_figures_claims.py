@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from reports import claims, figures
+from reports import claims, figures, sweep_figures
 from reports.load import Results, load_results
 
 
@@ -50,12 +50,12 @@ def test_scenario_figure_draws_each_engine_in_its_colour(fixture_report: Path, l
 def test_no_figure_without_its_group(tmp_path: Path, results: Results):
     empty = Results(root=tmp_path, manifest={}, cells=(), problems=())
     for name in ("work_precision", "observed_order", "stability_map", "damping", "energy"):
-        assert getattr(figures, name)(empty, tmp_path / f"{name}.png") is None
+        assert getattr(sweep_figures, name)(empty, tmp_path / f"{name}.png") is None
         assert not (tmp_path / f"{name}.png").exists()
 
 
 def test_observed_orders_match_theory(results: Results):
-    fits = figures.order_fits(results.group("dt-ladder"))
+    fits = sweep_figures.order_fits(results.group("dt-ladder"))
     # shake with the Stormer start is second order; jakobsen and xpbd (rigid: identical)
     # are first order (DESIGN.md measured 0.93); margins cover the pre-asymptotic ladder
     assert fits["verlet shake"][0] == pytest.approx(2.0, abs=0.1)
