@@ -1,0 +1,513 @@
+"""The `verlet-bench bench` measurements on a pinned rope: projection kernels, wall time
+per simulated second, and cost at equal accuracy.
+
+The rope: ``n`` links of 1/n m and 1/n kg (1 m, 1 kg in all), pinned at one end and
+released from rest tilted 10 degrees from straight down. Every timing is a median over
+``repeats`` repeats, and every repeat runs every configuration of its table in turn
+(interleaved), so slow phases of a shared machine hit all rows alike; ratios are
+medians of same-repeat ratios. Engine wall times are ``Trajectory.wall_seconds``
+(stepping and readout, not setup).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+import verlet
+from experiments import metrics
+from reference import UnsupportedModel, get_engine
+from verlet.ordering import chain_order, color_order
+from verlet.projections import (
+    project_jakobsen,
+    project_shake,
+    project_shake_direct,
+    project_xpbd,
+)
+
+# PERF_ANCHORS: one Gauss-Seidel projection whose result the next one reads costs 23.5 ns
+# on this machine (69 cycles of dependent sub-mul-add-sqrt-div latency).
+LATENCY_FLOOR_NS = 23.5
+KERNELS = ("jakobsen", "shake", "xpbd", "shake-direct")
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """What one bench run measures.
+
+    dt [s] outer step; duration [s] simulated per run; tilt [deg] of the release;
+    speed_sizes / accuracy_sizes: rope link counts of the timing table and of the
+    equal-accuracy search; kernel_links, kernel_sweeps: the projection-kernel state and
+    the sweeps per projection; kernel_seconds [s]: target wall time of one kernel sample;
+    substeps_grid, iterations_grid: the search grid; strain_limit (relative) and
+    error_limit [m]: the accuracy every searched configuration must reach; search_budget
+    [s]: wall time allowed per engine and size; reference_substeps: substeps of the
+    converged verlet reference where the exact truth is out of reach (its self-check
+    runs twice as many).
+    """
+
+    repeats: int = 5
+    dt: float = 1 / 240
+    duration: float = 1.0
+    tilt: float = 10.0
+    speed_sizes: tuple[int, ...] = (10, 100, 1000)
+    accuracy_sizes: tuple[int, ...] = (100, 1000)
+    kernel_links: int = 1000
+    kernel_sweeps: int = 10
+    kernel_seconds: float = 0.02
+    substeps_grid: tuple[int, ...] = (1, 2, 4, 8, 16, 32)
+    iterations_grid: tuple[int, ...] = (10, 20, 50, 100, 200)
+    strain_limit: float = 0.01
+    error_limit: float = 0.01
+    search_budget: float = 60.0
+    reference_substeps: int = 128
+    exact_max_links: int = 100
+
+    @property
+    def steps(self) -> int:
+        return round(self.duration / self.dt)
+
+
+QUICK = BenchConfig(
+    speed_sizes=(10, 100),
+    accuracy_sizes=(100,),
+    substeps_grid=(1, 2, 4, 8, 16),
+    iterations_grid=(10, 50),
+    search_budget=10.0,
+)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One engine configuration: ``engine`` is a registry name; ``settings`` its
+    keyword settings (for ``verlet``: `verlet.simulate`'s, solver and ordering included)."""
+
+    engine: str
+    label: str
+    settings: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def kwargs(self) -> dict[str, Any]:
+        return dict(self.settings)
+
+
+def make_run(engine: str, label: str, **settings: Any) -> Run:
+    return Run(engine, label, tuple(settings.items()))
+
+
+# direct SHAKE: Newton converges in 2-3 iterations; 50 only bounds a failing solve
+DIRECT = {"method": "shake", "solver": "direct", "iterations": 50}
+COLORED = ("ordering", "colored")
+
+
+def rope(links: int, tilt: float = 10.0) -> verlet.Model:
+    """The bench rope: ``links`` links, 1 m and 1 kg in all, tilted ``tilt`` degrees."""
+    return verlet.chain(np.full(links, np.radians(tilt)), 1.0 / links, 1.0 / links, name="rope")
+
+
+def simulate(run: Run, model: verlet.Model, dt: float, steps: int) -> verlet.Trajectory | None:
+    """The run's trajectory, or None when its engine cannot represent the model."""
+    if run.engine == "verlet":
+        return verlet.simulate(model, dt, steps, **run.kwargs)
+    try:
+        return get_engine(run.engine).simulate(model, dt, steps, **run.kwargs)
+    except UnsupportedModel:
+        return None
+
+
+def wall_per_sim_second(traj: verlet.Trajectory, dt: float, steps: int) -> float:
+    """Wall seconds of stepping per simulated second reached (up to a blow-up)."""
+    reached = traj.blew_up_at if traj.blew_up_at is not None else steps * dt
+    return traj.wall_seconds / reached if reached > 0 else float("nan")
+
+
+def state(traj: verlet.Trajectory, strain: float, limit: float) -> str:
+    """``blew up at T s``, ``exploded`` (a link past metrics.EXPLODED_STRAIN),
+    ``stretched`` (strain above ``limit``) or ``ok``."""
+    if traj.blew_up_at is not None:
+        return f"blew up at {traj.blew_up_at:.3g} s"
+    if strain > metrics.EXPLODED_STRAIN:
+        return "exploded"
+    return "stretched" if strain > limit else "ok"
+
+
+def same_repeat_ratio(rows: Sequence[float], reference: Sequence[float]) -> float:
+    """Median over repeats of row / reference, both measured in the same repeats."""
+    return float(np.median(np.asarray(rows) / np.asarray(reference)))
+
+
+# ---------------------------------------------------------------- projection kernels
+
+
+@njit(cache=True, error_model="numpy")
+def _project_repeatedly(kind, x_pred, x_old, w, ci, cj, rest, comp, h, iters, tol, calls, x, lam):
+    """Project the prediction ``x_pred`` ``calls`` times (x reset each time); returns the
+    sweeps (Newton iterations for the direct solve) done in all."""
+    total = 0
+    for _ in range(calls):
+        x[:] = x_pred
+        if kind == 0:
+            total += project_jakobsen(x, w, ci, cj, rest, iters)
+        elif kind == 1:
+            project_shake(x, x_old, w, ci, cj, rest, tol, iters)
+            total += iters
+        elif kind == 2:
+            lam[0, :] = 0.0
+            total += project_xpbd(x, w, ci, cj, rest, comp, lam[0], h, iters)
+        else:
+            total += project_shake_direct(x, x_old, w, ci, cj, rest, tol, iters, lam)
+    return total
+
+
+def kernel_state(links: int, tilt: float) -> dict[str, Any]:
+    """A real projection problem: the rope after 60 substeps of h = 1/3840 s (direct
+    SHAKE, stable there) and the Verlet prediction of its next substep."""
+    h = 1 / 3840
+    model = rope(links, tilt)
+    traj = verlet.simulate(model, h, 60, **DIRECT)
+    x_prev, x_old = traj.positions[-2], traj.positions[-1]
+    acc = np.where(model.pinned[:, None], 0.0, model.gravity[None, :])
+    return {
+        "model": model,
+        "h": h,
+        "x_old": np.ascontiguousarray(x_old),
+        "x_pred": np.ascontiguousarray(2 * x_old - x_prev + acc * h * h),
+    }
+
+
+def kernel_rows(sweeps: int) -> list[tuple[str, str, str, int, float]]:
+    """(label, kernel, ordering, iterations, tolerance) of each projection timed."""
+    # shake Gauss-Seidel at tolerance 1e-300 never stops early: every sweep is timed
+    return [
+        ("jakobsen sequential", "jakobsen", "sequential", sweeps, 0.0),
+        ("jakobsen coloured", "jakobsen", "colored", sweeps, 0.0),
+        ("xpbd sequential", "xpbd", "sequential", sweeps, 0.0),
+        ("xpbd coloured", "xpbd", "colored", sweeps, 0.0),
+        ("shake gauss-seidel", "shake", "sequential", sweeps, 1e-300),
+        ("shake gauss-seidel coloured", "shake", "colored", sweeps, 1e-300),
+        ("shake direct (per newton it.)", "shake-direct", "chain", 50, 1e-10),
+    ]
+
+
+def measure_kernels(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """ns per constraint-iteration of every projection at ``cfg.kernel_links`` links."""
+    st = kernel_state(cfg.kernel_links, cfg.tilt)
+    model = st["model"]
+    n, m = model.particle_count, model.constraint_count
+    prepared = []
+    for label, kernel, order, iters, tol in kernel_rows(cfg.kernel_sweeps):
+        if order == "colored":
+            perm, _ = color_order(model.i, model.j, n)
+            ci, cj = model.i[perm], model.j[perm]
+        elif order == "chain":
+            ci, cj = chain_order(model.i, model.j, n)
+            perm = np.arange(m)  # the rope's constraints are already in chain order
+        else:
+            perm, ci, cj = np.arange(m), model.i, model.j
+        args = [KERNELS.index(kernel), st["x_pred"], st["x_old"], model.inverse_masses]
+        args += [np.ascontiguousarray(ci), np.ascontiguousarray(cj)]
+        args += [model.rest[perm].copy(), model.compliance[perm].copy(), st["h"], iters, tol]
+        work = (np.empty_like(st["x_pred"]), np.zeros((4, m)))
+        _project_repeatedly(*args, 1, *work)  # compile or load the cache, untimed
+        t0 = time.perf_counter()
+        _project_repeatedly(*args, 3, *work)
+        per_call = (time.perf_counter() - t0) / 3
+        calls = max(1, round(cfg.kernel_seconds / max(per_call, 1e-9)))
+        prepared.append((label, kernel, order, args, calls, work))
+    walls: dict[str, list[float]] = {p[0]: [] for p in prepared}
+    counts: dict[str, int] = {}
+    for r in range(cfg.repeats):
+        for label, _, _, args, calls, work in prepared:
+            t0 = time.perf_counter()
+            total = _project_repeatedly(*args, calls, *work)
+            walls[label].append((time.perf_counter() - t0) / (total * m))
+            counts[label] = total
+        log(f"kernels: repeat {r + 1}/{cfg.repeats}")
+    ref = np.asarray(walls["jakobsen sequential"])
+    out = []
+    for label, kernel, order, _args, calls, _ in prepared:
+        ns = 1e9 * np.asarray(walls[label])
+        per_projection = counts[label] / calls
+        out.append(
+            {
+                "label": label,
+                "kernel": kernel,
+                "ordering": order,
+                "constraints": m,
+                "iterations_per_projection": per_projection,
+                "ns_per_constraint_iteration": float(np.median(ns)),
+                "ns_repeats": ns.tolist(),
+                "ratio_to_floor": float(np.median(ns) / LATENCY_FLOOR_NS),
+                # per iteration, against this run's sequential jakobsen sweep (same repeats)
+                "ratio_to_sequential": same_repeat_ratio(ns, 1e9 * ref),
+                "ns_per_constraint_projection": float(np.median(ns) * per_projection),
+                # one whole projection against `kernel_sweeps` sequential jakobsen sweeps
+                "projection_ratio_to_jakobsen": same_repeat_ratio(
+                    ns * per_projection, 1e9 * ref * cfg.kernel_sweeps
+                ),
+            }
+        )
+    return out
+
+
+# ---------------------------------------------------------------- wall time per sim second
+
+
+def speed_runs(iterations: int = 10) -> list[Run]:
+    """The timing table's rows: every verlet projection and every peer at one setting."""
+    it, col = {"iterations": iterations}, {"ordering": "colored"}
+    return [
+        make_run("verlet", "verlet jakobsen", method="jakobsen", **it),
+        make_run("verlet", "verlet jakobsen coloured", method="jakobsen", **it, **col),
+        make_run("verlet", "verlet xpbd", method="xpbd", **it),
+        make_run("verlet", "verlet xpbd coloured", method="xpbd", **it, **col),
+        make_run("verlet", "verlet shake gauss-seidel", method="shake", iterations=100),
+        make_run("verlet", "verlet shake direct", **DIRECT),
+        make_run("pymunk", "pymunk", **it),
+        make_run("pybullet", "pybullet multibody"),
+        make_run("pybullet-p2p", "pybullet-p2p", **it),
+        make_run("mujoco", "mujoco euler", integrator="euler"),
+        make_run("mujoco", "mujoco rk4", integrator="rk4"),
+    ]
+
+
+def measure_speed(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """Wall seconds per simulated second of every `speed_runs` row at every size, with
+    the ratio to verlet jakobsen (same repeats), max strain and blow-up time."""
+    runs = speed_runs()
+    out = []
+    for n in cfg.speed_sizes:
+        model = rope(n, cfg.tilt)
+        walls: dict[str, list[float]] = {r.label: [] for r in runs}
+        first: dict[str, verlet.Trajectory | None] = {}
+        for rep in range(cfg.repeats):
+            for run in runs:
+                traj = simulate(run, model, cfg.dt, cfg.steps)
+                if rep == 0:
+                    first[run.label] = traj
+                if traj is not None:
+                    walls[run.label].append(wall_per_sim_second(traj, cfg.dt, cfg.steps))
+            log(f"speed: {n} links, repeat {rep + 1}/{cfg.repeats}")
+        ref = walls[runs[0].label]
+        for run in runs:
+            traj = first[run.label]
+            row: dict[str, Any] = {"links": n, "label": run.label, "engine": run.engine}
+            row["settings"] = run.kwargs
+            if traj is None:
+                row["unsupported"] = get_engine(run.engine).unsupported_reason(model)
+                out.append(row)
+                continue
+            strain = float(model.strain(traj.positions).max())
+            row["wall_per_sim_second"] = float(np.median(walls[run.label]))
+            row["wall_repeats"] = walls[run.label]
+            row["ratio_to_verlet"] = same_repeat_ratio(walls[run.label], ref)
+            row["max_strain"] = strain
+            row["blew_up_at"] = traj.blew_up_at
+            row["state"] = state(traj, strain, cfg.strain_limit)
+            out.append(row)
+    return out
+
+
+# ---------------------------------------------------------------- cost at equal accuracy
+
+
+@dataclass(frozen=True)
+class Search:
+    """One engine's search space, cheapest first. truth: ``point`` (the point-mass
+    chain) or ``rigid`` (rigid links of the engine's sphere inertia: pybullet-p2p)."""
+
+    name: str
+    engine: str
+    base: tuple[tuple[str, Any], ...]
+    iterative: bool
+    truth: str = "point"
+
+    def candidates(self, cfg: BenchConfig) -> list[Run]:
+        """The grid sorted by a cost proxy, substeps x (iterations + 10): an iteration
+        costs about a tenth of a step's fixed work (pymunk, PERF_ANCHORS)."""
+        its = cfg.iterations_grid if self.iterative else (0,)
+        grid = sorted(
+            ((s, it) for s in cfg.substeps_grid for it in its),
+            key=lambda p: (p[0] * (p[1] + 10), p[0]),
+        )
+        out = []
+        for s, it in grid:
+            settings = (*self.base, ("substeps", s)) + ((("iterations", it),) if it else ())
+            label = f"{self.name} dt=1/{round(s / cfg.dt)}" + (f" it={it}" if it else "")
+            out.append(Run(self.engine, label, settings))
+        return out
+
+
+SEARCHES = (
+    Search("verlet shake direct", "verlet", tuple(DIRECT.items()), False),
+    Search("verlet jakobsen coloured", "verlet", (("method", "jakobsen"), COLORED), True),
+    Search("verlet xpbd coloured", "verlet", (("method", "xpbd"), COLORED), True),
+    Search("pymunk", "pymunk", (), True),
+    Search("pybullet multibody", "pybullet", (), False),
+    Search("pybullet-p2p", "pybullet-p2p", (), True, truth="rigid"),
+    Search("mujoco euler", "mujoco", (("integrator", "euler"),), False),
+    Search("mujoco rk4", "mujoco", (("integrator", "rk4"),), False),
+)
+
+
+def truth_of(cfg: BenchConfig, model: verlet.Model, kind: str) -> dict[str, Any]:
+    """The positions (k, n, d) [m] every candidate is judged against, and how they were got.
+
+    Up to ``exact_max_links``: the exact engine (point masses, or rigid links of the p2p
+    spheres' inertia). Beyond: verlet direct SHAKE at ``reference_substeps``, with its
+    self-convergence (against twice the substeps) reported; it must lie 10x below the
+    error limit for the verdicts to stand.
+    """
+    n = model.constraint_count
+    if n <= cfg.exact_max_links:
+        inertia = 0.0
+        if kind == "rigid":
+            probe = get_engine("pybullet-p2p").simulate(model, cfg.dt, 0)
+            inertia = float(probe.settings["inertia"])
+        traj = get_engine("exact").simulate(model, cfg.dt, cfg.steps, link_inertia=inertia)
+        return {"positions": traj.positions, "source": "exact", "link_inertia": inertia}
+    kw = {"method": "shake", "solver": "direct", "iterations": 50, "tolerance": 1e-12}
+    s = cfg.reference_substeps
+    ref = verlet.simulate(model, cfg.dt, cfg.steps, substeps=s, **kw)
+    fine = verlet.simulate(model, cfg.dt, cfg.steps, substeps=2 * s, **kw)
+    self_error = metrics.max_position_error(ref.positions, fine.positions)
+    return {
+        "positions": ref.positions,
+        "source": f"verlet shake direct dt=1/{round(s / cfg.dt)}",
+        "self_convergence": self_error,
+        "self_convergence_ok": bool(self_error < cfg.error_limit / 10),
+        "link_inertia": 0.0,
+    }
+
+
+def judge(
+    traj: verlet.Trajectory, model: verlet.Model, truth: np.ndarray, cfg: BenchConfig
+) -> dict[str, Any]:
+    """Max strain, max position error over the run [m] and whether both are in limits."""
+    k = traj.positions.shape[0]
+    strain = float(model.strain(traj.positions).max())
+    error = metrics.max_position_error(traj.positions, truth[:k])
+    ok = (
+        traj.blew_up_at is None
+        and k == truth.shape[0]
+        and strain < cfg.strain_limit
+        and error < cfg.error_limit
+    )
+    return {"max_strain": strain, "max_error": error, "blew_up_at": traj.blew_up_at, "ok": ok}
+
+
+def search_one(
+    search: Search, cfg: BenchConfig, model: verlet.Model, truth: dict[str, Any]
+) -> dict[str, Any]:
+    """Run the candidates cheapest first until one qualifies, the grid ends or the
+    budget is spent. ``found`` is the qualifying Run's record, else None."""
+    tried: list[dict[str, Any]] = []
+    spent = 0.0
+    result: dict[str, Any] = {"name": search.name, "engine": search.engine, "tried": tried}
+    result["truth"] = truth["source"]
+    for run in search.candidates(cfg):
+        if spent > cfg.search_budget:
+            result["stopped"] = f"search budget of {cfg.search_budget:g} s spent"
+            break
+        t0 = time.perf_counter()
+        traj = simulate(run, model, cfg.dt, cfg.steps)
+        spent += time.perf_counter() - t0
+        if traj is None:
+            result["unsupported"] = get_engine(search.engine).unsupported_reason(model)
+            return result
+        verdict = judge(traj, model, truth["positions"], cfg)
+        wall = wall_per_sim_second(traj, cfg.dt, cfg.steps)  # this one run, not a median
+        tried.append({"label": run.label, "settings": run.kwargs, "wall_once": wall, **verdict})
+        if verdict["ok"]:
+            result["found"] = tried[-1]
+            result["run"] = run
+            return result
+    result.setdefault("stopped", "none found in the searched grid")
+    if tried:  # the nearest miss: the smallest worst ratio of a figure to its limit
+        result["closest"] = min(
+            tried,
+            key=lambda t: max(t["max_strain"] / cfg.strain_limit, t["max_error"] / cfg.error_limit),
+        )
+    return result
+
+
+def measure_accuracy(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """Per size: every engine's cheapest qualifying configuration, then all of them timed
+    interleaved; ratios to the cheapest verlet one (same repeats)."""
+    out = []
+    for n in cfg.accuracy_sizes:
+        model = rope(n, cfg.tilt)
+        truths: dict[str, dict[str, Any]] = {}
+        results = []
+        for search in SEARCHES:
+            # beyond the exact engine's reach one converged point-mass reference judges
+            # all; for pybullet-p2p that ignores its sphere inertia (1 % of a link's own)
+            kind = search.truth if n <= cfg.exact_max_links else "point"
+            if kind not in truths:
+                log(f"accuracy: {n} links, truth ({kind})")
+                truths[kind] = truth_of(cfg, model, kind)
+            log(f"accuracy: {n} links, searching {search.name}")
+            results.append(search_one(search, cfg, model, truths[kind]))
+        found = [r for r in results if "run" in r]
+        walls: dict[str, list[float]] = {r["name"]: [] for r in found}
+        for rep in range(cfg.repeats):
+            for r in found:
+                traj = simulate(r["run"], model, cfg.dt, cfg.steps)
+                walls[r["name"]].append(wall_per_sim_second(traj, cfg.dt, cfg.steps))
+            log(f"accuracy: {n} links, timing repeat {rep + 1}/{cfg.repeats}")
+        verlets = [r for r in found if r["engine"] == "verlet"]
+        best = min(verlets, key=lambda r: np.median(walls[r["name"]])) if verlets else None
+        for r in results:
+            run = r.pop("run", None)
+            if run is not None:
+                r["wall_per_sim_second"] = float(np.median(walls[r["name"]]))
+                r["wall_repeats"] = walls[r["name"]]
+                if best is not None:
+                    r["ratio_to_best_verlet"] = same_repeat_ratio(
+                        walls[r["name"]], walls[best["name"]]
+                    )
+        peers = [r for r in results if r["engine"] != "verlet"]
+        out.append(
+            {
+                "links": n,
+                "truths": {
+                    k: {a: b for a, b in v.items() if a != "positions"} for k, v in truths.items()
+                },
+                "best_verlet": best["name"] if best else None,
+                "engines": results,
+                "cheapest_peer_ratio": min(
+                    (r["ratio_to_best_verlet"] for r in peers if "ratio_to_best_verlet" in r),
+                    default=None,
+                ),
+            }
+        )
+    return out
+
+
+# ---------------------------------------------------------------- the whole bench
+
+
+def machine() -> dict[str, Any]:
+    """CPU, package versions and the load average when the bench started."""
+    from experiments.store import cpu_name, versions
+
+    return {"cpu": cpu_name(), "versions": versions(), "load_average": list(os.getloadavg())}
+
+
+def run_bench(cfg: BenchConfig, log: Callable[[str], None] = lambda _: None) -> dict[str, Any]:
+    """All three measurements: a JSON-ready dict with ``machine``, ``config``, ``kernels``,
+    ``speed`` and ``accuracy`` (docs/BENCH.md describes the fields)."""
+    t0 = time.perf_counter()
+    result: dict[str, Any] = {"machine": machine(), "config": asdict(cfg)}
+    result["kernels"] = measure_kernels(cfg, log)
+    result["speed"] = measure_speed(cfg, log)
+    result["accuracy"] = measure_accuracy(cfg, log)
+    result["machine"]["load_average_end"] = list(os.getloadavg())
+    result["wall_seconds"] = time.perf_counter() - t0
+    return result
