@@ -123,24 +123,25 @@ def measured(root: Path) -> tuple[dict[str, Any], dict[str, str]]:
         except EngineError:
             return {}
 
-    placeholder = parse_rule("rel=0")
-    cells: dict[str, Any] = {}
+    placeholder = parse_rule("rel=0")  # the rules are filled in by `with_rules`
+    heads: dict[str, tuple[str, bool, dict[str, Any]]] = {}
+    values: dict[str, dict[str, Stored]] = {}
     with open(root / "metrics.csv", newline="") as fh:
         for row in csv.DictReader(fh):
             if row["role"] not in ("run", "reference") or row["metric"] in TIMING:
                 continue
             ident = f"{row['group']}/{row['cell']}"
-            if ident not in cells:
+            if ident not in heads:
                 config: dict[str, Any] = {k: row[k] for k in ("scenario", "engine", "role")}
                 config.update({k: float(row[k]) if row[k] else None for k in ("dt", "duration")})
-                config.update(
-                    params=json.loads(row["params"]), settings=json.loads(row["settings"])
-                )
-                info = row["engine"] != "verlet"
-                cells[ident] = BaselineCell(label(row, defaults), info, {}, config)
+                config["params"] = json.loads(row["params"])
+                config["settings"] = json.loads(row["settings"])
+                heads[ident] = (label(row, defaults), row["engine"] != "verlet", config)
+                values[ident] = {}
             text = row["value"]
             value = text if row["metric"] == "stability" else float(text)
-            cells[ident].metrics[row["metric"]] = Stored(value, placeholder)  # type: ignore[index]
+            values[ident][row["metric"]] = Stored(value, placeholder)
+    cells = {i: BaselineCell(lab, info, values[i], cfg) for i, (lab, info, cfg) in heads.items()}
     failed = {}
     with open(root / "failures.csv", newline="") as fh:
         for row in csv.DictReader(fh):
@@ -251,19 +252,21 @@ def check(
 ) -> Outcome:
     """Run ``spec`` and compare it with (or, with ``update``, write) its baseline.
 
-    Raises CheckError, SpecError or BaselineError (one line) for a usage error; every
-    check runs the solver afresh in a new results folder (``out`` or a temporary one).
+    Raises CheckError, SpecError or BaselineError (one line) for a usage error, before
+    anything runs; every check runs the solver afresh in a new results folder (``out``,
+    kept, or a temporary one). ``echo`` gets each line printed.
     """
     from experiments import regression as rg
-    from experiments.runner import run_entries
     from experiments.spec import read_spec
-    from experiments.store import ResultsStore, cpu_name, git_commit, manifest, versions
 
     path = resolve_spec(spec)
     the_spec, text = read_spec(path)
     rules = rg.parse_fail_on(fail_on)
     if baselines is not None and Path(baselines).exists() and not Path(baselines).is_dir():
         raise CheckError(f"--baselines: {str(baselines)!r} is not a folder")
+    if out is not None and Path(out).exists():
+        if not Path(out).is_dir() or any(Path(out).iterdir()):
+            raise CheckError(f"--out: {str(out)!r} exists and is not an empty folder")
     target = rg.baseline_path(the_spec.name, baselines)
     lines: list[str] = []
 
@@ -278,74 +281,96 @@ def check(
             raise
         say(f"replacing an unreadable baseline ({exc})")
         old = None
-    if (
-        out is not None
-        and Path(out).exists()
-        and (not Path(out).is_dir() or any(Path(out).iterdir()))
-    ):
-        raise CheckError(f"--out: {str(out)!r} exists and is not an empty folder")
-    root = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="verlet-bench-check-"))
-    try:
-        command = _command(spec, baselines, ["--update"] if update else [])
-        store = ResultsStore(root)
-        store.prepare()
-        store.write_manifest(
-            manifest(the_spec.data, the_spec.name, text, command, len(the_spec.cells))
-        )
-        summary = run_entries(
-            the_spec.entries,
-            root,
-            workers=workers,
-            quiet=quiet,
-            timeout=the_spec.timeout,
-            desc=the_spec.name,
-        )
-        if not quiet:
-            say(f"{the_spec.name}: {summary.line()}")
-        cells, failed = measured(root)
-    finally:
-        if out is None:
-            shutil.rmtree(root, ignore_errors=True)
+    command = _command(spec, baselines, ["--update"] if update else [])
+    cells, failed = _run(the_spec, text, command, out, workers, quiet, say)
+    kept = Path(out) if out is not None else None
     digest = hashlib.sha256(text.encode()).hexdigest()
+    for ident, reason in sorted(failed.items()):
+        say(f"{ident}: {reason}")
     if update:
-        if failed:
-            for ident, reason in sorted(failed.items()):
-                say(f"{ident}: {reason}")
-            say(f"--update: {len(failed)} cells failed; baseline {target} not written")
-            return Outcome(1, None, tuple(lines), Path(out) if out else None)
-        new = rg.with_rules(cells, old, rules)
-        provenance = {
-            "created": _now(),
-            "commit": git_commit(),
-            "versions": versions(),
-            "cpu": cpu_name(),
-            "command": command,
-        }
-        target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(rg.baseline_json(new, the_spec.name, digest, provenance))
-        changes = diff(old, new)
-        for _, line in changes:
-            say(line)
-        values = sum(len(c.metrics) for c in new.values())
-        kinds = [k for k, _ in changes]
-        counts = ", ".join(f"{kinds.count(k)} {k}" for k in ("changed", "added", "removed"))
-        say(f"baseline {target}: {len(new)} cells, {values} values; {counts}")
-        return Outcome(0, None, tuple(lines), Path(out) if out else None)
+        status = _update(target, old, cells, failed, rules, the_spec.name, digest, command, say)
+        return Outcome(status, None, tuple(lines), kept)
     comparison = rg.compare(old, cells, rules)
     shown = [r for r in comparison.rows if r.verdict != rg.OK] if quiet else comparison.rows
     if shown:
         for line in table(shown, comparison.new_cells):
             say(line)
-    for ident, reason in sorted(failed.items()):
-        say(f"{ident}: {reason}")
     if old is not None and old.spec_sha256 != digest:
         say(f"note: {path.name} changed since the baseline was made (commit {old.commit})")
     if comparison.new_cells:
         fix = _command(spec, baselines, ["--update"])
         say(f"no baseline for {len(comparison.new_cells)} cells; create it with: {fix}")
     say(comparison.summary())
-    status = 1 if comparison.failed else 0
-    return Outcome(status, comparison, tuple(lines), Path(out) if out else None)
+    return Outcome(1 if comparison.failed else 0, comparison, tuple(lines), kept)
+
+
+def _run(
+    spec: Any,
+    text: str,
+    command: str,
+    out: str | Path | None,
+    workers: int | None,
+    quiet: bool,
+    say: Callable[[str], None],
+) -> tuple[dict[str, Any], dict[str, str]]:
+    """Run every cell of ``spec`` into ``out`` (or a temporary folder, removed after);
+    the measured cells and failed cells of `measured`."""
+    from experiments.runner import run_entries
+    from experiments.store import ResultsStore, manifest
+
+    root = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="verlet-bench-check-"))
+    try:
+        store = ResultsStore(root)
+        store.prepare()
+        store.write_manifest(manifest(spec.data, spec.name, text, command, len(spec.cells)))
+        summary = run_entries(
+            spec.entries, root, workers=workers, quiet=quiet, timeout=spec.timeout, desc=spec.name
+        )
+        if not quiet:
+            say(f"{spec.name}: {summary.line()}")
+        return measured(root)
+    finally:
+        if out is None:
+            shutil.rmtree(root, ignore_errors=True)
+
+
+def _update(
+    target: Path,
+    old: Any,
+    cells: dict[str, Any],
+    failed: dict[str, str],
+    rules: Mapping[str, Any],
+    spec_name: str,
+    digest: str,
+    command: str,
+    say: Callable[[str], None],
+) -> int:
+    """Write the baseline file from ``cells`` and say what changed; 1 (nothing written)
+    when a cell failed."""
+    from experiments import regression as rg
+    from experiments.store import cpu_name, git_commit, versions
+
+    if failed:
+        say(f"--update: {len(failed)} cells failed; baseline {target} not written")
+        return 1
+    new = rg.with_rules(cells, old, rules)
+    provenance = {
+        "created": _now(),
+        "commit": git_commit(),
+        "versions": versions(),
+        "cpu": cpu_name(),
+        "command": command,
+    }
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_text(rg.baseline_json(new, spec_name, digest, provenance))
+    changes = diff(old, new)
+    for _, line in changes:
+        say(line)
+    values = sum(len(c.metrics) for c in new.values())
+    kinds = [k for k, _ in changes]
+    counts = ", ".join(f"{kinds.count(k)} {k}" for k in ("changed", "added", "removed"))
+    say(f"baseline {target}: {len(new)} cells, {values} values; {counts}")
+    return 0
 
 
 def _now() -> str:
