@@ -23,7 +23,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from reports.load import CellRecord, Results
+from reports.load import CellData, CellRecord, Results
 from reports.series import FLOOR, Series, series_of
 from reports.tables import Table, fmt_dt, scenario_of
 
@@ -213,7 +213,15 @@ def scenario_figure(results: Results, table: Table, path: Path) -> Path | None:
     truth_cell = table.truth_cell
     truth_data = results.data(truth_cell) if truth_cell is not None else None
     truth = series_of(results, truth_cell) if truth_cell is not None else None
-    series = [s for c in cells if (s := series_of(results, c, truth_data)) is not None]
+
+    def scored_against(c: CellRecord) -> CellData | None:
+        # a run scored against a truth that is not a stored cell (pybullet-p2p's rigid-link
+        # exact solution) gets no error line rather than one against another truth
+        if truth_cell is None or (c.truth_key and c.truth_key != truth_cell.key):
+            return None
+        return truth_data
+
+    series = [s for c in cells if (s := series_of(results, c, scored_against(c))) is not None]
     if not series:
         return None
     panels = ["tip"]

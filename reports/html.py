@@ -175,7 +175,8 @@ def page(
                 figures.get(f"scenario_{t.slug}"),
                 out_dir,
                 f"{t.title}: tip path, distance from the truth, energy error and strain "
-                "vs time (× marks a run that blew up)",
+                "vs time (× marks a run that blew up; a run scored against a truth that is "
+                "not stored, such as pybullet-p2p's rigid-link solution, has no distance line)",
             )
             + "</section>"
         )
