@@ -57,7 +57,8 @@ def key_of(config: dict[str, Any]) -> str:
 
 
 def exact_pendulum(model: verlet.Model, dt: float, steps: int) -> verlet.Trajectory:
-    """The single pendulum by DOP853 at rtol = atol = 1e-12 (a stand-in for `exact`)."""
+    """The single pendulum by DOP853 at rtol = atol = 1e-12 (stands in for the exact
+    engine where it cannot be imported)."""
     from scipy.integrate import solve_ivp
 
     length = float(model.rest[0])
@@ -171,7 +172,7 @@ class Writer:
         steps = round(duration / dt)
         self.count += 1
         try:
-            if engine == "exact" and scenario == "pendulum":
+            if engine == "exact" and scenario == "pendulum" and not _available("exact"):
                 tr = exact_pendulum(model, dt, steps)
             else:
                 eng = get_engine(engine)
