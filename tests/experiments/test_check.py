@@ -420,3 +420,35 @@ def test_a_user_suite_asserts_no_regression_in_one_line(tmp_path):
     )
     assert done.returncode == 0, done.stdout[-3000:]
     assert "2 passed" in done.stdout
+
+
+# --- cells that fail ----------------------------------------------------------------------
+@pytest.fixture
+def broken_projectile(monkeypatch):
+    """The verlet adapter raises for the projectile (the only model without constraints)."""
+    simulate = reference.verlet_engine.simulate
+
+    def fragile(model, *args, **kwargs):
+        if model.constraint_count == 0:
+            raise RuntimeError("solver broke")
+        return simulate(model, *args, **kwargs)
+
+    monkeypatch.setattr(reference.verlet_engine, "simulate", fragile)
+
+
+def test_a_cell_that_fails_is_missing_and_named(broken_projectile):
+    lines: list[str] = []
+    outcome = check(quiet=True, echo=lines.append)
+    assert outcome.status == 1
+    bad = {r.label: r for r in outcome.comparison.rows if r.fails}
+    assert set(bad) == set(PROJECTILES)
+    assert all(r.verdict == rg.MISSING and r.now is None for r in bad.values())
+    assert sum("error: RuntimeError: solver broke" in line for line in lines) == 2
+
+
+def test_update_refuses_to_write_when_a_cell_fails(broken_projectile, tmp_path, capsys):
+    folder = copy_baseline(tmp_path, lambda d: None)
+    before = (folder / "regression.json").read_bytes()
+    assert main(["check", "--baselines", str(folder), "--update", "--quiet"]) == 1
+    assert "2 cells failed; baseline" in capsys.readouterr().out
+    assert (folder / "regression.json").read_bytes() == before
