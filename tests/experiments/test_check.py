@@ -398,6 +398,17 @@ def test_peer_engines_are_informational_and_never_fail():
     assert all(verdict_text(r) == "REGRESSED (info)" for r in info)
 
 
+def test_a_new_metric_of_a_baselined_cell_is_new_and_does_not_fail():
+    data = json.loads(BASELINE_BYTES)
+    measured = rg.parse_baseline(data, "baseline").cells
+    ident = ident_of(data, SHAKE_LADDER[2])
+    data["cells"][ident]["metrics"].pop("reversal_error")
+    rows = rg.compare(rg.parse_baseline(data, "baseline"), measured).rows
+    verdicts = {(r.cell, r.metric): (r.verdict, r.fails) for r in rows}
+    assert verdicts.pop((ident, "reversal_error")) == (rg.NEW, False)
+    assert set(verdicts.values()) == {(rg.OK, False)}
+
+
 # --- the pytest entry point ---------------------------------------------------------------
 def test_a_user_suite_asserts_no_regression_in_one_line(tmp_path):
     (tmp_path / "conftest.py").write_text('pytest_plugins = ["experiments.pytest_plugin"]\n')
