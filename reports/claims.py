@@ -63,8 +63,8 @@ def second_order(results: Results) -> Claim:
     good = [lab for lab, (slope, _, _) in fits.items() if slope >= SECOND_ORDER]
     bad = [lab for lab in fits if lab not in good]
     evidence = (
-        f"observed order (slope of log max error vs log dt, {fmt_dt(dts[-1])} to "
-        f"{fmt_dt(dts[0])}, {scenario_title(cells[0], [])}): {'; '.join(parts)}; "
+        f"observed order (slope of log max error vs log dt, dt = {fmt_dt(dts[-1])} to "
+        f"{fmt_dt(dts[0])} s, {scenario_title(cells[0], [])}): {'; '.join(parts)}; "
         f"second order means >= {SECOND_ORDER}"
     )
     if not bad:
@@ -140,10 +140,10 @@ def stable_vs_euler(results: Results) -> Claim:
 
     def reach(k: str) -> str:
         if largest[k]:
-            return f"survives up to dt = {fmt_dt(largest[k])}"
-        return f"explodes at every dt down to {fmt_dt(low)}"
+            return f"survives up to dt = {fmt_dt(largest[k])} s"
+        return f"explodes at every dt down to {fmt_dt(low)} s"
 
-    evidence = "; ".join(f"{k}: {reach(k)} (at {fmt_dt(top)}: {at_top(k)})" for k in by_int)
+    evidence = "; ".join(f"{k}: {reach(k)} (at {fmt_dt(top)} s: {at_top(k)})" for k in by_int)
     v, e, se = largest.get("verlet", 0.0), largest.get("euler"), largest.get("symplectic-euler")
     if e is None:
         return Claim(
@@ -226,7 +226,7 @@ def damping_words(results: Results) -> Claim:
     for dt in measured:
         a, b = left(0.99, dt), left(0.95, dt)
         parts.append(
-            f"dt {fmt_dt(dt)}: 0.99 leaves {fmt(a) if a is not None else '-'}, "
+            f"dt {fmt_dt(dt)} s: 0.99 leaves {fmt(a) if a is not None else '-'}, "
             f"0.95 leaves {fmt(b) if b is not None else '-'}"
         )
         if a is not None and b is not None and a >= GENTLE and b <= HEAVY:
@@ -243,7 +243,8 @@ def damping_words(results: Results) -> Claim:
         return Claim(
             text,
             evidence,
-            f"holds only at dt = {at}: a per-step factor, so its effect depends on the frame rate",
+            f"holds only at dt = {at} s: a per-step factor, so its effect depends on the "
+            "frame rate",
             "partly",
             "damping.png",
         )

@@ -53,10 +53,10 @@ def fmt(value: float) -> str:
 
 
 def fmt_dt(dt: float) -> str:
-    """A time step as ``1/240`` when it is one over an integer, else in seconds."""
+    """A time step [s] as ``1/240`` when it is one over an integer, else as ``0.004``."""
     if dt > 0 and abs(1 / dt - round(1 / dt)) < 1e-6 * (1 / dt):
         return f"1/{round(1 / dt)}"
-    return f"{dt:g} s"
+    return f"{dt:.3g}"
 
 
 def label_key(label: str) -> tuple[int, str]:
