@@ -45,11 +45,12 @@ def build_parser() -> argparse.ArgumentParser:
         mod = _load(name)
         if mod is None:
             continue
+        text = mod.HELP.replace("%", "%%")  # argparse formats help strings with %
         p = sub.add_parser(
             mod.NAME,
-            help=mod.HELP,
-            description=mod.HELP,
-            epilog=f"example: {mod.EXAMPLE}",
+            help=text,
+            description=text,
+            epilog=f"example: {mod.EXAMPLE}".replace("%", "%%"),
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         mod.add_arguments(p)
@@ -68,6 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as exc:
         print(f"verlet-bench: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `verlet-bench list | head`
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(
             "verlet-bench: interrupted; finished cells are kept, rerun to resume", file=sys.stderr
@@ -76,4 +80,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run through the importable module, so that commands raising
+    # experiments.cli.UsageError are caught by the same class (not __main__'s copy).
+    from experiments.cli import main as entry
+
+    sys.exit(entry())

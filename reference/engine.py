@@ -38,7 +38,8 @@ class Setting:
     """One engine setting.
 
     kind: ``int``, ``float``, ``bool`` or ``choice``; choices lists the valid values of
-    a ``choice``; low / high bound numbers (inclusive); unit for help texts.
+    a ``choice``; low / high bound numbers (inclusive); unit for help texts. A default
+    of None marks an optional setting: None (unset) is then a valid value.
     """
 
     name: str
@@ -53,6 +54,8 @@ class Setting:
     def coerce(self, engine: str, value: Any) -> Any:
         """Return ``value`` converted to this setting's kind, or raise SettingError."""
         where = f"{engine} setting {self.name}"
+        if value is None and self.default is None:
+            return None  # an optional setting left unset (the engine's own default)
         if self.kind == "choice":
             if value not in self.choices:
                 valid = ", ".join(map(str, self.choices))
@@ -73,7 +76,7 @@ class Setting:
                     raise ValueError
             else:
                 out = float(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise SettingError(
                 f"{where}: {value!r} is not a{'n' * (self.kind == 'int')} {self.kind}"
             ) from None

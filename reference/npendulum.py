@@ -32,7 +32,7 @@ from reference.topology import Tree
 from verlet import Model
 
 # Bump when the equations or their numerical treatment change: it is part of the cache key.
-EQUATIONS_VERSION = 1
+EQUATIONS_VERSION = 2
 
 
 @dataclass(frozen=True)
