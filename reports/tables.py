@@ -215,8 +215,12 @@ def headline_tables(results: Results) -> list[Table]:
         for c in sorted(runs, key=lambda c: (c.failure is not None, c.dt)):
             by_label.setdefault(c.label, c)
         ordered = [by_label[k] for k in sorted(by_label, key=label_key)]
+        chaotic = bool(getattr(scen, "chaotic", True))
         columns = tuple(
-            col for col in COLUMNS if any(c.value(col.metric) is not None for c in ordered)
+            col
+            for col in COLUMNS
+            if any(c.value(col.metric) is not None for c in ordered)
+            and (chaotic or col.metric != "predictability_horizon")  # the fair figure for chaos
         )
         usable = [c.status == "ok" for c in ordered]
         best_cols = [
