@@ -100,3 +100,14 @@ def test_every_table_has_a_row_per_engine_the_scenario_supports(standard_report:
                 else:
                     assert rows[label][1].startswith("n/a"), (t.title, label)
         assert {"verlet shake", "verlet jakobsen", "verlet xpbd"} <= set(rows)
+
+
+def test_every_tutorial_claim_is_measured(standard_report: Path):
+    from reports.claims import tutorial_claims
+
+    claims = tutorial_claims(load_results(standard_report))
+    # the suite's groups are the ones the claims read: none may be "not measured"
+    assert [c.kind for c in claims if c.kind == "missing"] == [], [c.evidence for c in claims]
+    text = (standard_report / "index.html").read_text()
+    for c in claims:
+        assert c.verdict.replace("'", "&#x27;") in text
