@@ -18,8 +18,9 @@ energy_left_1s either way; a NaN where the baseline had a number is worse. Timin
 (wall_per_sim_second, realtime_factor) are never compared.
 
 Defaults: verlet cells ``rel=1e-9`` (their metrics are bit-identical across runs on one
-machine), stability ``rank``; other engines' cells are informational (rule ``5%``,
-reported, never failing).
+machine), plus an absolute floor for the errors scored against a truth (DEFAULTS: the
+truth's own reproducibility), stability ``rank``; other engines' cells are informational
+(rule ``5%``, reported, never failing). ``rel=F,abs=A`` combines both: A + F |baseline|.
 """
 
 from __future__ import annotations
@@ -37,6 +38,18 @@ from experiments.store import TIMING_METRICS as TIMING
 FORMAT = 1
 BASELINES = Path(__file__).resolve().parent / "baselines"
 DEFAULT_RULE = "rel=1e-9"
+# Errors against an exact-engine truth: the truth itself is reproducible only to ~1e-9 m
+# (DOP853 at rtol = atol = 1e-12 under another step sequence, tests/reference/test_exact.py),
+# and an error metric moves by at most as much as its truth does. observed_order: 1e-9 m
+# on the smallest ladder error (2.5e-4 m, shake at dt = 1/240) tilts a 3-point slope over
+# a factor 4 in dt by at most 1e-9 / (2.5e-4 ln 2) = 6e-6.
+TRUTH_ERROR_RULE = "rel=1e-9,abs=1e-9"
+DEFAULTS = {
+    "max_position_error": TRUTH_ERROR_RULE,
+    "rms_position_error": TRUTH_ERROR_RULE,
+    "final_position_error": TRUTH_ERROR_RULE,
+    "observed_order": "rel=1e-9,abs=1e-5",
+}
 INFO_RULE = "5%"
 RANKS = {"stable": 0, "stretched": 1, "exploded": 2}
 LOWER, HIGHER, EITHER, RANKED = "lower", "higher", "either", "ranked"
@@ -161,7 +174,34 @@ class RankRule(RegressionRule):
         return OK if b == n else (REGRESSED if n > b else IMPROVED)
 
 
-RULE_HELP = "use 5%, rel=1e-9, abs=1e-12, or rank for stability"
+@dataclass(frozen=True)
+class CombinedRule(RegressionRule):
+    """``rel=F,abs=A``: no worse than A + F |baseline| (as numpy.isclose combines them)."""
+
+    parts: tuple[RegressionRule, ...] = ()
+
+    def limit(self, base: float) -> float:
+        return sum(p.limit(base) for p in self.parts)
+
+
+RULE_HELP = "use 5%, rel=1e-9, abs=1e-12, rel=1e-9,abs=1e-9, or rank for stability"
+
+
+def _numeric_rule(text: str, whole: str) -> RegressionRule:
+    m = re.fullmatch(r"(?:(rel|abs)=)?([^%=]+)(%?)", text)
+    if not m or bool(m.group(1)) == bool(m.group(3)):
+        raise BaselineError(f"rule {whole!r} is not a rule ({RULE_HELP})")
+    try:
+        number = float(m.group(2))
+    except ValueError:
+        raise BaselineError(f"rule {whole!r}: {m.group(2)!r} is not a number") from None
+    if not (math.isfinite(number) and number >= 0):
+        raise BaselineError(f"rule {whole!r}: the tolerance must be a finite number >= 0")
+    if m.group(3):
+        return PercentageRule(text, number / 100)
+    if m.group(1) == "rel":
+        return RelativeRule(text, number)
+    return AbsoluteRule(text, number)
 
 
 def parse_rule(text: str, metric: str | None = None) -> RegressionRule:
@@ -170,24 +210,12 @@ def parse_rule(text: str, metric: str | None = None) -> RegressionRule:
         raise BaselineError(f"rule {text!r} is not a string ({RULE_HELP})")
     t = text.strip()
     rule: RegressionRule
-    m = re.fullmatch(r"(?:(rel|abs)=)?([^%=]+)(%?)", t)
     if t == "rank":
         rule = RankRule("rank")
-    elif m and bool(m.group(1)) != bool(m.group(3)):
-        try:
-            number = float(m.group(2))
-        except ValueError:
-            raise BaselineError(f"rule {text!r}: {m.group(2)!r} is not a number") from None
-        if not (math.isfinite(number) and number >= 0):
-            raise BaselineError(f"rule {text!r}: the tolerance must be a finite number >= 0")
-        if m.group(3):
-            rule = PercentageRule(t, number / 100)
-        elif m.group(1) == "rel":
-            rule = RelativeRule(t, number)
-        else:
-            rule = AbsoluteRule(t, number)
+    elif "," in t:
+        rule = CombinedRule(t, tuple(_numeric_rule(p.strip(), text) for p in t.split(",")))
     else:
-        raise BaselineError(f"rule {text!r} is not a rule ({RULE_HELP})")
+        rule = _numeric_rule(t, text)
     if metric is not None and (metric == "stability") != isinstance(rule, RankRule):
         need = "rank" if metric == "stability" else "a numeric rule (5%, rel=, abs=)"
         raise BaselineError(f"rule {text!r} does not fit metric {metric}: it needs {need}")
@@ -221,7 +249,7 @@ def parse_fail_on(items: Iterable[str]) -> dict[str, RegressionRule]:
 def default_rule(metric: str, informational: bool) -> RegressionRule:
     if metric == "stability":
         return RankRule("rank")
-    return parse_rule(INFO_RULE if informational else DEFAULT_RULE)
+    return parse_rule(INFO_RULE if informational else DEFAULTS.get(metric, DEFAULT_RULE))
 
 
 # --- values ------------------------------------------------------------------------------

@@ -223,6 +223,7 @@ USAGE = {
     "numeric-rule-on-stability": (["--fail-on", "stability:5%"], "does not fit metric stability"),
     "negative-tolerance": (["--fail-on", "energy_drift:abs=-1"], "finite number >= 0"),
     "no-number": (["--fail-on", "energy_drift:rel=x"], "'x' is not a number"),
+    "rank-in-a-combination": (["--fail-on", "max_strain:rel=1e-9,rank"], "is not a rule"),
 }
 
 
@@ -336,6 +337,20 @@ JUDGED = {
     "abs-within": ("max_strain", "abs=1e-12", 1e-11, 1.05e-11, rg.OK),
     "abs-beyond": ("max_strain", "abs=1e-12", 1e-11, 1.2e-11, rg.REGRESSED),
     "zero-base-any-worse": ("max_strain", "rel=1e-9", 0.0, 1e-16, rg.REGRESSED),
+    "within-the-truth-floor": (
+        "max_position_error",
+        "rel=1e-9,abs=1e-9",
+        2.5e-4,
+        2.5e-4 + 5e-10,
+        rg.OK,
+    ),
+    "beyond-the-truth-floor": (
+        "max_position_error",
+        "rel=1e-9,abs=1e-9",
+        2.5e-4,
+        2.5e-4 + 2e-9,
+        rg.REGRESSED,
+    ),
     "horizon-shorter": ("predictability_horizon", "5%", 2.0, 1.0, rg.REGRESSED),
     "horizon-longer": ("predictability_horizon", "5%", 1.0, 2.0, rg.IMPROVED),
     "order-falls": ("observed_order", "5%", 2.0, 1.06, rg.REGRESSED),
@@ -355,6 +370,14 @@ JUDGED = {
 @pytest.mark.parametrize(("metric", "rule", "base", "now", "verdict"), JUDGED.values(), ids=JUDGED)
 def test_rule_verdicts(metric, rule, base, now, verdict):
     assert rg.parse_rule(rule, metric).judge(metric, base, now) == verdict
+
+
+def test_combined_rule_adds_its_parts_and_errors_against_a_truth_get_the_floor():
+    rule = rg.parse_rule("rel=1e-9,abs=1e-9", "max_position_error")
+    assert isinstance(rule, rg.CombinedRule) and rule.limit(-2.0) == 1e-9 + 2e-9
+    assert rg.default_rule("max_position_error", False).text == rg.TRUTH_ERROR_RULE
+    assert rg.default_rule("energy_drift", False).text == "rel=1e-9"
+    assert rg.default_rule("max_position_error", True).text == "5%"
 
 
 def test_percentage_and_relative_rules_agree_and_keep_their_text():
