@@ -26,7 +26,7 @@ HELP = (
     "Run the regression spec (default: experiments/specs/regression.toml) and compare its "
     "accuracy metrics with the stored baseline; exit 1 on a regression."
 )
-EXAMPLE = "verlet-bench check --fail-on max_position_error:5% --quiet"
+EXAMPLE = "verlet-bench check --fail-on max_position_error:rel=0.01 --quiet"
 SPECS = Path(__file__).resolve().parents[1] / "specs"
 DEFAULT_SPEC = SPECS / "regression.toml"
 COLUMNS = ("cell", "metric", "baseline", "now", "change", "verdict")
