@@ -306,9 +306,14 @@ def run_entries(
     quiet: bool = False,
     timeout: float = 600.0,
     desc: str = "cells",
+    scheduler: Any = None,
 ) -> Summary:
     """Run every unfinished cell of ``entries`` into the results folder ``root``, then
-    write metrics.csv and failures.csv (also when interrupted)."""
+    write metrics.csv and failures.csv (also when interrupted).
+
+    scheduler: a Dask scheduler address (or cluster) to send the cells to instead of
+    local worker processes (`experiments.cluster`); None runs them locally.
+    """
     from tqdm import tqdm
 
     t0 = time.monotonic()
@@ -334,7 +339,15 @@ def run_entries(
     )
     pool: list[_Worker] = []
     try:
-        if todo:
+        if todo and scheduler is not None:
+            from experiments.cluster import connect, drain_on_cluster
+
+            def finish(entry: Entry, kind: str, reason: str) -> None:
+                _record(entry, kind, reason, store, summary, bar)
+
+            with connect(scheduler) as client:
+                drain_on_cluster(phases, client, store, finish, timeout)
+        elif todo:
             _warm({e.cell.engine for e in todo})
             ctx = multiprocessing.get_context("fork")
             size = max(1, min(workers or os.cpu_count() or 1, len(todo)))
@@ -355,6 +368,18 @@ def run_entries(
     return summary
 
 
+def _record(
+    entry: Entry, kind: str, reason: str, store: ResultsStore, summary: Summary, bar: Any
+) -> None:
+    """Count a finished cell; a failure also goes to failures.csv."""
+    if kind == "done":
+        summary.done += 1
+    else:
+        summary.failed[kind] = summary.failed.get(kind, 0) + 1
+        store.write_failure(entry.cell, entry.group, kind, reason)
+    bar.update(1)
+
+
 def _drain(
     queue: deque[Entry],
     pool: list[_Worker],
@@ -366,13 +391,8 @@ def _drain(
 ) -> None:
     def finish(w: _Worker, kind: str, reason: str) -> None:
         assert w.job is not None
-        if kind == "done":
-            summary.done += 1
-        else:
-            summary.failed[kind] = summary.failed.get(kind, 0) + 1
-            store.write_failure(w.job.cell, w.job.group, kind, reason)
+        _record(w.job, kind, reason, store, summary, bar)
         w.job = None
-        bar.update(1)
 
     while queue or any(w.job is not None for w in pool):
         for w in pool:

@@ -206,9 +206,17 @@ def command_line(args: argparse.Namespace) -> str:
 
 
 def execute(
-    spec: Any, out: Path, text: str, command: str, workers: int | None, quiet: bool, report: bool
+    spec: Any,
+    out: Path,
+    text: str,
+    command: str,
+    workers: int | None,
+    quiet: bool,
+    report: bool,
+    scheduler: str | None = None,
 ) -> int:
-    """Run the spec into ``out`` and write the report; the exit status."""
+    """Run the spec into ``out`` (locally, or on the Dask ``scheduler``) and write the
+    report; the exit status."""
     from experiments.runner import run_entries
     from experiments.store import ResultsStore, manifest
 
@@ -216,7 +224,13 @@ def execute(
     store.prepare()
     store.write_manifest(manifest(spec.data, spec.name, text, command, len(spec.cells)))
     summary = run_entries(
-        spec.entries, out, workers=workers, quiet=quiet, timeout=spec.timeout, desc=spec.name
+        spec.entries,
+        out,
+        workers=workers,
+        quiet=quiet,
+        timeout=spec.timeout,
+        desc=spec.name,
+        scheduler=scheduler,
     )
     if not quiet:
         print(f"{out}: {summary.line()}")

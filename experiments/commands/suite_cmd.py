@@ -10,7 +10,10 @@ HELP = (
     "Run an experiment spec (TOML; default: the standard comparison suite) into a results "
     "folder and write the report. Rerunning skips finished cells."
 )
-EXAMPLE = "verlet-bench suite --out results/standard --workers 2"
+EXAMPLE = (
+    "verlet-bench suite --out results/standard --workers 2\n"
+    "         verlet-bench suite --scheduler tcp://10.0.0.5:8786 --out /shared/results/standard"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -20,10 +23,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "spec", nargs="?", help="an experiment spec (default: experiments/specs/standard.toml)"
     )
     add_common(parser, "results/<spec name>")
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="send the cells to this Dask distributed scheduler (e.g. tcp://host:8786) "
+        "instead of local processes; the results folder must be on a disk the workers share",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from experiments.cli import UsageError
+    from experiments.cluster import ClusterError
     from experiments.commands.run_cmd import check_common, execute, load_engines
     from experiments.spec import STANDARD, SpecError, read_spec
 
@@ -35,5 +45,12 @@ def run(args: argparse.Namespace) -> int:
     out, workers = check_common(args, f"results/{spec.name}")
     parts = ["verlet-bench", "suite"] + ([args.spec] if args.spec else [])
     parts += ["--out", str(out)]
+    if args.scheduler:
+        parts += ["--scheduler", args.scheduler]
     command = " ".join(shlex.quote(p) for p in parts)
-    return execute(spec, out, text, command, workers, args.quiet, not args.no_report)
+    try:
+        return execute(
+            spec, out, text, command, workers, args.quiet, not args.no_report, args.scheduler
+        )
+    except ClusterError as exc:
+        raise UsageError(str(exc)) from None
