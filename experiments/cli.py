@@ -45,12 +45,11 @@ def build_parser() -> argparse.ArgumentParser:
         mod = _load(name)
         if mod is None:
             continue
-        text = mod.HELP.replace("%", "%%")  # argparse formats help strings with %
         p = sub.add_parser(
             mod.NAME,
-            help=text,
-            description=text,
-            epilog=f"example: {mod.EXAMPLE}".replace("%", "%%"),
+            help=mod.HELP.replace("%", "%%"),  # argparse %-formats help strings
+            description=mod.HELP,
+            epilog=f"example: {mod.EXAMPLE}",
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         mod.add_arguments(p)
