@@ -9,7 +9,9 @@ tests/reference/test_pybullet_cloth.py):
   2 times the bound of `stable_stiffness`.
 - Springs: one per edge of the triangle mesh, force k (|d| - L) along the edge. The mesh
   splits each grid cell along its (r, c)-(r + 1, c + 1) diagonal, so that diagonal is a
-  spring whether or not the model has it, and the other shear diagonal has none.
+  spring whether or not the model has it, and the other shear diagonal has none: only a
+  model with exactly these diagonals (``Grid.diagonals`` = "mesh") has one spring per
+  constraint and nothing more.
   Bullet also links every two nodes two edges apart (generateBendingConstraints(2)), the
   other diagonal among them, with useBendingSprings = 0 or 1 alike; those links have
   springBendingStiffness (pybullet's default 0.1 N/m; here k with ``bending``, else 0).
@@ -57,13 +59,18 @@ COLLISION_MARGIN = 1e-3  # [m]; collisions are off, the margin only sizes Bullet
 CAPPED = "a node moved the cloth's bounding-box diagonal in one substep (Bullet's speed cap)"
 
 
+DIAGONALS = ("none", "mesh", "both")  # no shear constraints, the mesh's (1, 1), both
+
+
 @dataclass(frozen=True)
 class Grid:
-    """A model recognised as a ``verlet.grid``: particle p = r * width + c."""
+    """A model recognised as a grid: particle p = r * width + c, joined along rows and
+    columns, and along ``diagonals``: none or both (``verlet.grid`` without and with
+    shear), or ``mesh``, the (r, c)-(r + 1, c + 1) diagonals alone (pybullet's springs)."""
 
     width: int
     height: int
-    shear: bool
+    diagonals: str
 
 
 def _pairs(i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -71,15 +78,17 @@ def _pairs(i: np.ndarray, j: np.ndarray) -> np.ndarray:
     return np.sort(np.stack([i, j], axis=1), axis=1)
 
 
-def grid_pairs(width: int, height: int, shear: bool) -> np.ndarray:
-    """The constraint pairs of ``verlet.grid(width, height, ..., shear=shear)``, shape (m, 2)."""
+def grid_pairs(width: int, height: int, diagonals: str) -> np.ndarray:
+    """The constraint pairs of a ``width`` x ``height`` grid with ``diagonals`` (one of
+    DIAGONALS), sorted rows, shape (m, 2)."""
     idx = np.arange(width * height).reshape(height, width)
     parts = [
         np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], 1),
         np.stack([idx[:-1, :].ravel(), idx[1:, :].ravel()], 1),
     ]
-    if shear:
+    if diagonals in ("mesh", "both"):
         parts.append(np.stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel()], 1))
+    if diagonals == "both":
         parts.append(np.stack([idx[:-1, 1:].ravel(), idx[1:, :-1].ravel()], 1))
     return np.sort(np.concatenate(parts), axis=1)
 
@@ -93,13 +102,13 @@ def grid_of(model: Model) -> Grid | str:
     for width in range(2, n // 2 + 1):
         if n % width:
             continue
-        for shear in (False, True):
-            want = grid_pairs(width, n // width, shear)
+        for diagonals in DIAGONALS:
+            want = grid_pairs(width, n // width, diagonals)
             if len(want) == len(have) and {tuple(p) for p in want.tolist()} == have:
-                return Grid(width, n // width, shear)
+                return Grid(width, n // width, diagonals)
     return (
-        "needs a grid of particles p = r * width + c joined along rows and columns "
-        "(optionally both shear diagonals), as verlet.grid makes"
+        "needs a grid of particles p = r * width + c joined along rows and columns (and "
+        "no, both or the (r, c)-(r + 1, c + 1) diagonals), as verlet.grid makes"
     )
 
 
@@ -341,7 +350,7 @@ class PybulletClothEngine(EngineBase):
         vel[:written, model.pinned] = 0.0
         info = {
             "grid": [grid.width, grid.height],
-            "shear": grid.shear,
+            "diagonals": grid.diagonals,
             "initial_position_error": float(np.abs(pos[0] - model.positions).max()),
             "blow_up": why,
         }

@@ -22,12 +22,14 @@ from reference.pybullet_cloth_engine import (
     Grid,
     PybulletClothEngine,
     grid_of,
+    grid_pairs,
     spring_map,
     stable_stiffness,
     triangles,
     write_obj,
 )
 from reference.registry import get_engine
+from reference.verlet_engine import VerletEngine
 
 G = 9.81
 DT = 1 / 240
@@ -80,7 +82,7 @@ def test_obj_vertices_load_in_order_as_float32(tmp_path):
     try:
         c.resetSimulation(pybullet.RESET_USE_DEFORMABLE_WORLD)
         path = tmp_path / "cloth.obj"
-        write_obj(path, model.positions, triangles(Grid(4, 3, False)))
+        write_obj(path, model.positions, triangles(Grid(4, 3, "none")))
         body = c.loadSoftBody(str(path), mass=0.12, useMassSpring=1)
         loaded = np.array(c.getMeshData(body, -1, flags=pybullet.MESH_DATA_SIMULATION_MESH)[1])
     finally:
@@ -201,11 +203,20 @@ def test_compliance_is_inverse_stiffness(engine):
     np.testing.assert_array_equal(a.positions, b.positions)
 
 
+def triangulated(width: int, height: int, pinned=(), spacing: float = 0.1) -> verlet.Model:
+    """A horizontal sheet constrained along rows, columns and the mesh's (1, 1)
+    diagonals: exactly pybullet's springs."""
+    ij = grid_pairs(width, height, "mesh")
+    flat = verlet.grid(width, height, spacing, 0.01, pinned=pinned, plane="xz")
+    return verlet.Model(positions=flat.positions, masses=flat.masses, i=ij[:, 0], j=ij[:, 1])
+
+
 # 3 x 2 grid: particles 0 1 2 over 3 4 5; the mesh diagonals are 0-4 and 1-5, the other
 # shear diagonals 1-3 and 2-4; two edges apart and not an edge: 0-2, 0-5, 1-3, 2-4, 3-5
 REPORTS = {
     "plain": (False, False, {}, {"(1, 1)": 2}, 0),
     "shear": (True, False, {"(1, -1)": 2}, {}, 0),
+    "mesh-diagonals": (None, False, {}, {}, 0),
     "plain-bending": (False, True, {}, {"(1, 1)": 2, "(0, 2)": 2, "(1, -1)": 2, "(1, 2)": 1}, 0),
     "shear-bending": (True, True, {}, {"(0, 2)": 2, "(1, 2)": 1}, 2),
 }
@@ -215,13 +226,59 @@ REPORTS = {
     ("shear", "bending", "missing", "extra", "by_bending"), REPORTS.values(), ids=REPORTS.keys()
 )
 def test_spring_report(engine, shear, bending, missing, extra, by_bending):
-    model = verlet.grid(3, 2, 0.1, 0.01, pinned=(0, 2), plane="xz", shear=shear)
+    if shear is None:
+        model = triangulated(3, 2, pinned=(0, 2))
+    else:
+        model = verlet.grid(3, 2, 0.1, 0.01, pinned=(0, 2), plane="xz", shear=shear)
     report = engine.simulate(model, DT, 1, bending=bending).settings["mapping"]
     assert report["constraints_without_spring"] == missing
     assert report["springs_without_constraint"] == extra
     assert report["constraints_with_bending_spring"] == by_bending
     assert report["springs"] == 9 + 5 * bending  # 7 structural + 2 diagonals (+ 5 bending)
     assert report["constraints_with_spring"] == model.constraint_count - sum(missing.values())
+
+
+def verlet_truth(model: verlet.Model, duration: float, split: int) -> verlet.Trajectory:
+    """The rigid-constraint cloth (shake) at DT / split, sampled every DT."""
+    steps = round(duration / DT)
+    return VerletEngine().simulate(model, DT / split, steps * split, record_every=split)
+
+
+def max_error(tr: verlet.Trajectory, ref: verlet.Trajectory) -> float:
+    """Largest node distance [m] between two runs over their common samples."""
+    return float(np.linalg.norm(tr.positions - ref.positions, axis=-1).max())
+
+
+def test_stiff_springs_approach_the_rigid_verlet_cloth(engine):
+    # same constraints as springs (rows, columns, mesh diagonals); a flap hinged on its
+    # pinned top row falls; substeps keep each stiffness below the stability limit
+    model = triangulated(4, 4, pinned=range(4))
+    ref = verlet_truth(model, 0.25, 16)  # 4e-7 m from DT / 64
+    errors = [
+        max_error(engine.simulate(model, DT, 60, stiffness=k, substeps=s), ref)
+        for k, s in ((1e2, 1), (1e3, 4), (1e4, 16))
+    ]
+    # a spring of stiffness k gives way by load / k: the error falls ~10x per decade
+    # (measured 10.2x, 7.3x: the first-order step error joins in); margin 5x
+    assert errors[0] > 5 * errors[1] > 25 * errors[2]
+    assert errors[2] < 1e-3  # measured 3.4e-4 m
+
+
+def test_the_mesh_diagonals_are_where_the_models_differ(engine):
+    # pinned at two neighbours of a corner, the sheet swings, shears and folds;
+    # pybullet's springs are rows, columns and the mesh diagonals whatever the model says
+    errors = {}
+    for diagonals in ("none", "mesh", "both"):
+        ij = grid_pairs(4, 4, diagonals)
+        flat = sheet(4, 4, pinned=(0, 1), spacing=0.1)
+        model = dataclasses.replace(flat, i=ij[:, 0], j=ij[:, 1], rest=None, compliance=None)
+        tr = engine.simulate(model, DT, 24, stiffness=1e4, substeps=16)
+        # truth within 3e-3 m of DT / 64 (measured 4e-8, 3e-4, 3e-3)
+        errors[diagonals] = max_error(tr, verlet_truth(model, 0.1, 16))
+    # the model with exactly the mesh's diagonals is the one pybullet matches: measured
+    # 6.3x closer than without diagonals (it shears freely) and 12x than with both (it
+    # cannot fold along a diagonal); margin 2x
+    assert errors["mesh"] < 0.3 * min(errors["none"], errors["both"])
 
 
 def test_an_unstable_cloth_is_flagged_at_the_speed_cap(engine):
@@ -253,7 +310,7 @@ def raw_run(**kw) -> np.ndarray:
         c.setGravity(0, 0, -G)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "cloth.obj"
-            write_obj(path, model.positions, triangles(Grid(3, 2, False)))
+            write_obj(path, model.positions, triangles(Grid(3, 2, "none")))
             body = c.loadSoftBody(str(path), mass=0.06, useMassSpring=1, **kw)
         for p in (0, 2):
             c.createSoftBodyAnchor(body, p, -1, -1)
