@@ -5,8 +5,9 @@ tests/reference/test_pybullet_cloth.py):
 
 - Integrator: symplectic (semi-implicit) Euler, v += h (f_spring + m g) / m, then
   x += h v; the spring force is explicit, only the spring damping is solved implicitly
-  (conjugate gradients). First order; stable while h omega_max < 2, found between 1.5 and
-  2 times the bound of `stable_stiffness`.
+  (conjugate gradients). First order; stable while h omega_max < 2: up to 1.25x (20 x 20)
+  to 1.5x (6 x 6) the bound of `stable_stiffness` as measured. So at dt = 1/240 a cloth
+  of light nodes must be soft (cloth-3d: 203 N/m, max strain 27 %); substeps buy stiffness.
 - Springs: one per edge of the triangle mesh, force k (|d| - L) along the edge. The mesh
   splits each grid cell along its (r, c)-(r + 1, c + 1) diagonal, so that diagonal is a
   spring whether or not the model has it, and the other shear diagonal has none: only a
@@ -29,7 +30,9 @@ tests/reference/test_pybullet_cloth.py):
   cloth flies apart at the cap instead of turning non-finite (flagged, see CAPPED).
 - Sleeping: a cloth whose nodes all move slower than 0.04 m/s for 2 s freezes;
   activationState = DISABLE_SLEEPING (set here) keeps it moving.
-- No effect on a contact-free cloth: numSolverIterations (bit-identical results).
+- Stepping: fixedTimeStep is the step h; numSubSteps = k makes it k steps of h / k (this
+  adapter calls stepSimulation k times at dt / k instead, as the other pybullet adapters
+  do). No effect on a contact-free cloth: numSolverIterations (bit-identical results).
 """
 
 from __future__ import annotations
@@ -51,7 +54,9 @@ from verlet import Model, Trajectory
 
 REST_TOLERANCE = 1e-9  # relative; pybullet takes rest lengths from the positions
 DEFAULT_DAMPING = 0.1  # [N s/m] pybullet's springDampingStiffness when not given (measured)
-STABILITY_SHARE = 0.5  # automatic stiffness: this share of the explicit-Euler bound
+# automatic stiffness: this share of `stable_stiffness` (measured stable up to 1.25x on
+# five cloths, 6x6 to 20x20, with and without bending springs; 1.5x blew up on 20x20)
+STABILITY_SHARE = 1.0
 COLLISION_MARGIN = 1e-3  # [m]; collisions are off, the margin only sizes Bullet's bounds
 # Bullet caps a node's speed at its bounds' diagonal / h, so an unstable cloth never turns
 # non-finite: it keeps flying apart at the cap. The cap is at least the nodes' bounding-box
@@ -200,16 +205,12 @@ def spring_map(model: Model, grid: Grid, bending: bool) -> SpringMap:
     return SpringMap(springs, is_bend, spring_of, np.flatnonzero(~used))
 
 
-def degree_bound(springs: np.ndarray, n: int) -> int:
-    """The largest number of springs on one node."""
-    return int(np.bincount(springs.ravel(), minlength=n).max())
-
-
 def stable_stiffness(mass: float, h: float, springs: np.ndarray, n: int) -> float:
     """Stiffness [N/m] below which symplectic Euler of step h [s] is stable for every
     mode: h omega_max < 2 with omega_max^2 <= 2 k d_max / m (Gershgorin on the stiffness
     matrix, d_max springs on the busiest node)."""
-    return (2.0 / h) ** 2 * mass / (2.0 * degree_bound(springs, n))
+    d_max = int(np.bincount(springs.ravel(), minlength=n).max())
+    return (2.0 / h) ** 2 * mass / (2.0 * d_max)
 
 
 def write_obj(path: Path, positions: np.ndarray, tris: np.ndarray) -> None:
@@ -231,8 +232,8 @@ class PybulletClothEngine(EngineBase):
             "stiffness",
             "float",
             0.0,
-            "springElasticStiffness; 0 = 1 / compliance for a compliant model, else half "
-            "the explicit-Euler stability bound (2/h)^2 m / (2 d_max)",
+            "springElasticStiffness; 0 = 1 / compliance for a compliant model, else the "
+            "explicit-Euler stability bound (2/h)^2 m / (2 d_max), h = dt / substeps",
             low=0,
             unit="N/m",
         ),
@@ -302,7 +303,7 @@ class PybulletClothEngine(EngineBase):
         m = float(model.masses[~model.pinned][0])
         h = dt / settings["substeps"]
         k = STABILITY_SHARE * stable_stiffness(m, h, springs, model.particle_count)
-        return k, f"{STABILITY_SHARE} x the stability bound (2/h)^2 m / (2 d_max)"
+        return k, f"{STABILITY_SHARE!r} x the stability bound (2/h)^2 m / (2 d_max)"
 
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]

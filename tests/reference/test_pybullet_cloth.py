@@ -339,6 +339,29 @@ def test_pybullet_cloth_defaults(a, b, same):
     assert np.array_equal(raw_run(**base, **a), raw_run(**base, **b)) == same
 
 
+@pytest.mark.parametrize("k", [2, 3], ids=["2-substeps", "3-substeps"])
+def test_numSubSteps_makes_k_steps_of_a_kth(k):
+    c = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+    try:
+        c.resetSimulation(pybullet.RESET_USE_DEFORMABLE_WORLD)
+        c.setGravity(0, 0, -G)
+        c.setPhysicsEngineParameter(fixedTimeStep=1 / 60, numSubSteps=k)
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "cloth.obj"
+            model = sheet(3, 2)
+            write_obj(path, model.positions, triangles(Grid(3, 2, "none")))
+            body = c.loadSoftBody(str(path), mass=0.06, useMassSpring=1)
+        z = []
+        for _ in range(60):
+            c.stepSimulation()
+            z.append(c.getMeshData(body, -1, flags=pybullet.MESH_DATA_SIMULATION_MESH)[1][0][2])
+    finally:
+        c.disconnect()
+    n, h = np.arange(1, 61) * k, 1 / 60 / k
+    # free fall in symplectic Euler steps of h = fixedTimeStep / k: -g h^2 n (n + 1) / 2
+    np.testing.assert_allclose(z, -G * h * h * n * (n + 1) / 2, rtol=0, atol=1e-12)
+
+
 UNSUPPORTED = {
     "planar-chain": (lambda: verlet.chain([0.5, 0.2], 0.1, 0.1), "needs a 3-D model"),
     "planar-grid": (lambda: verlet.grid(3, 3, 0.1, 0.01), "needs a 3-D model"),
