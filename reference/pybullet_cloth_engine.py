@@ -33,6 +33,11 @@ tests/reference/test_pybullet_cloth.py):
 - Stepping: fixedTimeStep is the step h; numSubSteps = k makes it k steps of h / k (this
   adapter calls stepSimulation k times at dt / k instead, as the other pybullet adapters
   do). No effect on a contact-free cloth: numSolverIterations (bit-identical results).
+
+Against the rigid Verlet cloth: given the same constraints (rows, columns and the mesh
+diagonals), stiffer springs (with substeps to stay stable) approach it, the error falling
+~10x per decade of k; a ``verlet.grid`` without diagonals differs because the mesh
+diagonals resist shear, one with both because pybullet's cells fold along a diagonal.
 """
 
 from __future__ import annotations
@@ -329,6 +334,7 @@ class PybulletClothEngine(EngineBase):
         x = pos[0] = read()
         vel[0] = model.velocities
         written, blown, why = 1, None, None
+        floor = pin_span(model) ** 2  # the box always spans the pins: skip the exact test
         step, finite = c.stepSimulation, np.isfinite
         t0 = time.perf_counter()
         for s in range(1, steps + 1):
@@ -340,7 +346,8 @@ class PybulletClothEngine(EngineBase):
             if not finite(x).all():
                 blown, why = s * dt, "non-finite state"
                 break
-            if np.square(x - before).sum(axis=1).max() >= np.square(np.ptp(before, 0)).sum():
+            moved = np.abs(x - before).max()
+            if 3 * moved * moved >= floor and capped(x - before, before):
                 blown, why = s * dt, CAPPED
                 break
             if s % every == 0:
@@ -462,6 +469,19 @@ class PybulletClothEngine(EngineBase):
             ),
             "velocities": "(x_n - x_(n-1)) / h over the last substep: Bullet's node velocity",
         }
+
+
+def capped(step: np.ndarray, start: np.ndarray) -> bool:
+    """Whether a node's step (n, 3) [m] from ``start`` (n, 3) spans the nodes' bounding-box
+    diagonal (the least of Bullet's speed cap times h)."""
+    return bool(np.square(step).sum(axis=1).max() >= np.square(np.ptp(start, 0)).sum())
+
+
+def pin_span(model: Model) -> float:
+    """The pinned particles' bounding-box diagonal [m] (0 without pins): they never move,
+    so the cloth's bounding-box diagonal is never less."""
+    pins = model.positions[model.pinned]
+    return float(np.linalg.norm(np.ptp(pins, axis=0))) if len(pins) else 0.0
 
 
 def effective_gravity(model: Model) -> np.ndarray:

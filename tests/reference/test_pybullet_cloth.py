@@ -113,8 +113,9 @@ def test_steps_are_symplectic_euler_on_the_mesh_springs(engine, bending):
     model = sheet(5, 4, pinned=(0, 4))
     tr = engine.simulate(model, DT, 240, stiffness=150.0, bending=bending)
     ref = mass_spring_euler(model, engine.last.springs, 150.0, 240)
-    # same springs, masses, rest lengths and update order: only rounding differs
-    # (measured 7e-16 m over 1 s, the cloth swinging through 0.5 m)
+    # same springs, masses (the model's, so loadSoftBody's mass / n per node holds with
+    # pins), rest lengths (0.125 m spacing: the float32 mesh is exact) and update order:
+    # only rounding differs (measured 7e-16 m over 1 s, the cloth swinging through 0.5 m)
     np.testing.assert_allclose(tr.positions, ref, rtol=0, atol=1e-12)
 
 
@@ -165,7 +166,7 @@ def test_hanging_strain_falls_as_one_over_stiffness(engine):
     # Hooke: the static stretch is load / k; the margin covers the decaying oscillation
     # and the geometric nonlinearity at 3 % strain (measured 0.503, 0.503)
     np.testing.assert_allclose(ratios, 0.5, atol=0.02)
-    assert strains[0] > 0.02  # the default-range stiffness visibly stretches the cloth
+    assert strains[0] > 0.02  # 100 N/m: the top links stretch 3 % (measured), not noise
 
 
 def test_sleeping_is_off(engine):
