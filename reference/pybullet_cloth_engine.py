@@ -250,7 +250,13 @@ class PybulletClothEngine(EngineBase):
             low=0,
             unit="N s/m",
         ),
-        "bending": Setting("bending", "bool", False, "useBendingSprings (nodes two edges apart)"),
+        "bending": Setting(
+            "bending",
+            "bool",
+            False,
+            "springBendingStiffness = k on the links of nodes two edges apart (else 0; "
+            "Bullet builds those links either way)",
+        ),
         "substeps": SUBSTEPS,
         "iterations": Setting(
             "iterations", "int", 50, "numSolverIterations (no effect without contacts)", low=1
@@ -293,7 +299,10 @@ class PybulletClothEngine(EngineBase):
                 f"distance {float(d[k])!r} m"
             )
         if np.any(model.velocities[free] != 0):
-            return "needs the free particles at rest at t = 0 (no per-node velocity API)"
+            return (
+                "needs the free particles at rest at t = 0 (pybullet has no per-node "
+                "velocity setter)"
+            )
         return None
 
     def stiffness(self, model: Model, dt: float, settings: dict[str, Any]) -> tuple[float, str]:

@@ -171,7 +171,8 @@ def test_hanging_strain_falls_as_one_over_stiffness(engine):
 
 def test_sleeping_is_off(engine):
     # node speeds stay below Bullet's 0.04 m/s sleeping threshold the whole time, so a
-    # sleeping-enabled cloth freezes after 2 s (measured: at 2.8 s, energy error 64 %)
+    # sleeping-enabled cloth freezes after 2 s (measured on this one: at 2.01 s, energy
+    # error 64 %; it froze at peak speeds up to 0.039 m/s, never at 0.050)
     model = curtain(3, 3, gravity=0.05)
     tr = engine.simulate(model, DT, 960, stiffness=1.0)
     sp = engine.last.springs
