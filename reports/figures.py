@@ -39,6 +39,7 @@ PALETTE: dict[str, str] = {
     "pymunk": "#8c564b",
     "pybullet": "#e377c2",
     "pybullet-p2p": "#7f7f7f",
+    "pybullet-cloth": "#c49c94",
     "mujoco euler": "#bcbd22",
     "mujoco rk4": "#17becf",
     "mujoco implicit": "#aec7e8",

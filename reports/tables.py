@@ -40,7 +40,7 @@ COLUMNS: tuple[Column, ...] = (
     Column("wall_per_sim_second", "wall time per sim. s", "s/s", "low"),
 )
 
-ENGINE_ORDER = ("verlet", "pymunk", "pybullet", "pybullet-p2p", "mujoco", "exact")
+ENGINE_ORDER = ("verlet", "pymunk", "pybullet", "pybullet-p2p", "pybullet-cloth", "mujoco", "exact")
 
 
 def fmt(value: float) -> str:
