@@ -145,69 +145,16 @@ def project_xpbd(x, w, ci, cj, rest, compliance, lam, h, iterations):
 
 
 @njit(cache=True, error_model="numpy")
-def project_velocities(x, v, w, ci, cj, tolerance, max_iterations):
-    """Remove the velocity components that stretch constraints: Gauss-Seidel on
-    n . (v[j] - v[i]) = 0 along each current bond n, split by inverse mass, until every
-    |n . dv| is below ``tolerance`` times the largest speed, or ``max_iterations`` sweeps.
+def solve_bond_rates(x, u, w, ci, cj, target, bound, max_iterations):
+    """Gauss-Seidel on the linear bond conditions r_c . (u[j] - u[i]) + target[c] = 0,
+    r_c = x[j] - x[i], corrections along r_c split by inverse mass, until every
+    |residual| / |r_c| is below ``bound`` or ``max_iterations`` sweeps.
 
-    v: shape (n, d) [m/s], changed in place. Returns the number of correcting sweeps.
+    u: shape (n, d), a velocity or acceleration field, changed in place. Returns the
+    number of correcting sweeps.
     """
     d = x.shape[1]
     m = ci.shape[0]
-    vmax = 0.0
-    for p in range(v.shape[0]):
-        s = 0.0
-        for k in range(d):
-            s += v[p, k] * v[p, k]
-        vmax = max(vmax, np.sqrt(s))
-    bound = tolerance * max(vmax, 1e-300)
-    for it in range(max_iterations):
-        corrected = False
-        for c in range(m):
-            a = ci[c]
-            b = cj[c]
-            ws = w[a] + w[b]
-            if ws == 0.0:
-                continue
-            dist2 = 0.0
-            rel = 0.0
-            for k in range(d):
-                nk = x[b, k] - x[a, k]
-                dist2 += nk * nk
-                rel += nk * (v[b, k] - v[a, k])
-            if dist2 == 0.0:
-                continue
-            rel /= np.sqrt(dist2)
-            if abs(rel) <= bound:
-                continue
-            corrected = True
-            s = rel / (np.sqrt(dist2) * ws)
-            for k in range(d):
-                nk = (x[b, k] - x[a, k]) * s
-                v[a, k] += nk * w[a]
-                v[b, k] -= nk * w[b]
-        if not corrected:
-            return it
-    return max_iterations
-
-
-@njit(cache=True, error_model="numpy")
-def constraint_accelerations(x, v, acc, w, ci, cj, tolerance, max_iterations, out):
-    """Accelerations [m/s^2] of the constrained system at the state (x, v): the external
-    ``acc`` (shape (n, d)) plus the constraint forces that keep every rigid distance,
-    i.e. (x_j - x_i) . (a_j - a_i) + |v_j - v_i|^2 = 0, solved by Gauss-Seidel on the
-    multipliers until each residual / L is below tolerance * (1 + max |acc|).
-
-    Written into ``out`` (shape (n, d)). Returns the number of correcting sweeps.
-    """
-    d = x.shape[1]
-    m = ci.shape[0]
-    out[:] = acc
-    amax = 0.0
-    for p in range(acc.shape[0]):
-        for k in range(d):
-            amax = max(amax, abs(acc[p, k]))
-    bound = tolerance * (1.0 + amax)
     for it in range(max_iterations):
         corrected = False
         for c in range(m):
@@ -217,28 +164,69 @@ def constraint_accelerations(x, v, acc, w, ci, cj, tolerance, max_iterations, ou
             if ws == 0.0:
                 continue
             r2 = 0.0
-            ra = 0.0
-            vv = 0.0
+            res = target[c]
             for k in range(d):
                 rk = x[b, k] - x[a, k]
-                dv = v[b, k] - v[a, k]
                 r2 += rk * rk
-                ra += rk * (out[b, k] - out[a, k])
-                vv += dv * dv
-            if r2 == 0.0:
-                continue
-            res = ra + vv
-            if abs(res) <= bound * np.sqrt(r2):
+                res += rk * (u[b, k] - u[a, k])
+            if r2 == 0.0 or abs(res) <= bound * np.sqrt(r2):
                 continue
             corrected = True
             s = res / (ws * r2)
             for k in range(d):
                 rk = (x[b, k] - x[a, k]) * s
-                out[a, k] += rk * w[a]
-                out[b, k] -= rk * w[b]
+                u[a, k] += rk * w[a]
+                u[b, k] -= rk * w[b]
         if not corrected:
             return it
     return max_iterations
+
+
+@njit(cache=True, error_model="numpy")
+def project_velocities(x, v, w, ci, cj, tolerance, max_iterations):
+    """Remove the velocity components that stretch constraints: n . (v[j] - v[i]) = 0
+    along each current bond n, until every |n . dv| is below ``tolerance`` times the
+    largest speed. v: shape (n, d) [m/s], in place. Returns the correcting sweeps."""
+    vmax = 0.0
+    for p in range(v.shape[0]):
+        vmax = max(vmax, np.sqrt(np.sum(v[p] * v[p])))
+    target = np.zeros(ci.shape[0])
+    return solve_bond_rates(x, v, w, ci, cj, target, tolerance * max(vmax, 1e-300), max_iterations)
+
+
+@njit(cache=True, error_model="numpy")
+def constraint_accelerations(x, v, acc, w, ci, cj, tolerance, max_iterations, out):
+    """Accelerations [m/s^2] of the constrained system at the state (x, v): the external
+    ``acc`` (shape (n, d)) plus the constraint forces that keep every rigid distance,
+    i.e. (x_j - x_i) . (a_j - a_i) + |v_j - v_i|^2 = 0, until each residual / L is below
+    tolerance * (1 + max |acc|). Written into ``out`` (shape (n, d)). Returns the
+    correcting sweeps.
+    """
+    d = x.shape[1]
+    m = ci.shape[0]
+    out[:] = acc
+    target = np.empty(m)
+    for c in range(m):
+        vv = 0.0
+        for k in range(d):
+            dv = v[cj[c], k] - v[ci[c], k]
+            vv += dv * dv
+        target[c] = vv
+    bound = tolerance * (1.0 + np.abs(acc).max()) if acc.size else tolerance
+    return solve_bond_rates(x, out, w, ci, cj, target, bound, max_iterations)
+
+
+@njit(cache=True, error_model="numpy")
+def _move_along_bonds(x, x_old, w, ci, cj, lam, scale):
+    """x[i] -= scale lam_c w_i r_c, x[j] += scale lam_c w_j r_c for every constraint c,
+    r_c = x_old[j] - x_old[i]: SHAKE's correction for multipliers lam (shape (m,))."""
+    d = x.shape[1]
+    for c in range(ci.shape[0]):
+        g = lam[c] * scale
+        for k in range(d):
+            rk = (x_old[cj[c], k] - x_old[ci[c], k]) * g
+            x[ci[c], k] -= rk * w[ci[c]]
+            x[cj[c], k] += rk * w[cj[c]]
 
 
 @njit(cache=True, error_model="numpy")
@@ -314,12 +302,7 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
         alpha = 1.0
         for _ in range(30):
             trial = 0.0
-            for c in range(m):
-                g = rhs[c] * alpha
-                for k in range(d):
-                    rk = (x_old[cj[c], k] - x_old[ci[c], k]) * g
-                    x[ci[c], k] -= rk * w[ci[c]]
-                    x[cj[c], k] += rk * w[cj[c]]
+            _move_along_bonds(x, x_old, w, ci, cj, rhs, alpha)
             for c in range(m):
                 a = ci[c]
                 b = cj[c]
@@ -333,11 +316,6 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
                 trial = max(trial, abs(r2 - L2) / (2.0 * L2))
             if trial < worst:
                 break
-            for c in range(m):  # undo and retry with half the step
-                g = rhs[c] * alpha
-                for k in range(d):
-                    rk = (x_old[cj[c], k] - x_old[ci[c], k]) * g
-                    x[ci[c], k] += rk * w[ci[c]]
-                    x[cj[c], k] -= rk * w[cj[c]]
+            _move_along_bonds(x, x_old, w, ci, cj, rhs, -alpha)  # undo, retry with half
             alpha *= 0.5
     return max_iterations + 1
