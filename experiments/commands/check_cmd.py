@@ -315,17 +315,11 @@ def _run(
 ) -> tuple[dict[str, Any], dict[str, str]]:
     """Run every cell of ``spec`` into ``out`` (or a temporary folder, removed after);
     the measured cells and failed cells of `measured`."""
-    from experiments.runner import run_entries
-    from experiments.store import ResultsStore, manifest
+    from experiments.commands.run_cmd import run_spec
 
     root = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="verlet-bench-check-"))
     try:
-        store = ResultsStore(root)
-        store.prepare()
-        store.write_manifest(manifest(spec.data, spec.name, text, command, len(spec.cells)))
-        summary = run_entries(
-            spec.entries, root, workers=workers, quiet=quiet, timeout=spec.timeout, desc=spec.name
-        )
+        summary = run_spec(spec, root, text, command, workers, quiet)
         if not quiet:
             say(f"{spec.name}: {summary.line()}")
         return measured(root)
@@ -381,17 +375,11 @@ def _now() -> str:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.cli import UsageError
+    from experiments.commands.run_cmd import parse_workers
     from experiments.regression import BaselineError
     from experiments.spec import SpecError
 
-    workers = None
-    if args.workers is not None:
-        try:
-            workers = int(args.workers)
-        except ValueError:
-            raise UsageError(f"--workers: {args.workers!r} is not an integer") from None
-        if workers < 1:
-            raise UsageError(f"--workers: {args.workers!r} must be at least 1")
+    workers = parse_workers(args.workers)
     try:
         outcome = check(
             args.spec,

@@ -51,15 +51,22 @@ def check_common(args: argparse.Namespace, default_out: str) -> tuple[Path, int 
     out = Path(args.out or default_out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out: {str(out)!r} exists and is not a folder")
-    workers = None
-    if args.workers is not None:
-        try:
-            workers = int(args.workers)
-        except ValueError:
-            raise UsageError(f"--workers: {args.workers!r} is not an integer") from None
-        if workers < 1:
-            raise UsageError(f"--workers: {args.workers!r} must be at least 1")
-    return out, workers
+    return out, parse_workers(args.workers)
+
+
+def parse_workers(text: str | None) -> int | None:
+    """The --workers count (None when not given: the core count), or UsageError naming it."""
+    from experiments.cli import UsageError
+
+    if text is None:
+        return None
+    try:
+        workers = int(text)
+    except ValueError:
+        raise UsageError(f"--workers: {text!r} is not an integer") from None
+    if workers < 1:
+        raise UsageError(f"--workers: {text!r} must be at least 1")
+    return workers
 
 
 def load_engines() -> None:
@@ -217,13 +224,30 @@ def execute(
 ) -> int:
     """Run the spec into ``out`` (locally, or on the Dask ``scheduler``) and write the
     report; the exit status."""
+    summary = run_spec(spec, out, text, command, workers, quiet, scheduler)
+    if not quiet:
+        print(f"{out}: {summary.line()}")
+    return write_report(out, quiet) if report else 0
+
+
+def run_spec(
+    spec: Any,
+    out: Path,
+    text: str,
+    command: str,
+    workers: int | None,
+    quiet: bool,
+    scheduler: str | None = None,
+) -> Any:
+    """Prepare the results folder ``out``, write its manifest and run every cell of
+    ``spec`` (locally, or on the Dask ``scheduler``); the runner's `Summary`."""
     from experiments.runner import run_entries
     from experiments.store import ResultsStore, manifest
 
     store = ResultsStore(out)
     store.prepare()
     store.write_manifest(manifest(spec.data, spec.name, text, command, len(spec.cells)))
-    summary = run_entries(
+    return run_entries(
         spec.entries,
         out,
         workers=workers,
@@ -232,9 +256,6 @@ def execute(
         desc=spec.name,
         scheduler=scheduler,
     )
-    if not quiet:
-        print(f"{out}: {summary.line()}")
-    return write_report(out, quiet) if report else 0
 
 
 def write_report(out: Path, quiet: bool) -> int:
