@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -254,7 +255,13 @@ def cloth_positions(width: int, height: int, spacing: float, sag: float) -> np.n
 
 
 def _net(
-    dim: int, width: int, height: int, spacing: float, mass: float, wind: float, sag: float
+    dim: int,
+    width: int = 6,
+    height: int = 6,
+    spacing: float = 0.1,
+    mass: float = 0.36,
+    wind: float = 0.02,
+    sag: float = 0.05,
 ) -> Scenario:
     """The cloth: planar (dim 2, hanging in the gravity plane) or 3-D (dim 3, a sheet held
     horizontal by two corners that falls and swings about them)."""
@@ -292,26 +299,9 @@ def _net(
     )
 
 
-def cloth(
-    width: int = 6,
-    height: int = 6,
-    spacing: float = 0.1,
-    mass: float = 0.36,
-    wind: float = 0.02,
-    sag: float = 0.05,
-) -> Scenario:
-    return _net(2, width, height, spacing, mass, wind, sag)
-
-
-def cloth_3d(
-    width: int = 6,
-    height: int = 6,
-    spacing: float = 0.1,
-    mass: float = 0.36,
-    wind: float = 0.02,
-    sag: float = 0.05,
-) -> Scenario:
-    return _net(3, width, height, spacing, mass, wind, sag)
+# the two cloths take the same parameters (width, height, spacing, mass, wind, sag)
+cloth: Callable[..., Scenario] = partial(_net, 2)
+cloth_3d: Callable[..., Scenario] = partial(_net, 3)
 
 
 def projectile(speed: float = 5.0, angle: float = 60.0, mass: float = 1.0) -> Scenario:
