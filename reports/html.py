@@ -160,17 +160,10 @@ def page(
     )
     sections = []
     for t in tables:
-        meta = [t.description] if t.description else []
-        if t.dt:
-            meta.append(f"dt = {fmt_dt(t.dt)} s")
-        if t.duration:
-            meta.append(f"{t.duration:g} s simulated")
-        if t.truth:
-            have = "" if t.truth_cell is not None else " (no truth trajectory in these results)"
-            meta.append(f"scored against: {t.truth}{have}")
+        meta = " · ".join(t.meta(note_missing_truth=True))
         sections.append(
             f'<section id="scenario-{e(t.slug)}"><h3>{e(t.title)}</h3>'
-            f'<p class="meta">{e(" · ".join(meta))}</p>{headline_table(t)}'
+            f'<p class="meta">{e(meta)}</p>{headline_table(t)}'
             + figure(
                 figures.get(f"scenario_{t.slug}"),
                 out_dir,

@@ -49,14 +49,7 @@ def report(
         )
     out += ["", "## Headline", ""]
     for t in tables:
-        meta = [t.description] if t.description else []
-        if t.dt:
-            meta.append(f"dt = {fmt_dt(t.dt)} s")
-        if t.duration:
-            meta.append(f"{t.duration:g} s simulated")
-        if t.truth:
-            meta.append(f"scored against: {t.truth}")
-        out += [f"### {t.title}", "", " · ".join(meta), "", headline_table(t), ""]
+        out += [f"### {t.title}", "", " · ".join(t.meta()), "", headline_table(t), ""]
         fig = figures.get(f"scenario_{t.slug}")
         if fig is not None:
             out += [f"![{t.title}]({fig.relative_to(out_dir).as_posix()})", ""]

@@ -136,6 +136,20 @@ class Table:
     rows: tuple[Row, ...]
     truth_cell: CellRecord | None
 
+    def meta(self, note_missing_truth: bool = False) -> list[str]:
+        """The caption's parts: description, dt, simulated duration and the truth scored
+        against (with ``note_missing_truth``, saying so when no truth trajectory is stored)."""
+        meta = [self.description] if self.description else []
+        if self.dt:
+            meta.append(f"dt = {fmt_dt(self.dt)} s")
+        if self.duration:
+            meta.append(f"{self.duration:g} s simulated")
+        if self.truth:
+            missing = note_missing_truth and self.truth_cell is None
+            have = " (no truth trajectory in these results)" if missing else ""
+            meta.append(f"scored against: {self.truth}{have}")
+        return meta
+
 
 def status_text(cell: CellRecord) -> str:
     """``ok``, ``exploded at t = 0.633 s``, ``n/a: <reason>`` or ``failed (<kind>): ...``."""
