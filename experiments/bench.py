@@ -11,6 +11,7 @@ medians of same-repeat ratios. Engine wall times are ``Trajectory.wall_seconds``
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -494,10 +495,25 @@ def measure_accuracy(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[
 
 
 def machine() -> dict[str, Any]:
-    """CPU, package versions and the load average when the bench started."""
+    """CPU (name, clock [MHz] where /proc/cpuinfo tells), package versions and the load
+    average when the bench started."""
+    import platform
+
     from experiments.store import cpu_name, versions
 
-    return {"cpu": cpu_name(), "versions": versions(), "load_average": list(os.getloadavg())}
+    mhz = None
+    with contextlib.suppress(OSError):
+        for line in open("/proc/cpuinfo").read().splitlines():
+            if line.startswith("cpu MHz"):
+                mhz = float(line.split(":", 1)[1])
+                break
+    return {
+        "cpu": cpu_name(),
+        "cpu_mhz": mhz,
+        "platform": platform.platform(),
+        "versions": versions(),
+        "load_average": list(os.getloadavg()),
+    }
 
 
 def run_bench(cfg: BenchConfig, log: Callable[[str], None] = lambda _: None) -> dict[str, Any]:

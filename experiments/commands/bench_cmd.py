@@ -62,12 +62,15 @@ def json_path(args: argparse.Namespace) -> Path:
 
 
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
-    """Plain-text columns, the first left-aligned, the others right-aligned."""
+    """Plain-text columns: numbers right-aligned, the first and last columns (names and
+    notes) left-aligned."""
     widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
+    last = len(header) - 1
 
     def line(r: list[str]) -> str:
-        cells = [r[0].ljust(widths[0])] + [
-            v.rjust(w) for v, w in zip(r[1:], widths[1:], strict=True)
+        cells = [
+            v.ljust(w) if c in (0, last) else v.rjust(w)
+            for c, (v, w) in enumerate(zip(r, widths, strict=True))
         ]
         return "  ".join(cells).rstrip()
 
@@ -95,10 +98,10 @@ def kernel_table(result: dict[str, Any]) -> list[str]:
     sweeps = result["config"]["kernel_sweeps"]
     head = [
         f"1. PROJECTION KERNELS at {n} constraints (median of {result['config']['repeats']})",
-        "   ns/c-it: ns per constraint-iteration; x floor: / the latency floor 23.5 ns "
-        "(PERF_ANCHORS); x seq: / this run's jakobsen sequential;",
-        f"   it/proj: sweeps (newton iterations) per projection; ns/c-proj: per constraint per "
-        f"projection; x jak{sweeps}: projection cost / {sweeps} sequential jakobsen sweeps",
+        "   ns/c-it: ns per constraint-iteration; x floor: / the latency floor 23.5 ns",
+        "   (PERF_ANCHORS); x seq: / this run's jakobsen sequential (same repeats);",
+        "   it/proj: sweeps (newton iterations) per projection; ns/c-proj: per constraint and",
+        f"   projection; x jak{sweeps}: one projection / {sweeps} sequential jakobsen sweeps",
     ]
     cols = ["projection", "ns/c-it", "x floor", "x seq", "it/proj", "ns/c-proj", f"x jak{sweeps}"]
     return head + _table(cols, rows)
@@ -123,8 +126,9 @@ def speed_table(result: dict[str, Any]) -> list[str]:
         )
     head = [
         f"2. WALL SECONDS PER SIMULATED SECOND, rope tilted {cfg['tilt']:g} deg, "
-        f"dt = 1/{round(1 / cfg['dt'])}, no substeps, 10 iterations (shake: to 1e-10, cap 100;",
-        "   direct: cap 50); x verlet: same-repeat ratio to verlet jakobsen; strain: max over 1 s",
+        f"dt = 1/{round(1 / cfg['dt'])}, no substeps,",
+        "   10 iterations (shake gauss-seidel: to 1e-10, cap 100; direct: cap 50);",
+        "   x verlet: same-repeat ratio to verlet jakobsen; strain: max over 1 s",
     ]
     cols = ["engine", "links", "s/sim-s", "x verlet", "strain", "state"]
     return head + _table(cols, rows)
@@ -134,13 +138,14 @@ def accuracy_table(result: dict[str, Any]) -> list[str]:
     cfg = result["config"]
     out = [
         f"3. COST AT EQUAL ACCURACY: cheapest configuration with max strain < "
-        f"{cfg['strain_limit']:.0%} and max position error over {cfg['duration']:g} s < "
-        f"{cfg['error_limit'] * 100:g} cm",
-        f"   substeps {list(cfg['substeps_grid'])} of dt = 1/{round(1 / cfg['dt'])}, "
-        f"iterations {list(cfg['iterations_grid'])}; search budget "
-        f"{cfg['search_budget']:g} s per engine, cheapest first by substeps x (iterations + 10);",
-        "   s/sim-s: median of the qualifying configuration timed with the others; none found: "
-        "strain and error of the nearest miss",
+        f"{cfg['strain_limit']:.0%}",
+        f"   and max position error over {cfg['duration']:g} s < {cfg['error_limit'] * 100:g} cm;"
+        f" grid: substeps {list(cfg['substeps_grid'])} of dt = 1/{round(1 / cfg['dt'])},",
+        f"   iterations {list(cfg['iterations_grid'])}, cheapest first by substeps x "
+        "(iterations + 10),",
+        f"   {cfg['search_budget']:g} s search budget per engine;",
+        "   s/sim-s: median of the qualifying configurations timed together; none found: strain",
+        "   and error of the nearest miss",
     ]
     for acc in result["accuracy"]:
         out.append("")
@@ -236,7 +241,11 @@ def goals(result: dict[str, Any]) -> dict[str, Any]:
 def goal_lines(result: dict[str, Any]) -> list[str]:
     out = ["GOALS (ratios from this run)"]
     for name, g in result["goals"].items():
-        met = {True: "met", False: "NOT met", None: "not measurable (nothing qualified)"}[g["met"]]
+        met = {
+            True: "met",
+            False: "NOT met",
+            None: "not measurable (no peer configuration qualified)",
+        }[g["met"]]
         out.append(f"   {name.replace('_', ' ')}: {_g(g['ratio'], '.3g')} -> {met}")
         if "dearest_failed_peer" in g:
             out.append(
@@ -249,10 +258,12 @@ def goal_lines(result: dict[str, Any]) -> list[str]:
 def report(result: dict[str, Any]) -> str:
     """The printed tables of a bench result."""
     m = result["machine"]
-    load = ", ".join(f"{x:.2f}" for x in m["load_average"])
+    load, end = (", ".join(f"{x:.2f}" for x in m[k]) for k in ("load_average", "load_average_end"))
     head = [
-        f"verlet-bench bench on {m['cpu']}, load average {load} at the start; "
-        f"{result['wall_seconds']:.0f} s in all",
+        f"verlet-bench bench on {m['cpu']}"
+        + (f" at {m['cpu_mhz']:.0f} MHz" if m.get("cpu_mhz") else "")
+        + f", {result['wall_seconds']:.0f} s in all;",
+        f"load average {load} at the start, {end} at the end",
         "",
     ]
     body = [*kernel_table(result), "", *speed_table(result), "", *accuracy_table(result), ""]
