@@ -52,6 +52,23 @@ def _missing(claim: str, group: str, figure: str | None) -> Claim:
     )
 
 
+def _judged(
+    claim: str,
+    evidence: str,
+    figure: str | None,
+    holds: bool,
+    partly: str | None = None,
+    fails: str = "does not hold",
+) -> Claim:
+    """The claim's verdict: ``holds`` if it holds, else ``partly`` (the words saying when it
+    holds) if given, else ``fails`` (the words)."""
+    if holds:
+        return Claim(claim, evidence, "holds", "holds", figure)
+    if partly:
+        return Claim(claim, evidence, partly, "partly", figure)
+    return Claim(claim, evidence, fails, "fails", figure)
+
+
 def second_order(results: Results) -> Claim:
     text = '"Verlet ... is second-order accurate"'
     cells = _verlet(results.group("dt-ladder"))
@@ -67,12 +84,8 @@ def second_order(results: Results) -> Claim:
         f"{fmt_dt(dts[0])} s, {scenario_title(cells[0], [])}): {'; '.join(parts)}; "
         f"second order means >= {SECOND_ORDER}"
     )
-    if not bad:
-        return Claim(text, evidence, "holds", "holds", "observed_order.png")
-    if good:
-        verdict = f"holds only with {', '.join(good)} ({', '.join(bad)}: first order)"
-        return Claim(text, evidence, verdict, "partly", "observed_order.png")
-    return Claim(text, evidence, "does not hold", "fails", "observed_order.png")
+    partly = f"holds only with {', '.join(good)} ({', '.join(bad)}: first order)"
+    return _judged(text, evidence, "observed_order.png", not bad, partly if good else None)
 
 
 def reversible(results: Results) -> Claim:
@@ -103,14 +116,9 @@ def reversible(results: Results) -> Claim:
         + f"; reversible means < {REVERSIBLE:g}"
     )
     good = [lab for lab in order if worst[lab] < REVERSIBLE]
-    if len(good) == len(order):
-        return Claim(text, evidence, "holds", "holds", None)
-    if good:
-        rest = ", ".join(lab for lab in order if lab not in good)
-        return Claim(
-            text, evidence, f"holds only with {', '.join(good)} (not {rest})", "partly", None
-        )
-    return Claim(text, evidence, "does not hold", "fails", None)
+    rest = ", ".join(lab for lab in order if lab not in good)
+    partly = f"holds only with {', '.join(good)} (not {rest})" if good else None
+    return _judged(text, evidence, None, len(good) == len(order), partly)
 
 
 def _survives(c: CellRecord) -> bool:
@@ -149,17 +157,9 @@ def stable_vs_euler(results: Results) -> Claim:
         return Claim(
             text, evidence, "not measured (no explicit Euler cells)", "missing", "integrators.png"
         )
-    if v > e and (se is None or v > se):
-        return Claim(text, evidence, "holds", "holds", "integrators.png")
-    if v > e:
-        return Claim(
-            text,
-            evidence,
-            "holds only against explicit Euler: symplectic Euler is as stable",
-            "partly",
-            "integrators.png",
-        )
-    return Claim(text, evidence, "does not hold", "fails", "integrators.png")
+    partly = "holds only against explicit Euler: symplectic Euler is as stable"
+    holds = v > e and (se is None or v > se)
+    return _judged(text, evidence, "integrators.png", holds, partly if v > e else None)
 
 
 def conserves_energy(results: Results) -> Claim:
@@ -184,23 +184,18 @@ def conserves_energy(results: Results) -> Claim:
         f" (relative to E(0) - V_min; round-off <= {ROUND_OFF:g}, bounded <= {BOUNDED:g})"
     )
     kinds = {r[0] for r in rows}
-    if kinds == {"round-off"}:
-        return Claim(text, evidence, "holds", "holds", "energy.png")
     pairs = list(zip(cells, rows, strict=True))
     exact = sorted({c.scenario for c, r in pairs if r[0] == "round-off"})
     near = sorted({c.label for c, r in pairs if r[0] == "bounded"})
     lost = sorted({f"{c.label} ({c.scenario})" for c, r in pairs if r[0] == "lost"})
-    if exact or near:
-        when = []
-        if exact:
-            when.append(f"to round-off for {', '.join(exact)} (no constraints)")
-        if near:
-            when.append(f"to O(dt²) without drift with {', '.join(near)}")
-        tail = f"; {', '.join(lost)} lose energy" if lost else ""
-        return Claim(
-            text, evidence, f"holds only {' and '.join(when)}{tail}", "partly", "energy.png"
-        )
-    return Claim(text, evidence, "does not hold", "fails", "energy.png")
+    when = []
+    if exact:
+        when.append(f"to round-off for {', '.join(exact)} (no constraints)")
+    if near:
+        when.append(f"to O(dt²) without drift with {', '.join(near)}")
+    tail = f"; {', '.join(lost)} lose energy" if lost else ""
+    partly = f"holds only {' and '.join(when)}{tail}" if when else None
+    return _judged(text, evidence, "energy.png", kinds == {"round-off"}, partly)
 
 
 def damping_words(results: Results) -> Claim:
@@ -236,19 +231,14 @@ def damping_words(results: Results) -> Claim:
         + "; ".join(parts)
         + f" (gentle: >= {GENTLE:g} left, heavy: <= {HEAVY:g}; the factor acts per step)"
     )
-    if len(holds_at) == len(measured):
-        return Claim(text, evidence, "holds", "holds", "damping.png")
-    if holds_at:
-        at = ", ".join(fmt_dt(d) for d in holds_at)
-        return Claim(
-            text,
-            evidence,
-            f"holds only at dt = {at} s: a per-step factor, so its effect depends on the "
-            "frame rate",
-            "partly",
-            "damping.png",
-        )
-    return Claim(text, evidence, "does not hold at any dt measured", "fails", "damping.png")
+    at = ", ".join(fmt_dt(d) for d in holds_at)
+    partly = (
+        f"holds only at dt = {at} s: a per-step factor, so its effect depends on the frame rate"
+        if holds_at
+        else None
+    )
+    holds = len(holds_at) == len(measured)
+    return _judged(text, evidence, "damping.png", holds, partly, "does not hold at any dt measured")
 
 
 def iterations_words(results: Results) -> Claim:
@@ -276,13 +266,8 @@ def iterations_words(results: Results) -> Claim:
         + "; ".join(parts)
         + (f" (stretchy: > {STRETCHED_STRAIN:.0%}, stiff: <= {STRETCHED_STRAIN:.0%})")
     )
-    if not fails:
-        return Claim(text, evidence, "holds", "holds", "iterations_stretch.png")
-    if holds:
-        return Claim(
-            text, evidence, f"holds only for {', '.join(holds)}", "partly", "iterations_stretch.png"
-        )
-    return Claim(text, evidence, "does not hold", "fails", "iterations_stretch.png")
+    partly = f"holds only for {', '.join(holds)}" if holds else None
+    return _judged(text, evidence, "iterations_stretch.png", not fails, partly)
 
 
 CHECKS: tuple[Callable[[Results], Claim], ...] = (
