@@ -21,27 +21,9 @@ import numpy as np
 import verlet
 from experiments import metrics as em
 from experiments.scenarios import check_params, make_scenario
+from experiments.store import FAILURE_COLUMNS, METRIC_COLUMNS, compact
 from reference import EngineError, UnsupportedModel, get_engine
 
-COLUMNS = (
-    "cell,scenario,params,engine,method,dt,substeps,iterations,settings,group,metric,value,unit,"
-    "role,truth,truth_cell,duration"
-).split(",")
-FAIL_COLUMNS = "cell,scenario,params,engine,settings,dt,kind,reason,group".split(",")
-UNITS = {
-    "max_position_error": "m",
-    "rms_position_error": "m",
-    "final_position_error": "m",
-    "energy_error_max": "1",
-    "energy_drift": "1/s",
-    "energy_left_1s": "1",
-    "max_strain": "1",
-    "reversal_error": "m",
-    "stability": "",
-    "wall_per_sim_second": "s/s",
-    "realtime_factor": "1",
-    "blew_up_at": "s",
-}
 G = 9.81
 
 
@@ -229,17 +211,17 @@ class Writer:
                 {
                     "cell": key,
                     "scenario": cfg["scenario"],
-                    "params": json.dumps(cfg["params"], sort_keys=True, separators=(",", ":")),
+                    "params": compact(cfg["params"]),
                     "engine": cfg["engine"],
                     "method": str(s.get("method", "")),
                     "dt": repr(cfg["dt"]),
                     "substeps": str(s.get("substeps", "")),
                     "iterations": str(s.get("iterations", "")),
-                    "settings": json.dumps(s, sort_keys=True, separators=(",", ":")),
+                    "settings": compact(s),
                     "group": cfg["group"],
                     "metric": name,
                     "value": value if isinstance(value, str) else repr(float(value)),
-                    "unit": UNITS[name],
+                    "unit": em.METRICS[name][0],
                     "role": cfg["role"],
                     "truth": "exact" if cfg.get("truth") else "",
                     "truth_cell": cfg.get("truth") or "",
@@ -252,9 +234,9 @@ class Writer:
             {
                 "cell": key,
                 "scenario": cfg["scenario"],
-                "params": json.dumps(cfg["params"], sort_keys=True, separators=(",", ":")),
+                "params": compact(cfg["params"]),
                 "engine": cfg["engine"],
-                "settings": json.dumps(cfg["settings"], sort_keys=True, separators=(",", ":")),
+                "settings": compact(cfg["settings"]),
                 "dt": repr(cfg["dt"]),
                 "kind": kind,
                 "reason": reason,
@@ -274,11 +256,11 @@ class Writer:
             )
         )
         with (self.root / "metrics.csv").open("w", newline="") as fh:
-            w = csv.DictWriter(fh, COLUMNS)
+            w = csv.DictWriter(fh, METRIC_COLUMNS)
             w.writeheader()
             w.writerows(self.rows)
         with (self.root / "failures.csv").open("w", newline="") as fh:
-            w = csv.DictWriter(fh, FAIL_COLUMNS)
+            w = csv.DictWriter(fh, FAILURE_COLUMNS)
             w.writeheader()
             w.writerows(self.failures)
         manifest = {
