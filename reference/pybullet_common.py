@@ -1,5 +1,5 @@
 """What the two pybullet adapters share: a private physics client, the plane mapping, the
-world reset and the stepping loop.
+world reset, the wind, the stepping loop and the settings record.
 
 pybullet is 3-D with gravity along -z. A planar model's (x, y) goes into pybullet's
 (x, z) plane (y = 0), and every readout maps back, so trajectories are in the model's axes.
@@ -10,13 +10,15 @@ from __future__ import annotations
 import atexit
 import importlib.metadata
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pybullet
 from pybullet_utils import bullet_client
 
+from reference.engine import EngineBase
 from verlet import Model, Trajectory
 
 VERSION = importlib.metadata.version("pybullet")
@@ -128,6 +130,29 @@ class Run:
     blew_up_at: float | None
 
 
+def wind_push(
+    client, model: Model, targets: list[tuple[int, int]]
+) -> Callable[[np.ndarray], None] | None:
+    """The ``push`` of `step_loop` for the model's wind, or None when there is none.
+
+    targets: one (body, link) per row of the state ``read`` returns (link -1: the base).
+    push(state) applies the wind (the model's constant force per particle [N], in engine
+    axes) at each row's position (state[:, :3]) in WORLD_FRAME, so it adds no torque.
+    """
+    wind = to_engine(model.wind)
+    if not np.any(wind != 0):
+        return None
+    force = wind.tolist()
+    frame = pybullet.WORLD_FRAME
+    apply = client.applyExternalForce
+
+    def push(state: np.ndarray) -> None:
+        for (body, link), at in zip(targets, state[:, :3].tolist(), strict=True):
+            apply(body, link, force, at, frame)
+
+    return push
+
+
 def step_loop(
     client,
     model: Model,
@@ -184,6 +209,25 @@ def step_loop(
         wall_seconds=wall,
         blew_up_at=blown,
     )
+
+
+def stepping_settings(
+    engine: EngineBase, dt: float, steps: int, settings: Mapping[str, Any]
+) -> dict[str, Any]:
+    """The head of a run's settings record: engine, version, dt [s], steps, every setting
+    (validated, defaults filled), then how it was stepped (SUBSTEPPING, fixedTimeStep =
+    dt / substeps, numSubSteps 0, numSolverIterations)."""
+    return {
+        "engine": engine.name,
+        "version": engine.version,
+        "dt": dt,
+        "steps": steps,
+        **settings,
+        "substepping": SUBSTEPPING,
+        "fixedTimeStep": dt / settings["substeps"],
+        "numSubSteps": 0,
+        "numSolverIterations": settings["iterations"],
+    }
 
 
 def trajectory(model: Model, run: Run, settings: dict, info: dict) -> Trajectory:

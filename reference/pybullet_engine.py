@@ -19,14 +19,15 @@ import pybullet
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
 from reference.pybullet_common import (
-    SUBSTEPPING,
     VERSION,
     Client,
     link_kinematics,
     planar_reason,
     step_loop,
+    stepping_settings,
     to_engine,
     trajectory,
+    wind_push,
 )
 from reference.topology import Tree, tree_of
 from verlet import Model, Trajectory
@@ -188,29 +189,11 @@ class PybulletEngine(EngineBase):
             states = get_states(body, links, computeLinkVelocity=1, computeForwardKinematics=1)
             return np.array([s[0] + s[6] for s in states])
 
-        push = None
-        wind = to_engine(model.wind)
-        if np.any(wind != 0):
-            force = wind.tolist()
-            frame = pybullet.WORLD_FRAME
-            apply = c.applyExternalForce
-
-            def push(state: np.ndarray) -> None:
-                for link, at in zip(links, state[:, :3].tolist(), strict=True):
-                    apply(body, link, force, at, frame)
-
+        push = wind_push(c, model, [(body, link) for link in links])
         run = step_loop(c, model, mb.moving, read, dt, steps, k, settings["record_every"], push)
         nominal = np.linalg.norm(model.positions[tree.order] - model.positions[tree.parent], axis=1)
         out = {
-            "engine": self.name,
-            "version": self.version,
-            "dt": dt,
-            "steps": steps,
-            **settings,
-            "substepping": SUBSTEPPING,
-            "fixedTimeStep": dt / k,
-            "numSubSteps": 0,
-            "numSolverIterations": settings["iterations"],
+            **stepping_settings(self, dt, steps, settings),
             "motors": "velocity motors force 0",
             "jointDamping": 0.0,
             "wind": (

@@ -21,14 +21,15 @@ import pybullet
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
 from reference.pybullet_common import (
-    SUBSTEPPING,
     VERSION,
     Client,
     link_kinematics,
     planar_reason,
     step_loop,
+    stepping_settings,
     to_engine,
     trajectory,
+    wind_push,
 )
 from reference.topology import Tree, tree_of
 from verlet import Model, Trajectory
@@ -205,17 +206,7 @@ class PybulletP2PEngine(EngineBase):
         def read() -> np.ndarray:
             return np.array([get_pos(b)[0] + get_vel(b)[0] for b in bodies])
 
-        push = None
-        wind = to_engine(model.wind)
-        if np.any(wind != 0):
-            force = wind.tolist()
-            frame = pybullet.WORLD_FRAME
-            apply = c.applyExternalForce
-
-            def push(state: np.ndarray) -> None:
-                for b, at in zip(bodies, state[:, :3].tolist(), strict=True):
-                    apply(b, -1, force, at, frame)
-
+        push = wind_push(c, model, [(b, -1) for b in bodies])
         run = step_loop(c, model, world.moving, read, dt, steps, k, settings["record_every"], push)
 
         def per_sphere(values: np.ndarray) -> float | list[float]:
@@ -227,17 +218,9 @@ class PybulletP2PEngine(EngineBase):
             return out.tolist()
 
         out = {
-            "engine": self.name,
-            "version": self.version,
-            "dt": dt,
-            "steps": steps,
-            **settings,
+            **stepping_settings(self, dt, steps, settings),
             "inertia": per_sphere(inertia),
             "radius": per_sphere(radius),
-            "substepping": SUBSTEPPING,
-            "fixedTimeStep": dt / k,
-            "numSubSteps": 0,
-            "numSolverIterations": settings["iterations"],
             "maxForce": MAX_FORCE,
             "linearDamping": damping,
             "angularDamping": 0.0,
