@@ -1,6 +1,8 @@
-"""Small shared helpers of the engine tests."""
+"""Small shared helpers and models of the engine tests."""
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
@@ -23,3 +25,42 @@ def period_from_crossings(times: np.ndarray, x: np.ndarray) -> float:
     if t.size < 2:
         raise ValueError("fewer than two upward zero crossings")
     return float((t[-1] - t[0]) / (t.size - 1))
+
+
+def chain10(angle: float | None = None) -> verlet.Model:
+    """A planar chain of 10 links (0.1 m, 0.1 kg): straight at ``angle`` [rad] from down and
+    at rest, or (None) at random angles and angular velocities (seed 7)."""
+    rng = np.random.default_rng(7)
+    if angle is not None:
+        return verlet.chain([angle] * 10, 0.1, 0.1)
+    return verlet.chain(rng.uniform(-2, 2, 10), 0.1, 0.1, angular_velocities=rng.uniform(-3, 3, 10))
+
+
+def tree_y() -> verlet.Model:
+    """A Y: root 0 -> 1, then 1 -> 2 and 1 -> 3, moving at t = 0."""
+    pos = np.array([[0.0, 0.0], [0.3, -0.4], [0.3, -0.9], [0.7, -0.7]])
+    vel = np.array([[0.0, 0.0], [0.8, 0.6], [0.8 + 1.0, 0.6], [0.8 + 0.6, 0.6 + 0.8]])
+    return verlet.Model(
+        positions=pos, velocities=vel, masses=[np.inf, 1.0, 0.5, 0.7], i=[0, 1, 1], j=[1, 2, 3]
+    )
+
+
+# planar trees pinned at one root and moving at t = 0: a pendulum off the origin, a chain, a Y
+MOVING_TREES = {
+    "pendulum": lambda: verlet.chain([0.7], 1.0, 1.0, pivot=(0.5, 2.0), angular_velocities=[1.5]),
+    "chain10": chain10,
+    "tree": tree_y,
+}
+
+
+def with_forces(base: verlet.Model, **forces: Any) -> verlet.Model:
+    """``base``'s positions, masses and rods, at rest, under other external ``forces``
+    (``wind`` [N], ``gravity`` [m/s^2]) and the model defaults otherwise."""
+    return verlet.Model(positions=base.positions, masses=base.masses, i=base.i, j=base.j, **forces)
+
+
+def assert_first_sample_is_the_model(tr: verlet.Trajectory, model: verlet.Model) -> None:
+    """The t = 0 sample of ``tr`` is ``model``'s state."""
+    # the model mapped into the engine's axes and back: only rounding differs
+    np.testing.assert_allclose(tr.positions[0], model.positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tr.velocities[0], model.velocities, rtol=0, atol=1e-12)

@@ -17,7 +17,14 @@ from reference.engine import SettingError, UnsupportedModel
 from reference.pybullet_engine import MAX_LINKS, PybulletEngine, build_multibody
 from reference.registry import get_engine
 from reference.topology import tree_of
-from tests.reference.helpers import pendulum, period_from_crossings
+from tests.reference.helpers import (
+    MOVING_TREES,
+    assert_first_sample_is_the_model,
+    chain10,
+    pendulum,
+    period_from_crossings,
+    with_forces,
+)
 
 G = 9.81
 
@@ -48,37 +55,13 @@ def swing_energy(model: verlet.Model, tr: verlet.Trajectory, amplitude: float) -
     return (e - e[0]) / (G * (1 - np.cos(amplitude)))
 
 
-def chain10() -> verlet.Model:
-    rng = np.random.default_rng(7)
-    return verlet.chain(rng.uniform(-2, 2, 10), 0.1, 0.1, angular_velocities=rng.uniform(-3, 3, 10))
-
-
-def tree_y() -> verlet.Model:
-    """A Y: root 0 -> 1, then 1 -> 2 and 1 -> 3, moving at t = 0."""
-    pos = np.array([[0.0, 0.0], [0.3, -0.4], [0.3, -0.9], [0.7, -0.7]])
-    vel = np.array([[0.0, 0.0], [0.8, 0.6], [0.8 + 1.0, 0.6], [0.8 + 0.6, 0.6 + 0.8]])
-    return verlet.Model(
-        positions=pos, velocities=vel, masses=[np.inf, 1.0, 0.5, 0.7], i=[0, 1, 1], j=[1, 2, 3]
-    )
-
-
-MODELS = {
-    "pendulum": lambda: verlet.chain([0.7], 1.0, 1.0, pivot=(0.5, 2.0), angular_velocities=[1.5]),
-    "chain10": chain10,
-    "tree": tree_y,
-}
-
-
-@pytest.mark.parametrize("make", MODELS.values(), ids=MODELS.keys())
+@pytest.mark.parametrize("make", MOVING_TREES.values(), ids=MOVING_TREES.keys())
 def test_initial_state_is_the_model(engine, make):
     model = make()
-    tr = engine.simulate(model, 1 / 240, 2)
-    # the t = 0 sample is the model mapped into (x, z) and back: only rounding differs
-    np.testing.assert_allclose(tr.positions[0], model.positions, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(tr.velocities[0], model.velocities, rtol=0, atol=1e-12)
+    assert_first_sample_is_the_model(engine.simulate(model, 1 / 240, 2), model)
 
 
-@pytest.mark.parametrize("make", MODELS.values(), ids=MODELS.keys())
+@pytest.mark.parametrize("make", MOVING_TREES.values(), ids=MOVING_TREES.keys())
 def test_links_stay_rigid(engine, make):
     model = make()
     tr = engine.simulate(model, 1 / 240, 240)
@@ -86,7 +69,7 @@ def test_links_stay_rigid(engine, make):
     assert model.strain(tr.positions).max() < 1e-12
 
 
-@pytest.mark.parametrize("make", MODELS.values(), ids=MODELS.keys())
+@pytest.mark.parametrize("make", MOVING_TREES.values(), ids=MOVING_TREES.keys())
 def test_samples_are_the_state_after_each_step(engine, make):
     # getLinkStates returns the poses of the step before unless computeForwardKinematics is
     # set; with it, pybullet's semi-implicit Euler in joint space is MuJoCo's Euler bit for
@@ -277,12 +260,7 @@ def test_pybullet_state_api_fails_beyond_the_cap(engine, links):
 
 def test_wind_is_a_constant_force_at_each_bob(engine):
     base = verlet.chain([0.3, 0.5, -0.2], 0.1, 0.1)
-    windy = verlet.Model(
-        positions=base.positions, masses=base.masses, i=base.i, j=base.j, wind=(0.2, 0.0)
-    )
-    tilted = verlet.Model(
-        positions=base.positions, masses=base.masses, i=base.i, j=base.j, gravity=(2.0, -G)
-    )
+    windy, tilted = with_forces(base, wind=(0.2, 0.0)), with_forces(base, gravity=(2.0, -G))
     a = engine.simulate(windy, 1 / 240, 500)
     b = engine.simulate(tilted, 1 / 240, 500)
     # equal masses: wind / m adds to gravity; the force acts at the CoM (no torque)

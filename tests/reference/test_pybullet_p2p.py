@@ -16,8 +16,14 @@ from reference.engine import SettingError, UnsupportedModel
 from reference.exact_engine import ExactEngine
 from reference.pybullet_p2p_engine import MAX_FORCE, PybulletP2PEngine
 from reference.registry import get_engine
-from tests.reference.helpers import pendulum, period_from_crossings
-from tests.reference.test_pybullet import tree_y
+from tests.reference.helpers import (
+    MOVING_TREES,
+    assert_first_sample_is_the_model,
+    chain10,
+    pendulum,
+    period_from_crossings,
+    with_forces,
+)
 
 G = 9.81
 
@@ -46,27 +52,10 @@ def bob_error(tr: verlet.Trajectory, ref: verlet.Trajectory) -> float:
     return float(np.linalg.norm(tr.positions - ref.positions, axis=-1).max())
 
 
-def chain10(angle: float | None = None) -> verlet.Model:
-    rng = np.random.default_rng(7)
-    if angle is not None:
-        return verlet.chain([angle] * 10, 0.1, 0.1)
-    return verlet.chain(rng.uniform(-2, 2, 10), 0.1, 0.1, angular_velocities=rng.uniform(-3, 3, 10))
-
-
-MODELS = {
-    "pendulum": lambda: verlet.chain([0.7], 1.0, 1.0, pivot=(0.5, 2.0), angular_velocities=[1.5]),
-    "chain10": chain10,
-    "tree": tree_y,
-}
-
-
-@pytest.mark.parametrize("make", MODELS.values(), ids=MODELS.keys())
+@pytest.mark.parametrize("make", MOVING_TREES.values(), ids=MOVING_TREES.keys())
 def test_initial_state_is_the_model(engine, make):
     model = make()
-    tr = engine.simulate(model, 1 / 240, 2)
-    # the t = 0 sample is the model mapped into (x, z) and back: only rounding differs
-    np.testing.assert_allclose(tr.positions[0], model.positions, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(tr.velocities[0], model.velocities, rtol=0, atol=1e-12)
+    assert_first_sample_is_the_model(engine.simulate(model, 1 / 240, 2), model)
 
 
 def test_spheres_start_turning_with_their_rods(engine):
@@ -255,12 +244,7 @@ def test_drag_swing_follows_its_truth(engine):
 
 def test_wind_is_a_constant_force_at_each_sphere(engine):
     base = verlet.chain([0.3, 0.5, -0.2], 0.1, 0.1)
-    windy = verlet.Model(
-        positions=base.positions, masses=base.masses, i=base.i, j=base.j, wind=(0.2, 0.0)
-    )
-    tilted = verlet.Model(
-        positions=base.positions, masses=base.masses, i=base.i, j=base.j, gravity=(2.0, -G)
-    )
+    windy, tilted = with_forces(base, wind=(0.2, 0.0)), with_forces(base, gravity=(2.0, -G))
     a = engine.simulate(windy, 1 / 240, 500)
     b = engine.simulate(tilted, 1 / 240, 500)
     # equal masses: wind / m adds to gravity; applied at the centre it adds no torque
@@ -286,9 +270,7 @@ def test_substeps_are_k_steps_of_dt_over_k(engine):
 def test_blow_up_keeps_the_good_samples(engine):
     base = verlet.chain([0.5, 0.3], 1.0, 1e-6)
     # 1e305 N on 1 microgram overflows the acceleration to inf
-    model = verlet.Model(
-        positions=base.positions, masses=base.masses, i=base.i, j=base.j, wind=(1e305, 0.0)
-    )
+    model = with_forces(base, wind=(1e305, 0.0))
     tr = engine.simulate(model, 1 / 240, 50)
     assert tr.blew_up_at == pytest.approx(1 / 240)
     assert len(tr.times) == 1 and np.isfinite(tr.positions).all()
