@@ -4,7 +4,7 @@ Exit status: 0 when every compared value holds (improvements included), 1 on a
 regression, a missing value, or a cell without a baseline (the command that creates it is
 printed), 2 on a usage error (unknown spec, malformed baseline, bad --fail-on rule).
 ``--update`` rewrites the baseline from this run and prints what changed. The rules and
-defaults are in `experiments.regression`; how to use it in CI: docs/CHECK.md.
+defaults are in `experiments.regression_rules`; how to use it in CI: docs/CHECK.md.
 """
 
 from __future__ import annotations
@@ -114,7 +114,8 @@ def measured(root: Path) -> tuple[dict[str, Any], dict[str, str]]:
     a results folder: runs and references, every compared metric."""
     import csv
 
-    from experiments.regression import TIMING, BaselineCell, Stored, parse_rule
+    from experiments.regression import BaselineCell, Stored
+    from experiments.regression_rules import TIMING, parse_rule
     from reference import EngineError, get_engine
 
     def defaults(engine: str) -> dict[str, Any]:
@@ -257,11 +258,12 @@ def check(
     kept, or a temporary one). ``echo`` gets each line printed.
     """
     from experiments import regression as rg
+    from experiments.regression_rules import parse_fail_on
     from experiments.spec import read_spec
 
     path = resolve_spec(spec)
     the_spec, text = read_spec(path)
-    rules = rg.parse_fail_on(fail_on)
+    rules = parse_fail_on(fail_on)
     if baselines is not None and Path(baselines).exists() and not Path(baselines).is_dir():
         raise CheckError(f"--baselines: {str(baselines)!r} is not a folder")
     if out is not None and Path(out).exists():

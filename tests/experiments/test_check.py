@@ -17,6 +17,7 @@ import pytest
 
 import reference.verlet_engine
 from experiments import regression as rg
+from experiments import regression_rules as rules
 from experiments.cli import main
 from experiments.commands.check_cmd import check, table, verdict_text
 from tests.test_project import readme_commands
@@ -246,7 +247,7 @@ def verlet_values(folder: Path) -> dict[tuple[str, str, str], str]:
         return {
             (r["group"], r["cell"], r["metric"]): r["value"]
             for r in csv.DictReader(fh)
-            if r["engine"] == "verlet" and r["metric"] not in rg.TIMING
+            if r["engine"] == "verlet" and r["metric"] not in rules.TIMING
         }
 
 
@@ -369,33 +370,33 @@ JUDGED = {
 
 @pytest.mark.parametrize(("metric", "rule", "base", "now", "verdict"), JUDGED.values(), ids=JUDGED)
 def test_rule_verdicts(metric, rule, base, now, verdict):
-    assert rg.parse_rule(rule, metric).judge(metric, base, now) == verdict
+    assert rules.parse_rule(rule, metric).judge(metric, base, now) == verdict
 
 
 def test_combined_rule_adds_its_parts_and_errors_against_a_truth_get_the_floor():
-    rule = rg.parse_rule("rel=1e-9,abs=1e-9", "max_position_error")
-    assert isinstance(rule, rg.CombinedRule) and rule.limit(-2.0) == 1e-9 + 2e-9
-    assert rg.default_rule("max_position_error", False).text == rg.TRUTH_ERROR_RULE
-    assert rg.default_rule("energy_drift", False).text == "rel=1e-9"
-    assert rg.default_rule("max_position_error", True).text == "5%"
+    rule = rules.parse_rule("rel=1e-9,abs=1e-9", "max_position_error")
+    assert isinstance(rule, rules.CombinedRule) and rule.limit(-2.0) == 1e-9 + 2e-9
+    assert rules.default_rule("max_position_error", False).text == rules.TRUTH_ERROR_RULE
+    assert rules.default_rule("energy_drift", False).text == "rel=1e-9"
+    assert rules.default_rule("max_position_error", True).text == "5%"
 
 
 def test_percentage_and_relative_rules_agree_and_keep_their_text():
-    pct, rel = rg.parse_rule("5%"), rg.parse_rule("rel=0.05")
-    assert isinstance(pct, rg.PercentageRule) and pct.limit(-2.0) == rel.limit(-2.0) == 0.1
+    pct, rel = rules.parse_rule("5%"), rules.parse_rule("rel=0.05")
+    assert isinstance(pct, rules.PercentageRule) and pct.limit(-2.0) == rel.limit(-2.0) == 0.1
     assert (pct.text, rel.text) == ("5%", "rel=0.05")
 
 
 def test_timing_metrics_are_never_in_a_baseline():
-    assert not set(rg.TIMING) & set(rg.compared_metrics())
+    assert not set(rules.TIMING) & set(rules.compared_metrics())
     data = json.loads(BASELINE_BYTES)
-    assert all(not set(rg.TIMING) & set(c["metrics"]) for c in data["cells"].values())
+    assert all(not set(rules.TIMING) & set(c["metrics"]) for c in data["cells"].values())
 
 
 def worst(metric: str) -> float | str:
     if metric == "stability":
         return "exploded"
-    return 0.0 if rg.direction(metric) == rg.HIGHER else math.inf
+    return 0.0 if rules.direction(metric) == rules.HIGHER else math.inf
 
 
 def test_peer_engines_are_informational_and_never_fail():
