@@ -3,9 +3,9 @@
 A baseline file ``experiments/baselines/<spec name>.json`` holds, for each cell of a
 regression spec (keyed ``<group>/<cell key>``, see docs/RESULTS.md) and each accuracy
 metric, the stored value and the tolerance rule, plus the package versions, CPU and git
-commit that produced it. `compare` judges a results folder's metrics.csv against it, one
-`Row` per (cell, metric), in the manner of pytest-benchmark's ``RegressionCheck`` and
-asv's ``compare``, for accuracy instead of speed.
+commit that produced it. `measured_cells` reads a results folder's metrics.csv into cells
+and `compare` judges them against it, one `Row` per (cell, metric), in the manner of
+pytest-benchmark's ``RegressionCheck`` and asv's ``compare``, for accuracy instead of speed.
 
 The rules (their text form, which way each metric is worse, the defaults) are in
 `experiments.regression_rules`.
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +27,7 @@ from experiments.regression_rules import (
     OK,
     RANKS,
     REGRESSED,
+    TIMING,
     BaselineError,
     RegressionRule,
     check_metric,
@@ -183,6 +184,79 @@ def baseline_json(
     data = {"format": FORMAT, "spec": spec, "spec_sha256": spec_sha256, **provenance}
     data["cells"] = cells
     return json.dumps(data, indent=1, sort_keys=True, allow_nan=False) + "\n"
+
+
+# --- a results folder as measured cells ---------------------------------------------------
+def _dt_text(dt: str) -> str:
+    from fractions import Fraction
+
+    if not dt:
+        return "dt ladder"
+    value = float(dt)
+    frac = Fraction(value).limit_denominator(1_000_000)
+    if frac.numerator == 1 and abs(float(frac) - value) <= 1e-12 * value:
+        return f"dt=1/{frac.denominator}"
+    return f"dt={value:g}"
+
+
+def cell_label(row: Mapping[str, str], defaults: Callable[[str], Mapping[str, Any]]) -> str:
+    """A readable cell name: group, scenario (non-default parameters), engine:method,
+    non-default settings, dt, duration."""
+    from experiments.scenarios import check_params
+
+    base = check_params(row["scenario"], {})
+    params = json.loads(row["params"])
+    changed = [f"{k}={v:g}" for k, v in sorted(params.items()) if base.get(k) != v]
+    scen = row["scenario"] + (f"({','.join(changed)})" if changed else "")
+    engine = row["engine"] + (f":{row['method']}" if row["method"] else "")
+    extra = ["reference"] if row["role"] == "reference" else []
+    if row["role"] != "reference":
+        settings, spec = json.loads(row["settings"]), defaults(row["engine"])
+        extra = [
+            f"{k}={v}" for k, v in sorted(settings.items()) if k != "method" and spec.get(k) != v
+        ]
+    duration = f"{float(row['duration']):g}s"
+    return " ".join([f"{row['group']}:", scen, engine, *extra, _dt_text(row["dt"]), duration])
+
+
+def measured_cells(root: Path) -> tuple[dict[str, Any], dict[str, str]]:
+    """(cells by ``group/key`` as `BaselineCell`s without rules, failed cells' reasons) of
+    a results folder: runs and references, every compared metric."""
+    import csv
+
+    from reference import EngineError, get_engine
+
+    def defaults(engine: str) -> dict[str, Any]:
+        try:
+            return {k: s.default for k, s in get_engine(engine).settings_spec.items()}
+        except EngineError:
+            return {}
+
+    placeholder = parse_rule("rel=0")  # the rules are filled in by `with_rules`
+    heads: dict[str, tuple[str, bool, dict[str, Any]]] = {}
+    values: dict[str, dict[str, Stored]] = {}
+    with open(root / "metrics.csv", newline="") as fh:
+        for row in csv.DictReader(fh):
+            if row["role"] not in ("run", "reference") or row["metric"] in TIMING:
+                continue
+            ident = f"{row['group']}/{row['cell']}"
+            if ident not in heads:
+                config: dict[str, Any] = {k: row[k] for k in ("scenario", "engine", "role")}
+                config.update({k: float(row[k]) if row[k] else None for k in ("dt", "duration")})
+                config["params"] = json.loads(row["params"])
+                config["settings"] = json.loads(row["settings"])
+                heads[ident] = (cell_label(row, defaults), row["engine"] != "verlet", config)
+                values[ident] = {}
+            text = row["value"]
+            value = text if row["metric"] == "stability" else float(text)
+            values[ident][row["metric"]] = Stored(value, placeholder)
+    cells = {i: BaselineCell(lab, info, values[i], cfg) for i, (lab, info, cfg) in heads.items()}
+    failed = {}
+    with open(root / "failures.csv", newline="") as fh:
+        for row in csv.DictReader(fh):
+            if row["kind"] != "unsupported":
+                failed[f"{row['group']}/{row['cell']}"] = f"{row['kind']}: {row['reason']}"
+    return cells, failed
 
 
 # --- comparison ----------------------------------------------------------------------------

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import json
 import math
 import shlex
 import shutil
@@ -74,81 +73,6 @@ def resolve_spec(spec: str | Path | None) -> Path:
         return named
     known = ", ".join(sorted(p.stem for p in SPECS.glob("*.toml")))
     raise CheckError(f"SPEC: {str(spec)!r} is not a file nor a spec name ({known})")
-
-
-# --- a results folder as baseline cells -------------------------------------------------
-def _dt_text(dt: str) -> str:
-    from fractions import Fraction
-
-    if not dt:
-        return "dt ladder"
-    value = float(dt)
-    frac = Fraction(value).limit_denominator(1_000_000)
-    if frac.numerator == 1 and abs(float(frac) - value) <= 1e-12 * value:
-        return f"dt=1/{frac.denominator}"
-    return f"dt={value:g}"
-
-
-def label(row: Mapping[str, str], defaults: Callable[[str], Mapping[str, Any]]) -> str:
-    """A readable cell name: group, scenario (non-default parameters), engine:method,
-    non-default settings, dt, duration."""
-    from experiments.scenarios import check_params
-
-    base = check_params(row["scenario"], {})
-    params = json.loads(row["params"])
-    changed = [f"{k}={v:g}" for k, v in sorted(params.items()) if base.get(k) != v]
-    scen = row["scenario"] + (f"({','.join(changed)})" if changed else "")
-    engine = row["engine"] + (f":{row['method']}" if row["method"] else "")
-    extra = ["reference"] if row["role"] == "reference" else []
-    if row["role"] != "reference":
-        settings, spec = json.loads(row["settings"]), defaults(row["engine"])
-        extra = [
-            f"{k}={v}" for k, v in sorted(settings.items()) if k != "method" and spec.get(k) != v
-        ]
-    duration = f"{float(row['duration']):g}s"
-    return " ".join([f"{row['group']}:", scen, engine, *extra, _dt_text(row["dt"]), duration])
-
-
-def measured(root: Path) -> tuple[dict[str, Any], dict[str, str]]:
-    """(cells by ``group/key`` as `BaselineCell`s without rules, failed cells' reasons) of
-    a results folder: runs and references, every compared metric."""
-    import csv
-
-    from experiments.regression import BaselineCell, Stored
-    from experiments.regression_rules import TIMING, parse_rule
-    from reference import EngineError, get_engine
-
-    def defaults(engine: str) -> dict[str, Any]:
-        try:
-            return {k: s.default for k, s in get_engine(engine).settings_spec.items()}
-        except EngineError:
-            return {}
-
-    placeholder = parse_rule("rel=0")  # the rules are filled in by `with_rules`
-    heads: dict[str, tuple[str, bool, dict[str, Any]]] = {}
-    values: dict[str, dict[str, Stored]] = {}
-    with open(root / "metrics.csv", newline="") as fh:
-        for row in csv.DictReader(fh):
-            if row["role"] not in ("run", "reference") or row["metric"] in TIMING:
-                continue
-            ident = f"{row['group']}/{row['cell']}"
-            if ident not in heads:
-                config: dict[str, Any] = {k: row[k] for k in ("scenario", "engine", "role")}
-                config.update({k: float(row[k]) if row[k] else None for k in ("dt", "duration")})
-                config["params"] = json.loads(row["params"])
-                config["settings"] = json.loads(row["settings"])
-                heads[ident] = (label(row, defaults), row["engine"] != "verlet", config)
-                values[ident] = {}
-            text = row["value"]
-            value = text if row["metric"] == "stability" else float(text)
-            values[ident][row["metric"]] = Stored(value, placeholder)
-    cells = {i: BaselineCell(lab, info, values[i], cfg) for i, (lab, info, cfg) in heads.items()}
-    failed = {}
-    with open(root / "failures.csv", newline="") as fh:
-        for row in csv.DictReader(fh):
-            if row["kind"] != "unsupported":
-                failed[f"{row['group']}/{row['cell']}"] = f"{row['kind']}: {row['reason']}"
-    return cells, failed
 
 
 # --- the check --------------------------------------------------------------------------
@@ -316,7 +240,8 @@ def _run(
     say: Callable[[str], None],
 ) -> tuple[dict[str, Any], dict[str, str]]:
     """Run every cell of ``spec`` into ``out`` (or a temporary folder, removed after);
-    the measured cells and failed cells of `measured`."""
+    the measured cells and failed cells of `experiments.regression.measured_cells`."""
+    from experiments import regression as rg
     from experiments.commands.run_cmd import run_spec
 
     root = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="verlet-bench-check-"))
@@ -324,7 +249,7 @@ def _run(
         summary = run_spec(spec, root, text, command, workers, quiet)
         if not quiet:
             say(f"{spec.name}: {summary.line()}")
-        return measured(root)
+        return rg.measured_cells(root)
     finally:
         if out is None:
             shutil.rmtree(root, ignore_errors=True)
