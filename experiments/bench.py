@@ -407,7 +407,8 @@ def search_one(
     search: Search, cfg: BenchConfig, model: verlet.Model, truth: dict[str, Any]
 ) -> dict[str, Any]:
     """Run the candidates cheapest first until one qualifies, the grid ends or the
-    budget is spent. ``found`` is the qualifying Run's record, else None."""
+    budget is spent. The result holds every ``tried`` record and then ``found`` (the
+    qualifying one), or ``stopped`` (why not) and ``closest``, or ``unsupported``."""
     tried: list[dict[str, Any]] = []
     spent = 0.0
     result: dict[str, Any] = {"name": search.name, "engine": search.engine, "tried": tried}
