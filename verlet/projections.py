@@ -230,6 +230,26 @@ def _move_along_bonds(x, x_old, w, ci, cj, lam, scale):
 
 
 @njit(cache=True, error_model="numpy")
+def _bond_residuals(x, w, ci, cj, rest, out):
+    """out[c] = L_c^2 - |x_j - x_i|^2 for every constraint; returns the largest relative
+    error |r^2 - L^2| / (2 L^2) over the constraints that can move."""
+    d = x.shape[1]
+    worst = 0.0
+    for c in range(ci.shape[0]):
+        a = ci[c]
+        b = cj[c]
+        r2 = 0.0
+        for k in range(d):
+            sk = x[b, k] - x[a, k]
+            r2 += sk * sk
+        L2 = rest[c] * rest[c]
+        out[c] = L2 - r2
+        if w[a] + w[b] > 0.0:
+            worst = max(worst, abs(out[c]) / (2.0 * L2))
+    return worst
+
+
+@njit(cache=True, error_model="numpy")
 def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, work):
     """SHAKE solved by Newton's method on all constraints at once, for chains.
 
@@ -246,19 +266,8 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
     upper = work[1]
     lower = work[2]
     rhs = work[3]
+    worst = _bond_residuals(x, w, ci, cj, rest, rhs)
     for it in range(max_iterations + 1):
-        worst = 0.0
-        for c in range(m):
-            a = ci[c]
-            b = cj[c]
-            r2 = 0.0
-            for k in range(d):
-                sk = x[b, k] - x[a, k]
-                r2 += sk * sk
-            L2 = rest[c] * rest[c]
-            rhs[c] = L2 - r2
-            if w[a] + w[b] > 0.0:
-                worst = max(worst, abs(r2 - L2) / (2.0 * L2))
         if worst < tolerance:
             return it
         if it == max_iterations:
@@ -298,24 +307,21 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
             rhs[c] = (rhs[c] - upper[c] * rhs[c + 1]) / diag[c]
         # Damped Newton: halve the step until the largest residual shrinks (the matrix
         # of a nearly straight chain is ill-conditioned, cond ~ m^2, and a full step can
-        # overshoot through the quadratic term).
+        # overshoot through the quadratic term). The accepted trial's residuals (written
+        # into the free `lower` row) are the next iteration's right-hand side.
         alpha = 1.0
+        accepted = False
         for _ in range(30):
-            trial = 0.0
             _move_along_bonds(x, x_old, w, ci, cj, rhs, alpha)
-            for c in range(m):
-                a = ci[c]
-                b = cj[c]
-                if w[a] + w[b] == 0.0:
-                    continue
-                r2 = 0.0
-                for k in range(d):
-                    sk = x[b, k] - x[a, k]
-                    r2 += sk * sk
-                L2 = rest[c] * rest[c]
-                trial = max(trial, abs(r2 - L2) / (2.0 * L2))
+            trial = _bond_residuals(x, w, ci, cj, rest, lower)
             if trial < worst:
+                accepted = True
                 break
             _move_along_bonds(x, x_old, w, ci, cj, rhs, -alpha)  # undo, retry with half
             alpha *= 0.5
+        if accepted:
+            worst = trial
+            rhs, lower = lower, rhs
+        else:
+            worst = _bond_residuals(x, w, ci, cj, rest, rhs)
     return max_iterations + 1
