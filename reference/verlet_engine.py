@@ -6,7 +6,7 @@ from typing import Any
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
 from verlet import DEFAULT_ITERATIONS, INTEGRATORS, METHODS, Model, Trajectory, simulate
-from verlet.solver import STARTS
+from verlet.solver import ORDERINGS, SOLVERS, STARTS
 
 
 class VerletEngine(EngineBase):
@@ -29,6 +29,12 @@ class VerletEngine(EngineBase):
             "damping", "float", 1.0, "velocity factor per substep (1 = none)", low=1e-6, high=1
         ),
         "start": Setting("start", "choice", "taylor", "first step", STARTS),
+        "solver": Setting(
+            "solver", "choice", "gauss-seidel", "shake: sweeps or direct (chains)", SOLVERS
+        ),
+        "ordering": Setting(
+            "ordering", "choice", "sequential", "constraint order of the sweeps", ORDERINGS
+        ),
         "substeps": SUBSTEPS,
         "record_every": RECORD_EVERY,
     }
