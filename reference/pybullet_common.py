@@ -8,9 +8,13 @@ pybullet is 3-D with gravity along -z. A planar model's (x, y) goes into pybulle
 from __future__ import annotations
 
 import atexit
+import contextlib
+import ctypes
 import importlib.metadata
+import os
+import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -66,6 +70,22 @@ def link_kinematics(model: Model, parent: np.ndarray, child: np.ndarray) -> tupl
     return theta, omega
 
 
+@contextlib.contextmanager
+def _c_stdout_muted() -> Iterator[None]:
+    """Send the process's C-level stdout (file descriptor 1) to /dev/null meanwhile."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        ctypes.CDLL(None).fflush(None)  # drop what C stdio buffered while muted
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
 class Client:
     """A private pybullet physics server (DIRECT mode), created on first use.
 
@@ -82,7 +102,8 @@ class Client:
     def api(self) -> bullet_client.BulletClient:
         """The pybullet module bound to this client's server."""
         if self._client is None:
-            self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+            with _c_stdout_muted():  # the server prints "argv[0]=" on connect
+                self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
             # BulletClient.__del__ fails at interpreter exit (pybullet is torn down
             # first); disconnecting while the module still exists avoids that noise.
             atexit.register(self.close)
