@@ -33,7 +33,7 @@ def _project(method, x, x_old, w, ci, cj, rest, compliance, lam, h, iterations, 
     if method == SHAKE:
         return project_shake(x, x_old, w, ci, cj, rest, tolerance, iterations)
     if method == SHAKE_DIRECT:
-        # lam doubles as the (4, m) Newton scratch for the direct solve
+        # lam doubles as the (4 + d, m) Newton scratch for the direct solve
         return project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, iterations, lam)
     lam[0, :] = 0.0
     return project_xpbd(x, w, ci, cj, rest, compliance, lam[0], h, iterations)
@@ -101,7 +101,7 @@ def run_trajectory(
     xp = x_prev0.copy()
     xn = np.empty_like(x)
     v = v0.copy()
-    lam = np.zeros((4, ci.shape[0]))
+    lam = np.zeros((4 + d, ci.shape[0]))  # multipliers / the direct solve's scratch
     a_tot = np.empty_like(x)
     cap = max(iterations, 1000)
     record_stride = substeps * record_every

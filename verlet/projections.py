@@ -217,14 +217,15 @@ def constraint_accelerations(x, v, acc, w, ci, cj, tolerance, max_iterations, ou
 
 
 @njit(cache=True, error_model="numpy")
-def _move_along_bonds(x, x_old, w, ci, cj, lam, scale):
+def _move_along_bonds(x, w, ci, cj, lam, scale, bonds):
     """x[i] -= scale lam_c w_i r_c, x[j] += scale lam_c w_j r_c for every constraint c,
-    r_c = x_old[j] - x_old[i]: SHAKE's correction for multipliers lam (shape (m,))."""
+    r_c = bonds[:, c] (shape (d, m), the previous step's bonds): SHAKE's correction for
+    the multipliers lam (shape (m,))."""
     d = x.shape[1]
     for c in range(ci.shape[0]):
         g = lam[c] * scale
         for k in range(d):
-            rk = (x_old[cj[c], k] - x_old[ci[c], k]) * g
+            rk = bonds[k, c] * g
             x[ci[c], k] -= rk * w[ci[c]]
             x[cj[c], k] += rk * w[cj[c]]
 
@@ -257,8 +258,9 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
     coupled to c only when cj[c] == ci[c + 1] (otherwise the chain breaks there), so the
     Newton matrix of g_c = |x_j - x_i|^2 - L_c^2 in the multipliers is tridiagonal and
     each iteration is one O(m) Thomas solve. Corrections are along the previous step's
-    bonds (x_old), split by inverse mass, as in `project_shake`. work: shape (4, m)
-    scratch. Returns the Newton iterations used (max_iterations + 1: not converged).
+    bonds (x_old), split by inverse mass, as in `project_shake`. work: shape (4 + d, m)
+    scratch (the last d rows keep the previous bonds). Returns the Newton iterations
+    used (max_iterations + 1: not converged).
     """
     d = x.shape[1]
     m = ci.shape[0]
@@ -266,6 +268,10 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
     upper = work[1]
     lower = work[2]
     rhs = work[3]
+    bonds = work[4:]
+    for c in range(m):
+        for k in range(d):
+            bonds[k, c] = x_old[cj[c], k] - x_old[ci[c], k]
     worst = _bond_residuals(x, w, ci, cj, rest, rhs)
     for it in range(max_iterations + 1):
         if worst < tolerance:
@@ -280,13 +286,15 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
             sr = 0.0
             su = 0.0
             sl = 0.0
+            up = c + 1 < m and cj[c] == ci[c + 1]
+            down = c > 0 and ci[c] == cj[c - 1]
             for k in range(d):
                 sk = x[b, k] - x[a, k]
-                sr += sk * (x_old[b, k] - x_old[a, k])
-                if c + 1 < m and cj[c] == ci[c + 1]:
-                    su += sk * (x_old[cj[c + 1], k] - x_old[ci[c + 1], k])
-                if c > 0 and ci[c] == cj[c - 1]:
-                    sl += sk * (x_old[cj[c - 1], k] - x_old[ci[c - 1], k])
+                sr += sk * bonds[k, c]
+                if up:
+                    su += sk * bonds[k, c + 1]
+                if down:
+                    sl += sk * bonds[k, c - 1]
             ws = w[a] + w[b]
             if ws == 0.0 or sr == 0.0:
                 diag[c] = 1.0
@@ -312,12 +320,12 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
         alpha = 1.0
         accepted = False
         for _ in range(30):
-            _move_along_bonds(x, x_old, w, ci, cj, rhs, alpha)
+            _move_along_bonds(x, w, ci, cj, rhs, alpha, bonds)
             trial = _bond_residuals(x, w, ci, cj, rest, lower)
             if trial < worst:
                 accepted = True
                 break
-            _move_along_bonds(x, x_old, w, ci, cj, rhs, -alpha)  # undo, retry with half
+            _move_along_bonds(x, w, ci, cj, rhs, -alpha, bonds)  # undo, retry with half
             alpha *= 0.5
         if accepted:
             worst = trial
