@@ -214,7 +214,8 @@ def measure_kernels(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[s
         args = [KERNELS.index(kernel), st["x_pred"], st["x_old"], model.inverse_masses]
         args += [np.ascontiguousarray(ci), np.ascontiguousarray(cj)]
         args += [model.rest[perm].copy(), model.compliance[perm].copy(), st["h"], iters, tol]
-        work = (np.empty_like(st["x_pred"]), np.zeros((4, m)))
+        # the direct solve's scratch: 4 rows + the d rows of the previous bonds
+        work = (np.empty_like(st["x_pred"]), np.zeros((4 + st["x_pred"].shape[1], m)))
         _project_repeatedly(*args, 1, *work)  # compile or load the cache, untimed
         t0 = time.perf_counter()
         _project_repeatedly(*args, 3, *work)

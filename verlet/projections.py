@@ -267,6 +267,8 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
     diag = work[0]
     upper = work[1]
     lower = work[2]
+    if work.shape[0] < 4 + d or work.shape[1] < m:
+        raise ValueError("work: project_shake_direct needs scratch of shape (4 + d, m)")
     rhs = work[3]
     bonds = work[4:]
     for c in range(m):

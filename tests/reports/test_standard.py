@@ -1,54 +1,36 @@
-"""Acceptance 1 on the standard suite's groups: the report of a run of
-experiments/specs/standard.toml, every group and scenario kept, durations capped so the
-run fits the test budget (the full suite takes ~1.5 min on 2 cores; this ~1/4 of it)."""
+"""Acceptance 1: the report of the standard suite itself (experiments/specs/standard.toml,
+run as `verlet-bench suite` runs it: about 1 min of cells and 15 s of report on 2 cores)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-import tomllib
 from PIL import Image
 
 from experiments.commands.run_cmd import execute
-from experiments.spec import STANDARD, parse_spec
+from experiments.spec import STANDARD, read_spec
 from reports import write_report
 from reports.load import load_results
 from reports.tables import headline_tables
 from tests.reports.pages import PNG_SIGNATURE, parse_page
 
-# Simulated seconds per cell, by group: long enough for every metric (1 s for
-# energy_left_1s, a few periods for the order fit), short enough for the test budget.
-CAPS = {
-    "headline": 2.0,
-    "dt-ladder": 2.0,
-    "integrators": 4.0,
-    "energy": 20.0,
-    "damping": 2.0,
-    "iterations": 1.0,
-    "stability-map": 1.0,
-}
-
-
-def reduced_standard() -> tuple[dict, str]:
-    text = Path(STANDARD).read_text()
-    data = tomllib.loads(text)
-    defaults = {"pendulum": 10.0, "double-pendulum": 10.0, "hanging-rope": 10.0}
-    for grid in data["grid"]:
-        cap = CAPS.get(grid["group"], 1.0)
-        given = grid.get("duration", defaults.get(grid["scenario"], 2.0))
-        grid["duration"] = min(float(given), cap) if given != "default" else cap
-    data["name"] = "standard-reduced"
-    return data, text
+GROUPS = (
+    "headline",
+    "dt-ladder",
+    "integrators",
+    "energy",
+    "damping",
+    "iterations",
+    "stability-map",
+)
 
 
 @pytest.fixture(scope="session")
 def standard_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    data, text = reduced_standard()
-    spec = parse_spec(data, "standard-reduced")
+    spec, text = read_spec(STANDARD)
     out = tmp_path_factory.mktemp("standard") / "results"
-    note = "# standard.toml with durations capped by tests/reports/test_standard.py\n" + text
-    assert execute(spec, out, note, "pytest tests/reports/test_standard.py", 2, True, False) == 0
+    assert execute(spec, out, text, "pytest tests/reports/test_standard.py", 2, True, False) == 0
     write_report(out)
     return out
 
@@ -58,7 +40,7 @@ pytestmark = pytest.mark.slow
 
 def test_every_group_of_the_suite_is_present(standard_report: Path):
     results = load_results(standard_report)
-    for group in CAPS:
+    for group in GROUPS:
         assert results.group(group), group
 
 
