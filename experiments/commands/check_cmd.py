@@ -147,7 +147,7 @@ def diff(old: Any, new: Mapping[str, Any]) -> list[tuple[str, str]]:
             if x is not None and y is not None:
                 if same(x.value, y.value) and x.rule.text == y.rule.text:
                     continue
-                kind, text = "changed", f"{show(x.value)} -> {show(y.value)}"
+                kind, text = "changed", _changed(x.value, y.value)
                 if x.rule.text != y.rule.text:
                     text += f" (rule {x.rule.text} -> {y.rule.text})"
             elif x is not None:
@@ -156,6 +156,14 @@ def diff(old: Any, new: Mapping[str, Any]) -> list[tuple[str, str]]:
                 kind, text = "added", f"added {show(y.value)} ({y.rule.text})"
             out.append((kind, f"{label}  {name}: {text}"))
     return out
+
+
+def _changed(old: float | str, new: float | str) -> str:
+    """``old -> new`` at 6 digits, or at full precision when those would look equal (a
+    last-bit change, such as another CPU's libm gives a chaotic cell)."""
+    if show(old) == show(new) and isinstance(old, float) and isinstance(new, float):
+        return f"{old!r} -> {new!r}"
+    return f"{show(old)} -> {show(new)}"
 
 
 def _command(spec: str | Path | None, baselines: str | Path | None, extra: list[str]) -> str:

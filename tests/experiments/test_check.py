@@ -314,7 +314,12 @@ def test_update_rewrites_on_request_shows_the_diff_and_keeps_set_rules(tmp_path,
     out = capsys.readouterr().out.splitlines()
     assert f"{shake}  max_position_error: 1 -> 0.000250252" in out
     assert any(line.startswith(f"{chain}  max_strain: added ") for line in out)
-    assert out[-1].endswith("1 changed, 11 added, 0 removed")  # the chain cell has 11 metrics
+    # Besides the edited value only last-bit changes may appear: another CPU's libm moves the
+    # last digit of the explicit-Euler cell, which is chaotic; the diff then shows every digit.
+    changes = [line.rsplit(": ", 1)[1].split(" -> ") for line in out if " -> " in line]
+    noise = [(a, b) for a, b in changes if (a, b) != ("1", "0.000250252")]
+    assert all(math.isclose(float(a), float(b), rel_tol=1e-12) and a != b for a, b in noise)
+    assert out[-1].endswith(f"{1 + len(noise)} changed, 11 added, 0 removed")  # chain: 11
     new = json.loads((folder / "regression.json").read_text())
     old = json.loads(BASELINE_BYTES)
     assert new["cells"][ident_of(new, shake)]["metrics"]["energy_drift"]["rule"] == "abs=1e-6"
