@@ -259,16 +259,16 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
     Newton matrix of g_c = |x_j - x_i|^2 - L_c^2 in the multipliers is tridiagonal and
     each iteration is one O(m) Thomas solve. Corrections are along the previous step's
     bonds (x_old), split by inverse mass, as in `project_shake`. work: shape (4 + d, m)
-    scratch (the last d rows keep the previous bonds). Returns the Newton iterations
-    used (max_iterations + 1: not converged).
+    scratch (rows 1-3: the eliminated upper diagonal, the trial residuals and the
+    right-hand side; row 0 is spare; the last d rows keep the previous bonds). Returns
+    the Newton iterations used (max_iterations + 1: not converged).
     """
     d = x.shape[1]
     m = ci.shape[0]
-    diag = work[0]
-    upper = work[1]
-    lower = work[2]
     if work.shape[0] < 4 + d or work.shape[1] < m:
         raise ValueError("work: project_shake_direct needs scratch of shape (4 + d, m)")
+    upper = work[1]  # the eliminated upper diagonal (c' of the Thomas algorithm)
+    lower = work[2]
     rhs = work[3]
     bonds = work[4:]
     for c in range(m):
@@ -282,14 +282,19 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
             break
         # Jacobian rows: d s_c / d lam_c = (w_a + w_b) r_c, d s_c / d lam_(c+1) =
         # -w_b r_(c+1), d s_c / d lam_(c-1) = -w_a r_(c-1), all dotted with 2 s_c.
+        # Each row is assembled and eliminated at once (Thomas forward sweep in its c'/d'
+        # form, one reciprocal per row), so the assembly's independent loads overlap the
+        # sweep's dependency chain; back substitution is then one multiply-add per row.
+        cprev = 0.0
+        dprev = 0.0
         for c in range(m):
             a = ci[c]
             b = cj[c]
             sr = 0.0
             su = 0.0
             sl = 0.0
-            up = c + 1 < m and cj[c] == ci[c + 1]
-            down = c > 0 and ci[c] == cj[c - 1]
+            up = c + 1 < m and b == ci[c + 1]
+            down = c > 0 and a == cj[c - 1]
             for k in range(d):
                 sk = x[b, k] - x[a, k]
                 sr += sk * bonds[k, c]
@@ -299,22 +304,20 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
                     sl += sk * bonds[k, c - 1]
             ws = w[a] + w[b]
             if ws == 0.0 or sr == 0.0:
-                diag[c] = 1.0
-                upper[c] = 0.0
-                lower[c] = 0.0
-                rhs[c] = 0.0
+                dg, uc, lc, r = 1.0, 0.0, 0.0, 0.0
             else:
-                diag[c] = 2.0 * ws * sr
-                upper[c] = -2.0 * w[b] * su
-                lower[c] = -2.0 * w[a] * sl
-        # Thomas algorithm: forward sweep, then back substitution (rhs becomes dlam).
-        for c in range(1, m):
-            f = lower[c] / diag[c - 1]
-            diag[c] -= f * upper[c - 1]
-            rhs[c] -= f * rhs[c - 1]
-        rhs[m - 1] /= diag[m - 1]
+                dg = 2.0 * ws * sr
+                uc = -2.0 * w[b] * su
+                lc = -2.0 * w[a] * sl
+                r = rhs[c]
+            inv = 1.0 / (dg - lc * cprev)
+            cprev = uc * inv
+            dprev = (r - lc * dprev) * inv
+            upper[c] = cprev
+            rhs[c] = dprev
+        # back substitution: one fused multiply-add per constraint on the chain
         for c in range(m - 2, -1, -1):
-            rhs[c] = (rhs[c] - upper[c] * rhs[c + 1]) / diag[c]
+            rhs[c] -= upper[c] * rhs[c + 1]
         # Damped Newton: halve the step until the largest residual shrinks (the matrix
         # of a nearly straight chain is ill-conditioned, cond ~ m^2, and a full step can
         # overshoot through the quadratic term). The accepted trial's residuals (written
