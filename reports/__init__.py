@@ -5,7 +5,8 @@
 
 Modules: `load` (the results folder as tidy records), `tables` (headline tables),
 `series` (derived time series), `figures` and `sweep_figures`, `claims` (the tutorial's
-claims, tested), `player` and `animation` (motion), `html`, `markdown`.
+claims, tested), `player` and `animation` (motion), `render` (figures drawn on every
+core), `html`, `markdown`.
 """
 
 from __future__ import annotations
@@ -13,6 +14,15 @@ from __future__ import annotations
 from pathlib import Path
 
 ANIMATED = ("chain", "cloth")  # headline scenarios that get a GIF
+SWEEP_FIGURES = (
+    "work_precision",
+    "observed_order",
+    "iterations_stretch",
+    "stability_map",
+    "integrators",
+    "energy",
+    "damping",
+)
 
 
 def write_report(results_dir: str | Path, out_dir: str | Path | None = None) -> Path:
@@ -24,6 +34,7 @@ def write_report(results_dir: str | Path, out_dir: str | Path | None = None) -> 
     from reports import animation, figures, html, markdown, player, sweep_figures
     from reports.claims import tutorial_claims
     from reports.load import load_results
+    from reports.render import Job, render
     from reports.tables import headline_tables
 
     results = load_results(results_dir)
@@ -33,27 +44,26 @@ def write_report(results_dir: str | Path, out_dir: str | Path | None = None) -> 
     for old in [*figs_dir.glob("*.png"), *figs_dir.glob("*.gif")]:
         old.unlink()
     tables = headline_tables(results)
-    made: dict[str, Path | None] = {}
-    for t in tables:
-        made[f"scenario_{t.slug}"] = figures.scenario_figure(
-            results, t, figs_dir / f"scenario_{t.slug}.png"
-        )
-    for name in (
-        "work_precision",
-        "observed_order",
-        "iterations_stretch",
-        "stability_map",
-        "integrators",
-        "energy",
-        "damping",
-    ):
-        made[name] = getattr(sweep_figures, name)(results, figs_dir / f"{name}.png")
     claims = tutorial_claims(results)
     motion = player.player_data(results, tables)
-    gifs: dict[str, Path | None] = {}
-    for scene in motion["scenes"]:
-        if scene["scenario"] in ANIMATED:
-            gifs[scene["title"]] = animation.write_gif(scene, figs_dir / f"{scene['slug']}.gif")
+    jobs: list[Job] = []  # the longest first: GIFs, then scenario figures, then sweeps
+    animated = [scene for scene in motion["scenes"] if scene["scenario"] in ANIMATED]
+    for scene in animated:
+        jobs.append(
+            (
+                f"gif {scene['slug']}",
+                animation.write_gif,
+                (scene, figs_dir / f"{scene['slug']}.gif"),
+            )
+        )
+    for t in tables:
+        png = figs_dir / f"scenario_{t.slug}.png"
+        jobs.append((f"scenario_{t.slug}", figures.scenario_figure, (results, t, png)))
+    for name in SWEEP_FIGURES:
+        jobs.append((name, getattr(sweep_figures, name), (results, figs_dir / f"{name}.png")))
+    drawn = render(jobs)
+    gifs = {scene["title"]: drawn.pop(f"gif {scene['slug']}") for scene in animated}
+    made = drawn
     command = f"verlet-bench report {results_dir}" + (f" --out {out_dir}" if out_dir else "")
     index = out / "index.html"
     index.write_text(html.page(results, tables, claims, made, gifs, motion, out, command))

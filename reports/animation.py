@@ -1,4 +1,8 @@
-"""GIFs of the engines side by side (matplotlib PillowWriter), for the chain and the cloth."""
+"""GIFs of the engines side by side, for the chain and the cloth.
+
+The panels, titles and pins are drawn once; each frame restores that background and draws
+only the moving artists (matplotlib blitting), and Pillow writes the frames.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +16,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
+from PIL import Image
 
 FPS = 12
 MAX_PANELS = 10
@@ -35,7 +39,9 @@ def write_gif(scene: Mapping[str, Any], path: Path, frames: int = 36) -> Path | 
     bonds = np.asarray(scene["bonds"], int).reshape(-1, 2)
     cols = min(COLUMNS, len(runs))
     rows = -(-len(runs) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(2.3 * cols, 2.3 * rows + 0.4), squeeze=False)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(2.3 * cols, 2.3 * rows + 0.4), squeeze=False, dpi=DPI
+    )
     for ax in list(axes.flat)[len(runs) :]:
         ax.remove()
     pinned = np.asarray(scene.get("pinned", []), int)
@@ -47,16 +53,24 @@ def write_gif(scene: Mapping[str, Any], path: Path, frames: int = 36) -> Path | 
         ax.set_xticks([])
         ax.set_yticks([])
         ax.set_title(run["label"], color=run["colour"], fontsize=9)
-        lines = ax.plot(*np.zeros((2, 0)), color=run["colour"], lw=1.2)[0]
-        dots = ax.plot([], [], "o", color=run["colour"], ms=2.5)[0]
+        lines = ax.plot(*np.zeros((2, 0)), color=run["colour"], lw=1.2, animated=True)[0]
+        dots = ax.plot([], [], "o", color=run["colour"], ms=2.5, animated=True)[0]
+        pins = []  # drawn every frame, after the moving lines, so they stay on top
         if pinned.size and run["frames"][0] is not None:
             p0 = np.asarray(run["frames"][0]).reshape(-1, 2)[pinned]
-            ax.plot(p0[:, 0], p0[:, 1], "ks", ms=4)
+            pins = ax.plot(p0[:, 0], p0[:, 1], "ks", ms=4, animated=True)
         note = ax.text(
-            0.5, 0.5, "", transform=ax.transAxes, ha="center", color="#b00020", fontsize=8
+            0.5,
+            0.5,
+            "",
+            transform=ax.transAxes,
+            ha="center",
+            color="#b00020",
+            fontsize=8,
+            animated=True,
         )
-        artists.append((run, lines, dots, note))
-    stamp = fig.suptitle("", fontsize=10)
+        artists.append((run, lines, dots, note, pins))
+    stamp = fig.suptitle("", fontsize=10, animated=True)
     height = 2.3 * rows + 0.4
     fig.subplots_adjust(
         left=0.02, right=0.98, bottom=0.02, top=1 - 0.55 / height, hspace=0.25, wspace=0.08
@@ -65,7 +79,7 @@ def write_gif(scene: Mapping[str, Any], path: Path, frames: int = 36) -> Path | 
     def update(k: int) -> list[Any]:
         out: list[Any] = [stamp]
         stamp.set_text(f"{scene['title']}   t = {times[k]:.2f} s")
-        for run, lines, dots, note in artists:
+        for run, lines, dots, note, pins in artists:
             f = run["frames"][k]
             if f is None:
                 lines.set_data([], [])
@@ -78,11 +92,29 @@ def write_gif(scene: Mapping[str, Any], path: Path, frames: int = 36) -> Path | 
                 lines.set_data(seg[:, 0], seg[:, 1])
                 dots.set_data(p[:, 0], p[:, 1])
                 note.set_text("")
-            out += [lines, dots, note]
+            out += [lines, dots, note, *pins]
         return out
 
-    anim = FuncAnimation(fig, update, frames=picks, blit=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(path, writer=PillowWriter(fps=FPS), dpi=DPI)
+    canvas = fig.canvas
+    canvas.draw()  # everything but the animated artists
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in picks:
+        canvas.restore_region(background)
+        for artist in update(int(k)):
+            fig.draw_artist(artist)
+        rgb = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba()).convert(
+            "RGB"
+        )
+        images.append(rgb.quantize(colors=255, method=Image.Quantize.MEDIANCUT))
     plt.close(fig)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    images[0].save(
+        path,
+        save_all=True,
+        append_images=images[1:],
+        duration=round(1000 / FPS),
+        loop=0,
+        optimize=False,
+    )
     return path
