@@ -94,7 +94,11 @@ def run_trajectory(
     Samples are written every ``record_every`` outer steps into out_pos / out_vel
     (shape (k, n, d)); Verlet velocities are central differences (x_{s+1} - x_{s-1}) / 2h.
     out_iters (shape (steps,)) gets the largest projection sweep count of each step.
-    Returns (samples written, first non-finite outer step or -1).
+    Returns (samples written, first failed outer step or -1): a step fails when its state
+    is non-finite or when a direct SHAKE solve did not converge within ``iterations``
+    Newton iterations (quadratic convergence that stalls means the constraint equations
+    have no solution near the prediction: the run has left the method's stability
+    region, and what would follow is not a simulation).
     """
     n, d = x0.shape
     x = x0.copy()
@@ -114,6 +118,7 @@ def run_trajectory(
     pending = 0 if (integrator == VERLET and not start_taylor) else -1
     blown = -1
     step_iters = 0
+    failed = False
     # One look-ahead substep past the end gives the last sample its central velocity.
     for s in range(total + 1):
         if integrator == VERLET:
@@ -140,6 +145,8 @@ def run_trajectory(
         used = _project(method, xn, x, w, ci, cj, rest, compliance, lam, h, iterations, tolerance)
         if used > step_iters:
             step_iters = used
+        if method == SHAKE_DIRECT and used > iterations:
+            failed = True
         if integrator == SYMPLECTIC_EULER:
             for p in range(n):
                 for q in range(d):
@@ -160,7 +167,7 @@ def run_trajectory(
             outer = (s + 1) // substeps
             out_iters[outer - 1] = step_iters
             step_iters = 0
-            if not _all_finite(x):
+            if failed or not _all_finite(x):
                 blown = outer
                 break
             if (s + 1) % record_stride == 0:

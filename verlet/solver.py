@@ -103,7 +103,8 @@ def simulate(
     (shape (n, d) [m]) continues a Verlet run from the state (model.positions,
     previous_positions) instead of starting from the model's velocities; swapping the
     two reverses time. Returns a Trajectory of steps // record_every + 1 samples (fewer
-    if the state turned non-finite, with ``blew_up_at`` set); ``info`` holds
+    if the state turned non-finite, or a direct SHAKE solve did not converge within
+    ``iterations``, with ``blew_up_at`` set); ``info`` holds
     ``iterations_used`` (shape (steps,), largest sweep count of each step).
     """
     # numba compiles on first use, not on import

@@ -39,6 +39,19 @@ def test_direct_shake_holds_a_1000_link_rope_at_every_step():
     assert traj.info["iterations_used"].max() <= 5
 
 
+def test_direct_shake_stops_where_newton_fails_beyond_the_stability_limit():
+    # the same rope at h = 1/240 s (omega_max h ~ 25 >> 2): the direct solve stops
+    # converging within two steps (measured: 3 iterations, then the cap of 50 exceeded),
+    # and the run ends there as blown up instead of stepping a second of garbage
+    n = 1000
+    model = verlet.chain(np.full(n, np.radians(10.0)), 1.0 / n, 1.0 / n)
+    traj = verlet.simulate(model, 1 / 240, 240, method="shake", solver="direct", iterations=50)
+    assert traj.blew_up_at is not None and traj.blew_up_at <= 2 / 240 + 1e-12
+    assert len(traj.times) <= 3 and np.all(np.isfinite(traj.positions))
+    assert not traj.info["converged"]
+    assert traj.info["iterations_used"][-1] == 51  # the cap + 1: not converged
+
+
 def test_direct_shake_equals_gauss_seidel_shake():
     # both solve the same SHAKE equations to 1e-13; on a short chain where Gauss-Seidel
     # converges, the trajectories agree to the accumulated tolerance (1e-9 m over 2 s)
