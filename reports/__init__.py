@@ -6,7 +6,7 @@
 Modules: `load` (the results folder as tidy records), `tables` (headline tables),
 `series` (derived time series), `figures` and `sweep_figures`, `claims` (the tutorial's
 claims, tested), `player` and `animation` (motion), `render` (figures drawn on every
-core), `html`, `markdown`.
+core), `speed` (a bench.json's tables), `html`, `markdown`.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ def write_report(results_dir: str | Path, out_dir: str | Path | None = None) -> 
     from reports.claims import tutorial_claims
     from reports.load import load_results
     from reports.render import Job, render
+    from reports.speed import load_speed
     from reports.tables import headline_tables
 
     results = load_results(results_dir)
@@ -66,6 +67,9 @@ def write_report(results_dir: str | Path, out_dir: str | Path | None = None) -> 
     made = drawn
     command = f"verlet-bench report {results_dir}" + (f" --out {out_dir}" if out_dir else "")
     index = out / "index.html"
-    index.write_text(html.page(results, tables, claims, made, gifs, motion, out, command))
-    (out / "report.md").write_text(markdown.report(results, tables, claims, made, out, command))
+    speed = load_speed(results.root)
+    index.write_text(html.page(results, tables, claims, made, gifs, motion, out, command, speed))
+    (out / "report.md").write_text(
+        markdown.report(results, tables, claims, made, out, command, speed)
+    )
     return index

@@ -13,6 +13,7 @@ from typing import Any
 from reports.claims import Claim
 from reports.figures import colour
 from reports.load import Results
+from reports.speed import Speed
 from reports.tables import Row, Table, failure_lines, fmt_dt
 
 KIND_WORDS = {"holds": "holds", "partly": "holds only when", "fails": "does not hold"}
@@ -140,6 +141,7 @@ def page(
     player: Mapping[str, Any],
     out_dir: Path,
     command: str,
+    speed: Speed,
 ) -> str:
     """The whole index.html as text."""
     m = results.manifest
@@ -226,6 +228,8 @@ def page(
 <span id="player-time"></span></div>
 <canvas id="player-canvas" width="920" height="260"></canvas>
 {anim_html}
+<h2 id="speed">Speed on this machine</h2>
+<p>{e(speed.note)}</p>{f"<pre>{e(speed.text)}</pre>" if speed.text else ""}
 <h2 id="failures">Cells without a trajectory</h2>
 {failures_table(results)}
 {footer(results, command)}

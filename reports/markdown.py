@@ -7,6 +7,7 @@ from pathlib import Path
 
 from reports.claims import Claim
 from reports.load import Results
+from reports.speed import Speed
 from reports.tables import Table, failure_lines, fmt_dt
 
 
@@ -31,6 +32,7 @@ def report(
     figures: Mapping[str, Path | None],
     out_dir: Path,
     command: str,
+    speed: Speed,
 ) -> str:
     """The whole report.md as text."""
     m = results.manifest
@@ -57,6 +59,9 @@ def report(
     for name, path in figures.items():
         if path is not None and not name.startswith("scenario_"):
             out.append(f"- [{name}]({path.relative_to(out_dir).as_posix()})")
+    out += ["", "## Speed on this machine", "", speed.note]
+    if speed.text:
+        out += ["", "```", speed.text, "```"]
     lines = failure_lines(results)
     out += ["", "## Cells without a trajectory", ""]
     if lines:

@@ -1,0 +1,70 @@
+"""The report's speed section: a bench.json in the results folder is shown as its tables."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from experiments import bench
+from experiments.bench_text import goals
+from reports import write_report
+from reports.speed import load_speed
+
+TINY = replace(
+    bench.QUICK, speed_sizes=(10,), accuracy_sizes=(), kernel_links=50, kernel_seconds=0.002
+)
+
+
+@pytest.fixture(scope="module")
+def tiny_bench() -> dict:
+    """A real bench run, small enough for a test (about 4 s): 50-link kernels, 10 links."""
+    result = bench.run_bench(TINY)
+    result["goals"] = goals(result)
+    result["command"] = "verlet-bench bench --quick"
+    return result
+
+
+def report_with(fixture_report: Path, tmp_path: Path, bench_json: str | None) -> Path:
+    root = tmp_path / "results"
+    shutil.copytree(fixture_report, root)
+    (root / "bench.json").unlink(missing_ok=True)
+    if bench_json is not None:
+        (root / "bench.json").write_text(bench_json)
+    write_report(root)
+    return root
+
+
+def test_a_bench_json_shows_every_kernel_and_engine_row(fixture_report, tmp_path, tiny_bench):
+    root = report_with(fixture_report, tmp_path, json.dumps(tiny_bench))
+    page = (root / "index.html").read_text()
+    md = (root / "report.md").read_text()
+    section = page[page.index('id="speed"') : page.index('id="failures"')]
+    assert "written by `verlet-bench bench --quick`" in section
+    for k in tiny_bench["kernels"]:
+        assert k["label"] in section and k["label"] in md
+        assert f"{k['ns_per_constraint_iteration']:.1f}" in section  # the measured figure
+    for row in tiny_bench["speed"]:
+        assert row["label"] in section
+    assert "GOALS" in section and "GOALS" in md
+
+
+def test_without_a_bench_json_the_report_says_how_to_add_one(fixture_report):
+    for name in ("index.html", "report.md"):  # the fixture folder has no bench.json
+        text = (fixture_report / name).read_text()
+        assert "No bench.json in this folder" in text and "verlet-bench bench --out" in text
+
+
+@pytest.mark.parametrize(
+    "content",
+    ["{not json", json.dumps({"machine": {}}), "[]"],
+    ids=["not-json", "no-tables", "a-list"],
+)
+def test_an_unreadable_bench_json_is_a_note_not_a_crash(tmp_path, content):
+    (tmp_path / "bench.json").write_text(content)
+    speed = load_speed(tmp_path)
+    assert speed.text is None
+    assert speed.note.startswith("bench.json could not be read (")
