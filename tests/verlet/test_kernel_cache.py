@@ -1,4 +1,10 @@
-"""numba's cache must not hide an edit of a projection inlined into the cached stepper."""
+"""numba's cache must not hide an edit of a kernel inlined into another cached kernel.
+
+numba stamps a cached function with its own file only; `verlet.kernel_cache` stamps the
+project's kernels with every `verlet` module. The probe is the shape of the real case
+(`kernels.run_trajectory` inlining `projections.project_*`), small enough to compile in
+about a second: a caller and a callee in two modules of a copied `verlet` package.
+"""
 
 from __future__ import annotations
 
@@ -7,22 +13,30 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 import verlet
 from verlet import kernel_cache
 
-SCRIPT = """
-import verlet
-model = verlet.chain([1.0, 1.2, 0.8], 0.5, 1.0)
-traj = verlet.simulate(model, 1 / 60, 30, method="jakobsen", iterations=1)
-print(repr(float(traj.positions[-1, -1, 0])))
+CALLEE = """from numba import njit
+
+
+@njit(cache=True)
+def correction(x):
+    return 0.5 * x
 """
-LINE = "diff = (dist - rest[c]) / (dist * ws)"
+CALLER = """from numba import njit
+
+from verlet._probe_callee import correction
 
 
-def tip_x(project: Path) -> float:
-    """The chain's last x [m] computed by the ``verlet`` package copied into ``project``."""
+@njit(cache=True)
+def step(x):
+    return x + correction(x)
+"""
+SCRIPT = "import verlet._probe_caller as p; print(repr(p.step(1.0)))"
+
+
+def step_of_one(project: Path) -> float:
+    """``step(1.0)`` computed by the ``verlet`` package copied into ``project``."""
     out = subprocess.run(
         [sys.executable, "-c", SCRIPT],
         cwd=project,
@@ -34,21 +48,19 @@ def tip_x(project: Path) -> float:
     return float(out.stdout)
 
 
-@pytest.mark.slow
-def test_editing_a_projection_recompiles_the_cached_stepper(tmp_path):
-    source = Path(verlet.__file__).parent
+def test_editing_a_callee_recompiles_its_cached_caller(tmp_path):
     package = tmp_path / "verlet"
-    shutil.copytree(source, package, ignore=shutil.ignore_patterns("__pycache__"))
-    first = tip_x(tmp_path)
-    assert list((package / "__pycache__").glob("kernels.run_trajectory*.nbi"))  # cached
-    assert tip_x(tmp_path) == first  # the cache is used and gives the same bits
-    projections = package / "projections.py"
-    text = projections.read_text()
-    assert LINE in text
-    # a half-strength correction: one sweep then leaves the chain visibly stretched
-    projections.write_text(text.replace(LINE, "diff = 0.5 * (dist - rest[c]) / (dist * ws)"))
-    edited = tip_x(tmp_path)
-    assert abs(edited - first) > 1e-6  # measured 0.037 m; a stale cache: exactly 0
+    shutil.copytree(
+        Path(verlet.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    (package / "_probe_callee.py").write_text(CALLEE)
+    (package / "_probe_caller.py").write_text(CALLER)
+    assert step_of_one(tmp_path) == 1.5
+    assert list((package / "__pycache__").glob("_probe_caller.step*.nbi"))  # it was cached
+    assert step_of_one(tmp_path) == 1.5  # and the cache is read back
+    (package / "_probe_callee.py").write_text(CALLEE.replace("0.5 * x", "0.25 * x"))
+    # the caller's own file is unchanged: numba's own stamp would serve the stale 1.5
+    assert step_of_one(tmp_path) == 1.25
 
 
 def test_the_locator_stamps_the_whole_kernel_package(tmp_path):
