@@ -3,11 +3,12 @@
 numba keys a cached function on its own source file only: ``run_trajectory`` (in
 ``kernels.py``) compiled with the projections of ``projections.py`` inlined stays cached
 after ``projections.py`` changes, and a solver edit would silently run the old code (the
-very edit ``verlet-bench check`` is there to judge). This module registers a cache locator,
-first in numba's list, for functions defined in this project's packages: it stores the
-cache where numba would (``__pycache__`` beside the source) and stamps it with a hash of
-the function's own file and every module of the ``verlet`` package, so that an edit of
-either recompiles. Importing ``verlet`` registers it before any kernel is decorated.
+very edit ``verlet-bench check`` is there to judge). This module registers two cache
+locators, first in numba's list, for functions defined in this project's packages: they
+store the cache where numba would (``$NUMBA_CACHE_DIR`` when set, else ``__pycache__``
+beside the source) and stamp it with a hash of the function's own file and every module
+of the ``verlet`` package, so that an edit of either recompiles. Importing ``verlet``
+registers them before any kernel is decorated.
 """
 
 from __future__ import annotations
@@ -36,25 +37,40 @@ def sources_digest(own_file: str | Path) -> str:
     return h.hexdigest()
 
 
-class ProjectKernelLocator(caching.InTreeCacheLocator):
-    """numba's in-tree locator with a stamp over the project's kernel sources."""
+def _ours(py_file: str) -> bool:
+    path = Path(py_file).resolve()
+    return path.parent.parent == PROJECT and path.parent.name in PACKAGES
+
+
+class _Stamped:
+    """Mixin for numba's locators: only this project's files, stamped by `sources_digest`."""
+
+    _py_file: str
 
     def get_source_stamp(self) -> Any:
         return sources_digest(self._py_file)
 
     @classmethod
-    def from_function(cls, py_func: Any, py_file: str) -> ProjectKernelLocator | None:
-        path = Path(py_file).resolve()
-        if path.parent.parent != PROJECT or path.parent.name not in PACKAGES:
+    def from_function(cls, py_func: Any, py_file: str) -> Any:
+        if not _ours(py_file):
             return None  # not ours: numba's own locators decide
-        return super().from_function(py_func, py_file)
+        return super().from_function(py_func, py_file)  # type: ignore[misc]
+
+
+class ProjectKernelLocator(_Stamped, caching.InTreeCacheLocator):
+    """numba's in-tree locator (``__pycache__`` beside the source), stamped."""
+
+
+class ProjectUserDirLocator(_Stamped, caching.UserProvidedCacheLocator):
+    """numba's ``NUMBA_CACHE_DIR`` locator (it applies when that is set), stamped."""
 
 
 def register() -> None:
-    """Put the locator first in numba's list (once)."""
+    """Put the two locators first in numba's list, in numba's own order (once)."""
     classes = caching.CacheImpl._locator_classes
-    if ProjectKernelLocator not in classes:
-        classes.insert(0, ProjectKernelLocator)
+    for locator in (ProjectKernelLocator, ProjectUserDirLocator):  # ends user-dir first
+        if locator not in classes:
+            classes.insert(0, locator)
 
 
 register()

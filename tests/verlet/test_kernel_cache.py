@@ -13,6 +13,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import verlet
 from verlet import kernel_cache
 
@@ -35,12 +37,16 @@ def step(x):
 SCRIPT = "import verlet._probe_caller as p; print(repr(p.step(1.0)))"
 
 
-def step_of_one(project: Path) -> float:
-    """``step(1.0)`` computed by the ``verlet`` package copied into ``project``."""
+def step_of_one(project: Path, cache_dir: Path | None) -> float:
+    """``step(1.0)`` computed by the ``verlet`` package copied into ``project``, with
+    NUMBA_CACHE_DIR set to ``cache_dir`` when given."""
+    env = {"PYTHONPATH": str(project), "PATH": "/usr/bin:/bin"}
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache_dir)
     out = subprocess.run(
         [sys.executable, "-c", SCRIPT],
         cwd=project,
-        env={"PYTHONPATH": str(project), "PATH": "/usr/bin:/bin"},
+        env=env,
         capture_output=True,
         text=True,
         check=True,
@@ -48,19 +54,23 @@ def step_of_one(project: Path) -> float:
     return float(out.stdout)
 
 
-def test_editing_a_callee_recompiles_its_cached_caller(tmp_path):
-    package = tmp_path / "verlet"
+@pytest.mark.parametrize("user_dir", [False, True], ids=["in-tree", "NUMBA_CACHE_DIR"])
+def test_editing_a_callee_recompiles_its_cached_caller(tmp_path, user_dir):
+    project = tmp_path / "project"
+    cache_dir = tmp_path / "numba-cache" if user_dir else None
+    package = project / "verlet"
     shutil.copytree(
         Path(verlet.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__")
     )
     (package / "_probe_callee.py").write_text(CALLEE)
     (package / "_probe_caller.py").write_text(CALLER)
-    assert step_of_one(tmp_path) == 1.5
-    assert list((package / "__pycache__").glob("_probe_caller.step*.nbi"))  # it was cached
-    assert step_of_one(tmp_path) == 1.5  # and the cache is read back
+    assert step_of_one(project, cache_dir) == 1.5
+    where = cache_dir if cache_dir is not None else package / "__pycache__"
+    assert list(where.rglob("_probe_caller.step*.nbi"))  # it was cached there
+    assert step_of_one(project, cache_dir) == 1.5  # and the cache is read back
     (package / "_probe_callee.py").write_text(CALLEE.replace("0.5 * x", "0.25 * x"))
     # the caller's own file is unchanged: numba's own stamp would serve the stale 1.5
-    assert step_of_one(tmp_path) == 1.25
+    assert step_of_one(project, cache_dir) == 1.25
 
 
 def test_the_locator_stamps_the_whole_kernel_package(tmp_path):
