@@ -33,8 +33,9 @@ def workers_for(jobs: int) -> int:
 def render(jobs: Sequence[Job], workers: int | None = None) -> dict[str, Path | None]:
     """Run every job, ``workers`` at a time (default: `workers_for`); {name: its result}.
 
-    Jobs are given the longest first for the best packing. One worker, or a platform
-    without fork, runs them in this process. An exception in a job is raised here.
+    Jobs start in the order given, so give the longest first for the best packing. One
+    worker, or a platform without fork, runs them in this process. An exception in a job
+    is raised here.
     """
     global _JOBS
     count = workers_for(len(jobs)) if workers is None else workers

@@ -12,6 +12,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from experiments.bench_text import report
+
 BENCH_FILE = "bench.json"
 
 
@@ -26,8 +28,6 @@ class Speed:
 
 def load_speed(root: Path) -> Speed:
     """The speed section of the results folder ``root``."""
-    from experiments.bench_text import report
-
     path = root / BENCH_FILE
     hint = f"`verlet-bench bench --out {root}` adds this machine's speed tables"
     if not path.exists():
