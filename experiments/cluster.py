@@ -1,6 +1,6 @@
 """Run cells on an existing Dask distributed cluster (``verlet-bench suite --scheduler``).
 
-Each cell becomes one task that runs `experiments.runner.execute` on a worker, which
+Each cell becomes one task that runs `experiments.execute.execute` on a worker, which
 writes the cell into the results folder itself, atomically, exactly as a local worker
 does. So the folder must be on a file system every worker sees (a shared disk, or one
 machine), and the resume guarantee is the local one: finished cells are on disk and
@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections import deque
 from typing import Any
 
-from experiments.spec import Cell, Entry
+from experiments.cells import Cell, Entry
 from experiments.store import ResultsStore
 
 CONNECT_TIMEOUT = 10.0  # seconds to reach the scheduler before giving up
@@ -27,7 +27,7 @@ class ClusterError(RuntimeError):
 
 def _task(config: dict[str, Any], group: str, root: str) -> tuple[str, str]:
     """What a Dask worker runs: one cell, written to ``root``; (kind, reason)."""
-    from experiments.runner import execute
+    from experiments.execute import execute
 
     return execute(Cell.from_config(config), group, root)
 
@@ -62,7 +62,7 @@ def drain_on_cluster(
     from distributed import as_completed
     from distributed.client import FutureCancelledError
 
-    from experiments.runner import one_line
+    from experiments.execute import one_line
 
     for queue in phases:
         futures = {}

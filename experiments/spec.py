@@ -20,7 +20,6 @@ errors are one line naming the key (`SpecError`).
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import json
 from collections.abc import Mapping
@@ -31,7 +30,9 @@ from typing import Any
 
 import tomllib
 
+from experiments.cells import Cell, Entry, SpecError, engine_settings
 from experiments.scenarios import ScenarioError, check_params, make_scenario
+from experiments.truth import run_cell
 
 ROLES = ("run", "truth", "reference")
 MAX_STEPS = 5_000_000
@@ -39,86 +40,6 @@ MAX_DURATION = 10_000.0
 DEFAULT_TIMEOUT = 600.0
 TOP_KEYS = ("name", "description", "timeout", "grid")
 GRID_KEYS = ("group", "scenario", "params", "dt", "duration", "repeats", "runs")
-
-
-class SpecError(ValueError):
-    """A bad spec or cell description; the message is one line naming the key."""
-
-
-def _freeze(mapping: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
-    return tuple(sorted(mapping.items()))
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One run: scenario + parameters, engine + settings, dt [s], duration [s].
-
-    params, settings: sorted (name, value) pairs, defaults filled in (settings as the
-    engine's `validate_settings` returns them, or as given when the engine cannot be
-    imported). role: ``run`` (scored), ``truth`` (exact) or ``reference`` (a converged
-    verlet run). truth: key of the cell this one is scored against, or a closed-form
-    name, or None. repeats: timing repeats.
-    """
-
-    scenario: str
-    params: tuple[tuple[str, Any], ...]
-    engine: str
-    settings: tuple[tuple[str, Any], ...]
-    dt: float
-    duration: float
-    role: str = "run"
-    truth: str | None = None
-    repeats: int = 1
-
-    @property
-    def steps(self) -> int:
-        return max(1, round(self.duration / self.dt))
-
-    def config(self, group: str | None = None) -> dict[str, Any]:
-        """The JSON-ready description; ``group`` is added when given (not part of the key)."""
-        out: dict[str, Any] = {
-            "scenario": self.scenario,
-            "params": dict(self.params),
-            "engine": self.engine,
-            "settings": dict(self.settings),
-            "dt": self.dt,
-            "duration": self.duration,
-            "steps": self.steps,
-            "role": self.role,
-            "truth": self.truth,
-            "repeats": self.repeats,
-        }
-        if group is not None:
-            out["group"] = group
-        return out
-
-    @property
-    def key(self) -> str:
-        """First 16 hex digits of sha256 of the canonical JSON config (group excluded)."""
-        text = json.dumps(self.config(), sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-    @staticmethod
-    def from_config(config: Mapping[str, Any]) -> Cell:
-        return Cell(
-            scenario=config["scenario"],
-            params=_freeze(config["params"]),
-            engine=config["engine"],
-            settings=_freeze(config["settings"]),
-            dt=float(config["dt"]),
-            duration=float(config["duration"]),
-            role=config.get("role", "run"),
-            truth=config.get("truth"),
-            repeats=int(config.get("repeats", 1)),
-        )
-
-
-@dataclass(frozen=True)
-class Entry:
-    """A cell as a spec block (group) asks for it."""
-
-    group: str
-    cell: Cell
 
 
 @dataclass(frozen=True)
@@ -188,26 +109,6 @@ def _grid(mapping: Mapping[str, Any], where: str) -> list[dict[str, Any]]:
     return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*axes)]
 
 
-def engine_settings(engine: str, settings: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """``settings`` validated against the engine's spec, defaults filled; as given when
-    the engine cannot be imported (its cells then fail with that reason)."""
-    from reference import EngineError, get_engine, validate_settings
-
-    try:
-        eng = get_engine(engine)
-    except EngineError:
-        return dict(settings)
-    out = validate_settings(engine, eng.settings_spec, {})
-    for key, value in settings.items():
-        try:
-            out[key] = validate_settings(engine, eng.settings_spec, {key: value})[key]
-        except EngineError as exc:
-            raise SpecError(f"{where}.{key}: {exc}") from None
-        except Exception as exc:  # a setting's own check failed unexpectedly
-            raise SpecError(f"{where}.{key}: {value!r} is not a valid value ({exc})") from None
-    return out
-
-
 def accepted(engine: str, settings: Mapping[str, Any]) -> dict[str, Any]:
     """The subset of ``settings`` that ``engine`` has (all of them if it cannot be imported)."""
     from reference import EngineError, get_engine
@@ -257,8 +158,6 @@ def _runs(runs: Any, where: str) -> list[tuple[str, list[dict[str, Any]], bool]]
 
 
 def _group_cells(grid: Mapping[str, Any], where: str) -> list[Entry]:
-    from experiments.truth import run_cell
-
     for key in grid:
         if key not in GRID_KEYS:
             raise SpecError(f"{where}.{key}: unknown key; valid keys: {', '.join(GRID_KEYS)}")

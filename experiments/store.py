@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from experiments.cells import Cell, Entry
 from experiments.metrics import METRICS, observed_order
 from experiments.scenarios import scenario_type
-from experiments.spec import Cell, Entry
 
 METRIC_COLUMNS = (
     "cell",

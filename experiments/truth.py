@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from experiments.cells import Cell, engine_settings
 from experiments.scenarios import Scenario
-from experiments.spec import Cell, engine_settings
 
 REFINE = {"cloth": 4, "cloth-3d": 4}  # dt / REFINE for the converged reference; 16 when not listed
 REFERENCE_TOLERANCE = 1e-8  # shake's strain bound: ~1e-9 m, far below any engine's error

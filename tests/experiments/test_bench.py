@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from experiments import bench
-from experiments.cli import main
+from verlet_bench.cli import main
 
 SPEED_LABELS = [r.label for r in bench.speed_runs()]
 KERNEL_LABELS = [row[0] for row in bench.kernel_rows(10)]

@@ -5,10 +5,10 @@ from __future__ import annotations
 import distributed
 import pytest
 
-from experiments.cli import main
 from experiments.runner import run_entries
-from tests.experiments.test_cli import comparable
 from tests.experiments.test_runner import small_spec
+from tests.verlet_bench.test_cli import comparable
+from verlet_bench.cli import main
 
 pytestmark = pytest.mark.usefixtures("private_truth_cache")
 

@@ -8,9 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from experiments.cli import UsageError
-from experiments.commands.run_cmd import _sets
 from experiments.spec import STANDARD, Cell, SpecError, parse_dt, parse_spec, read_spec
+from verlet_bench.cli import UsageError
+from verlet_bench.commands.run_cmd import _sets
 
 
 def grid(**over):

@@ -8,7 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from experiments.runner import execute, run_entries
+from experiments.execute import execute
+from experiments.runner import run_entries
 from experiments.spec import Entry, parse_spec
 from experiments.store import FAILURE_COLUMNS, METRIC_COLUMNS, ResultsStore
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from experiments.cli import main
+from verlet_bench.cli import main
 
 
 @pytest.mark.parametrize(
@@ -35,7 +35,7 @@ def test_out_that_is_a_file_is_a_user_error(fixture_report, tmp_path, capsys):
 
 def test_help_has_an_example():
     out = subprocess.run(
-        [sys.executable, "-m", "experiments.cli", "report", "--help"],
+        [sys.executable, "-m", "verlet_bench.cli", "report", "--help"],
         capture_output=True,
         text=True,
         check=True,

@@ -8,12 +8,12 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from experiments.commands.run_cmd import execute
 from experiments.spec import STANDARD, read_spec
 from reports import write_report
 from reports.load import load_results
 from reports.tables import headline_tables
 from tests.reports.pages import PNG_SIGNATURE, parse_page
+from verlet_bench.commands.run_cmd import execute
 
 GROUPS = (
     "headline",

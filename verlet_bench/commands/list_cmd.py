@@ -68,7 +68,7 @@ def lines() -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.commands.run_cmd import load_engines
+    from verlet_bench.commands.run_cmd import load_engines
 
     del args
     load_engines()

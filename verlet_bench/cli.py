@@ -1,4 +1,4 @@
-"""The `verlet-bench` command line: one module per subcommand in experiments.commands.
+"""The `verlet-bench` command line: one module per subcommand in verlet_bench.commands.
 
 Each command module defines NAME, HELP, EXAMPLE, ``add_arguments(parser)`` and
 ``run(args) -> int``; it imports heavy packages (numba, engines) inside ``run`` only,
@@ -26,9 +26,9 @@ class _Parser(argparse.ArgumentParser):
 
 def _load(name: str):  # type: ignore[no-untyped-def]
     try:
-        return importlib.import_module(f"experiments.commands.{name}_cmd")
+        return importlib.import_module(f"verlet_bench.commands.{name}_cmd")
     except ModuleNotFoundError as exc:
-        if exc.name == f"experiments.commands.{name}_cmd":
+        if exc.name == f"verlet_bench.commands.{name}_cmd":
             return None
         raise
 
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     # Run through the importable module, so that commands raising
-    # experiments.cli.UsageError are caught by the same class (not __main__'s copy).
-    from experiments.cli import main as entry
+    # verlet_bench.cli.UsageError are caught by the same class (not __main__'s copy).
+    from verlet_bench.cli import main as entry
 
     sys.exit(entry())

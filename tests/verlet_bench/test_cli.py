@@ -13,8 +13,8 @@ import types
 
 import pytest
 
-from experiments.cli import main
 from experiments.store import TIMING_METRICS
+from verlet_bench.cli import main
 
 pytestmark = pytest.mark.usefixtures("private_truth_cache")
 
@@ -294,8 +294,8 @@ def test_run_succeeds_with_one_line_when_reports_cannot_write(tmp_path, monkeypa
 
 # --- what `run` asks for ----------------------------------------------------------------
 def planned(argv):
-    from experiments.cli import build_parser
-    from experiments.commands.run_cmd import build_spec
+    from verlet_bench.cli import build_parser
+    from verlet_bench.commands.run_cmd import build_spec
 
     spec = build_spec(build_parser().parse_args(["run", *argv]))
     return [c for c in spec.cells.values() if c.role == "run"]

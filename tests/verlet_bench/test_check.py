@@ -18,9 +18,9 @@ import pytest
 import reference.verlet_engine
 from experiments import regression as rg
 from experiments import regression_rules as rules
-from experiments.cli import main
-from experiments.commands.check_cmd import check, table, verdict_text
 from tests.test_project import readme_commands
+from verlet_bench.cli import main
+from verlet_bench.commands.check_cmd import check, table, verdict_text
 
 pytestmark = pytest.mark.usefixtures("private_truth_cache")  # truths of this session only
 ROOT = Path(__file__).resolve().parents[2]
@@ -440,9 +440,9 @@ def test_a_new_metric_of_a_baselined_cell_is_new_and_does_not_fail():
 
 # --- the pytest entry point ---------------------------------------------------------------
 def test_a_user_suite_asserts_no_regression_in_one_line(tmp_path):
-    (tmp_path / "conftest.py").write_text('pytest_plugins = ["experiments.pytest_plugin"]\n')
+    (tmp_path / "conftest.py").write_text('pytest_plugins = ["verlet_bench.pytest_plugin"]\n')
     (tmp_path / "test_mine.py").write_text(
-        "from experiments.pytest_plugin import assert_no_regression\n\n\n"
+        "from verlet_bench.pytest_plugin import assert_no_regression\n\n\n"
         "def test_fixture(verlet_regression):\n"
         "    verlet_regression(fail_on=['max_position_error:5%'])\n\n\n"
         "def test_helper_reports_the_regressed_rows():\n"

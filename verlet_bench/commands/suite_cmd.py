@@ -17,7 +17,7 @@ EXAMPLE = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from experiments.commands.run_cmd import add_common
+    from verlet_bench.commands.run_cmd import add_common
 
     parser.add_argument(
         "spec", nargs="?", help="an experiment spec (default: experiments/specs/standard.toml)"
@@ -32,10 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.cli import UsageError
     from experiments.cluster import ClusterError
-    from experiments.commands.run_cmd import check_common, execute, load_engines
     from experiments.spec import STANDARD, SpecError, read_spec
+    from verlet_bench.cli import UsageError
+    from verlet_bench.commands.run_cmd import check_common, execute, load_engines
 
     load_engines()
     try:

@@ -18,7 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.cli import UsageError
+    from verlet_bench.cli import UsageError
 
     root = Path(args.results_dir)
     if not root.is_dir():

@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _repeats(value: str | None) -> int:
-    from experiments.cli import UsageError
+    from verlet_bench.cli import UsageError
 
     if value is None:
         return MIN_REPEATS
@@ -47,7 +47,7 @@ def _repeats(value: str | None) -> int:
 
 def json_path(args: argparse.Namespace) -> Path:
     """Where the JSON goes; UsageError for a folder that is a file."""
-    from experiments.cli import UsageError
+    from verlet_bench.cli import UsageError
 
     if args.json is not None:
         path = Path(args.json)

@@ -2,12 +2,12 @@
 
 Either call the helper::
 
-    from experiments.pytest_plugin import assert_no_regression
+    from verlet_bench.pytest_plugin import assert_no_regression
 
     def test_solver_accuracy():
         assert_no_regression()                      # experiments/specs/regression.toml
 
-or load the plugin in ``conftest.py`` (``pytest_plugins = ["experiments.pytest_plugin"]``)
+or load the plugin in ``conftest.py`` (``pytest_plugins = ["verlet_bench.pytest_plugin"]``)
 and use the fixture, which keeps the results in the test's ``tmp_path``::
 
     def test_solver_accuracy(verlet_regression):
@@ -40,7 +40,7 @@ def assert_no_regression(
     `experiments.regression.Comparison` when all hold. ``fail_on``: ``METRIC:RULE``
     overrides, as on the command line. A bad spec, baseline or rule raises ValueError."""
     __tracebackhide__ = True
-    from experiments.commands.check_cmd import check
+    from verlet_bench.commands.check_cmd import check
 
     outcome = check(spec, baselines, fail_on, out=out, workers=workers, quiet=True, echo=_silent)
     if outcome.status != 0:

@@ -46,7 +46,7 @@ def add_common(parser: argparse.ArgumentParser, default_out: str) -> None:
 
 def check_common(args: argparse.Namespace, default_out: str) -> tuple[Path, int | None]:
     """The results folder and worker count, or UsageError naming the option."""
-    from experiments.cli import UsageError
+    from verlet_bench.cli import UsageError
 
     out = Path(args.out or default_out)
     if out.exists() and not out.is_dir():
@@ -56,7 +56,7 @@ def check_common(args: argparse.Namespace, default_out: str) -> tuple[Path, int 
 
 def parse_workers(text: str | None) -> int | None:
     """The --workers count (None when not given: the core count), or UsageError naming it."""
-    from experiments.cli import UsageError
+    from verlet_bench.cli import UsageError
 
     if text is None:
         return None
@@ -98,8 +98,8 @@ def load_engines() -> None:
 
 
 def _sets(items: list[str], scenario: str) -> dict[str, Any]:
-    from experiments.cli import UsageError
     from experiments.scenarios import ScenarioError, check_params
+    from verlet_bench.cli import UsageError
 
     out: dict[str, Any] = {}
     for item in items:
@@ -127,10 +127,10 @@ def _option_settings(args: argparse.Namespace) -> dict[str, Any]:
 
 def build_spec(args: argparse.Namespace) -> Any:
     """The in-memory spec of a `run` command; UsageError for any bad input."""
-    from experiments.cli import UsageError
     from experiments.scenarios import ScenarioError, make_scenario, scenario_type
     from experiments.spec import SpecError, parse_dt, parse_duration, parse_spec
     from reference import EngineError, engine_names, get_engine, validate_settings
+    from verlet_bench.cli import UsageError
 
     try:
         scenario_type(args.scenario)

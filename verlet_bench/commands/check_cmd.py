@@ -26,7 +26,7 @@ HELP = (
     "accuracy metrics with the stored baseline; exit 1 on a regression."
 )
 EXAMPLE = "verlet-bench check --fail-on max_position_error:rel=0.01 --quiet"
-SPECS = Path(__file__).resolve().parents[1] / "specs"
+SPECS = Path(__file__).resolve().parents[2] / "experiments" / "specs"  # beside verlet_bench
 DEFAULT_SPEC = SPECS / "regression.toml"
 COLUMNS = ("cell", "metric", "baseline", "now", "change", "verdict")
 
@@ -250,7 +250,7 @@ def _run(
     """Run every cell of ``spec`` into ``out`` (or a temporary folder, removed after);
     the measured cells and failed cells of `experiments.regression.measured_cells`."""
     from experiments import regression as rg
-    from experiments.commands.run_cmd import run_spec
+    from verlet_bench.commands.run_cmd import run_spec
 
     root = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="verlet-bench-check-"))
     try:
@@ -309,10 +309,10 @@ def _now() -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.cli import UsageError
-    from experiments.commands.run_cmd import parse_workers
     from experiments.regression import BaselineError
     from experiments.spec import SpecError
+    from verlet_bench.cli import UsageError
+    from verlet_bench.commands.run_cmd import parse_workers
 
     workers = parse_workers(args.workers)
     try:
