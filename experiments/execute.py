@@ -8,7 +8,6 @@ stored with everything the report draws.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +15,9 @@ import numpy as np
 
 from experiments import metrics as mt
 from experiments.cells import Cell
-from experiments.scenarios import Scenario, make_scenario
+from experiments.labels import iterations_of, label_of, variant_of
+from experiments.scenarios import Scenario, make_scenario, scenario_type
+from experiments.scoring import Truth, score, tip_index
 from experiments.store import ResultsStore
 from experiments.truth import (
     CLOSED_FORM,
@@ -32,132 +33,73 @@ def one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def _truth_arrays(
-    cell: Cell, scen: Scenario, traj: Any, store: ResultsStore
-) -> tuple[np.ndarray, np.ndarray] | str:
-    """(times, positions) of the cell's truth, or the reason there is none."""
-    if cell.truth is None:
-        return "no truth"
-    if cell.truth == CLOSED_FORM:
-        return traj.times, closed_form_positions(scen, traj.times)
-    if cell.truth == RIGID_LINK:
-        inertia = traj.settings.get("inertia")
-        if not isinstance(inertia, (int, float)):
-            return f"exact-rigid-link: needs one link inertia, the run used {inertia!r}"
-        from reference import get_engine
-
-        every = int(dict(cell.settings).get("record_every", 1))
-        truth = get_engine("exact").simulate(
-            scen.model, cell.dt, cell.steps, link_inertia=float(inertia), record_every=every
-        )
-        return truth.times, truth.positions
-    if not store.cell_path(cell.truth).exists():
-        return f"truth cell {cell.truth} has no trajectory (it failed)"
-    data = store.read_cell(cell.truth)
-    return data["times"], data["positions"]
-
-
-def _reversal(cell: Cell, scen: Scenario, positions: np.ndarray) -> float | None:
-    """reversal_error of a verlet run (state swap), or None where it does not apply."""
-    s = dict(cell.settings)
-    if s.get("substeps") != 1 or s.get("record_every") != 1 or s.get("integrator") != "verlet":
-        return None
-    if len(positions) < 3:
-        return None
-    import verlet
-
-    back = dataclasses.replace(scen.model, positions=positions[-2], velocities=None)
-    iterations = s["iterations"] or verlet.DEFAULT_ITERATIONS[s["method"]]
-    run = verlet.simulate(
-        back,
-        cell.dt,
-        len(positions) - 2,
-        method=s["method"],
-        iterations=iterations,
-        tolerance=s["tolerance"],
-        damping=s["damping"],
-        previous_positions=positions[-1],
-    )
-    if run.blew_up_at is not None:
-        return float("inf")
-    return mt.reversal_error(positions[0], run.positions[-1])
-
-
-def _self_convergence(cell: Cell, scen: Scenario, traj: Any) -> float:
-    """4/3 max |x(h) - x(h/2)| [m] of a converged reference (its error, second order)."""
-    from reference import get_engine
-
-    s = dict(cell.settings)
-    s["record_every"] = 2 * s["record_every"]
-    fine = get_engine(cell.engine).simulate(scen.model, cell.dt / 2, 2 * cell.steps, **s)
-    k = min(len(fine.times), len(traj.times))
-    return 4 / 3 * mt.max_position_error(traj.positions[:k], fine.positions[:k])
-
-
-def score(
-    cell: Cell, scen: Scenario, traj: Any, walls: list[float], store: ResultsStore
-) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The cell's metrics and notes, computed from its trajectory and its truth."""
-    model = scen.model
-    times, pos = traj.times, traj.positions
-    vel = mt.velocities_or_differences(times, pos, traj.velocities)
-    simulated = traj.blew_up_at if traj.blew_up_at is not None else cell.steps * cell.dt
-    out: dict[str, Any] = {
-        "wall_per_sim_second": mt.wall_per_sim_second(walls, simulated),
-        "realtime_factor": mt.realtime_factor(walls, simulated),
-        "blew_up_at": float("nan") if traj.blew_up_at is None else float(traj.blew_up_at),
-        "max_strain": mt.max_strain(model, pos),
-    }
-    notes: dict[str, Any] = {
-        "velocities": "recorded"
-        if traj.velocities is not None
-        else "central differences of positions"
-    }
-    v_min, scale = mt.energy_range(model)
-    e = mt.energy(model, pos, vel)
-    gain = float("nan")
-    if scale > 0 and len(times):
-        out["energy_error_max"] = mt.energy_error_max(e, scale)
-        out["energy_drift"] = mt.energy_drift(times, e, scale)
-        gain = float(np.max(e - e[0]) / scale)
-        if cell.duration >= 1.0:
-            out["energy_left_1s"] = mt.energy_left(times, e, v_min, scale)
-    elif len(times):
-        gain = 0.0
-        notes["energy"] = "energy range E(0) - V_min is not positive: no energy metrics"
-    blown = traj.blew_up_at is not None or not bool(np.all(np.isfinite(pos)))
-    out["stability"] = mt.stability(blown, gain, out["max_strain"])
-    if cell.role == "reference":
-        out["reference_error_estimate"] = _self_convergence(cell, scen, traj)
-    if cell.engine == "pybullet-p2p":
-        notes["energy"] = "point-mass energy: the spheres' spin energy is not included"
-    if cell.role != "run":
-        return out, notes
-    truth = _truth_arrays(cell, scen, traj, store)
-    if isinstance(truth, str):
-        notes["truth"] = truth
-    else:
-        t_times, t_pos = truth
-        keep = times <= t_times[-1] + 1e-9
-        ref = mt.sample_at(t_times, t_pos, times[keep])
-        err = mt.distances(pos[keep], ref).max(axis=1)
-        if err.size:
-            out["max_position_error"] = float(np.max(err))
-            out["rms_position_error"] = mt.rms_position_error(pos[keep], ref)
-            out["final_position_error"] = mt.final_position_error(pos[keep][-1], ref[-1])
-            out["predictability_horizon"] = mt.predictability_horizon(times[keep], err, scen.size)
+def _truth(cell: Cell, scen: Scenario, traj: Any, store: ResultsStore) -> tuple[Truth, str]:
+    """What the run is scored against, and a note when it has no trajectory to compare."""
     shape = final_shape(scen)
-    if shape is not None and len(pos):
-        out["final_position_error"] = mt.final_position_error(pos[-1], shape)
-        notes["final_position_error"] = "vs reference.closed_forms.hanging_shape"
     period = true_period(scen)
-    if period is not None:
-        out["period_error"] = mt.period_error(times, pos[:, -1, 0] - model.positions[0, 0], period)
-    if cell.engine == "verlet":
-        rev = _reversal(cell, scen, pos)
-        if rev is not None:
-            out["reversal_error"] = rev
-    return out, notes
+    note = ""
+    times = positions = None
+    if cell.truth == CLOSED_FORM:
+        times, positions = traj.times, closed_form_positions(scen, traj.times)
+    elif cell.truth == RIGID_LINK:
+        inertia = traj.settings.get("inertia")
+        if isinstance(inertia, (int, float)):
+            from reference import get_engine
+
+            every = int(dict(cell.settings).get("record_every", 1))
+            exact = get_engine("exact").simulate(
+                scen.model, cell.dt, cell.steps, link_inertia=float(inertia), record_every=every
+            )
+            times, positions = exact.times, exact.positions
+        else:
+            note = f"exact-rigid-link: needs one link inertia, the run used {inertia!r}"
+    elif cell.truth is not None:
+        data = store.read_trajectory(cell.truth)
+        if data is None:
+            note = f"truth cell {cell.truth} has no trajectory (it failed)"
+        else:
+            times, positions = data
+    return Truth(times, positions, shape, period), note
+
+
+def _extra(cell: Cell, scen: Scenario, engine: Any, traj: Any) -> dict[str, float]:
+    """The metrics that need more runs of the engine: the reversal error of an engine that
+    can run backwards (`reverse`), a converged reference's own error estimate."""
+    out: dict[str, float] = {}
+    settings = dict(cell.settings)
+    reverse = getattr(engine, "reverse", None)
+    if cell.role == "run" and reverse is not None and traj.blew_up_at is None:
+        back = reverse(scen.model, cell.dt, traj.positions, settings)
+        if back is not None:
+            out["reversal_error"] = (
+                float("inf")
+                if not np.all(np.isfinite(back))
+                else mt.reversal_error(traj.positions[0], back)
+            )
+    if cell.role == "reference":
+        settings["record_every"] = 2 * settings["record_every"]
+        fine = engine.simulate(scen.model, cell.dt / 2, 2 * cell.steps, **settings)
+        k = min(len(fine.times), len(traj.times))
+        # 4/3 max |x(h) - x(h/2)| [m]: the error of a second-order method at h
+        out["reference_error_estimate"] = (
+            4 / 3 * mt.max_position_error(traj.positions[:k], fine.positions[:k])
+        )
+    return out
+
+
+def scenario_meta(scen: Scenario) -> dict[str, Any]:
+    """What the report needs to know of the scenario, as the run saw it."""
+    kind = scenario_type(scen.name)
+    return {
+        "description": scen.description,
+        "truth": scen.truth,
+        "chaotic": bool(scen.chaotic),
+        "periodic": bool(scen.periodic),
+        "size": float(scen.size),
+        "drag": float(scen.model.drag),
+        "dimension": int(scen.model.dim),
+        "units": {p.name: p.unit for p in kind.params},
+    }
 
 
 def execute(cell: Cell, group: str, root: str | Path) -> tuple[str, str]:
@@ -177,19 +119,41 @@ def execute(cell: Cell, group: str, root: str | Path) -> tuple[str, str]:
         for _ in range(cell.repeats):
             traj = engine.simulate(scen.model, cell.dt, cell.steps, **given)
             walls.append(traj.wall_seconds)
-        out, notes = score(cell, scen, traj, walls, store)
-        info = {k: v for k, v in traj.info.items() if not isinstance(v, np.ndarray)}
-        store.write_cell(
-            cell,
-            group,
+        truth, note = _truth(cell, scen, traj, store) if cell.role == "run" else (None, "")
+        scored = score(
+            scen.model,
             traj.times,
             traj.positions,
             traj.velocities,
-            wall_seconds=float(np.median(walls)),
+            walls=walls,
             blew_up_at=traj.blew_up_at,
-            settings_used=traj.settings,
+            duration=cell.duration,
+            size=scen.size,
+            truth=truth,
+            extra=_extra(cell, scen, engine, traj),
+        )
+        notes = dict(scored.notes)
+        if note:
+            notes["truth"] = note
+        notes.update(traj.info.get("scoring_notes", {}) or {})
+        info = {k: v for k, v in traj.info.items() if not isinstance(v, np.ndarray)}
+        settings = dict(cell.settings)
+        meta = {
+            "label": label_of(cell.engine, settings),
+            "variant": variant_of(cell.engine, settings),
+            "iterations": iterations_of(cell.engine, settings),
+            "scenario": scenario_meta(scen),
+            "tip": tip_index(scen.model),
+        }
+        store.write_cell(
+            cell,
+            group,
+            traj,
+            scored,
+            model=scen.model,
+            wall_seconds=float(np.median(walls)),
             info={**info, "scoring": notes, "walls": walls},
-            metrics=out,
+            meta=meta,
         )
         return "done", ""
     except UnsupportedModel as exc:

@@ -5,14 +5,18 @@ from __future__ import annotations
 
 import csv
 import datetime as dt_module
+import fcntl
 import hashlib
 import json
 import os
 import platform
+import re
 import subprocess
 import tempfile
+import zipfile
 from collections import defaultdict
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +25,21 @@ import numpy as np
 from experiments.cells import Cell, Entry
 from experiments.metrics import METRICS, observed_order
 from experiments.scenarios import scenario_type
+from experiments.scoring import Scored
+from verlet import Model, Trajectory
 
+FORMAT = 2  # the results folder's format (docs/RESULTS.md, "Format versions")
+MODEL_ARRAYS = (
+    "positions",
+    "velocities",
+    "masses",
+    "i",
+    "j",
+    "rest",
+    "compliance",
+    "gravity",
+    "wind",
+)
 METRIC_COLUMNS = (
     "cell",
     "scenario",
@@ -57,20 +75,64 @@ TIMING_METRICS = ("wall_per_sim_second", "realtime_factor")
 MIN_LADDER = 3  # dt values needed for an observed_order row
 
 
+def upgrade_message(root: Path, found: Any) -> str:
+    """The one line for a results folder of another format: what to do about it."""
+    return (
+        f"results folder {str(root)!r} has format {found}; this verlet-bench reads format "
+        f"{FORMAT}: re-run its spec into a new folder (the spec is the 'spec_text' of its "
+        "manifest.json), e.g. verlet-bench suite SPEC.toml --out NEW"
+    )
+
+
+def folder_format(root: Path) -> Any:
+    """The format a results folder's manifest.json names (1 when it names none), or None
+    when the folder has no readable manifest."""
+    try:
+        data = json.loads((Path(root) / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return data.get("format", 1) if isinstance(data, dict) else None
+
+
 def compact(value: Any) -> str:
     return json.dumps(value, sort_keys=True, separators=(",", ":"))
 
 
+TEMP_PREFIX = ".tmp-"  # temporary files: never read, removed when a writer starts
+CELL_FILE = re.compile(r"^[0-9a-f]{16}\.npz$")
+FAIL_FILE = re.compile(r"^[0-9a-f]{16}\.fail\.json$")
+BROKEN = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile)  # a file read fails
+
+
+def _file_mode() -> int:
+    """0o666 less the process's umask: what open() would give a new file."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _atomic_write(path: Path, write: Any, suffix: str) -> None:
-    """Write through ``write(fileobj)`` to a temporary file beside ``path``, then rename."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=suffix)
+    """Write through ``write(fileobj)`` to a temporary file beside ``path``, then rename.
+    The file gets the mode the umask gives (mkstemp's own is 0600)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=TEMP_PREFIX, suffix=suffix)
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, _file_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+class StoreError(RuntimeError):
+    """The results folder cannot be written by this run; the message is one line."""
+
+
+LOCK_NAME = ".lock"  # flock'ed by the run writing the folder
+OWNED = ("manifest.json", "metrics.csv", "failures.csv", "cells", LOCK_NAME)
 
 
 class ResultsStore:
@@ -83,6 +145,66 @@ class ResultsStore:
     def prepare(self) -> None:
         self.cells_dir.mkdir(parents=True, exist_ok=True)
 
+    @contextmanager
+    def writing(self, manifest: Mapping[str, Any]) -> Iterator[ResultsStore]:
+        """Own the folder for one run of the spec ``manifest`` describes, or raise
+        StoreError (one line) before anything is written: the folder must be writable, not
+        locked by another run, not hold another spec's results, not be another format and
+        not be a non-empty folder of other files. Holds the folder's lock (``.lock``,
+        flock) until the block ends, removes temporary files a killed writer left and
+        writes the manifest."""
+        where = str(self.root)
+        try:
+            self.root.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.root / LOCK_NAME, os.O_RDWR | os.O_CREAT, _file_mode())
+        except OSError as exc:
+            raise StoreError(f"--out {where!r}: cannot write there ({exc.strerror})") from None
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise StoreError(
+                    f"--out {where!r}: another verlet-bench run is writing this folder; "
+                    "wait for it to finish or choose another --out"
+                ) from None
+            self._check_owner(manifest)
+            self.remove_temporaries()
+            self.prepare()
+            self.write_manifest(manifest)
+            yield self
+        except OSError as exc:
+            name = exc.filename or where
+            raise StoreError(f"--out {where!r}: {name}: {exc.strerror or exc}") from None
+        finally:
+            os.close(fd)  # releases the lock
+
+    def _check_owner(self, manifest: Mapping[str, Any]) -> None:
+        """StoreError unless the folder is new, empty, or holds this same spec's results."""
+        where = str(self.root)
+        found = folder_format(self.root)
+        if (self.root / "manifest.json").exists():
+            if found is None:
+                raise StoreError(
+                    f"--out {where!r}: its manifest.json cannot be read; choose another --out"
+                )
+            if found != FORMAT:
+                raise StoreError(upgrade_message(self.root, found))
+            old = json.loads((self.root / "manifest.json").read_text())
+            if compact(old.get("spec")) != compact(manifest.get("spec")):
+                raise StoreError(
+                    f"--out {where!r} holds the results of another spec "
+                    f"({old.get('spec_name')!r}, another grid); a folder belongs to one "
+                    "spec: choose another --out"
+                )
+            return
+        others = sorted(p.name for p in self.root.iterdir() if p.name not in OWNED)
+        if others or self.cells_dir.exists():
+            shown = ", ".join(others[:3]) or "cells/"
+            raise StoreError(
+                f"--out {where!r} is not empty and holds no results (no manifest.json; "
+                f"it has {shown}): choose a new or empty folder"
+            )
+
     def cell_path(self, key: str) -> Path:
         return self.cells_dir / f"{key}.npz"
 
@@ -94,29 +216,37 @@ class ResultsStore:
         self,
         cell: Cell,
         group: str,
-        times: np.ndarray,
-        positions: np.ndarray,
-        velocities: np.ndarray | None,
+        traj: Trajectory,
+        scored: Scored,
         *,
+        model: Model,
         wall_seconds: float,
-        blew_up_at: float | None,
-        settings_used: Mapping[str, Any],
         info: Mapping[str, Any],
-        metrics: Mapping[str, Any],
+        meta: Mapping[str, Any],
     ) -> Path:
-        """Write one finished cell atomically; removes a failure record of the same key."""
+        """Write one finished cell atomically (its arrays and everything scored from them,
+        docs/RESULTS.md); removes a failure record of the same key."""
         arrays: dict[str, np.ndarray] = {
-            "times": np.asarray(times, float),
-            "positions": np.asarray(positions, float),
+            "format": np.array(FORMAT),
+            "times": np.asarray(traj.times, float),
+            "positions": np.asarray(traj.positions, float),
             "config": np.array(json.dumps(cell.config(group), sort_keys=True)),
-            "settings_used": np.array(json.dumps(settings_used, sort_keys=True, default=str)),
+            "settings_used": np.array(json.dumps(traj.settings, sort_keys=True, default=str)),
             "info": np.array(json.dumps(info, sort_keys=True, default=str)),
-            "metrics": np.array(json.dumps(metrics, sort_keys=True)),
+            "metrics": np.array(json.dumps(scored.metrics, sort_keys=True)),
+            "meta": np.array(json.dumps(meta, sort_keys=True)),
             "wall_seconds": np.array(float(wall_seconds)),
-            "blew_up_at": np.array(np.nan if blew_up_at is None else float(blew_up_at)),
+            "blew_up_at": np.array(np.nan if traj.blew_up_at is None else float(traj.blew_up_at)),
         }
-        if velocities is not None:
-            arrays["velocities"] = np.asarray(velocities, float)
+        if traj.velocities is not None:
+            arrays["velocities"] = np.asarray(traj.velocities, float)
+        for name in MODEL_ARRAYS:
+            arrays[f"model_{name}"] = np.asarray(getattr(model, name))
+        arrays["model_drag"] = np.array(float(model.drag))
+        for name, values in scored.series.items():
+            arrays[f"series_{name}"] = np.asarray(values, float)
+        for name, values in scored.frames.items():
+            arrays[f"frames_{name}"] = np.asarray(values, float)
         path = self.cell_path(cell.key)
         self.prepare()
         _atomic_write(path, lambda fh: np.savez(fh, **arrays), ".npz")
@@ -129,47 +259,92 @@ class ResultsStore:
         self.prepare()
         _atomic_write(self.failure_path(cell.key), lambda fh: fh.write(text), ".json")
 
-    def read_cell(self, key: str) -> dict[str, Any]:
-        """The arrays of cells/<key>.npz, JSON fields decoded."""
-        with np.load(self.cell_path(key), allow_pickle=False) as data:
-            out: dict[str, Any] = {k: data[k] for k in data.files}
-        for k in ("config", "settings_used", "info", "metrics"):
-            out[k] = json.loads(str(out[k]))
-        return out
-
-    def read_metrics(self, key: str) -> dict[str, Any] | None:
+    def read_trajectory(self, key: str) -> tuple[np.ndarray, np.ndarray] | None:
+        """(times (k,) [s], positions (k, n, d) [m]) of cells/<key>.npz, or None when the
+        cell has no readable trajectory."""
         path = self.cell_path(key)
         if not path.exists():
             return None
-        with np.load(path, allow_pickle=False) as data:
-            return json.loads(str(data["metrics"]))
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                return np.asarray(data["times"], float), np.asarray(data["positions"], float)
+        except BROKEN:
+            return None
+
+    def read_metrics(self, key: str) -> dict[str, Any] | None:
+        """The cell's stored metrics, or None when it has no readable cell file."""
+        path = self.cell_path(key)
+        if not path.exists():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                return json.loads(str(data["metrics"]))
+        except BROKEN:
+            return None
 
     def read_failure(self, key: str) -> dict[str, Any] | None:
+        """The cell's failure record, or None when there is none or it cannot be read."""
         path = self.failure_path(key)
         if not path.exists():
             return None
-        return json.loads(path.read_text())
+        try:
+            record = json.loads(path.read_text())
+            return record if isinstance(record, dict) and "kind" in record else None
+        except (OSError, ValueError):
+            return None
+
+    def cell_is_whole(self, key: str) -> bool:
+        """True when cells/<key>.npz exists and every array in it reads (CRC checked): a
+        truncated or corrupt file is not a finished cell."""
+        try:
+            with np.load(self.cell_path(key), allow_pickle=False) as data:
+                for name in data.files:
+                    data[name]
+            return True
+        except BROKEN:
+            return False
 
     def finished(self, key: str) -> bool:
-        """True when the cell need not run again: a trajectory, or an ``unsupported`` record
-        (errors, crashes and timeouts are retried on resume)."""
-        if self.cell_path(key).exists():
+        """True when the cell need not run again: a whole trajectory file, or a readable
+        ``unsupported`` record (errors, crashes and timeouts are retried on resume; a cell
+        that cannot be read whole is run again)."""
+        if self.cell_path(key).exists() and self.cell_is_whole(key):
             return True
         failure = self.read_failure(key)
         return failure is not None and failure["kind"] == "unsupported"
 
+    def remove_temporaries(self) -> int:
+        """Delete the temporary files a killed writer left (TEMP_PREFIX in the folder and
+        cells/); call it only while holding the folder's lock. Returns how many."""
+        count = 0
+        for folder in (self.root, self.cells_dir):
+            for path in folder.glob(f"{TEMP_PREFIX}*") if folder.is_dir() else []:
+                path.unlink(missing_ok=True)
+                count += 1
+        return count
+
     def entries(self) -> list[Entry]:
-        """Every cell in cells/ (trajectories and failure records) under the group that
-        produced it: enough to rebuild metrics.csv and failures.csv without the spec."""
+        """Every cell in cells/ (whole trajectory files and readable failure records) under
+        the group that produced it: enough to rebuild metrics.csv and failures.csv."""
         out = []
-        for path in sorted(self.cells_dir.glob("*.npz")):
-            with np.load(path, allow_pickle=False) as data:
-                config = json.loads(str(data["config"]))
+        have: set[str] = set()
+        names = sorted(p.name for p in self.cells_dir.iterdir()) if self.cells_dir.is_dir() else []
+        for name in names:
+            if not CELL_FILE.match(name):
+                continue
+            try:
+                with np.load(self.cells_dir / name, allow_pickle=False) as data:
+                    config = json.loads(str(data["config"]))
+            except BROKEN:
+                continue
+            have.add(name[:16])
             out.append(Entry(config.get("group", ""), Cell.from_config(config)))
-        for path in sorted(self.cells_dir.glob("*.fail.json")):
-            config = json.loads(path.read_text())["config"]
-            if not self.cell_path(path.name.split(".")[0]).exists():
-                out.append(Entry(config.get("group", ""), Cell.from_config(config)))
+        for name in names:
+            if FAIL_FILE.match(name) and name[:16] not in have:
+                record = self.read_failure(name[:16])
+                if record is not None and isinstance(record.get("config"), dict):
+                    config = record["config"]
+                    out.append(Entry(config.get("group", ""), Cell.from_config(config)))
         return out
 
     # tables --------------------------------------------------------------------------
@@ -406,6 +581,7 @@ def manifest(
     spec_data: Mapping[str, Any], spec_name: str, spec_text: str, command: str, cells: int
 ) -> dict[str, Any]:
     return {
+        "format": FORMAT,
         "spec": spec_data,
         "spec_name": spec_name,
         "spec_text": spec_text,

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+import numpy as np
+
+from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting, validate_settings
 from verlet import DEFAULT_ITERATIONS, INTEGRATORS, METHODS, Model, Trajectory, simulate
 from verlet.solver import ORDERINGS, SOLVERS, STARTS
 
@@ -46,3 +49,27 @@ class VerletEngine(EngineBase):
         if s["iterations"] == 0:
             s["iterations"] = DEFAULT_ITERATIONS[s["method"]]
         return simulate(model, dt, steps, **s)
+
+    def reverse(
+        self, model: Model, dt: float, positions: np.ndarray, settings: dict[str, Any]
+    ) -> np.ndarray | None:
+        """Run a recorded trajectory back to its start: swap its last two states (which
+        reverses Verlet's time) and step as many steps back with the run's own settings.
+
+        positions: the run's samples (k, n, d) [m]; settings: as `simulate` takes them.
+        Returns where the run back ends (n, d) [m] (inf where it blew up), or None where
+        a reversal does not apply (substeps, sparse records, a non-Verlet integrator,
+        fewer than 3 samples)."""
+        s = validate_settings(self.name, self.settings_spec, settings)
+        if s["substeps"] != 1 or s["record_every"] != 1 or s["integrator"] != "verlet":
+            return None
+        if len(positions) < 3:
+            return None
+        if s["iterations"] == 0:
+            s["iterations"] = DEFAULT_ITERATIONS[s["method"]]
+        s.pop("start")  # the reversed run continues from two states: no start rule
+        back = dataclasses.replace(model, positions=positions[-2], velocities=None)
+        run = simulate(back, dt, len(positions) - 2, previous_positions=positions[-1], **s)
+        if run.blew_up_at is not None:
+            return np.full(positions[0].shape, np.inf)
+        return run.positions[-1]

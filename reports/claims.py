@@ -13,8 +13,10 @@ from dataclasses import dataclass
 
 from experiments.metrics import STRETCHED_STRAIN
 from reports.load import CellRecord, Results
-from reports.sweep_figures import order_fits
 from reports.tables import fmt, fmt_dt, label_key, scenario_title
+
+ORDER_FIGURE = "dt-ladder-order-dt"  # reports.views.View.name of the dt-ladder's order view
+ITERATIONS_FIGURE = "iterations-ladder-iterations"
 
 SECOND_ORDER = 1.8  # an observed order >= 2 - 10 % counts as second order
 REVERSIBLE = 1e-6  # reversal error below 1e-6 x system size: round-off, not truncation
@@ -45,7 +47,7 @@ def _verlet(cells: Sequence[CellRecord]) -> list[CellRecord]:
 def _missing(claim: str, group: str, figure: str | None) -> Claim:
     return Claim(
         claim,
-        f"no cells of the '{group}' group in these results",
+        f"not measured: a group named '{group}' (experiments/specs/standard.toml) measures it",
         "not measured",
         "missing",
         figure,
@@ -69,45 +71,59 @@ def _judged(
     return Claim(claim, evidence, fails, "fails", figure)
 
 
+def order_fits(results: Results, group: str) -> dict[str, tuple[float, list[float]]]:
+    """label -> (observed order as metrics.csv stores it, the ladder's dts [s]) for the
+    verlet runs of ``group``."""
+    fits: dict[str, tuple[float, list[float]]] = {}
+    for row in results.orders(group):
+        members = [results.cell(k) for k in row.get("truth_cell", "").split(";")]
+        cells = [c for c in members if c is not None]
+        if not cells or cells[0].engine != "verlet":
+            continue
+        try:
+            fits[cells[0].label] = (float(row["value"]), sorted(c.dt for c in cells))
+        except (KeyError, ValueError):
+            continue
+    return dict(sorted(fits.items(), key=lambda kv: label_key(kv[0])))
+
+
 def second_order(results: Results) -> Claim:
     text = '"Verlet ... is second-order accurate"'
-    cells = _verlet(results.group("dt-ladder"))
-    fits = order_fits(cells)
+    fits = order_fits(results, "dt-ladder")
     if not fits:
-        return _missing(text, "dt-ladder", "observed_order.png")
-    dts = sorted({d for _, ds, _ in fits.values() for d in ds})
-    parts = [f"{lab}: {slope:.2f}" for lab, (slope, _, _) in fits.items()]
-    good = [lab for lab, (slope, _, _) in fits.items() if slope >= SECOND_ORDER]
+        return _missing(text, "dt-ladder", ORDER_FIGURE)
+    cells = _verlet(results.group("dt-ladder"))
+    dts = sorted({d for _, ds in fits.values() for d in ds})
+    parts = [f"{lab}: {slope:.2f}" for lab, (slope, _) in fits.items()]
+    good = [lab for lab, (slope, _) in fits.items() if slope >= SECOND_ORDER]
     bad = [lab for lab in fits if lab not in good]
     evidence = (
-        f"observed order (slope of log max error vs log dt, dt = {fmt_dt(dts[-1])} to "
-        f"{fmt_dt(dts[0])} s, {scenario_title(cells[0], [])}): {'; '.join(parts)}; "
+        f"observed order (slope of log max error vs log dt, dt = {fmt_dt(dts[0])} to "
+        f"{fmt_dt(dts[-1])} s, {scenario_title(cells[0], [])}): {'; '.join(parts)}; "
         f"second order means >= {SECOND_ORDER}"
     )
     partly = f"holds only with {', '.join(good)} ({', '.join(bad)}: first order)"
-    return _judged(text, evidence, "observed_order.png", not bad, partly if good else None)
+    return _judged(text, evidence, ORDER_FIGURE, not bad, partly if good else None)
 
 
 def reversible(results: Results) -> Claim:
     text = '"Verlet ... is time-reversible"'
-    from reports.tables import scenario_of
-
     worst: dict[str, float] = {}
     used: set[str] = set()
     for c in _verlet(results.group("headline")):
         if float(c.settings.get("damping", 1.0)) != 1.0:
             continue  # damping is irreversible by design
         v = c.value("reversal_error")
-        scen = scenario_of(c)
-        if v is None or scen is None or c.status != "ok" or scen.chaotic:
+        scene = c.scene
+        if v is None or not scene or c.status != "ok" or scene.get("chaotic", True):
             continue  # chaos amplifies round-off exponentially: no method reverses it
-        if scen.model.drag > 0:
+        if float(scene.get("drag", 0.0)) > 0:
             continue  # drag dissipates: the equations themselves are not reversible
         used.add(scenario_title(c, results.group("headline")))
-        rel = v / max(float(scen.size), 1e-12)
+        rel = v / max(float(scene.get("size", 1.0)), 1e-12)
         worst[c.label] = max(worst.get(c.label, 0.0), rel)
     if not worst:
-        return _missing(text, "headline", "observed_order.png")
+        return _missing(text, "headline", None)
     order = sorted(worst, key=label_key)
     evidence = (
         f"conservative non-chaotic scenarios ({', '.join(sorted(used))}): largest reversal error "
@@ -129,7 +145,7 @@ def stable_vs_euler(results: Results) -> Claim:
     text = '"Euler ... can become unstable with large timesteps"; Verlet is "more stable"'
     cells = _verlet(results.group("integrators"))
     if not cells:
-        return _missing(text, "integrators", "integrators.png")
+        return _missing(text, "integrators", "integrators")
     by_int: dict[str, list[CellRecord]] = {}
     for c in cells:
         by_int.setdefault(str(c.settings.get("integrator", "verlet")), []).append(c)
@@ -155,18 +171,18 @@ def stable_vs_euler(results: Results) -> Claim:
     v, e, se = largest.get("verlet", 0.0), largest.get("euler"), largest.get("symplectic-euler")
     if e is None:
         return Claim(
-            text, evidence, "not measured (no explicit Euler cells)", "missing", "integrators.png"
+            text, evidence, "not measured (no explicit Euler cells)", "missing", "integrators"
         )
     partly = "holds only against explicit Euler: symplectic Euler is as stable"
     holds = v > e and (se is None or v > se)
-    return _judged(text, evidence, "integrators.png", holds, partly if v > e else None)
+    return _judged(text, evidence, "integrators", holds, partly if v > e else None)
 
 
 def conserves_energy(results: Results) -> Claim:
     text = '"Without damping, a Verlet system conserves energy perfectly"'
     cells = [c for c in _verlet(results.group("energy")) if c.value("energy_error_max") is not None]
     if not cells:
-        return _missing(text, "energy", "energy.png")
+        return _missing(text, "energy", "energy")
 
     def describe(c: CellRecord) -> tuple[str, str]:
         err = c.value("energy_error_max") or 0.0
@@ -195,14 +211,14 @@ def conserves_energy(results: Results) -> Claim:
         when.append(f"to O(dt²) without drift with {', '.join(near)}")
     tail = f"; {', '.join(lost)} lose energy" if lost else ""
     partly = f"holds only {' and '.join(when)}{tail}" if when else None
-    return _judged(text, evidence, "energy.png", kinds == {"round-off"}, partly)
+    return _judged(text, evidence, "energy", kinds == {"round-off"}, partly)
 
 
 def damping_words(results: Results) -> Claim:
     text = '"0.99 gives gentle air resistance; 0.95 gives heavy damping"'
     cells = [c for c in _verlet(results.group("damping")) if c.value("energy_left_1s") is not None]
     if not cells:
-        return _missing(text, "damping", "damping.png")
+        return _missing(text, "damping", "damping")
     dts = sorted({c.dt for c in cells}, reverse=True)
 
     def left(f: float, dt: float) -> float | None:
@@ -217,7 +233,7 @@ def damping_words(results: Results) -> Claim:
     parts = []
     measured = [dt for dt in dts if left(0.99, dt) is not None and left(0.95, dt) is not None]
     if not measured:
-        return _missing(text, "damping (factors 0.99 and 0.95)", "damping.png")
+        return _missing(text, "damping (factors 0.99 and 0.95)", "damping")
     for dt in measured:
         a, b = left(0.99, dt), left(0.95, dt)
         parts.append(
@@ -238,14 +254,14 @@ def damping_words(results: Results) -> Claim:
         else None
     )
     holds = len(holds_at) == len(measured)
-    return _judged(text, evidence, "damping.png", holds, partly, "does not hold at any dt measured")
+    return _judged(text, evidence, "damping", holds, partly, "does not hold at any dt measured")
 
 
 def iterations_words(results: Results) -> Claim:
     text = '"1 iteration (very stretchy) and 10+ iterations (stiff fabric)"'
     cells = [c for c in results.group("iterations") if c.value("max_strain") is not None]
     if not cells:
-        return _missing(text, "iterations", "iterations_stretch.png")
+        return _missing(text, "iterations", ITERATIONS_FIGURE)
     per: dict[tuple[str, str], dict[int, float]] = {}
     for c in cells:
         it = c.iterations
@@ -260,14 +276,14 @@ def iterations_words(results: Results) -> Claim:
         ok = s1 > STRETCHED_STRAIN and s10 <= STRETCHED_STRAIN
         (holds if ok else fails).append(f"{scen} {label}")
     if not parts:
-        return _missing(text, "iterations", "iterations_stretch.png")
+        return _missing(text, "iterations", ITERATIONS_FIGURE)
     evidence = (
         "max strain: "
         + "; ".join(parts)
         + (f" (stretchy: > {STRETCHED_STRAIN:.0%}, stiff: <= {STRETCHED_STRAIN:.0%})")
     )
     partly = f"holds only for {', '.join(holds)}" if holds else None
-    return _judged(text, evidence, "iterations_stretch.png", not fails, partly)
+    return _judged(text, evidence, ITERATIONS_FIGURE, not fails, partly)
 
 
 CHECKS: tuple[Callable[[Results], Claim], ...] = (
@@ -280,6 +296,14 @@ CHECKS: tuple[Callable[[Results], Claim], ...] = (
 )
 
 
-def tutorial_claims(results: Results) -> list[Claim]:
-    """Every claim of the tutorial, checked (see the module docstring)."""
-    return [check(results) for check in CHECKS]
+def tutorial_claims(results: Results) -> tuple[list[Claim], list[str]]:
+    """The tutorial's claims the results measure (see the module docstring), and one line
+    for each claim they do not: which group would measure it."""
+    claims, missing = [], []
+    for check in CHECKS:
+        claim = check(results)
+        if claim.kind == "missing":
+            missing.append(f"{claim.claim}: {claim.evidence}")
+        else:
+            claims.append(claim)
+    return claims, missing

@@ -13,19 +13,16 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
-import matplotlib.ticker
-
-matplotlib.use("Agg")
-
 import matplotlib.pyplot as plt
+import matplotlib.ticker
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from reports.load import CellData, CellRecord, Results
+from reports.load import CellRecord
 from reports.series import FLOOR, Series, series_of
-from reports.tables import Table, fmt_dt, scenario_of
+from reports.tables import Table, fmt_dt
 
 # One palette for every figure, the player and the GIFs: engine + variant -> colour.
 PALETTE: dict[str, str] = {
@@ -55,16 +52,21 @@ STABILITY_COLOURS = {
 DPI = 110
 STRAIN_CAP = 10.0  # strains of exploded runs (up to 1e150) are drawn at this value
 MIN_LADDER = 3  # dt values an order fit needs (as experiments.store's observed_order rows)
-plt.rcParams.update(
-    {
-        "font.size": 9,
-        "axes.titlesize": 10,
-        "legend.fontsize": 8,
-        "axes.grid": True,
-        "grid.alpha": 0.3,
-        "savefig.dpi": DPI,
-    }
-)
+STYLE = {
+    "font.size": 9,
+    "axes.titlesize": 10,
+    "legend.fontsize": 8,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "savefig.dpi": DPI,
+}
+
+
+def use_style() -> None:
+    """The report's matplotlib settings: the Agg backend and STYLE. Called where a report
+    is drawn (`reports.write_report`), never at import."""
+    matplotlib.use("Agg")
+    plt.rcParams.update(STYLE)
 
 
 # Dashed where a variant often coincides with another (rigid XPBD is Jakobsen exactly).
@@ -198,8 +200,7 @@ def _panel_time(ax: Axes, series: list[Series], attr: str, ylabel: str, title: s
 def _chaotic_window(cells: Sequence[CellRecord]) -> float | None:
     """For a chaotic scenario, the time [s] up to which tip paths are worth comparing:
     the median predictability horizon of the runs (at least 1 s); None otherwise."""
-    scen = scenario_of(cells[0]) if cells else None
-    if scen is None or not scen.chaotic:
+    if not cells or not cells[0].scene.get("chaotic"):
         return None
     horizons = [h for c in cells if (h := c.value("predictability_horizon")) is not None]
     t = max(1.0, float(np.median(horizons))) if horizons else 1.0
@@ -207,22 +208,29 @@ def _chaotic_window(cells: Sequence[CellRecord]) -> float | None:
     return None if end and t >= end else t
 
 
-def scenario_figure(results: Results, table: Table, path: Path) -> Path | None:
-    """Tip path, position error, energy error and strain vs time for one headline scenario
-    (panels without data are left out)."""
-    cells = [r.cell for r in table.rows if r.cell is not None and r.cell.path is not None]
-    truth_cell = table.truth_cell
-    truth_data = results.data(truth_cell) if truth_cell is not None else None
-    truth = series_of(results, truth_cell) if truth_cell is not None else None
+def representatives(table: Table) -> list[CellRecord]:
+    """One run per engine + variant label of a table, the finest one where the group
+    varies dt, iterations or substeps (smallest dt, then most iterations and substeps)."""
+    best: dict[str, CellRecord] = {}
+    for row in table.rows:
+        c = row.cell
+        if c is None or not c.has_trajectory:
+            continue
 
-    def scored_against(c: CellRecord) -> CellData | None:
-        # a run scored against a truth that is not a stored cell (pybullet-p2p's rigid-link
-        # exact solution) gets no error line rather than one against another truth
-        if truth_cell is None or (c.truth_key and c.truth_key != truth_cell.key):
-            return None
-        return truth_data
+        def fineness(x: CellRecord) -> tuple[float, int, int]:
+            return (x.dt, -x.iterations, -int(x.settings.get("substeps", 1) or 1))
 
-    series = [s for c in cells if (s := series_of(results, c, scored_against(c))) is not None]
+        if c.label not in best or fineness(c) < fineness(best[c.label]):
+            best[c.label] = c
+    return list(best.values())
+
+
+def scenario_figure(table: Table, path: Path) -> Path | None:
+    """Tip path, position error, energy error and strain vs time for one table's scenario
+    (panels without data are left out): one line per engine + variant."""
+    cells = representatives(table)
+    truth = series_of(table.truth_cell, "truth") if table.truth_cell is not None else None
+    series = [s for c in cells if (s := series_of(c)) is not None]
     if not series:
         return None
     panels = ["tip"]
@@ -241,17 +249,14 @@ def scenario_figure(results: Results, table: Table, path: Path) -> Path | None:
         elif name == "error":
             _panel_time(ax, series, "error", "position error [m]", "distance from the truth")
         elif name == "energy":
-            damped = any(
-                getattr(scenario_of(c), "model", None) is not None and scenario_of(c).model.drag > 0
-                for c in cells[:1]
-            )
+            damped = any(float(c.scene.get("drag", 0.0) or 0.0) > 0 for c in cells[:1])
             title = "energy change (drag removes energy)" if damped else "energy error"
             _panel_time(ax, series, "energy", "|E − E₀| / (E₀ − V_min)", title)
         else:
             _panel_time(ax, series, "strain", "max |l − l₀| / l₀", "constraint strain")
     for ax in list(axes.flat)[len(panels) :]:
         ax.remove()
-    fig.suptitle(table.title)
+    fig.suptitle(f"{table.group}: {table.title}")
     labels = [s.label for s in series]
     legend_rows = -(-(len(labels) + (truth is not None)) // 4)
     fig.tight_layout(rect=(0, 0.06 * legend_rows / rows, 1, 1))

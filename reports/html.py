@@ -14,7 +14,8 @@ from reports.claims import Claim
 from reports.figures import colour
 from reports.load import Results
 from reports.speed import Speed
-from reports.tables import Row, Table, failure_lines, fmt_dt
+from reports.tables import Row, Table, failure_lines, fmt_dt, slug
+from reports.views import View, axis_name
 
 KIND_WORDS = {"holds": "holds", "partly": "holds only when", "fails": "does not hold"}
 
@@ -68,14 +69,14 @@ def figure(path: Path | None, out_dir: Path, caption: str) -> str:
     )
 
 
-def claims_table(claims: Sequence[Claim], figures: Mapping[str, Path | None], out: Path) -> str:
+def claims_table(claims: Sequence[Claim], figures: Mapping[str, Path], out: Path) -> str:
     rows = []
     for c in claims:
-        fig = figures.get(c.figure.removesuffix(".png")) if c.figure else None
+        fig = figures.get(c.figure) if c.figure else None
         link = (
             f'<a href="{e(fig.relative_to(out).as_posix())}">{e(c.figure)}</a>'
             if fig is not None
-            else "-"
+            else "-"  # a claim links only to a figure that was drawn
         )
         rows.append(
             f"<tr><td>{e(c.claim)}</td><td>{e(c.evidence)}</td>"
@@ -132,11 +133,35 @@ def footer(results: Results, command: str) -> str:
     )
 
 
+VIEW_CAPTIONS = {
+    "order": "Observed order: max position error vs dt; the legend gives each line's order "
+    "as stored in metrics.csv (2 = second order).",
+    "work": "Work-precision: max position error vs wall time per simulated second, one "
+    "point per dt (down-left is better).",
+    "ladder": "Strain and error against the solver's work per step (× = exploded).",
+    "map": "Stability map: stable / stretched (strain > 1 %) / exploded, with the max strain.",
+    "param": "The metrics against a scenario parameter.",
+}
+CLAIM_CAPTIONS = {
+    "integrators": "Verlet vs explicit and symplectic Euler across time steps.",
+    "energy": "Energy error vs time without damping.",
+    "damping": "Energy left after 1 s for each damping factor at each frame rate. A factor f "
+    "per step is a decay rate −ln(f)/dt: the same f damps 4x harder at 240 Hz than at 60 Hz.",
+}
+
+
+def view_caption(view: View) -> str:
+    axes = " × ".join(axis_name(a) for a in view.axes)
+    return f"{view.group}, {axes}: {VIEW_CAPTIONS[view.kind]}"
+
+
 def page(
     results: Results,
     tables: Sequence[Table],
+    views: Sequence[View],
     claims: Sequence[Claim],
-    figures: Mapping[str, Path | None],
+    unmeasured: Sequence[str],
+    figures: Mapping[str, Path],
     animations: Mapping[str, Path | None],
     player: Mapping[str, Any],
     out_dir: Path,
@@ -154,45 +179,41 @@ def page(
     )
     problems = results.all_problems
     probs = (
-        "<p><b>Could not read:</b></p><ul>"
+        '<div class="problems"><p><b>Could not read:</b></p><ul>'
         + "".join(f"<li>{e(p)}</li>" for p in problems)
-        + "</ul>"
+        + "</ul></div>"
         if problems
         else ""
     )
-    sections = []
-    for t in tables:
-        meta = " · ".join(t.meta(note_missing_truth=True))
-        sections.append(
-            f'<section id="scenario-{e(t.slug)}"><h3>{e(t.title)}</h3>'
-            f'<p class="meta">{e(meta)}</p>{headline_table(t)}'
-            + figure(
-                figures.get(f"scenario_{t.slug}"),
-                out_dir,
-                f"{t.title}: tip path, distance from the truth, energy error and strain "
-                "vs time (× marks a run that blew up; a run scored against a truth that is "
-                "not stored, such as pybullet-p2p's rigid-link solution, has no distance line)",
+    groups = []
+    nav = []
+    for group in results.group_names:
+        mine = [t for t in tables if t.group == group]
+        gid = f"group-{e(slug(group))}"
+        nav.append(f'<li><a href="#{gid}">{e(group)}</a></li>')
+        parts = [f'<section id="{gid}"><h2>{e(group)}</h2>']
+        for t in mine:
+            meta = " · ".join(t.meta(note_missing_truth=True))
+            parts.append(
+                f'<section id="scenario-{e(t.slug)}"><h3>{e(t.title)}</h3>'
+                f'<p class="meta">{e(meta)}</p>{headline_table(t)}'
+                + figure(
+                    figures.get(f"scenario_{t.slug}"),
+                    out_dir,
+                    f"{t.title}: tip path, distance from the truth, energy error and strain "
+                    "vs time, one run per engine (the finest of the group's settings; × marks "
+                    "a run that blew up)",
+                )
+                + "</section>"
             )
-            + "</section>"
-        )
-    fig = {k: v for k, v in figures.items() if not k.startswith("scenario_")}
-    captions = {
-        "work_precision": "Work-precision: max position error vs wall time per simulated "
-        "second, one line per engine across the dt ladder (down-left is better).",
-        "observed_order": "Observed order: max position error vs dt; the legend gives each "
-        "line's fitted slope (2 = second order).",
-        "iterations_stretch": "Iterations vs stretch: max strain vs solver iterations "
-        "(the tutorial's 1 iteration stretchy, 10+ stiff).",
-        "stability_map": "Stability maps: dt × iterations per engine, stable / stretched "
-        "(strain > 1 %) / exploded.",
-        "integrators": "Verlet vs explicit and symplectic Euler across time steps.",
-        "energy": "Energy error vs time without damping.",
-        "damping": "Energy left after 1 s for damping 1.0, 0.99, 0.95 at two frame rates. "
-        "A factor f per step is a decay rate −ln(f)/dt: the same f damps 4x harder at 240 Hz "
-        "than at 60 Hz, and a rate above 2√(g/L) (6.3/s for a 1 m pendulum) is overdamped: "
-        "the bob creeps down and keeps part of its potential energy.",
-    }
-    figs_html = "".join(figure(fig.get(k), out_dir, c) for k, c in captions.items())
+        for v in views:
+            if v.group == group:
+                parts.append(figure(figures.get(v.name), out_dir, view_caption(v)))
+        for claim_fig, caption in CLAIM_CAPTIONS.items():
+            if claim_fig == group:
+                parts.append(figure(figures.get(claim_fig), out_dir, caption))
+        parts.append("</section>")
+        groups.append("".join(parts))
     anims = [
         f'<li><a href="{e(p.relative_to(out_dir).as_posix())}">{e(k)} (GIF)</a></li>'
         for k, p in animations.items()
@@ -204,7 +225,17 @@ def page(
     data = json.dumps(player, separators=(",", ":")).replace("</", "<\\/")
     spec = m.get("spec")
     description = spec.get("description", "") if isinstance(spec, dict) else ""
-    nav = "".join(f'<li><a href="#scenario-{e(t.slug)}">{e(t.title)}</a></li>' for t in tables)
+    claims_html = ""
+    if claims:
+        claims_html = '<h2 id="claims">Claims of the Verlet tutorial, tested</h2>' + claims_table(
+            claims, figures, out_dir
+        )
+    if unmeasured:
+        claims_html += (
+            '<p class="meta">Claims these results do not measure: '
+            + "; ".join(e(u) for u in unmeasured)
+            + ".</p>"
+        )
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
@@ -215,12 +246,9 @@ def page(
 <p class="meta">{e(description)}</p>
 <p>{e(summary)} Best value of each column in <span style="background:#d8f5d0">green</span>;
 "n/a" says why an engine cannot run a scenario; values below 1e-12 are round-off and tie.</p>{probs}
-<h2 id="claims">Claims of the Verlet tutorial, tested</h2>
-{claims_table(claims, figures, out_dir)}
-<h2 id="headline">Headline: every scenario, every engine</h2><ul>{nav}</ul>
-{"".join(sections) or "<p>No headline cells in these results.</p>"}
-<h2 id="figures">Accuracy, cost, stiffness and stability</h2>
-{figs_html or "<p>No ladder, iteration or stability cells in these results.</p>"}
+{claims_html}
+<h2 id="groups">Groups</h2><ul>{"".join(nav)}</ul>
+{"".join(groups) or "<p>No cells in these results.</p>"}
 <h2 id="player">Trajectory player</h2>
 <div class="controls"><select id="player-scene" aria-label="scenario"></select>
 <button id="player-play" type="button">play</button>

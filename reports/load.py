@@ -1,8 +1,14 @@
 """Read a results folder (docs/RESULTS.md) into tidy, frozen structures for the report.
 
+Each cell file is opened once, and only what the worker stored is read: metrics, series,
+player frames, the model's bonds and pins, the run's label and what its scenario was. The
+report never simulates, never rebuilds a model from the catalogue and never recomputes a
+stored metric, so re-reporting an old folder shows what its runs produced.
+
 Robust by design: a missing ``metrics.csv`` / ``failures.csv`` / ``manifest.json``, a cell
 file that cannot be read, or a malformed row becomes a line in ``Results.problems``, never
-an exception; a failed or exploded cell is a `CellRecord` with a status, not a gap.
+an exception; a failed or exploded cell is a `CellRecord` with a status, not a gap. A
+folder of another format is a `FormatError` whose one line says how to re-run it.
 """
 
 from __future__ import annotations
@@ -10,13 +16,15 @@ from __future__ import annotations
 import csv
 import json
 import math
+import zipfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from experiments.store import FORMAT, upgrade_message
 
 FAILURE_KINDS = ("unsupported", "error", "crash", "timeout")
 
@@ -36,36 +44,6 @@ class Failure:
     reason: str
 
 
-def variant_of(engine: str, settings: Mapping[str, Any]) -> str:
-    """The engine's variant that changes its numerics: verlet's method (and a non-Verlet
-    integrator), MuJoCo's integrator; empty for engines with a single scheme."""
-    if engine == "verlet":
-        method = str(settings.get("method", "shake"))
-        integrator = str(settings.get("integrator", "verlet"))
-        return method if integrator == "verlet" else f"{integrator}+{method}"
-    if engine == "mujoco" and "integrator" in settings:
-        return str(settings["integrator"]).lower()
-    return ""
-
-
-def label_of(engine: str, settings: Mapping[str, Any]) -> str:
-    """Engine + variant, e.g. ``verlet shake``, ``mujoco rk4``, ``pymunk``: the key of the
-    report's colour palette and of the rows of every table."""
-    variant = variant_of(engine, settings)
-    return f"{engine} {variant}" if variant else engine
-
-
-def iterations_of(engine: str, settings: Mapping[str, Any]) -> int:
-    """The solver iterations a run used: its ``iterations`` setting, verlet's 0 read as the
-    method's default (verlet.DEFAULT_ITERATIONS); 0 when the engine has no such setting."""
-    it = int(settings.get("iterations", 0) or 0)
-    if engine == "verlet" and it == 0:
-        from verlet import DEFAULT_ITERATIONS
-
-        return int(DEFAULT_ITERATIONS.get(str(settings.get("method", "shake")), 0))
-    return it
-
-
 def _number(text: str) -> float | str:
     try:
         return float(text)
@@ -78,127 +56,6 @@ def _json(text: str) -> dict[str, Any]:
         return {}
     value = json.loads(text)
     return value if isinstance(value, dict) else {}
-
-
-@dataclass(frozen=True, eq=False)
-class CellRecord:
-    """One cell of the results folder: its configuration, scalar metrics and outcome.
-
-    params, settings: the cell's config (JSON objects). dt [s]; duration [s] or None when
-    unknown. group: the first spec group that asked for the cell; groups: all of them (a
-    cell two groups share is run once and listed under both). role: ``run``, ``truth``
-    (exact) or ``reference`` (a converged run); truth_key: the cell it is scored against.
-    metrics: metric name -> value (float, or a word such as the ``stability`` verdict);
-    units: metric name -> unit. failure: set when the cell produced no trajectory.
-    path: the ``cells/<key>.npz`` file, or None.
-    """
-
-    key: str
-    scenario: str
-    params: Mapping[str, Any]
-    engine: str
-    settings: Mapping[str, Any]
-    dt: float
-    group: str
-    groups: frozenset[str] = frozenset()
-    metrics: Mapping[str, float | str] = field(default_factory=dict)
-    units: Mapping[str, str] = field(default_factory=dict)
-    failure: Failure | None = None
-    path: Path | None = None
-    duration: float | None = None
-    config: Mapping[str, Any] = field(default_factory=dict)
-    npz_blew_up_at: float | None = None
-    role: str = ""
-    truth_key: str = ""
-
-    @property
-    def label(self) -> str:
-        return label_of(self.engine, self.settings)
-
-    @property
-    def iterations(self) -> int:
-        return iterations_of(self.engine, self.settings)
-
-    @property
-    def params_key(self) -> str:
-        """The scenario parameters as canonical JSON: identifies a scenario instance."""
-        return json.dumps(dict(self.params), sort_keys=True)
-
-    def value(self, metric: str) -> float | None:
-        """A numeric metric, or None when absent, non-numeric or NaN."""
-        v = self.metrics.get(metric)
-        if isinstance(v, float) and not math.isnan(v):
-            return v
-        return None
-
-    @property
-    def blew_up_at(self) -> float | None:
-        """Time [s] the run blew up, from the ``blew_up_at`` metric or the cell file."""
-        v = self.value("blew_up_at")
-        if v is not None:
-            return v
-        return self.npz_blew_up_at
-
-    @property
-    def is_truth(self) -> bool:
-        """Exact solutions and cells the spec marks as the truth (a converged reference)."""
-        role = self.role or str(self.config.get("role", ""))
-        return self.engine == "exact" or role in ("truth", "reference")
-
-    @property
-    def status(self) -> str:
-        """``ok``, ``exploded`` or the failure kind."""
-        if self.failure is not None:
-            return self.failure.kind
-        if self.blew_up_at is not None or self.metrics.get("stability") == "exploded":
-            return "exploded"
-        return "ok"
-
-
-@dataclass(frozen=True)
-class CellData:
-    """The arrays of one ``cells/<key>.npz``.
-
-    times: shape (k,) [s]; positions: shape (k, n, d) [m]; velocities: shape (k, n, d)
-    [m/s] or None; wall_seconds [s]; blew_up_at [s] or None.
-    """
-
-    times: np.ndarray
-    positions: np.ndarray
-    velocities: np.ndarray | None
-    config: Mapping[str, Any]
-    settings_used: Mapping[str, Any]
-    info: Mapping[str, Any]
-    wall_seconds: float
-    blew_up_at: float | None
-
-
-def _scalar(arr: np.ndarray) -> float | None:
-    v = float(np.asarray(arr).reshape(-1)[0]) if np.asarray(arr).size else math.nan
-    return None if math.isnan(v) else v
-
-
-def load_cell(path: Path) -> CellData:
-    """Read one cell file. Raises OSError / ValueError / KeyError for a broken file."""
-    with np.load(path, allow_pickle=False) as z:
-        names = set(z.files)
-
-        def text(name: str) -> dict[str, Any]:
-            return _json(str(z[name])) if name in names else {}
-
-        vel = z["velocities"] if "velocities" in names else None
-        if vel is not None and vel.shape != z["positions"].shape:
-            vel = None
-        return CellData(
-            times=np.asarray(z["times"], float),
-            positions=np.asarray(z["positions"], float),
-            velocities=None if vel is None else np.asarray(vel, float),
-            config=text("config"),
-            settings_used=text("settings_used"),
-            info=text("info"),
-            wall_seconds=float(z["wall_seconds"]) if "wall_seconds" in names else math.nan,
-            blew_up_at=_scalar(z["blew_up_at"]) if "blew_up_at" in names else None,
-        )
 
 
 def _read_csv(path: Path, problems: list[str]) -> list[dict[str, str]]:
@@ -214,81 +71,213 @@ def _read_csv(path: Path, problems: list[str]) -> list[dict[str, str]]:
 
 
 @dataclass(frozen=True, eq=False)
-class Results:
-    """A results folder read into memory (trajectories stay on disk: `data`).
+class CellRecord:
+    """One cell of the results folder: its configuration, what was scored and its outcome.
 
-    root: the folder. manifest: manifest.json (empty when missing). cells: every cell of
-    metrics.csv, failures.csv and cells/, one record each. problems: what could not be read.
+    params, settings: the cell's config (JSON objects). dt [s]; duration [s] or None when
+    unknown. group: the first spec group that asked for the cell; groups: all of them (a
+    cell two groups share is run once and listed under both). role: ``run``, ``truth``
+    (exact) or ``reference`` (a converged run); truth_key: the cell it is scored against.
+    metrics: metric name -> value (float, or a word such as the ``stability`` verdict), as
+    the worker stored them. meta: the run's label, variant, effective iterations and what
+    the scenario was (description, truth, chaotic, size, drag, dimension, parameter units).
+    series: ``times`` (s,) [s] and the stored series (``tip`` (s, 2) [m], ``error`` [m],
+    ``energy``, ``strain``); frames: ``times`` (f,) [s], ``positions`` (f, n, 2) [m];
+    bonds: (m, 2) particle indices; pinned: indices of pinned particles. failure: set when
+    the cell produced no trajectory (then series and frames are empty).
+    """
+
+    key: str
+    scenario: str
+    params: Mapping[str, Any]
+    engine: str
+    settings: Mapping[str, Any]
+    dt: float
+    group: str
+    groups: frozenset[str] = frozenset()
+    metrics: Mapping[str, float | str] = field(default_factory=dict)
+    failure: Failure | None = None
+    duration: float | None = None
+    role: str = ""
+    truth_key: str = ""
+    meta: Mapping[str, Any] = field(default_factory=dict)
+    series: Mapping[str, np.ndarray] = field(default_factory=dict)
+    frames: Mapping[str, np.ndarray] = field(default_factory=dict)
+    bonds: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), int))
+    pinned: tuple[int, ...] = ()
+    wall_seconds: float = math.nan
+
+    @property
+    def label(self) -> str:
+        """Engine + variant as the run was named (``verlet shake``, ``mujoco rk4``)."""
+        return str(self.meta.get("label") or self.engine)
+
+    @property
+    def iterations(self) -> int:
+        """The solver iterations the run used (0 for engines without the setting)."""
+        return int(self.meta.get("iterations", self.settings.get("iterations", 0)) or 0)
+
+    @property
+    def scene(self) -> Mapping[str, Any]:
+        """What the scenario was when the cell ran (experiments.execute.scenario_meta)."""
+        return self.meta.get("scenario", {}) or {}
+
+    @property
+    def has_trajectory(self) -> bool:
+        return self.failure is None and "times" in self.series
+
+    @property
+    def params_key(self) -> str:
+        """The scenario parameters as canonical JSON: identifies a scenario instance."""
+        return json.dumps(dict(self.params), sort_keys=True)
+
+    def value(self, metric: str) -> float | None:
+        """A numeric metric, or None when absent, non-numeric or NaN."""
+        v = self.metrics.get(metric)
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isnan(v):
+            return float(v)
+        return None
+
+    @property
+    def blew_up_at(self) -> float | None:
+        """Time [s] the run blew up, or None."""
+        return self.value("blew_up_at")
+
+    @property
+    def is_truth(self) -> bool:
+        """Exact solutions and converged references: what runs are scored against."""
+        return self.engine == "exact" or self.role in ("truth", "reference")
+
+    @property
+    def status(self) -> str:
+        """``ok``, ``exploded`` or the failure kind."""
+        if self.failure is not None:
+            return self.failure.kind
+        if self.blew_up_at is not None or self.metrics.get("stability") == "exploded":
+            return "exploded"
+        return "ok"
+
+
+@dataclass(frozen=True, eq=False)
+class Results:
+    """A results folder read into memory, each cell file read once.
+
+    root: the folder. manifest: manifest.json (empty when missing). cells: one record per
+    cell of cells/, failures.csv and the .fail.json records. derived: the rows of
+    metrics.csv across cells (``observed_order``, ``converged_ratio``), as the run wrote
+    them. problems: what could not be read, one line each.
     """
 
     root: Path
     manifest: Mapping[str, Any]
     cells: tuple[CellRecord, ...]
     problems: tuple[str, ...]
+    derived: tuple[Mapping[str, str], ...] = ()
 
     def group(self, name: str) -> list[CellRecord]:
         """The cells of one spec group (docs/RESULTS.md ``group``), in file order."""
         return [c for c in self.cells if name in c.groups]
 
-    @cached_property
+    @property
+    def group_names(self) -> list[str]:
+        """Every group, in the order of the spec (first appearance among the cells for
+        groups the manifest does not list)."""
+        spec = self.manifest.get("spec")
+        order: list[str] = []
+        if isinstance(spec, Mapping) and isinstance(spec.get("grid"), list):
+            order = [g.get("group") for g in spec["grid"] if isinstance(g, Mapping)]
+        have = distinct(g for c in self.cells for g in sorted(c.groups))
+        known = [g for g in distinct(order) if g in have]
+        return known + [g for g in have if g not in known]
+
+    @property
     def labels(self) -> list[str]:
         """Every engine + variant label in the folder, sorted."""
         return sorted({c.label for c in self.cells})
 
-    def data(self, cell: CellRecord) -> CellData | None:
-        """The trajectory of ``cell``, or None when it has none or its file is unreadable."""
-        if cell.path is None:
-            return None
-        cache: dict[str, CellData | None] = self.__dict__.setdefault("_data_cache", {})
-        if cell.key not in cache:
-            try:
-                cache[cell.key] = load_cell(cell.path)
-            except (OSError, ValueError, KeyError) as exc:
-                self.__dict__.setdefault("_late_problems", []).append(
-                    f"cells/{cell.key}.npz: cannot be read ({exc})"
-                )
-                cache[cell.key] = None
-        return cache[cell.key]
+    def cell(self, key: str) -> CellRecord | None:
+        for c in self.cells:
+            if c.key == key:
+                return c
+        return None
 
     def truth_for(self, cell: CellRecord) -> CellRecord | None:
-        """The truth ``cell`` is scored against: the cell its config names (``truth`` as a
-        key), else an exact/reference cell of the same scenario, parameters and dt with a
-        trajectory (default settings preferred, then the longest)."""
-        named = cell.truth_key or cell.config.get("truth")
-        if isinstance(named, str) and named:
-            for c in self.cells:
-                if c.key == named and c.path is not None:
-                    return c
-        same = [
-            c
-            for c in self.cells
-            if c.is_truth
-            and c.path is not None
-            and c.key != cell.key
-            and c.scenario == cell.scenario
-            and c.params_key == cell.params_key
-        ]
-        if not same:
-            return None
+        """The stored truth cell ``cell`` was scored against, or None (no truth, a truth
+        that is not a cell, or one that failed)."""
+        named = self.cell(cell.truth_key) if cell.truth_key else None
+        return named if named is not None and named.has_trajectory else None
 
-        def rank(c: CellRecord) -> tuple[float, float, float]:
-            inertia = float(c.settings.get("link_inertia", 0.0) or 0.0)
-            return (abs(c.dt - cell.dt) / cell.dt, inertia != 0.0, -(c.duration or 0.0))
-
-        return min(same, key=rank)
+    def orders(self, group: str) -> list[Mapping[str, str]]:
+        """The ``observed_order`` rows metrics.csv holds for ``group``."""
+        return [r for r in self.derived if r["metric"] == "observed_order" and r["group"] == group]
 
     @property
     def all_problems(self) -> list[str]:
-        return [*self.problems, *self.__dict__.get("_late_problems", [])]
+        return list(self.problems)
 
 
-def _row_config(row: Mapping[str, str]) -> tuple[dict[str, Any], dict[str, Any]]:
-    return _json(row.get("params", "")), _json(row.get("settings", ""))
+class FormatError(ResultsError):
+    """The folder was written in another format; the message says how to re-run it."""
+
+
+def _read_cell_file(path: Path) -> dict[str, Any]:
+    """Everything of one cell file the report draws (not its full trajectory), in one open.
+    Raises OSError / ValueError / KeyError / EOFError / BadZipFile for a broken file,
+    FormatError for a file of another format."""
+    with np.load(path, allow_pickle=False) as z:
+        names = set(z.files)
+        if "format" not in names:
+            raise FormatError(upgrade_message(path.parent.parent, 1))
+        fmt = int(z["format"])
+        if fmt != FORMAT:
+            raise FormatError(upgrade_message(path.parent.parent, fmt))
+        i, j = np.asarray(z["model_i"], int), np.asarray(z["model_j"], int)
+        masses = np.asarray(z["model_masses"], float)
+        series = {n.removeprefix("series_"): z[n] for n in names if n.startswith("series_")}
+        frames = {n.removeprefix("frames_"): z[n] for n in names if n.startswith("frames_")}
+        return {
+            "config": _json(str(z["config"])),
+            "metrics": _json(str(z["metrics"])),
+            "meta": _json(str(z["meta"])),
+            "wall_seconds": float(z["wall_seconds"]),
+            "series": {k: np.asarray(v) for k, v in series.items()},
+            "frames": {k: np.asarray(v) for k, v in frames.items()},
+            "bonds": np.stack([i, j], axis=1),
+            "pinned": tuple(int(k) for k in np.flatnonzero(np.isinf(masses))),
+        }
+
+
+def _from_config(config: Mapping[str, Any]) -> dict[str, Any]:
+    truth = config.get("truth")
+    duration = config.get("duration")
+    return {
+        "scenario": str(config.get("scenario", "?")),
+        "params": dict(config.get("params", {})),
+        "engine": str(config.get("engine", "?")),
+        "settings": dict(config.get("settings", {})),
+        "dt": float(config.get("dt", math.nan)),
+        "group": str(config.get("group", "") or ""),
+        "duration": float(duration) if duration is not None else None,
+        "role": str(config.get("role", "") or ""),
+        "truth_key": truth if isinstance(truth, str) else "",
+    }
+
+
+def _from_row(row: Mapping[str, str]) -> dict[str, Any]:
+    return {
+        "scenario": row["scenario"],
+        "params": _json(row.get("params", "")),
+        "engine": row["engine"],
+        "settings": _json(row.get("settings", "")),
+        "dt": float(row["dt"]) if row.get("dt") else math.nan,
+        "group": row.get("group", "") or "",
+    }
 
 
 def load_results(root: Path | str) -> Results:
-    """Read the results folder ``root``. Raises ResultsError only when ``root`` is not a
-    folder or holds none of manifest.json, metrics.csv, failures.csv, cells/."""
+    """Read the results folder ``root``: every cell file once, failures.csv, the derived
+    rows and group lists of metrics.csv, manifest.json. Raises ResultsError when ``root``
+    is not a results folder, FormatError when it was written in another format."""
     root = Path(root)
     if not root.is_dir():
         raise ResultsError(f"results folder: {str(root)!r} is not a directory")
@@ -306,86 +295,58 @@ def load_results(root: Path | str) -> Results:
             problems.append(f"manifest.json: cannot be read ({exc})")
     else:
         problems.append("manifest.json: missing")
+    if manifest and manifest.get("format") != FORMAT:
+        raise FormatError(upgrade_message(root, manifest.get("format", 1)))
 
-    by_key: dict[str, dict[str, Any]] = {}
+    records: dict[str, dict[str, Any]] = {}
+    cells_dir = root / "cells"
+    for path in sorted(cells_dir.glob("[0-9a-f]*.npz")) if cells_dir.is_dir() else []:
+        try:
+            data = _read_cell_file(path)
+        except FormatError:
+            raise
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            problems.append(f"cells/{path.name}: cannot be read ({type(exc).__name__}: {exc})")
+            continue
+        records[path.stem] = {**_from_config(data.pop("config")), **data}
 
-    def entry(key: str) -> dict[str, Any]:
-        return by_key.setdefault(key, {"metrics": {}, "units": {}, "groups": set()})
-
-    def common(e: dict[str, Any], row: Mapping[str, str]) -> None:
-        if "scenario" not in e:
-            params, settings = _row_config(row)
-            e.update(
-                scenario=row["scenario"],
-                params=params,
-                engine=row["engine"],
-                settings=settings,
-                dt=float(row["dt"]) if row.get("dt") else math.nan,
-                group=row.get("group", "") or "",
-            )
-        if row.get("group"):
-            e["groups"].add(row["group"])
-        for col, name in (("role", "role"), ("truth_cell", "truth_key")):
-            if row.get(col):
-                e[name] = row[col]
-        if row.get("duration"):
-            e["duration"] = float(row["duration"])
-
+    groups: dict[str, set[str]] = {k: {r["group"]} for k, r in records.items()}
+    derived: list[dict[str, str]] = []
+    listed: set[str] = set()
     for n, row in enumerate(_read_csv(root / "metrics.csv", problems), start=2):
         try:
-            if not row.get("dt"):  # a row across cells (observed_order): not a cell
+            if not row.get("dt"):  # a row across cells (observed_order, ...)
+                derived.append(dict(row))
                 continue
-            e = entry(row["cell"])
-            common(e, row)
-            e["metrics"][row["metric"]] = _number(row["value"])
-            e["units"][row["metric"]] = row.get("unit", "") or ""
-        except (KeyError, ValueError, TypeError) as exc:
+            listed.add(row["cell"])
+            if row["cell"] in records:
+                groups[row["cell"]].add(row["group"])
+        except (KeyError, TypeError) as exc:
             problems.append(f"metrics.csv line {n}: cannot be read ({exc!r})")
+    unlisted = [k for k in records if k not in listed]
+    if unlisted and (root / "metrics.csv").exists():
+        problems.append(
+            f"metrics.csv lists {len(records) - len(unlisted)} of the {len(records)} cells "
+            "with a trajectory (truncated?): their values come from the cell files, but "
+            "observed-order rows and other groups of the unlisted ones may be missing"
+        )
 
     for n, row in enumerate(_read_csv(root / "failures.csv", problems), start=2):
         try:
-            e = entry(row["cell"])
-            common(e, row)
-            e["failure"] = Failure(kind=row["kind"], reason=row.get("reason", "") or "")
+            key = row["cell"]
+            if key in records and "failure" not in records[key]:
+                continue  # a trajectory supersedes an older failure
+            rec = records.setdefault(key, _from_row(row))
+            rec["failure"] = Failure(kind=row["kind"], reason=row.get("reason", "") or "")
+            groups.setdefault(key, set()).add(row.get("group", "") or rec["group"])
         except (KeyError, ValueError, TypeError) as exc:
             problems.append(f"failures.csv line {n}: cannot be read ({exc!r})")
 
-    cells_dir = root / "cells"
-    for path in sorted(cells_dir.glob("*.npz")) if cells_dir.is_dir() else []:
-        key = path.stem
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                config = _json(str(z["config"]))
-                blew = _scalar(z["blew_up_at"]) if "blew_up_at" in z.files else None
-        except (OSError, ValueError, KeyError) as exc:
-            problems.append(f"cells/{path.name}: cannot be read ({exc})")
-            continue
-        e = entry(key)
-        e["path"] = path
-        e["config"] = config
-        e["npz_blew_up_at"] = blew
-        e.setdefault("scenario", str(config.get("scenario", "?")))
-        e.setdefault("params", dict(config.get("params", {})))
-        e.setdefault("engine", str(config.get("engine", "?")))
-        e.setdefault("settings", dict(config.get("settings", {})))
-        e.setdefault("dt", float(config.get("dt", math.nan)))
-        if not e.get("group"):
-            e["group"] = str(config.get("group", "") or "")
-        if e["group"]:
-            e["groups"].add(e["group"])
-        if config.get("role") and not e.get("role"):
-            e["role"] = str(config["role"])
-        if isinstance(config.get("truth"), str) and not e.get("truth_key"):
-            e["truth_key"] = config["truth"]
-        if config.get("duration") is not None:
-            e["duration"] = float(config["duration"])
-
     cells = tuple(
-        CellRecord(key=key, **{**e, "groups": frozenset(e["groups"])})
-        for key, e in by_key.items()
-        if "scenario" in e
+        CellRecord(key=key, groups=frozenset(groups.get(key, set()) - {""}), **rec)
+        for key, rec in records.items()
     )
-    return Results(root=root, manifest=manifest, cells=cells, problems=tuple(problems))
+    return Results(root, manifest, cells, tuple(problems), tuple(derived))
 
 
 def distinct(values: Iterable[Any]) -> list[Any]:

@@ -9,6 +9,7 @@ from reports.claims import Claim
 from reports.load import Results
 from reports.speed import Speed
 from reports.tables import Table, failure_lines, fmt_dt
+from reports.views import View
 
 
 def cell_text(text: str) -> str:
@@ -28,8 +29,10 @@ def headline_table(table: Table) -> str:
 def report(
     results: Results,
     tables: Sequence[Table],
+    views: Sequence[View],
     claims: Sequence[Claim],
-    figures: Mapping[str, Path | None],
+    unmeasured: Sequence[str],
+    figures: Mapping[str, Path],
     out_dir: Path,
     command: str,
     speed: Speed,
@@ -42,23 +45,30 @@ def report(
         "n/a says why an engine cannot run it.",
         "",
     ]
-    out += ["## Claims of the Verlet tutorial, tested", ""]
-    out += ["| the tutorial says | measured | verdict | figure |", "|---|---|---|---|"]
-    for c in claims:
-        out.append(
-            f"| {cell_text(c.claim)} | {cell_text(c.evidence)} | **{c.verdict}** | "
-            f"{c.figure or '-'} |"
-        )
-    out += ["", "## Headline", ""]
-    for t in tables:
-        out += [f"### {t.title}", "", " · ".join(t.meta()), "", headline_table(t), ""]
-        fig = figures.get(f"scenario_{t.slug}")
-        if fig is not None:
-            out += [f"![{t.title}]({fig.relative_to(out_dir).as_posix()})", ""]
-    out += ["## Figures", ""]
-    for name, path in figures.items():
-        if path is not None and not name.startswith("scenario_"):
-            out.append(f"- [{name}]({path.relative_to(out_dir).as_posix()})")
+    out += [f"- could not read: {p}" for p in results.all_problems]
+    if claims:
+        out += ["## Claims of the Verlet tutorial, tested", ""]
+        out += ["| the tutorial says | measured | verdict | figure |", "|---|---|---|---|"]
+        for c in claims:
+            fig = figures.get(c.figure) if c.figure else None
+            link = f"[{c.figure}]({fig.relative_to(out_dir).as_posix()})" if fig else "-"
+            out.append(
+                f"| {cell_text(c.claim)} | {cell_text(c.evidence)} | **{c.verdict}** | {link} |"
+            )
+        out.append("")
+    if unmeasured:
+        out += ["Claims these results do not measure: " + "; ".join(unmeasured) + ".", ""]
+    for group in results.group_names:
+        out += [f"## {group}", ""]
+        for t in (t for t in tables if t.group == group):
+            out += [f"### {t.title}", "", " · ".join(t.meta()), "", headline_table(t), ""]
+            fig = figures.get(f"scenario_{t.slug}")
+            if fig is not None:
+                out += [f"![{t.title}]({fig.relative_to(out_dir).as_posix()})", ""]
+        for name in [v.name for v in views if v.group == group] + [group]:
+            fig = figures.get(name)
+            if fig is not None:
+                out += [f"![{name}]({fig.relative_to(out_dir).as_posix()})", ""]
     out += ["", "## Speed on this machine", "", speed.note]
     if speed.text:
         out += ["", "```", speed.text, "```"]

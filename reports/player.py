@@ -1,63 +1,46 @@
-"""The trajectory player's data: the recorded motion of every engine per headline scenario,
-resampled on a common time grid and rounded, ready to embed in the page as JSON."""
+"""The trajectory player's data: the frames each run stored (experiments.scoring, on a grid
+that depends only on the run's duration), rounded, ready to embed in the page as JSON."""
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
-from experiments import metrics as em
-from reports.figures import colour
-from reports.load import Results
-from reports.series import model_of, plane
+from reports.figures import colour, representatives
 from reports.tables import Table
 
-FRAMES = 90  # frames per scenario: smooth enough to follow, small enough to embed
 DECIMALS = 3  # millimetres
 
 
-def _frames(times: np.ndarray, pos: np.ndarray, grid: np.ndarray) -> list[list[float] | None]:
-    """pos (k, n, d) sampled on ``grid`` (q,), flattened (x0, y0, x1, ...); None past the end."""
-    inside = grid <= times[-1] + 1e-9
-    out: list[list[float] | None] = [None] * len(grid)
-    if inside.any():
-        at = em.sample_at(times, pos, grid[inside])
-        flat = np.round(plane(at), DECIMALS).reshape(int(inside.sum()), -1)
-        for k, row in zip(np.flatnonzero(inside), flat, strict=True):
-            out[int(k)] = row.tolist() if np.all(np.isfinite(row)) else None
-    return out
+def _frames(positions: np.ndarray) -> list[list[float] | None]:
+    """Stored frames (f, n, 2) [m], flattened (x0, y0, x1, ...); None where not finite."""
+    flat = np.round(positions, DECIMALS).reshape(len(positions), -1)
+    return [row.tolist() if np.all(np.isfinite(row)) else None for row in flat]
 
 
-def scene(results: Results, table: Table) -> dict[str, Any] | None:
-    """One scenario's player data, or None when no engine has a trajectory."""
-    cells = [r.cell for r in table.rows if r.cell is not None and r.cell.path is not None]
+def scene(table: Table) -> dict[str, Any] | None:
+    """One table's player data (its truth and one run per engine + variant, with the
+    frames the worker stored), or None when no run has frames."""
+    cells = representatives(table)
     if table.truth_cell is not None:
         cells = [table.truth_cell, *cells]
-    runs = []
-    for c in cells:
-        data = results.data(c)
-        if data is None or len(data.times) < 2:
-            continue
-        runs.append((c, data))
+    runs = [c for c in cells if "positions" in c.frames and len(c.frames["times"]) >= 2]
     if not runs:
         return None
-    end = (
-        max(float(d.times[-1]) for c, d in runs if c.blew_up_at is None)
-        if any(c.blew_up_at is None for c, _ in runs)
-        else max(float(d.times[-1]) for _, d in runs)
-    )
-    grid = np.linspace(0.0, end, FRAMES)
-    calm = [d.positions for c, d in runs if c.blew_up_at is None] or [runs[0][1].positions[:1]]
-    pts = plane(np.concatenate([p.reshape(-1, p.shape[-1]) for p in calm]))
+    grid = runs[0].frames["times"]
+    runs = [c for c in runs if c.frames["times"].shape == grid.shape]
+    calm = [c.frames["positions"] for c in runs if c.blew_up_at is None] or [
+        runs[0].frames["positions"][:1]
+    ]
+    pts = np.concatenate([p.reshape(-1, 2) for p in calm])
     pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if not len(pts):
+        return None
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    model = model_of(runs[0][0])
-    bonds = [] if model is None else np.stack([model.i, model.j], 1).tolist()
-    pinned = [] if model is None else np.flatnonzero(model.pinned).tolist()
+    head = runs[0]
     out_runs = []
-    for c, d in runs:
+    for c in runs:
         label = "truth" if c is table.truth_cell else c.label
         note = f"exploded at t = {c.blew_up_at:.3g} s" if c.blew_up_at is not None else ""
         out_runs.append(
@@ -65,27 +48,31 @@ def scene(results: Results, table: Table) -> dict[str, Any] | None:
                 "label": label,
                 "colour": colour(label),
                 "note": note,
-                "frames": _frames(d.times, d.positions, grid),
+                "frames": _frames(c.frames["positions"]),
             }
         )
     return {
-        "title": table.title,
+        "title": f"{table.group}: {table.title}",
         "scenario": table.scenario,
         "slug": table.slug,
         "times": np.round(grid, 4).tolist(),
         "bounds": [float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])],
-        "bonds": bonds,
-        "pinned": pinned,
+        "bonds": head.bonds.tolist(),
+        "pinned": list(head.pinned),
         "runs": out_runs,
     }
 
 
-def player_data(results: Results, tables: list[Table]) -> dict[str, Any]:
-    """Every headline scenario's scene; scenes without trajectories are left out."""
-    scenes = [s for t in tables if (s := scene(results, t)) is not None]
-    for s in scenes:
-        for r in s["runs"]:
-            r["frames"] = [
-                f if f is None or all(map(math.isfinite, f)) else None for f in r["frames"]
-            ]
+def player_data(tables: list[Table]) -> dict[str, Any]:
+    """A scene per table that has frames; a scenario instance shown once per duration."""
+    scenes = []
+    seen: set[tuple[str, str, float | None]] = set()
+    for t in tables:
+        ident = (t.scenario, t.params_key, t.duration)
+        if ident in seen:
+            continue
+        s = scene(t)
+        if s is not None:
+            seen.add(ident)
+            scenes.append(s)
     return {"scenes": scenes}

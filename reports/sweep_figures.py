@@ -1,26 +1,23 @@
-"""The figures over spec groups (dt ladder, integrators, energy, damping, iterations,
-stability map): one function per figure, each writes a PNG and returns its path, or None
-when the results hold no cell of its group. Colours and dashes: `reports.figures`."""
+"""The figures of a group's views (`reports.views`: observed order, work-precision,
+iteration and substep ladders, stability maps, metrics against a scenario parameter) and
+the figures of the standard groups' claims (integrators, energy, damping). Each function
+writes a PNG and returns its path, or None when there is nothing to draw. Colours and
+dashes: `reports.figures`. Every value drawn is one the worker stored."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
-import matplotlib.ticker
-
-matplotlib.use("Agg")
-
 import matplotlib.pyplot as plt
+import matplotlib.ticker
 import numpy as np
 from matplotlib.colors import ListedColormap
 from matplotlib.lines import Line2D
 
-from experiments import metrics as em
+from experiments.metrics import STRETCHED_STRAIN
 from reports.figures import (
     FLOOR,
-    MIN_LADDER,
     STABILITY_COLOURS,
     STRAIN_CAP,
     colour,
@@ -33,193 +30,241 @@ from reports.figures import (
 from reports.load import CellRecord, Results, distinct
 from reports.series import series_of
 from reports.tables import fmt_dt, label_key, scenario_title
+from reports.views import View, axis_label, axis_value, line_name
 
 
-def _by_label(cells: Sequence[CellRecord]) -> dict[str, list[CellRecord]]:
+def _lines(cells: Sequence[CellRecord], rest: Sequence[str]) -> dict[str, list[CellRecord]]:
+    """Runs by line (label + the values of ``rest``), lines in the palette's order."""
     out: dict[str, list[CellRecord]] = {}
     for c in sorted(cells, key=lambda c: (label_key(c.label), c.dt)):
         if not c.is_truth:
-            out.setdefault(c.label, []).append(c)
+            out.setdefault(line_name(c, rest), []).append(c)
     return out
 
 
-def _instances(cells: Sequence[CellRecord]) -> list[list[CellRecord]]:
-    keys = distinct((c.scenario, c.params_key) for c in cells)
-    return [[c for c in cells if (c.scenario, c.params_key) == k] for k in keys]
+def _key(name: str, cells: list[CellRecord]) -> str:
+    """The palette key of a line: its label, or the line itself when it has extra axes."""
+    return cells[0].label if name == cells[0].label else name
 
 
-def order_fits(cells: Sequence[CellRecord]) -> dict[str, tuple[float, list[float], list[float]]]:
-    """label -> (observed order, dts [s], max position errors [m]) over a dt ladder."""
-    fits = {}
-    for label, runs in _by_label(cells).items():
-        pts = [(c.dt, c.value("max_position_error")) for c in runs if c.status == "ok"]
-        pts = [(d, e) for d, e in pts if e is not None and e > 0]
-        if len(pts) >= MIN_LADDER:
-            dts, errs = map(list, zip(*pts, strict=True))
-            fits[label] = (em.observed_order(dts, errs), dts, errs)
-    return fits
+def order_of(results: Results, view: View, runs: Sequence[CellRecord]) -> float | None:
+    """The observed order metrics.csv stores for this ladder of runs, or None."""
+    keys = {c.key for c in runs}
+    for row in results.orders(view.group):
+        if set(row.get("truth_cell", "").split(";")) == keys:
+            try:
+                return float(row["value"])
+            except (KeyError, ValueError):
+                return None
+    return None
 
 
-def work_precision(results: Results, path: Path) -> Path | None:
-    """Max position error vs wall time per simulated second over the dt ladder."""
-    groups = _instances(results.group("dt-ladder"))
-    if not groups:
-        return None
-    fig, axes = plt.subplots(1, len(groups), figsize=(6.4 * len(groups), 4.6), squeeze=False)
-    drawn = set()
-    for ax, cells in zip(axes.flat, groups, strict=True):
-        ladder: set[float] = set()
-        for rank, (label, runs) in enumerate(_by_label(cells).items()):
-            pts = [
-                (c.value("wall_per_sim_second"), c.value("max_position_error"), c.dt)
-                for c in runs
-                if c.status == "ok"
-            ]
-            pts = [p for p in pts if p[0] and p[1]]
-            if not pts:
-                continue
-            x, y, dts = zip(*pts, strict=True)
-            draw_line(ax, x, y, label, rank)
-            drawn.add(label)
-            ladder.update(dts)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("wall time per simulated second [s/s]")
-        ax.set_ylabel("max position error [m]")
-        steps = sorted(ladder, reverse=True)
-        ax.set_title(
-            f"work-precision: {scenario_title(cells[0], [])}\none point per dt: "
-            + ", ".join(fmt_dt(d) for d in steps)
-            + " s (smaller dt: more wall time)"
-        )
-    if not drawn:
-        plt.close(fig)
-        return None
-    labels = sorted(drawn, key=label_key)
-    fig.tight_layout(rect=(0, 0.08 * -(-len(labels) // 4), 1, 1))
-    legend_below(fig, labels)
+def _panels_figure(view: View, width: float, height: float) -> tuple[plt.Figure, np.ndarray]:
+    n = len(view.panels)
+    cols = min(3, n)
+    rows = -(-n // cols)
+    return plt.subplots(rows, cols, figsize=(width * cols, height * rows + 0.6), squeeze=False)
+
+
+def _finish(fig: plt.Figure, axes: np.ndarray, used: int, keys: Sequence[str], path: Path) -> Path:
+    for ax in list(axes.flat)[used:]:
+        ax.remove()
+    rows = axes.shape[0]
+    fig.tight_layout(rect=(0, 0.07 * -(-len(keys) // 4) / rows, 1, 1))
+    legend_below(fig, list(keys))
     return save_png(fig, path)
 
 
-def observed_order(results: Results, path: Path) -> Path | None:
-    """Max position error vs dt (log-log), the fitted slope of each line in the legend."""
-    groups = _instances(results.group("dt-ladder"))
-    fits_all = [order_fits(cells) for cells in groups]
-    if not any(fits_all):
-        return None
-    fig, axes = plt.subplots(1, len(groups), figsize=(8.8 * len(groups), 4.6), squeeze=False)
-    for ax, cells, fits in zip(axes.flat, groups, fits_all, strict=True):
-        dmin, dmax = np.inf, 0.0
-        for rank, (label, (slope, dts, errs)) in enumerate(fits.items()):
-            draw_line(ax, dts, errs, label, rank, label=f"{label} (slope {slope:.2f})")
-            dmin, dmax = min(dmin, min(dts)), max(dmax, max(dts))
-        if fits:
-            anchor = min(min(e) for _, _, e in fits.values()) / 4
-            d = np.array([dmin, dmax])
+def order_figure(results: Results, view: View, path: Path) -> Path | None:
+    """Max position error vs dt (log-log), each line's observed order (as stored) in
+    the legend, with slope-1 and slope-2 guides."""
+    fig, axes = _panels_figure(view, 6.6, 4.4)
+    drawn = False
+    for ax, panel in zip(axes.flat, view.panels, strict=False):
+        dts_all: list[float] = []
+        errs_all: list[float] = []
+        for rank, (name, runs) in enumerate(_lines(panel, view.rest).items()):
+            pts = sorted(
+                (c.dt, e)
+                for c in runs
+                if c.status == "ok" and (e := c.value("max_position_error")) is not None and e > 0
+            )
+            if len(pts) < 2:
+                continue
+            d, e = zip(*pts, strict=True)
+            slope = order_of(results, view, [c for c in runs if c.status == "ok"])
+            text = f"{name} (order {slope:.2f})" if slope is not None else name
+            draw_line(ax, d, e, _key(name, runs), rank, label=text)
+            dts_all += d
+            errs_all += e
+            drawn = True
+        if dts_all:
+            anchor = min(errs_all) / 4
+            lo, hi = min(dts_all), max(dts_all)
+            x = np.array([lo, hi])
             for order, style in ((1, ":"), (2, "--")):
                 ax.plot(
-                    d,
-                    anchor * (d / dmin) ** order,
+                    x,
+                    anchor * (x / lo) ** order,
                     color="0.5",
                     ls=style,
                     lw=1,
-                    label=f"slope {order} (reference)",
+                    label=f"slope {order} (guide)",
                 )
+            dt_axis(ax, dts_all)
+            ax.legend(fontsize=7, loc="upper left")
         ax.set_yscale("log")
-        dt_axis(ax, [d for _, dts, _ in fits.values() for d in dts])
         ax.set_ylabel("max position error [m]")
-        ax.set_title(f"observed order: {scenario_title(cells[0], [])}")
-        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
+        ax.set_title(f"observed order: {scenario_title(panel[0], [])}")
+    if not drawn:
+        plt.close(fig)
+        return None
+    for ax in list(axes.flat)[len(view.panels) :]:
+        ax.remove()
     fig.tight_layout()
     return save_png(fig, path)
 
 
-def iterations_stretch(results: Results, path: Path) -> Path | None:
-    """Max strain vs solver iterations (rope and cloth): "1 stretchy, 10+ stiff"."""
-    groups = _instances(results.group("iterations"))
-    if not groups:
-        return None
-    fig, axes = plt.subplots(1, len(groups), figsize=(5.2 * len(groups), 4.4), squeeze=False)
-    labels: set[str] = set()
-    for ax, cells in zip(axes.flat, groups, strict=True):
-        ticks: set[int] = set()
-        for rank, (label, runs) in enumerate(_by_label(cells).items()):
-            pts = sorted(
-                (c.iterations, c.value("max_strain"), c.status)
-                for c in runs
-                if c.value("max_strain") is not None
-            )
+def work_figure(results: Results, view: View, path: Path) -> Path | None:
+    """Max position error vs wall time per simulated second across the dt values."""
+    fig, axes = _panels_figure(view, 6.0, 4.4)
+    keys: dict[str, None] = {}
+    for ax, panel in zip(axes.flat, view.panels, strict=False):
+        for rank, (name, runs) in enumerate(_lines(panel, view.rest).items()):
+            pts = [
+                (w, e)
+                for c in sorted(runs, key=lambda c: c.dt)
+                if c.status == "ok"
+                and (w := c.value("wall_per_sim_second"))
+                and (e := c.value("max_position_error"))
+            ]
             if not pts:
                 continue
-            it, strain, status = zip(*pts, strict=True)
-            y = np.clip(np.array(strain, float), FLOOR, STRAIN_CAP)
-            draw_line(ax, it, y, label, rank)
-            ticks.update(it)
-            bad = [k for k, s in enumerate(status) if s == "exploded"]
-            if bad:
-                ax.plot(np.array(it)[bad], y[bad], "x", color=colour(label), ms=8, mew=2)
-            labels.add(label)
-        ax.axhline(em.STRETCHED_STRAIN, color="0.3", ls="--", lw=1)
-        ax.text(
-            0.01,
-            em.STRETCHED_STRAIN,
-            "stretched above 1 %",
-            va="bottom",
-            ha="left",
-            fontsize=7,
-            color="0.3",
-            transform=ax.get_yaxis_transform(),
-        )
+            x, y = zip(*pts, strict=True)
+            draw_line(ax, x, y, _key(name, runs), rank)
+            keys[_key(name, runs)] = None
         ax.set_xscale("log")
         ax.set_yscale("log")
-        if ticks:
-            ax.set_xticks(sorted(ticks), [str(t) for t in sorted(ticks)])
-            ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
-        ax.set_xlabel("iterations per step")
-        ax.set_ylabel("max strain |l − l₀| / l₀")
-        ax.set_title(f"{scenario_title(cells[0], [])} (× exploded, drawn at most {STRAIN_CAP:g})")
-    if not labels:
+        ax.set_xlabel("wall time per simulated second [s/s]")
+        ax.set_ylabel("max position error [m]")
+        dts = sorted({c.dt for c in panel}, reverse=True)
+        ax.set_title(
+            f"work-precision: {scenario_title(panel[0], [])}\none point per dt: "
+            + ", ".join(fmt_dt(d) for d in dts)
+            + " s"
+        )
+    if not keys:
         plt.close(fig)
         return None
-    ordered = sorted(labels, key=label_key)
-    fig.tight_layout(rect=(0, 0.08 * -(-len(ordered) // 4), 1, 1))
-    legend_below(fig, ordered)
+    return _finish(fig, axes, len(view.panels), list(keys), path)
+
+
+def ladder_figure(results: Results, view: View, path: Path) -> Path | None:
+    """Max strain and max position error against iterations or substeps per step."""
+    axis = view.axes[0]
+    metrics = [
+        m
+        for m in ("max_strain", "max_position_error")
+        if any(c.value(m) is not None for p in view.panels for c in p)
+    ]
+    if not metrics:
+        return None
+    n = len(view.panels)
+    fig, axes = plt.subplots(
+        len(metrics), n, figsize=(5.2 * n, 3.8 * len(metrics) + 0.6), squeeze=False
+    )
+    keys: dict[str, None] = {}
+    for col, panel in enumerate(view.panels):
+        for row, metric in enumerate(metrics):
+            ax = axes[row, col]
+            ticks: set[int] = set()
+            for rank, (name, runs) in enumerate(_lines(panel, view.rest).items()):
+                pts = sorted(
+                    (axis_value(axis, c), v, c.status)
+                    for c in runs
+                    if (v := c.value(metric)) is not None
+                )
+                if not pts:
+                    continue
+                x, v, status = zip(*pts, strict=True)
+                y = np.clip(np.array(v, float), FLOOR, STRAIN_CAP)
+                draw_line(ax, x, y, _key(name, runs), rank)
+                bad = [k for k, s in enumerate(status) if s == "exploded"]
+                if bad:
+                    ax.plot(
+                        np.array(x)[bad], y[bad], "x", color=colour(_key(name, runs)), ms=8, mew=2
+                    )
+                ticks.update(x)
+                keys[_key(name, runs)] = None
+            if metric == "max_strain":
+                ax.axhline(STRETCHED_STRAIN, color="0.3", ls="--", lw=1)
+                ax.text(
+                    0.01,
+                    STRETCHED_STRAIN,
+                    "stretched above 1 %",
+                    va="bottom",
+                    ha="left",
+                    fontsize=7,
+                    color="0.3",
+                    transform=ax.get_yaxis_transform(),
+                )
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            if ticks:
+                ax.set_xticks(sorted(ticks), [str(t) for t in sorted(ticks)])
+                ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+            ax.set_xlabel(axis_label(axis, panel))
+            ax.set_ylabel(
+                "max strain |l − l₀| / l₀" if metric == "max_strain" else "max position error [m]"
+            )
+            ax.set_title(f"{scenario_title(panel[0], [])} (× exploded)")
+    if not keys:
+        plt.close(fig)
+        return None
+    fig.tight_layout(rect=(0, 0.07 * -(-len(keys) // 4) / len(metrics), 1, 1))
+    legend_below(fig, list(keys))
     return save_png(fig, path)
 
 
-def stability_map(results: Results, path: Path) -> Path | None:
-    """dt x iterations grid per engine, coloured stable / stretched / exploded."""
+def map_figure(results: Results, view: View, path: Path) -> Path | None:
+    """A grid of two axes per line, each cell coloured stable / stretched / exploded and
+    labelled with its max strain."""
+    a, b = view.axes
     panels = []
-    for cells in _instances(results.group("stability-map")):
-        for label, runs in _by_label(cells).items():
-            panels.append((scenario_title(cells[0], []), label, runs))
+    for panel in view.panels:
+        for name, runs in _lines(panel, view.rest).items():
+            if (
+                len({axis_value(a, c) for c in runs}) > 1
+                or len({axis_value(b, c) for c in runs}) > 1
+            ):
+                panels.append((scenario_title(panel[0], []), name, runs))
     if not panels:
         return None
     kinds = list(STABILITY_COLOURS)
     cmap = ListedColormap([STABILITY_COLOURS[k] for k in kinds])
     ncol = min(3, len(panels))
     nrow = -(-len(panels) // ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow + 0.5), squeeze=False)
-    for ax, (title, label, runs) in zip(axes.flat, panels, strict=False):
-        its = sorted({c.iterations for c in runs})
-        dts = sorted({c.dt for c in runs}, reverse=True)
-        grid = np.full((len(dts), len(its)), kinds.index("failed"))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.4 * ncol, 3.6 * nrow + 0.6), squeeze=False)
+    for ax, (title, name, runs) in zip(axes.flat, panels, strict=False):
+        xs = sorted({axis_value(b, c) for c in runs}, key=_sortable)
+        ys = sorted({axis_value(a, c) for c in runs}, key=_sortable, reverse=True)
+        grid = np.full((len(ys), len(xs)), kinds.index("failed"))
         for c in runs:
-            r, k = dts.index(c.dt), its.index(c.iterations)
+            r, k = ys.index(axis_value(a, c)), xs.index(axis_value(b, c))
             verdict = c.metrics.get("stability")
             kind = verdict if verdict in STABILITY_COLOURS else "failed"
             if c.status == "exploded":
                 kind = "exploded"
             grid[r, k] = kinds.index(kind)
             strain = c.value("max_strain")
-            text = kind if strain is None or kind == "exploded" else f"{kind}\n{strain:.1e}"
+            text = kind if strain is None or kind == "exploded" else f"{kind}\nstrain {strain:.1e}"
             ax.text(k, r, text, ha="center", va="center", fontsize=6.5)
         ax.imshow(grid, cmap=cmap, vmin=-0.5, vmax=len(kinds) - 0.5, aspect="auto")
-        ax.set_xticks(range(len(its)), [str(i) for i in its])
-        ax.set_yticks(range(len(dts)), [fmt_dt(d) for d in dts])
-        ax.set_xlabel("iterations per step")
-        ax.set_ylabel("time step dt [s]")
-        ax.set_title(f"{label}: {title}", color=colour(label))
+        ax.set_xticks(range(len(xs)), [_tick(b, v) for v in xs])
+        ax.set_yticks(range(len(ys)), [_tick(a, v) for v in ys])
+        ax.set_xlabel(axis_label(b, runs))
+        ax.set_ylabel(axis_label(a, runs))
+        ax.set_title(f"{name}: {title}", color=colour(runs[0].label), fontsize=9)
         ax.grid(False)
     for ax in list(axes.flat)[len(panels) :]:
         ax.remove()
@@ -229,6 +274,84 @@ def stability_map(results: Results, path: Path) -> Path | None:
     fig.tight_layout(rect=(0, 0.07 / nrow, 1, 1))
     fig.legend(handles=handles, loc="lower center", ncol=len(kinds), frameon=False)
     return save_png(fig, path)
+
+
+def _sortable(v: object) -> tuple[int, float, str]:
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return (0, float(v), "")
+    return (1, 0.0, str(v))
+
+
+def _tick(axis: str, v: object) -> str:
+    if axis == "dt" and isinstance(v, float):
+        return fmt_dt(v)
+    return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+
+
+def param_figure(results: Results, view: View, path: Path) -> Path | None:
+    """Max position error, max strain and max energy error against a scenario parameter,
+    one line per run configuration."""
+    axis = view.axes[0]
+    metrics = [
+        m
+        for m in ("max_position_error", "max_strain", "energy_error_max")
+        if any(c.value(m) is not None for p in view.panels for c in p)
+    ]
+    if not metrics:
+        return None
+    n = len(view.panels)
+    fig, axes = plt.subplots(
+        n, len(metrics), figsize=(4.6 * len(metrics), 3.6 * n + 0.6), squeeze=False
+    )
+    keys: dict[str, None] = {}
+    ylabels = {
+        "max_position_error": "max position error [m]",
+        "max_strain": "max strain |l − l₀| / l₀",
+        "energy_error_max": "max |E − E₀| / (E₀ − V_min)",
+    }
+    for row, panel in enumerate(view.panels):
+        for col, metric in enumerate(metrics):
+            ax = axes[row, col]
+            for rank, (name, runs) in enumerate(_lines(panel, view.rest).items()):
+                pts = sorted(
+                    (float(axis_value(axis, c)), v)
+                    for c in runs
+                    if (v := c.value(metric)) is not None
+                    and isinstance(axis_value(axis, c), (int, float))
+                )
+                if not pts:
+                    continue
+                x, y = zip(*pts, strict=True)
+                draw_line(ax, x, np.maximum(np.array(y, float), FLOOR), _key(name, runs), rank)
+                keys[_key(name, runs)] = None
+            ax.set_yscale("log")
+            ax.set_xlabel(axis_label(axis, panel))
+            ax.set_ylabel(ylabels[metric])
+            ax.set_title(f"{panel[0].scenario}: {ylabels[metric].split(' [')[0]}")
+    if not keys:
+        plt.close(fig)
+        return None
+    fig.tight_layout(rect=(0, 0.07 * -(-len(keys) // 4) / n, 1, 1))
+    legend_below(fig, list(keys))
+    return save_png(fig, path)
+
+
+DRAW = {
+    "order": order_figure,
+    "work": work_figure,
+    "ladder": ladder_figure,
+    "map": map_figure,
+    "param": param_figure,
+}
+
+
+def view_figure(results: Results, view: View, path: Path) -> Path | None:
+    """The figure of one view."""
+    return DRAW[view.kind](results, view, path)
+
+
+def _by_label(cells: Sequence[CellRecord]) -> dict[str, list[CellRecord]]:
+    return _lines(cells, ())
 
 
 def integrators(results: Results, path: Path) -> Path | None:
@@ -265,12 +388,12 @@ def integrators(results: Results, path: Path) -> Path | None:
 
 def energy(results: Results, path: Path) -> Path | None:
     """Energy error vs time without damping: constrained pendulum vs a free particle."""
-    cells = [c for c in results.group("energy") if c.path is not None]
-    series = [(c, s) for c in cells if (s := series_of(results, c)) is not None]
+    cells = [c for c in results.group("energy") if c.has_trajectory and not c.is_truth]
+    series = [(c, s) for c in cells if (s := series_of(c)) is not None]
     series = [(c, s) for c, s in series if s.energy is not None]
     if not series:
         return None
-    fig, ax = plt.subplots(figsize=(7.2, 4.4))
+    fig, ax = plt.subplots(figsize=(9.6, 4.4))
     styles = ["-", "--", "-.", ":"]
     scen = distinct(c.scenario for c, _ in series)
     for c, s in series:
@@ -287,7 +410,7 @@ def energy(results: Results, path: Path) -> Path | None:
     ax.set_xlabel("time [s]")
     ax.set_ylabel("|E − E₀| / (E₀ − V_min)")
     ax.set_title("energy without damping")
-    ax.legend(loc="best")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
     fig.tight_layout()
     return save_png(fig, path)
 

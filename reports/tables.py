@@ -1,4 +1,4 @@
-"""The headline tables: one per scenario of the ``headline`` group, one row per engine.
+"""The tables: one per scenario instance of every group, one row per run configuration.
 
 A `Table` is plain data (text cells plus which are the best of their column), so the
 HTML and the Markdown report show the same numbers.
@@ -6,10 +6,10 @@ HTML and the Markdown report show the same numbers.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 from reports.load import CellRecord, Results, distinct
@@ -65,38 +65,15 @@ def label_key(label: str) -> tuple[int, str]:
     return rank, label
 
 
-@lru_cache(maxsize=256)
-def _scenario(name: str, params_key: str) -> Any:
-    import json
-
-    from experiments.scenarios import ScenarioError, make_scenario
-
-    try:
-        return make_scenario(name, json.loads(params_key))
-    except ScenarioError:
-        return None
-
-
-def scenario_of(cell: CellRecord) -> Any:
-    """The catalog `Scenario` of ``cell`` (model, size, truth rule...), or None if the
-    catalog no longer knows it."""
-    return _scenario(cell.scenario, cell.params_key)
-
-
 def scenario_title(cell: CellRecord, siblings: Sequence[CellRecord]) -> str:
     """``pendulum (amplitude 60 deg)``: the name plus the parameters that tell this
-    instance from the others of the same scenario in ``siblings``."""
+    instance from the others of the same scenario in ``siblings`` (units as the run
+    stored them)."""
     same = [c for c in siblings if c.scenario == cell.scenario]
     varying = [k for k in cell.params if len({json_value(c.params.get(k)) for c in same}) > 1]
     if not varying:
         return cell.scenario
-    units: dict[str, str] = {}
-    try:
-        from experiments.scenarios import scenario_type
-
-        units = {p.name: p.unit for p in scenario_type(cell.scenario).params}
-    except (ImportError, ValueError):
-        pass
+    units = cell.scene.get("units", {}) or {}
     parts = [f"{k} {cell.params[k]:g} {units.get(k, '')}".strip() for k in varying]
     return f"{cell.scenario} ({', '.join(parts)})"
 
@@ -135,6 +112,8 @@ class Table:
     columns: tuple[Column, ...]
     rows: tuple[Row, ...]
     truth_cell: CellRecord | None
+    group: str = HEADLINE
+    dts: tuple[float, ...] = ()
 
     def meta(self, note_missing_truth: bool = False) -> list[str]:
         """The caption's parts: description, dt, simulated duration and the truth scored
@@ -142,6 +121,8 @@ class Table:
         meta = [self.description] if self.description else []
         if self.dt:
             meta.append(f"dt = {fmt_dt(self.dt)} s")
+        elif self.dts:
+            meta.append(f"dt = {', '.join(fmt_dt(d) for d in self.dts)} s")
         if self.duration:
             meta.append(f"{self.duration:g} s simulated")
         if self.truth:
@@ -165,38 +146,27 @@ def status_text(cell: CellRecord) -> str:
     return str(stab) if isinstance(stab, str) else "ok"
 
 
-def headline_cells(results: Results) -> list[list[CellRecord]]:
-    """The headline group split by scenario instance, in the suite's order. Failures
-    without a group (older failures.csv) join the scenario they name when that engine
-    has no headline row there yet."""
-    cells = results.group(HEADLINE)
-    keys = sorted(distinct((c.scenario, c.params_key) for c in cells), key=_catalog_order)
-    out = []
-    for key in keys:
-        mine = [c for c in cells if (c.scenario, c.params_key) == key]
-        have = {c.label for c in mine}
-        for c in results.cells:
-            if c.group == "" and c.failure is not None and (c.scenario, c.params_key) == key:
-                if c.label not in have:
-                    mine.append(c)
-                    have.add(c.label)
-        out.append(mine)
-    return out
+def instances(results: Results, group: str) -> list[list[CellRecord]]:
+    """The cells of ``group`` split by scenario instance (scenario + parameters), scenarios
+    in the order of the spec's grids, instances by their numeric parameters."""
+    cells = results.group(group)
+    order = scenario_order(results)
+    keys = distinct((c.scenario, c.params_key) for c in cells)
+
+    def rank(key: tuple[str, str]) -> tuple[int, str, tuple[float, ...]]:
+        params = json.loads(key[1])
+        nums = tuple(float(v) for _, v in sorted(params.items()) if isinstance(v, (int, float)))
+        return order.get(key[0], len(order)), key[0], nums
+
+    return [[c for c in cells if (c.scenario, c.params_key) == k] for k in sorted(keys, key=rank)]
 
 
-def _catalog_order(key: tuple[str, str]) -> tuple[int, str, tuple[float, ...]]:
-    """Scenarios in the catalog's order, instances by their numeric parameters."""
-    import json
-
-    try:
-        from experiments.scenarios import SCENARIOS
-
-        rank = list(SCENARIOS).index(key[0]) if key[0] in SCENARIOS else len(SCENARIOS)
-    except ImportError:
-        rank = 0
-    params = json.loads(key[1])
-    nums = tuple(float(v) for _, v in sorted(params.items()) if isinstance(v, (int, float)))
-    return rank, key[0], nums
+def scenario_order(results: Results) -> dict[str, int]:
+    """Scenario name -> its rank in the spec's grids (as the manifest records the spec)."""
+    spec = results.manifest.get("spec")
+    grids = spec.get("grid", []) if isinstance(spec, dict) else []
+    names = [g.get("scenario") for g in grids if isinstance(g, dict)]
+    return {name: k for k, name in enumerate(distinct(n for n in names if isinstance(n, str)))}
 
 
 def _best(values: list[float | None], better: str, usable: list[bool]) -> list[bool]:
@@ -216,63 +186,88 @@ def _best(values: list[float | None], better: str, usable: list[bool]) -> list[b
 
 
 def headline_tables(results: Results) -> list[Table]:
-    """One `Table` per headline scenario instance (see module docstring)."""
-    groups = headline_cells(results)
-    firsts = [g[0] for g in groups]
+    """One `Table` per scenario instance of every group: a row per run configuration
+    (engine + variant, and the axes the group varies, e.g. ``verlet shake, dt 1/120``)."""
+    from reports.views import axis_text, run_axes
+
     tables = []
-    for cells in groups:
-        head = cells[0]
-        scen = scenario_of(head)
-        runs = [c for c in cells if not c.is_truth]
-        truths = [c for c in cells if c.is_truth and c.path is not None]
-        by_label: dict[str, CellRecord] = {}
-        for c in sorted(runs, key=lambda c: (c.failure is not None, c.dt)):
-            by_label.setdefault(c.label, c)
-        ordered = [by_label[k] for k in sorted(by_label, key=label_key)]
-        chaotic = bool(getattr(scen, "chaotic", True))
-        columns = tuple(
-            col
-            for col in COLUMNS
-            if any(c.value(col.metric) is not None for c in ordered)
-            and (chaotic or col.metric != "predictability_horizon")  # the fair figure for chaos
-        )
-        usable = [c.status == "ok" for c in ordered]
-        best_cols = [
-            _best([c.value(col.metric) for c in ordered], col.better, usable) for col in columns
-        ]
-        rows = []
-        for r, c in enumerate(ordered):
-            texts = []
-            for col in columns:
-                v = c.value(col.metric)
-                texts.append(fmt(v) if v is not None else "n/a" if c.failure else "-")
-            rows.append(
-                Row(
-                    label=c.label,
-                    status=status_text(c),
-                    values=tuple(texts),
-                    best=tuple(b[r] for b in best_cols),
-                    cell=c,
-                )
-            )
-        title = scenario_title(head, firsts)
-        ok_dt = [c.dt for c in runs if c.failure is None] or [head.dt]
-        tables.append(
-            Table(
-                title=title,
-                slug=slug(title),
-                description=getattr(scen, "description", "") if scen is not None else "",
-                scenario=head.scenario,
-                params_key=head.params_key,
-                dt=ok_dt[0] if ok_dt else None,
-                duration=next((c.duration for c in runs if c.duration), None),
-                truth=getattr(scen, "truth", "") if scen is not None else "",
-                columns=columns,
-                rows=tuple(rows),
-                truth_cell=truths[0] if truths else None,
-            )
-        )
+    for group in results.group_names:
+        parts = instances(results, group)
+        firsts = [p[0] for p in parts]
+        for cells in parts:
+            tables.append(_table(results, group, cells, firsts, axis_text, run_axes))
     return tables
+
+
+def _table(
+    results: Results,
+    group: str,
+    cells: list[CellRecord],
+    firsts: list[CellRecord],
+    axis_text: Any,
+    run_axes: Any,
+) -> Table:
+    head = cells[0]
+    runs = [c for c in cells if not c.is_truth]
+    truths = [c for c in cells if c.is_truth and c.has_trajectory]
+    axes = run_axes(runs)
+
+    def name(c: CellRecord) -> str:
+        extra = ", ".join(axis_text(a, c) for a in axes)
+        return f"{c.label}, {extra}" if extra else c.label
+
+    by_name: dict[str, CellRecord] = {}
+    for c in sorted(runs, key=lambda c: (c.failure is not None, c.dt)):
+        by_name.setdefault(name(c), c)
+
+    def order(n: str) -> tuple[Any, ...]:
+        c = by_name[n]
+        return (label_key(c.label), *(_axis_sort(a, c) for a in axes))
+
+    ordered = [(n, by_name[n]) for n in sorted(by_name, key=order)]
+    chaotic = bool(head.scene.get("chaotic", True)) if head.scene else True
+    columns = tuple(
+        col
+        for col in COLUMNS
+        if any(c.value(col.metric) is not None for _, c in ordered)
+        and (chaotic or col.metric != "predictability_horizon")  # the fair figure for chaos
+    )
+    usable = [c.status == "ok" for _, c in ordered]
+    best_cols = [
+        _best([c.value(col.metric) for _, c in ordered], col.better, usable) for col in columns
+    ]
+    rows = []
+    for r, (n, c) in enumerate(ordered):
+        texts = []
+        for col in columns:
+            v = c.value(col.metric)
+            texts.append(fmt(v) if v is not None else "n/a" if c.failure else "-")
+        rows.append(Row(n, status_text(c), tuple(texts), tuple(b[r] for b in best_cols), c))
+    title = scenario_title(head, firsts)
+    scene = next((c.scene for c in cells if c.scene), {})
+    dts = sorted({c.dt for c in runs if c.failure is None} or {head.dt})
+    return Table(
+        title=title,
+        slug=slug(f"{group}-{title}"),
+        description=str(scene.get("description", "")),
+        scenario=head.scenario,
+        params_key=head.params_key,
+        dt=dts[0] if len(dts) == 1 else None,
+        duration=next((c.duration for c in runs if c.duration), None),
+        truth=str(scene.get("truth", "")),
+        columns=columns,
+        rows=tuple(rows),
+        truth_cell=truths[0] if truths else None,
+        group=group,
+        dts=tuple(dts),
+    )
+
+
+def _axis_sort(axis: str, cell: CellRecord) -> Any:
+    from reports.views import axis_value
+
+    v = axis_value(axis, cell)
+    return (0, v, "") if isinstance(v, (int, float)) else (1, 0.0, str(v))
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import sys
 
 import numpy as np
@@ -102,8 +103,8 @@ def test_runs_are_scored_against_a_truth_that_ran_first(tmp_path):
     for cell in spec.cells.values():
         metrics = store.read_metrics(cell.key)
         if cell.role == "run":
-            truth = store.read_cell(cell.truth)
-            assert truth["config"]["engine"] == "exact"
+            with np.load(store.cell_path(cell.truth)) as truth:
+                assert json.loads(str(truth["config"]))["engine"] == "exact"
             assert np.isfinite(metrics["max_position_error"])
         else:
             assert "max_position_error" not in metrics  # a truth is not scored

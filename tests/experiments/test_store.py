@@ -11,7 +11,7 @@ import pytest
 from experiments.execute import execute
 from experiments.runner import run_entries
 from experiments.spec import Entry, parse_spec
-from experiments.store import FAILURE_COLUMNS, METRIC_COLUMNS, ResultsStore
+from experiments.store import FAILURE_COLUMNS, FORMAT, METRIC_COLUMNS, ResultsStore
 
 pytestmark = pytest.mark.usefixtures("private_truth_cache")
 
@@ -50,12 +50,24 @@ def test_cell_files_hold_the_trajectory_and_its_config(folder):
     root, spec = folder
     store = ResultsStore(root)
     run = next(c for c in spec.cells.values() if c.engine == "verlet")
-    data = store.read_cell(run.key)
+    with np.load(store.cell_path(run.key)) as z:  # as a user opens it: numpy alone
+        data = {k: z[k] for k in z.files}
+    for name in ("config", "settings_used", "meta", "metrics"):
+        data[name] = json.loads(str(data[name]))
+    assert int(data["format"]) == FORMAT
     assert data["positions"].shape == (481, 2, 2) and data["velocities"].shape == (481, 2, 2)
     assert data["times"][-1] == pytest.approx(2.0, rel=1e-12)
     assert data["config"]["settings"]["method"] == "shake" and data["config"]["group"] == "headline"
     assert data["settings_used"]["engine"] == "verlet"
     assert np.isnan(data["blew_up_at"])
+    # the model the run used, as arrays: a pendulum pinned at the origin, rest 1 m
+    assert np.isinf(data["model_masses"][0]) and data["model_rest"].tolist() == [1.0]
+    assert data["meta"]["label"] == "verlet shake" and data["meta"]["scenario"]["periodic"]
+    # the series the figures draw: the error series' largest value is the stored metric
+    assert np.nanmax(data["series_error"]) <= data["metrics"]["max_position_error"]
+    assert data["series_tip"].shape == (len(data["series_times"]), 2)
+    # the player's frames: 30 per simulated second, in the drawn plane
+    assert data["frames_positions"].shape == (61, 2, 2)
     assert not list((root / "cells").glob(".tmp-*"))  # renamed into place, nothing left over
 
 

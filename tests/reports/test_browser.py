@@ -6,6 +6,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import pytest
+
 from tests.reports.browser import chromium
 
 # JS: a digest of the canvas pixels: count of non-white pixels and a rolling checksum.
@@ -40,15 +42,21 @@ def wait_for(driver: object, script: str, timeout: float = 20.0) -> object:
     return driver.execute_script(script)
 
 
-def test_page_renders_in_chromium(fixture_report: Path):
+@pytest.mark.parametrize(
+    "report",
+    ["fixture_report", "custom_report", "standard_report"],
+    ids=["fixture", "custom", "standard"],
+)
+def test_page_renders_in_chromium(report: str, request: pytest.FixtureRequest):
+    root: Path = request.getfixturevalue(report)
     with chromium() as driver:
-        driver.get((fixture_report / "index.html").resolve().as_uri())
+        driver.get((root / "index.html").resolve().as_uri())
         assert wait_for(driver, "return document.readyState === 'complete'")
         images = driver.execute_script(
             "return Array.from(document.images).map(i => [i.getAttribute('src'), "
             "i.complete, i.naturalWidth]);"
         )
-        assert len(images) >= 8
+        assert len(images) >= 6
         for src, complete, width in images:
             assert complete and width > 0, src
 

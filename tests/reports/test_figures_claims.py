@@ -13,6 +13,7 @@ from PIL import Image
 
 from reports import claims, figures, sweep_figures
 from reports.load import Results, load_results
+from reports.views import all_views
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +42,7 @@ def rgb(hex_colour: str) -> np.ndarray:
 
 @pytest.mark.parametrize("label", ["verlet shake", "verlet jakobsen"], ids=["shake", "jakobsen"])
 def test_scenario_figure_draws_each_engine_in_its_colour(fixture_report: Path, label: str):
-    with Image.open(fixture_report / "figures" / "scenario_pendulum.png") as img:
+    with Image.open(fixture_report / "figures" / "scenario_headline-pendulum.png") as img:
         px = np.asarray(img.convert("RGB")).reshape(-1, 3).astype(int)
     near = np.abs(px - rgb(figures.colour(label))).max(axis=1) <= 12  # antialiasing margin
     assert near.sum() > 500  # lines across four panels, not just the legend swatch
@@ -49,13 +50,14 @@ def test_scenario_figure_draws_each_engine_in_its_colour(fixture_report: Path, l
 
 def test_no_figure_without_its_group(tmp_path: Path, results: Results):
     empty = Results(root=tmp_path, manifest={}, cells=(), problems=())
-    for name in ("work_precision", "observed_order", "stability_map", "damping", "energy"):
+    assert all_views(empty) == []
+    for name in ("integrators", "damping", "energy"):
         assert getattr(sweep_figures, name)(empty, tmp_path / f"{name}.png") is None
         assert not (tmp_path / f"{name}.png").exists()
 
 
 def test_observed_orders_match_theory(results: Results):
-    fits = sweep_figures.order_fits(results.group("dt-ladder"))
+    fits = claims.order_fits(results, "dt-ladder")
     # shake with the Stormer start is second order; jakobsen and xpbd (rigid: identical)
     # are first order (DESIGN.md measured 0.93); margins cover the pre-asymptotic ladder
     assert fits["verlet shake"][0] == pytest.approx(2.0, abs=0.1)
@@ -71,7 +73,7 @@ def by_name(results: Results) -> dict[str, claims.Claim]:
 def test_order_claim_holds_only_for_shake(results: Results):
     c = by_name(results)["second_order"]
     assert c.kind == "partly" and c.verdict.startswith("holds only with verlet shake")
-    assert c.figure == "observed_order.png"
+    assert c.figure == claims.ORDER_FIGURE
 
 
 def test_reversibility_claim_separates_shake(results: Results):
@@ -91,6 +93,7 @@ def test_damping_claim_depends_on_the_frame_rate(results: Results):
     cells = {
         (c.dt, float(c.settings["damping"])): c.value("energy_left_1s")
         for c in results.group("damping")
+        if not c.is_truth
     }
     # light damping theory: the factor f per step is a rate -ln(f)/dt, energy decays
     # ~ exp(-rate t), so E(1 s) / E(0) ~ f^(1/dt); 20 % margin for the large amplitude
@@ -104,3 +107,6 @@ def test_missing_groups_are_not_measured(tmp_path: Path):
     empty = Results(root=tmp_path, manifest={}, cells=(), problems=())
     for c in by_name(empty).values():
         assert c.kind == "missing" and c.verdict == "not measured"
+    measured, unmeasured = claims.tutorial_claims(empty)
+    assert measured == [] and len(unmeasured) == 6
+    assert all("a group named '" in line for line in unmeasured)

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from experiments.labels import label_of
 from reports import write_report
-from reports.load import ResultsError, label_of, load_results
+from reports.load import ResultsError, load_results
 from tests.reports.pages import PNG_SIGNATURE, parse_page
 
 
@@ -17,10 +18,11 @@ from tests.reports.pages import PNG_SIGNATURE, parse_page
     [
         ("verlet", {"method": "shake", "integrator": "verlet"}, "verlet shake"),
         ("verlet", {"method": "shake", "integrator": "euler"}, "verlet euler+shake"),
+        ("verlet", {"method": "shake", "solver": "direct"}, "verlet shake-direct"),
         ("mujoco", {"integrator": "RK4"}, "mujoco rk4"),
         ("pymunk", {"iterations": 10}, "pymunk"),
     ],
-    ids=["verlet-method", "verlet-euler", "mujoco-integrator", "pymunk-plain"],
+    ids=["verlet-method", "verlet-euler", "verlet-direct", "mujoco-integrator", "pymunk-plain"],
 )
 def test_labels_name_engine_and_variant(engine, settings, label):
     assert label_of(engine, settings) == label
@@ -35,8 +37,8 @@ def test_not_a_results_folder_is_one_clear_error(tmp_path: Path):
 
 def test_a_cell_two_groups_share_is_in_both(fixture_report: Path):
     results = load_results(fixture_report)
-    shared = {c.key for c in results.group("iterations")} & {
-        c.key for c in results.group("stability-map")
+    shared = {c.key for c in results.group("iterations") if not c.is_truth} & {
+        c.key for c in results.group("stability-map") if not c.is_truth
     }
     # the fixture's chain at dt = 1/60 with 1 and 20 jakobsen sweeps is asked for by both
     assert len(shared) == 2

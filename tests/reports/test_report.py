@@ -24,7 +24,8 @@ def engines_per_scenario(root: Path) -> dict[str, set[str]]:
 
 def test_every_image_is_a_png_that_exists(fixture_report: Path):
     page = parse_page(fixture_report / "index.html")
-    assert len(page.images) >= 8, page.images  # 3 scenarios + 7 group figures in the fixture
+    # a scenario figure per table (13 in the fixture) and the groups' views and claim figures
+    assert len(page.images) >= 20, page.images
     for src in page.images:
         path = fixture_report / src
         assert path.is_file(), src
@@ -42,20 +43,21 @@ def test_every_headline_table_has_a_row_per_engine(fixture_report: Path):
     assert set(tables) == set(expected)
     for slug, labels in expected.items():
         assert {row[0] for row in tables[slug].rows} == labels, slug
-    # the folder's own cells, read without the report's code: every engine with a
-    # pendulum headline cell is a row (the verlet methods and the failed verlet run)
-    assert {"verlet shake", "verlet jakobsen", "verlet xpbd"} <= expected["pendulum"]
+    # every engine of the spec's pendulum headline grid is a row
+    assert {"verlet shake", "verlet jakobsen", "verlet xpbd", "pymunk", "mujoco euler"} == (
+        expected["headline-pendulum"]
+    )
 
 
 def test_best_value_is_the_smallest_error(fixture_report: Path):
     page = parse_page(fixture_report / "index.html")
-    table = next(t for t in page.tables if t.scenario == "pendulum")
+    table = next(t for t in page.tables if t.scenario == "headline-pendulum")
     col = next(k for k, h in enumerate(table.header) if h.startswith("max position error"))
     values = {r[0]: float(r[col]) for r in table.rows if r[col] not in ("n/a", "-")}
     best = [r[0] for r, b in zip(table.rows, table.best, strict=True) if b[col]]
     assert best == [min(values, key=values.get)]
     # second-order shake beats the first-order projections at dt = 1/240 by far more than
-    # 10x (DESIGN.md: 4.7e-4 vs 5.6e-1 m over 10 s); the table must show that
+    # 10x (DESIGN.md: 4.7e-4 vs 5.6e-1 m over 10 s; this fixture runs 2 s)
     assert values["verlet shake"] * 10 < min(values["verlet jakobsen"], values["verlet xpbd"])
 
 
@@ -80,37 +82,25 @@ def test_markdown_marks_the_best_values_in_bold(fixture_report: Path):
     assert any(c.startswith("**") for c in shake[2:])
 
 
-def blow_up_time(root: Path, engine_label: str, scenario: str) -> float:
+def blow_up_time(root: Path, scenario: str, integrator: str) -> float:
     """blew_up_at of the headline cell, read from its cells/*.npz with numpy alone."""
     for path in (root / "cells").glob("*.npz"):
         with np.load(path) as z:
             cfg = json.loads(str(z["config"]))
-            s = cfg["settings"]
-            label = f"{cfg['engine']} {s.get('integrator')}+{s.get('method')}"
-            if cfg["scenario"] == scenario and label == engine_label:
+            if cfg["scenario"] == scenario and cfg["settings"].get("integrator") == integrator:
                 return float(z["blew_up_at"])
-    raise LookupError(engine_label)
+    raise LookupError(scenario)
 
 
-@pytest.mark.parametrize(
-    ("scenario", "label", "expected"),
-    [
-        ("cloth", "verlet euler+jakobsen", "exploded at t = {t:.3g} s"),
-        ("pendulum", "verlet symplectic-euler+shake", "failed (error): SettingError"),
-    ],
-    ids=["exploded-cloth", "error-pendulum"],
-)
-def test_failed_and_exploded_cells_are_shown(fixture_report, scenario, label, expected):
-    if "{t" in expected:
-        t = blow_up_time(fixture_report, label, scenario)
-        assert 0 < t < 2.0  # it blew up within the 2 s run
-        expected = expected.format(t=t)
+def test_an_exploded_cell_is_shown_with_its_time(fixture_report: Path):
+    t = blow_up_time(fixture_report, "cloth", "euler")
+    assert 0 < t < 2.0  # explicit Euler + one sweep blows the cloth up within the 2 s run
+    expected = f"exploded at t = {t:.3g} s"
     page = parse_page(fixture_report / "index.html")
-    table = next(t for t in page.tables if t.scenario == scenario)
-    row = next(r for r in table.rows if r[0] == label)
+    table = next(t for t in page.tables if t.scenario == "headline-cloth")
+    row = next(r for r in table.rows if r[0] == "verlet euler+jakobsen")
     assert row[1].startswith(expected)
-    md = (fixture_report / "report.md").read_text()
-    assert expected in md
+    assert expected in (fixture_report / "report.md").read_text()
 
 
 def test_unsupported_cell_shows_na_with_its_reason(fixture_report: Path):
@@ -144,10 +134,29 @@ def synthetic(strains: dict[str, float], tmp: Path):
             group="headline",
             groups=frozenset({"headline"}),
             metrics={"max_strain": value, "stability": "stable"},
+            meta={"label": label},
         )
         for n, (label, value) in enumerate(strains.items())
     )
     return Results(root=tmp, manifest={}, cells=cells, problems=())
+
+
+def test_an_engine_error_is_shown_with_its_reason(tmp_path: Path):
+    from reports.load import CellRecord, Failure, Results
+
+    failed = CellRecord(
+        key="k0",
+        scenario="pendulum",
+        params={},
+        engine="pymunk",
+        settings={},
+        dt=1 / 240,
+        group="g",
+        groups=frozenset({"g"}),
+        failure=Failure("error", "RuntimeError: boom"),
+    )
+    (table,) = headline_tables(Results(tmp_path, {}, (failed,), ()))
+    assert table.rows[0].status == "failed (error): RuntimeError: boom"
 
 
 def test_round_off_values_tie_for_best(tmp_path: Path):
@@ -158,7 +167,7 @@ def test_round_off_values_tie_for_best(tmp_path: Path):
     assert best == {"verlet shake": True, "pybullet": True, "pymunk": False}
 
 
-@pytest.mark.parametrize("name", ["chain", "cloth"], ids=["chain", "cloth"])
+@pytest.mark.parametrize("name", ["headline-chain", "headline-cloth"], ids=["chain", "cloth"])
 def test_animation_gif_shows_motion(fixture_report: Path, name: str):
     path = fixture_report / "figures" / f"{name}.gif"
     assert f'href="figures/{name}.gif"' in (fixture_report / "index.html").read_text()

@@ -8,12 +8,10 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from experiments.spec import STANDARD, read_spec
-from reports import write_report
 from reports.load import load_results
 from reports.tables import headline_tables
+from reports.views import all_views
 from tests.reports.pages import PNG_SIGNATURE, parse_page
-from verlet_bench.commands.run_cmd import execute
 
 GROUPS = (
     "headline",
@@ -24,15 +22,6 @@ GROUPS = (
     "iterations",
     "stability-map",
 )
-
-
-@pytest.fixture(scope="session")
-def standard_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    spec, text = read_spec(STANDARD)
-    out = tmp_path_factory.mktemp("standard") / "results"
-    assert execute(spec, out, text, "pytest tests/reports/test_standard.py", 2, True, False) == 0
-    write_report(out)
-    return out
 
 
 pytestmark = pytest.mark.slow
@@ -46,9 +35,11 @@ def test_every_group_of_the_suite_is_present(standard_report: Path):
 
 def test_every_referenced_image_is_a_valid_png(standard_report: Path):
     page = parse_page(standard_report / "index.html")
-    tables = headline_tables(load_results(standard_report))
-    # one figure per headline scenario plus the seven group figures
-    assert len(page.images) == len(tables) + 7, page.images
+    results = load_results(standard_report)
+    tables = headline_tables(results)
+    # a figure per table, per view of a group and per claim figure: no link without one
+    views = all_views(results)
+    assert len(page.images) == len(tables) + len(views) + 3, page.images
     for src in page.images:
         data = (standard_report / src).read_bytes()
         assert data[:8] == PNG_SIGNATURE, src
@@ -63,13 +54,16 @@ def test_every_table_has_a_row_per_engine_the_scenario_supports(standard_report:
 
     page = parse_page(standard_report / "index.html")
     results = load_results(standard_report)
-    by_slug = {t.slug: t for t in headline_tables(results)}
-    assert {t.scenario for t in page.tables} == set(by_slug)
+    by_slug = {t.slug: t for t in headline_tables(results) if t.group == "headline"}
+    assert {t.scenario for t in page.tables} >= set(by_slug)
     scenarios = {c.scenario for c in results.group("headline")}
     assert {"pendulum", "double-pendulum", "chain", "rope", "hanging-rope", "cloth"} <= scenarios
     for table in page.tables:
+        if table.scenario not in by_slug:
+            continue  # the other groups' tables list the engines their grids name
         t = by_slug[table.scenario]
         rows = {r[0]: r for r in table.rows}
+        # the engines' own judgement of today's model, beside what the cells recorded
         model = make_scenario(t.scenario, __import__("json").loads(t.params_key)).model
         for name in ("verlet", "pymunk", "pybullet", "pybullet-p2p", "mujoco"):
             engine = get_engine(name)
@@ -87,9 +81,9 @@ def test_every_table_has_a_row_per_engine_the_scenario_supports(standard_report:
 def test_every_tutorial_claim_is_measured(standard_report: Path):
     from reports.claims import tutorial_claims
 
-    claims = tutorial_claims(load_results(standard_report))
+    claims, unmeasured = tutorial_claims(load_results(standard_report))
     # the suite's groups are the ones the claims read: none may be "not measured"
-    assert [c.kind for c in claims if c.kind == "missing"] == [], [c.evidence for c in claims]
+    assert unmeasured == [] and len(claims) == 6
     text = (standard_report / "index.html").read_text()
     for c in claims:
         assert c.verdict.replace("'", "&#x27;") in text

@@ -242,20 +242,34 @@ def run_spec(
     """Prepare the results folder ``out``, write its manifest and run every cell of
     ``spec`` (locally, or on the Dask ``scheduler``); the runner's `Summary`."""
     from experiments.runner import run_entries
-    from experiments.store import ResultsStore, manifest
-
-    store = ResultsStore(out)
-    store.prepare()
-    store.write_manifest(manifest(spec.data, spec.name, text, command, len(spec.cells)))
-    return run_entries(
-        spec.entries,
-        out,
-        workers=workers,
-        quiet=quiet,
-        timeout=spec.timeout,
-        desc=spec.name,
-        scheduler=scheduler,
+    from experiments.store import (
+        FORMAT,
+        ResultsStore,
+        StoreError,
+        folder_format,
+        manifest,
+        upgrade_message,
     )
+    from verlet_bench.cli import UsageError
+
+    found = folder_format(out)
+    if found is not None and found != FORMAT:  # resuming would mix two formats of cells
+        raise UsageError(upgrade_message(out, found))
+    store = ResultsStore(out)
+    record = manifest(spec.data, spec.name, text, command, len(spec.cells))
+    try:
+        with store.writing(record):
+            return run_entries(
+                spec.entries,
+                out,
+                workers=workers,
+                quiet=quiet,
+                timeout=spec.timeout,
+                desc=spec.name,
+                scheduler=scheduler,
+            )
+    except StoreError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def write_report(out: Path, quiet: bool) -> int:
