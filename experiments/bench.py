@@ -128,11 +128,11 @@ def wall_per_sim_second(traj: verlet.Trajectory, dt: float, steps: int) -> float
     return traj.wall_seconds / reached if reached > 0 else float("nan")
 
 
-def state(traj: verlet.Trajectory, strain: float, limit: float) -> str:
+def state(blew_up_at: float | None, strain: float, limit: float) -> str:
     """``blew up at T s``, ``exploded`` (a link past metrics.EXPLODED_STRAIN),
     ``stretched`` (strain above ``limit``) or ``ok``."""
-    if traj.blew_up_at is not None:
-        return f"blew up at {traj.blew_up_at:.3g} s"
+    if blew_up_at is not None:
+        return f"blew up at {blew_up_at:.3g} s"
     if strain > metrics.EXPLODED_STRAIN:
         return "exploded"
     return "stretched" if strain > limit else "ok"
@@ -231,31 +231,54 @@ def measure_kernels(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[s
             walls[label].append((time.perf_counter() - t0) / (total * m))
             counts[label] = total
         log(f"kernels: repeat {r + 1}/{cfg.repeats}")
-    ref = np.asarray(walls["jakobsen sequential"])
-    out = []
-    for label, kernel, order, _args, calls, _ in prepared:
-        ns = 1e9 * np.asarray(walls[label])
-        per_projection = counts[label] / calls
-        out.append(
-            {
-                "label": label,
-                "kernel": kernel,
-                "ordering": order,
-                "constraints": m,
-                "iterations_per_projection": per_projection,
-                "ns_per_constraint_iteration": float(np.median(ns)),
-                "ns_repeats": ns.tolist(),
-                "ratio_to_floor": float(np.median(ns) / LATENCY_FLOOR_NS),
-                # per iteration, against this run's sequential jakobsen sweep (same repeats)
-                "ratio_to_sequential": same_repeat_ratio(ns, 1e9 * ref),
-                "ns_per_constraint_projection": float(np.median(ns) * per_projection),
-                # one whole projection against `kernel_sweeps` sequential jakobsen sweeps
-                "projection_ratio_to_jakobsen": same_repeat_ratio(
-                    ns * per_projection, 1e9 * ref * cfg.kernel_sweeps
-                ),
-            }
+    ref = 1e9 * np.asarray(walls["jakobsen sequential"])
+    return [
+        kernel_row(
+            label,
+            kernel,
+            order,
+            m,
+            counts[label] / calls,
+            1e9 * np.asarray(walls[label]),
+            ref,
+            cfg.kernel_sweeps,
         )
-    return out
+        for label, kernel, order, _args, calls, _ in prepared
+    ]
+
+
+def kernel_row(
+    label: str,
+    kernel: str,
+    ordering: str,
+    constraints: int,
+    per_projection: float,
+    ns: np.ndarray,
+    reference_ns: np.ndarray,
+    sweeps: int,
+) -> dict[str, Any]:
+    """One kernel's JSON row from its timings: ``ns`` and ``reference_ns`` (the sequential
+    jakobsen sweep's), shape (repeats,) [ns per constraint-iteration], measured in the
+    same repeats; ``per_projection``: sweeps (Newton iterations) per projection."""
+    ns = np.asarray(ns, dtype=float)
+    reference_ns = np.asarray(reference_ns, dtype=float)
+    return {
+        "label": label,
+        "kernel": kernel,
+        "ordering": ordering,
+        "constraints": constraints,
+        "iterations_per_projection": per_projection,
+        "ns_per_constraint_iteration": float(np.median(ns)),
+        "ns_repeats": ns.tolist(),
+        "ratio_to_floor": float(np.median(ns) / LATENCY_FLOOR_NS),
+        # per iteration, against this run's sequential jakobsen sweep (same repeats)
+        "ratio_to_sequential": same_repeat_ratio(ns, reference_ns),
+        "ns_per_constraint_projection": float(np.median(ns) * per_projection),
+        # one whole projection against `sweeps` sequential jakobsen sweeps
+        "projection_ratio_to_jakobsen": same_repeat_ratio(
+            ns * per_projection, reference_ns * sweeps
+        ),
+    }
 
 
 # ---------------------------------------------------------------- wall time per sim second
@@ -306,14 +329,29 @@ def measure_speed(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str
                 out.append(row)
                 continue
             strain = float(model.strain(traj.positions).max())
-            row["wall_per_sim_second"] = float(np.median(walls[run.label]))
-            row["wall_repeats"] = walls[run.label]
-            row["ratio_to_verlet"] = same_repeat_ratio(walls[run.label], ref)
-            row["max_strain"] = strain
-            row["blew_up_at"] = traj.blew_up_at
-            row["state"] = state(traj, strain, cfg.strain_limit)
+            row |= speed_figures(walls[run.label], ref, strain, traj.blew_up_at, cfg.strain_limit)
             out.append(row)
     return out
+
+
+def speed_figures(
+    walls: Sequence[float],
+    reference: Sequence[float],
+    strain: float,
+    blew_up_at: float | None,
+    strain_limit: float,
+) -> dict[str, Any]:
+    """A timing row's figures: ``walls`` and ``reference`` (verlet jakobsen's) are wall
+    seconds per simulated second, one per repeat, the same repeats; ``strain`` the run's
+    max strain (relative)."""
+    return {
+        "wall_per_sim_second": float(np.median(walls)),
+        "wall_repeats": list(walls),
+        "ratio_to_verlet": same_repeat_ratio(walls, reference),
+        "max_strain": strain,
+        "blew_up_at": blew_up_at,
+        "state": state(blew_up_at, strain, strain_limit),
+    }
 
 
 # ---------------------------------------------------------------- cost at equal accuracy
@@ -404,12 +442,20 @@ def judge(
     return {"max_strain": strain, "max_error": error, "blew_up_at": traj.blew_up_at, "ok": ok}
 
 
+Simulate = Callable[[Run, verlet.Model, float, int], "verlet.Trajectory | None"]
+
+
 def search_one(
-    search: Search, cfg: BenchConfig, model: verlet.Model, truth: dict[str, Any]
+    search: Search,
+    cfg: BenchConfig,
+    model: verlet.Model,
+    truth: dict[str, Any],
+    simulate: Simulate = simulate,
 ) -> dict[str, Any]:
     """Run the candidates cheapest first until one qualifies, the grid ends or the
     budget is spent. The result holds every ``tried`` record and then ``found`` (the
-    qualifying one), or ``stopped`` (why not) and ``closest``, or ``unsupported``."""
+    qualifying one), or ``stopped`` (why not) and ``closest``, or ``unsupported``.
+    ``simulate``: how a candidate is run (`simulate`, or a stand-in in the tests)."""
     tried: list[dict[str, Any]] = []
     spent = 0.0
     result: dict[str, Any] = {"name": search.name, "engine": search.engine, "tried": tried}
@@ -464,33 +510,39 @@ def measure_accuracy(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[
                 traj = simulate(r["run"], model, cfg.dt, cfg.steps)
                 walls[r["name"]].append(wall_per_sim_second(traj, cfg.dt, cfg.steps))
             log(f"accuracy: {n} links, timing repeat {rep + 1}/{cfg.repeats}")
-        verlets = [r for r in found if r["engine"] == "verlet"]
-        best = min(verlets, key=lambda r: np.median(walls[r["name"]])) if verlets else None
-        for r in results:
-            run = r.pop("run", None)
-            if run is not None:
-                r["wall_per_sim_second"] = float(np.median(walls[r["name"]]))
-                r["wall_repeats"] = walls[r["name"]]
-                if best is not None:
-                    r["ratio_to_best_verlet"] = same_repeat_ratio(
-                        walls[r["name"]], walls[best["name"]]
-                    )
-        peers = [r for r in results if r["engine"] != "verlet"]
-        out.append(
-            {
-                "links": n,
-                "truths": {
-                    k: {a: b for a, b in v.items() if a != "positions"} for k, v in truths.items()
-                },
-                "best_verlet": best["name"] if best else None,
-                "engines": results,
-                "cheapest_peer_ratio": min(
-                    (r["ratio_to_best_verlet"] for r in peers if "ratio_to_best_verlet" in r),
-                    default=None,
-                ),
-            }
-        )
+        out.append(accuracy_entry(n, truths, results, walls))
     return out
+
+
+def accuracy_entry(
+    links: int,
+    truths: dict[str, dict[str, Any]],
+    results: list[dict[str, Any]],
+    walls: dict[str, list[float]],
+) -> dict[str, Any]:
+    """One size's JSON entry: ``results`` are `search_one`'s (updated in place: ``run``
+    dropped, medians and ratios added); ``walls``: wall seconds per simulated second of
+    every found configuration by search name, one per repeat, the same repeats. The best
+    verlet is the found verlet configuration of least median."""
+    verlets = [r for r in results if "run" in r and r["engine"] == "verlet"]
+    best = min(verlets, key=lambda r: np.median(walls[r["name"]])) if verlets else None
+    for r in results:
+        if r.pop("run", None) is not None:
+            r["wall_per_sim_second"] = float(np.median(walls[r["name"]]))
+            r["wall_repeats"] = walls[r["name"]]
+            if best is not None:
+                r["ratio_to_best_verlet"] = same_repeat_ratio(walls[r["name"]], walls[best["name"]])
+    peers = [r for r in results if r["engine"] != "verlet"]
+    return {
+        "links": links,
+        "truths": {k: {a: b for a, b in v.items() if a != "positions"} for k, v in truths.items()},
+        "best_verlet": best["name"] if best else None,
+        "engines": results,
+        "cheapest_peer_ratio": min(
+            (r["ratio_to_best_verlet"] for r in peers if "ratio_to_best_verlet" in r),
+            default=None,
+        ),
+    }
 
 
 # ---------------------------------------------------------------- the whole bench
