@@ -4,28 +4,21 @@ from __future__ import annotations
 
 import json
 import shutil
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from experiments import bench
-from experiments.bench_text import goals
+from experiments.bench_text import report
 from reports import write_report
 from reports.speed import load_speed
-
-TINY = replace(
-    bench.QUICK, speed_sizes=(10,), accuracy_sizes=(), kernel_links=50, kernel_seconds=0.002
-)
+from tests.experiments import bench_result
 
 
 @pytest.fixture(scope="module")
 def tiny_bench() -> dict:
-    """A real bench run, small enough for a test (about 4 s): 50-link kernels, 10 links."""
-    result = bench.run_bench(TINY)
-    result["goals"] = goals(result)
-    result["command"] = "verlet-bench bench --quick"
-    return result
+    """A synthetic bench result (tests/experiments/bench_result.py): known figures, nothing
+    measured."""
+    return bench_result.result()
 
 
 def report_with(fixture_report: Path, tmp_path: Path, bench_json: str | None) -> Path:
@@ -50,6 +43,9 @@ def test_a_bench_json_shows_every_kernel_and_engine_row(fixture_report, tmp_path
     for row in tiny_bench["speed"]:
         assert row["label"] in section
     assert "GOALS" in section and "GOALS" in md
+    # the markdown holds the bench's printed tables as they are, line by line
+    assert report(tiny_bench) in md
+    assert "verlet 10x cheaper at 100 links: 12.5 -&gt; met" in section  # escaped in HTML
 
 
 def test_without_a_bench_json_the_report_says_how_to_add_one(fixture_report):
