@@ -161,6 +161,21 @@ class EngineBase:
             raise UnsupportedModel(f"{self.name}: {reason}")
         return self._simulate(model, dt, steps, full)
 
+    def record(
+        self, dt: float, steps: int, settings: Mapping[str, Any], **mapping: Any
+    ) -> dict[str, Any]:
+        """A run's settings record: engine, version, dt [s], steps, every setting
+        (validated, defaults filled), then ``mapping`` (how the engine was set up; a key
+        of both overrides the setting with the value actually used)."""
+        return {
+            "engine": self.name,
+            "version": self.version,
+            "dt": dt,
+            "steps": steps,
+            **settings,
+            **mapping,
+        }
+
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
     ) -> Trajectory:

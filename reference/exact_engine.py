@@ -17,12 +17,9 @@ import scipy
 
 from reference import npendulum, truth_cache
 from reference.engine import RECORD_EVERY, EngineBase, Setting
+from reference.kinematics import link_angles, rigid_reason
 from reference.topology import Tree, tree_of
 from verlet import Model, Trajectory
-
-# A state the rigid links cannot hold (stretched links, radial velocities) is refused
-# beyond this relative error: the engine must reproduce the model's t = 0 state.
-STATE_TOLERANCE = 1e-12
 
 
 def _tree(model: Model) -> Tree | str:
@@ -72,13 +69,7 @@ class ExactEngine(EngineBase):
         tree = _tree(model)
         if isinstance(tree, str):
             return tree
-        system = npendulum.chain_system(model, tree)
-        _, _, length_error, radial_error = npendulum.angles_from_state(system, model, tree)
-        if length_error > STATE_TOLERANCE:
-            return f"needs initial positions at the rest lengths, off by {length_error:.3g}"
-        if radial_error > STATE_TOLERANCE:
-            return f"needs initial velocities along the links' normals, radial {radial_error:.3g}"
-        return None
+        return rigid_reason(model, tree.parent, tree.order, tree.lengths)
 
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
@@ -108,20 +99,18 @@ class ExactEngine(EngineBase):
         energy = data["energy"]
         e_range = float(energy[0] - data["energy_min"]) if energy.size else 0.0
         drift = float(np.max(np.abs(energy - energy[0]))) if energy.size else 0.0
-        used = {
-            "engine": self.name,
-            "version": self.version,
-            "truth": "dop853-rigid-link" if inertia > 0 else "dop853-point-mass",
-            "integrator": "scipy.integrate.solve_ivp DOP853",
-            "dt": dt,
-            "steps": steps,
-            **settings,
-            "cached": cached,
-            "gravity_mapping": "exact: generalized force of m g on every bob",
-            "wind_mapping": "exact: constant force on every bob",
-            "drag_mapping": "exact: generalized force -drag * M(theta) @ omega (translation)",
-            "damping_mapping": "none: the exact chain has no numerical damping",
-        }
+        used = self.record(
+            dt,
+            steps,
+            settings,
+            truth="dop853-rigid-link" if inertia > 0 else "dop853-point-mass",
+            integrator="scipy.integrate.solve_ivp DOP853",
+            cached=cached,
+            gravity_mapping="exact: generalized force of m g on every bob",
+            wind_mapping="exact: constant force on every bob",
+            drag_mapping="exact: generalized force -drag * M(theta) @ omega (translation)",
+            damping_mapping="none: the exact chain has no numerical damping",
+        )
         return Trajectory(
             times=data["times"],
             positions=data["positions"],
@@ -152,7 +141,7 @@ class ExactEngine(EngineBase):
     ) -> dict[str, np.ndarray]:
         every = settings["record_every"]
         times = np.arange(steps // every + 1) * dt * every  # as verlet.simulate samples
-        theta0, omega0, _, _ = npendulum.angles_from_state(system, model, tree)
+        theta0, omega0 = link_angles(model, tree.parent, tree.order)
         npendulum.warm_up()
         t0 = time.perf_counter()
         sol = npendulum.integrate(system, theta0, omega0, times, settings["rtol"], settings["atol"])

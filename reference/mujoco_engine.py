@@ -20,7 +20,6 @@ MuJoCo's traps, each handled here:
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -31,6 +30,8 @@ import mujoco
 import numpy as np
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting, UnsupportedModel
+from reference.kinematics import link_angles, relative_to_parent, rigid_reason
+from reference.stepping import full_state, step_loop, trajectory
 from reference.topology import Tree, tree_of
 from verlet import Model, Trajectory
 
@@ -40,11 +41,14 @@ INTEGRATORS: dict[str, tuple[str, int]] = {
     "implicitfast": ("implicitfast", int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)),
 }
 
-# Initial lengths and rates must agree with the rigid links to this relative tolerance.
-_CONSISTENCY = 1e-9
 # Deepest body nesting MuJoCo's XML parser accepts (measured: 497 nested bodies fail with
 # XML_ELEMENT_DEPTH_EXCEEDED).
 MAX_DEPTH = 496
+
+
+def _sample_parts(nbody: int) -> list[tuple[int, int]]:
+    """Where xipos, cvel and subtree_com lie in one recorded sample (energy is last)."""
+    return [(0, 3 * nbody), (3 * nbody, 9 * nbody), (9 * nbody, 12 * nbody)]
 
 
 @dataclass(frozen=True)
@@ -136,21 +140,11 @@ def build_mjcf(
 
 
 def joint_state(model: Model, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
-    """Relative hinge angles q [rad] and rates [rad/s], shape (links,), from the model.
-
-    Absolute angle from straight down: theta = atan2(dx, -dy) of each link; q is theta
-    minus the parent link's theta (0 for links on the root).
-    """
-    d = model.positions[layout.particles] - model.positions[layout.parent_particle]
-    v = model.velocities[layout.particles] - model.velocities[layout.parent_particle]
-    theta = np.arctan2(d[:, 0], -d[:, 1])
-    omega = (d[:, 0] * v[:, 1] - d[:, 1] * v[:, 0]) / np.einsum("kd,kd->k", d, d)
-    pb = layout.parent_body
-    has_parent = pb > 0
-    q, qd = theta.copy(), omega.copy()
-    q[has_parent] -= theta[pb[has_parent] - 1]
-    qd[has_parent] -= omega[pb[has_parent] - 1]
-    return q, qd
+    """Relative hinge angles q [rad] and rates [rad/s], shape (links,), from the model
+    (`link_angles` of each link minus its parent link's; links on the root keep theirs)."""
+    theta, omega = link_angles(model, layout.parent_particle, layout.particles)
+    parent_link = layout.parent_body - 1
+    return relative_to_parent(theta, parent_link), relative_to_parent(omega, parent_link)
 
 
 @dataclass(frozen=True)
@@ -274,28 +268,7 @@ class MujocoEngine(EngineBase):
                 f"the tree is {depth.max()} links deep; MuJoCo's MJCF parser nests at most "
                 f"{MAX_DEPTH} bodies"
             )
-        parents = layout.parent_particle
-        d = model.positions[layout.particles] - model.positions[parents]
-        length = np.linalg.norm(d, axis=1)
-        bad = np.flatnonzero(np.abs(length - layout.lengths) > _CONSISTENCY * layout.lengths)
-        if bad.size:
-            p = int(layout.particles[bad[0]])
-            return (
-                f"rigid links need initial lengths equal to rest; particle {p} is at "
-                f"{length[bad[0]]!r} m from its parent, rest {layout.lengths[bad[0]]!r} m"
-            )
-        v = model.velocities[layout.particles] - model.velocities[parents]
-        radial = np.einsum("kd,kd->k", d, v) / length
-        bad = np.flatnonzero(
-            np.abs(radial) > _CONSISTENCY * np.maximum(1.0, np.linalg.norm(v, axis=1))
-        )
-        if bad.size:
-            p = int(layout.particles[bad[0]])
-            return (
-                f"rigid links need initial velocities that keep lengths; particle {p} "
-                f"moves along its link at {radial[bad[0]]!r} m/s"
-            )
-        return None
+        return rigid_reason(model, layout.parent_particle, layout.particles, layout.lengths)
 
     def setup(self, model: Model, dt: float, settings: dict[str, Any]) -> Setup:
         """Compile the world for validated ``settings`` and set the t = 0 state."""
@@ -330,58 +303,41 @@ class MujocoEngine(EngineBase):
         m, d, layout = setup.mjmodel, setup.mjdata, setup.layout
         substeps, every = settings["substeps"], settings["record_every"]
         want_energy = settings["energy"]
-        count = steps // every + 1
         nbody = m.nbody
-        xi = np.empty((count, nbody, 3))
-        cv = np.empty((count, nbody, 6))
-        sc = np.empty((count, nbody, 3))
-        energy = np.empty(count) if want_energy else None
         hook = _external_forces(model, setup)
         messages: list[str] = []
         warn = d.warning.number
         clean = warn.tobytes()
         kinematics, com_pos, com_vel = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_comVel
         forward, step = mujoco.mj_forward, mujoco.mj_step
-        failed_step: int | None = None
-        recorded = 0
-        with captured_warnings(messages), passive_callback(hook):
-            t0 = time.perf_counter()
-            xi[0], cv[0], sc[0] = d.xipos, d.cvel, d.subtree_com
-            if energy is not None:
-                energy[0] = d.energy[0] + d.energy[1]
-            recorded = 1
-            for s in range(1, steps + 1):
-                step(m, d, substeps)
-                if warn.tobytes() != clean:
-                    failed_step = s - 1
-                    break
-                if s % every == 0:
-                    if energy is not None:
-                        forward(m, d)
-                        energy[recorded] = d.energy[0] + d.energy[1]
-                    else:
-                        kinematics(m, d)
-                        com_pos(m, d)
-                        com_vel(m, d)
-                    xi[recorded], cv[recorded], sc[recorded] = d.xipos, d.cvel, d.subtree_com
-                    recorded += 1
-            positions, velocities = self._to_model_axes(model, layout, xi, cv, sc, recorded, m)
-            wall = time.perf_counter() - t0
+        # one sample: xipos (nbody, 3), cvel (nbody, 6), subtree_com (nbody, 3), energy
+        buf = np.zeros(12 * nbody + 1)
+        xi, cv, sc = (buf[a:b].reshape(nbody, -1) for a, b in _sample_parts(nbody))
 
-        # The first bad step: the one MuJoCo flagged (its start state had a bad qpos, qvel
-        # or qacc), or the first recorded non-finite sample; samples from it on are dropped.
-        sample_step = np.arange(recorded) * every
-        bad_step = failed_step
-        finite = np.isfinite(positions).all(axis=(1, 2)) & np.isfinite(velocities).all(axis=(1, 2))
-        if not finite.all():
-            first = int(sample_step[np.argmin(finite)])
-            bad_step = first if bad_step is None else min(bad_step, first)
-        keep = slice(None) if bad_step is None else sample_step < bad_step
-        times = (np.arange(recorded) * dt * every)[keep]
-        positions, velocities = positions[keep], velocities[keep]
-        if energy is not None:
-            energy = energy[:recorded][keep]
-        blew_up_at = None if bad_step is None else bad_step * dt
+        def advance(s: int) -> tuple[int, str] | None:
+            step(m, d, substeps)
+            if warn.tobytes() != clean:
+                # the step that started from the bad qpos, qvel or qacc MuJoCo flagged
+                return s - 1, "MuJoCo warning: " + (messages[-1] if messages else "")
+            return None
+
+        def read() -> np.ndarray:
+            # after mj_step the derived quantities describe the state before the step
+            if want_energy:
+                forward(m, d)
+                buf[-1] = d.energy[0] + d.energy[1]
+            else:
+                kinematics(m, d)
+                com_pos(m, d)
+                com_vel(m, d)
+            xi[:], cv[:], sc[:] = d.xipos, d.cvel, d.subtree_com
+            return buf
+
+        with captured_warnings(messages), passive_callback(hook):
+            samples = step_loop(advance, read, dt, steps, every, read_every_step=False)
+        raw = samples.states
+        parts = [raw[:, a:b].reshape(len(raw), nbody, -1) for a, b in _sample_parts(nbody)]
+        positions, velocities = self._to_model_axes(model, layout, *parts, m)
 
         info: dict[str, Any] = {
             "warnings": messages,
@@ -390,17 +346,10 @@ class MujocoEngine(EngineBase):
             "body_particles": layout.particles.tolist(),
             "mjcf": setup.xml,
         }
-        if energy is not None:
-            info["energy"] = energy
-        return Trajectory(
-            times=times,
-            positions=positions,
-            velocities=velocities,
-            wall_seconds=wall,
-            settings=self._record(model, dt, settings, m),
-            blew_up_at=blew_up_at,
-            info=info,
-        )
+        if want_energy:
+            info["energy"] = raw[:, -1].copy()
+        out = self._record(model, dt, steps, settings, m)
+        return trajectory(model, samples, positions, velocities, out, info)
 
     @staticmethod
     def _to_model_axes(
@@ -409,21 +358,14 @@ class MujocoEngine(EngineBase):
         xi: np.ndarray,
         cv: np.ndarray,
         sc: np.ndarray,
-        recorded: int,
         m: mujoco.MjModel,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Recorded xipos / cvel of ``recorded`` samples as (k, n, 2) model-axis arrays."""
-        xi, cv, sc = xi[:recorded], cv[:recorded], sc[:recorded]
-        n = model.particle_count
-        positions = np.broadcast_to(model.positions, (recorded, n, 2)).copy()
-        velocities = np.zeros((recorded, n, 2))  # the pinned root never moves
-        positions[:, layout.particles] = xi[:, 1:, ::2]
+        """Recorded xipos / cvel / subtree_com (k, nbody, .) as (k, n, 2) model-axis arrays."""
         v = _com_velocity(xi, cv, sc, np.asarray(m.body_rootid))
-        velocities[:, layout.particles] = v[:, :, ::2]
-        return positions, velocities
+        return full_state(model, layout.particles, xi[:, 1:, ::2], v[:, :, ::2])
 
     def _record(
-        self, model: Model, dt: float, settings: dict[str, Any], m: mujoco.MjModel
+        self, model: Model, dt: float, steps: int, settings: dict[str, Any], m: mujoco.MjModel
     ) -> dict[str, Any]:
         """Every setting used, with how drag, wind and damping were mapped."""
         drag = (
@@ -437,16 +379,15 @@ class MujocoEngine(EngineBase):
             if np.any(model.wind)
             else "none (wind = 0)"
         )
-        return {
-            "engine": self.name,
-            "version": self.version,
-            "dt": dt,
-            **settings,
-            "timestep": float(m.opt.timestep),
-            "joints": "hinge axis (0, -1, 0), model (x, y) = MuJoCo (x, z)",
-            "drag": drag,
-            "wind": wind,
-            "damping": "none (joint damping, armature, frictionloss 0)",
-            "contact": "disabled",
-            "autoreset": "disabled; a MuJoCo warning ends the run (blew_up_at)",
-        }
+        return self.record(
+            dt,
+            steps,
+            settings,
+            timestep=float(m.opt.timestep),
+            joints="hinge axis (0, -1, 0), model (x, y) = MuJoCo (x, z)",
+            drag=drag,
+            wind=wind,
+            damping="none (joint damping, armature, frictionloss 0)",
+            contact="disabled",
+            autoreset="disabled; a MuJoCo warning ends the run (blew_up_at)",
+        )

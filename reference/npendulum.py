@@ -130,27 +130,6 @@ def warm_up() -> None:
     rhs(0.0, np.zeros(2), one, np.zeros(1), np.zeros(1), -np.ones(1), 0.0)
 
 
-def angles_from_state(
-    system: ChainSystem, model: Model, tree: Tree
-) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """Absolute angles [rad] and angular velocities [rad/s] of the model's links at t = 0.
-
-    Also returns the largest relative length error |r - l| / l and the largest radial
-    speed relative to the link's speed (both 0 for a state the links can represent).
-    """
-    seg = model.positions[tree.order] - model.positions[tree.parent]
-    v = np.where(model.pinned[:, None], 0.0, model.velocities)
-    rel = v[tree.order] - v[tree.parent]
-    r = np.linalg.norm(seg, axis=1)
-    theta = np.arctan2(seg[:, 0], -seg[:, 1])
-    omega = (seg[:, 0] * rel[:, 1] - seg[:, 1] * rel[:, 0]) / r**2
-    length_error = float(np.max(np.abs(r - system.lengths) / system.lengths))
-    radial = np.abs(np.einsum("nd,nd->n", seg, rel)) / r
-    speed = np.linalg.norm(rel, axis=1)
-    radial_error = float(np.max(np.where(speed > 0, radial / np.maximum(speed, 1e-300), 0.0)))
-    return theta, omega, length_error, radial_error
-
-
 def cartesian(
     system: ChainSystem, theta: np.ndarray, omega: np.ndarray, particles: int
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -43,7 +43,6 @@ diagonals resist shear, one with both because pybullet's cells fold along a diag
 from __future__ import annotations
 
 import tempfile
-import time
 from dataclasses import dataclass
 from itertools import chain
 from pathlib import Path
@@ -54,10 +53,11 @@ import pybullet
 from scipy import sparse
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
-from reference.pybullet_common import SUBSTEPPING, VERSION, Client
+from reference.kinematics import stretched_reason
+from reference.pybullet_common import VERSION, Client, stepping_settings
+from reference.stepping import NON_FINITE, step_loop, trajectory
 from verlet import Model, Trajectory
 
-REST_TOLERANCE = 1e-9  # relative; pybullet takes rest lengths from the positions
 DEFAULT_DAMPING = 0.1  # [N s/m] pybullet's springDampingStiffness when not given (measured)
 # automatic stiffness: this share of `stable_stiffness` (measured stable up to 1.25x on
 # five cloths, 6x6 to 20x20, with and without bending springs; 1.5x blew up on 20x20)
@@ -266,7 +266,6 @@ class PybulletClothEngine(EngineBase):
 
     def __init__(self) -> None:
         self.client = Client()
-        self.last: SpringMap | None = None
 
     def unsupported_reason(self, model: Model) -> str | None:
         if model.dim != 3:
@@ -289,15 +288,9 @@ class PybulletClothEngine(EngineBase):
                 f"stiffness), got {float(model.compliance.min())!r} to "
                 f"{float(model.compliance.max())!r} m/N"
             )
-        d = np.linalg.norm(model.positions[model.j] - model.positions[model.i], axis=1)
-        off = np.abs(d - model.rest) / model.rest
-        if off.max() > REST_TOLERANCE:
-            k = int(np.argmax(off))
-            return (
-                f"needs rest lengths equal to the t = 0 distances (pybullet takes them from "
-                f"the positions): constraint {k} has rest {float(model.rest[k])!r} m, "
-                f"distance {float(d[k])!r} m"
-            )
+        stretched = stretched_reason(model, model.i, model.j, model.rest)
+        if stretched is not None:
+            return f"{stretched} (pybullet takes rest lengths from the t = 0 positions)"
         if np.any(model.velocities[free] != 0):
             return (
                 "needs the free particles at rest at t = 0 (pybullet has no per-node "
@@ -328,7 +321,6 @@ class PybulletClothEngine(EngineBase):
         h = dt / sub
         k, k_from = self.stiffness(model, dt, settings)
         springs = spring_map(model, grid, settings["bending"])
-        self.last = springs
         c, body = self._build(model, grid, h, k, settings)
         get, sim_mesh, flat = c.getMeshData, pybullet.MESH_DATA_SIMULATION_MESH, chain.from_iterable
 
@@ -337,49 +329,37 @@ class PybulletClothEngine(EngineBase):
             vertices = get(body, -1, flags=sim_mesh)[1]
             return np.fromiter(flat(vertices), float, 3 * len(vertices)).reshape(-1, 3)
 
-        n = model.particle_count
-        pos = np.empty((steps // every + 1, n, 3))
-        vel = np.empty_like(pos)
-        x = pos[0] = read()
-        vel[0] = model.velocities
-        written, blown, why = 1, None, None
+        x = read()
+        before = x
         floor = pin_span(model) ** 2  # the box always spans the pins: skip the exact test
         step, finite = c.stepSimulation, np.isfinite
-        t0 = time.perf_counter()
-        for s in range(1, steps + 1):
+
+        def advance(s: int) -> tuple[int, str] | None:
+            nonlocal x, before
             for _ in range(sub - 1):
                 step()
             before = read() if sub > 1 else x
             step()
             x = read()
             if not finite(x).all():
-                blown, why = s * dt, "non-finite state"
-                break
+                return s, NON_FINITE
             moved = np.abs(x - before).max()
             if 3 * moved * moved >= floor and capped(x - before, before):
-                blown, why = s * dt, CAPPED
-                break
-            if s % every == 0:
-                pos[written] = x
-                vel[written] = (x - before) / h
-                written += 1
-        wall = time.perf_counter() - t0
-        vel[:written, model.pinned] = 0.0
-        info = {
-            "grid": [grid.width, grid.height],
-            "diagonals": grid.diagonals,
-            "initial_position_error": float(np.abs(pos[0] - model.positions).max()),
-            "blow_up": why,
-        }
-        return Trajectory(
-            times=np.arange(written) * dt * every,
-            positions=pos[:written],
-            velocities=vel[:written],
-            wall_seconds=wall,
-            settings=self._record(model, grid, springs, dt, steps, k, k_from, settings),
-            blew_up_at=blown,
-            info=info,
-        )
+                return s, CAPPED
+            return None
+
+        def sample() -> np.ndarray:
+            """Positions and the last substep's velocities, shape (2, n, 3)."""
+            return np.stack([x, (x - before) / h])
+
+        samples = step_loop(advance, sample, dt, steps, every)
+        pos = samples.states[:, 0]
+        vel = samples.states[:, 1]
+        vel[0] = model.velocities
+        vel[:, model.pinned] = 0.0
+        info = {"grid": [grid.width, grid.height], "diagonals": grid.diagonals}
+        out = self._record(model, grid, springs, dt, steps, k, k_from, settings)
+        return trajectory(model, samples, pos, vel, out, info)
 
     def _build(
         self, model: Model, grid: Grid, h: float, k: float, settings: dict[str, Any]
@@ -430,54 +410,48 @@ class PybulletClothEngine(EngineBase):
         settings: dict[str, Any],
     ) -> dict[str, Any]:
         """Every setting used, with how the model was mapped."""
-        h = dt / settings["substeps"]
         m_free = float(model.masses[~model.pinned][0])
         gravity = effective_gravity(model)
-        return {
-            "engine": self.name,
-            "version": self.version,
-            "dt": dt,
-            "steps": steps,
-            **settings,
-            "stiffness": k,
-            "stiffness_from": k_from,
-            "springElasticStiffness": k,
-            "springBendingStiffness": k if settings["bending"] else 0.0,
-            "springDampingStiffness": settings["damping"],
-            "springDampingAllDirections": 0,
-            "useBendingSprings": int(settings["bending"]),
-            "integrator": "symplectic Euler (explicit springs, implicit spring damping)",
-            "substepping": SUBSTEPPING,
-            "fixedTimeStep": h,
-            "numSubSteps": 0,
-            "numSolverIterations": settings["iterations"],
-            "mesh": "each cell split along its (r, c)-(r + 1, c + 1) diagonal",
-            "constraints": (
+        return stepping_settings(
+            self,
+            dt,
+            steps,
+            settings,
+            stiffness=k,
+            stiffness_from=k_from,
+            springElasticStiffness=k,
+            springBendingStiffness=k if settings["bending"] else 0.0,
+            springDampingStiffness=settings["damping"],
+            springDampingAllDirections=0,
+            useBendingSprings=int(settings["bending"]),
+            integrator="symplectic Euler (explicit springs, implicit spring damping)",
+            mesh="each cell split along its (r, c)-(r + 1, c + 1) diagonal",
+            constraints=(
                 f"every model constraint (rigid or compliant) is a spring of {k!r} N/m "
                 "where the mesh has one; rest lengths = the t = 0 distances"
             ),
-            "mapping": springs.summary(model, grid.width),
-            "mass": (
+            mapping=springs.summary(model, grid.width),
+            mass=(
                 f"loadSoftBody mass = {m_free * model.particle_count!r} kg: {m_free!r} kg "
                 "per node, pinned nodes included; their world anchors set it to 0"
             ),
-            "damping_mapping": (
+            damping_mapping=(
                 f"springDampingStiffness = {settings['damping']!r} N s/m along every link "
                 f"(pybullet's default {DEFAULT_DAMPING}); no air drag; sleeping disabled"
             ),
-            "wind": (
+            wind=(
                 f"gravity + wind / m: setGravity({', '.join(map(repr, gravity.tolist()))})"
                 if np.any(model.wind != 0)
                 else "none"
             ),
-            "drag": (
+            drag=(
                 "not expressible: pybullet's deformables have no per-node velocity "
                 "damping; run without drag"
                 if model.drag > 0
                 else "none"
             ),
-            "velocities": "(x_n - x_(n-1)) / h over the last substep: Bullet's node velocity",
-        }
+            velocities="(x_n - x_(n-1)) / h over the last substep: Bullet's node velocity",
+        )
 
 
 def capped(step: np.ndarray, start: np.ndarray) -> bool:

@@ -1,5 +1,5 @@
-"""What the two pybullet adapters share: a private physics client, the plane mapping, the
-world reset, the wind, the stepping loop and the settings record.
+"""What the pybullet adapters share: a private physics client, the plane mapping, the
+world reset, the wind, the step loop's closures and the settings record.
 
 pybullet is 3-D with gravity along -z. A planar model's (x, y) goes into pybullet's
 (x, z) plane (y = 0), and every readout maps back, so trajectories are in the model's axes.
@@ -13,9 +13,7 @@ import ctypes
 import importlib.metadata
 import os
 import sys
-import time
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -23,7 +21,8 @@ import pybullet
 from pybullet_utils import bullet_client
 
 from reference.engine import EngineBase
-from verlet import Model, Trajectory
+from reference.stepping import Samples, full_state, step_loop
+from verlet import Model
 
 VERSION = importlib.metadata.version("pybullet")
 
@@ -53,21 +52,6 @@ def planar_reason(model: Model) -> str | None:
     if model.dim != 2:
         return f"needs a planar model (d = 2), got d = {model.dim}"
     return None
-
-
-def link_kinematics(model: Model, parent: np.ndarray, child: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Absolute angle and angular velocity of planar links at t = 0.
-
-    parent, child: shape (links,) particle indices. Returns theta (links,) [rad] from
-    straight down, positive toward +x, and omega (links,) [rad/s] = (r x v_rel) / |r|^2.
-    """
-    r = model.positions[child] - model.positions[parent]
-    v = model.velocities[child] - np.where(
-        model.pinned[parent][:, None], 0.0, model.velocities[parent]
-    )
-    theta = np.arctan2(r[:, 0], -r[:, 1])
-    omega = (r[:, 0] * v[:, 1] - r[:, 1] * v[:, 0]) / np.einsum("kd,kd->k", r, r)
-    return theta, omega
 
 
 @contextlib.contextmanager
@@ -136,21 +120,6 @@ class Client:
         return c
 
 
-@dataclass(frozen=True)
-class Run:
-    """Samples of a stepped run in the model's axes.
-
-    times (k,) [s], positions and velocities (k, n, d), wall_seconds of the loop alone,
-    blew_up_at [s] or None.
-    """
-
-    times: np.ndarray
-    positions: np.ndarray
-    velocities: np.ndarray
-    wall_seconds: float
-    blew_up_at: float | None
-
-
 def wind_push(
     client, model: Model, targets: list[tuple[int, int]]
 ) -> Callable[[np.ndarray], None] | None:
@@ -174,7 +143,7 @@ def wind_push(
     return push
 
 
-def step_loop(
+def run_world(
     client,
     model: Model,
     moving: np.ndarray,
@@ -184,23 +153,21 @@ def step_loop(
     substeps: int,
     record_every: int,
     push: Callable[[np.ndarray], None] | None = None,
-) -> Run:
-    """Step the client's world and record the state.
+) -> tuple[Samples, np.ndarray, np.ndarray]:
+    """Step the client's world with the shared `step_loop`; returns the samples and the
+    positions, velocities (k, n, d) of every particle in the model's axes.
 
     moving: shape (k,) indices of the model particles that ``read`` returns, in its
     order; the others keep their t = 0 position and zero velocity. read() gives the
     engine-axes state, shape (k, 6): position [m] then velocity [m/s]. push(state)
     applies this substep's external forces (pybullet clears them after every
-    stepSimulation). The state is read after every step; the first non-finite one ends
-    the run and sets blew_up_at.
+    stepSimulation), so with a push the state is read after every substep.
     """
-    k = steps // record_every + 1
-    raw = np.empty((k, len(moving), 6))
-    state = raw[0] = read()
-    written, blown = 1, None
-    step, finite = client.stepSimulation, np.isfinite
-    t0 = time.perf_counter()
-    for s in range(1, steps + 1):
+    step = client.stepSimulation
+    state = read()
+
+    def advance(_s: int) -> None:
+        nonlocal state
         for _ in range(substeps):
             if push is not None:
                 push(state)
@@ -210,61 +177,26 @@ def step_loop(
                 step()
         if push is None:
             state = read()
-        if not finite(state).all():
-            blown = s * dt
-            break
-        if s % record_every == 0:
-            raw[written] = state
-            written += 1
-    wall = time.perf_counter() - t0
-    n, d = model.positions.shape
-    pos = np.empty((written, n, d))
-    vel = np.zeros((written, n, d))
-    pos[:] = model.positions
-    pos[:, moving] = from_engine(raw[:written, :, :3])
-    vel[:, moving] = from_engine(raw[:written, :, 3:])
-    return Run(
-        times=np.arange(written) * dt * record_every,
-        positions=pos,
-        velocities=vel,
-        wall_seconds=wall,
-        blew_up_at=blown,
-    )
+
+    samples = step_loop(advance, lambda: state, dt, steps, record_every)
+    raw = samples.states
+    pos, vel = full_state(model, moving, from_engine(raw[..., :3]), from_engine(raw[..., 3:]))
+    return samples, pos, vel
 
 
 def stepping_settings(
-    engine: EngineBase, dt: float, steps: int, settings: Mapping[str, Any]
+    engine: EngineBase, dt: float, steps: int, settings: Mapping[str, Any], **mapping: Any
 ) -> dict[str, Any]:
-    """The head of a run's settings record: engine, version, dt [s], steps, every setting
-    (validated, defaults filled), then how it was stepped (SUBSTEPPING, fixedTimeStep =
-    dt / substeps, numSubSteps 0, numSolverIterations)."""
-    return {
-        "engine": engine.name,
-        "version": engine.version,
-        "dt": dt,
-        "steps": steps,
-        **settings,
-        "substepping": SUBSTEPPING,
-        "fixedTimeStep": dt / settings["substeps"],
-        "numSubSteps": 0,
-        "numSolverIterations": settings["iterations"],
-    }
-
-
-def trajectory(model: Model, run: Run, settings: dict, info: dict) -> Trajectory:
-    """The Trajectory of a Run. info gains the largest t = 0 differences from the model
-    [m, m/s] (nonzero when the model's state is not one of rigid links)."""
-    info = {
-        **info,
-        "initial_position_error": float(np.abs(run.positions[0] - model.positions).max()),
-        "initial_velocity_error": float(np.abs(run.velocities[0] - model.velocities).max()),
-    }
-    return Trajectory(
-        times=run.times,
-        positions=run.positions,
-        velocities=run.velocities,
-        wall_seconds=run.wall_seconds,
-        settings=settings,
-        blew_up_at=run.blew_up_at,
-        info=info,
+    """A run's settings record (`EngineBase.record`) with how it was stepped
+    (SUBSTEPPING, fixedTimeStep = dt / substeps, numSubSteps 0, numSolverIterations),
+    then the engine's ``mapping``."""
+    return engine.record(
+        dt,
+        steps,
+        settings,
+        substepping=SUBSTEPPING,
+        fixedTimeStep=dt / settings["substeps"],
+        numSubSteps=0,
+        numSolverIterations=settings["iterations"],
+        **mapping,
     )

@@ -18,17 +18,17 @@ import numpy as np
 import pybullet
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from reference.kinematics import link_angles, relative_to_parent
 from reference.pybullet_common import (
     VERSION,
     Client,
-    link_kinematics,
     planar_reason,
-    step_loop,
+    run_world,
     stepping_settings,
     to_engine,
-    trajectory,
     wind_push,
 )
+from reference.stepping import trajectory
 from reference.topology import Tree, tree_of
 from verlet import Model, Trajectory
 
@@ -86,10 +86,8 @@ def build_multibody(
         linkJointTypes=[pybullet.JOINT_REVOLUTE] * nl,
         linkJointAxis=[[0.0, -1.0, 0.0]] * nl,
     )
-    theta, omega = link_kinematics(model, tree.parent, tree.order)
-    up = parent_link >= 0
-    q = theta - np.where(up, theta[np.maximum(parent_link, 0)], 0.0)
-    qdot = omega - np.where(up, omega[np.maximum(parent_link, 0)], 0.0)
+    theta, omega = link_angles(model, tree.parent, tree.order)
+    q, qdot = relative_to_parent(theta, parent_link), relative_to_parent(omega, parent_link)
     links = list(range(nl))
     c.changeDynamics(body, -1, linearDamping=damping, angularDamping=damping)
     for k in links:
@@ -148,7 +146,6 @@ class PybulletEngine(EngineBase):
 
     def __init__(self) -> None:
         self.client = Client()
-        self.last: Multibody | None = None
 
     def unsupported_reason(self, model: Model) -> str | None:
         reason = planar_reason(model)
@@ -179,7 +176,6 @@ class PybulletEngine(EngineBase):
             damping=settings["link_damping"],
             max_joint_velocity=settings["max_joint_velocity"],
         )
-        self.last = mb
         body, links = mb.body, mb.links
         get_states = c.getLinkStates  # bound once: BulletClient builds it on each lookup
 
@@ -190,7 +186,9 @@ class PybulletEngine(EngineBase):
             return np.array([s[0] + s[6] for s in states])
 
         push = wind_push(c, model, [(body, link) for link in links])
-        run = step_loop(c, model, mb.moving, read, dt, steps, k, settings["record_every"], push)
+        samples, pos, vel = run_world(
+            c, model, mb.moving, read, dt, steps, k, settings["record_every"], push
+        )
         nominal = np.linalg.norm(model.positions[tree.order] - model.positions[tree.parent], axis=1)
         out = {
             **stepping_settings(self, dt, steps, settings),
@@ -209,7 +207,8 @@ class PybulletEngine(EngineBase):
             ),
         }
         info = {
+            "body": body,
             "links": len(links),
             "length_mismatch": float(np.max(np.abs(nominal - tree.lengths))),
         }
-        return trajectory(model, run, out, info)
+        return trajectory(model, samples, pos, vel, out, info)

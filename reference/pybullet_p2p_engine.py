@@ -20,17 +20,17 @@ import numpy as np
 import pybullet
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from reference.kinematics import link_angles
 from reference.pybullet_common import (
     VERSION,
     Client,
-    link_kinematics,
     planar_reason,
-    step_loop,
+    run_world,
     stepping_settings,
     to_engine,
-    trajectory,
     wind_push,
 )
+from reference.stepping import trajectory
 from reference.topology import Tree, tree_of
 from verlet import Model, Trajectory
 
@@ -88,7 +88,7 @@ def build_spheres(
         basePosition=pos[tree.root].tolist(),
         useMaximalCoordinates=True,
     )
-    _, omega = link_kinematics(model, tree.parent, tree.order)
+    _, omega = link_angles(model, tree.parent, tree.order)
     vel = to_engine(model.velocities)
     body_of = {tree.root: anchor}
     bodies, constraints = [], []
@@ -166,7 +166,6 @@ class PybulletP2PEngine(EngineBase):
 
     def __init__(self) -> None:
         self.client = Client()
-        self.last: Spheres | None = None
 
     def unsupported_reason(self, model: Model) -> str | None:
         reason = planar_reason(model)
@@ -199,7 +198,6 @@ class PybulletP2PEngine(EngineBase):
         world = build_spheres(
             c, model, tree, inertia=inertia, radius=radius, linear_damping=damping
         )
-        self.last = world
         bodies = world.bodies
         get_pos, get_vel = c.getBasePositionAndOrientation, c.getBaseVelocity
 
@@ -207,7 +205,9 @@ class PybulletP2PEngine(EngineBase):
             return np.array([get_pos(b)[0] + get_vel(b)[0] for b in bodies])
 
         push = wind_push(c, model, [(b, -1) for b in bodies])
-        run = step_loop(c, model, world.moving, read, dt, steps, k, settings["record_every"], push)
+        samples, pos, vel = run_world(
+            c, model, world.moving, read, dt, steps, k, settings["record_every"], push
+        )
 
         def per_sphere(values: np.ndarray) -> float | list[float]:
             """One number if every sphere shares it, else one per particle (root 0)."""
@@ -235,5 +235,10 @@ class PybulletP2PEngine(EngineBase):
                 else "none"
             ),
         }
-        info = {"spheres": len(bodies), "anchor": world.anchor}
-        return trajectory(model, run, out, info)
+        info = {
+            "spheres": len(bodies),
+            "anchor": world.anchor,
+            "bodies": list(bodies),
+            "constraints": list(world.constraints),
+        }
+        return trajectory(model, samples, pos, vel, out, info)

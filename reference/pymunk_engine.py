@@ -23,7 +23,6 @@ state after step k: x_k (integrated with v_(k-1)) and v_k as pymunk holds it.
 from __future__ import annotations
 
 import math
-import time
 from typing import Any
 
 import numpy as np
@@ -31,6 +30,7 @@ import pymunk
 from pymunk.batch import BodyFields, Buffer, get_space_bodies, set_space_bodies
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from reference.stepping import full_state, step_loop, trajectory
 from verlet import Model, Trajectory
 
 
@@ -121,7 +121,6 @@ class PymunkWorld:
         self.state = self._storage[: 4 * records].reshape(records, 4)
         self._buffer = Buffer()
         self._buffer.set_float_buf(self._storage)
-        self._dst: slice | np.ndarray = _as_slice(self.free)
         self.wind_forces: np.ndarray | None = None
         if np.any(model.wind != 0.0):
             self._forces = np.zeros(2 * records + _SPARE_FLOATS)
@@ -150,23 +149,10 @@ class PymunkWorld:
         get_space_bodies(self.space, _STATE_FIELDS, self._buffer)
         return self.state
 
-    def store(self, positions: np.ndarray, velocities: np.ndarray) -> None:
-        """Copy the free rows of the last `fetch` into positions, velocities: shape (n, 2)."""
-        f = self.free.size
-        positions[self._dst] = self.state[:f, 0:2]
-        velocities[self._dst] = self.state[:f, 2:4]
-
     def apply_wind(self) -> None:
         """Set the wind force on every free body (pymunk clears forces after a step)."""
         if self.wind_forces is not None:
             set_space_bodies(self.space, BodyFields.FORCE, self._force_buffer)
-
-
-def _as_slice(rows: np.ndarray) -> slice | np.ndarray:
-    """A slice equal to the index array ``rows`` where it is a contiguous range."""
-    if rows.size and np.array_equal(rows, np.arange(rows[0], rows[0] + rows.size)):
-        return slice(int(rows[0]), int(rows[0]) + rows.size)
-    return rows
 
 
 class PymunkEngine(EngineBase):
@@ -221,64 +207,40 @@ class PymunkEngine(EngineBase):
             error_bias=settings["error_bias"],
             max_bias=settings["max_bias"],
         )
-        n = model.particle_count
-        k_max = steps // every + 1
-        positions = np.empty((k_max, n, 2))
-        velocities = np.empty((k_max, n, 2))
-        positions[:] = model.positions
-        velocities[:] = 0.0  # pinned rows; free rows are overwritten by pymunk's state
-        world.fetch()
-        world.store(positions[0], velocities[0])  # sample 0: the state pymunk was given
         space = world.space
-        fetch, store, apply_wind = world.fetch, world.store, world.apply_wind
+        step, apply_wind = space.step, world.apply_wind
         windy = world.wind_forces is not None
         h = dt / substeps
-        isfinite = math.isfinite
-        k = 1
-        blown = None
-        t0 = time.perf_counter()
-        for step in range(1, steps + 1):
+        f = world.free.size
+
+        def advance(_s: int) -> None:
             for _ in range(substeps):
                 if windy:
                     apply_wind()
-                space.step(h)
-            state = fetch()
-            if not isfinite(state.sum()):
-                blown = step
-                break
-            if step % every == 0:
-                store(positions[k], velocities[k])
-                k += 1
-        wall = time.perf_counter() - t0
-        positions, velocities = positions[:k], velocities[:k]
-        used = {
-            "engine": self.name,
-            "version": self.version,
-            "dt": dt,
-            "steps": steps,
-            **settings,
-            "gravity": [float(g) for g in model.gravity],
-            "drag_mapping": f"space.damping = exp(-drag) = {space.damping!r} (v *= damping**h)",
-            "space_damping": space.damping,
-            "wind_mapping": (
+                step(h)
+
+        samples = step_loop(advance, world.fetch, dt, steps, every)
+        raw = samples.states[:, :f]  # the free bodies' records; the static body's is last
+        positions, velocities = full_state(model, world.free, raw[..., 0:2], raw[..., 2:4])
+        used = self.record(
+            dt,
+            steps,
+            settings,
+            gravity=[float(g) for g in model.gravity],
+            drag_mapping=f"space.damping = exp(-drag) = {space.damping!r} (v *= damping**h)",
+            space_damping=space.damping,
+            wind_mapping=(
                 f"body.force = {[float(w) for w in model.wind]} N on every free body "
                 "before each space.step"
                 if windy
                 else "none (no wind)"
             ),
-            "velocity_pairing": VELOCITY_PAIRING,
-            "body": "pymunk.Body(m, inf): point mass, no shapes",
-            "joint": "PinJoint at body centres, distance = rest, collide_bodies = False",
-        }
-        return Trajectory(
-            times=np.arange(k) * (dt * every),
-            positions=positions,
-            velocities=velocities,
-            wall_seconds=wall,
-            settings=used,
-            blew_up_at=None if blown is None else blown * dt,
-            info={
-                "energy": model.energy(positions, velocities),
-                "skipped_constraints": [c for c, j in enumerate(world.joints) if j is None],
-            },
+            velocity_pairing=VELOCITY_PAIRING,
+            body="pymunk.Body(m, inf): point mass, no shapes",
+            joint="PinJoint at body centres, distance = rest, collide_bodies = False",
         )
+        info = {
+            "energy": model.energy(positions, velocities),
+            "skipped_constraints": [c for c, j in enumerate(world.joints) if j is None],
+        }
+        return trajectory(model, samples, positions, velocities, used, info)

@@ -271,7 +271,7 @@ UNSUPPORTED = {
     ),
     "stretched-link": (
         verlet.Model(positions=[[0, 0], [0, -1.1]], masses=[np.inf, 1], i=[0], j=[1], rest=[1.0]),
-        "rest lengths",
+        "lengths equal to rest",
     ),
 }
 

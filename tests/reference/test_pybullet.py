@@ -139,7 +139,7 @@ def test_joint_speed_clamp_is_lifted(engine):
 def test_link_inertia_is_set(engine, inertia):
     a = np.radians(10)
     tr = engine.simulate(pendulum(10), 1 / 1000, 10_000, inertia=inertia)
-    info = engine.client.api.getDynamicsInfo(engine.last.body, 0)
+    info = engine.client.api.getDynamicsInfo(tr.info["body"], 0)
     assert info[2] == pytest.approx((inertia,) * 3, rel=1e-12)  # stored as given
     measured = period_from_crossings(tr.times, tr.positions[:, 1, 0])
     # a physical pendulum: equivalent length (m L^2 + I) / (m L); Euler's period error 4e-7
@@ -194,12 +194,12 @@ def test_numsubsteps_drops_substeps(engine):
     """Why substeps are stepped by hand: numSubSteps = 11 at dt = 0.1 is not 11 substeps."""
     model = verlet.chain([1.0], 1.0, 1.0)
     small = engine.simulate(model, 0.1 / 11, 330, record_every=11)
-    engine.simulate(model, 0.1, 0)
+    body = engine.simulate(model, 0.1, 0).info["body"]
     c = engine.client.api
     c.setPhysicsEngineParameter(fixedTimeStep=0.1, numSubSteps=11)
     for _ in range(30):
         c.stepSimulation()
-    own = np.array(c.getLinkState(engine.last.body, 0)[0])[::2]
+    own = np.array(c.getLinkState(body, 0)[0])[::2]
     # Bullet's accumulator rounds 0.1 / (0.1 / 11) down to 10 substeps on some steps
     assert np.abs(own - small.positions[-1, 1]).max() > 1e-3
 

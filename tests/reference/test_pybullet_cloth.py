@@ -112,7 +112,8 @@ def test_initial_state_is_the_model(engine, make):
 def test_steps_are_symplectic_euler_on_the_mesh_springs(engine, bending):
     model = sheet(5, 4, pinned=(0, 4))
     tr = engine.simulate(model, DT, 240, stiffness=150.0, bending=bending)
-    ref = mass_spring_euler(model, engine.last.springs, 150.0, 240)
+    springs = spring_map(model, grid_of(model), bending).springs
+    ref = mass_spring_euler(model, springs, 150.0, 240)
     # same springs, masses (the model's, so loadSoftBody's mass / n per node holds with
     # pins), rest lengths (0.125 m spacing: the float32 mesh is exact) and update order:
     # only rounding differs (measured 7e-16 m over 1 s, the cloth swinging through 0.5 m)
@@ -175,7 +176,7 @@ def test_sleeping_is_off(engine):
     # error 64 %; it froze at peak speeds up to 0.039 m/s, never at 0.050)
     model = curtain(3, 3, gravity=0.05)
     tr = engine.simulate(model, DT, 960, stiffness=1.0)
-    sp = engine.last.springs
+    sp = spring_map(model, grid_of(model), False).springs
     rest = np.linalg.norm(model.positions[sp[:, 1]] - model.positions[sp[:, 0]], axis=1)
     length = np.linalg.norm(tr.positions[:, sp[:, 1]] - tr.positions[:, sp[:, 0]], axis=-1)
     energy = model.energy(tr.positions, tr.velocities) + 0.5 * ((length - rest) ** 2).sum(-1)
@@ -382,7 +383,7 @@ UNSUPPORTED = {
     ),
     "pre-stretched": (
         lambda: dataclasses.replace(sheet(3, 3), rest=np.full(12, 0.1)),
-        "needs rest lengths equal",
+        "needs initial lengths equal to rest",
     ),
     "moving-start": (
         lambda: dataclasses.replace(sheet(3, 3), velocities=np.full((9, 3), 0.1)),

@@ -60,9 +60,9 @@ def test_initial_state_is_the_model(engine, make):
 
 def test_spheres_start_turning_with_their_rods(engine):
     model = chain10()
-    engine.simulate(model, 1 / 240, 0)
+    bodies = engine.simulate(model, 1 / 240, 0).info["bodies"]
     c = engine.client.api
-    spin = np.array([c.getBaseVelocity(b)[1] for b in engine.last.bodies])
+    spin = np.array([c.getBaseVelocity(b)[1] for b in bodies])
     r = np.diff(model.positions, axis=0)
     v = np.diff(model.velocities, axis=0)
     omega = (r[:, 0] * v[:, 1] - r[:, 1] * v[:, 0]) / np.einsum("kd,kd->k", r, r)
@@ -97,15 +97,15 @@ def test_world_attachment_needs_an_anchor_body(engine):
     model = pendulum(60)
     tr = engine.simulate(model, 1 / 240, 240)
     c = engine.client.api
-    b = engine.last.bodies[0]
+    b = tr.info["bodies"][0]
     # the trap: a maximal-coordinate body cannot be constrained to the world (-1)
     with pytest.raises(pybullet.error):
         c.createConstraint(
             b, -1, -1, -1, pybullet.JOINT_POINT2POINT, [0, 0, 0], [0, 0, 1], [0, 0, 0]
         )
-    info = c.getConstraintInfo(engine.last.constraints[0])
-    assert info[2] == engine.last.anchor  # the rod ends on the anchor body
-    assert c.getDynamicsInfo(engine.last.anchor, -1)[0] == 0.0  # static: mass 0
+    info = c.getConstraintInfo(tr.info["constraints"][0])
+    assert info[2] == tr.info["anchor"]  # the rod ends on the anchor body
+    assert c.getDynamicsInfo(tr.info["anchor"], -1)[0] == 0.0  # static: mass 0
     np.testing.assert_array_equal(tr.positions[:, 0], 0.0)  # the pinned root never moves
 
 
@@ -114,12 +114,12 @@ def test_mass_is_kept_with_the_inertia(engine):
     tr = engine.simulate(model, 1 / 240, 1)
     c = engine.client.api
     masses, inertias = [0.5, 1.0, 2.0], tr.settings["inertia"][1:]
-    for b, m, inertia in zip(engine.last.bodies, masses, inertias, strict=True):
+    for b, m, inertia in zip(tr.info["bodies"], masses, inertias, strict=True):
         info = c.getDynamicsInfo(b, -1)
         assert info[0] == m and info[2] == pytest.approx((inertia,) * 3, rel=1e-12)
     # the trap: inertia without mass in the call sets a stale mass (0 after a reset)
-    c.changeDynamics(engine.last.bodies[0], -1, localInertiaDiagonal=[1e-3] * 3)
-    assert c.getDynamicsInfo(engine.last.bodies[0], -1)[0] != 0.5
+    c.changeDynamics(tr.info["bodies"][0], -1, localInertiaDiagonal=[1e-3] * 3)
+    assert c.getDynamicsInfo(tr.info["bodies"][0], -1)[0] != 0.5
 
 
 def test_inertia_per_link_is_recorded(engine):
@@ -150,12 +150,12 @@ def test_heavy_bob_is_held(engine):
     model = verlet.chain([np.radians(60)], 1.0, 200.0)
     tr = engine.simulate(model, 1 / 240, 2400)
     c = engine.client.api
-    assert c.getConstraintInfo(engine.last.constraints[0])[10] == MAX_FORCE
+    assert c.getConstraintInfo(tr.info["constraints"][0])[10] == MAX_FORCE
     # ENGINE_NOTES 3b trap 5: erp 0.8 keeps the drift at 1.05e-4 (mass-independent); 2x margin
     assert model.strain(tr.positions).max() < 2e-4
     b = c.createMultiBody(baseMass=1.0, useMaximalCoordinates=True)
     default = c.createConstraint(
-        b, -1, engine.last.anchor, -1, pybullet.JOINT_POINT2POINT, [0, 0, 0], [0, 0, 1], [0, 0, 0]
+        b, -1, tr.info["anchor"], -1, pybullet.JOINT_POINT2POINT, [0, 0, 0], [0, 0, 1], [0, 0, 0]
     )
     assert c.getConstraintInfo(default)[10] == 500.0  # pybullet's default
 
@@ -184,12 +184,12 @@ def test_iterations_hold_the_chain(engine):
 
 def test_collisions_are_off(engine):
     # radius 0.08 > half a 0.1 m link: neighbouring spheres overlap all the time
-    engine.simulate(chain10(), 1 / 240, 120, radius=0.08)
+    bodies = engine.simulate(chain10(), 1 / 240, 120, radius=0.08).info["bodies"]
     c = engine.client.api
     c.performCollisionDetection()
     assert c.getContactPoints() == ()
     # the trap: with pybullet's default filter the overlapping spheres collide
-    for b in engine.last.bodies:
+    for b in bodies:
         c.setCollisionFilterGroupMask(b, -1, 1, 1)
     c.performCollisionDetection()
     assert len(c.getContactPoints()) > 0
@@ -202,7 +202,7 @@ def test_slow_swing_never_sleeps(engine):
     # still swinging at full amplitude in the last second (undamped; 1 % for sampling)
     assert np.abs(tr.positions[-240:, 1, 0]).max() > 0.99 * np.sin(a)
     c = engine.client.api
-    b = engine.last.bodies[0]
+    b = tr.info["bodies"][0]
     c.changeDynamics(b, -1, activationState=pybullet.ACTIVATION_STATE_ENABLE_SLEEPING)
     x = []
     for _ in range(960):

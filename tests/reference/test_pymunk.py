@@ -288,9 +288,10 @@ def test_batch_readout_equals_per_body_readout():
         np.full((model.particle_count, 2), np.nan),
         np.full((model.particle_count, 2), np.nan),
     )
+    f = world.free.size
     for _ in range(2):  # a second read must not append (buffer cleared first)
-        world.fetch()
-        world.store(pos, vel)
+        state = world.fetch()
+        pos[world.free], vel[world.free] = state[:f, :2], state[:f, 2:]
     free = np.flatnonzero(~model.pinned)
     assert np.array_equal(pos[free], [tuple(world.bodies[p].position) for p in free])
     assert np.array_equal(vel[free], [tuple(world.bodies[p].velocity) for p in free])
