@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
@@ -45,4 +46,6 @@ class VerletEngine(EngineBase):
         s = dict(settings)
         if s["iterations"] == 0:
             s["iterations"] = DEFAULT_ITERATIONS[s["method"]]
-        return simulate(model, dt, steps, **s)
+        tr = simulate(model, dt, steps, **s)
+        # the solver's own record (its iteration default filled in) after the common head
+        return dataclasses.replace(tr, settings={**self.record(dt, steps, {}), **tr.settings})

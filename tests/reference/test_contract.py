@@ -1,0 +1,232 @@
+"""The contract every registered engine keeps: settings validation, unsupported models,
+units and axes, the trajectory's shapes and times, determinism.
+
+A minimal adapter, ``BallisticEngine`` (free particles in closed form), is registered for
+these tests only: it shows what a new engine needs beyond the shared plumbing.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+import verlet
+from reference import registry
+from reference.engine import RECORD_EVERY, EngineBase, SettingError, UnsupportedModel
+from reference.stepping import full_state, step_loop, trajectory
+from tests.reference.helpers import MOVING_TREES, assert_first_sample_is_the_model, pendulum
+
+
+class BallisticEngine(EngineBase):
+    """Free particles under gravity in closed form, x = x0 + v0 t + g t^2 / 2."""
+
+    name = "ballistic"
+    settings_spec = {"record_every": RECORD_EVERY}
+
+    def unsupported_reason(self, model: verlet.Model) -> str | None:
+        if model.constraint_count or np.any(model.wind != 0) or model.drag:
+            return "needs free particles under gravity alone (no constraints, wind or drag)"
+        return None
+
+    def _simulate(self, model, dt, steps, settings):
+        free = np.flatnonzero(~model.pinned)
+        x0, v0, g, t = model.positions[free], model.velocities[free], model.gravity, 0.0
+
+        def advance(s: int) -> None:
+            nonlocal t
+            t = s * dt
+
+        def read() -> np.ndarray:
+            return np.stack([x0 + v0 * t + 0.5 * g * t**2, v0 + g * t])
+
+        run = step_loop(advance, read, dt, steps, settings["record_every"])
+        pos, vel = full_state(model, free, run.states[:, 0], run.states[:, 1])
+        return trajectory(model, run, pos, vel, self.record(dt, steps, settings), {})
+
+
+NAMES = [*registry.engine_names(), "ballistic"]
+G = 9.81
+# settings that make two runs of an engine independent of anything stored between them
+FRESH: dict[str, dict[str, Any]] = {"exact": {"cache": False}}
+
+
+@pytest.fixture(autouse=True)
+def ballistic_registered(monkeypatch):
+    """Register the test engine for one test, with a registry cache of its own."""
+    monkeypatch.setitem(registry.ENGINES, "ballistic", f"{__name__}:BallisticEngine")
+    monkeypatch.setattr(registry, "_cache", dict(registry._cache))
+
+
+def engine_of(name: str) -> Any:
+    return registry.get_engine(name)
+
+
+def sheet(pinned: tuple[int, ...] = (0, 2)) -> verlet.Model:
+    """A 3 x 3 cloth in the x-z plane, at rest; 0.125 m spacing, exact in the float32 mesh
+    pybullet's cloth takes its first step's rest lengths from."""
+    return verlet.grid(3, 3, 0.125, 0.125, pinned=pinned, plane="xz")
+
+
+def free_body(name: str) -> verlet.Model:
+    """What falls freely in each engine, under gravity tilted off -y (both axes count): a
+    pin-less cloth at rest for the cloth engine, else one particle thrown at (0.3, 2) m/s."""
+    if name == "pybullet-cloth":
+        base = sheet(pinned=())
+        return verlet.Model(
+            positions=base.positions,
+            masses=base.masses,
+            i=base.i,
+            j=base.j,
+            gravity=(1.5, 0.5, -G),
+        )
+    return verlet.Model(
+        positions=[[0.2, 1.0]], velocities=[[0.3, 2.0]], masses=[2.0], gravity=(1.5, -G)
+    )
+
+
+def moving(name: str) -> verlet.Model:
+    """A moving model each engine supports (the cloth engine's start at rest)."""
+    return sheet() if name == "pybullet-cloth" else MOVING_TREES["chain10"]()
+
+
+# a model each engine refuses; verlet simulates every model
+UNSUPPORTED = {name: sheet() for name in NAMES if name not in ("verlet", "pybullet-cloth")}
+UNSUPPORTED["pybullet-cloth"] = pendulum(30)
+UNSUPPORTED["ballistic"] = pendulum(30)
+SUPPORTS_EVERY_MODEL = {"verlet"}
+
+
+def _engines_supporting(make) -> list[str]:
+    return [n for n in NAMES if n != "ballistic" and registry.get_engine(n).supports(make(n))]
+
+
+BAD_VALUES = {"choice": "bogus", "bool": "maybe", "int": "lots", "float": "lots"}
+
+
+def _settings() -> list[tuple[str, str]]:
+    out = [(n, s) for n in registry.engine_names() for s in registry.get_engine(n).settings_spec]
+    return [*out, ("ballistic", "record_every")]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_unknown_setting_is_named_in_one_line(name):
+    with pytest.raises(SettingError) as err:
+        engine_of(name).simulate(moving(name), 1 / 240, 1, bogus_setting=1)
+    text = str(err.value)
+    assert f"{name}: unknown setting 'bogus_setting'; valid settings: " in text
+    assert "\n" not in text and "record_every" in text
+
+
+@pytest.mark.parametrize(("name", "setting"), _settings(), ids=[f"{n}-{s}" for n, s in _settings()])
+def test_bad_value_is_named_in_one_line(name, setting):
+    engine = engine_of(name)
+    value = BAD_VALUES[engine.settings_spec[setting].kind]
+    with pytest.raises(SettingError) as err:
+        engine.simulate(moving(name), 1 / 240, 1, **{setting: value})
+    assert f"{name} setting {setting}: {value!r} is not " in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_every_engine_refuses_a_model_or_simulates_every_one():
+    assert set(UNSUPPORTED) | SUPPORTS_EVERY_MODEL == set(NAMES)
+
+
+@pytest.mark.parametrize("name", sorted(UNSUPPORTED))
+def test_unsupported_model_gives_a_reason(name):
+    engine, model = engine_of(name), UNSUPPORTED[name]
+    reason = engine.unsupported_reason(model)
+    assert not engine.supports(model) and reason and "\n" not in reason
+    with pytest.raises(UnsupportedModel, match=f"^{name}: "):
+        engine.simulate(model, 1 / 240, 1)
+
+
+FALLING = [*_engines_supporting(free_body), "ballistic"]
+
+
+def test_free_fall_is_checked_on_the_engines_that_have_free_bodies():
+    assert set(FALLING) == {"verlet", "pymunk", "pybullet-cloth", "ballistic"}
+
+
+@pytest.mark.parametrize("name", FALLING)
+def test_free_body_falls_half_g_t_squared(name):
+    model, dt, steps = free_body(name), 1 / 100, 100
+    tr = engine_of(name).simulate(model, dt, steps, **FRESH.get(name, {}))
+    t = tr.times[:, None, None]
+    exact = model.positions + model.velocities * t + 0.5 * model.gravity * t**2
+    # first-order engines (either Euler) are off by |g| t dt / 2 exactly under constant
+    # gravity (x_k = x0 + v0 t + g t^2 / 2 -+ g t dt / 2); Verlet and closed forms: rounding
+    bound = 0.5 * np.linalg.norm(model.gravity) * t * dt + 1e-12
+    assert np.all(np.linalg.norm(tr.positions - exact, axis=-1) <= bound[..., 0])
+    np.testing.assert_allclose(
+        tr.velocities[-1], model.velocities + model.gravity * t[-1], atol=1e-9
+    )
+
+
+SWINGING = _engines_supporting(lambda _n: pendulum(60))
+
+
+@pytest.mark.parametrize("name", SWINGING)
+def test_released_pendulum_starts_along_gravity_tangent(name):
+    a, dt, steps = np.radians(60), 1e-4, 100
+    tr = engine_of(name).simulate(pendulum(60), dt, steps, **FRESH.get(name, {}))
+    t = tr.times[-1]
+    accel = (tr.positions[-1, 1] - tr.positions[0, 1]) / (0.5 * t**2)
+    # from rest the bob accelerates at g sin a along the tangent, toward -x and down;
+    # 5 %: a first-order start is dt / t = 1 % off, p2p's sphere inertia I = 1e-2 m l^2
+    # another 1 %, the swing's own curvature (w t)^2 ~ 1e-3
+    expected = -G * np.sin(a) * np.array([np.cos(a), np.sin(a)])
+    np.testing.assert_allclose(accel, expected, rtol=0.05)
+
+
+@pytest.mark.parametrize("name", SWINGING)
+def test_hanging_pendulum_stays(name):
+    model = pendulum(0)
+    tr = engine_of(name).simulate(model, 1 / 240, 240, **FRESH.get(name, {}))
+    # in equilibrium every force balances: only rounding moves the bob (measured <= 1e-16 m)
+    assert np.abs(tr.positions - model.positions).max() < 1e-12
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_trajectory_shapes_times_and_record(name):
+    engine, model, dt = engine_of(name), moving(name), 1 / 240
+    if name == "ballistic":
+        model = free_body(name)
+    tr = engine.simulate(model, dt, 10, record_every=3, **FRESH.get(name, {}))
+    n, d = model.positions.shape
+    assert tr.positions.shape == tr.velocities.shape == (4, n, d)
+    np.testing.assert_allclose(tr.times, np.arange(4) * 3 * dt, rtol=1e-15, atol=0)
+    assert tr.blew_up_at is None and tr.wall_seconds >= 0
+    assert_first_sample_is_the_model(tr, model)
+    s = tr.settings
+    assert (s["engine"], s["version"], s["dt"], s["steps"]) == (name, engine.version, dt, 10)
+    assert set(engine.settings_spec) <= set(s) and s["record_every"] == 3
+
+
+TREES = _engines_supporting(lambda _n: MOVING_TREES["tree"]())
+
+
+@pytest.mark.parametrize(
+    ("name", "model"),
+    [(n, m) for n in TREES for m in MOVING_TREES],
+    ids=[f"{n}-{m}" for n in TREES for m in MOVING_TREES],
+)
+def test_first_sample_is_the_moving_model(name, model):
+    made = MOVING_TREES[model]()
+    assert_first_sample_is_the_model(engine_of(name).simulate(made, 1 / 240, 2), made)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_runs_are_deterministic_and_forget_earlier_runs(name):
+    engine = engine_of(name)
+    model = free_body(name) if name == "ballistic" else moving(name)
+    fresh = FRESH.get(name, {})
+    first = engine.simulate(model, 1 / 240, 60, **fresh)
+    other = {"substeps": 3} if "substeps" in engine.settings_spec else {}
+    engine.simulate(model, 1 / 100, 20, **other, **fresh)
+    again = engine.simulate(model, 1 / 240, 60, **fresh)
+    new = type(engine)().simulate(model, 1 / 240, 60, **fresh)
+    np.testing.assert_array_equal(again.positions, first.positions)
+    np.testing.assert_array_equal(new.positions, first.positions)
+    np.testing.assert_array_equal(new.velocities, first.velocities)
