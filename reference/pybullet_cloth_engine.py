@@ -52,9 +52,9 @@ import numpy as np
 import pybullet
 from scipy import sparse
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from reference.engine import RECORD_EVERY, SUBSTEPS, Setting
 from reference.kinematics import stretched_reason
-from reference.pybullet_common import VERSION, Client, stepping_settings
+from reference.pybullet_common import PybulletBase, stepping_settings
 from reference.stepping import NON_FINITE, step_loop, trajectory
 from verlet import Model, Trajectory
 
@@ -227,11 +227,10 @@ def write_obj(path: Path, positions: np.ndarray, tris: np.ndarray) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-class PybulletClothEngine(EngineBase):
+class PybulletClothEngine(PybulletBase):
     """pybullet deformable mass-spring cloth: 3-D grids of equal free masses."""
 
     name = "pybullet-cloth"
-    version = VERSION
     settings_spec = {
         "stiffness": Setting(
             "stiffness",
@@ -263,9 +262,6 @@ class PybulletClothEngine(EngineBase):
         ),
         "record_every": RECORD_EVERY,
     }
-
-    def __init__(self) -> None:
-        self.client = Client()
 
     def unsupported_reason(self, model: Model) -> str | None:
         if model.dim != 3:

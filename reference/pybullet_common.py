@@ -22,6 +22,7 @@ from pybullet_utils import bullet_client
 
 from reference.engine import EngineBase
 from reference.stepping import Samples, full_state, step_loop
+from reference.topology import Tree, tree_of
 from verlet import Model
 
 VERSION = importlib.metadata.version("pybullet")
@@ -47,11 +48,11 @@ def from_engine(xyz: np.ndarray) -> np.ndarray:
     return np.asarray(xyz, dtype=float)[..., ::2]
 
 
-def planar_reason(model: Model) -> str | None:
-    """Why a model is not planar, or None."""
+def planar_tree(model: Model) -> Tree | str:
+    """The model's tree of links (`tree_of`), or why it is not a planar one."""
     if model.dim != 2:
         return f"needs a planar model (d = 2), got d = {model.dim}"
-    return None
+    return tree_of(model)
 
 
 @contextlib.contextmanager
@@ -200,3 +201,12 @@ def stepping_settings(
         numSolverIterations=settings["iterations"],
         **mapping,
     )
+
+
+class PybulletBase(EngineBase):
+    """What every pybullet adapter is: pybullet's version, and a private `Client`."""
+
+    version = VERSION
+
+    def __init__(self) -> None:
+        self.client = Client()

@@ -17,12 +17,11 @@ from typing import Any
 import numpy as np
 import pybullet
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from reference.engine import RECORD_EVERY, SUBSTEPS, Setting
 from reference.kinematics import link_angles, relative_to_parent
 from reference.pybullet_common import (
-    VERSION,
-    Client,
-    planar_reason,
+    PybulletBase,
+    planar_tree,
     run_world,
     stepping_settings,
     to_engine,
@@ -108,11 +107,10 @@ def build_multibody(
     return Multibody(body=body, links=links, moving=tree.order)
 
 
-class PybulletEngine(EngineBase):
+class PybulletEngine(PybulletBase):
     """pybullet multibody: planar trees of rigid links hanging from one pinned particle."""
 
     name = "pybullet"
-    version = VERSION
     settings_spec = {
         "substeps": SUBSTEPS,
         "iterations": Setting(
@@ -144,14 +142,8 @@ class PybulletEngine(EngineBase):
         "record_every": RECORD_EVERY,
     }
 
-    def __init__(self) -> None:
-        self.client = Client()
-
     def unsupported_reason(self, model: Model) -> str | None:
-        reason = planar_reason(model)
-        if reason is not None:
-            return reason
-        tree = tree_of(model)
+        tree = planar_tree(model)
         if isinstance(tree, str):
             return tree
         if len(tree.order) > MAX_LINKS:

@@ -19,12 +19,11 @@ from typing import Any
 import numpy as np
 import pybullet
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from reference.engine import RECORD_EVERY, SUBSTEPS, Setting
 from reference.kinematics import link_angles
 from reference.pybullet_common import (
-    VERSION,
-    Client,
-    planar_reason,
+    PybulletBase,
+    planar_tree,
     run_world,
     stepping_settings,
     to_engine,
@@ -132,11 +131,10 @@ def build_spheres(
     return Spheres(anchor, bodies, constraints, tree.order, np.asarray(inertia, float))
 
 
-class PybulletP2PEngine(EngineBase):
+class PybulletP2PEngine(PybulletBase):
     """pybullet spheres + point-to-point rods: planar trees pinned at one particle."""
 
     name = "pybullet-p2p"
-    version = VERSION
     settings_spec = {
         "substeps": SUBSTEPS,
         "iterations": Setting("iterations", "int", 50, "numSolverIterations", low=1),
@@ -164,14 +162,8 @@ class PybulletP2PEngine(EngineBase):
         "record_every": RECORD_EVERY,
     }
 
-    def __init__(self) -> None:
-        self.client = Client()
-
     def unsupported_reason(self, model: Model) -> str | None:
-        reason = planar_reason(model)
-        if reason is not None:
-            return reason
-        tree = tree_of(model)
+        tree = planar_tree(model)
         if isinstance(tree, str):
             if model.constraint_count >= model.particle_count:
                 return (

@@ -3,9 +3,6 @@ of ENGINE_NOTES 3a shown to matter (with pybullet's default the result is wrong)
 
 from __future__ import annotations
 
-import importlib.metadata
-import re
-
 import numpy as np
 import pybullet
 import pytest
@@ -13,13 +10,12 @@ from scipy.integrate import solve_ivp
 
 import verlet
 from reference.closed_forms import pendulum_period
-from reference.engine import SettingError, UnsupportedModel
+from reference.engine import UnsupportedModel
 from reference.pybullet_engine import MAX_LINKS, PybulletEngine, build_multibody
 from reference.registry import get_engine
 from reference.topology import tree_of
 from tests.reference.helpers import (
     MOVING_TREES,
-    assert_first_sample_is_the_model,
     chain10,
     pendulum,
     period_from_crossings,
@@ -29,9 +25,7 @@ from tests.reference.helpers import (
 G = 9.81
 
 
-@pytest.fixture(scope="module")
-def engine() -> PybulletEngine:
-    return PybulletEngine()
+engine = pytest.fixture(scope="module", name="engine")(lambda: PybulletEngine())
 
 
 def exact_pendulum(amplitude: float, length: float, times: np.ndarray) -> np.ndarray:
@@ -53,12 +47,6 @@ def swing_energy(model: verlet.Model, tr: verlet.Trajectory, amplitude: float) -
     """(E(t) - E(0)) / (m g L (1 - cos a)), the energy change in units of the swing energy."""
     e = model.energy(tr.positions, tr.velocities)
     return (e - e[0]) / (G * (1 - np.cos(amplitude)))
-
-
-@pytest.mark.parametrize("make", MOVING_TREES.values(), ids=MOVING_TREES.keys())
-def test_initial_state_is_the_model(engine, make):
-    model = make()
-    assert_first_sample_is_the_model(engine.simulate(model, 1 / 240, 2), model)
 
 
 @pytest.mark.parametrize("make", MOVING_TREES.values(), ids=MOVING_TREES.keys())
@@ -287,44 +275,15 @@ def test_blow_up_keeps_the_good_samples(engine):
 
 def test_settings_are_recorded(engine):
     tr = engine.simulate(pendulum(10), 1 / 240, 3, substeps=2, inertia=1e-6)
-    s = tr.settings
-    assert s["engine"] == "pybullet"
-    assert s["version"] == importlib.metadata.version("pybullet")
-    for name in engine.settings_spec:
-        assert name in s
+    s = tr.settings  # the common head is test_contract's
     assert (s["substeps"], s["inertia"], s["fixedTimeStep"]) == (2, 1e-6, 1 / 480)
     assert s["numSubSteps"] == 0 and s["drag"] == "none"
-    assert get_engine("pybullet").name == "pybullet"
 
 
-def test_unknown_setting_lists_the_valid_ones(engine):
-    with pytest.raises(SettingError, match=r"unknown setting 'erp'.*iterations.*substeps"):
-        engine.simulate(pendulum(10), 1 / 240, 1, erp=0.5)
-
-
-@pytest.mark.parametrize(
-    ("name", "value"),
-    [("substeps", 0), ("iterations", 1.5), ("inertia", -1.0), ("max_joint_velocity", "x")],
-    ids=["substeps-0", "iterations-1.5", "inertia-negative", "max-joint-velocity-text"],
-)
-def test_bad_setting_value_is_named(engine, name, value):
-    with pytest.raises(SettingError, match=re.escape(f"setting {name}: {value!r}")):
-        engine.simulate(pendulum(10), 1 / 240, 1, **{name: value})
-
-
-@pytest.mark.parametrize(
-    ("model", "words"),
-    [
-        (verlet.grid(3, 3, 0.1, 0.1, pinned=[0]), "needs a tree"),
-        (verlet.grid(3, 2, 0.1, 0.1, pinned=[0, 2]), "exactly one pinned"),
-        (verlet.grid(2, 1, 0.1, 0.1, pinned=[0], plane="xz"), "planar"),
-    ],
-    ids=["cloth", "two-pins", "3d"],
-)
-def test_unsupported_model_has_a_reason(engine, model, words):
-    assert words in engine.unsupported_reason(model)
-    with pytest.raises(UnsupportedModel, match=words):
-        engine.simulate(model, 1 / 240, 1)
+def test_cloth_is_not_a_tree(engine):
+    # the engine-specific reasons; that every refusal has one is test_contract's
+    cloth = verlet.grid(3, 3, 0.1, 0.1, pinned=[0])
+    assert "needs a tree" in engine.unsupported_reason(cloth)
 
 
 def test_inertia_with_other_parameters_is_dropped(engine):

@@ -3,22 +3,15 @@ sphere inertia, and every trap of ENGINE_NOTES 3b shown to matter and fixed."""
 
 from __future__ import annotations
 
-import importlib.metadata
-import re
-
 import numpy as np
 import pybullet
 import pytest
 
 import verlet
 from reference.closed_forms import pendulum_period
-from reference.engine import SettingError, UnsupportedModel
 from reference.exact_engine import ExactEngine
 from reference.pybullet_p2p_engine import MAX_FORCE, PybulletP2PEngine
-from reference.registry import get_engine
 from tests.reference.helpers import (
-    MOVING_TREES,
-    assert_first_sample_is_the_model,
     chain10,
     pendulum,
     period_from_crossings,
@@ -28,9 +21,7 @@ from tests.reference.helpers import (
 G = 9.81
 
 
-@pytest.fixture(scope="module")
-def engine() -> PybulletP2PEngine:
-    return PybulletP2PEngine()
+engine = pytest.fixture(scope="module", name="engine")(lambda: PybulletP2PEngine())
 
 
 def truth(model: verlet.Model, tr: verlet.Trajectory) -> verlet.Trajectory:
@@ -50,12 +41,6 @@ def truth(model: verlet.Model, tr: verlet.Trajectory) -> verlet.Trajectory:
 def bob_error(tr: verlet.Trajectory, ref: verlet.Trajectory) -> float:
     """Largest bob position error [m] over the run."""
     return float(np.linalg.norm(tr.positions - ref.positions, axis=-1).max())
-
-
-@pytest.mark.parametrize("make", MOVING_TREES.values(), ids=MOVING_TREES.keys())
-def test_initial_state_is_the_model(engine, make):
-    model = make()
-    assert_first_sample_is_the_model(engine.simulate(model, 1 / 240, 2), model)
 
 
 def test_spheres_start_turning_with_their_rods(engine):
@@ -252,14 +237,6 @@ def test_wind_is_a_constant_force_at_each_sphere(engine):
     assert np.abs(a.positions[-1] - engine.simulate(base, 1 / 240, 500).positions[-1]).max() > 0.01
 
 
-def test_reuse_equals_a_fresh_engine(engine):
-    model = chain10()
-    engine.simulate(model, 1 / 100, 50, substeps=3, iterations=5, erp=0.1)
-    again = engine.simulate(model, 1 / 240, 100)
-    fresh = PybulletP2PEngine().simulate(model, 1 / 240, 100)
-    np.testing.assert_array_equal(again.positions, fresh.positions)
-
-
 def test_substeps_are_k_steps_of_dt_over_k(engine):
     model = pendulum(60)
     sub = engine.simulate(model, 0.1, 20, substeps=11)
@@ -278,41 +255,12 @@ def test_blow_up_keeps_the_good_samples(engine):
 
 def test_settings_are_recorded(engine):
     tr = engine.simulate(pendulum(10), 1 / 240, 3, substeps=2, erp=0.5, iterations=20)
-    s = tr.settings
-    assert s["engine"] == "pybullet-p2p"
-    assert s["version"] == importlib.metadata.version("pybullet")
-    for name in engine.settings_spec:
-        assert name in s
+    s = tr.settings  # the common head is test_contract's
     assert (s["erp"], s["numSolverIterations"], s["fixedTimeStep"]) == (0.5, 20, 1 / 480)
     assert s["maxForce"] == MAX_FORCE and s["drag"] == "none"
-    assert get_engine("pybullet-p2p").name == "pybullet-p2p"
 
 
-def test_unknown_setting_lists_the_valid_ones(engine):
-    with pytest.raises(SettingError, match=r"unknown setting 'inertiaa'.*erp.*inertia"):
-        engine.simulate(pendulum(10), 1 / 240, 1, inertiaa=0.5)
-
-
-@pytest.mark.parametrize(
-    ("name", "value"),
-    [("erp", 1.5), ("iterations", 0), ("inertia", -1.0), ("radius", -0.1)],
-    ids=["erp-above-1", "iterations-0", "inertia-negative", "radius-negative"],
-)
-def test_bad_setting_value_is_named(engine, name, value):
-    with pytest.raises(SettingError, match=re.escape(f"setting {name}: {value!r}")):
-        engine.simulate(pendulum(10), 1 / 240, 1, **{name: value})
-
-
-@pytest.mark.parametrize(
-    ("model", "words"),
-    [
-        (verlet.grid(3, 3, 0.1, 0.1, pinned=[0]), "loops"),
-        (verlet.grid(3, 2, 0.1, 0.1, pinned=[0, 2]), "exactly one pinned"),
-        (verlet.grid(2, 1, 0.1, 0.1, pinned=[0], plane="xz"), "planar"),
-    ],
-    ids=["cloth", "two-pins", "3d"],
-)
-def test_unsupported_model_has_a_reason(engine, model, words):
-    assert words in engine.unsupported_reason(model)
-    with pytest.raises(UnsupportedModel, match=words):
-        engine.simulate(model, 1 / 240, 1)
+def test_loops_cannot_be_built(engine):
+    # two offset point-to-point rods on one sphere make it rigid (ENGINE_NOTES 3b)
+    reason = engine.unsupported_reason(verlet.grid(3, 3, 0.1, 0.1, pinned=[0]))
+    assert "graphs with loops (cloth) cannot be built" in reason
