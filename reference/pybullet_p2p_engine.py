@@ -19,18 +19,17 @@ from typing import Any
 import numpy as np
 import pybullet
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from reference.engine import RECORD_EVERY, SUBSTEPS, Setting
+from reference.kinematics import link_angles
 from reference.pybullet_common import (
-    VERSION,
-    Client,
-    link_kinematics,
-    planar_reason,
-    step_loop,
+    PybulletBase,
+    planar_tree,
+    run_world,
     stepping_settings,
     to_engine,
-    trajectory,
     wind_push,
 )
+from reference.stepping import trajectory
 from reference.topology import Tree, tree_of
 from verlet import Model, Trajectory
 
@@ -88,7 +87,7 @@ def build_spheres(
         basePosition=pos[tree.root].tolist(),
         useMaximalCoordinates=True,
     )
-    _, omega = link_kinematics(model, tree.parent, tree.order)
+    _, omega = link_angles(model, tree.parent, tree.order)
     vel = to_engine(model.velocities)
     body_of = {tree.root: anchor}
     bodies, constraints = [], []
@@ -132,11 +131,10 @@ def build_spheres(
     return Spheres(anchor, bodies, constraints, tree.order, np.asarray(inertia, float))
 
 
-class PybulletP2PEngine(EngineBase):
+class PybulletP2PEngine(PybulletBase):
     """pybullet spheres + point-to-point rods: planar trees pinned at one particle."""
 
     name = "pybullet-p2p"
-    version = VERSION
     settings_spec = {
         "substeps": SUBSTEPS,
         "iterations": Setting("iterations", "int", 50, "numSolverIterations", low=1),
@@ -164,15 +162,8 @@ class PybulletP2PEngine(EngineBase):
         "record_every": RECORD_EVERY,
     }
 
-    def __init__(self) -> None:
-        self.client = Client()
-        self.last: Spheres | None = None
-
     def unsupported_reason(self, model: Model) -> str | None:
-        reason = planar_reason(model)
-        if reason is not None:
-            return reason
-        tree = tree_of(model)
+        tree = planar_tree(model)
         if isinstance(tree, str):
             if model.constraint_count >= model.particle_count:
                 return (
@@ -199,7 +190,6 @@ class PybulletP2PEngine(EngineBase):
         world = build_spheres(
             c, model, tree, inertia=inertia, radius=radius, linear_damping=damping
         )
-        self.last = world
         bodies = world.bodies
         get_pos, get_vel = c.getBasePositionAndOrientation, c.getBaseVelocity
 
@@ -207,7 +197,9 @@ class PybulletP2PEngine(EngineBase):
             return np.array([get_pos(b)[0] + get_vel(b)[0] for b in bodies])
 
         push = wind_push(c, model, [(b, -1) for b in bodies])
-        run = step_loop(c, model, world.moving, read, dt, steps, k, settings["record_every"], push)
+        samples, pos, vel = run_world(
+            c, model, world.moving, read, dt, steps, k, settings["record_every"], push
+        )
 
         def per_sphere(values: np.ndarray) -> float | list[float]:
             """One number if every sphere shares it, else one per particle (root 0)."""
@@ -235,5 +227,10 @@ class PybulletP2PEngine(EngineBase):
                 else "none"
             ),
         }
-        info = {"spheres": len(bodies), "anchor": world.anchor}
-        return trajectory(model, run, out, info)
+        info = {
+            "spheres": len(bodies),
+            "anchor": world.anchor,
+            "bodies": list(bodies),
+            "constraints": list(world.constraints),
+        }
+        return trajectory(model, samples, pos, vel, out, info)

@@ -48,7 +48,9 @@ class VerletEngine(EngineBase):
         s = dict(settings)
         if s["iterations"] == 0:
             s["iterations"] = DEFAULT_ITERATIONS[s["method"]]
-        return simulate(model, dt, steps, **s)
+        tr = simulate(model, dt, steps, **s)
+        # the solver's own record (its iteration default filled in) after the common head
+        return dataclasses.replace(tr, settings={**self.record(dt, steps, {}), **tr.settings})
 
     def reverse(
         self, model: Model, dt: float, positions: np.ndarray, settings: dict[str, Any]

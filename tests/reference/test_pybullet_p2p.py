@@ -3,22 +3,15 @@ sphere inertia, and every trap of ENGINE_NOTES 3b shown to matter and fixed."""
 
 from __future__ import annotations
 
-import importlib.metadata
-import re
-
 import numpy as np
 import pybullet
 import pytest
 
 import verlet
 from reference.closed_forms import pendulum_period
-from reference.engine import SettingError, UnsupportedModel
 from reference.exact_engine import ExactEngine
 from reference.pybullet_p2p_engine import MAX_FORCE, PybulletP2PEngine
-from reference.registry import get_engine
 from tests.reference.helpers import (
-    MOVING_TREES,
-    assert_first_sample_is_the_model,
     chain10,
     pendulum,
     period_from_crossings,
@@ -28,9 +21,7 @@ from tests.reference.helpers import (
 G = 9.81
 
 
-@pytest.fixture(scope="module")
-def engine() -> PybulletP2PEngine:
-    return PybulletP2PEngine()
+engine = pytest.fixture(scope="module", name="engine")(lambda: PybulletP2PEngine())
 
 
 def truth(model: verlet.Model, tr: verlet.Trajectory) -> verlet.Trajectory:
@@ -52,17 +43,11 @@ def bob_error(tr: verlet.Trajectory, ref: verlet.Trajectory) -> float:
     return float(np.linalg.norm(tr.positions - ref.positions, axis=-1).max())
 
 
-@pytest.mark.parametrize("make", MOVING_TREES.values(), ids=MOVING_TREES.keys())
-def test_initial_state_is_the_model(engine, make):
-    model = make()
-    assert_first_sample_is_the_model(engine.simulate(model, 1 / 240, 2), model)
-
-
 def test_spheres_start_turning_with_their_rods(engine):
     model = chain10()
-    engine.simulate(model, 1 / 240, 0)
+    bodies = engine.simulate(model, 1 / 240, 0).info["bodies"]
     c = engine.client.api
-    spin = np.array([c.getBaseVelocity(b)[1] for b in engine.last.bodies])
+    spin = np.array([c.getBaseVelocity(b)[1] for b in bodies])
     r = np.diff(model.positions, axis=0)
     v = np.diff(model.velocities, axis=0)
     omega = (r[:, 0] * v[:, 1] - r[:, 1] * v[:, 0]) / np.einsum("kd,kd->k", r, r)
@@ -97,15 +82,15 @@ def test_world_attachment_needs_an_anchor_body(engine):
     model = pendulum(60)
     tr = engine.simulate(model, 1 / 240, 240)
     c = engine.client.api
-    b = engine.last.bodies[0]
+    b = tr.info["bodies"][0]
     # the trap: a maximal-coordinate body cannot be constrained to the world (-1)
     with pytest.raises(pybullet.error):
         c.createConstraint(
             b, -1, -1, -1, pybullet.JOINT_POINT2POINT, [0, 0, 0], [0, 0, 1], [0, 0, 0]
         )
-    info = c.getConstraintInfo(engine.last.constraints[0])
-    assert info[2] == engine.last.anchor  # the rod ends on the anchor body
-    assert c.getDynamicsInfo(engine.last.anchor, -1)[0] == 0.0  # static: mass 0
+    info = c.getConstraintInfo(tr.info["constraints"][0])
+    assert info[2] == tr.info["anchor"]  # the rod ends on the anchor body
+    assert c.getDynamicsInfo(tr.info["anchor"], -1)[0] == 0.0  # static: mass 0
     np.testing.assert_array_equal(tr.positions[:, 0], 0.0)  # the pinned root never moves
 
 
@@ -114,12 +99,12 @@ def test_mass_is_kept_with_the_inertia(engine):
     tr = engine.simulate(model, 1 / 240, 1)
     c = engine.client.api
     masses, inertias = [0.5, 1.0, 2.0], tr.settings["inertia"][1:]
-    for b, m, inertia in zip(engine.last.bodies, masses, inertias, strict=True):
+    for b, m, inertia in zip(tr.info["bodies"], masses, inertias, strict=True):
         info = c.getDynamicsInfo(b, -1)
         assert info[0] == m and info[2] == pytest.approx((inertia,) * 3, rel=1e-12)
     # the trap: inertia without mass in the call sets a stale mass (0 after a reset)
-    c.changeDynamics(engine.last.bodies[0], -1, localInertiaDiagonal=[1e-3] * 3)
-    assert c.getDynamicsInfo(engine.last.bodies[0], -1)[0] != 0.5
+    c.changeDynamics(tr.info["bodies"][0], -1, localInertiaDiagonal=[1e-3] * 3)
+    assert c.getDynamicsInfo(tr.info["bodies"][0], -1)[0] != 0.5
 
 
 def test_inertia_per_link_is_recorded(engine):
@@ -150,12 +135,12 @@ def test_heavy_bob_is_held(engine):
     model = verlet.chain([np.radians(60)], 1.0, 200.0)
     tr = engine.simulate(model, 1 / 240, 2400)
     c = engine.client.api
-    assert c.getConstraintInfo(engine.last.constraints[0])[10] == MAX_FORCE
+    assert c.getConstraintInfo(tr.info["constraints"][0])[10] == MAX_FORCE
     # ENGINE_NOTES 3b trap 5: erp 0.8 keeps the drift at 1.05e-4 (mass-independent); 2x margin
     assert model.strain(tr.positions).max() < 2e-4
     b = c.createMultiBody(baseMass=1.0, useMaximalCoordinates=True)
     default = c.createConstraint(
-        b, -1, engine.last.anchor, -1, pybullet.JOINT_POINT2POINT, [0, 0, 0], [0, 0, 1], [0, 0, 0]
+        b, -1, tr.info["anchor"], -1, pybullet.JOINT_POINT2POINT, [0, 0, 0], [0, 0, 1], [0, 0, 0]
     )
     assert c.getConstraintInfo(default)[10] == 500.0  # pybullet's default
 
@@ -184,12 +169,12 @@ def test_iterations_hold_the_chain(engine):
 
 def test_collisions_are_off(engine):
     # radius 0.08 > half a 0.1 m link: neighbouring spheres overlap all the time
-    engine.simulate(chain10(), 1 / 240, 120, radius=0.08)
+    bodies = engine.simulate(chain10(), 1 / 240, 120, radius=0.08).info["bodies"]
     c = engine.client.api
     c.performCollisionDetection()
     assert c.getContactPoints() == ()
     # the trap: with pybullet's default filter the overlapping spheres collide
-    for b in engine.last.bodies:
+    for b in bodies:
         c.setCollisionFilterGroupMask(b, -1, 1, 1)
     c.performCollisionDetection()
     assert len(c.getContactPoints()) > 0
@@ -202,7 +187,7 @@ def test_slow_swing_never_sleeps(engine):
     # still swinging at full amplitude in the last second (undamped; 1 % for sampling)
     assert np.abs(tr.positions[-240:, 1, 0]).max() > 0.99 * np.sin(a)
     c = engine.client.api
-    b = engine.last.bodies[0]
+    b = tr.info["bodies"][0]
     c.changeDynamics(b, -1, activationState=pybullet.ACTIVATION_STATE_ENABLE_SLEEPING)
     x = []
     for _ in range(960):
@@ -252,14 +237,6 @@ def test_wind_is_a_constant_force_at_each_sphere(engine):
     assert np.abs(a.positions[-1] - engine.simulate(base, 1 / 240, 500).positions[-1]).max() > 0.01
 
 
-def test_reuse_equals_a_fresh_engine(engine):
-    model = chain10()
-    engine.simulate(model, 1 / 100, 50, substeps=3, iterations=5, erp=0.1)
-    again = engine.simulate(model, 1 / 240, 100)
-    fresh = PybulletP2PEngine().simulate(model, 1 / 240, 100)
-    np.testing.assert_array_equal(again.positions, fresh.positions)
-
-
 def test_substeps_are_k_steps_of_dt_over_k(engine):
     model = pendulum(60)
     sub = engine.simulate(model, 0.1, 20, substeps=11)
@@ -278,41 +255,12 @@ def test_blow_up_keeps_the_good_samples(engine):
 
 def test_settings_are_recorded(engine):
     tr = engine.simulate(pendulum(10), 1 / 240, 3, substeps=2, erp=0.5, iterations=20)
-    s = tr.settings
-    assert s["engine"] == "pybullet-p2p"
-    assert s["version"] == importlib.metadata.version("pybullet")
-    for name in engine.settings_spec:
-        assert name in s
+    s = tr.settings  # the common head is test_contract's
     assert (s["erp"], s["numSolverIterations"], s["fixedTimeStep"]) == (0.5, 20, 1 / 480)
     assert s["maxForce"] == MAX_FORCE and s["drag"] == "none"
-    assert get_engine("pybullet-p2p").name == "pybullet-p2p"
 
 
-def test_unknown_setting_lists_the_valid_ones(engine):
-    with pytest.raises(SettingError, match=r"unknown setting 'inertiaa'.*erp.*inertia"):
-        engine.simulate(pendulum(10), 1 / 240, 1, inertiaa=0.5)
-
-
-@pytest.mark.parametrize(
-    ("name", "value"),
-    [("erp", 1.5), ("iterations", 0), ("inertia", -1.0), ("radius", -0.1)],
-    ids=["erp-above-1", "iterations-0", "inertia-negative", "radius-negative"],
-)
-def test_bad_setting_value_is_named(engine, name, value):
-    with pytest.raises(SettingError, match=re.escape(f"setting {name}: {value!r}")):
-        engine.simulate(pendulum(10), 1 / 240, 1, **{name: value})
-
-
-@pytest.mark.parametrize(
-    ("model", "words"),
-    [
-        (verlet.grid(3, 3, 0.1, 0.1, pinned=[0]), "loops"),
-        (verlet.grid(3, 2, 0.1, 0.1, pinned=[0, 2]), "exactly one pinned"),
-        (verlet.grid(2, 1, 0.1, 0.1, pinned=[0], plane="xz"), "planar"),
-    ],
-    ids=["cloth", "two-pins", "3d"],
-)
-def test_unsupported_model_has_a_reason(engine, model, words):
-    assert words in engine.unsupported_reason(model)
-    with pytest.raises(UnsupportedModel, match=words):
-        engine.simulate(model, 1 / 240, 1)
+def test_loops_cannot_be_built(engine):
+    # two offset point-to-point rods on one sphere make it rigid (ENGINE_NOTES 3b)
+    reason = engine.unsupported_reason(verlet.grid(3, 3, 0.1, 0.1, pinned=[0]))
+    assert "graphs with loops (cloth) cannot be built" in reason
