@@ -34,7 +34,8 @@ def _task(config: dict[str, Any], group: str, root: str) -> tuple[str, str]:
 
 def connect(address: Any, timeout: float | None = None) -> Any:
     """A `distributed.Client` for ``address`` (a scheduler address or a cluster object),
-    waiting at most ``timeout`` (default CONNECT_TIMEOUT) seconds for the scheduler."""
+    waiting at most ``timeout`` (default CONNECT_TIMEOUT) seconds for the scheduler;
+    ClusterError (one line naming the address) for a malformed or unreachable one."""
     try:
         from distributed import Client
     except ImportError:
@@ -43,7 +44,7 @@ def connect(address: Any, timeout: float | None = None) -> Any:
         ) from None
     try:
         return Client(address, timeout=CONNECT_TIMEOUT if timeout is None else timeout)
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
         text = " ".join(str(exc).split())
         raise ClusterError(f"--scheduler: cannot reach {address!r} ({text})") from None
 

@@ -15,13 +15,28 @@ Each ``runs`` entry names an engine and its settings (a value or a list: an axis
 ``engine = "*"`` stands for every registered engine not named in another entry of the
 grid; its settings go only to the engines that accept them. The cells of a grid are
 the product of every axis. Every key and value is checked before anything runs;
-errors are one line naming the key (`SpecError`).
+errors are one line naming the key (`SpecError`). A setting under ``engine = "*"`` that
+none of the engines it stands for has is an error (a typo), named with the similar
+settings and the engines that have them.
+
+The duration must be a whole number of time steps: ``duration / dt`` within 1e-9 of an
+integer (relative), else the spec is refused, naming both and the nearest durations that
+fit. The run is thus exactly the recorded duration.
+
+Before any cell is built the work is estimated against `Limits`: the cell count, the
+steps of each cell (times its ``substeps``) and the bytes of the positions and
+velocities it records (``(steps // record_every + 1) * particles * dimensions * 2 * 8``).
+A spec over a limit is refused naming it; raise it deliberately with `Limits` (the CLI's
+``--max-cells``, ``--max-steps``, ``--max-memory``).
 """
 
 from __future__ import annotations
 
+import difflib
 import itertools
 import json
+import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from fractions import Fraction
@@ -36,10 +51,68 @@ from experiments.truth import run_cell
 
 ROLES = ("run", "truth", "reference")
 MAX_STEPS = 5_000_000
+MAX_CELLS = 20_000
 MAX_DURATION = 10_000.0
 DEFAULT_TIMEOUT = 600.0
 TOP_KEYS = ("name", "description", "timeout", "grid")
 GRID_KEYS = ("group", "scenario", "params", "dt", "duration", "repeats", "runs")
+
+
+def physical_memory() -> int:
+    """The machine's physical memory [bytes]."""
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What a spec may ask for, checked before anything runs.
+
+    max_cells: cells of the whole spec; max_steps: steps x substeps of one cell;
+    max_memory: bytes of the positions and velocities one cell records (default: half the
+    physical memory, leaving the other half to the engines and the other workers).
+    """
+
+    max_cells: int = MAX_CELLS
+    max_steps: int = MAX_STEPS
+    max_memory: int = physical_memory() // 2
+
+
+def _whole_steps(dt: float, duration: float, where: str) -> None:
+    """SpecError unless ``duration`` is a whole number of steps of ``dt``."""
+    steps = duration / dt
+    if abs(steps - round(steps)) <= 1e-9 * max(1.0, steps):
+        return
+    fits = [k * dt for k in (math.floor(steps), math.ceil(steps)) if k >= 1]
+    near = " or ".join(f"{d:.9g} s" for d in fits)
+    raise SpecError(
+        f"{where}: {duration:g} s is not a whole number of steps of dt {dt:g} s; "
+        f"nearest durations that fit: {near}"
+    )
+
+
+def _recorded_bytes(cell: Cell, particles: int, dims: int) -> int:
+    """Bytes of the positions and velocities ``cell`` records (float64)."""
+    every = int(dict(cell.settings).get("record_every", 1) or 1)
+    return (cell.steps // every + 1) * particles * dims * 2 * 8
+
+
+def _check_cell(cell: Cell, particles: int, dims: int, limits: Limits, where: str) -> None:
+    """SpecError if ``cell`` needs more steps or memory than ``limits`` allow."""
+    substeps = int(dict(cell.settings).get("substeps", 1) or 1)
+    work = cell.steps * substeps
+    if work > limits.max_steps:
+        what = f"{cell.steps} steps x substeps {substeps}" if substeps > 1 else f"{work} steps"
+        raise SpecError(
+            f"{where}: {cell.engine} at dt {cell.dt:g} s for {cell.duration:g} s is {what}, "
+            f"above the limit of {limits.max_steps} (raise it with --max-steps)"
+        )
+    size = _recorded_bytes(cell, particles, dims)
+    if size > limits.max_memory:
+        raise SpecError(
+            f"{where}: {cell.engine} would record {size / 2**30:.3g} GiB of positions and "
+            f"velocities ({cell.steps} steps, {particles} particles), above the limit of "
+            f"{limits.max_memory / 2**30:.3g} GiB; set record_every or raise --max-memory"
+        )
 
 
 @dataclass(frozen=True)
@@ -120,6 +193,31 @@ def accepted(engine: str, settings: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in settings.items() if k in spec}
 
 
+def _check_wildcard(combos: list[dict[str, Any]], engines: list[str], where: str) -> None:
+    """SpecError for a setting of ``engine = "*"`` that none of ``engines`` has, naming
+    the similar settings and the engines that have them."""
+    from reference import EngineError, engine_names, get_engine
+
+    def names(engine: str) -> set[str]:
+        try:
+            return set(get_engine(engine).settings_spec)
+        except EngineError:
+            return set()
+
+    given = {k for c in combos for k in c}
+    for key in sorted(given):
+        if any(key in names(e) for e in engines):
+            continue
+        every = {e: names(e) for e in engine_names()}
+        known = sorted(set().union(*every.values()))
+        similar = difflib.get_close_matches(key, known, n=3, cutoff=0.6)
+        hint = "; ".join(f"{m} ({', '.join(e for e in every if m in every[e])})" for m in similar)
+        raise SpecError(
+            f"{where}.{key}: no engine of {', '.join(engines) or 'none'} has this setting"
+            + (f"; similar: {hint}" if hint else "")
+        )
+
+
 def _runs(runs: Any, where: str) -> list[tuple[str, list[dict[str, Any]], bool]]:
     """(engine, settings combos, is_wildcard) per runs entry, wildcards expanded."""
     from reference import engine_names
@@ -146,6 +244,7 @@ def _runs(runs: Any, where: str) -> list[tuple[str, list[dict[str, Any]], bool]]
     out = []
     for name, combos, w in parsed:
         if name == "*":
+            _check_wildcard(combos, [e for e in engine_names() if e not in named], w)
             for other in engine_names():
                 if other in named:
                     continue
@@ -157,7 +256,8 @@ def _runs(runs: Any, where: str) -> list[tuple[str, list[dict[str, Any]], bool]]
     return out
 
 
-def _group_cells(grid: Mapping[str, Any], where: str) -> list[Entry]:
+def _group_cells(grid: Mapping[str, Any], where: str, limits: Limits, before: int) -> list[Entry]:
+    """The entries of one grid table; ``before``: cells of the grids before it."""
     for key in grid:
         if key not in GRID_KEYS:
             raise SpecError(f"{where}.{key}: unknown key; valid keys: {', '.join(GRID_KEYS)}")
@@ -185,6 +285,12 @@ def _group_cells(grid: Mapping[str, Any], where: str) -> list[Entry]:
         None if d == "default" else parse_duration(d, f"{where}.duration") for d in durations
     ]
     runs = _runs(grid["runs"], f"{where}.runs")
+    count = len(params_list) * len(dt_values) * len(dur_values) * sum(len(c) for _, c, _ in runs)
+    if before + count > limits.max_cells:
+        raise SpecError(
+            f"{where}: {before + count} cells, above the limit of {limits.max_cells} "
+            "(raise it with --max-cells)"
+        )
     entries = []
     for params in params_list:
         try:
@@ -192,22 +298,23 @@ def _group_cells(grid: Mapping[str, Any], where: str) -> list[Entry]:
             scen = make_scenario(scenario, full)
         except ScenarioError as exc:
             raise SpecError(f"{where}.params: {exc}") from None
+        particles, dims = scen.model.positions.shape
         for dt, duration in itertools.product(dt_values, dur_values):
             dt_f = scen.dt if dt is None else dt
             dur_f = scen.duration if duration is None else duration
-            if dur_f / dt_f > MAX_STEPS:
-                raise SpecError(
-                    f"{where}.duration: {dur_f:g} s at dt {dt_f:g} s is more than {MAX_STEPS} steps"
-                )
+            _whole_steps(dt_f, dur_f, f"{where}.duration")
             for engine, combos, _ in runs:
                 for settings in combos:
                     for cell in run_cell(scen, engine, settings, dt_f, dur_f, repeats):
+                        _check_cell(cell, particles, dims, limits, where)
                         entries.append(Entry(group, cell))
     return entries
 
 
-def parse_spec(data: Any, name: str = "spec") -> Spec:
-    """A Spec from parsed TOML data; SpecError naming the key on any problem."""
+def parse_spec(data: Any, name: str = "spec", limits: Limits | None = None) -> Spec:
+    """A Spec from parsed TOML data; SpecError naming the key on any problem, or the limit
+    of ``limits`` (default `Limits()`) that it exceeds."""
+    limits = Limits() if limits is None else limits
     where = f"spec {name}"
     if not isinstance(data, Mapping):
         raise SpecError(f"{where}: the top level must be a table")
@@ -233,7 +340,7 @@ def parse_spec(data: Any, name: str = "spec") -> Spec:
         w = f"{where}: grid[{g}]" + (f" ({label})" if isinstance(label, str) else "")
         if not isinstance(grid, Mapping):
             raise SpecError(f"{w}: {grid!r} is not a table")
-        for entry in _group_cells(grid, w):
+        for entry in _group_cells(grid, w, limits, len(entries)):
             ident = (entry.group, entry.cell.key)
             if ident not in seen:
                 seen.add(ident)
@@ -241,7 +348,7 @@ def parse_spec(data: Any, name: str = "spec") -> Spec:
     return Spec(spec_name, description, float(timeout), tuple(entries), data)
 
 
-def read_spec(path: str | Path) -> tuple[Spec, str]:
+def read_spec(path: str | Path, limits: Limits | None = None) -> tuple[Spec, str]:
     """Read and parse a spec file; returns (spec, its text). SpecError if unreadable."""
     p = Path(path)
     try:
@@ -253,7 +360,7 @@ def read_spec(path: str | Path) -> tuple[Spec, str]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"spec {p.name}: not valid TOML: {exc}") from None
-    return parse_spec(data, p.stem), text
+    return parse_spec(data, p.stem, limits), text
 
 
 STANDARD = Path(__file__).resolve().parent / "specs" / "standard.toml"

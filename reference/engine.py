@@ -20,6 +20,8 @@ import numpy as np
 
 from verlet import Model, Trajectory
 
+INT_MAX = 2**31 - 1  # the largest C int: the engines pass integer settings to C
+
 
 class EngineError(ValueError):
     """Base of the errors an engine raises for bad input."""
@@ -38,7 +40,9 @@ class Setting:
     """One engine setting.
 
     kind: ``int``, ``float``, ``bool`` or ``choice``; choices lists the valid values of
-    a ``choice``; low / high bound numbers (inclusive); unit for help texts. A default
+    a ``choice``; low / high bound numbers (inclusive; an ``int`` is also bounded by
+    INT_MAX, the largest C int, since the engines hand their integers to C); unit for
+    help texts. A default
     of None marks an optional setting: None (unset) is then a valid value.
     """
 
@@ -86,6 +90,8 @@ class Setting:
             raise SettingError(f"{where}: {value!r} is below the minimum {self.low}")
         if self.high is not None and out > self.high:
             raise SettingError(f"{where}: {value!r} is above the maximum {self.high}")
+        if self.kind == "int" and out > INT_MAX:
+            raise SettingError(f"{where}: {value!r} is above the maximum {INT_MAX} (a C int)")
         return out
 
 

@@ -1,7 +1,8 @@
 """The `verlet-bench` command line: one module per subcommand in verlet_bench.commands.
 
 Each command module defines NAME, HELP, EXAMPLE, ``add_arguments(parser)`` and
-``run(args) -> int``; it imports heavy packages (numba, engines) inside ``run`` only,
+``run(args) -> int``, and may define EXIT (its exit statuses other than EXIT_USAGE's, shown
+in its ``--help`` with EXIT_USAGE); it imports heavy packages (numba, engines) inside ``run`` only,
 so ``verlet-bench --help`` answers fast.
 """
 
@@ -10,8 +11,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import textwrap
 
 COMMANDS = ("list", "run", "suite", "report", "check", "bench")
+EXIT_USAGE = (
+    "2 a user error (one line naming the option or field; nothing written), 130 interrupted"
+)
 
 
 class UsageError(Exception):
@@ -49,7 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
             mod.NAME,
             help=mod.HELP.replace("%", "%%"),  # argparse %-formats help strings
             description=mod.HELP,
-            epilog=f"example: {mod.EXAMPLE}",
+            epilog=f"example: {mod.EXAMPLE}\n\n"
+            + textwrap.fill(
+                f"exit status: {getattr(mod, 'EXIT', '0 done')}, {EXIT_USAGE}",
+                width=88,
+                subsequent_indent="  ",
+            ),
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         mod.add_arguments(p)

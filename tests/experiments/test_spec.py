@@ -3,12 +3,21 @@
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from experiments.spec import STANDARD, Cell, SpecError, parse_dt, parse_spec, read_spec
+from experiments.spec import (
+    STANDARD,
+    Cell,
+    Limits,
+    SpecError,
+    parse_dt,
+    parse_spec,
+    read_spec,
+)
 from verlet_bench.cli import UsageError
 from verlet_bench.commands.run_cmd import _sets
 
@@ -316,3 +325,76 @@ def test_set_values_are_checked_with_errors_naming_the_key(key, value):
         _sets([f"{key}={value}"], "pendulum")
     except UsageError as exc:
         assert str(exc).startswith(f"--set {key}") and "\n" not in str(exc)
+
+
+# --- issue 11 point 9: a setting typo under engine = "*" -----------------------------------
+def test_a_wildcard_setting_no_engine_has_is_refused_naming_the_similar_ones():
+    with pytest.raises(SpecError) as err:
+        parse_spec({"grid": [grid(runs=[{"engine": "*", "iteratons": 5}])]}, "t")
+    text = str(err.value)
+    assert "iteratons" in text and "no engine of" in text
+    # the similar setting and engines that really have it (their settings_spec)
+    assert "iterations (" in text and "pymunk" in text and "mujoco" in text
+    assert "\n" not in text
+
+
+def test_a_wildcard_setting_only_named_engines_have_is_refused():
+    runs = [{"engine": "verlet", "method": "shake"}, {"engine": "*", "method": "xpbd"}]
+    with pytest.raises(SpecError, match=r"runs\[1\]\.method: no engine of"):
+        parse_spec({"grid": [grid(runs=runs)]}, "t")
+
+
+# --- issue 11 point 8: dt must divide the duration ----------------------------------------
+@pytest.mark.parametrize(
+    ("dt", "duration", "near"),
+    [
+        (0.5, 0.1, "0.5 s"),  # fewer than one step: only the one-step duration fits
+        (0.3, 1, "0.9 s or 1.2 s"),  # 3 and 4 steps of 0.3 s
+        ("1/60", 0.5050, "0.5 s or 0.516666667 s"),  # 30 and 31 steps of 1/60 s
+    ],
+    ids=["dt-above-duration", "between-3-and-4-steps", "fraction-dt"],
+)
+def test_a_duration_that_is_not_whole_steps_is_refused_naming_what_fits(dt, duration, near):
+    with pytest.raises(SpecError) as err:
+        parse_spec({"grid": [grid(dt=dt, duration=duration)]}, "t")
+    text = str(err.value)
+    assert "duration" in text and f"dt {float(Fraction(str(dt))):g} s" in text
+    assert text.endswith(f"nearest durations that fit: {near}")
+
+
+def test_a_whole_number_of_fraction_steps_is_accepted_despite_round_off():
+    # 10 / (1/240) is 2400.0000000000005 in floating point: round-off, not a partial step
+    assert only_run_cell({"grid": [grid(dt="1/240", duration=10)]}).steps == 2400
+
+
+# --- issue 11 point 7: limits checked before any cell is built -----------------------------
+def test_too_many_cells_is_refused_before_building_them():
+    many = grid(params={"amplitude": list(range(1, 90))}, dt=["1/60", "1/120", "1/240"])
+    with pytest.raises(SpecError, match=r"267 cells, above the limit of 100 \(.*--max-cells"):
+        parse_spec({"grid": [many]}, "t", Limits(max_cells=100))
+    assert len(parse_spec({"grid": [many]}, "t", Limits(max_cells=267)).cells) == 2 * 267
+
+
+def test_steps_times_substeps_over_the_limit_is_refused_naming_substeps():
+    runs = [{"engine": "verlet", "method": "shake", "substeps": 10**9}]
+    with pytest.raises(SpecError, match=r"240 steps x substeps 1000000000, above the limit"):
+        parse_spec({"grid": [grid(dt="1/240", runs=runs)]}, "t")
+
+
+def test_recorded_memory_is_estimated_and_record_every_brings_it_under_the_limit():
+    # pendulum (pin + bob), 1 s at 1/240: 241 frames x 2 particles x 2 dims x (pos + vel)
+    # x 8 bytes
+    size = 241 * 2 * 2 * 2 * 8
+    tight = Limits(max_memory=size - 1)
+    with pytest.raises(SpecError, match=r"set record_every or raise --max-memory"):
+        parse_spec({"grid": [grid(dt="1/240")]}, "t", tight)
+    assert only_run_cell({"grid": [grid(dt="1/240")]}).steps == 240
+    every = [{"engine": "verlet", "method": "shake", "record_every": 2}]
+    # record_every = 2 keeps 121 frames, which fit; the truth cell is recorded alike
+    assert len(parse_spec({"grid": [grid(dt="1/240", runs=every)]}, "t", tight).cells) == 2
+
+
+def test_an_integer_setting_beyond_a_c_int_is_refused_up_front():
+    runs = [{"engine": "pymunk", "iterations": 10**11}]
+    with pytest.raises(SpecError, match=r"above the maximum 2147483647 \(a C int\)"):
+        parse_spec({"grid": [grid(runs=runs)]}, "t")

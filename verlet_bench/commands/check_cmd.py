@@ -29,6 +29,7 @@ EXAMPLE = "verlet-bench check --fail-on max_position_error:rel=0.01 --quiet"
 SPECS = Path(__file__).resolve().parents[2] / "experiments" / "specs"  # beside verlet_bench
 DEFAULT_SPEC = SPECS / "regression.toml"
 COLUMNS = ("cell", "metric", "baseline", "now", "change", "verdict")
+EXIT = "0 every value holds, 1 a regression, a missing value or a cell without a baseline"
 
 
 class CheckError(ValueError):

@@ -15,6 +15,10 @@ HELP = (
 )
 EXAMPLE = "verlet-bench run pendulum --set amplitude=60 --dt 1/240 --duration 10 --out results/p60"
 VERLET_METHODS = ("shake", "jakobsen", "xpbd")
+EXIT = (
+    "0 done (failed cells are listed in failures.csv), 1 the report failed or, with "
+    "--strict, a cell failed"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,36 +41,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_common(parser: argparse.ArgumentParser, default_out: str) -> None:
-    """--out, --workers, --quiet, --no-report (shared with `suite`)."""
+    """--out, --workers, --quiet, --no-report, --strict and the limits (shared with
+    `suite`)."""
+    from verlet_bench.preflight import add_limit_arguments
+
     parser.add_argument("--out", help=f"results folder (default: {default_out})")
     parser.add_argument("--workers", help="worker processes (default: the core count)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     parser.add_argument("--no-report", action="store_true", help="do not write the report")
+    parser.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit 1 when a cell fails (error, crash, timeout, blow-up; not an unsupported "
+        "engine-scenario pair), e.g. in CI",
+    )
+    add_limit_arguments(parser)
 
 
 def check_common(args: argparse.Namespace, default_out: str) -> tuple[Path, int | None]:
-    """The results folder and worker count, or UsageError naming the option."""
-    from verlet_bench.cli import UsageError
+    """The results folder (checked writable, with its cells/) and worker count, or
+    UsageError naming the option."""
+    from verlet_bench.preflight import check_writable
 
     out = Path(args.out or default_out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: {str(out)!r} exists and is not a folder")
+    check_writable(out, "--out", ("cells",))
     return out, parse_workers(args.workers)
 
 
 def parse_workers(text: str | None) -> int | None:
     """The --workers count (None when not given: the core count), or UsageError naming it."""
-    from verlet_bench.cli import UsageError
+    from verlet_bench.preflight import parse_count
 
-    if text is None:
-        return None
-    try:
-        workers = int(text)
-    except ValueError:
-        raise UsageError(f"--workers: {text!r} is not an integer") from None
-    if workers < 1:
-        raise UsageError(f"--workers: {text!r} must be at least 1")
-    return workers
+    return None if text is None else parse_count(text, "--workers")
 
 
 def load_engines() -> None:
@@ -131,6 +137,7 @@ def build_spec(args: argparse.Namespace) -> Any:
     from experiments.spec import SpecError, parse_dt, parse_duration, parse_spec
     from reference import EngineError, engine_names, get_engine, validate_settings
     from verlet_bench.cli import UsageError
+    from verlet_bench.preflight import limits
 
     try:
         scenario_type(args.scenario)
@@ -196,7 +203,7 @@ def build_spec(args: argparse.Namespace) -> Any:
         "runs": runs,
     }
     try:
-        return parse_spec({"name": args.scenario, "grid": [grid]}, args.scenario)
+        return parse_spec({"name": args.scenario, "grid": [grid]}, args.scenario, limits(args))
     except SpecError as exc:
         raise UsageError(str(exc)) from None
 
@@ -221,13 +228,23 @@ def execute(
     quiet: bool,
     report: bool,
     scheduler: str | None = None,
+    strict: bool = False,
 ) -> int:
     """Run the spec into ``out`` (locally, or on the Dask ``scheduler``) and write the
-    report; the exit status."""
+    report; the exit status: 1 when the report fails or, with ``strict``, a cell failed
+    (unsupported pairs aside), else 0."""
     summary = run_spec(spec, out, text, command, workers, quiet, scheduler)
     if not quiet:
         print(f"{out}: {summary.line()}")
-    return write_report(out, quiet) if report else 0
+    status = write_report(out, quiet) if report else 0
+    failed = sum(n for kind, n in summary.failed.items() if kind != "unsupported")
+    if strict and failed:
+        print(
+            f"verlet-bench: --strict: {failed} cells failed; see {out / 'failures.csv'}",
+            file=sys.stderr,
+        )
+        return 1
+    return status
 
 
 def run_spec(
@@ -285,4 +302,13 @@ def run(args: argparse.Namespace) -> int:
     spec = build_spec(args)
     out, workers = check_common(args, f"results/{args.scenario}")
     text = json.dumps(spec.data, indent=2, sort_keys=True)
-    return execute(spec, out, text, command_line(args), workers, args.quiet, not args.no_report)
+    return execute(
+        spec,
+        out,
+        text,
+        command_line(args),
+        workers,
+        args.quiet,
+        not args.no_report,
+        strict=args.strict,
+    )

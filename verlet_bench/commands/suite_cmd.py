@@ -14,6 +14,10 @@ EXAMPLE = (
     "verlet-bench suite --out results/standard --workers 2\n"
     "         verlet-bench suite --scheduler tcp://10.0.0.5:8786 --out /shared/results/standard"
 )
+EXIT = (
+    "0 done (failed cells are listed in failures.csv), 1 the report failed or, with "
+    "--strict, a cell failed"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,13 +40,16 @@ def run(args: argparse.Namespace) -> int:
     from experiments.spec import STANDARD, SpecError, read_spec
     from verlet_bench.cli import UsageError
     from verlet_bench.commands.run_cmd import check_common, execute, load_engines
+    from verlet_bench.preflight import check_scheduler, limits
 
     load_engines()
     try:
-        spec, text = read_spec(args.spec or STANDARD)
+        spec, text = read_spec(args.spec or STANDARD, limits(args))
     except SpecError as exc:
         raise UsageError(str(exc)) from None
     out, workers = check_common(args, f"results/{spec.name}")
+    if args.scheduler is not None:
+        check_scheduler(args.scheduler)  # before the results folder is made
     parts = ["verlet-bench", "suite"] + ([args.spec] if args.spec else [])
     parts += ["--out", str(out)]
     if args.scheduler:
@@ -50,7 +57,15 @@ def run(args: argparse.Namespace) -> int:
     command = " ".join(shlex.quote(p) for p in parts)
     try:
         return execute(
-            spec, out, text, command, workers, args.quiet, not args.no_report, args.scheduler
+            spec,
+            out,
+            text,
+            command,
+            workers,
+            args.quiet,
+            not args.no_report,
+            args.scheduler,
+            args.strict,
         )
     except ClusterError as exc:
         raise UsageError(str(exc)) from None
