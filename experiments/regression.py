@@ -162,7 +162,35 @@ def load_baseline(path: str | Path, spec_name: str | None = None) -> Baseline | 
     base = parse_baseline(data, f"baseline {p}")
     if spec_name is not None and base.spec != spec_name:
         raise BaselineError(f"baseline {p}: spec {base.spec!r} is not {spec_name!r}")
+    for ident, cell in base.cells.items():
+        check_config(cell.config, f"baseline {p}: cells[{ident!r}].config")
     return base
+
+
+def check_config(config: Mapping[str, Any], where: str) -> None:
+    """BaselineError unless ``config`` (a baseline cell's, possibly empty) names a known
+    scenario with valid parameters, a registered engine and settings that engine has."""
+    from experiments.scenarios import ScenarioError, check_params
+    from reference import EngineError, engine_names, get_engine, validate_settings
+
+    if not config:
+        return
+    scenario, engine = config.get("scenario"), config.get("engine")
+    try:
+        check_params(str(scenario), dict(config.get("params") or {}))
+    except ScenarioError as exc:
+        raise BaselineError(f"{where}.scenario: {exc}") from None
+    if engine not in engine_names():
+        valid = ", ".join(engine_names())
+        raise BaselineError(f"{where}.engine: {engine!r} is unknown; valid engines: {valid}")
+    try:
+        spec = get_engine(engine).settings_spec
+    except EngineError:
+        return  # an engine that cannot be imported: its cells fail and show as missing
+    try:
+        validate_settings(engine, spec, dict(config.get("settings") or {}))
+    except EngineError as exc:
+        raise BaselineError(f"{where}.settings: {exc}") from None
 
 
 def baseline_json(

@@ -23,6 +23,19 @@ class UsageError(Exception):
     """A user error: printed as one line, exit status 2."""
 
 
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Fills ``{max_cells}``-style placeholders of help texts with the defaults of
+    `experiments.spec.Limits`, imported only when a help text is shown."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = super()._get_help_string(action) or ""
+        if "{max_" in text:
+            from verlet_bench.preflight import limit_defaults
+
+            text = text.format(**limit_defaults())
+        return text
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
         print(f"verlet-bench: error: {message}", file=sys.stderr)
@@ -60,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
                 width=88,
                 subsequent_indent="  ",
             ),
-            formatter_class=argparse.RawDescriptionHelpFormatter,
+            formatter_class=_Formatter,
         )
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)

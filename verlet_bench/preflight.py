@@ -25,24 +25,31 @@ _SIZE = re.compile(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([A-Za-z]*)\s*")
 
 
 def add_limit_arguments(parser: argparse.ArgumentParser) -> None:
-    """--max-cells, --max-steps, --max-memory (shared by `run`, `suite`, `check`)."""
-    from experiments.spec import Limits
-
-    lim = Limits()
+    """--max-cells, --max-steps, --max-memory (shared by `run` and `suite`); the help
+    texts' defaults are filled in by the CLI's formatter (`limit_defaults`)."""
     parser.add_argument(
-        "--max-cells", metavar="N", help=f"refuse a spec of more cells (default: {lim.max_cells})"
+        "--max-cells", metavar="N", help="refuse a spec of more cells (default: {max_cells})"
     )
     parser.add_argument(
         "--max-steps",
         metavar="N",
-        help=f"refuse a cell of more steps x substeps (default: {lim.max_steps})",
+        help="refuse a cell of more steps x substeps (default: {max_steps})",
     )
     parser.add_argument(
         "--max-memory",
         metavar="SIZE",
         help="refuse a cell recording more positions and velocities than this, e.g. 64GiB "
-        f"(default: half the physical memory, {lim.max_memory / 2**30:.3g} GiB)",
+        "(default: half the physical memory, {max_memory})",
     )
+
+
+def limit_defaults() -> dict[str, str]:
+    """The defaults of `experiments.spec.Limits` as help texts show them."""
+    from experiments.spec import Limits
+
+    lim = Limits()
+    memory = f"{lim.max_memory / 2**30:.3g}GiB"
+    return {"max_cells": str(lim.max_cells), "max_steps": str(lim.max_steps), "max_memory": memory}
 
 
 def parse_size(text: str, option: str) -> int:

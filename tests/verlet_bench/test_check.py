@@ -187,6 +187,23 @@ TAMPERS = {
         "'small' is not a number",
     ),
     "other-spec": (lambda d: d.update(spec="standard"), "spec 'standard' is not 'regression'"),
+    # issue 11 point 14: a baseline cell must name what exists
+    "unknown-scenario": (
+        lambda d: _first(d)["config"].update(scenario="pendulm"),
+        ".config.scenario: ",
+    ),
+    "unknown-engine": (
+        lambda d: _first(d)["config"].update(engine="havok"),
+        ".config.engine: 'havok' is unknown",
+    ),
+    "unknown-setting": (
+        lambda d: _first(d)["config"]["settings"].update(iteratons=5),
+        "unknown setting 'iteratons'",
+    ),
+    "unknown-param": (
+        lambda d: _first(d)["config"]["params"].update(ampltude=5),
+        "ampltude",
+    ),
 }
 
 
@@ -288,10 +305,9 @@ def test_missing_baseline_for_a_cell_fails_with_the_command_improvement_does_not
         rg.MISSING,
         True,
     )
-    assert (
-        f"no baseline for 1 cells; create it with: verlet-bench check --baselines {folder} --update"
-        in lines
-    )
+    fix = f"verlet-bench check --baselines {folder} --update"
+    assert f"no baseline for 1 cells; create it with: {fix}" in lines
+    assert f"1 baseline cells are no longer in the spec (missing); drop them with: {fix}" in lines
     assert [
         r
         for r in outcome.comparison.rows

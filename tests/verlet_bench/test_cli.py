@@ -191,6 +191,32 @@ USER_ERRORS = {
     ),
     "bad-workers": (["run", "pendulum", "--workers", "0"], "--workers"),
     "missing-spec": (["suite", "no/such/spec.toml"], "spec.toml"),
+    # issue 11 point 7: the work is estimated and refused up front, naming the limit
+    "substeps-beyond-max-steps": (
+        ["run", "pendulum", "--engines", "verlet", "--substeps", "1000000000"],
+        "steps x substeps 1000000000, above the limit of 5000000 (raise it with --max-steps)",
+    ),
+    "recording-beyond-max-memory": (
+        ["run", "rope", "--set", "particles=500", "--duration", "10000", "--max-memory", "4GiB"],
+        "set record_every or raise --max-memory",
+    ),
+    "spec-beyond-max-cells": (["run", "pendulum", "--max-cells", "3"], "--max-cells"),
+    "bad-max-memory": (["run", "pendulum", "--max-memory", "lots"], "--max-memory: 'lots'"),
+    "bad-max-steps": (["run", "pendulum", "--max-steps", "0"], "--max-steps: '0'"),
+    # issue 11 point 8: dt must divide the duration
+    "dt-above-duration": (
+        ["run", "pendulum", "--dt", "0.5", "--duration", "0.1"],
+        "0.1 s is not a whole number of steps of dt 0.5 s; nearest durations that fit: 0.5 s",
+    ),
+    "dt-not-dividing": (
+        ["run", "pendulum", "--dt", "0.3", "--duration", "1"],
+        "nearest durations that fit: 0.9 s or 1.2 s",
+    ),
+    # issue 11 point 10: beyond what the engine's C int holds, refused before any cell
+    "iterations-beyond-a-c-int": (
+        ["run", "pendulum", "--engines", "pymunk", "--iterations", "100000000000"],
+        "--iterations: pymunk setting iterations: '100000000000' is above the maximum 2147483647",
+    ),
 }
 
 
@@ -253,15 +279,17 @@ def test_every_subcommand_has_help_with_an_example(command, capsys):
     assert f"example: verlet-bench {command}" in capsys.readouterr().out
 
 
-def test_top_level_help_answers_in_half_a_second():
-    best = min(_timed([*EXE, "--help"]) for _ in range(3))  # best of 3: the machine is shared
-    assert best < 0.5
-
-
-def _timed(cmd):
-    t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True)
-    return time.perf_counter() - t0
+def test_top_level_help_imports_no_heavy_package():
+    # the help answers fast because building the parser imports neither numpy nor numba
+    # nor an engine (the commands import them in ``run``); asserted on sys.modules, not
+    # on a wall time
+    probe = (
+        "import sys; from verlet_bench.cli import build_parser; build_parser().format_help(); "
+        "print(sorted({'numpy', 'numba', 'pymunk', 'mujoco', 'pybullet'} & set(sys.modules)))"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
 
 
 def test_list_shows_scenarios_engines_metrics_and_the_rules(capsys):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import math
+import os
 import shlex
 import shutil
 import tempfile
@@ -203,6 +204,7 @@ def check(
         if not Path(out).is_dir() or any(Path(out).iterdir()):
             raise CheckError(f"--out: {str(out)!r} exists and is not an empty folder")
     target = rg.baseline_path(the_spec.name, baselines)
+    _writable(target, out, update)
     lines: list[str] = []
 
     def say(line: str) -> None:
@@ -232,11 +234,33 @@ def check(
             say(line)
     if old is not None and old.spec_sha256 != digest:
         say(f"note: {path.name} changed since the baseline was made (commit {old.commit})")
+    fix = _command(spec, baselines, ["--update"])
     if comparison.new_cells:
-        fix = _command(spec, baselines, ["--update"])
         say(f"no baseline for {len(comparison.new_cells)} cells; create it with: {fix}")
+    stale = [i for i in (old.cells if old is not None else {}) if i not in cells | failed]
+    if stale:
+        say(
+            f"{len(stale)} baseline cells are no longer in the spec (missing); "
+            f"drop them with: {fix}"
+        )
     say(comparison.summary())
     return Outcome(1 if comparison.failed else 0, comparison, tuple(lines), kept)
+
+
+def _writable(target: Path, out: str | Path | None, update: bool) -> None:
+    """CheckError unless --out and, with ``update``, the baseline's folder can be written."""
+    from verlet_bench.cli import UsageError
+    from verlet_bench.preflight import check_writable
+
+    try:
+        if update:
+            check_writable(target.parent, "--baselines")
+            if target.exists() and not os.access(target, os.W_OK):
+                raise CheckError(f"--baselines: {str(target)!r} is not writable")
+        if out is not None:
+            check_writable(Path(out), "--out")
+    except UsageError as exc:
+        raise CheckError(str(exc)) from None
 
 
 def _run(
