@@ -58,34 +58,10 @@ def test_acceptance_1_a_metrics_row_per_engine_and_metric(pendulum_run):
     assert (pendulum_run / "manifest.json").exists() and (pendulum_run / "failures.csv").exists()
 
 
-# Values of the engine notes and DESIGN.md (60 deg, L = 1 m, dt = 1/240, 10 s, max error),
-# with the relative margin that covers round-off and the engines' own re-measurements.
-AGREED = [
-    ("verlet", "shake", "", 4.7e-4, 0.05),  # DESIGN: shake + Stormer start 4.7e-4
-    ("verlet", "jakobsen", "", 5.6e-1, 0.05),  # DESIGN: jakobsen 5.6e-1
-    ("pymunk", "", "", 2.13e-2, 0.05),  # ENGINE_NOTES 5A: PinJoint it=10 2.13e-2
-    ("pybullet", "", "", 6.52e-3, 0.05),  # ENGINE_NOTES 5A: multibody, fixed 6.52e-3
-    ("pybullet-p2p", "", "", 6.2e-3, 0.10),  # ENGINE_NOTES 5A: p2p vs rigid-link truth 6.2e-3
-]
-
-
-@pytest.mark.parametrize(
-    ("engine", "method", "integrator", "value", "margin"),
-    AGREED,
-    ids=[f"{a}-{b or c or 'default'}" for a, b, c, _, _ in AGREED],
-)
-def test_acceptance_1_numbers_agree_with_the_engine_notes(
-    pendulum_run, engine, method, integrator, value, margin
-):
-    (row,) = [
-        r
-        for r in rows(pendulum_run / "metrics.csv")
-        if r["engine"] == engine
-        and r["method"] == method
-        and r["metric"] == "max_position_error"
-        and (not integrator or f'"integrator":"{integrator}"' in r["settings"])
-    ]
-    assert float(row["value"]) == pytest.approx(value, rel=margin)
+# The engines' own numbers at this configuration (once pinned here from the engine notes,
+# which recorded this program's output) are the regression baseline's to hold:
+# experiments/baselines/regression.json (`verlet-bench check`). What stays here follows from
+# each method's order and symmetry, not from an earlier run.
 
 
 def test_acceptance_1_mujoco_rk4_is_near_exact(pendulum_run):
@@ -96,7 +72,8 @@ def test_acceptance_1_mujoco_rk4_is_near_exact(pendulum_run):
         and r["metric"] == "max_position_error"
         and '"integrator":"rk4"' in r["settings"]
     ]
-    assert float(row["value"]) < 1e-6  # fourth order: ENGINE_NOTES 2.0e-7 at this dt
+    # fourth order: (omega dt)^4 * omega t = (3.13 / 240)^4 * 31 = 9e-7 rad-scale at 10 s
+    assert float(row["value"]) < 1e-6
 
 
 def test_acceptance_1_shake_is_time_reversible_and_conserves_energy(pendulum_run):
@@ -106,8 +83,10 @@ def test_acceptance_1_shake_is_time_reversible_and_conserves_energy(pendulum_run
         if r["method"] == "shake" and r["metric"] != "stability"
     }
     assert table["reversal_error"] < 1e-9  # symmetric method: round-off over 2400 steps
-    assert table["energy_error_max"] < 1e-3  # second order, bounded: 5.3e-5 measured
-    assert abs(table["period_error"]) < 1e-4  # O(dt^2) phase error: 1.6e-5 measured
+    # second order, symplectic: bounded energy error of order (omega dt)^2 = 1.7e-4
+    assert table["energy_error_max"] < 1e-3
+    # Verlet's frequency shift (omega dt)^2 / 24 = 7e-6, larger at 60 degrees: below 1e-4
+    assert abs(table["period_error"]) < 1e-4
 
 
 # --- acceptance 2 -----------------------------------------------------------------------
