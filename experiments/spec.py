@@ -101,7 +101,8 @@ def _check_cell(cell: Cell, particles: int, dims: int, limits: Limits, where: st
     substeps = int(dict(cell.settings).get("substeps", 1) or 1)
     work = cell.steps * substeps
     if work > limits.max_steps:
-        what = f"{cell.steps} steps x substeps {substeps}" if substeps > 1 else f"{work} steps"
+        steps = f"{cell.steps}" if cell.steps < 10**12 else f"{cell.steps:.3g}"
+        what = f"{steps} steps x substeps {substeps}" if substeps > 1 else f"{steps} steps"
         raise SpecError(
             f"{where}: {cell.engine} at dt {cell.dt:g} s for {cell.duration:g} s is {what}, "
             f"above the limit of {limits.max_steps} (raise it with --max-steps)"

@@ -94,6 +94,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `verlet-bench list | head`
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a file-system fault the checks up front could not foresee
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"verlet-bench: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(
             "verlet-bench: interrupted; finished cells are kept, rerun to resume", file=sys.stderr

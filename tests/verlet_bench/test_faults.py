@@ -9,6 +9,7 @@ setpriv; a read-only folder is then read-only for it, as for any other user.
 
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 import subprocess
@@ -113,6 +114,29 @@ def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(
     assert err.count("\n") == 1 and f"--scheduler: cannot reach {address!r}" in err
     assert named in err
     assert not out.exists()  # no cells/, manifest.json or empty metrics.csv
+
+
+def test_an_empty_out_is_refused_not_taken_for_the_default(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)  # the default, results/pendulum, would land here
+    assert main(["run", "pendulum", "--engines", "verlet", "--out", ""]) == 2
+    assert (
+        capsys.readouterr().err
+        == "verlet-bench: error: --out: '' is empty; name a results folder\n"
+    )
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_is_one_line_naming_the_file(tmp_path, monkeypatch, capsys):
+    from experiments.store import ResultsStore
+
+    def full(self):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.root / "cells"))
+
+    monkeypatch.setattr(ResultsStore, "prepare", full)
+    out = tmp_path / "D"
+    assert main(["run", "pendulum", "--engines", "verlet", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"verlet-bench: error: {out / 'cells'}: No space left on device\n"
 
 
 # --- point 16: --strict ----------------------------------------------------------------------

@@ -61,8 +61,11 @@ def add_common(parser: argparse.ArgumentParser, default_out: str) -> None:
 def check_common(args: argparse.Namespace, default_out: str) -> tuple[Path, int | None]:
     """The results folder (checked writable, with its cells/) and worker count, or
     UsageError naming the option."""
+    from verlet_bench.cli import UsageError
     from verlet_bench.preflight import check_writable
 
+    if args.out is not None and not args.out.strip():
+        raise UsageError("--out: '' is empty; name a results folder")
     out = Path(args.out or default_out)
     check_writable(out, "--out", ("cells",))
     return out, parse_workers(args.workers)
