@@ -97,6 +97,21 @@ def test_a_read_only_cells_folder_of_a_results_folder_is_refused(tmp_path):
     assert [p.name for p in out.iterdir()] == ["cells"]
 
 
+def test_a_report_into_a_read_only_results_folder_is_one_line(tmp_path):
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(SPEC)
+    out = tmp_path / "D"
+    assert main(["suite", str(spec), "--quiet", "--no-report", "--out", str(out)]) == 0
+    before = sorted(p.name for p in out.iterdir())
+    out.chmod(0o555)
+    try:
+        done = unprivileged("report", str(out))
+    finally:
+        out.chmod(0o755)
+    assert f"RESULTS_DIR: '{out}' is not writable" in one_error_line(done)
+    assert sorted(p.name for p in out.iterdir()) == before
+
+
 @pytest.mark.parametrize(
     ("address", "named"),
     [("not-an-address", "missing port number"), ("tcp://127.0.0.1:1", "Timed out")],

@@ -19,12 +19,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from verlet_bench.cli import UsageError
+    from verlet_bench.preflight import check_writable
 
     root = Path(args.results_dir)
     if not root.is_dir():
         raise UsageError(f"RESULTS_DIR: {str(root)!r} is not a directory")
     if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
         raise UsageError(f"--out: {args.out!r} exists and is not a directory")
+    target = Path(args.out) if args.out is not None else root
+    check_writable(target, "--out" if args.out is not None else "RESULTS_DIR", ("figures",))
 
     from reports import write_report
     from reports.load import ResultsError
