@@ -1,7 +1,8 @@
 """The `verlet-bench` command line: one module per subcommand in verlet_bench.commands.
 
 Each command module defines NAME, HELP, EXAMPLE, ``add_arguments(parser)`` and
-``run(args) -> int``; it imports heavy packages (numba, engines) inside ``run`` only,
+``run(args) -> int``, and may define EXIT (its exit statuses other than EXIT_USAGE's, shown
+in its ``--help`` with EXIT_USAGE); it imports heavy packages (numba, engines) inside ``run`` only,
 so ``verlet-bench --help`` answers fast.
 """
 
@@ -10,12 +11,29 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import textwrap
 
 COMMANDS = ("list", "run", "suite", "report", "check", "bench")
+EXIT_USAGE = (
+    "2 a user error (one line naming the option or field; nothing written), 130 interrupted"
+)
 
 
 class UsageError(Exception):
     """A user error: printed as one line, exit status 2."""
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Fills ``{max_cells}``-style placeholders of help texts with the defaults of
+    `experiments.spec.Limits`, imported only when a help text is shown."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = super()._get_help_string(action) or ""
+        if "{max_" in text:
+            from verlet_bench.preflight import limit_defaults
+
+            text = text.format(**limit_defaults())
+        return text
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,8 +67,13 @@ def build_parser() -> argparse.ArgumentParser:
             mod.NAME,
             help=mod.HELP.replace("%", "%%"),  # argparse %-formats help strings
             description=mod.HELP,
-            epilog=f"example: {mod.EXAMPLE}",
-            formatter_class=argparse.RawDescriptionHelpFormatter,
+            epilog=f"example: {mod.EXAMPLE}\n\n"
+            + textwrap.fill(
+                f"exit status: {getattr(mod, 'EXIT', '0 done')}, {EXIT_USAGE}",
+                width=88,
+                subsequent_indent="  ",
+            ),
+            formatter_class=_Formatter,
         )
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
@@ -71,6 +94,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `verlet-bench list | head`
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a file-system fault the checks up front could not foresee
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"verlet-bench: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(
             "verlet-bench: interrupted; finished cells are kept, rerun to resume", file=sys.stderr

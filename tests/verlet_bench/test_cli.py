@@ -58,34 +58,10 @@ def test_acceptance_1_a_metrics_row_per_engine_and_metric(pendulum_run):
     assert (pendulum_run / "manifest.json").exists() and (pendulum_run / "failures.csv").exists()
 
 
-# Values of the engine notes and DESIGN.md (60 deg, L = 1 m, dt = 1/240, 10 s, max error),
-# with the relative margin that covers round-off and the engines' own re-measurements.
-AGREED = [
-    ("verlet", "shake", "", 4.7e-4, 0.05),  # DESIGN: shake + Stormer start 4.7e-4
-    ("verlet", "jakobsen", "", 5.6e-1, 0.05),  # DESIGN: jakobsen 5.6e-1
-    ("pymunk", "", "", 2.13e-2, 0.05),  # ENGINE_NOTES 5A: PinJoint it=10 2.13e-2
-    ("pybullet", "", "", 6.52e-3, 0.05),  # ENGINE_NOTES 5A: multibody, fixed 6.52e-3
-    ("pybullet-p2p", "", "", 6.2e-3, 0.10),  # ENGINE_NOTES 5A: p2p vs rigid-link truth 6.2e-3
-]
-
-
-@pytest.mark.parametrize(
-    ("engine", "method", "integrator", "value", "margin"),
-    AGREED,
-    ids=[f"{a}-{b or c or 'default'}" for a, b, c, _, _ in AGREED],
-)
-def test_acceptance_1_numbers_agree_with_the_engine_notes(
-    pendulum_run, engine, method, integrator, value, margin
-):
-    (row,) = [
-        r
-        for r in rows(pendulum_run / "metrics.csv")
-        if r["engine"] == engine
-        and r["method"] == method
-        and r["metric"] == "max_position_error"
-        and (not integrator or f'"integrator":"{integrator}"' in r["settings"])
-    ]
-    assert float(row["value"]) == pytest.approx(value, rel=margin)
+# The engines' own numbers at this configuration (once pinned here from the engine notes,
+# which recorded this program's output) are the regression baseline's to hold:
+# experiments/baselines/regression.json (`verlet-bench check`). What stays here follows from
+# each method's order and symmetry, not from an earlier run.
 
 
 def test_acceptance_1_mujoco_rk4_is_near_exact(pendulum_run):
@@ -96,7 +72,8 @@ def test_acceptance_1_mujoco_rk4_is_near_exact(pendulum_run):
         and r["metric"] == "max_position_error"
         and '"integrator":"rk4"' in r["settings"]
     ]
-    assert float(row["value"]) < 1e-6  # fourth order: ENGINE_NOTES 2.0e-7 at this dt
+    # fourth order: (omega dt)^4 * omega t = (3.13 / 240)^4 * 31 = 9e-7 rad-scale at 10 s
+    assert float(row["value"]) < 1e-6
 
 
 def test_acceptance_1_shake_is_time_reversible_and_conserves_energy(pendulum_run):
@@ -106,8 +83,10 @@ def test_acceptance_1_shake_is_time_reversible_and_conserves_energy(pendulum_run
         if r["method"] == "shake" and r["metric"] != "stability"
     }
     assert table["reversal_error"] < 1e-9  # symmetric method: round-off over 2400 steps
-    assert table["energy_error_max"] < 1e-3  # second order, bounded: 5.3e-5 measured
-    assert abs(table["period_error"]) < 1e-4  # O(dt^2) phase error: 1.6e-5 measured
+    # second order, symplectic: bounded energy error of order (omega dt)^2 = 1.7e-4
+    assert table["energy_error_max"] < 1e-3
+    # Verlet's frequency shift (omega dt)^2 / 24 = 7e-6, larger at 60 degrees: below 1e-4
+    assert abs(table["period_error"]) < 1e-4
 
 
 # --- acceptance 2 -----------------------------------------------------------------------
@@ -191,6 +170,32 @@ USER_ERRORS = {
     ),
     "bad-workers": (["run", "pendulum", "--workers", "0"], "--workers"),
     "missing-spec": (["suite", "no/such/spec.toml"], "spec.toml"),
+    # issue 11 point 7: the work is estimated and refused up front, naming the limit
+    "substeps-beyond-max-steps": (
+        ["run", "pendulum", "--engines", "verlet", "--substeps", "1000000000"],
+        "steps x substeps 1000000000, above the limit of 5000000 (raise it with --max-steps)",
+    ),
+    "recording-beyond-max-memory": (
+        ["run", "rope", "--set", "particles=500", "--duration", "10000", "--max-memory", "4GiB"],
+        "set record_every or raise --max-memory",
+    ),
+    "spec-beyond-max-cells": (["run", "pendulum", "--max-cells", "3"], "--max-cells"),
+    "bad-max-memory": (["run", "pendulum", "--max-memory", "lots"], "--max-memory: 'lots'"),
+    "bad-max-steps": (["run", "pendulum", "--max-steps", "0"], "--max-steps: '0'"),
+    # issue 11 point 8: dt must divide the duration
+    "dt-above-duration": (
+        ["run", "pendulum", "--dt", "0.5", "--duration", "0.1"],
+        "0.1 s is not a whole number of steps of dt 0.5 s; nearest durations that fit: 0.5 s",
+    ),
+    "dt-not-dividing": (
+        ["run", "pendulum", "--dt", "0.3", "--duration", "1"],
+        "nearest durations that fit: 0.9 s or 1.2 s",
+    ),
+    # issue 11 point 10: beyond what the engine's C int holds, refused before any cell
+    "iterations-beyond-a-c-int": (
+        ["run", "pendulum", "--engines", "pymunk", "--iterations", "100000000000"],
+        "--iterations: pymunk setting iterations: '100000000000' is above the maximum 2147483647",
+    ),
 }
 
 
@@ -253,15 +258,17 @@ def test_every_subcommand_has_help_with_an_example(command, capsys):
     assert f"example: verlet-bench {command}" in capsys.readouterr().out
 
 
-def test_top_level_help_answers_in_half_a_second():
-    best = min(_timed([*EXE, "--help"]) for _ in range(3))  # best of 3: the machine is shared
-    assert best < 0.5
-
-
-def _timed(cmd):
-    t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True)
-    return time.perf_counter() - t0
+def test_top_level_help_imports_no_heavy_package():
+    # the help answers fast because building the parser imports neither numpy nor numba
+    # nor an engine (the commands import them in ``run``); asserted on sys.modules, not
+    # on a wall time
+    probe = (
+        "import sys; from verlet_bench.cli import build_parser; build_parser().format_help(); "
+        "print(sorted({'numpy', 'numba', 'pymunk', 'mujoco', 'pybullet'} & set(sys.modules)))"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
 
 
 def test_list_shows_scenarios_engines_metrics_and_the_rules(capsys):
