@@ -4,14 +4,15 @@
 from verlet import kernel_cache  # noqa: F401
 from verlet.builders import chain, grid
 from verlet.model import Model, ModelError
-from verlet.solver import (
+from verlet.settings import (
     DEFAULT_ITERATIONS,
     INTEGRATORS,
     METHODS,
     SolverSettingError,
     SolverSettings,
-    simulate,
 )
+from verlet.solver import simulate
+from verlet.stepper import SolverFailure, Stepper
 from verlet.trajectory import Trajectory
 
 __all__ = [
@@ -20,8 +21,10 @@ __all__ = [
     "METHODS",
     "Model",
     "ModelError",
+    "SolverFailure",
     "SolverSettingError",
     "SolverSettings",
+    "Stepper",
     "Trajectory",
     "chain",
     "grid",

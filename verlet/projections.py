@@ -10,12 +10,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-JAKOBSEN = 0
-SHAKE = 1
-XPBD = 2
-SHAKE_DIRECT = 3
-
-
 @njit(cache=True, error_model="numpy")
 def project_jakobsen(x, w, ci, cj, rest, iterations):
     """The tutorial's relaxation: Gauss-Seidel sweeps along the *current* bond.

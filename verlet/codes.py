@@ -1,0 +1,110 @@
+"""Named codes of the kernels' choices, and the records that carry a problem into them.
+
+The settings are strings (``"shake"``, ``"symplectic-euler"``); the kernels compare
+integers. Each kind has an `IntEnum` whose member names are the setting strings in upper
+case with ``_`` for ``-``: `code` reads a setting, `names` lists a kind's settings.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import NamedTuple, TypeVar
+
+import numpy as np
+
+
+class Method(IntEnum):
+    """Constraint projection. SHAKE_DIRECT is SHAKE with ``solver="direct"``."""
+
+    JAKOBSEN = 0
+    SHAKE = 1
+    XPBD = 2
+    SHAKE_DIRECT = 3
+
+
+class Integrator(IntEnum):
+    """Time integrator: position Verlet or an explicit-velocity baseline."""
+
+    VERLET = 0
+    EULER = 1
+    SYMPLECTIC_EULER = 2
+
+
+class Start(IntEnum):
+    """First step of a run from the model's velocities."""
+
+    TAYLOR = 0
+    TUTORIAL = 1
+
+
+class Solver(IntEnum):
+    """How SHAKE's equations are solved: Gauss-Seidel sweeps or Newton (chains only)."""
+
+    GAUSS_SEIDEL = 0
+    DIRECT = 1
+
+
+class Ordering(IntEnum):
+    """Constraint order of the Gauss-Seidel sweeps."""
+
+    SEQUENTIAL = 0
+    COLORED = 1
+
+
+Kind = TypeVar("Kind", bound=IntEnum)
+
+
+def names(kind: type[IntEnum]) -> tuple[str, ...]:
+    """The setting strings of a kind, in code order: names(Start) == ("taylor", "tutorial")."""
+    return tuple(member.name.lower().replace("_", "-") for member in kind)
+
+
+def code(kind: type[Kind], name: str) -> Kind:
+    """The member of ``kind`` for the setting string ``name`` (a KeyError if none)."""
+    return kind[name.upper().replace("-", "_")]
+
+
+class State(NamedTuple):
+    """The state a kernel advances in place, float64, each shape (n, d).
+
+    x: positions [m]. x_prev: the previous substep's positions [m] (Verlet's velocity).
+    v: velocities [m/s] (the explicit integrators' state; Verlet reads it at a Taylor start).
+    """
+
+    x: np.ndarray
+    x_prev: np.ndarray
+    v: np.ndarray
+
+
+class Problem(NamedTuple):
+    """The arrays of the problem, fixed during a kernel call (m constraints, n particles).
+
+    w: shape (n,) inverse masses [1/kg]. acc: shape (n, d) constant acceleration of each
+    particle [m/s^2] (zero when pinned). ci, cj: shape (m,) int64, the particles joined,
+    in the order of the sweeps. rest: shape (m,) [m]. compliance: shape (m,) [m/N].
+    """
+
+    w: np.ndarray
+    acc: np.ndarray
+    ci: np.ndarray
+    cj: np.ndarray
+    rest: np.ndarray
+    compliance: np.ndarray
+
+
+class Params(NamedTuple):
+    """The scalar settings of a kernel call.
+
+    h: substep [s]. substeps: per outer step. method, integrator: `Method`, `Integrator`
+    codes. iterations: sweeps (shake: the cap). tolerance: shake's relative bound.
+    vel_factor: the velocity factor per substep. drag: linear drag rate [1/s].
+    """
+
+    h: float
+    substeps: int
+    method: int
+    integrator: int
+    iterations: int
+    tolerance: float
+    vel_factor: float
+    drag: float

@@ -1,0 +1,319 @@
+"""`Stepper`: a state of the reference solver that a caller advances step by step.
+
+Between steps the caller may pin a particle, move a pin, release one or change the wind;
+`simulate` is one `Stepper.run`, so a run and a stepped run are the same arithmetic.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+
+import numpy as np
+
+from verlet import kernels
+from verlet import ordering as ordering_mod
+from verlet.codes import Integrator, Method, Params, Problem, State, code
+from verlet.model import Model, ModelError
+from verlet.settings import (
+    DEFAULT_ITERATIONS,
+    SolverSettingError,
+    SolverSettings,
+    check_steps,
+    check_time_step,
+)
+from verlet.trajectory import Trajectory
+
+
+class SolverFailure(RuntimeError):
+    """A step left the solver's reach: a non-finite state or a direct solve that stalled."""
+
+
+def _constraint_order(model: Model, cfg: SolverSettings) -> tuple[np.ndarray, ...]:
+    """(ci, cj, rest, compliance) in the sweeps' order; for the direct solve oriented
+    along the chains (SolverSettingError when the constraints do not form chains)."""
+    ci, cj, rest, comp = model.i, model.j, model.rest, model.compliance
+    n = model.particle_count
+    if cfg.solver == "direct":
+        path = ordering_mod.chain_order(ci, cj, n)
+        if path is None:
+            raise SolverSettingError(
+                "solver: 'direct' needs constraints forming chains (no particle with more "
+                "than two constraints, no loops)"
+            )
+        key = {(int(a), int(b)): c for c, (a, b) in enumerate(zip(ci, cj, strict=True))}
+        key.update({(int(b), int(a)): c for c, (a, b) in enumerate(zip(ci, cj, strict=True))})
+        perm = np.array([key[(int(a), int(b))] for a, b in zip(*path, strict=True)], np.int64)
+        return path[0], path[1], rest[perm], comp[perm]
+    if cfg.ordering == "colored":
+        perm, _ = ordering_mod.color_order(ci, cj, n)
+        return ci[perm], cj[perm], rest[perm], comp[perm]
+    return ci, cj, rest, comp
+
+
+class Stepper:
+    """The reference solver's state for ``model``, advanced by steps of ``dt`` [s].
+
+    Takes `simulate`'s settings. ``step(k)`` advances k steps; ``run(k)`` also records
+    them as a `Trajectory`. Between calls: ``pin`` (place or move a pin), ``release``
+    (give a pinned particle a mass and a velocity), ``wind`` (set the force [N] on every
+    free particle). A pin is placed, not driven: it sits where it is put, at rest.
+    ``positions`` (shape (n, d) [m]), ``previous_positions`` (the previous substep's,
+    Verlet's second state) and ``velocities`` [m/s] read the state at ``time`` [s].
+    """
+
+    def __init__(
+        self,
+        model: Model,
+        dt: float,
+        *,
+        method: str = "shake",
+        iterations: int | None = None,
+        tolerance: float = 1e-10,
+        substeps: int = 1,
+        damping: float = 1.0,
+        record_every: int = 1,
+        integrator: str = "verlet",
+        start: str = "taylor",
+        solver: str = "gauss-seidel",
+        ordering: str = "sequential",
+        previous_positions: np.ndarray | None = None,
+    ) -> None:
+        if not isinstance(model, Model):
+            raise SolverSettingError(f"model: {type(model).__name__} is not a verlet.Model")
+        self.settings = SolverSettings(
+            method=method,
+            integrator=integrator,
+            iterations=DEFAULT_ITERATIONS.get(method, 10) if iterations is None else iterations,
+            tolerance=tolerance,
+            substeps=substeps,
+            damping=damping,
+            record_every=record_every,
+            start=start,
+            solver=solver,
+            ordering=ordering,
+        )
+        cfg = self.settings
+        self.model = model
+        self.dt = check_time_step(dt)
+        self.steps_done = 0
+        self.blew_up_at: float | None = None
+        h = self.dt / cfg.substeps
+        x0 = np.array(model.positions, dtype=np.float64)
+        if previous_positions is not None:
+            try:
+                x_prev = np.array(previous_positions, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise SolverSettingError(
+                    f"previous_positions: {previous_positions!r} is not an array of numbers"
+                ) from None
+            if x_prev.shape != x0.shape:
+                raise SolverSettingError(
+                    f"previous_positions: shape {x_prev.shape} disagrees with positions {x0.shape}"
+                )
+            self._taylor = False
+        else:
+            x_prev = x0.copy()
+            self._taylor = cfg.start == "taylor"
+        self.masses = np.array(model.masses)
+        self._gravity = model.gravity.copy()
+        self._wind = model.wind.copy()
+        w = np.array(model.inverse_masses)
+        ci, cj, rest, comp = _constraint_order(model, cfg)
+        self._problem = Problem(
+            w=w,
+            acc=np.empty_like(x0),
+            ci=np.ascontiguousarray(ci),
+            cj=np.ascontiguousarray(cj),
+            rest=np.ascontiguousarray(rest),
+            compliance=np.ascontiguousarray(comp),
+        )
+        self._refresh_acc()
+        v0 = np.where(w[:, None] > 0, model.velocities, 0.0)
+        self._state = State(x0, x_prev, np.ascontiguousarray(v0))
+        integ = code(Integrator, cfg.integrator)
+        method_code = code(Method, cfg.method)
+        if cfg.solver == "direct":
+            method_code = Method.SHAKE_DIRECT
+        self._params = Params(
+            h=h,
+            substeps=cfg.substeps,
+            method=int(method_code),
+            integrator=int(integ),
+            iterations=cfg.iterations,
+            tolerance=float(cfg.tolerance),
+            vel_factor=cfg.damping * np.exp(-model.drag * h)
+            if integ == Integrator.VERLET
+            else float(cfg.damping),
+            drag=model.drag,
+        )
+        self._continued = previous_positions is not None
+
+    # ------------------------------------------------------------------ the state
+
+    @property
+    def time(self) -> float:
+        """Simulated time of the state [s]."""
+        return self.steps_done * self.dt
+
+    @property
+    def positions(self) -> np.ndarray:
+        """shape (n, d) [m], a copy."""
+        return self._state.x.copy()
+
+    @property
+    def previous_positions(self) -> np.ndarray:
+        """shape (n, d) [m], a copy: the previous substep's positions (Verlet's state)."""
+        return self._state.x_prev.copy()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """shape (n, d) [m/s]: as `simulate` samples them (Verlet: the central difference
+        over one look-ahead substep that is not kept)."""
+        n, d = self._state.x.shape
+        out_pos, out_vel = np.empty((1, n, d)), np.empty((1, n, d))
+        scratch = State(*(a.copy() for a in self._state))
+        kernels.run_trajectory(
+            scratch, self._problem, self._params, 0, 1, self._taylor, True, out_pos, out_vel,
+            np.zeros(1, np.int64),
+        )  # fmt: skip
+        return out_vel[0]
+
+    @property
+    def wind(self) -> np.ndarray:
+        """shape (d,) [N], the constant force on every free particle, a copy."""
+        return self._wind.copy()
+
+    @wind.setter
+    def wind(self, value: np.ndarray) -> None:
+        try:
+            wind = np.array(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ModelError(f"wind: {value!r} is not an array of numbers") from None
+        if wind.shape != self._wind.shape or not np.all(np.isfinite(wind)):
+            raise ModelError(f"wind: {value!r} must be {self._wind.shape[0]} finite numbers [N]")
+        self._wind = wind
+        self._refresh_acc()
+
+    def _refresh_acc(self) -> None:
+        w = self._problem.w
+        self._problem.acc[:] = np.where(
+            w[:, None] > 0, self._gravity[None, :] + self._wind[None, :] * w[:, None], 0.0
+        )
+
+    def _particle(self, particle: object) -> int:
+        n = self._state.x.shape[0]
+        if isinstance(particle, bool) or not isinstance(particle, (int, np.integer)):
+            raise ModelError(f"particle: {particle!r} is not an integer index")
+        if not 0 <= particle < n:
+            raise ModelError(f"particle: {particle} is out of range 0..{n - 1}")
+        return int(particle)
+
+    def _vector(self, name: str, value: object) -> np.ndarray:
+        d = self._state.x.shape[1]
+        try:
+            vec = np.array(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ModelError(f"{name}: {value!r} is not an array of numbers") from None
+        if vec.shape != (d,) or not np.all(np.isfinite(vec)):
+            raise ModelError(f"{name}: {value!r} must be {d} finite numbers")
+        return vec
+
+    def pin(self, particle: int, position: np.ndarray | None = None) -> None:
+        """Pin ``particle`` (inverse mass 0, at rest) at ``position`` (shape (d,) [m];
+        where it is when omitted). On a pinned particle this moves the pin."""
+        p = self._particle(particle)
+        x, xp, v = self._state
+        where = x[p].copy() if position is None else self._vector("position", position)
+        x[p] = where
+        xp[p] = where
+        v[p] = 0.0
+        self.masses[p] = np.inf
+        self._problem.w[p] = 0.0
+        self._refresh_acc()
+
+    def release(self, particle: int, mass: float, velocity: np.ndarray | None = None) -> None:
+        """Give ``particle`` the mass ``mass`` [kg] and the velocity ``velocity`` (shape
+        (d,) [m/s], zero when omitted). Its next substep is the Taylor start
+        x + v h + (a - drag v) h^2 / 2, so a particle nothing pulls on follows the
+        free-fall parabola from here."""
+        p = self._particle(particle)
+        if isinstance(mass, bool) or not isinstance(mass, (int, float, np.number)):
+            raise ModelError(f"mass: {mass!r} is not a number [kg]")
+        if not (np.isfinite(mass) and mass > 0):
+            raise ModelError(f"mass: {mass!r} must be a finite mass > 0 [kg]")
+        vel = np.zeros(self._state.x.shape[1]) if velocity is None else velocity
+        vel = self._vector("velocity", vel)
+        self.masses[p] = float(mass)
+        self._problem.w[p] = 1.0 / float(mass)
+        self._refresh_acc()
+        x, xp, v = self._state
+        a = self._problem.acc[p]
+        h, f, drag = self._params.h, self._params.vel_factor, self._params.drag
+        # solve x + f (x - xp) + a h^2 = x + v h + (a - drag v) h^2 / 2 for xp
+        xp[p] = x[p] - (vel * h + (a - drag * vel) * h * h / 2 - a * h * h) / f
+        v[p] = vel
+
+    # ------------------------------------------------------------------ stepping
+
+    def _advance(self, steps: int, record_every: int, look_ahead: bool) -> tuple:
+        if self.blew_up_at is not None:
+            raise SolverFailure(f"the state failed at t = {self.blew_up_at} s; it cannot go on")
+        steps = check_steps(steps)
+        n, d = self._state.x.shape
+        k = steps // record_every + 1
+        out_pos, out_vel = np.empty((k, n, d)), np.empty((k, n, d))
+        out_iters = np.zeros(max(steps, 1), dtype=np.int64)
+        args = (self._state, self._problem, self._params)
+        # A zero-step call first, so that compiling (or loading the cache) is not timed.
+        kernels.run_trajectory(
+            *args, 0, record_every, self._taylor, False, out_pos[:1].copy(), out_vel[:1].copy(),
+            out_iters.copy(),
+        )  # fmt: skip
+        t0 = time.perf_counter()
+        written, blown = kernels.run_trajectory(
+            *args, steps, record_every, self._taylor, look_ahead, out_pos, out_vel, out_iters
+        )
+        wall = time.perf_counter() - t0
+        start = self.time
+        if steps:
+            self._taylor = False
+        if blown >= 0:
+            self.steps_done += blown
+            self.blew_up_at = self.time
+        else:
+            self.steps_done += steps
+        used = out_iters[: steps if blown < 0 else blown]
+        return start, out_pos[:written], out_vel[:written], used, wall
+
+    def step(self, steps: int = 1) -> None:
+        """Advance ``steps`` steps of ``dt``; SolverFailure if the state fails (then
+        ``blew_up_at`` is set and the state is the failed one)."""
+        steps = check_steps(steps)
+        self._advance(steps, max(steps, 1), False)
+        if self.blew_up_at is not None:
+            raise SolverFailure(
+                f"the state turned non-finite (or a direct solve stalled) at "
+                f"t = {self.blew_up_at} s"
+            )
+
+    def run(self, steps: int) -> Trajectory:
+        """Advance ``steps`` steps of ``dt``, recorded every ``record_every`` steps from
+        the present state, as `simulate` returns them (a failure ends the record)."""
+        cfg = self.settings
+        start, pos, vel, used, wall = self._advance(steps, cfg.record_every, True)
+        settings = {"engine": "verlet", "dt": self.dt, "steps": int(steps), **asdict(cfg)}
+        if self._continued:
+            settings["start"] = "continued"
+        return Trajectory(
+            times=start + np.arange(pos.shape[0]) * self.dt * cfg.record_every,
+            positions=pos,
+            velocities=vel,
+            wall_seconds=wall,
+            settings=settings,
+            blew_up_at=self.blew_up_at,
+            info={
+                "iterations_used": used,
+                "converged": bool(cfg.method != "shake" or np.all(used <= cfg.iterations)),
+            },
+        )
