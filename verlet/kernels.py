@@ -45,7 +45,16 @@ def _all_finite(x):
 
 @njit(cache=True, error_model="numpy")
 def run_trajectory(
-    state, problem, params, steps, record_every, start_taylor, look_ahead, out_pos, out_vel, out_iters
+    state,
+    problem,
+    params,
+    steps,
+    record_every,
+    start_taylor,
+    look_ahead,
+    out_pos,
+    out_vel,
+    out_iters,
 ):
     """Run ``steps`` outer steps of ``params.substeps`` substeps of length h [s], advancing
     ``state`` (a `State`) in place to the end of the last step done.

@@ -20,10 +20,30 @@ def _as_array(name: str, value: object, ndim: int, dtype: type = np.float64) -> 
         arr = np.array(value, dtype=dtype)
     except (TypeError, ValueError) as exc:
         raise ModelError(f"{name}: cannot be read as an array of {dtype.__name__}: {exc}") from None
+    if arr.dtype.kind == "f" and np.asarray(value).dtype.kind in "bUSO":
+        raise ModelError(f"{name}: {value!r} is not an array of numbers")
     if arr.ndim != ndim:
         raise ModelError(f"{name}: expected {ndim} dimension(s), got shape {arr.shape}")
     arr.setflags(write=False)
     return arr
+
+
+def _as_indices(name: str, value: object) -> np.ndarray:
+    """Particle indices, shape (m,) int64: integers, or floats of integral value."""
+    try:
+        raw = np.array(value)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(f"{name}: cannot be read as an array of indices: {exc}") from None
+    if raw.size == 0 and raw.ndim == 1:
+        raw = raw.astype(np.int64)  # [] reads as float64
+    if raw.dtype.kind == "f":
+        bad = np.flatnonzero(~np.isfinite(raw) | (raw != np.round(raw))) if raw.ndim == 1 else []
+        if len(bad):
+            k = int(bad[0])
+            raise ModelError(f"{name}: constraint {k} has index {float(raw[k])}, not an integer")
+    elif raw.dtype.kind not in "iu":
+        raise ModelError(f"{name}: {value!r} is not an array of integer indices")
+    return _as_array(name, raw, 1, np.int64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,8 +108,8 @@ class Model:
         inv.setflags(write=False)
         s(self, "inverse_masses", inv)
 
-        ci = _as_array("i", self.i, 1, np.int64)
-        cj = _as_array("j", self.j, 1, np.int64)
+        ci = _as_indices("i", self.i)
+        cj = _as_indices("j", self.j)
         if ci.shape != cj.shape:
             raise ModelError(f"j: shape {cj.shape} disagrees with i {ci.shape}")
         m_count = ci.shape[0]
@@ -144,6 +164,9 @@ class Model:
                 raise ModelError(f"{name}: not finite: {arr.tolist()}")
             s(self, name, arr)
 
+        numeric = isinstance(self.drag, (int, float, np.integer, np.floating))
+        if isinstance(self.drag, (bool, np.bool_)) or not numeric:
+            raise ModelError(f"drag: {self.drag!r} is not a number; must be a rate >= 0 [1/s]")
         drag = float(self.drag)
         if not np.isfinite(drag) or drag < 0:
             raise ModelError(f"drag: {self.drag}; must be a finite rate >= 0 [1/s]")

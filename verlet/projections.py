@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+
 @njit(cache=True, error_model="numpy")
 def project_jakobsen(x, w, ci, cj, rest, iterations):
     """The tutorial's relaxation: Gauss-Seidel sweeps along the *current* bond.

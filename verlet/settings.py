@@ -78,8 +78,6 @@ class SolverSettings:
             fail("damping", self.damping, "must be a factor in (0, 1]")
 
 
-
-
 def _is_number(value: object) -> bool:
     """A real number that is not a bool (True is an int to Python, not a setting)."""
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(

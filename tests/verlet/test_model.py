@@ -40,6 +40,14 @@ def make(**change):
         (dict(gravity=[0.0, -9.81, 0.0]), "gravity: shape (3,) disagrees with dimension 2"),
         (dict(compliance=[0.0, -1.0]), "compliance: constraint 1 has compliance -1.0"),
         (dict(drag=-0.5), "drag: -0.5; must be a finite rate >= 0"),
+        # issue 11 point 13: refused, not truncated to an index or read as a number
+        (dict(i=[0, 0.9]), "i: constraint 1 has index 0.9, not an integer"),
+        (dict(i=[0], j=[0.5]), "j: constraint 0 has index 0.5, not an integer"),
+        (dict(i=["a", "b"]), "i: ['a', 'b'] is not an array of integer indices"),
+        (dict(j=[True, False]), "j: [True, False] is not an array of integer indices"),
+        (dict(drag="lots"), "drag: 'lots' is not a number"),
+        (dict(drag=True), "drag: True is not a number"),
+        (dict(masses=["1", "1", "1"]), "masses: ['1', '1', '1'] is not an array of numbers"),
     ],
     ids=[
         "negative-mass",
@@ -59,6 +67,13 @@ def make(**change):
         "gravity-shape",
         "negative-compliance",
         "negative-drag",
+        "float-index",
+        "float-index-j",
+        "string-index",
+        "bool-index",
+        "string-drag",
+        "bool-drag",
+        "string-masses",
     ],
 )
 def test_model_error_names_field_and_value(change, message):
@@ -66,6 +81,10 @@ def test_model_error_names_field_and_value(change, message):
         make(**change)
     assert message in str(err.value)
     assert "\n" not in str(err.value)
+
+
+def test_integral_float_indices_are_read_as_indices():
+    assert make(i=[0.0, 1.0], j=np.array([1.0, 2.0])).i.tolist() == [0, 1]
 
 
 def test_rest_lengths_default_to_initial_distances():
@@ -106,14 +125,38 @@ def test_grid_builder_counts_constraints():
         (dict(damping=1.5), "damping: 1.5 must be a factor in (0, 1]"),
         (dict(integrator="leapfrog"), "integrator: 'leapfrog' is not one of"),
         (dict(tolerance=0.0), "tolerance: 0.0 must be a number in (0, 1)"),
+        (dict(tolerance="1e-3"), "tolerance: '1e-3' must be a number in (0, 1)"),
+        (dict(damping=True), "damping: True must be a factor in (0, 1]"),
+        (dict(previous_positions="abc"), "previous_positions: 'abc' is not an array of numbers"),
+        (dict(dt="abc"), "dt: 'abc' must be a finite time step > 0 [s]"),
+        (dict(dt=True), "dt: True must be a finite time step > 0 [s]"),
+        (dict(steps="10"), "steps: '10' must be an integer >= 0"),
+        (dict(steps=2.5), "steps: 2.5 must be an integer >= 0"),
+        (dict(model="a model"), "model: str is not a verlet.Model"),
     ],
-    ids=["method", "iterations", "substeps", "damping", "integrator", "tolerance"],
+    ids=[
+        "method",
+        "iterations",
+        "substeps",
+        "damping",
+        "integrator",
+        "tolerance",
+        "string-tolerance",
+        "bool-damping",
+        "string-previous",
+        "string-dt",
+        "bool-dt",
+        "string-steps",
+        "float-steps",
+        "not-a-model",
+    ],
 )
 def test_solver_settings_are_validated(settings, message):
-    with pytest.raises(
-        verlet.SolverSettingError, match=message.replace("(", r"\(").replace(")", r"\)")
-    ):
-        verlet.simulate(make(), 0.01, 10, **settings)
+    call = {"model": make(), "dt": 0.01, "steps": 10, **settings}
+    with pytest.raises(verlet.SolverSettingError) as err:
+        verlet.simulate(**call)
+    assert message in str(err.value)
+    assert "\n" not in str(err.value)
 
 
 def test_trajectory_records_settings():
