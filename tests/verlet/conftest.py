@@ -44,3 +44,15 @@ def energy_range_fraction(model: verlet.Model, traj: verlet.Trajectory) -> np.nd
 @pytest.fixture(scope="session")
 def pendulum60() -> verlet.Model:
     return verlet.chain([np.radians(60.0)], 1.0, 1.0, name="pendulum")
+
+
+def overflowing_bond() -> verlet.Model:
+    """Two particles a bond apart at 1e150 m, one at 1e300 m/s: any step overflows."""
+    return verlet.Model(
+        positions=[[0.0, 0.0], [1e150, 0.0]],
+        masses=[1.0, 1.0],
+        i=[0],
+        j=[1],
+        rest=[1.0],
+        velocities=[[0.0, 0.0], [1e300, 0.0]],
+    )

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import verlet
+from tests.verlet.conftest import overflowing_bond
 
 
 @pytest.mark.parametrize("method", ["jakobsen", "shake", "xpbd"])
@@ -158,14 +159,7 @@ def test_wind_is_a_force_per_particle():
 
 def test_non_finite_state_stops_the_run_without_raising():
     # an enormous step on a stiff compliant bond overflows; the run ends with blew_up_at
-    model = verlet.Model(
-        positions=[[0.0, 0.0], [1e150, 0.0]],
-        masses=[1.0, 1.0],
-        i=[0],
-        j=[1],
-        rest=[1.0],
-        velocities=[[0.0, 0.0], [1e300, 0.0]],
-    )
+    model = overflowing_bond()
     traj = verlet.simulate(model, 10.0, 100, method="jakobsen")
     assert traj.blew_up_at is not None
     assert np.all(np.isfinite(traj.positions))
