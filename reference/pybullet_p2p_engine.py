@@ -232,5 +232,7 @@ class PybulletP2PEngine(PybulletBase):
             "anchor": world.anchor,
             "bodies": list(bodies),
             "constraints": list(world.constraints),
+            # how the harness should read this run's metrics (experiments.execute)
+            "scoring_notes": {"energy": "point-mass energy: the spheres' spin is not included"},
         }
         return trajectory(model, samples, pos, vel, out, info)
