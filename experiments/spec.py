@@ -323,8 +323,12 @@ def parse_spec(data: Any, name: str = "spec", limits: Limits | None = None) -> S
         if key not in TOP_KEYS:
             raise SpecError(f"{where}: {key}: unknown key; valid keys: {', '.join(TOP_KEYS)}")
     spec_name = data.get("name", name)
-    if not isinstance(spec_name, str) or not spec_name.strip() or "/" in spec_name:
-        raise SpecError(f"{where}: name: {spec_name!r} must be a non-empty string without '/'")
+    bad_name = not isinstance(spec_name, str) or spec_name.strip() in ("", ".", "..")
+    if bad_name or "/" in spec_name or "\\" in spec_name or "\0" in spec_name:
+        # the name is the default results folder (results/<name>): never a path
+        raise SpecError(
+            f"{where}: name: {spec_name!r} must be a folder name (not '.', '..', no '/')"
+        )
     description = data.get("description", "")
     if not isinstance(description, str):
         raise SpecError(f"{where}: description: {description!r} must be a string")

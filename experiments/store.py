@@ -111,7 +111,7 @@ def _file_mode() -> int:
     return 0o666 & ~mask
 
 
-def _atomic_write(path: Path, write: Any, suffix: str) -> None:
+def atomic_write(path: Path, write: Any, suffix: str) -> None:
     """Write through ``write(fileobj)`` to a temporary file beside ``path``, then rename.
     The file gets the mode the umask gives (mkstemp's own is 0600)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=TEMP_PREFIX, suffix=suffix)
@@ -154,9 +154,11 @@ class ResultsStore:
         flock) until the block ends, removes temporary files a killed writer left and
         writes the manifest."""
         where = str(self.root)
+        lock = self.root / LOCK_NAME
+        made_lock = not lock.exists()
         try:
             self.root.mkdir(parents=True, exist_ok=True)
-            fd = os.open(self.root / LOCK_NAME, os.O_RDWR | os.O_CREAT, _file_mode())
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, _file_mode())
         except OSError as exc:
             raise StoreError(f"--out {where!r}: cannot write there ({exc.strerror})") from None
         try:
@@ -167,7 +169,12 @@ class ResultsStore:
                     f"--out {where!r}: another verlet-bench run is writing this folder; "
                     "wait for it to finish or choose another --out"
                 ) from None
-            self._check_owner(manifest)
+            try:
+                self._check_owner(manifest)
+            except StoreError:
+                if made_lock:  # refused: leave the folder as it was
+                    lock.unlink(missing_ok=True)
+                raise
             self.remove_temporaries()
             self.prepare()
             self.write_manifest(manifest)
@@ -249,7 +256,7 @@ class ResultsStore:
             arrays[f"frames_{name}"] = np.asarray(values, float)
         path = self.cell_path(cell.key)
         self.prepare()
-        _atomic_write(path, lambda fh: np.savez(fh, **arrays), ".npz")
+        atomic_write(path, lambda fh: np.savez(fh, **arrays), ".npz")
         self.failure_path(cell.key).unlink(missing_ok=True)
         return path
 
@@ -257,7 +264,7 @@ class ResultsStore:
         record = {"config": cell.config(group), "kind": kind, "reason": reason}
         text = json.dumps(record, sort_keys=True).encode()
         self.prepare()
-        _atomic_write(self.failure_path(cell.key), lambda fh: fh.write(text), ".json")
+        atomic_write(self.failure_path(cell.key), lambda fh: fh.write(text), ".json")
 
     def read_trajectory(self, key: str) -> tuple[np.ndarray, np.ndarray] | None:
         """(times (k,) [s], positions (k, n, d) [m]) of cells/<key>.npz, or None when the
@@ -421,11 +428,11 @@ class ResultsStore:
         writer.writeheader()
         writer.writerows(rows)
         data = buf.getvalue().encode()
-        _atomic_write(path, lambda fh: fh.write(data), ".csv")
+        atomic_write(path, lambda fh: fh.write(data), ".csv")
 
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:
         data = json.dumps(manifest, indent=2, sort_keys=True, default=str).encode()
-        _atomic_write(self.root / "manifest.json", lambda fh: fh.write(data), ".json")
+        atomic_write(self.root / "manifest.json", lambda fh: fh.write(data), ".json")
 
 
 def _truth_label(cell: Cell) -> str:

@@ -13,18 +13,28 @@ what varies in it), `series` (the stored time series), `figures` and `sweep_figu
 
 from __future__ import annotations
 
+import json
+from collections.abc import Callable
 from pathlib import Path
+
+from experiments.store import atomic_write
 
 ANIMATED = ("chain", "cloth")  # scenarios that get a GIF (their first scene)
 CLAIM_FIGURES = ("integrators", "energy", "damping")  # drawn for the standard groups of the name
 
 
-def write_report(results_dir: str | Path, out_dir: str | Path | None = None) -> Path:
+def write_report(
+    results_dir: str | Path,
+    out_dir: str | Path | None = None,
+    warn: Callable[[str], None] | None = None,
+) -> Path:
     """Write index.html, report.md and figures/*.png (+ GIFs) for ``results_dir`` into
     ``out_dir`` (default: the results folder itself). Returns the index.html path.
 
     Raises reports.load.ResultsError when ``results_dir`` is not a results folder (a
-    FormatError, its subclass, when it has another format).
+    FormatError, its subclass, when it has another format; a ReportError when ``out_dir``
+    holds files the report did not write). ``warn`` receives one line per thing the folder
+    lacks or that could not be read (both pages list them too).
     """
     from reports import animation, figures, html, markdown, player, sweep_figures
     from reports.claims import tutorial_claims
@@ -36,11 +46,12 @@ def write_report(results_dir: str | Path, out_dir: str | Path | None = None) -> 
 
     figures.use_style()
     results = load_results(results_dir)
+    for problem in results.all_problems if warn is not None else ():
+        warn(problem)
     out = Path(results_dir if out_dir is None else out_dir)
     figs_dir = out / "figures"
+    before = owned_files(out)
     figs_dir.mkdir(parents=True, exist_ok=True)
-    for old in [*figs_dir.glob("*.png"), *figs_dir.glob("*.gif")]:
-        old.unlink()
     tables = headline_tables(results)
     views = all_views(results)
     claims, unmeasured = tutorial_claims(results)
@@ -74,8 +85,43 @@ def write_report(results_dir: str | Path, out_dir: str | Path | None = None) -> 
     page = html.page(
         results, tables, views, claims, unmeasured, made, gifs, motion, out, command, speed
     )
-    index.write_text(page)
-    (out / "report.md").write_text(
-        markdown.report(results, tables, views, claims, unmeasured, made, out, command, speed)
-    )
+    md = markdown.report(results, tables, views, claims, unmeasured, made, out, command, speed)
+    atomic_write(index, lambda fh: fh.write(page.encode()), ".html")
+    atomic_write(out / "report.md", lambda fh: fh.write(md.encode()), ".md")
+    written = {"index.html", "report.md"} | {
+        p.relative_to(out).as_posix() for p in [*made.values(), *gifs.values()] if p is not None
+    }
+    for name in before - written:  # last report's figures that this one did not draw
+        (out / name).unlink(missing_ok=True)
+    listing = json.dumps(sorted(written), indent=0).encode()
+    atomic_write(out / OWNED_LIST, lambda fh: fh.write(listing), ".json")
     return index
+
+
+OWNED_LIST = ".report-files.json"  # what the last report wrote (it removes only those)
+
+
+def owned_files(out: Path) -> set[str]:
+    """The files a previous report wrote into ``out`` (its list); raises ReportError when
+    a place the report writes (index.html, report.md, figures/) holds a file it did not
+    write, so a user's file is never overwritten or deleted."""
+    from reports.load import ReportError
+
+    try:
+        listed = set(json.loads((out / OWNED_LIST).read_text()))
+    except FileNotFoundError:
+        listed = set()
+    except (OSError, ValueError, TypeError) as exc:
+        raise ReportError(f"{out / OWNED_LIST}: cannot be read ({exc})") from None
+    present = {n for n in ("index.html", "report.md") if (out / n).exists()}
+    figs = out / "figures"
+    if figs.is_dir():
+        present |= {p.relative_to(out).as_posix() for p in figs.iterdir()}
+    foreign = sorted(present - listed)
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (" ..." if len(foreign) > 3 else "")
+        raise ReportError(
+            f"report into {str(out)!r}: it holds files the report did not write ({shown}); "
+            "move them or choose another --out"
+        )
+    return listed

@@ -33,6 +33,10 @@ class ResultsError(ValueError):
     """The folder is not a results folder at all; the message names it."""
 
 
+class ReportError(ResultsError):
+    """The report cannot be written where it was asked to go; the message is one line."""
+
+
 @dataclass(frozen=True)
 class Failure:
     """One row of failures.csv: a cell that produced no trajectory.

@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 import textwrap
 
 COMMANDS = ("list", "run", "suite", "report", "check", "bench")
 EXIT_USAGE = (
-    "2 a user error (one line naming the option or field; nothing written), 130 interrupted"
+    "2 a user error (one line naming the option or field; nothing written), 130 interrupted "
+    "(Ctrl-C), 143 terminated (SIGTERM): finished cells kept, rerun to resume"
 )
 
 
@@ -80,12 +82,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (from `timeout`, a batch scheduler, `docker stop`): handled as Ctrl-C is,
+    so the tables are written and the run can be resumed."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args._run(args) or 0)
     except UsageError as exc:
@@ -98,11 +110,12 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"verlet-bench: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(
-            "verlet-bench: interrupted; finished cells are kept, rerun to resume", file=sys.stderr
-        )
-        return 130
+    except KeyboardInterrupt as exc:
+        name = "terminated" if isinstance(exc, Terminated) else "interrupted"
+        print(f"verlet-bench: {name}; finished cells are kept, rerun to resume", file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

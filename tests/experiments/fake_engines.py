@@ -37,6 +37,19 @@ class HangEngine(EngineBase):
         raise AssertionError("unreachable")
 
 
+class SlowEngine(EngineBase):
+    """Sleeps past a test's short per-cell deadline (4 s), then fails."""
+
+    name = "slow"
+    version = "test"
+
+    def _simulate(
+        self, model: Model, dt: float, steps: int, settings: dict[str, Any]
+    ) -> Trajectory:
+        time.sleep(4)
+        raise RuntimeError("too late")
+
+
 class RaiseEngine(EngineBase):
     """Raises an ordinary exception with a two-line message."""
 
@@ -66,4 +79,5 @@ FAKE = {
     "hang": "tests.experiments.fake_engines:HangEngine",
     "raise": "tests.experiments.fake_engines:RaiseEngine",
     "tiny": "tests.experiments.fake_engines:PlanarOnlyEngine",
+    "slow": "tests.experiments.fake_engines:SlowEngine",
 }

@@ -128,7 +128,9 @@ def uninterrupted(tmp_path_factory, private_truth_cache):
     return spec, out
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["kill", "ctrl-c"])
+@pytest.mark.parametrize(
+    "sig", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM], ids=["kill", "ctrl-c", "sigterm"]
+)
 def test_acceptance_2_an_interrupted_suite_resumes_to_the_same_metrics(
     uninterrupted, tmp_path, sig
 ):
@@ -142,14 +144,25 @@ def test_acceptance_2_an_interrupted_suite_resumes_to_the_same_metrics(
             break
         time.sleep(0.02)
     assert proc.poll() is None, "the suite finished before it could be interrupted"
-    os.killpg(proc.pid, sig)  # the whole process group, as a terminal's Ctrl-C does
+    if sig == signal.SIGTERM:
+        proc.send_signal(sig)  # to the command alone, as `timeout` and batch schedulers do
+    else:
+        os.killpg(proc.pid, sig)  # the whole process group, as a terminal's Ctrl-C does
     _, err = proc.communicate(timeout=30)
-    if sig == signal.SIGINT:
-        assert proc.returncode == 130 and "rerun to resume" in err
-    finished = len(list(out.glob("cells/*.npz")))
+    if sig != signal.SIGKILL:
+        assert proc.returncode == (130 if sig == signal.SIGINT else 143), err
+        assert "rerun to resume" in err and "Traceback" not in err
+        assert (out / "metrics.csv").is_file()  # the tables of the cells done so far
+    finished = len(list(out.glob("cells/[0-9a-f]*.npz")))
     assert 4 <= finished < 14  # stopped midway: 14 cells in all
+    if sig == signal.SIGKILL:  # what a kill during a cell write leaves behind
+        done = sorted(out.glob("cells/[0-9a-f]*.npz"))[0]
+        data = done.read_bytes()
+        (out / "cells" / ".tmp-partial.npz").write_bytes(data[: len(data) // 2])
+        done.write_bytes(data[: len(data) // 3])  # a truncated cell: not finished
     subprocess.run(cmd, check=True, capture_output=True)
     assert comparable(out / "metrics.csv") == comparable(whole / "metrics.csv")
+    assert not list(out.glob("cells/.tmp-*"))  # the leftover was removed, never read
 
 
 # --- acceptance 3 -----------------------------------------------------------------------

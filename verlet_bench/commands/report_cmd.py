@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 NAME = "report"
@@ -15,6 +16,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", metavar="DIR", default=None, help="write the report here (default: RESULTS_DIR)"
     )
+
+
+def warn(line: str) -> None:
+    """A problem of the results folder, on the terminal as well as in the pages."""
+    print(f"verlet-bench: warning: {line}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     from reports.load import ResultsError
 
     try:
-        index = write_report(root, args.out)
+        index = write_report(root, args.out, warn=warn)
     except ResultsError as exc:
         raise UsageError(str(exc)) from None
     print(index)

@@ -303,7 +303,9 @@ def write_report(out: Path, quiet: bool) -> int:
         )
         return 0
     try:
-        path = report(out)
+        from verlet_bench.commands.report_cmd import warn
+
+        path = report(out, warn=warn)
     except Exception as exc:
         text = " ".join(str(exc).split())
         print(f"verlet-bench: report failed: {type(exc).__name__}: {text}", file=sys.stderr)
