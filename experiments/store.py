@@ -178,10 +178,7 @@ class ResultsStore:
             self.remove_temporaries()
             self.prepare()
             self.write_manifest(manifest)
-            yield self
-        except OSError as exc:
-            name = exc.filename or where
-            raise StoreError(f"--out {where!r}: {name}: {exc.strerror or exc}") from None
+            yield self  # a file-system fault during the run propagates as the OSError
         finally:
             os.close(fd)  # releases the lock
 

@@ -44,14 +44,17 @@ STARTS = ("taylor", "tutorial")
 # The explicit Euler's Gauss-Seidel solves stop at max(iterations, 1000) sweeps: on the
 # cloth they need 12334 to reach 1e-13 (condition number 3.9e3; after 1000 the constraint
 # accelerations are still 1 m/s^2 off the exact solve), so explicit Euler is checked on
-# the chains, where the sweeps converge, and not on the cloth.
+# the chains, where the sweeps converge, and not on the cloth. Gauss-Seidel SHAKE on the
+# cloth does not reach 1e-13 within 10^4 sweeps at this step either: both sides then stop
+# at the sweep cap, and their unconverged iterates differ (5e-5 m after 12 steps with a
+# cap of 200), so SHAKE is checked on the chains, where it converges (an open finding).
 ITERATIONS = {"jakobsen": 10, "xpbd": 10, "shake": 10**4}
 CASES = [
     (model, dict(method=method, integrator=integ, start=start, ordering=order))
     for model, method, integ, start, order in itertools.product(
         MODELS, ITERATIONS, INTEGRATORS, STARTS, ("sequential", "colored")
     )
-    if not (model == "3x3-cloth" and integ == "euler")
+    if not (model == "3x3-cloth" and (integ == "euler" or method == "shake"))
 ] + [
     (model, dict(method="shake", integrator=integ, start=start, solver="direct"))
     for model, integ, start in itertools.product(CHAINS, INTEGRATORS, STARTS)
