@@ -182,6 +182,20 @@ class ResultsStore:
         finally:
             os.close(fd)  # releases the lock
 
+    def busy(self) -> bool:
+        """True when a run holds the folder's lock (it is being written right now)."""
+        try:
+            fd = os.open(self.root / LOCK_NAME, os.O_RDWR)
+        except OSError:
+            return False  # no lock file, or one this process may not open: nobody writes
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return False
+        except BlockingIOError:
+            return True
+        finally:
+            os.close(fd)
+
     def _check_owner(self, manifest: Mapping[str, Any]) -> None:
         """StoreError unless the folder is new, empty, or holds this same spec's results."""
         where = str(self.root)

@@ -76,6 +76,12 @@ def write_report(
         if results.group(name):
             png = figs_dir / f"{name}.png"
             jobs.append((name, getattr(sweep_figures, name), (results, png)))
+    planned = {"index.html", "report.md"} | {
+        args[-1].relative_to(out).as_posix()
+        for _, _, args in jobs  # each job's file
+    }
+    intent = json.dumps(sorted(before | planned), indent=0).encode()  # a kill mid-report
+    atomic_write(out / OWNED_LIST, lambda fh: fh.write(intent), ".json")  # leaves only these
     drawn = render(jobs)
     gifs = {scene["title"]: drawn.pop(f"gif {scene['slug']}") for scene in animated}
     made = {k: v for k, v in drawn.items() if v is not None}

@@ -91,11 +91,36 @@ def save_png(fig: Figure, path: Path) -> Path:
     return path
 
 
-def legend_below(fig: Figure, labels: Sequence[str], truth: bool = False) -> None:
+def legend_below(fig: Figure, labels: Sequence[str], truth: bool = False) -> int:
+    """A legend under the panels, as many columns as the figure's width holds; returns
+    its number of rows (for `layout`)."""
     handles = [Line2D([], [], color=colour(lab), ls=dash(lab), lw=2, label=lab) for lab in labels]
     if truth:
         handles.insert(0, Line2D([], [], color="k", lw=1.5, ls="--", label="truth"))
-    fig.legend(handles=handles, loc="lower center", ncol=min(4, len(handles)), frameon=False)
+    if not handles:
+        return 0
+    longest = max(len(h.get_label()) for h in handles)
+    fits = int(fig.get_size_inches()[0] / (0.075 * longest + 0.7))  # 8 pt text, a swatch
+    ncol = max(1, min(4, len(handles), fits))
+    fig.legend(handles=handles, loc="lower center", ncol=ncol, frameon=False)
+    return -(-len(handles) // ncol)
+
+
+def layout(fig: Figure, legend_rows: int = 0, title: bool = False) -> None:
+    """Fixed margins in inches (axis labels, the title, the legend rows below), instead of
+    matplotlib's tight_layout, which measures every text twice and was half of a figure's
+    drawing time."""
+    width, height = fig.get_size_inches()
+    bottom = 0.55 + 0.24 * legend_rows
+    top = 0.55 if title else 0.35
+    fig.subplots_adjust(
+        left=0.8 / width,
+        right=1 - 0.2 / width,
+        bottom=bottom / height,
+        top=1 - top / height,
+        wspace=0.32,
+        hspace=0.42,  # room for the upper row's x label and the lower row's title
+    )
 
 
 def positive(values: np.ndarray) -> np.ndarray:
@@ -258,7 +283,5 @@ def scenario_figure(table: Table, path: Path) -> Path | None:
         ax.remove()
     fig.suptitle(f"{table.group}: {table.title}")
     labels = [s.label for s in series]
-    legend_rows = -(-(len(labels) + (truth is not None)) // 4)
-    fig.tight_layout(rect=(0, 0.06 * legend_rows / rows, 1, 1))
-    legend_below(fig, labels, truth is not None)
+    layout(fig, legend_below(fig, labels, truth is not None), title=True)
     return save_png(fig, path)

@@ -90,7 +90,10 @@ def claims_table(claims: Sequence[Claim], figures: Mapping[str, Path], out: Path
 
 def failures_table(results: Results) -> str:
     lines = failure_lines(results)
+    unreadable = unreadable_cells(results)
     if not lines:
+        if unreadable:
+            return f"<p>{e(unreadable)}</p>"
         return "<p>Every cell produced a trajectory.</p>"
     rows = "".join(
         f'<tr><td class="label">{e(f.scenario)}</td><td class="label">{e(f.label)}</td>'
@@ -104,6 +107,17 @@ def failures_table(results: Results) -> str:
         '<th class="label">engine</th><th class="label">kind</th><th class="label">reason</th>'
         '<th>cells</th><th>dt [s]</th><th class="label">groups</th></tr></thead>'
         f"<tbody>{rows}</tbody></table>"
+    )
+
+
+def unreadable_cells(results: Results) -> str:
+    """One line on the cell files that could not be read (listed at the top), or ''."""
+    bad = [p for p in results.all_problems if p.startswith("cells/")]
+    if not bad:
+        return ""
+    return (
+        f"{len(bad)} cell file(s) could not be read (listed at the top) and are missing from "
+        "the tables; rerun the spec to compute them again."
     )
 
 

@@ -6,6 +6,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from reports.claims import Claim
+from reports.html import unreadable_cells
 from reports.load import Results
 from reports.speed import Speed
 from reports.tables import Table, failure_lines, fmt_dt
@@ -83,7 +84,7 @@ def report(
                 f"{dts} |"
             )
     else:
-        out.append("Every cell produced a trajectory.")
+        out.append(unreadable_cells(results) or "Every cell produced a trajectory.")
     import datetime
 
     written = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")

@@ -23,6 +23,7 @@ from reports.figures import (
     colour,
     draw_line,
     dt_axis,
+    layout,
     legend_below,
     positive,
     save_png,
@@ -69,9 +70,7 @@ def _panels_figure(view: View, width: float, height: float) -> tuple[plt.Figure,
 def _finish(fig: plt.Figure, axes: np.ndarray, used: int, keys: Sequence[str], path: Path) -> Path:
     for ax in list(axes.flat)[used:]:
         ax.remove()
-    rows = axes.shape[0]
-    fig.tight_layout(rect=(0, 0.07 * -(-len(keys) // 4) / rows, 1, 1))
-    legend_below(fig, list(keys))
+    layout(fig, legend_below(fig, list(keys)))
     return save_png(fig, path)
 
 
@@ -217,12 +216,12 @@ def ladder_figure(results: Results, view: View, path: Path) -> Path | None:
             ax.set_ylabel(
                 "max strain |l − l₀| / l₀" if metric == "max_strain" else "max position error [m]"
             )
-            ax.set_title(f"{scenario_title(panel[0], [])} (× exploded)")
+            blown = any(c.status == "exploded" for c in panel)
+            ax.set_title(scenario_title(panel[0], []) + (" (× exploded)" if blown else ""))
     if not keys:
         plt.close(fig)
         return None
-    fig.tight_layout(rect=(0, 0.07 * -(-len(keys) // 4) / len(metrics), 1, 1))
-    legend_below(fig, list(keys))
+    layout(fig, legend_below(fig, list(keys)))
     return save_png(fig, path)
 
 
@@ -271,7 +270,7 @@ def map_figure(results: Results, view: View, path: Path) -> Path | None:
     handles = [
         Line2D([], [], marker="s", ls="", ms=10, color=STABILITY_COLOURS[k], label=k) for k in kinds
     ]
-    fig.tight_layout(rect=(0, 0.07 / nrow, 1, 1))
+    layout(fig, 1)
     fig.legend(handles=handles, loc="lower center", ncol=len(kinds), frameon=False)
     return save_png(fig, path)
 
@@ -331,8 +330,7 @@ def param_figure(results: Results, view: View, path: Path) -> Path | None:
     if not keys:
         plt.close(fig)
         return None
-    fig.tight_layout(rect=(0, 0.07 * -(-len(keys) // 4) / n, 1, 1))
-    legend_below(fig, list(keys))
+    layout(fig, legend_below(fig, list(keys)))
     return save_png(fig, path)
 
 
@@ -381,8 +379,7 @@ def integrators(results: Results, path: Path) -> Path | None:
     axes[0].set_title("energy error (× = exploded)")
     axes[1].set_title("accuracy")
     fig.suptitle(f"integrators: {scenario_title(cells[0], [])}")
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
-    legend_below(fig, list(lines))
+    layout(fig, legend_below(fig, list(lines)), title=True)
     return save_png(fig, path)
 
 

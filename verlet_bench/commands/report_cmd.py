@@ -35,8 +35,15 @@ def run(args: argparse.Namespace) -> int:
     target = Path(args.out) if args.out is not None else root
     check_writable(target, "--out" if args.out is not None else "RESULTS_DIR", ("figures",))
 
+    from experiments.store import ResultsStore
     from reports import write_report
     from reports.load import ResultsError
+
+    if ResultsStore(root).busy():
+        raise UsageError(
+            f"RESULTS_DIR: {str(root)!r} is being written by a verlet-bench run; its report "
+            "follows when it finishes (or run this again then)"
+        )
 
     try:
         index = write_report(root, args.out, warn=warn)

@@ -236,10 +236,15 @@ def execute(
     """Run the spec into ``out`` (locally, or on the Dask ``scheduler``) and write the
     report; the exit status: 1 when the report fails or, with ``strict``, a cell failed
     (unsupported pairs aside), else 0."""
-    summary = run_spec(spec, out, text, command, workers, quiet, scheduler)
-    if not quiet:
-        print(f"{out}: {summary.line()}")
-    status = write_report(out, quiet) if report else 0
+    reported = [0]
+
+    def then(summary: Any) -> None:  # still holding the folder's lock: one writer at a time
+        if not quiet:
+            print(f"{out}: {summary.line()}")
+        reported[0] = write_report(out, quiet) if report else 0
+
+    summary = run_spec(spec, out, text, command, workers, quiet, scheduler, then)
+    status = reported[0]
     failed = sum(n for kind, n in summary.failed.items() if kind != "unsupported")
     if strict and failed:
         print(
@@ -258,9 +263,11 @@ def run_spec(
     workers: int | None,
     quiet: bool,
     scheduler: str | None = None,
+    then: Any = None,
 ) -> Any:
     """Prepare the results folder ``out``, write its manifest and run every cell of
-    ``spec`` (locally, or on the Dask ``scheduler``); the runner's `Summary`."""
+    ``spec`` (locally, or on the Dask ``scheduler``); the runner's `Summary`. ``then``
+    (summary) runs after the cells, while the folder's lock is still held (the report)."""
     from experiments.runner import run_entries
     from experiments.store import (
         FORMAT,
@@ -279,7 +286,7 @@ def run_spec(
     record = manifest(spec.data, spec.name, text, command, len(spec.cells))
     try:
         with store.writing(record):
-            return run_entries(
+            summary = run_entries(
                 spec.entries,
                 out,
                 workers=workers,
@@ -288,6 +295,9 @@ def run_spec(
                 desc=spec.name,
                 scheduler=scheduler,
             )
+            if then is not None:
+                then(summary)
+            return summary
     except StoreError as exc:
         raise UsageError(str(exc)) from None
 
@@ -307,8 +317,11 @@ def write_report(out: Path, quiet: bool) -> int:
 
         path = report(out, warn=warn)
     except Exception as exc:
+        from reports.load import ResultsError
+
         text = " ".join(str(exc).split())
-        print(f"verlet-bench: report failed: {type(exc).__name__}: {text}", file=sys.stderr)
+        kind = "" if isinstance(exc, ResultsError) else f"{type(exc).__name__}: "
+        print(f"verlet-bench: report failed: {kind}{text}", file=sys.stderr)
         return 1
     if not quiet:
         print(f"report: {path}")
