@@ -4,11 +4,12 @@
     write_report("results/standard")          # -> results/standard/index.html
 
 Modules: `load` (the results folder as tidy records, each cell file read once), `tables`
-(a table per scenario instance of every group), `views` (which figures a group gets, from
-what varies in it), `series` (the stored time series), `figures` and `sweep_figures`,
-`claims` (the tutorial's claims, for the standard groups), `player` and `animation`
-(motion), `render` (figures drawn on every core), `speed` (a bench.json's tables), `html`,
-`markdown`. The report only reads and draws what the runs stored.
+(a table per scenario instance of every group), `naming` (formats, slugs, titles),
+`views` (which figures a group gets, from what varies in it), `series` (the stored time
+series), `figures` and `sweep_figures`, `claims` (the tutorial's claims, for the standard
+groups), `player` and `animation` (motion), `render` (figures drawn on every core),
+`speed` (a bench.json's tables), `html`, `markdown`. The report only reads and draws what
+the runs stored.
 """
 
 from __future__ import annotations

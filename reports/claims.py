@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from experiments.metrics import STRETCHED_STRAIN
 from reports.load import CellRecord, Results
-from reports.tables import fmt, fmt_dt, label_key, scenario_title
+from reports.naming import fmt, fmt_dt, label_key, scenario_title
 
 ORDER_FIGURE = "dt-ladder-order-dt"  # reports.views.View.name of the dt-ladder's order view
 ITERATIONS_FIGURE = "iterations-ladder-iterations"

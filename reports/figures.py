@@ -21,8 +21,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from reports.load import CellRecord
+from reports.naming import fmt_dt
 from reports.series import FLOOR, Series, series_of
-from reports.tables import Table, fmt_dt
+from reports.tables import Table
 
 # One palette for every figure, the player and the GIFs: engine + variant -> colour.
 PALETTE: dict[str, str] = {

@@ -13,8 +13,9 @@ from typing import Any
 from reports.claims import Claim
 from reports.figures import colour
 from reports.load import Results
+from reports.naming import fmt_dt, slug
 from reports.speed import Speed
-from reports.tables import Row, Table, failure_lines, fmt_dt, slug
+from reports.tables import Row, Table, failure_lines
 from reports.views import View, axis_name
 
 KIND_WORDS = {"holds": "holds", "partly": "holds only when", "fails": "does not hold"}

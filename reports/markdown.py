@@ -8,8 +8,9 @@ from pathlib import Path
 from reports.claims import Claim
 from reports.html import unreadable_cells
 from reports.load import Results
+from reports.naming import fmt_dt
 from reports.speed import Speed
-from reports.tables import Table, failure_lines, fmt_dt
+from reports.tables import Table, failure_lines
 from reports.views import View
 
 

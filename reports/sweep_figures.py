@@ -29,8 +29,8 @@ from reports.figures import (
     save_png,
 )
 from reports.load import CellRecord, Results, distinct
+from reports.naming import fmt_dt, label_key, scenario_title
 from reports.series import series_of
-from reports.tables import fmt_dt, label_key, scenario_title
 from reports.views import View, axis_label, axis_value, line_name
 
 

@@ -20,7 +20,7 @@ from itertools import combinations
 from typing import Any
 
 from reports.load import CellRecord, Results, distinct
-from reports.tables import fmt_dt, instances, slug
+from reports.naming import fmt_dt, instances, slug
 
 STEP_AXES = ("dt", "iterations", "substeps")
 MIN_LADDER = 3  # dt values of an observed-order fit (experiments.store.MIN_LADDER)

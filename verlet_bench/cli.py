@@ -14,15 +14,13 @@ import signal
 import sys
 import textwrap
 
+from verlet_bench.errors import UsageError  # re-exported: the commands raise it
+
 COMMANDS = ("list", "run", "suite", "report", "check", "bench")
 EXIT_USAGE = (
     "2 a user error (one line naming the option or field; nothing written), 130 interrupted "
     "(Ctrl-C), 143 terminated (SIGTERM): finished cells kept, rerun to resume"
 )
-
-
-class UsageError(Exception):
-    """A user error: printed as one line, exit status 2."""
 
 
 class _Formatter(argparse.RawDescriptionHelpFormatter):

@@ -54,7 +54,7 @@ def limit_defaults() -> dict[str, str]:
 
 def parse_size(text: str, option: str) -> int:
     """Bytes from ``64GiB``, ``500MB`` or ``1e9``; UsageError naming the option."""
-    from verlet_bench.cli import UsageError
+    from verlet_bench.errors import UsageError
 
     match = _SIZE.fullmatch(text)
     unit = match.group(2).upper() if match else ""
@@ -69,7 +69,7 @@ def parse_size(text: str, option: str) -> int:
 
 def parse_count(text: str, option: str) -> int:
     """A positive integer; UsageError naming the option."""
-    from verlet_bench.cli import UsageError
+    from verlet_bench.errors import UsageError
 
     try:
         value = int(text)
@@ -106,7 +106,7 @@ def _access(path: Path) -> bool:
 def check_writable(path: Path, option: str, subfolders: tuple[str, ...] = ()) -> None:
     """UsageError unless the folder ``path`` (and its existing ``subfolders``) can be
     written, or, when it does not exist, created: its nearest existing parent writable."""
-    from verlet_bench.cli import UsageError
+    from verlet_bench.errors import UsageError
 
     if path.exists():
         if not path.is_dir():
@@ -127,7 +127,7 @@ def check_writable(path: Path, option: str, subfolders: tuple[str, ...] = ()) ->
 def check_scheduler(address: str) -> None:
     """UsageError unless the Dask scheduler at ``address`` answers (connects, then closes)."""
     from experiments.cluster import ClusterError, connect
-    from verlet_bench.cli import UsageError
+    from verlet_bench.errors import UsageError
 
     try:
         client = connect(address)

@@ -298,7 +298,7 @@ QUICK = ["run", "pendulum", "--duration", "0.5", "--engines", "verlet", "--metho
 def test_run_writes_the_report_when_reports_has_write_report(tmp_path, monkeypatch, capsys):
     calls = []
     fake = types.ModuleType("reports")
-    fake.write_report = lambda path: calls.append(path) or path / "index.html"
+    fake.write_report = lambda path, **kw: calls.append(path) or path / "index.html"
     monkeypatch.setitem(sys.modules, "reports", fake)
     assert main([*QUICK, "--out", str(tmp_path / "D")]) == 0
     assert calls == [tmp_path / "D"]
