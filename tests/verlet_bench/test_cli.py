@@ -140,7 +140,7 @@ def test_acceptance_2_an_interrupted_suite_resumes_to_the_same_metrics(
     proc = subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None:
-        if len(list(out.glob("cells/*.npz"))) >= 4:
+        if len(list(out.glob("cells/[0-9a-f]*.npz"))) >= 4:  # finished cells, not temporaries
             break
         time.sleep(0.02)
     assert proc.poll() is None, "the suite finished before it could be interrupted"
