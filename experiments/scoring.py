@@ -99,15 +99,16 @@ def frames(times: np.ndarray, positions: np.ndarray, duration: float) -> dict[st
 
 def _error_vs_truth(
     times: np.ndarray, pos: np.ndarray, truth: Truth
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """(mask of samples within the truth's span (k,), max particle distance there (k',))."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(mask of samples within the truth's span (k,), the truth there (k', n, d) [m], the
+    largest particle distance from it (k',) [m])."""
     if truth.times is None or truth.positions is None or not len(truth.times):
         return None
     if truth.positions.shape[1:] != pos.shape[1:]:
         return None
     keep = times <= truth.times[-1] + 1e-9
     ref = mt.sample_at(truth.times, truth.positions, times[keep])
-    return keep, mt.distances(pos[keep], ref).max(axis=1)
+    return keep, ref, mt.distances(pos[keep], ref).max(axis=1)
 
 
 def score(
@@ -168,9 +169,8 @@ def score(
     out["stability"] = mt.stability(blown, gain, out["max_strain"])
     if truth is not None:
         compared = _error_vs_truth(times, pos, truth)
-        if compared is not None and compared[1].size:
-            keep, err = compared
-            ref = mt.sample_at(truth.times, truth.positions, times[keep])
+        if compared is not None and compared[2].size:
+            keep, ref, err = compared
             out["max_position_error"] = float(np.max(err))
             out["rms_position_error"] = mt.rms_position_error(pos[keep], ref)
             out["final_position_error"] = mt.final_position_error(pos[keep][-1], ref[-1])

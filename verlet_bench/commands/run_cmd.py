@@ -269,19 +269,9 @@ def run_spec(
     ``spec`` (locally, or on the Dask ``scheduler``); the runner's `Summary`. ``then``
     (summary) runs after the cells, while the folder's lock is still held (the report)."""
     from experiments.runner import run_entries
-    from experiments.store import (
-        FORMAT,
-        ResultsStore,
-        StoreError,
-        folder_format,
-        manifest,
-        upgrade_message,
-    )
+    from experiments.store import ResultsStore, StoreError, manifest
     from verlet_bench.cli import UsageError
 
-    found = folder_format(out)
-    if found is not None and found != FORMAT:  # resuming would mix two formats of cells
-        raise UsageError(upgrade_message(out, found))
     store = ResultsStore(out)
     record = manifest(spec.data, spec.name, text, command, len(spec.cells))
     try:
