@@ -94,16 +94,17 @@ def write_gif(scene: Mapping[str, Any], path: Path, frames: int = 36) -> Path | 
     canvas = fig.canvas
     canvas.draw()  # everything but the animated artists
     background = canvas.copy_from_bbox(fig.bbox)
-    images = []
+    frames_rgb = []
     for k in picks:
         canvas.restore_region(background)
         for artist in update(int(k)):
             fig.draw_artist(artist)
-        rgb = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba()).convert(
-            "RGB"
+        frames_rgb.append(
+            Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba()).convert("RGB")
         )
-        images.append(rgb.quantize(colors=255, method=Image.Quantize.MEDIANCUT))
     plt.close(fig)
+    palette = _palette(frames_rgb)
+    images = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in frames_rgb]
     path.parent.mkdir(parents=True, exist_ok=True)
     images[0].save(
         path,
@@ -114,3 +115,14 @@ def write_gif(scene: Mapping[str, Any], path: Path, frames: int = 36) -> Path | 
         optimize=False,
     )
     return path
+
+
+def _palette(frames: list[Image.Image]) -> Image.Image:
+    """One 255-colour palette for every frame, chosen (median cut) from the first, middle
+    and last frames side by side: a palette per frame cost 0.1 s each, nine tenths of a GIF."""
+    picks = [frames[0], frames[len(frames) // 2], frames[-1]]
+    w, h = picks[0].size
+    strip = Image.new("RGB", (w * len(picks), h))
+    for i, frame in enumerate(picks):
+        strip.paste(frame, (i * w, 0))
+    return strip.quantize(colors=255, method=Image.Quantize.MEDIANCUT)

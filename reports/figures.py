@@ -60,6 +60,7 @@ STYLE = {
     "axes.grid": True,
     "grid.alpha": 0.3,
     "savefig.dpi": DPI,
+    "axes.titley": 1.0,  # a fixed title place: matplotlib's automatic one measures every tick
 }
 
 
@@ -85,9 +86,40 @@ def colour(label: str) -> str:
     return _EXTRA[zlib.crc32(label.encode()) % len(_EXTRA)]
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def power_label(value: float, _position: object = None) -> str:
+    """A log axis's label of a power of ten as plain text, 10⁻³ ("" between powers):
+    matplotlib's own goes through its TeX parser, a twentieth of a figure's drawing."""
+    exponent = np.log10(value) if value > 0 and np.isfinite(value) else np.nan
+    if not np.isfinite(exponent) or abs(exponent - round(exponent)) > 1e-9:
+        return ""
+    return "10" + str(round(exponent)).translate(_SUPERSCRIPT)
+
+
 def save_png(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` to ``path`` and close it. Log axes get minor ticks at 2 and 5 of each
+    decade when they span three decades at most, none when they span more (matplotlib's
+    eight a decade were a sixth of a figure's drawing time), and plain-text labels.
+    Compression level 3 of 9: a twentieth of the drawing time, files a tenth larger."""
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if axis.get_scale() != "log" or not isinstance(
+                axis.get_minor_locator(), matplotlib.ticker.LogLocator
+            ):
+                continue
+            lo, hi = sorted(axis.get_view_interval())
+            wide = lo > 0 and hi / lo > 1e3
+            axis.set_minor_locator(
+                matplotlib.ticker.NullLocator()
+                if wide
+                else matplotlib.ticker.LogLocator(subs=(2.0, 5.0))
+            )
+            if isinstance(axis.get_major_formatter(), matplotlib.ticker.LogFormatterSciNotation):
+                axis.set_major_formatter(matplotlib.ticker.FuncFormatter(power_label))
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png")
+    fig.savefig(path, format="png", pil_kwargs={"compress_level": 3})
     plt.close(fig)
     return path
 
