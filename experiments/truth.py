@@ -6,8 +6,9 @@ Rules (by the scenario's ``truth``):
   carried by each rod), so its truth is the exact engine with ``link_inertia`` = the
   inertia the p2p run used (``exact-rigid-link``, computed after that run; the exact
   engine's disk cache shares it between cells).
-- ``converged``: verlet shake (tolerance 1e-8) at dt / REFINE (16; cloths 4), recorded every REFINE
-  steps so its samples fall on the cell's times: a cell of role ``reference``. Its own
+- ``converged``: verlet shake (tolerance 1e-8; the direct solve where the constraints form
+  chains, Gauss-Seidel sweeps otherwise) at dt / REFINE (16; cloths 4), recorded every
+  REFINE steps so its samples fall on the cell's times: a cell of role ``reference``. Its own
   error is estimated by self-convergence (a second run at dt / (2 REFINE)) and stored as
   its metric ``reference_error_estimate``.
 - ``hanging-shape``: the converged reference for the motion and, for
@@ -25,10 +26,12 @@ import numpy as np
 
 from experiments.cells import Cell, engine_settings
 from experiments.scenarios import Scenario
+from verlet.ordering import chain_order
 
 REFINE = {"cloth": 4, "cloth-3d": 4}  # dt / REFINE for the converged reference; 16 when not listed
 REFERENCE_TOLERANCE = 1e-8  # shake's strain bound: ~1e-9 m, far below any engine's error
 REFERENCE_ITERATIONS = 20_000  # sweep cap: shake needs ~1000-2000 sweeps a step on a net
+DIRECT_ITERATIONS = 50  # Newton cap of the direct solve (chains): it converges in 1 to 3
 RIGID_LINK = "exact-rigid-link"
 CLOSED_FORM = "closed-form"
 
@@ -45,13 +48,16 @@ def truth_cell(scen: Scenario, dt: float, duration: float, record_every: int) ->
         return Cell(scen.name, params, "exact", _freeze(settings), dt, duration, role="truth")
     if scen.truth in ("converged", "hanging-shape"):
         refine = REFINE.get(scen.name, 16)
+        model = scen.model
+        chains = chain_order(model.i, model.j, model.particle_count) is not None
         settings = engine_settings(
             "verlet",
-            {
+            {  # constraints forming chains get the direct solve (converged, 10x cheaper)
                 "method": "shake",
                 "tolerance": REFERENCE_TOLERANCE,
-                "iterations": REFERENCE_ITERATIONS,
+                "iterations": DIRECT_ITERATIONS if chains else REFERENCE_ITERATIONS,
                 "record_every": refine * record_every,
+                **({"solver": "direct"} if chains else {}),
             },
             "reference",
         )

@@ -1,7 +1,7 @@
 """Drawing the report's figures on every core: each figure is a job run in a forked process.
 
-A figure costs 0.3 to 4 s of matplotlib (the standard suite's report has 18 of them), and
-they are independent, so they are drawn side by side. The loaded results reach the workers
+A figure costs 0.3 to 1.6 s of matplotlib (the standard suite's report has 34, and 2 GIFs),
+and they are independent, so they are drawn side by side. The loaded results reach the workers
 by fork (no pickling of the arrays); a job returns the path it wrote, or None.
 """
 

@@ -12,3 +12,24 @@ def private_truth_cache(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("VERLET_BENCH_CACHE", str(tmp_path_factory.mktemp("truth")))
         yield
+
+
+SHARED_RESULTS = {  # session fixture -> the xdist group of every test that uses it
+    "standard_report": "standard-suite",
+    "fixture_report": "small-reports",
+    "custom_report": "small-reports",
+}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Groups for pytest-xdist's ``--dist loadgroup`` (pyproject's addopts): the tests of
+    one module run on one worker (its module fixtures are built once), and so do all the
+    tests that read one session results folder (the standard suite runs once)."""
+    for item in items:
+        used = set(getattr(item, "fixturenames", ()))
+        callspec = getattr(item, "callspec", None)
+        if callspec is not None:  # a fixture named by a parameter (getfixturevalue)
+            used |= {v for v in callspec.params.values() if isinstance(v, str)}
+        shared = sorted({SHARED_RESULTS[name] for name in used & SHARED_RESULTS.keys()})
+        group = shared[-1] if shared else item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group(group))

@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import csv
-
 import numpy as np
 import pytest
 
-from experiments.runner import run_entries
 from experiments.scenarios import make_scenario
-from experiments.spec import parse_spec
 from experiments.truth import RIGID_LINK, closed_form_positions, run_cell
 
 pytestmark = pytest.mark.usefixtures("private_truth_cache")
@@ -39,30 +35,3 @@ def test_the_projectile_closed_form_is_the_parabola():
     pos = closed_form_positions(scen, times)[:, 0]
     assert np.allclose(pos[:, 1], 10.0 * times - 0.5 * 9.81 * times**2, atol=1e-12)
     assert np.allclose(pos[:, 0], 0.0, atol=1e-12)  # cos(90 deg) = 6e-17
-
-
-CONVERGED = """
-[[grid]]
-group = "headline"
-scenario = "cloth"
-runs = [{ engine = "verlet", method = "shake" }, { engine = "pymunk" }]
-[[grid]]
-group = "headline"
-scenario = "hanging-rope"
-runs = [{ engine = "verlet", method = "shake" }, { engine = "pymunk" }]
-"""
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("scenario", ["cloth", "hanging-rope"])
-def test_converged_references_are_ten_times_better_than_the_best_engine(tmp_path, scenario):
-    import tomllib
-
-    data = tomllib.loads(CONVERGED)
-    data["grid"] = [g for g in data["grid"] if g["scenario"] == scenario]
-    run_entries(parse_spec(data, "converged").entries, tmp_path, workers=2, quiet=True)
-    with open(tmp_path / "metrics.csv") as fh:
-        (ratio,) = [
-            float(r["value"]) for r in csv.DictReader(fh) if r["metric"] == "converged_ratio"
-        ]
-    assert ratio < 0.1  # the task's rule; measured 0.067 (cloth), 0.031 (hanging rope)

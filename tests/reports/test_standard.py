@@ -3,6 +3,7 @@ run as `verlet-bench suite` runs it: about 1 min of cells and 15 s of report on 
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import pytest
@@ -87,3 +88,21 @@ def test_every_tutorial_claim_is_measured(standard_report: Path):
     text = (standard_report / "index.html").read_text()
     for c in claims:
         assert c.verdict.replace("'", "&#x27;") in text
+
+
+@pytest.mark.parametrize("scenario", ["cloth", "cloth-3d", "hanging-rope"])
+def test_converged_references_are_ten_times_better_than_the_best_engine(
+    standard_report: Path, scenario: str
+):
+    # a reference's own error estimate (the run at half its dt) over the best engine's
+    # error in its group: the rule for trusting a verlet reference where no exact truth
+    # exists (measured 0.067 cloth, 0.070 cloth-3d, 0.031 hanging rope)
+    with open(standard_report / "metrics.csv", newline="") as fh:
+        ratios = [
+            float(r["value"])
+            for r in csv.DictReader(fh)
+            if r["metric"] == "converged_ratio"
+            and r["scenario"] == scenario
+            and r["group"] == "headline"
+        ]
+    assert len(ratios) == 1 and ratios[0] < 0.1

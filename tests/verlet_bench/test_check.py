@@ -448,24 +448,43 @@ def test_a_new_metric_of_a_baselined_cell_is_new_and_does_not_fail():
 
 
 # --- the pytest entry point ---------------------------------------------------------------
+USER_SPEC = """name = "mine"
+[[grid]]
+group = "cords"
+scenario = "chain"
+params = { links = 5 }
+duration = 0.5
+runs = [{ engine = "verlet", method = "jakobsen" }]
+"""
+
+
 def test_a_user_suite_asserts_no_regression_in_one_line(tmp_path):
-    (tmp_path / "conftest.py").write_text('pytest_plugins = ["verlet_bench.pytest_plugin"]\n')
-    (tmp_path / "test_mine.py").write_text(
-        "from verlet_bench.pytest_plugin import assert_no_regression\n\n\n"
+    """A user's own spec and baseline (made with --update), checked from their pytest run:
+    the fixture passes on today's solver, the helper fails on fewer jakobsen sweeps."""
+    spec = tmp_path / "mine.toml"
+    spec.write_text(USER_SPEC)
+    baselines = tmp_path / "baselines"
+    assert check(spec, baselines, update=True, quiet=True, echo=lambda line: None).status == 0
+    suite = tmp_path / "suite"
+    suite.mkdir()
+    (suite / "conftest.py").write_text('pytest_plugins = ["verlet_bench.pytest_plugin"]\n')
+    (suite / "test_mine.py").write_text(
+        "from verlet_bench.pytest_plugin import assert_no_regression\n\n"
+        f"SPEC, BASELINES = {str(spec)!r}, {str(baselines)!r}\n\n\n"
         "def test_fixture(verlet_regression):\n"
-        "    verlet_regression(fail_on=['max_position_error:5%'])\n\n\n"
+        "    verlet_regression(SPEC, BASELINES, fail_on=['max_position_error:5%'])\n\n\n"
         "def test_helper_reports_the_regressed_rows():\n"
         "    import pytest\n"
         "    import reference.verlet_engine as ve\n\n"
         "    ve.DEFAULT_ITERATIONS['jakobsen'] = 2\n"
         "    with pytest.raises(AssertionError, match='max_strain .* REGRESSED'):\n"
-        "        assert_no_regression()\n"
+        "        assert_no_regression(SPEC, BASELINES)\n"
     )
     done = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(tmp_path)],
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:xdist"],
         capture_output=True,
         text=True,
-        cwd=tmp_path,
+        cwd=suite,
     )
     assert done.returncode == 0, done.stdout[-3000:]
     assert "2 passed" in done.stdout
