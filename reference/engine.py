@@ -18,6 +18,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from reference.topology import Tree, tree_of
 from verlet import Model, Trajectory
 
 INT_MAX = 2**31 - 1  # the largest C int: the engines pass integer settings to C
@@ -114,6 +115,17 @@ def validate_settings(
     return out
 
 
+DIMENSION_NAMES = {2: "planar", 3: "3-D"}
+
+
+def dimension_reason(dims: tuple[int, ...], model: Model) -> str | None:
+    """Why ``model`` is not of one of the dimensions ``dims`` (2: planar, 3: 3-D), or None."""
+    if model.dim in dims:
+        return None
+    kinds = " or ".join(f"{DIMENSION_NAMES[d]} model (d = {d})" for d in dims)
+    return f"needs a {kinds}, the model has d = {model.dim}"
+
+
 def check_step(dt: float, steps: int) -> tuple[float, int]:
     """Validate a time step [s] and a step count, returning them as float and int."""
     try:
@@ -142,18 +154,25 @@ class Engine(Protocol):
 
 
 class EngineBase:
-    """Shared plumbing: `supports` from `unsupported_reason`, settings validation.
+    """Shared plumbing: the dimension check, `supports` from `unsupported_reason`,
+    settings validation.
 
-    Subclasses set ``name``, ``settings_spec`` and ``version``, implement
-    ``unsupported_reason`` and ``_simulate(model, dt, steps, settings)`` (settings
-    already validated and complete).
+    Subclasses set ``name``, ``settings_spec``, ``version`` and ``dims`` (the model
+    dimensions d the engine takes), and implement ``_unsupported_reason`` (called only for
+    a model of one of ``dims``) and ``_simulate(model, dt, steps, settings)`` (settings
+    already validated and complete, the model supported).
     """
 
     name: str = "engine"
     version: str = "unknown"
     settings_spec: Mapping[str, Setting] = {}
+    dims: tuple[int, ...] = (2, 3)
 
     def unsupported_reason(self, model: Model) -> str | None:
+        """Why the engine cannot run ``model`` (its dimension first), or None."""
+        return dimension_reason(self.dims, model) or self._unsupported_reason(model)
+
+    def _unsupported_reason(self, model: Model) -> str | None:
         return None
 
     def supports(self, model: Model) -> bool:
@@ -186,3 +205,31 @@ class EngineBase:
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
     ) -> Trajectory:
         raise NotImplementedError
+
+
+class TreeEngine(EngineBase):
+    """An engine of planar trees of links hanging from one pinned particle (`tree_of`).
+
+    The checks run in order: the dimension (d = 2), the tree, then the subclass's
+    ``_tree_reason(model, tree)``; ``_simulate`` gets the tree from `tree`.
+    """
+
+    dims = (2,)
+
+    def _unsupported_reason(self, model: Model) -> str | None:
+        tree = tree_of(model)
+        if isinstance(tree, str):
+            return tree
+        return self._tree_reason(model, tree)
+
+    def _tree_reason(self, model: Model, tree: Tree) -> str | None:
+        """Why the engine cannot run this tree of ``model``, or None."""
+        return None
+
+    def tree(self, model: Model) -> Tree:
+        """The model's tree of links (`tree_of`); raises UnsupportedModel, naming the
+        engine, for a model that is not one (never for one `simulate` accepted)."""
+        tree = tree_of(model)
+        if isinstance(tree, str):
+            raise UnsupportedModel(f"{self.name}: {tree}")
+        return tree

@@ -16,26 +16,13 @@ import numpy as np
 import scipy
 
 from reference import npendulum, truth_cache
-from reference.engine import RECORD_EVERY, EngineBase, Setting
+from reference.engine import RECORD_EVERY, Setting, TreeEngine
 from reference.kinematics import link_angles, rigid_reason
-from reference.topology import Tree, tree_of
+from reference.topology import Tree
 from verlet import Model, Trajectory
 
 
-def _tree(model: Model) -> Tree | str:
-    if model.dim != 2:
-        return f"needs a planar model (d = 2), the model has d = {model.dim}"
-    if model.gravity[0] != 0.0:
-        return f"needs gravity along -y (gravity[0] == 0), the model has {model.gravity.tolist()}"
-    tree = tree_of(model)
-    if isinstance(tree, str):
-        return tree
-    if not tree.is_serial:
-        return "needs a serial chain, the model's links branch"
-    return tree
-
-
-class ExactEngine(EngineBase):
+class ExactEngine(TreeEngine):
     """Exact truth of a planar serial chain hanging from one pinned particle.
 
     Settings: rtol, atol (DOP853), link_inertia [kg m^2], cache, record_every. The
@@ -65,17 +52,22 @@ class ExactEngine(EngineBase):
         "record_every": RECORD_EVERY,
     }
 
-    def unsupported_reason(self, model: Model) -> str | None:
-        tree = _tree(model)
-        if isinstance(tree, str):
-            return tree
+    def _unsupported_reason(self, model: Model) -> str | None:
+        if model.gravity[0] != 0.0:
+            return (
+                f"needs gravity along -y (gravity[0] == 0), the model has {model.gravity.tolist()}"
+            )
+        return super()._unsupported_reason(model)
+
+    def _tree_reason(self, model: Model, tree: Tree) -> str | None:
+        if not tree.is_serial:
+            return "needs a serial chain, the model's links branch"
         return rigid_reason(model, tree.parent, tree.order, tree.lengths)
 
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
     ) -> Trajectory:
-        tree = _tree(model)
-        assert not isinstance(tree, str)
+        tree = self.tree(model)
         inertia = settings["link_inertia"]
         every = settings["record_every"]
         system = npendulum.chain_system(model, tree, inertia)

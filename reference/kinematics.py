@@ -18,6 +18,26 @@ from verlet import Model
 RIGID_TOLERANCE = 1e-9
 
 
+def _link_vectors(
+    model: Model, parent: np.ndarray, child: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each link's vector r = child - parent [m] and the child's velocity relative to its
+    parent [m/s] (a pinned parent counts as at rest), both shape (links, d), at t = 0."""
+    r = model.positions[child] - model.positions[parent]
+    v = model.velocities[child] - np.where(
+        model.pinned[parent][:, None], 0.0, model.velocities[parent]
+    )
+    return r, v
+
+
+def _worst_beyond_tolerance(relative: np.ndarray) -> int | None:
+    """Index of the largest of ``relative`` (links,) errors if it exceeds RIGID_TOLERANCE,
+    else None."""
+    if relative.size == 0 or relative.max() <= RIGID_TOLERANCE:
+        return None
+    return int(np.argmax(relative))
+
+
 def link_angles(
     model: Model, parent: np.ndarray, child: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -27,10 +47,7 @@ def link_angles(
     straight down, positive toward +x, and omega (links,) [rad/s] = (r x v_rel) / |r|^2
     (a pinned parent counts as at rest).
     """
-    r = model.positions[child] - model.positions[parent]
-    v = model.velocities[child] - np.where(
-        model.pinned[parent][:, None], 0.0, model.velocities[parent]
-    )
+    r, v = _link_vectors(model, parent, child)
     theta = np.arctan2(r[:, 0], -r[:, 1])
     omega = (r[:, 0] * v[:, 1] - r[:, 1] * v[:, 0]) / np.einsum("kd,kd->k", r, r)
     return theta, omega
@@ -47,10 +64,9 @@ def stretched_reason(model: Model, i: np.ndarray, j: np.ndarray, rest: np.ndarra
     """Why the t = 0 distances of particle pairs (i, j) are not their rest lengths [m]
     (relative RIGID_TOLERANCE), naming the first pair off; None when they are."""
     d = np.linalg.norm(model.positions[j] - model.positions[i], axis=1)
-    off = np.abs(d - rest) / rest
-    if off.size == 0 or off.max() <= RIGID_TOLERANCE:
+    k = _worst_beyond_tolerance(np.abs(d - rest) / rest)
+    if k is None:
         return None
-    k = int(np.argmax(off))
     return (
         f"needs initial lengths equal to rest: particles {int(i[k])}-{int(j[k])} are "
         f"{float(d[k])!r} m apart, rest {float(rest[k])!r} m"
@@ -60,16 +76,13 @@ def stretched_reason(model: Model, i: np.ndarray, j: np.ndarray, rest: np.ndarra
 def sliding_reason(model: Model, parent: np.ndarray, child: np.ndarray) -> str | None:
     """Why the t = 0 velocities do not keep the links' lengths: the first child that moves
     along its link (radial speed over the relative speed above RIGID_TOLERANCE)."""
-    r = model.positions[child] - model.positions[parent]
-    v = model.velocities[child] - np.where(
-        model.pinned[parent][:, None], 0.0, model.velocities[parent]
-    )
+    r, v = _link_vectors(model, parent, child)
     radial = np.einsum("kd,kd->k", r, v) / np.linalg.norm(r, axis=1)
     speed = np.linalg.norm(v, axis=1)
     share = np.where(speed > 0, np.abs(radial) / np.where(speed > 0, speed, 1.0), 0.0)
-    if share.size == 0 or share.max() <= RIGID_TOLERANCE:
+    k = _worst_beyond_tolerance(share)
+    if k is None:
         return None
-    k = int(np.argmax(share))
     return (
         f"needs initial velocities that keep link lengths: particle {int(child[k])} moves "
         f"along its link at {float(radial[k])!r} m/s"

@@ -29,10 +29,10 @@ from xml.sax.saxutils import quoteattr
 import mujoco
 import numpy as np
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting, UnsupportedModel
+from reference.engine import RECORD_EVERY, SUBSTEPS, Setting, TreeEngine
 from reference.kinematics import link_angles, relative_to_parent, rigid_reason
 from reference.stepping import full_state, step_loop, trajectory
-from reference.topology import Tree, tree_of
+from reference.topology import Tree
 from verlet import Model, Trajectory
 
 INTEGRATORS: dict[str, tuple[str, int]] = {
@@ -227,7 +227,7 @@ def _com_velocity(
     return v + np.cross(w, r)
 
 
-class MujocoEngine(EngineBase):
+class MujocoEngine(TreeEngine):
     """MuJoCo in reduced coordinates: planar trees hanging from one pinned particle."""
 
     name = "mujoco"
@@ -253,12 +253,7 @@ class MujocoEngine(EngineBase):
         ),
     }
 
-    def unsupported_reason(self, model: Model) -> str | None:
-        if model.dim != 2:
-            return f"only planar models (d = 2) are supported, the model has d = {model.dim}"
-        tree = tree_of(model)
-        if isinstance(tree, str):
-            return tree
+    def _tree_reason(self, model: Model, tree: Tree) -> str | None:
         layout = layout_of(tree)
         depth = np.zeros(len(layout.particles) + 1, dtype=np.int64)
         for k, parent in enumerate(layout.parent_body):
@@ -272,10 +267,7 @@ class MujocoEngine(EngineBase):
 
     def setup(self, model: Model, dt: float, settings: dict[str, Any]) -> Setup:
         """Compile the world for validated ``settings`` and set the t = 0 state."""
-        tree = tree_of(model)
-        if isinstance(tree, str):
-            raise UnsupportedModel(f"{self.name}: {tree}")
-        layout = layout_of(tree)
+        layout = layout_of(self.tree(model))
         timestep = dt / settings["substeps"]
         xml = build_mjcf(
             model,

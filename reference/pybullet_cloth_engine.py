@@ -231,6 +231,7 @@ class PybulletClothEngine(PybulletBase):
     """pybullet deformable mass-spring cloth: 3-D grids of equal free masses."""
 
     name = "pybullet-cloth"
+    dims = (3,)
     settings_spec = {
         "stiffness": Setting(
             "stiffness",
@@ -263,9 +264,7 @@ class PybulletClothEngine(PybulletBase):
         "record_every": RECORD_EVERY,
     }
 
-    def unsupported_reason(self, model: Model) -> str | None:
-        if model.dim != 3:
-            return f"needs a 3-D model (d = 3), got d = {model.dim}"
+    def _unsupported_reason(self, model: Model) -> str | None:
         grid = grid_of(model)
         if isinstance(grid, str):
             return grid
@@ -317,7 +316,7 @@ class PybulletClothEngine(PybulletBase):
         h = dt / sub
         k, k_from = self.stiffness(model, dt, settings)
         springs = spring_map(model, grid, settings["bending"])
-        c, body = self._build(model, grid, h, k, settings)
+        c, body = self._build(model, grid, dt, k, settings)
         get, sim_mesh, flat = c.getMeshData, pybullet.MESH_DATA_SIMULATION_MESH, chain.from_iterable
 
         def read() -> np.ndarray:
@@ -358,17 +357,13 @@ class PybulletClothEngine(PybulletBase):
         return trajectory(model, samples, pos, vel, out, info)
 
     def _build(
-        self, model: Model, grid: Grid, h: float, k: float, settings: dict[str, Any]
+        self, model: Model, grid: Grid, dt: float, k: float, settings: dict[str, Any]
     ) -> tuple[Any, int]:
         """A fresh deformable world holding the cloth at the model's t = 0 state, stepping
-        h [s] with springs of stiffness k [N/m]. Returns the client and the body id."""
+        dt / substeps [s] with springs of stiffness k [N/m]. Returns the client and the
+        body id."""
         m_free = float(model.masses[~model.pinned][0])
-        c = self.client.api
-        c.resetSimulation(pybullet.RESET_USE_DEFORMABLE_WORLD)
-        c.setPhysicsEngineParameter(
-            fixedTimeStep=h, numSubSteps=0, numSolverIterations=settings["iterations"]
-        )
-        c.setGravity(*map(float, effective_gravity(model)))
+        c = self.reset(dt, settings, effective_gravity(model), deformable=True)
         with tempfile.TemporaryDirectory() as tmp:
             obj = Path(tmp) / "cloth.obj"
             write_obj(obj, model.positions, triangles(grid))

@@ -1,5 +1,6 @@
 """What the pybullet adapters share: a private physics client, the plane mapping, the
-world reset, the wind, the step loop's closures and the settings record.
+world reset, the wind, the step loop's closures, the settings record, and the run of the
+planar-tree adapters (multibody and p2p rope) from their built world.
 
 pybullet is 3-D with gravity along -z. A planar model's (x, y) goes into pybullet's
 (x, z) plane (y = 0), and every readout maps back, so trajectories are in the model's axes.
@@ -14,16 +15,17 @@ import importlib.metadata
 import os
 import sys
 from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pybullet
 from pybullet_utils import bullet_client
 
-from reference.engine import EngineBase
-from reference.stepping import Samples, full_state, step_loop
-from reference.topology import Tree, tree_of
-from verlet import Model
+from reference.engine import EngineBase, TreeEngine
+from reference.stepping import Samples, full_state, step_loop, trajectory
+from reference.topology import Tree
+from verlet import Model, Trajectory
 
 VERSION = importlib.metadata.version("pybullet")
 
@@ -46,13 +48,6 @@ def to_engine(xy: np.ndarray) -> np.ndarray:
 def from_engine(xyz: np.ndarray) -> np.ndarray:
     """pybullet vectors (..., 3) -> planar model vectors (..., 2): (x, z) -> (x, y)."""
     return np.asarray(xyz, dtype=float)[..., ::2]
-
-
-def planar_tree(model: Model) -> Tree | str:
-    """The model's tree of links (`tree_of`), or why it is not a planar one."""
-    if model.dim != 2:
-        return f"needs a planar model (d = 2), got d = {model.dim}"
-    return tree_of(model)
 
 
 @contextlib.contextmanager
@@ -104,11 +99,23 @@ class Client:
                 pass
             client._client = -1
 
-    def reset(self, h: float, iterations: int, gravity: np.ndarray, erp: float | None = None):
-        """Empty the world; set fixedTimeStep h [s], numSubSteps 0, numSolverIterations,
-        gravity (3,) [m/s^2] and, if given, the global erp. Returns the client."""
+    def reset(
+        self,
+        h: float,
+        iterations: int,
+        gravity: np.ndarray,
+        erp: float | None = None,
+        *,
+        deformable: bool = False,
+    ):
+        """Empty the world (a deformable one if ``deformable``); set fixedTimeStep h [s],
+        numSubSteps 0, numSolverIterations, gravity (3,) [m/s^2] and, if given, the global
+        erp. Returns the client."""
         c = self.api
-        c.resetSimulation()
+        if deformable:
+            c.resetSimulation(pybullet.RESET_USE_DEFORMABLE_WORLD)
+        else:
+            c.resetSimulation()
         params: dict[str, float | int] = {
             "fixedTimeStep": h,
             "numSubSteps": 0,
@@ -151,12 +158,12 @@ def run_world(
     read: Callable[[], np.ndarray],
     dt: float,
     steps: int,
-    substeps: int,
-    record_every: int,
+    settings: Mapping[str, Any],
     push: Callable[[np.ndarray], None] | None = None,
 ) -> tuple[Samples, np.ndarray, np.ndarray]:
-    """Step the client's world with the shared `step_loop`; returns the samples and the
-    positions, velocities (k, n, d) of every particle in the model's axes.
+    """Step the client's world with the shared `step_loop` (settings ``substeps`` and
+    ``record_every``); returns the samples and the positions, velocities (k, n, d) of
+    every particle in the model's axes.
 
     moving: shape (k,) indices of the model particles that ``read`` returns, in its
     order; the others keep their t = 0 position and zero velocity. read() gives the
@@ -164,7 +171,7 @@ def run_world(
     applies this substep's external forces (pybullet clears them after every
     stepSimulation), so with a push the state is read after every substep.
     """
-    step = client.stepSimulation
+    step, substeps = client.stepSimulation, settings["substeps"]
     state = read()
 
     def advance(_s: int) -> None:
@@ -179,7 +186,7 @@ def run_world(
         if push is None:
             state = read()
 
-    samples = step_loop(advance, lambda: state, dt, steps, record_every)
+    samples = step_loop(advance, lambda: state, dt, steps, settings["record_every"])
     raw = samples.states
     pos, vel = full_state(model, moving, from_engine(raw[..., :3]), from_engine(raw[..., 3:]))
     return samples, pos, vel
@@ -210,3 +217,65 @@ class PybulletBase(EngineBase):
 
     def __init__(self) -> None:
         self.client = Client()
+
+    def reset(
+        self, dt: float, settings: Mapping[str, Any], gravity: np.ndarray, *, deformable=False
+    ):
+        """The client's world emptied for a run of steps dt [s] with the validated
+        ``settings`` (`Client.reset`): fixedTimeStep dt / substeps, numSolverIterations
+        from ``iterations``, the global erp from ``erp`` where the engine has that setting,
+        gravity (3,) [m/s^2] in engine axes. Returns the client."""
+        h = dt / settings["substeps"]
+        erp = settings.get("erp")
+        return self.client.reset(h, settings["iterations"], gravity, erp, deformable=deformable)
+
+
+@dataclass(frozen=True)
+class BuiltWorld:
+    """What a planar-tree adapter built in its client for one run.
+
+    moving: shape (k,) the model particles ``read`` returns, in its order. read() gives
+    their engine-axes state, shape (k, 6): position [m] then velocity [m/s]. targets:
+    the (body, link) of each row, where the wind acts; wind_at: what a row is, for the
+    record. mapping: how the model was mapped (settings record entries, before ``wind``);
+    drag: how drag was mapped; info: the Trajectory's info.
+    """
+
+    moving: np.ndarray
+    read: Callable[[], np.ndarray]
+    targets: list[tuple[int, int]]
+    wind_at: str
+    mapping: dict[str, Any]
+    drag: str
+    info: dict[str, Any]
+
+
+class PlanarTreeBase(PybulletBase, TreeEngine):
+    """A pybullet adapter of planar trees hanging from one pinned particle: its run is
+    the reset world (gravity in engine axes), the subclass's ``_build``, then `run_world`
+    with the wind at each row of the state, and the settings record.
+    """
+
+    def _build(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
+        """Create the model's tree in the emptied client ``c`` with its t = 0 state."""
+        raise NotImplementedError
+
+    def _simulate(
+        self, model: Model, dt: float, steps: int, settings: dict[str, Any]
+    ) -> Trajectory:
+        tree = self.tree(model)
+        c = self.reset(dt, settings, to_engine(model.gravity))
+        world = self._build(c, model, tree, settings)
+        push = wind_push(c, model, world.targets)
+        samples, pos, vel = run_world(c, model, world.moving, world.read, dt, steps, settings, push)
+        out = {
+            **stepping_settings(self, dt, steps, settings),
+            **world.mapping,
+            "wind": (
+                f"applyExternalForce at {world.wind_at} (WORLD_FRAME) every substep"
+                if push is not None
+                else "none"
+            ),
+            "drag": world.drag,
+        }
+        return trajectory(model, samples, pos, vel, out, world.info)

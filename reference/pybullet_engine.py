@@ -19,17 +19,9 @@ import pybullet
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, Setting
 from reference.kinematics import link_angles, relative_to_parent
-from reference.pybullet_common import (
-    PybulletBase,
-    planar_tree,
-    run_world,
-    stepping_settings,
-    to_engine,
-    wind_push,
-)
-from reference.stepping import trajectory
-from reference.topology import Tree, tree_of
-from verlet import Model, Trajectory
+from reference.pybullet_common import BuiltWorld, PlanarTreeBase, to_engine
+from reference.topology import Tree
+from verlet import Model
 
 # createMultiBody silently truncates beyond 127 links, and the state API holds 128
 # coordinates (7 of the base + one per joint): beyond 121 links resetJointState,
@@ -107,7 +99,7 @@ def build_multibody(
     return Multibody(body=body, links=links, moving=tree.order)
 
 
-class PybulletEngine(PybulletBase):
+class PybulletEngine(PlanarTreeBase):
     """pybullet multibody: planar trees of rigid links hanging from one pinned particle."""
 
     name = "pybullet"
@@ -142,10 +134,7 @@ class PybulletEngine(PybulletBase):
         "record_every": RECORD_EVERY,
     }
 
-    def unsupported_reason(self, model: Model) -> str | None:
-        tree = planar_tree(model)
-        if isinstance(tree, str):
-            return tree
+    def _tree_reason(self, model: Model, tree: Tree) -> str | None:
         if len(tree.order) > MAX_LINKS:
             return (
                 f"at most {MAX_LINKS} links, the model has {len(tree.order)} (createMultiBody "
@@ -153,13 +142,7 @@ class PybulletEngine(PybulletBase):
             )
         return None
 
-    def _simulate(
-        self, model: Model, dt: float, steps: int, settings: dict[str, Any]
-    ) -> Trajectory:
-        tree = tree_of(model)
-        assert not isinstance(tree, str)
-        k = settings["substeps"]
-        c = self.client.reset(dt / k, settings["iterations"], to_engine(model.gravity))
+    def _build(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
         mb = build_multibody(
             c,
             model,
@@ -177,30 +160,22 @@ class PybulletEngine(PybulletBase):
             states = get_states(body, links, computeLinkVelocity=1, computeForwardKinematics=1)
             return np.array([s[0] + s[6] for s in states])
 
-        push = wind_push(c, model, [(body, link) for link in links])
-        samples, pos, vel = run_world(
-            c, model, mb.moving, read, dt, steps, k, settings["record_every"], push
-        )
         nominal = np.linalg.norm(model.positions[tree.order] - model.positions[tree.parent], axis=1)
-        out = {
-            **stepping_settings(self, dt, steps, settings),
-            "motors": "velocity motors force 0",
-            "jointDamping": 0.0,
-            "wind": (
-                "applyExternalForce at each bob (WORLD_FRAME) every substep"
-                if push is not None
-                else "none"
-            ),
-            "drag": (
+        return BuiltWorld(
+            moving=mb.moving,
+            read=read,
+            targets=[(body, link) for link in links],
+            wind_at="each bob",
+            mapping={"motors": "velocity motors force 0", "jointDamping": 0.0},
+            drag=(
                 "not expressible: linearDamping is -m d v (1 + |v|) and jointDamping acts on "
                 "relative joint rates; run without drag"
                 if model.drag > 0
                 else "none"
             ),
-        }
-        info = {
-            "body": body,
-            "links": len(links),
-            "length_mismatch": float(np.max(np.abs(nominal - tree.lengths))),
-        }
-        return trajectory(model, samples, pos, vel, out, info)
+            info={
+                "body": body,
+                "links": len(links),
+                "length_mismatch": float(np.max(np.abs(nominal - tree.lengths))),
+            },
+        )

@@ -21,17 +21,9 @@ import pybullet
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, Setting
 from reference.kinematics import link_angles
-from reference.pybullet_common import (
-    PybulletBase,
-    planar_tree,
-    run_world,
-    stepping_settings,
-    to_engine,
-    wind_push,
-)
-from reference.stepping import trajectory
-from reference.topology import Tree, tree_of
-from verlet import Model, Trajectory
+from reference.pybullet_common import BuiltWorld, PlanarTreeBase, to_engine
+from reference.topology import Tree
+from verlet import Model
 
 MAX_FORCE = 1e9  # [N]; pybullet's default of 500 N lets a heavy bob fall through
 INERTIA_RATIO = 1e-2  # default sphere inertia, I = 1e-2 m l^2 (ENGINE_NOTES 3b, trap 3)
@@ -131,7 +123,7 @@ def build_spheres(
     return Spheres(anchor, bodies, constraints, tree.order, np.asarray(inertia, float))
 
 
-class PybulletP2PEngine(PybulletBase):
+class PybulletP2PEngine(PlanarTreeBase):
     """pybullet spheres + point-to-point rods: planar trees pinned at one particle."""
 
     name = "pybullet-p2p"
@@ -162,26 +154,16 @@ class PybulletP2PEngine(PybulletBase):
         "record_every": RECORD_EVERY,
     }
 
-    def unsupported_reason(self, model: Model) -> str | None:
-        tree = planar_tree(model)
-        if isinstance(tree, str):
-            if model.constraint_count >= model.particle_count:
-                return (
-                    f"{tree}; graphs with loops (cloth) cannot be built: two offset "
-                    "point-to-point rods on one sphere make it rigid"
-                )
-            return tree
-        return None
+    def _unsupported_reason(self, model: Model) -> str | None:
+        reason = super()._unsupported_reason(model)  # every tree is built: a tree's reason
+        if reason is not None and model.constraint_count >= model.particle_count:
+            return (
+                f"{reason}; graphs with loops (cloth) cannot be built: two offset "
+                "point-to-point rods on one sphere make it rigid"
+            )
+        return reason
 
-    def _simulate(
-        self, model: Model, dt: float, steps: int, settings: dict[str, Any]
-    ) -> Trajectory:
-        tree = tree_of(model)
-        assert not isinstance(tree, str)
-        k = settings["substeps"]
-        c = self.client.reset(
-            dt / k, settings["iterations"], to_engine(model.gravity), erp=settings["erp"]
-        )
+    def _build(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
         inertia = sphere_inertia(model, tree, settings["inertia"])
         # Bullet scales a rigid body's velocity by (1 - d)^h each step: d = 1 - exp(-drag)
         # is the model's linear drag exactly (exp(-drag h), as the Verlet solver applies it)
@@ -196,11 +178,6 @@ class PybulletP2PEngine(PybulletBase):
         def read() -> np.ndarray:
             return np.array([get_pos(b)[0] + get_vel(b)[0] for b in bodies])
 
-        push = wind_push(c, model, [(b, -1) for b in bodies])
-        samples, pos, vel = run_world(
-            c, model, world.moving, read, dt, steps, k, settings["record_every"], push
-        )
-
         def per_sphere(values: np.ndarray) -> float | list[float]:
             """One number if every sphere shares it, else one per particle (root 0)."""
             if np.all(values == values[0]):
@@ -209,30 +186,29 @@ class PybulletP2PEngine(PybulletBase):
             out[tree.order] = values
             return out.tolist()
 
-        out = {
-            **stepping_settings(self, dt, steps, settings),
-            "inertia": per_sphere(inertia),
-            "radius": per_sphere(radius),
-            "maxForce": MAX_FORCE,
-            "linearDamping": damping,
-            "angularDamping": 0.0,
-            "wind": (
-                "applyExternalForce at each sphere centre (WORLD_FRAME) every substep"
-                if push is not None
-                else "none"
-            ),
-            "drag": (
+        return BuiltWorld(
+            moving=world.moving,
+            read=read,
+            targets=[(b, -1) for b in bodies],
+            wind_at="each sphere centre",
+            mapping={
+                "inertia": per_sphere(inertia),
+                "radius": per_sphere(radius),
+                "maxForce": MAX_FORCE,
+                "linearDamping": damping,
+                "angularDamping": 0.0,
+            },
+            drag=(
                 f"linearDamping = 1 - exp(-drag) = {damping!r}: v *= exp(-drag h) per step"
                 if model.drag > 0
                 else "none"
             ),
-        }
-        info = {
-            "spheres": len(bodies),
-            "anchor": world.anchor,
-            "bodies": list(bodies),
-            "constraints": list(world.constraints),
-            # how the harness should read this run's metrics (experiments.execute)
-            "scoring_notes": {"energy": "point-mass energy: the spheres' spin is not included"},
-        }
-        return trajectory(model, samples, pos, vel, out, info)
+            info={
+                "spheres": len(bodies),
+                "anchor": world.anchor,
+                "bodies": list(bodies),
+                "constraints": list(world.constraints),
+                # how the harness should read this run's metrics (experiments.execute)
+                "scoring_notes": {"energy": "point-mass energy: the spheres' spin is not included"},
+            },
+        )

@@ -160,6 +160,7 @@ class PymunkEngine(EngineBase):
 
     name = "pymunk"
     version = pymunk.version
+    dims = (2,)
     settings_spec = {
         "iterations": Setting(
             "iterations", "int", 10, "space.iterations: joint solver passes per step", low=1
@@ -184,9 +185,7 @@ class PymunkEngine(EngineBase):
         "record_every": RECORD_EVERY,
     }
 
-    def unsupported_reason(self, model: Model) -> str | None:
-        if model.dim != 2:
-            return f"pymunk is a 2-D engine; the model is {model.dim}-D (d = {model.dim})"
+    def _unsupported_reason(self, model: Model) -> str | None:
         soft = np.flatnonzero(model.compliance > 0)
         if soft.size:
             k = int(soft[0])

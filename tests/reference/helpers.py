@@ -8,6 +8,8 @@ import numpy as np
 
 import verlet
 
+G = 9.81  # [m/s^2] standard gravity, the default of verlet.Model and its builders
+
 
 def pendulum(amplitude_deg: float, length: float = 1.0, mass: float = 1.0) -> verlet.Model:
     """A planar point-mass pendulum released from rest at ``amplitude_deg`` from down."""

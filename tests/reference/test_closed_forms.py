@@ -10,8 +10,7 @@ from scipy.special import jn_zeros
 import verlet
 from reference import hanging_shape, normal_modes, pendulum_period
 from reference.closed_forms import catenary, rope_path
-
-G = 9.81
+from tests.reference.helpers import G
 
 
 @pytest.mark.parametrize("amplitude", [0.1, 0.3], ids=["0.1rad", "0.3rad"])

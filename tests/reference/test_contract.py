@@ -16,7 +16,7 @@ import verlet
 from reference import registry
 from reference.engine import RECORD_EVERY, EngineBase, SettingError, UnsupportedModel
 from reference.stepping import full_state, step_loop, trajectory
-from tests.reference.helpers import MOVING_TREES, assert_first_sample_is_the_model, pendulum
+from tests.reference.helpers import MOVING_TREES, G, assert_first_sample_is_the_model, pendulum
 
 
 class BallisticEngine(EngineBase):
@@ -47,7 +47,6 @@ class BallisticEngine(EngineBase):
 
 
 NAMES = [*registry.engine_names(), "ballistic"]
-G = 9.81
 # settings that make two runs of an engine independent of anything stored between them
 FRESH: dict[str, dict[str, Any]] = {"exact": {"cache": False}}
 

@@ -14,9 +14,8 @@ from reference.engine import SettingError, UnsupportedModel
 from reference.exact_engine import ExactEngine
 from reference.registry import get_engine
 from reference.topology import tree_of
-from tests.reference.helpers import pendulum
+from tests.reference.helpers import G, pendulum
 
-G = 9.81
 ENGINE = ExactEngine()
 
 

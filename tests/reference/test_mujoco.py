@@ -19,10 +19,9 @@ from reference.mujoco_engine import (
 )
 from reference.registry import get_engine
 from reference.topology import tree_of
-from tests.reference.helpers import pendulum, period_from_crossings
+from tests.reference.helpers import G, pendulum, period_from_crossings
 
 ENGINE = MujocoEngine()
-G = 9.81
 
 
 def chain_truth(
@@ -373,7 +372,7 @@ def test_bogus_integrator_is_rejected():
     [
         (verlet.grid(4, 3, 0.1, 0.1, pinned=[0, 3]), "exactly one pinned particle"),
         (verlet.grid(3, 3, 0.1, 0.1, pinned=[0]), "needs a tree"),
-        (verlet.grid(2, 1, 0.1, 0.1, pinned=[0], plane="xz"), "planar models"),
+        (verlet.grid(2, 1, 0.1, 0.1, pinned=[0], plane="xz"), "needs a planar model"),
         (
             verlet.Model(
                 positions=[[0, 0], [0, -1.2]], masses=[np.inf, 1], i=[0], j=[1], rest=[1.0]

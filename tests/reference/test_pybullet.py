@@ -14,18 +14,9 @@ from reference.engine import UnsupportedModel
 from reference.pybullet_engine import MAX_LINKS, PybulletEngine, build_multibody
 from reference.registry import get_engine
 from reference.topology import tree_of
-from tests.reference.helpers import (
-    MOVING_TREES,
-    chain10,
-    pendulum,
-    period_from_crossings,
-    with_forces,
-)
+from tests.reference.helpers import MOVING_TREES, G, chain10, pendulum, period_from_crossings
 
-G = 9.81
-
-
-engine = pytest.fixture(scope="module", name="engine")(lambda: PybulletEngine())
+ENGINE_TYPE = PybulletEngine  # the module's `engine` fixture (conftest)
 
 
 def exact_pendulum(amplitude: float, length: float, times: np.ndarray) -> np.ndarray:
@@ -244,17 +235,6 @@ def test_pybullet_state_api_fails_beyond_the_cap(engine, links):
         bob0 = 0.01 * np.array([np.sin(theta[0]), -np.cos(theta[0])])
         got = np.array(c.getLinkStates(b, [0])[0][0])[::2]
         assert np.abs(got - bob0).max() > 1e-4  # and link 0 reads back in the wrong place
-
-
-def test_wind_is_a_constant_force_at_each_bob(engine):
-    base = verlet.chain([0.3, 0.5, -0.2], 0.1, 0.1)
-    windy, tilted = with_forces(base, wind=(0.2, 0.0)), with_forces(base, gravity=(2.0, -G))
-    a = engine.simulate(windy, 1 / 240, 500)
-    b = engine.simulate(tilted, 1 / 240, 500)
-    # equal masses: wind / m adds to gravity; the force acts at the CoM (no torque)
-    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)
-    assert np.abs(a.positions[-1] - engine.simulate(base, 1 / 240, 500).positions[-1]).max() > 0.01
-    assert "applyExternalForce" in a.settings["wind"]
 
 
 def test_drag_is_recorded_as_not_expressible(engine):

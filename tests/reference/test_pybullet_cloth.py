@@ -30,14 +30,12 @@ from reference.pybullet_cloth_engine import (
 )
 from reference.registry import get_engine
 from reference.verlet_engine import VerletEngine
+from tests.reference.helpers import G
 
-G = 9.81
 DT = 1 / 240
 
 
-@pytest.fixture(scope="module")
-def engine() -> PybulletClothEngine:
-    return PybulletClothEngine()
+ENGINE_TYPE = PybulletClothEngine  # the module's `engine` fixture (conftest)
 
 
 def sheet(width: int, height: int, pinned=(), spacing: float = 0.125, **kw) -> verlet.Model:

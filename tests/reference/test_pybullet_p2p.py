@@ -11,17 +11,9 @@ import verlet
 from reference.closed_forms import pendulum_period
 from reference.exact_engine import ExactEngine
 from reference.pybullet_p2p_engine import MAX_FORCE, PybulletP2PEngine
-from tests.reference.helpers import (
-    chain10,
-    pendulum,
-    period_from_crossings,
-    with_forces,
-)
+from tests.reference.helpers import G, chain10, pendulum, period_from_crossings, with_forces
 
-G = 9.81
-
-
-engine = pytest.fixture(scope="module", name="engine")(lambda: PybulletP2PEngine())
+ENGINE_TYPE = PybulletP2PEngine  # the module's `engine` fixture (conftest)
 
 
 def truth(model: verlet.Model, tr: verlet.Trajectory) -> verlet.Trajectory:
@@ -225,16 +217,6 @@ def test_drag_swing_follows_its_truth(engine):
     assert bob_error(tr, truth(model, tr)) < 1.2e-2
     undamped = engine.simulate(pendulum(60), 1 / 240, 1200)
     assert bob_error(tr, undamped) > 0.1
-
-
-def test_wind_is_a_constant_force_at_each_sphere(engine):
-    base = verlet.chain([0.3, 0.5, -0.2], 0.1, 0.1)
-    windy, tilted = with_forces(base, wind=(0.2, 0.0)), with_forces(base, gravity=(2.0, -G))
-    a = engine.simulate(windy, 1 / 240, 500)
-    b = engine.simulate(tilted, 1 / 240, 500)
-    # equal masses: wind / m adds to gravity; applied at the centre it adds no torque
-    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)
-    assert np.abs(a.positions[-1] - engine.simulate(base, 1 / 240, 500).positions[-1]).max() > 0.01
 
 
 def test_substeps_are_k_steps_of_dt_over_k(engine):

@@ -15,9 +15,8 @@ from reference.closed_forms import pendulum_period
 from reference.engine import SettingError, UnsupportedModel
 from reference.pymunk_engine import DEFAULT_ERROR_BIAS, PymunkEngine, PymunkWorld
 from reference.registry import get_engine
-from tests.reference.helpers import pendulum, period_from_crossings
+from tests.reference.helpers import G, pendulum, period_from_crossings
 
-G = 9.81
 ENGINE = PymunkEngine()
 EPS = np.finfo(float).eps
 
@@ -339,7 +338,7 @@ def test_overflow_ends_the_run_with_the_good_samples():
 
 def test_three_d_model_is_unsupported():
     sheet = verlet.grid(3, 3, 0.1, 0.1, pinned=(0,), plane="xz")
-    assert "2-D" in ENGINE.unsupported_reason(sheet)
+    assert "needs a planar model (d = 2)" in ENGINE.unsupported_reason(sheet)
     with pytest.raises(UnsupportedModel, match="d = 3"):
         ENGINE.simulate(sheet, 1 / 240, 1)
 
