@@ -219,7 +219,12 @@ class PybulletBase(EngineBase):
         self.client = Client()
 
     def reset(
-        self, dt: float, settings: Mapping[str, Any], gravity: np.ndarray, *, deformable=False
+        self,
+        dt: float,
+        settings: Mapping[str, Any],
+        gravity: np.ndarray,
+        *,
+        deformable: bool = False,
     ):
         """The client's world emptied for a run of steps dt [s] with the validated
         ``settings`` (`Client.reset`): fixedTimeStep dt / substeps, numSolverIterations
