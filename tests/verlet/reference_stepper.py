@@ -39,15 +39,17 @@ def jakobsen(x, w, ci, cj, rest, iterations):
 
 
 def shake_sweeps(x, x_old, w, ci, cj, rest, tolerance, iterations):
-    for _ in range(iterations + 1):
+    """At most ``iterations`` correcting sweeps (the cap counts sweeps that correct)."""
+    for _ in range(iterations):
         corrected = False
         for a, b, L in zip(ci, cj, rest, strict=True):
             s, r = x[b] - x[a], x_old[b] - x_old[a]
-            if w[a] + w[b] == 0 or abs(s @ s - L * L) < tolerance * 2 * L * L:
+            ss, sr = np.sum(s * s), np.sum(s * r)
+            if w[a] + w[b] == 0 or abs(ss - L * L) < tolerance * 2 * L * L:
                 continue
-            g = (L * L - s @ s) / (2 * (w[a] + w[b]) * (s @ r))
-            x[a] -= g * w[a] * r
-            x[b] += g * w[b] * r
+            g = (L * L - ss) / (2 * (w[a] + w[b]) * sr)
+            x[a] -= r * g * w[a]  # the kernel's order of the products
+            x[b] += r * g * w[b]
             corrected = True
         if not corrected:
             return

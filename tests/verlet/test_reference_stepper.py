@@ -11,13 +11,16 @@ import verlet
 from tests.verlet.reference_stepper import reference_run
 
 
-def cloth() -> verlet.Model:
+def cloth(sag: float = 0.0) -> verlet.Model:
     # a 3x3 net pinned at its top corners, compliant (XPBD's alpha matters), in a wind;
-    # nudged off the square lattice, whose straight rows make the constraints redundant
+    # nudged off the square lattice, whose straight rows make the constraints redundant;
+    # the top middle particle lowered by ``sag`` [m] (its rest lengths follow)
     net = verlet.grid(3, 3, 0.1, 0.05, pinned=[0, 2], wind=(0.02, 0.0))
     nudge = np.random.default_rng(5).normal(0.0, 0.01, net.positions.shape)
+    positions = net.positions + nudge * ~net.pinned[:, None]
+    positions[1, 1] -= sag
     return verlet.Model(
-        positions=net.positions + nudge * ~net.pinned[:, None],
+        positions=positions,
         masses=net.masses,
         i=net.i,
         j=net.j,
@@ -36,29 +39,44 @@ MODELS = {
         drag=0.3,
     ),
     "3x3-cloth": cloth(),
+    "3x3-sagging-cloth": cloth(sag=0.06),
 }
 CHAINS = ("pendulum", "3-link-chain")
 INTEGRATORS = ("verlet", "euler", "symplectic-euler")
 STARTS = ("taylor", "tutorial")
+ORDERINGS = ("sequential", "colored")
 # SHAKE to 1e-13: both sides stop within rounding of the same root, whatever the sweeps.
-# The explicit Euler's Gauss-Seidel solves stop at max(iterations, 1000) sweeps: on the
-# cloth they need 12334 to reach 1e-13 (condition number 3.9e3; after 1000 the constraint
-# accelerations are still 1 m/s^2 off the exact solve), so explicit Euler is checked on
-# the chains, where the sweeps converge, and not on the cloth. Gauss-Seidel SHAKE on the
-# cloth does not reach 1e-13 within 10^4 sweeps at this step either: both sides then stop
-# at the sweep cap, and their unconverged iterates differ (5e-5 m after 12 steps with a
-# cap of 200), so SHAKE is checked on the chains, where it converges (an open finding).
+# On the 3x3 cloth the top middle particle sits 0.4 mm off the line between its pins,
+# so its two constraints pull nearly along one line and Gauss-Seidel SHAKE needs about
+# 10^4 sweeps to 1e-13; lowered by 6 cm (3x3-sagging-cloth) it needs about 140. SHAKE
+# is checked converged on the chains and the sagging cloth, and capped at SHAKE_CAP
+# sweeps, unconverged, on the taut cloth: the same sweeps give the same iterate.
 ITERATIONS = {"jakobsen": 10, "xpbd": 10, "shake": 10**4}
+SHAKE_CAP = 50
 CASES = [
     (model, dict(method=method, integrator=integ, start=start, ordering=order))
     for model, method, integ, start, order in itertools.product(
-        MODELS, ITERATIONS, INTEGRATORS, STARTS, ("sequential", "colored")
+        MODELS, ITERATIONS, INTEGRATORS, STARTS, ORDERINGS
     )
-    if not (model == "3x3-cloth" and (integ == "euler" or method == "shake"))
+    if not (model == "3x3-cloth" and method == "shake")
+    and not (model == "3x3-sagging-cloth" and method != "shake")
+    and not (model.endswith("cloth") and integ == "euler")
 ] + [
     (model, dict(method="shake", integrator=integ, start=start, solver="direct"))
     for model, integ, start in itertools.product(CHAINS, INTEGRATORS, STARTS)
 ]
+CAPPED = [
+    dict(method="shake", integrator=integ, start="taylor", ordering=order)
+    for integ, order in itertools.product(("verlet", "symplectic-euler"), ORDERINGS)
+]
+
+
+def run_both(model: verlet.Model, settings: dict, iterations: int) -> tuple:
+    """(kernel trajectory, oracle positions, oracle velocities) for 12 steps of 1/60 s:
+    two substeps and damping, so that every factor of the update is exercised."""
+    kw = dict(settings, iterations=iterations, tolerance=1e-13, substeps=2, damping=0.995)
+    traj = verlet.simulate(model, 1 / 60, 12, **kw)
+    return (traj, *reference_run(model, 1 / 60, 12, **kw))
 
 
 @pytest.mark.parametrize(
@@ -67,20 +85,25 @@ CASES = [
     ids=[f"{name}-{'-'.join(s.values())}" for name, s in CASES],
 )
 def test_kernels_match_the_reference_stepper(model_name, settings):
-    # two substeps and damping so that every factor of the update is exercised; the
-    # kernels and the oracle do the same arithmetic in the same order up to rounding, so
-    # 12 steps agree to 1e-12 (m, m/s); the direct solve and the Euler linear solves
+    # the kernels and the oracle do the same arithmetic in the same order up to rounding,
+    # so 12 steps agree to 1e-12 (m, m/s); the direct solve and the Euler linear solves
     # meet at the same root to 1e-13 (tolerance), well inside it
-    model = MODELS[model_name]
-    kw = dict(
-        settings,
-        iterations=50 if settings.get("solver") == "direct" else ITERATIONS[settings["method"]],
-        tolerance=1e-13,
-        substeps=2,
-        damping=0.995,
+    direct = settings.get("solver") == "direct"
+    traj, positions, velocities = run_both(
+        MODELS[model_name], settings, 50 if direct else ITERATIONS[settings["method"]]
     )
-    traj = verlet.simulate(model, 1 / 60, 12, **kw)
-    positions, velocities = reference_run(model, 1 / 60, 12, **kw)
     assert traj.blew_up_at is None
+    assert traj.info["converged"]
+    np.testing.assert_allclose(traj.positions, positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(traj.velocities, velocities, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("settings", CAPPED, ids=["-".join(s.values()) for s in CAPPED])
+def test_capped_shake_iterates_match_the_reference_stepper(settings):
+    # on the taut cloth SHAKE_CAP sweeps leave SHAKE unconverged (the run says so); the
+    # kernels and the oracle then stop at the same iterate, so they agree as above
+    traj, positions, velocities = run_both(MODELS["3x3-cloth"], settings, SHAKE_CAP)
+    assert not traj.info["converged"]
+    assert np.all(traj.info["iterations_used"] == SHAKE_CAP + 1)
     np.testing.assert_allclose(traj.positions, positions, rtol=0, atol=1e-12)
     np.testing.assert_allclose(traj.velocities, velocities, rtol=0, atol=1e-12)
