@@ -73,17 +73,19 @@ def run_trajectory(
     (x += v h with the old v, v += a h, project) is the textbook explicit Euler of the
     constrained equations of motion: a includes the constraint forces of the current
     state (`constraint_accelerations`), and v is projected onto the constraints' tangent
-    space at the new positions to stop drift.
+    space at the new positions to stop drift, both by direct (dense) linear solves.
 
     Samples are written every ``record_every`` outer steps into out_pos / out_vel
     (shape (k, n, d)); Verlet velocities are central differences (x_{s+1} - x_{s-1}) / 2h,
     the last sample's from one look-ahead substep that is not kept in ``state`` (without
     ``look_ahead``: a backward difference). out_iters (shape (steps,)) gets the largest
     projection sweep count of each step. Returns (samples written, first failed outer
-    step or -1): a step fails when its state is non-finite or when a direct SHAKE solve
+    step or -1): a step fails when its state is non-finite, when a direct SHAKE solve
     did not converge within ``iterations`` Newton iterations (quadratic convergence that
     stalls means the constraint equations have no solution near the prediction: the run
-    has left the method's stability region, and what would follow is not a simulation).
+    has left the method's stability region, and what would follow is not a simulation),
+    or when explicit Euler's linear solves leave a constraint condition off by more than
+    the tolerance (redundant constraints that contradict: no constrained motion exists).
     """
     x, xp, v = state.x, state.x_prev, state.v
     acc = problem.acc
@@ -95,7 +97,6 @@ def run_trajectory(
     xn = np.empty_like(x)
     lam = np.zeros((4 + d, ci.shape[0]))  # multipliers / the direct solve's scratch
     a_tot = np.empty_like(x)
-    cap = max(iterations, 1000)
     record_stride = substeps * record_every
     total = steps * substeps
     h2 = h * h
@@ -123,7 +124,8 @@ def run_trajectory(
                         xn[p, q] = x[p, q] + vel_factor * (x[p, q] - xp[p, q]) + acc[p, q] * h2
         else:
             if integrator == Integrator.EULER:
-                constraint_accelerations(x, v, acc, w, ci, cj, tolerance, cap, a_tot)
+                if not constraint_accelerations(x, v, acc, w, ci, cj, tolerance, a_tot):
+                    failed = True
             for p in range(n):
                 for q in range(d):
                     if integrator == Integrator.EULER:
@@ -143,7 +145,8 @@ def run_trajectory(
                 for q in range(d):
                     v[p, q] += (xn[p, q] - xp[p, q]) / h
         elif integrator == Integrator.EULER:
-            project_velocities(xn, v, w, ci, cj, tolerance, cap)
+            if not project_velocities(xn, v, w, ci, cj, tolerance):
+                failed = True
         # Verlet central velocity of the pending sample at substep s (= x_{s+1} - x_{s-1}).
         if pending >= 0 and verlet:
             for p in range(n):

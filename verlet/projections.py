@@ -140,62 +140,74 @@ def project_xpbd(x, w, ci, cj, rest, compliance, lam, h, iterations):
 
 
 @njit(cache=True, error_model="numpy")
-def solve_bond_rates(x, u, w, ci, cj, target, bound, max_iterations):
-    """Gauss-Seidel on the linear bond conditions r_c . (u[j] - u[i]) + target[c] = 0,
-    r_c = x[j] - x[i], corrections along r_c split by inverse mass, until every
-    |residual| / |r_c| is below ``bound`` or ``max_iterations`` sweeps.
+def solve_bond_rates(x, u, w, ci, cj, target, bound):
+    """Solve the linear bond conditions r_c . (u[j] - u[i]) + target[c] = 0, r_c =
+    x[j] - x[i], for u + W J^T mu (corrections along the bonds, split by inverse mass):
+    one dense least-squares solve of (J W J^T) mu = -(target + J u), J the (m, n d)
+    Jacobian of the bond conditions. Redundant constraints make J W J^T singular; the
+    solve then takes the smallest multipliers, and u is the same for all of them.
 
-    u: shape (n, d), a velocity or acceleration field, changed in place. Returns the
-    number of correcting sweeps.
+    u: shape (n, d), a velocity or acceleration field, changed in place. Dense: O(n d m
+    + m^3) per call, for the small models explicit Euler runs on. Returns whether every
+    condition of a particle that can move holds afterwards to |residual| / |r_c| <=
+    ``bound`` (False: contradicting redundant constraints, no u satisfies them all).
     """
-    d = x.shape[1]
+    n, d = x.shape
     m = ci.shape[0]
-    for it in range(max_iterations):
-        corrected = False
-        for c in range(m):
-            a = ci[c]
-            b = cj[c]
-            ws = w[a] + w[b]
-            if ws == 0.0:
-                continue
-            r2 = 0.0
-            res = target[c]
+    jac = np.zeros((m, n * d))
+    move = np.zeros((n * d, m))  # W J^T
+    rhs = np.empty(m)
+    for c in range(m):
+        a = ci[c]
+        b = cj[c]
+        res = target[c]
+        for k in range(d):
+            rk = x[b, k] - x[a, k]
+            jac[c, a * d + k] -= rk
+            jac[c, b * d + k] += rk
+            move[a * d + k, c] -= w[a] * rk
+            move[b * d + k, c] += w[b] * rk
+            res += rk * (u[b, k] - u[a, k])
+        rhs[c] = -res
+    if m:
+        du = move @ np.linalg.lstsq(jac @ move, rhs)[0]
+        for p in range(n):
             for k in range(d):
-                rk = x[b, k] - x[a, k]
-                r2 += rk * rk
-                res += rk * (u[b, k] - u[a, k])
-            if r2 == 0.0 or abs(res) <= bound * np.sqrt(r2):
-                continue
-            corrected = True
-            s = res / (ws * r2)
-            for k in range(d):
-                rk = (x[b, k] - x[a, k]) * s
-                u[a, k] += rk * w[a]
-                u[b, k] -= rk * w[b]
-        if not corrected:
-            return it
-    return max_iterations
+                u[p, k] += du[p * d + k]
+    held = True
+    for c in range(m):
+        a = ci[c]
+        b = cj[c]
+        r2 = 0.0
+        res = target[c]
+        for k in range(d):
+            rk = x[b, k] - x[a, k]
+            r2 += rk * rk
+            res += rk * (u[b, k] - u[a, k])
+        if w[a] + w[b] > 0.0 and abs(res) > bound * np.sqrt(r2):
+            held = False
+    return held
 
 
 @njit(cache=True, error_model="numpy")
-def project_velocities(x, v, w, ci, cj, tolerance, max_iterations):
+def project_velocities(x, v, w, ci, cj, tolerance):
     """Remove the velocity components that stretch constraints: n . (v[j] - v[i]) = 0
-    along each current bond n, until every |n . dv| is below ``tolerance`` times the
-    largest speed. v: shape (n, d) [m/s], in place. Returns the correcting sweeps."""
+    along each current bond n, by `solve_bond_rates`, to |n . dv| <= ``tolerance`` times
+    the largest speed. v: shape (n, d) [m/s], in place. Returns whether that holds."""
     vmax = 0.0
     for p in range(v.shape[0]):
         vmax = max(vmax, np.sqrt(np.sum(v[p] * v[p])))
     target = np.zeros(ci.shape[0])
-    return solve_bond_rates(x, v, w, ci, cj, target, tolerance * max(vmax, 1e-300), max_iterations)
+    return solve_bond_rates(x, v, w, ci, cj, target, tolerance * max(vmax, 1e-300))
 
 
 @njit(cache=True, error_model="numpy")
-def constraint_accelerations(x, v, acc, w, ci, cj, tolerance, max_iterations, out):
+def constraint_accelerations(x, v, acc, w, ci, cj, tolerance, out):
     """Accelerations [m/s^2] of the constrained system at the state (x, v): the external
     ``acc`` (shape (n, d)) plus the constraint forces that keep every rigid distance,
-    i.e. (x_j - x_i) . (a_j - a_i) + |v_j - v_i|^2 = 0, until each residual / L is below
-    tolerance * (1 + max |acc|). Written into ``out`` (shape (n, d)). Returns the
-    correcting sweeps.
+    i.e. (x_j - x_i) . (a_j - a_i) + |v_j - v_i|^2 = 0, solved by `solve_bond_rates`.
+    Written into ``out`` (shape (n, d)). Returns whether each residual / L is within
+    tolerance * (1 + max |acc|).
     """
     d = x.shape[1]
     m = ci.shape[0]
@@ -208,7 +220,7 @@ def constraint_accelerations(x, v, acc, w, ci, cj, tolerance, max_iterations, ou
             vv += dv * dv
         target[c] = vv
     bound = tolerance * (1.0 + np.abs(acc).max()) if acc.size else tolerance
-    return solve_bond_rates(x, out, w, ci, cj, target, bound, max_iterations)
+    return solve_bond_rates(x, out, w, ci, cj, target, bound)
 
 
 @njit(cache=True, error_model="numpy")

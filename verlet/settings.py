@@ -27,7 +27,8 @@ class SolverSettings:
     method: constraint projection, one of METHODS.
     integrator: ``verlet`` (position Verlet) or an explicit-velocity baseline.
     iterations: sweeps per substep (jakobsen, xpbd); the sweep cap for shake.
-    tolerance: shake's bound on max |r^2 - L^2| / (2 L^2), dimensionless.
+    tolerance: shake's bound on max |r^2 - L^2| / (2 L^2), dimensionless; for explicit
+        Euler also the bound on its linear solves' residuals (relative, see kernels).
     substeps: substeps of h = dt / substeps per step.
     damping: the tutorial's velocity factor per substep (1.0 = none); it equals the
         decay rate -ln(damping) / h [1/s].

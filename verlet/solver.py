@@ -55,8 +55,9 @@ def simulate(
     (shape (n, d) [m]) continues a Verlet run from the state (model.positions,
     previous_positions) instead of starting from the model's velocities; swapping the
     two reverses time. Returns a Trajectory of steps // record_every + 1 samples (fewer
-    if the state turned non-finite, or a direct SHAKE solve did not converge within
-    ``iterations``, with ``blew_up_at`` set); ``info`` holds
+    if the state turned non-finite, a direct SHAKE solve did not converge within
+    ``iterations``, or explicit Euler's constraint conditions could not all be met to
+    ``tolerance``, with ``blew_up_at`` set); ``info`` holds
     ``iterations_used`` (shape (steps,), largest sweep count of each step). One compiled
     call runs every step: this is `Stepper.run` on a fresh `Stepper`.
     """

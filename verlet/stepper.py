@@ -26,7 +26,8 @@ from verlet.trajectory import Trajectory
 
 
 class SolverFailure(RuntimeError):
-    """A step left the solver's reach: a non-finite state or a direct solve that stalled."""
+    """A step left the solver's reach: a non-finite state, a direct solve that stalled,
+    or explicit Euler's constraint conditions that no motion meets."""
 
 
 def _constraint_order(model: Model, cfg: SolverSettings) -> tuple[np.ndarray, ...]:
@@ -293,8 +294,7 @@ class Stepper:
         self._advance(steps, max(steps, 1), False)
         if self.blew_up_at is not None:
             raise SolverFailure(
-                f"the state turned non-finite (or a direct solve stalled) at "
-                f"t = {self.blew_up_at} s"
+                f"the state turned non-finite (or a direct solve failed) at t = {self.blew_up_at} s"
             )
 
     def run(self, steps: int) -> Trajectory:

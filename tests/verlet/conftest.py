@@ -56,3 +56,22 @@ def overflowing_bond() -> verlet.Model:
         rest=[1.0],
         velocities=[[0.0, 0.0], [1e300, 0.0]],
     )
+
+
+def cloth(sag: float = 0.0) -> verlet.Model:
+    """A 3x3 cloth for the oracle and the explicit Euler tests (shape (9, 2) [m])."""
+    # a 3x3 net pinned at its top corners, compliant (XPBD's alpha matters), in a wind;
+    # nudged off the square lattice, whose straight rows make the constraints redundant;
+    # the top middle particle lowered by ``sag`` [m] (its rest lengths follow)
+    net = verlet.grid(3, 3, 0.1, 0.05, pinned=[0, 2], wind=(0.02, 0.0))
+    nudge = np.random.default_rng(5).normal(0.0, 0.01, net.positions.shape)
+    positions = net.positions + nudge * ~net.pinned[:, None]
+    positions[1, 1] -= sag
+    return verlet.Model(
+        positions=positions,
+        masses=net.masses,
+        i=net.i,
+        j=net.j,
+        compliance=np.full(net.constraint_count, 1e-4),
+        wind=net.wind,
+    )

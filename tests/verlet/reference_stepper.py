@@ -5,7 +5,8 @@ them: the Verlet update with its Taylor start, the Euler integrators, Jakobsen's
 relaxation, the SHAKE sweep, the XPBD update, Gauss-Seidel in the model's or a greedy
 colour order, and SHAKE's equations solved by a dense Newton iteration (the direct
 solve). The explicit Euler's constraint accelerations and velocity projection are the
-exact linear solves that the kernels' sweeps converge to. Small models only.
+same exact linear solves as the kernels', by LU (the kernels' by least squares). Small
+models only.
 """
 
 from __future__ import annotations

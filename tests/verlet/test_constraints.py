@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import verlet
-from tests.verlet.conftest import overflowing_bond
+from tests.verlet.conftest import cloth, overflowing_bond
+from verlet.projections import constraint_accelerations
 
 
 @pytest.mark.parametrize("method", ["jakobsen", "shake", "xpbd"])
@@ -164,3 +165,35 @@ def test_non_finite_state_stops_the_run_without_raising():
     assert traj.blew_up_at is not None
     assert np.all(np.isfinite(traj.positions))
     assert traj.times.size == round(traj.blew_up_at / 10.0)
+
+
+def test_explicit_euler_constraint_accelerations_keep_every_distance():
+    # the accelerations of rigid distances satisfy r . (a_j - a_i) + |v_j - v_i|^2 = 0
+    # (the second derivative of |r|^2 / 2); on the taut 3x3 cloth (condition number
+    # 3.9e3) the solve meets it to the tolerance it is given, relative to 1 + max |acc|
+    model = cloth()
+    free = ~model.pinned[:, None]
+    v = np.random.default_rng(1).normal(0.0, 0.5, model.positions.shape) * free
+    acc = np.where(free, model.gravity + model.wind * model.inverse_masses[:, None], 0.0)
+    out = np.empty_like(acc)
+    w, ci, cj, x = model.inverse_masses, model.i, model.j, model.positions
+    assert constraint_accelerations(x, v, acc, w, ci, cj, 1e-12, out)
+    residual = np.einsum("cd,cd->c", x[cj] - x[ci], out[cj] - out[ci])
+    residual += ((v[cj] - v[ci]) ** 2).sum(-1)
+    assert np.abs(residual).max() / model.rest.min() < 1e-12 * (1 + np.abs(acc).max())
+
+
+def test_explicit_euler_stops_loudly_when_no_constrained_motion_exists():
+    # a bead moving sideways on a taut string between two pins: the two bonds would need
+    # opposite pulls along one line (r . a = -|v|^2 on one, +|v|^2 on the other), so no
+    # acceleration meets both and the first step fails instead of going on
+    model = verlet.Model(
+        positions=[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]],
+        velocities=[[0.0, 0.0], [0.0, 1.0], [0.0, 0.0]],
+        masses=[np.inf, 1.0, np.inf],
+        i=[0, 1],
+        j=[1, 2],
+    )
+    traj = verlet.simulate(model, 1 / 60, 10, method="shake", integrator="euler")
+    assert traj.blew_up_at == pytest.approx(1 / 60)
+    assert traj.times.size == 1

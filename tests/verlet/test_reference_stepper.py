@@ -8,26 +8,8 @@ import numpy as np
 import pytest
 
 import verlet
+from tests.verlet.conftest import cloth
 from tests.verlet.reference_stepper import reference_run
-
-
-def cloth(sag: float = 0.0) -> verlet.Model:
-    # a 3x3 net pinned at its top corners, compliant (XPBD's alpha matters), in a wind;
-    # nudged off the square lattice, whose straight rows make the constraints redundant;
-    # the top middle particle lowered by ``sag`` [m] (its rest lengths follow)
-    net = verlet.grid(3, 3, 0.1, 0.05, pinned=[0, 2], wind=(0.02, 0.0))
-    nudge = np.random.default_rng(5).normal(0.0, 0.01, net.positions.shape)
-    positions = net.positions + nudge * ~net.pinned[:, None]
-    positions[1, 1] -= sag
-    return verlet.Model(
-        positions=positions,
-        masses=net.masses,
-        i=net.i,
-        j=net.j,
-        compliance=np.full(net.constraint_count, 1e-4),
-        wind=net.wind,
-    )
-
 
 MODELS = {
     "pendulum": verlet.chain([np.radians(60.0)], 1.0, 1.0),
@@ -46,6 +28,8 @@ INTEGRATORS = ("verlet", "euler", "symplectic-euler")
 STARTS = ("taylor", "tutorial")
 ORDERINGS = ("sequential", "colored")
 # SHAKE to 1e-13: both sides stop within rounding of the same root, whatever the sweeps.
+# Explicit Euler's linear solves are direct on both sides (condition number 3.9e3 on
+# the cloth), so they meet within rounding too.
 # On the 3x3 cloth the top middle particle sits 0.4 mm off the line between its pins,
 # so its two constraints pull nearly along one line and Gauss-Seidel SHAKE needs about
 # 10^4 sweeps to 1e-13; lowered by 6 cm (3x3-sagging-cloth) it needs about 140. SHAKE
@@ -59,8 +43,7 @@ CASES = [
         MODELS, ITERATIONS, INTEGRATORS, STARTS, ORDERINGS
     )
     if not (model == "3x3-cloth" and method == "shake")
-    and not (model == "3x3-sagging-cloth" and method != "shake")
-    and not (model.endswith("cloth") and integ == "euler")
+    and not (model == "3x3-sagging-cloth" and (method != "shake" or start != "taylor"))
 ] + [
     (model, dict(method="shake", integrator=integ, start=start, solver="direct"))
     for model, integ, start in itertools.product(CHAINS, INTEGRATORS, STARTS)
