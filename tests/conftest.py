@@ -24,7 +24,11 @@ SHARED_RESULTS = {  # session fixture -> the xdist group of every test that uses
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Groups for pytest-xdist's ``--dist loadgroup`` (pyproject's addopts): the tests of
     one module run on one worker (its module fixtures are built once), and so do all the
-    tests that read one session results folder (the standard suite runs once)."""
+    tests that read one session results folder (the standard suite runs once). The shared
+    folders' groups go first: the longest group (the standard suite, ~100 s) started last
+    would leave the other core idle at the end."""
+    first = {group: rank for rank, group in enumerate(dict.fromkeys(SHARED_RESULTS.values()))}
+    ranks = {}
     for item in items:
         used = set(getattr(item, "fixturenames", ()))
         callspec = getattr(item, "callspec", None)
@@ -33,3 +37,5 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         shared = sorted({SHARED_RESULTS[name] for name in used & SHARED_RESULTS.keys()})
         group = shared[-1] if shared else item.nodeid.split("::")[0]
         item.add_marker(pytest.mark.xdist_group(group))
+        ranks[item.nodeid] = first.get(group, len(first))
+    items.sort(key=lambda item: ranks[item.nodeid])  # stable: module order kept within

@@ -121,13 +121,13 @@ class Stepper:
         self._wind = model.wind.copy()
         w = np.array(model.inverse_masses)
         ci, cj, rest, comp = _constraint_order(model, cfg)
-        self._problem = Problem(
-            w=w,
-            acc=np.empty_like(x0),
-            ci=np.ascontiguousarray(ci),
-            cj=np.ascontiguousarray(cj),
-            rest=np.ascontiguousarray(rest),
-            compliance=np.ascontiguousarray(comp),
+        self._problem = Problem(  # writable copies always: the model's arrays are
+            w=w,  # read-only and the reordered ones are not, and numba compiles the
+            acc=np.empty_like(x0),  # kernel (~30 s) once per flavour of its arguments
+            ci=np.array(ci, np.int64),
+            cj=np.array(cj, np.int64),
+            rest=np.array(rest, np.float64),
+            compliance=np.array(comp, np.float64),
         )
         self._refresh_acc()
         v0 = np.where(w[:, None] > 0, model.velocities, 0.0)
