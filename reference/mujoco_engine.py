@@ -1,142 +1,53 @@
 """MuJoCo behind the engine protocol: planar trees of rigid links in reduced coordinates.
 
-Each link is a body with one hinge (axis (0, -1, 0), so +q swings toward +x) and a point
-mass at its end (`<inertial pos="0 0 -L">` with a tiny diagonal inertia). The model's
+The world is built with `mujoco.MjSpec` (`reference.mujoco_build`, no nesting limit) and
+stepped by MuJoCo's own C loop, `mujoco.rollout`, which records the full physics state
+(time, qpos, qvel) after every mj_step. Bob positions and velocities are computed from the
+recorded joint state after the loop (the readout), which is timed on its own. The model's
 (x, y) plane is MuJoCo's (x, z) plane; every array returned is in the model's own axes.
 
 MuJoCo's traps, each handled here:
 - On a bad state `mj_step` silently resets to qpos0 (autoreset) and writes
-  ``MUJOCO_LOG.TXT`` into the working directory. Autoreset is disabled, the warning
-  counters are checked after every step (a new warning ends the run: ``blew_up_at``),
-  and a warning handler keeps the message in ``info["warnings"]`` instead of a log file.
-- MJCF defaults (timestep 0.002 s, Euler) are never used: timestep = dt / substeps and
+  ``MUJOCO_LOG.TXT`` into the working directory. Autoreset is disabled; the rollout stops
+  at the first warning (its counters are checked before every mj_step) and the adapter
+  checks them after it (a warning ends the run: ``blew_up_at``); a warning handler keeps
+  the message in ``info["warnings"]`` instead of a log file.
+- MuJoCo's defaults (timestep 0.002 s, Euler) are never used: timestep = dt / substeps and
   the integrator are set explicitly.
 - After `mj_step` the derived quantities (``xipos``, ``cvel``, ``energy``) describe the
-  state before the last integration, not ``qpos``/``qvel``: they are recomputed before
-  every readout (`mj_kinematics`, `mj_comPos`, `mj_comVel`; `mj_forward` when MuJoCo's own
-  energy is recorded).
-- Bobs are ``xipos`` (the body's centre of mass), not ``xpos`` (the joint frame).
+  state before the last integration, not ``qpos``/``qvel``: positions and velocities come
+  from the recorded qpos/qvel, and MuJoCo's own energy (the ``energy`` setting) from
+  `mj_forward` on each recorded state.
+- Bobs are the bodies' centres of mass (``xipos``), not the joint frames (``xpos``).
+- `mujoco.rollout` zeroes ``xfrc_applied`` unless it is a control: constant wind is
+  passed as the rollout's control; with drag, wind and drag are written by a passive-force
+  hook at every force evaluation.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
-from xml.sax.saxutils import quoteattr
 
 import mujoco
 import numpy as np
+from mujoco import rollout
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, Setting, TreeEngine
 from reference.kinematics import link_angles, relative_to_parent, rigid_reason
-from reference.stepping import full_state, step_loop, trajectory
+from reference.mujoco_build import INTEGRATORS, Layout, build_spec, layout_of
+from reference.stepping import NON_FINITE, Samples, full_state, trajectory
 from reference.topology import Tree
 from verlet import Model, Trajectory
 
-INTEGRATORS: dict[str, tuple[str, int]] = {
-    "euler": ("Euler", int(mujoco.mjtIntegrator.mjINT_EULER)),
-    "rk4": ("RK4", int(mujoco.mjtIntegrator.mjINT_RK4)),
-    "implicitfast": ("implicitfast", int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)),
-}
-
-# Deepest body nesting MuJoCo's XML parser accepts (measured: 497 nested bodies fail with
-# XML_ELEMENT_DEPTH_EXCEEDED).
-MAX_DEPTH = 496
-
-
-def _sample_parts(nbody: int) -> list[tuple[int, int]]:
-    """Where xipos, cvel and subtree_com lie in one recorded sample (energy is last)."""
-    return [(0, 3 * nbody), (3 * nbody, 9 * nbody), (9 * nbody, 12 * nbody)]
-
-
-@dataclass(frozen=True)
-class Layout:
-    """How MuJoCo's bodies map onto the model's particles.
-
-    particles: shape (links,), the particle carried by body b + 1 (MuJoCo's body order,
-    depth-first as written in the MJCF). parent_body: shape (links,), the MuJoCo body id
-    of each link's parent body (0 = world). parent_particle: shape (links,), the particle
-    each link hangs from. lengths: shape (links,) [m].
-    """
-
-    particles: np.ndarray
-    parent_body: np.ndarray
-    parent_particle: np.ndarray
-    lengths: np.ndarray
-
-
-def layout_of(tree: Tree) -> Layout:
-    """The depth-first body order of ``tree`` (MuJoCo numbers bodies in MJCF order)."""
-    children: dict[int, list[int]] = {}
-    for k, p in enumerate(tree.parent_link):
-        children.setdefault(int(p), []).append(k)
-    links: list[int] = []
-    parents: list[int] = []
-    body_of = {-1: 0}
-    stack = [(k, -1) for k in reversed(children.get(-1, []))]
-    while stack:
-        k, p = stack.pop()
-        links.append(k)
-        parents.append(body_of[p])
-        body_of[k] = len(links)
-        stack.extend((c, k) for c in reversed(children.get(k, [])))
-    idx = np.array(links, dtype=np.int64)
-    return Layout(
-        particles=tree.order[idx].copy(),
-        parent_body=np.array(parents, dtype=np.int64),
-        parent_particle=tree.parent[idx].copy(),
-        lengths=tree.lengths[idx].copy(),
-    )
-
-
-def _num(x: float) -> str:
-    """A float as MJCF text that parses back to the same double."""
-    return repr(float(x))
-
-
-def build_mjcf(
-    model: Model, layout: Layout, *, timestep: float, integrator: str, inertia: float
-) -> str:
-    """The MJCF text of a planar tree: nested hinge bodies, point mass at each link's end.
-
-    timestep [s] of one mj_step; integrator a key of INTEGRATORS; inertia [kg m^2] the
-    diagonal inertia of each bob about its centre of mass. Autoreset is not in the text:
-    the engine disables it on the compiled model.
-    """
-    root = model.positions[int(np.flatnonzero(model.pinned)[0])]
-    g = model.gravity
-    masses = model.masses[layout.particles]
-    inertial = " ".join([_num(inertia)] * 3)
-    parts: list[str] = []
-    open_bodies = [0]  # bodies come in depth-first order: close back up to the parent
-    for k, parent in enumerate(layout.parent_body):
-        while open_bodies[-1] != parent:
-            parts.append("</body>")
-            open_bodies.pop()
-        pos = (
-            f"{_num(root[0])} 0 {_num(root[1])}"
-            if parent == 0
-            else f"0 0 {_num(-layout.lengths[parent - 1])}"
-        )
-        parts.append(
-            f'<body name="link{k}" pos="{pos}">'
-            f'<joint name="hinge{k}" type="hinge" axis="0 -1 0"/>'
-            f'<inertial pos="0 0 {_num(-layout.lengths[k])}" mass="{_num(masses[k])}" '
-            f'diaginertia="{inertial}"/>'
-        )
-        open_bodies.append(k + 1)
-    parts.extend(["</body>"] * (len(open_bodies) - 1))
-
-    return (
-        f"<mujoco model={quoteattr(model.name)}>"
-        '<compiler angle="radian" inertiafromgeom="false"/>'
-        f'<option timestep="{_num(timestep)}" gravity="{_num(g[0])} 0 {_num(g[1])}" '
-        f'integrator="{INTEGRATORS[integrator][0]}">'
-        '<flag contact="disable" energy="enable"/></option>'
-        f"<worldbody>{''.join(parts)}</worldbody></mujoco>"
-    )
+# What mujoco.rollout records after every mj_step: time, qpos, qvel (act etc. are empty).
+FULL_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+# Largest rollout output buffer [bytes]; longer runs go through it in chunks (each one
+# starts from the last state of the previous: without constraints nothing else carries).
+CHUNK_BYTES = 1 << 26
 
 
 def joint_state(model: Model, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
@@ -147,17 +58,50 @@ def joint_state(model: Model, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
     return relative_to_parent(theta, parent_link), relative_to_parent(omega, parent_link)
 
 
+def _down_tree(values: np.ndarray, parent_link: np.ndarray) -> np.ndarray:
+    """Each link's value plus those of all its ancestors, shape (k, links, c) like values;
+    parent_link (links,) is -1 for a link on the root and precedes its children."""
+    if np.array_equal(parent_link, np.arange(-1, len(parent_link) - 1)):  # a chain
+        return np.cumsum(values, axis=1)
+    out = values.copy()
+    for k, p in enumerate(parent_link):
+        if p >= 0:
+            out[:, k] += out[:, p]
+    return out
+
+
+def bob_states(
+    model: Model, layout: Layout, qpos: np.ndarray, qvel: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions [m] and velocities [m/s] of every particle, shape (k, n, 2), from hinge
+    angles qpos [rad] and rates qvel [rad/s], shape (k, links), in body order.
+
+    A link at absolute angle theta (the sum of the hinge angles down from the root) puts
+    its bob at its parent's + L (sin theta, -cos theta), moving at its parent's velocity
+    + L omega (cos theta, sin theta).
+    """
+    parent_link = layout.parent_body - 1
+    absolute = _down_tree(np.stack([qpos, qvel], axis=-1), parent_link)
+    theta, omega = absolute[..., 0], absolute[..., 1]
+    sin, cos, length = np.sin(theta), np.cos(theta), layout.lengths
+    rel = np.stack([length * sin, -length * cos, length * omega * cos, length * omega * sin], -1)
+    ends = _down_tree(rel, parent_link)
+    root = model.positions[int(np.flatnonzero(model.pinned)[0])]
+    return full_state(model, layout.particles, root + ends[..., :2], ends[..., 2:])
+
+
 @dataclass(frozen=True)
 class Setup:
     """A compiled MuJoCo world at t = 0 (qpos, qvel set and mj_forward called).
 
-    mjmodel, mjdata: MuJoCo's model and data. layout: body -> particle map. xml: the MJCF.
+    mjmodel, mjdata: MuJoCo's model and data. layout: body -> particle map. spec: the
+    MjSpec it was compiled from.
     """
 
     mjmodel: mujoco.MjModel
     mjdata: mujoco.MjData
     layout: Layout
-    xml: str
+    spec: mujoco.MjSpec
 
 
 @contextmanager
@@ -186,25 +130,33 @@ def passive_callback(callback: Callable[[Any, Any], None] | None) -> Iterator[No
         mujoco.set_mjcb_passive(previous)
 
 
-def _external_forces(model: Model, setup: Setup) -> Callable[[Any, Any], None] | None:
-    """Write wind and drag into xfrc_applied (applied at each body's centre of mass).
+def wind_forces(model: Model, nbody: int) -> np.ndarray | None:
+    """The constant wind [N] on every bob as MuJoCo's xfrc_applied, shape (nbody * 6,)
+    (force at each body's centre of mass; the world body gets none), or None."""
+    if not np.any(model.wind):
+        return None
+    xfrc = np.zeros((nbody, 6))
+    xfrc[1:, 0], xfrc[1:, 2] = model.wind
+    return xfrc.ravel()
 
-    Without drag the constant wind is written once and None is returned. With drag the
-    returned passive hook recomputes F = wind - m * drag * v_com from the state of every
-    force evaluation (each RK4 stage included), so drag is exact to the integrator's order.
+
+def drag_hook(model: Model, setup: Setup) -> Callable[[Any, Any], None] | None:
+    """The passive hook that writes wind and drag into xfrc_applied (at each body's centre
+    of mass), or None without drag.
+
+    It computes F = wind - m * drag * v_com from the state of every force evaluation (each
+    RK4 stage included), so drag is exact to the integrator's order.
     """
-    data, layout = setup.mjdata, setup.layout
-    wind = np.array([model.wind[0], 0.0, model.wind[1]])
-    data.xfrc_applied[1:, :3] = wind
     if model.drag == 0:
         return None
+    layout = setup.layout
     rate_mass = model.drag * model.masses[layout.particles]
     root = np.asarray(setup.mjmodel.body_rootid)[1:]
-    wind_x, wind_z = wind[0], wind[2]
+    wind_x, wind_z = float(model.wind[0]), float(model.wind[1])
 
     def hook(_m: Any, d: Any) -> None:
         # Planar hinges about y: w = (0, w_y, 0) exactly, so v = lin + w x r in (x, z) is
-        # (lin_x + w_y r_z, lin_z - w_y r_x) (the lean form of _com_velocity).
+        # (lin_x + w_y r_z, lin_z - w_y r_x).
         cvel = d.cvel[1:]
         r = d.xipos[1:] - d.subtree_com[root]
         force = d.xfrc_applied
@@ -214,17 +166,61 @@ def _external_forces(model: Model, setup: Setup) -> Callable[[Any, Any], None] |
     return hook
 
 
-def _com_velocity(
-    xipos: np.ndarray, cvel: np.ndarray, subtree_com: np.ndarray, rootid: np.ndarray
-) -> np.ndarray:
-    """Linear velocity [m/s] of each body's centre of mass, shape (k, nbody - 1, 3).
+@dataclass(frozen=True)
+class Rolled:
+    """What `roll_out` recorded.
 
-    cvel (k, nbody, 6) is [angular; linear] at the subtree centre of mass of each body's
-    root, in world axes; move the linear part to xipos: v + w x (xipos - c).
+    states: shape (k, nstate), the full physics state at t = 0 and after every
+    ``record_every``-th step (rows after a flagged step repeat its state). flagged: the
+    0-based index of the mj_step (substep) during which MuJoCo raised a warning, or None.
+    seconds: wall time of the rollout calls [s].
     """
-    w, v = cvel[:, 1:, :3], cvel[:, 1:, 3:]
-    r = xipos[:, 1:] - subtree_com[:, rootid[1:]]
-    return v + np.cross(w, r)
+
+    states: np.ndarray
+    flagged: int | None
+    seconds: float
+
+
+def roll_out(
+    m: mujoco.MjModel,
+    d: mujoco.MjData,
+    substeps: int,
+    every: int,
+    steps: int,
+    xfrc: np.ndarray | None = None,
+) -> Rolled:
+    """Run steps * substeps mj_steps from d's state in `mujoco.rollout`, in chunks of at
+    most CHUNK_BYTES of output, keeping the state after every ``every``-th step.
+
+    xfrc: shape (nbody * 6,), xfrc_applied held at every step (the rollout's control), or
+    None for zero (the rollout clears xfrc_applied when it is not a control).
+    """
+    nstate = mujoco.mj_stateSize(m, FULL_STATE)
+    spec = int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
+    per_step = nstate + (0 if xfrc is None else len(xfrc))
+    stride = substeps * every
+    chunk = stride * max(1, CHUNK_BYTES // (8 * per_step * stride))
+    total = steps * substeps
+    state0 = np.empty(nstate)
+    mujoco.mj_getState(m, d, state0, FULL_STATE)
+    kept = [state0[None].copy()]
+    buf = np.empty((1, min(chunk, total), nstate))
+    flagged, done, seconds = None, 0, 0.0
+    while done < total:
+        n = min(chunk, total - done)
+        out = buf if n == buf.shape[1] else np.empty((1, n, nstate))
+        control = None if xfrc is None else np.tile(xfrc, (1, n, 1))
+        t0 = time.perf_counter()
+        rollout.rollout(m, d, state0, control, control_spec=spec, nstep=n, state=out)
+        seconds += time.perf_counter() - t0
+        kept.append(out[0, stride - 1 :: stride].copy())
+        if d.warning.number.any():
+            # the rollout stops at a warning and repeats that state to the end
+            flagged = done + int(np.argmax(out[0, :, 0] == out[0, -1, 0]))
+            break
+        state0 = out[0, -1].copy()
+        done += n
+    return Rolled(np.concatenate(kept), flagged, seconds)
 
 
 class MujocoEngine(TreeEngine):
@@ -249,44 +245,37 @@ class MujocoEngine(TreeEngine):
             "inertia", "float", 1e-9, "diagonal inertia of each bob", low=1e-12, unit="kg m^2"
         ),
         "energy": Setting(
-            "energy", "bool", False, "record MuJoCo's own energy in info['energy'] (slower)"
+            "energy",
+            "bool",
+            False,
+            "compute MuJoCo's own energy at every step and record it in info['energy'] (slower)",
         ),
     }
 
     def _tree_reason(self, model: Model, tree: Tree) -> str | None:
         layout = layout_of(tree)
-        depth = np.zeros(len(layout.particles) + 1, dtype=np.int64)
-        for k, parent in enumerate(layout.parent_body):
-            depth[k + 1] = depth[parent] + 1
-        if depth.max() > MAX_DEPTH:
-            return (
-                f"the tree is {depth.max()} links deep; MuJoCo's MJCF parser nests at most "
-                f"{MAX_DEPTH} bodies"
-            )
         return rigid_reason(model, layout.parent_particle, layout.particles, layout.lengths)
 
     def setup(self, model: Model, dt: float, settings: dict[str, Any]) -> Setup:
         """Compile the world for validated ``settings`` and set the t = 0 state."""
         layout = layout_of(self.tree(model))
-        timestep = dt / settings["substeps"]
-        xml = build_mjcf(
+        spec = build_spec(
             model,
             layout,
-            timestep=timestep,
+            timestep=dt / settings["substeps"],
             integrator=settings["integrator"],
             inertia=settings["inertia"],
+            iterations=settings["iterations"],
+            energy=settings["energy"],
         )
-        mjmodel = mujoco.MjModel.from_xml_string(xml)
-        mjmodel.opt.timestep = timestep
-        mjmodel.opt.integrator = INTEGRATORS[settings["integrator"]][1]
-        mjmodel.opt.iterations = settings["iterations"]
-        mjmodel.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        mjmodel = spec.compile()
         mjdata = mujoco.MjData(mjmodel)
         qpos, qvel = joint_state(model, layout)
         mjdata.qpos[:] = qpos
         mjdata.qvel[:] = qvel
         mujoco.mj_forward(mjmodel, mjdata)
-        return Setup(mjmodel, mjdata, layout, xml)
+        return Setup(mjmodel, mjdata, layout, spec)
 
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
@@ -294,72 +283,58 @@ class MujocoEngine(TreeEngine):
         setup = self.setup(model, dt, settings)
         m, d, layout = setup.mjmodel, setup.mjdata, setup.layout
         substeps, every = settings["substeps"], settings["record_every"]
-        want_energy = settings["energy"]
-        nbody = m.nbody
-        hook = _external_forces(model, setup)
         messages: list[str] = []
-        warn = d.warning.number
-        clean = warn.tobytes()
-        kinematics, com_pos, com_vel = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_comVel
-        forward, step = mujoco.mj_forward, mujoco.mj_step
-        # one sample: xipos (nbody, 3), cvel (nbody, 6), subtree_com (nbody, 3), energy
-        buf = np.zeros(12 * nbody + 1)
-        xi, cv, sc = (buf[a:b].reshape(nbody, -1) for a, b in _sample_parts(nbody))
+        xfrc = None if model.drag else wind_forces(model, m.nbody)
+        with captured_warnings(messages), passive_callback(drag_hook(model, setup)):
+            rolled = roll_out(m, d, substeps, every, steps, xfrc)
+        counts = {mujoco.mjtWarning(k).name: int(c) for k, c in enumerate(d.warning.number) if c}
+        mujoco_time = float(d.time)
 
-        def advance(s: int) -> tuple[int, str] | None:
-            step(m, d, substeps)
-            if warn.tobytes() != clean:
-                # the step that started from the bad qpos, qvel or qacc MuJoCo flagged
-                return s - 1, "MuJoCo warning: " + (messages[-1] if messages else "")
-            return None
+        # blow-up rule: a warning during a substep of step s means the state after step
+        # s - 1 (where that step started) was bad; so is a recorded state not finite
+        bad, why = None, None
+        if rolled.flagged is not None:
+            bad = rolled.flagged // substeps
+            why = "MuJoCo warning: " + (messages[-1] if messages else "")
+        finite = np.isfinite(rolled.states).all(axis=1)
+        if not finite.all() and (bad is None or int(np.argmin(finite)) * every < bad):
+            bad, why = int(np.argmin(finite)) * every, NON_FINITE
+        kept = len(rolled.states) if bad is None else min(len(rolled.states), -(-bad // every))
+        states = rolled.states[:kept]
 
-        def read() -> np.ndarray:
-            # after mj_step the derived quantities describe the state before the step
-            if want_energy:
-                forward(m, d)
-                buf[-1] = d.energy[0] + d.energy[1]
-            else:
-                kinematics(m, d)
-                com_pos(m, d)
-                com_vel(m, d)
-            xi[:], cv[:], sc[:] = d.xipos, d.cvel, d.subtree_com
-            return buf
+        t0 = time.perf_counter()
+        nq = m.nq
+        positions, velocities = bob_states(
+            model, layout, states[:, 1 : 1 + nq], states[:, 1 + nq : 1 + 2 * nq]
+        )
+        info: dict[str, Any] = {}
+        if settings["energy"]:
+            with captured_warnings(messages):
+                info["energy"] = _mujoco_energy(m, d, states)
+        readout = time.perf_counter() - t0
 
-        with captured_warnings(messages), passive_callback(hook):
-            samples = step_loop(advance, read, dt, steps, every, read_every_step=False)
-        raw = samples.states
-        parts = [raw[:, a:b].reshape(len(raw), nbody, -1) for a, b in _sample_parts(nbody)]
-        positions, velocities = self._to_model_axes(model, layout, *parts, m)
-
-        info: dict[str, Any] = {
+        samples = Samples(
+            states=states,
+            times=np.arange(kept) * dt * every,
+            wall_seconds=rolled.seconds,
+            blew_up_at=None if bad is None else bad * dt,
+            failure=why,
+        )
+        info |= {
             "warnings": messages,
-            "warning_counts": {mujoco.mjtWarning(k).name: int(c) for k, c in enumerate(warn) if c},
-            "mujoco_time": float(d.time),
+            "warning_counts": counts,
+            "mujoco_time": mujoco_time,
             "body_particles": layout.particles.tolist(),
-            "mjcf": setup.xml,
+            "step_seconds": rolled.seconds,
+            "readout_seconds": readout,
         }
-        if want_energy:
-            info["energy"] = raw[:, -1].copy()
         out = self._record(model, dt, steps, settings, m)
         return trajectory(model, samples, positions, velocities, out, info)
-
-    @staticmethod
-    def _to_model_axes(
-        model: Model,
-        layout: Layout,
-        xi: np.ndarray,
-        cv: np.ndarray,
-        sc: np.ndarray,
-        m: mujoco.MjModel,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Recorded xipos / cvel / subtree_com (k, nbody, .) as (k, n, 2) model-axis arrays."""
-        v = _com_velocity(xi, cv, sc, np.asarray(m.body_rootid))
-        return full_state(model, layout.particles, xi[:, 1:, ::2], v[:, :, ::2])
 
     def _record(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any], m: mujoco.MjModel
     ) -> dict[str, Any]:
-        """Every setting used, with how drag, wind and damping were mapped."""
+        """Every setting used, with how drag, wind, damping and energy were mapped."""
         drag = (
             f"xfrc_applied -m*{model.drag!r}*v at each bob's centre of mass, recomputed at "
             "every force evaluation (passive hook; RK4 stages included)"
@@ -367,9 +342,16 @@ class MujocoEngine(TreeEngine):
             else "none (drag = 0)"
         )
         wind = (
-            "constant xfrc_applied at each bob's centre of mass"
+            "constant xfrc_applied at each bob's centre of mass (the rollout's control; with "
+            "drag, written by the passive hook)"
             if np.any(model.wind)
             else "none (wind = 0)"
+        )
+        energy = (
+            "mjENBL_ENERGY on: computed at every step; info['energy'] from mj_forward on "
+            "each recorded state, after the loop"
+            if settings["energy"]
+            else "off (mjENBL_ENERGY not set)"
         )
         return self.record(
             dt,
@@ -382,4 +364,17 @@ class MujocoEngine(TreeEngine):
             damping="none (joint damping, armature, frictionloss 0)",
             contact="disabled",
             autoreset="disabled; a MuJoCo warning ends the run (blew_up_at)",
+            mujoco_energy=energy,
+            stepping="mujoco.rollout (MuJoCo's C loop); readout after the loop, timed apart",
         )
+
+
+def _mujoco_energy(m: mujoco.MjModel, d: mujoco.MjData, states: np.ndarray) -> np.ndarray:
+    """MuJoCo's potential + kinetic energy [J] of each recorded state (k, nstate): set the
+    state and call mj_forward (``energy`` after mj_step would lag by one step)."""
+    energy = np.empty(len(states))
+    for i, state in enumerate(states):
+        mujoco.mj_setState(m, d, state, FULL_STATE)
+        mujoco.mj_forward(m, d)
+        energy[i] = d.energy[0] + d.energy[1]
+    return energy

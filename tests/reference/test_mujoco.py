@@ -8,15 +8,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import verlet
+from reference import mujoco_engine
 from reference.closed_forms import pendulum_period
 from reference.engine import SettingError, UnsupportedModel, validate_settings
-from reference.mujoco_engine import (
-    INTEGRATORS,
-    MAX_DEPTH,
-    MujocoEngine,
-    build_mjcf,
-    layout_of,
-)
+from reference.mujoco_build import INTEGRATORS, build_spec, layout_of
+from reference.mujoco_engine import MujocoEngine
 from reference.registry import get_engine
 from reference.topology import tree_of
 from tests.reference.helpers import G, pendulum, period_from_crossings
@@ -245,9 +241,17 @@ def horizontal_100():
     return verlet.chain(np.full(100, np.pi / 2), 0.01, 0.01, name="chain100-horizontal")
 
 
-@pytest.mark.parametrize("every", [1, 7], ids=["record-every-1", "record-every-7"])
-def test_blow_up_ends_the_run_without_a_silent_reset(horizontal_100, every, tmp_path, monkeypatch):
+@pytest.mark.parametrize(
+    ("every", "chunk_bytes"),
+    [(1, None), (7, None), (7, 20_000)],
+    ids=["record-every-1", "record-every-7", "record-every-7-chunks-of-7-steps"],
+)
+def test_blow_up_ends_the_run_without_a_silent_reset(
+    horizontal_100, every, chunk_bytes, tmp_path, monkeypatch
+):
     monkeypatch.chdir(tmp_path)
+    if chunk_bytes is not None:  # 201 doubles a state: a rollout call per 7 steps
+        monkeypatch.setattr(mujoco_engine, "CHUNK_BYTES", chunk_bytes)
     model = horizontal_100
     traj = ENGINE.simulate(model, 1 / 240, 240, record_every=every)
     # ENGINE_NOTES table C: MuJoCo RK4 fails at about 0.4 s (measured 0.408 s).
@@ -272,8 +276,16 @@ def test_blow_up_ends_the_run_without_a_silent_reset(horizontal_100, every, tmp_
 def test_mujoco_defaults_would_reset_silently(horizontal_100, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     layout = layout_of(tree_of(horizontal_100))
-    xml = build_mjcf(horizontal_100, layout, timestep=1 / 240, integrator="rk4", inertia=1e-9)
-    m = mujoco.MjModel.from_xml_string(xml)  # autoreset left on, the default
+    spec = build_spec(
+        horizontal_100,
+        layout,
+        timestep=1 / 240,
+        integrator="rk4",
+        inertia=1e-9,
+        iterations=100,
+        energy=False,
+    )
+    m = spec.compile()  # autoreset left on, the default
     d = mujoco.MjData(m)
     d.qpos[0] = np.pi / 2
     mujoco.mj_forward(m, d)
@@ -389,9 +401,8 @@ def test_bogus_integrator_is_rejected():
             ),
             "moves along its link",
         ),
-        (verlet.chain(np.full(MAX_DEPTH + 1, 0.1), 0.01, 0.01), "links deep"),
     ],
-    ids=["cloth-two-pins", "cloth-one-pin", "3d-model", "stretched", "radial-velocity", "too-deep"],
+    ids=["cloth-two-pins", "cloth-one-pin", "3d-model", "stretched", "radial-velocity"],
 )
 def test_unsupported_models_say_why(model, reason):
     assert reason in ENGINE.unsupported_reason(model)
@@ -400,7 +411,101 @@ def test_unsupported_models_say_why(model, reason):
         ENGINE.simulate(model, 1 / 240, 1)
 
 
-def test_the_deepest_supported_chain_compiles():
-    model = verlet.chain(np.full(MAX_DEPTH, 0.1), 0.01, 0.01)
+def test_a_chain_deeper_than_the_xml_parser_allows_compiles():
+    # MuJoCo's XML parser stops at 496 nested bodies; the spec has no such limit.
+    model = verlet.chain(np.full(497, 0.1), 0.01, 0.01)
+    setup = ENGINE.setup(model, 1 / 1000, defaults())
+    with pytest.raises(ValueError, match="XML_ELEMENT_DEPTH_EXCEEDED"):
+        mujoco.MjModel.from_xml_string(setup.spec.to_xml())
     traj = ENGINE.simulate(model, 1 / 1000, 1)
     np.testing.assert_allclose(traj.positions[0], model.positions, rtol=0, atol=1e-12)
+    assert traj.blew_up_at is None and np.isfinite(traj.positions).all()
+
+
+@pytest.fixture(scope="module")
+def falling_1000():
+    """A 1 m chain of 1000 links (1 mm, 1 g each) released horizontally at rest, 8 RK4
+    steps of 0.1 ms; bob inertia 1e-12 kg m^2 = 1e-3 m l^2."""
+    model = verlet.chain(np.full(1000, np.pi / 2), 1e-3, 1e-3, name="chain1000-horizontal")
+    return model, ENGINE.simulate(model, 1e-4, 8, inertia=1e-12)
+
+
+def test_thousand_link_chain_falls_freely_at_first(falling_1000):
+    model, traj = falling_1000
+    assert traj.blew_up_at is None and len(traj.times) == 9
+    assert np.isfinite(traj.positions).all() and np.isfinite(traj.velocities).all()
+    fall = traj.positions[:, 1:, 1] - model.positions[1:, 1]
+    free = -G * traj.times**2 / 2
+    # At rest the links carry no tension (r . a = -|v|^2 = 0 is met by a = -g on every
+    # bob), so the tip falls as g t^2 / 2; tension builds only as v^2 grows, so the
+    # corrections are of higher order in t, below round-off here (measured 1.3e-15 m of
+    # 3.1e-6 m).
+    np.testing.assert_allclose(fall[:, -1], free, rtol=0, atol=1e-12)
+    # The first bob also spins its 1e-12 kg m^2 about the pivot: a = g m l^2 / (m l^2 + I)
+    # (closed form at the horizontal), a deficit I / (m l^2 + I) = 9.99e-4 (measured
+    # 9.987e-4 at 0.1 ms; the t^2 terms move it 0.03 %), 1 % tolerance.
+    deficit = 1 - fall[1, 0] / free[1]
+    assert deficit == pytest.approx(1e-12 / (1e-9 + 1e-12), rel=1e-2)
+
+
+def test_thousand_link_chain_conserves_energy(falling_1000):
+    model, traj = falling_1000
+    energy = model.energy(traj.positions, traj.velocities)
+    gained = 0.5 * (model.masses[1:, None] * traj.velocities[-1, 1:] ** 2).sum()
+    # RK4 on a conservative system: measured drift 3.0e-11 J while 3.1e-5 J of kinetic
+    # energy is gained (1e-6 relative); bound 30x the measured drift.
+    assert np.abs(energy - energy[0]).max() < 1e-9
+    assert gained > 3e-5  # the chain did fall: m g (g t^2 / 2) per bob, 3.1e-5 J in all
+    assert model.strain(traj.positions).max() < 1e-12  # reduced coordinates: rigid links
+
+
+def plain_loop(model: verlet.Model, dt: float, steps: int, **overrides) -> np.ndarray:
+    """Bob positions (k, n, 2) from a plain mj_step loop with MuJoCo's own readout
+    (xipos after mj_kinematics), every record_every-th step: the pre-rollout path."""
+    settings = defaults(**overrides)
+    setup = ENGINE.setup(model, dt, settings)
+    m, d = setup.mjmodel, setup.mjdata
+    d.xfrc_applied[1:, 0], d.xfrc_applied[1:, 2] = model.wind
+    out = [d.xipos[1:, ::2].copy()]
+    for s in range(1, steps + 1):
+        mujoco.mj_step(m, d, settings["substeps"])
+        if s % settings["record_every"] == 0:
+            mujoco.mj_kinematics(m, d)
+            out.append(d.xipos[1:, ::2].copy())
+    pos = np.empty((len(out), *model.positions.shape))
+    pos[:] = model.positions
+    pos[:, setup.layout.particles] = out
+    return pos
+
+
+@pytest.mark.parametrize(
+    ("model", "overrides", "chunk_bytes"),
+    [
+        (SPINNING_CHAIN, {}, mujoco_engine.CHUNK_BYTES),
+        (SPINNING_CHAIN, {"substeps": 3, "record_every": 7}, mujoco_engine.CHUNK_BYTES),
+        (branched(), {"integrator": "euler", "record_every": 5}, 4096),
+        (forced(3, (0.6, 0.2), 0.0), {"substeps": 2}, 4096),
+    ],
+    ids=["chain10", "chain10-substeps-every7", "branched-euler-chunked", "wind-chunked"],
+)
+def test_rollout_equals_a_plain_step_loop(model, overrides, chunk_bytes, monkeypatch):
+    monkeypatch.setattr(mujoco_engine, "CHUNK_BYTES", chunk_bytes)  # 4096: many chunks
+    traj = ENGINE.simulate(model, 1 / 240, 120, **overrides)
+    # The same MuJoCo steps; only the readout differs (sums of sin/cos of summed hinge
+    # angles against MuJoCo's quaternion chain): round-off, measured <= 5.6e-16 m.
+    np.testing.assert_allclose(
+        traj.positions, plain_loop(model, 1 / 240, 120, **overrides), rtol=0, atol=1e-12
+    )
+    assert traj.info["step_seconds"] == traj.wall_seconds > 0
+    assert traj.info["readout_seconds"] > 0
+    assert "rollout" in traj.settings["stepping"]
+
+
+@pytest.mark.parametrize("energy", [False, True], ids=["energy-off", "energy-on"])
+def test_mujoco_energy_is_computed_only_when_asked(energy):
+    setup = ENGINE.setup(pendulum(10.0), 1 / 240, defaults(energy=energy))
+    on = bool(setup.mjmodel.opt.enableflags & mujoco.mjtEnableBit.mjENBL_ENERGY)
+    assert on == energy
+    traj = ENGINE.simulate(pendulum(10.0), 1 / 240, 4, energy=energy)
+    assert ("energy" in traj.info) == energy
+    assert traj.settings["mujoco_energy"].startswith("mjENBL_ENERGY on" if energy else "off")
