@@ -581,10 +581,11 @@ def cpu_name() -> str:
     return f"{platform.processor() or platform.machine()} ({os.cpu_count()} cores)"
 
 
-def git_commit() -> str | None:
+def _git(*args: str) -> str | None:
+    """stdout of ``git args`` in this package's checkout, or None (no git, not a checkout)."""
     try:
         out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
+            ["git", *args],
             cwd=Path(__file__).resolve().parent,
             capture_output=True,
             text=True,
@@ -592,7 +593,19 @@ def git_commit() -> str | None:
         )
     except (OSError, subprocess.SubprocessError):
         return None
-    return out.stdout.strip() or None if out.returncode == 0 else None
+    return out.stdout if out.returncode == 0 else None
+
+
+def git_commit() -> str | None:
+    out = _git("rev-parse", "HEAD")
+    return out.strip() or None if out is not None else None
+
+
+def git_dirty() -> bool | None:
+    """Whether the checkout has uncommitted changes to tracked files (then git_commit is
+    not the code that ran); None outside a git checkout."""
+    out = _git("status", "--porcelain", "--untracked-files=no")
+    return None if out is None else bool(out.strip())
 
 
 def manifest(
@@ -608,5 +621,6 @@ def manifest(
         "versions": versions(),
         "cpu": cpu_name(),
         "git_commit": git_commit(),
+        "git_dirty": git_dirty(),
         "cells": cells,
     }

@@ -157,16 +157,19 @@ class EngineBase:
     """Shared plumbing: the dimension check, `supports` from `unsupported_reason`,
     settings validation.
 
-    Subclasses set ``name``, ``settings_spec``, ``version`` and ``dims`` (the model
-    dimensions d the engine takes), and implement ``_unsupported_reason`` (called only for
-    a model of one of ``dims``) and ``_simulate(model, dt, steps, settings)`` (settings
-    already validated and complete, the model supported).
+    Subclasses set ``name``, ``settings_spec``, ``version``, ``dims`` (the model
+    dimensions d the engine takes) and ``rigid`` (False when the engine's constraints are
+    compliant: a spring sags by m g / k where a rigid link holds to rounding), and
+    implement ``_unsupported_reason`` (called only for a model of one of ``dims``) and
+    ``_simulate(model, dt, steps, settings)`` (settings already validated and complete,
+    the model supported). docs/ENGINES.md walks through a new adapter.
     """
 
     name: str = "engine"
     version: str = "unknown"
     settings_spec: Mapping[str, Setting] = {}
     dims: tuple[int, ...] = (2, 3)
+    rigid: bool = True
 
     def unsupported_reason(self, model: Model) -> str | None:
         """Why the engine cannot run ``model`` (its dimension first), or None."""

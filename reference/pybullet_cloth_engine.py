@@ -232,6 +232,7 @@ class PybulletClothEngine(PybulletBase):
 
     name = "pybullet-cloth"
     dims = (3,)
+    rigid = False  # every constraint is a spring
     settings_spec = {
         "stiffness": Setting(
             "stiffness",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ import pytest
 from experiments.execute import execute
 from experiments.runner import run_entries
 from experiments.spec import Entry, parse_spec
-from experiments.store import FAILURE_COLUMNS, FORMAT, METRIC_COLUMNS, ResultsStore
+from experiments.store import FAILURE_COLUMNS, FORMAT, METRIC_COLUMNS, ResultsStore, manifest
 
 pytestmark = pytest.mark.usefixtures("private_truth_cache")
 
@@ -133,3 +134,19 @@ def test_tables_rebuild_from_cells_alone(folder, tmp_path):
     for name in ("metrics.csv", "failures.csv"):
         assert (tmp_path / name).read_text() == (root / name).read_text()
     assert {e.cell.key for e in copy.entries()} == {e.cell.key for e in store.entries()}
+
+
+def test_the_manifest_says_whether_the_checkout_had_uncommitted_changes():
+    import subprocess
+
+    from experiments.store import git_dirty
+
+    status = subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=no"],
+        cwd=Path(__file__).resolve().parent,
+        capture_output=True,
+        text=True,
+    )
+    expected = None if status.returncode else bool(status.stdout.strip())
+    assert git_dirty() is expected
+    assert manifest({}, "x", "", "cmd", 0)["git_dirty"] is expected

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import verlet
+from experiments.metrics import STRETCHED_STRAIN
 from reference import registry
 from reference.engine import RECORD_EVERY, EngineBase, SettingError, UnsupportedModel
 from reference.stepping import full_state, step_loop, trajectory
@@ -90,11 +91,12 @@ def moving(name: str) -> verlet.Model:
     return sheet() if name == "pybullet-cloth" else MOVING_TREES["chain10"]()
 
 
-# a model each engine refuses; verlet simulates every model
-UNSUPPORTED = {name: sheet() for name in NAMES if name not in ("verlet", "pybullet-cloth")}
-UNSUPPORTED["pybullet-cloth"] = pendulum(30)
-UNSUPPORTED["ballistic"] = pendulum(30)
-SUPPORTS_EVERY_MODEL = {"verlet"}
+# models that some engine refuses: each engine must refuse with a reason or simulate each
+def candidates() -> dict[str, verlet.Model]:
+    return {"3x3-sheet": sheet(), "pendulum": pendulum(30), "free-particle": free_body("")}
+
+
+CASES = [(n, m) for n in NAMES for m in candidates()]
 
 
 def _engines_supporting(make) -> list[str]:
@@ -128,24 +130,34 @@ def test_bad_value_is_named_in_one_line(name, setting):
     assert "\n" not in str(err.value)
 
 
-def test_every_engine_refuses_a_model_or_simulates_every_one():
-    assert set(UNSUPPORTED) | SUPPORTS_EVERY_MODEL == set(NAMES)
-
-
-@pytest.mark.parametrize("name", sorted(UNSUPPORTED))
-def test_unsupported_model_gives_a_reason(name):
-    engine, model = engine_of(name), UNSUPPORTED[name]
+@pytest.mark.parametrize(("name", "model_name"), CASES, ids=[f"{n}-{m}" for n, m in CASES])
+def test_a_model_is_refused_with_a_reason_or_simulated(name, model_name):
+    engine, model = engine_of(name), candidates()[model_name]
     reason = engine.unsupported_reason(model)
-    assert not engine.supports(model) and reason and "\n" not in reason
+    if reason is None:
+        assert engine.supports(model)
+        tr = engine.simulate(model, 1 / 240, 2, **FRESH.get(name, {}))
+        assert tr.positions.shape == (3, *model.positions.shape)
+        return
+    assert not engine.supports(model) and "\n" not in reason
     with pytest.raises(UnsupportedModel, match=f"^{name}: "):
         engine.simulate(model, 1 / 240, 1)
+
+
+def test_the_reference_solver_simulates_every_model_and_others_refuse_some():
+    verlet_engine = engine_of("verlet")
+    assert all(verlet_engine.supports(m) for m in candidates().values())
+    assert not engine_of("mujoco").supports(sheet())  # MuJoCo's models are trees of hinges
+    assert not engine_of("ballistic").supports(pendulum(30))  # free particles only
 
 
 FALLING = [*_engines_supporting(free_body), "ballistic"]
 
 
 def test_free_fall_is_checked_on_the_engines_that_have_free_bodies():
-    assert set(FALLING) == {"verlet", "pymunk", "pybullet-cloth", "ballistic"}
+    # the reference solver and the test engine are built for free bodies; pymunk's bodies
+    # and pybullet's cloth nodes fall freely too
+    assert {"verlet", "pymunk", "pybullet-cloth", "ballistic"} <= set(FALLING)
 
 
 @pytest.mark.parametrize("name", FALLING)
@@ -182,9 +194,14 @@ def test_released_pendulum_starts_along_gravity_tangent(name):
 @pytest.mark.parametrize("name", SWINGING)
 def test_hanging_pendulum_stays(name):
     model = pendulum(0)
-    tr = engine_of(name).simulate(model, 1 / 240, 240, **FRESH.get(name, {}))
-    # in equilibrium every force balances: only rounding moves the bob (measured <= 1e-16 m)
-    assert np.abs(tr.positions - model.positions).max() < 1e-12
+    engine = engine_of(name)
+    tr = engine.simulate(model, 1 / 240, 240, **FRESH.get(name, {}))
+    moved = np.abs(tr.positions - model.positions).max()
+    if engine.rigid:
+        # in equilibrium every force balances: only rounding moves the bob (<= 1e-16 m)
+        assert moved < 1e-12
+    else:  # a compliant link sags by m g / k: less than what the harness calls stretched
+        assert moved < STRETCHED_STRAIN * 1.0  # the rod is 1 m
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -36,15 +36,20 @@ def pendulum_run(tmp_path_factory, private_truth_cache):
     return out
 
 
-EXPECTED_ENGINES = {
-    ("exact", ""),
-    ("verlet", "shake"),
-    ("verlet", "jakobsen"),
-    ("verlet", "xpbd"),
-    ("pymunk", ""),
-    ("pybullet", ""),
-    ("pybullet-p2p", ""),
-    ("mujoco", ""),
+def supporting(scenario: str, **params: float) -> set[str]:
+    """The registered engines whose `supports` accepts the scenario's model: what `run`
+    without --engines must run (read from the engines, so a new engine counts too)."""
+    from experiments.scenarios import make_scenario
+    from reference import get_engine
+    from reference.registry import engine_names
+
+    model = make_scenario(scenario, params).model
+    return {name for name in engine_names() if get_engine(name).supports(model)}
+
+
+# the exact truth unlabelled, verlet once per method, every other engine once
+EXPECTED_ENGINES = {(name, "") for name in supporting("pendulum", amplitude=60) - {"verlet"}} | {
+    ("verlet", method) for method in ("shake", "jakobsen", "xpbd")
 }
 
 
@@ -343,6 +348,7 @@ def test_run_options_go_only_to_engines_that_have_them():
 
 def test_run_defaults_to_the_engines_that_support_the_scenario():
     engines = {c.engine for c in planned(["cloth"])}
-    assert engines == {"verlet", "pymunk"}  # the others need a tree hanging from one pin
+    assert engines == supporting("cloth")  # every engine that takes the model, no other
+    assert {"verlet", "pymunk"} <= engines and "mujoco" not in engines  # MuJoCo: trees only
     methods = {dict(c.settings)["method"] for c in planned(["cloth"]) if c.engine == "verlet"}
     assert methods == {"shake", "jakobsen", "xpbd"}
