@@ -140,40 +140,81 @@ def project_xpbd(x, w, ci, cj, rest, compliance, lam, h, iterations):
 
 
 @njit(cache=True, error_model="numpy")
+def _dot(a, b):
+    """sum a[c] b[c] in index order (np.dot goes through BLAS: slower to compile, and its
+    rounding differs from a loop's)."""
+    acc = 0.0
+    for c in range(a.shape[0]):
+        acc += a[c] * b[c]
+    return acc
+
+
+@njit(cache=True, error_model="numpy")
+def _bond_operator(x, w, ci, cj, mu, du, out):
+    """out = J W J^T mu for the bond conditions' Jacobian J (rows r_c = x[j] - x[i] on
+    particle j, -r_c on i) and W the inverse masses; du (shape (n, d)) is scratch and
+    holds W J^T mu afterwards."""
+    du[:] = 0.0
+    for c in range(ci.shape[0]):
+        a, b = ci[c], cj[c]
+        for k in range(x.shape[1]):
+            rk = x[b, k] - x[a, k]
+            du[a, k] -= w[a] * rk * mu[c]
+            du[b, k] += w[b] * rk * mu[c]
+    for c in range(ci.shape[0]):
+        a, b = ci[c], cj[c]
+        acc = 0.0
+        for k in range(x.shape[1]):
+            acc += (x[b, k] - x[a, k]) * (du[b, k] - du[a, k])
+        out[c] = acc
+
+
+@njit(cache=True, error_model="numpy")
 def solve_bond_rates(x, u, w, ci, cj, target, bound):
     """Solve the linear bond conditions r_c . (u[j] - u[i]) + target[c] = 0, r_c =
     x[j] - x[i], for u + W J^T mu (corrections along the bonds, split by inverse mass):
-    one dense least-squares solve of (J W J^T) mu = -(target + J u), J the (m, n d)
-    Jacobian of the bond conditions. Redundant constraints make J W J^T singular; the
-    solve then takes the smallest multipliers, and u is the same for all of them.
+    (J W J^T) mu = -(target + J u), J the (m, n d) Jacobian of the bond conditions, by
+    conjugate gradients from mu = 0 (J W J^T is symmetric positive semi-definite; for
+    redundant constraints it is singular, the iterates stay in its range and u is the
+    same for every solution). CG ends at a relative residual of 1e-15 or after 4 m + 20
+    iterations (in exact arithmetic it ends within m), and the conditions are checked.
 
-    u: shape (n, d), a velocity or acceleration field, changed in place. Dense: O(n d m
-    + m^3) per call, for the small models explicit Euler runs on. Returns whether every
-    condition of a particle that can move holds afterwards to |residual| / |r_c| <=
-    ``bound`` (False: contradicting redundant constraints, no u satisfies them all).
+    u: shape (n, d), a velocity or acceleration field, changed in place. O(m) per
+    iteration. Returns whether every condition of a particle that can move holds
+    afterwards to |residual| / |r_c| <= ``bound`` (False: contradicting redundant
+    constraints, no u satisfies them all).
     """
     n, d = x.shape
     m = ci.shape[0]
-    jac = np.zeros((m, n * d))
-    move = np.zeros((n * d, m))  # W J^T
     rhs = np.empty(m)
     for c in range(m):
-        a = ci[c]
-        b = cj[c]
+        a, b = ci[c], cj[c]
         res = target[c]
         for k in range(d):
-            rk = x[b, k] - x[a, k]
-            jac[c, a * d + k] -= rk
-            jac[c, b * d + k] += rk
-            move[a * d + k, c] -= w[a] * rk
-            move[b * d + k, c] += w[b] * rk
-            res += rk * (u[b, k] - u[a, k])
+            res += (x[b, k] - x[a, k]) * (u[b, k] - u[a, k])
         rhs[c] = -res
     if m:
-        du = move @ np.linalg.lstsq(jac @ move, rhs)[0]
-        for p in range(n):
-            for k in range(d):
-                u[p, k] += du[p * d + k]
+        mu = np.zeros(m)
+        r = rhs.copy()
+        p = r.copy()
+        ap = np.empty(m)
+        du = np.empty((n, d))
+        rr = _dot(r, r)
+        for _ in range(4 * m + 20):
+            if rr <= 1e-30 * max(_dot(rhs, rhs), 1e-300):
+                break
+            _bond_operator(x, w, ci, cj, p, du, ap)
+            pap = _dot(p, ap)
+            if pap <= 0.0:
+                break
+            alpha = rr / pap
+            mu += alpha * p
+            r -= alpha * ap
+            rr_new = _dot(r, r)
+            p = r + (rr_new / rr) * p
+            rr = rr_new
+        _bond_operator(x, w, ci, cj, mu, du, ap)
+        u += du
     held = True
     for c in range(m):
         a = ci[c]
