@@ -24,8 +24,8 @@ def variant_of(engine: str, settings: Mapping[str, Any]) -> str:
 
 
 def label_of(engine: str, settings: Mapping[str, Any]) -> str:
-    """Engine + variant, e.g. ``verlet shake``, ``mujoco rk4``, ``pymunk``: the key of the
-    report's colour palette and of the rows of every table."""
+    """Engine + variant, e.g. ``verlet shake``, ``verlet yoshida4+shake``, ``mujoco rk4``,
+    ``pymunk``: the key of the report's colour palette and of the rows of every table."""
     variant = variant_of(engine, settings)
     return f"{engine} {variant}" if variant else engine
 

@@ -34,6 +34,7 @@ PALETTE: dict[str, str] = {
     "verlet xpbd": "#2ca02c",
     "verlet euler+shake": "#d62728",
     "verlet symplectic-euler+shake": "#9467bd",
+    "verlet yoshida4+shake": "#e7298a",
     "pymunk": "#8c564b",
     "pybullet": "#e377c2",
     "pybullet-p2p": "#7f7f7f",

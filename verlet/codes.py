@@ -23,11 +23,13 @@ class Method(IntEnum):
 
 
 class Integrator(IntEnum):
-    """Time integrator: position Verlet or an explicit-velocity baseline."""
+    """Time integrator: position Verlet, an explicit-velocity baseline, or Yoshida's
+    fourth-order triple jump of the RATTLE step (explicit velocity, shake only)."""
 
     VERLET = 0
     EULER = 1
     SYMPLECTIC_EULER = 2
+    YOSHIDA4 = 3
 
 
 class Start(IntEnum):

@@ -35,6 +35,50 @@ def _project(method, x, x_old, problem, lam, h, iterations, tolerance):
     return project_xpbd(x, w, ci, cj, rest, problem.compliance, lam[0], h, iterations)
 
 
+# Yoshida's triple jump (Phys. Lett. A 150 (1990) 262): substeps w1 h, w0 h, w1 h of a
+# symmetric second-order step make a fourth-order one (w0 + 2 w1 = 1, w0^3 + 2 w1^3 = 0).
+_W1 = 1.0 / (2.0 - 2.0 ** (1.0 / 3.0))
+_W0 = -(2.0 ** (1.0 / 3.0)) / (2.0 - 2.0 ** (1.0 / 3.0))
+
+
+@njit(cache=True, error_model="numpy")
+def _triple_jump(x, xn, xs, v, problem, lam, params):
+    """One substep of h = params.h [s] by Yoshida's composition of RATTLE, from x (kept)
+    to xn, v [m/s] in place; xs (shape (n, d)) is scratch for the stages' starts.
+
+    Each stage of hs = w h: v += (hs / 2) acc; xn = xs + hs v, projected by SHAKE along
+    the bonds of xs; v = (xn - xs) / hs + (hs / 2) acc, projected onto the constraints'
+    tangent space at xn (`project_velocities`). Then v *= params.vel_factor (damping and
+    drag as one factor per substep). Returns (the stages' largest sweep count, whether
+    every velocity projection held to the tolerance).
+    """
+    acc, w, ci, cj = problem.acc, problem.w, problem.ci, problem.cj
+    n, d = x.shape
+    xs[:] = x
+    most = 0
+    held = True
+    for stage in range(3):
+        hs = params.h * (_W0 if stage == 1 else _W1)
+        for p in range(n):
+            for q in range(d):
+                v[p, q] += 0.5 * hs * acc[p, q]
+                xn[p, q] = xs[p, q] + hs * v[p, q]
+        used = _project(
+            params.method, xn, xs, problem, lam, hs, params.iterations, params.tolerance
+        )
+        most = max(most, used)
+        for p in range(n):
+            for q in range(d):
+                v[p, q] = (xn[p, q] - xs[p, q]) / hs + 0.5 * hs * acc[p, q]
+        if not project_velocities(xn, v, w, ci, cj, params.tolerance):
+            held = False
+        xs[:] = xn
+    for p in range(n):
+        for q in range(d):
+            v[p, q] *= params.vel_factor
+    return most, held
+
+
 @njit(cache=True, error_model="numpy")
 def _all_finite(x):
     for v in x.ravel():
@@ -74,6 +118,9 @@ def run_trajectory(
     constrained equations of motion: a includes the constraint forces of the current
     state (`constraint_accelerations`), and v is projected onto the constraints' tangent
     space at the new positions to stop drift, both by direct (dense) linear solves.
+    Yoshida4 (`_triple_jump`, SHAKE only) is fourth order and symplectic without damping
+    and drag; with them, their factor vel_factor = damping exp(-drag h) per substep is a
+    first-order split (drag does not enter the acceleration).
 
     Samples are written every ``record_every`` outer steps into out_pos / out_vel
     (shape (k, n, d)); Verlet velocities are central differences (x_{s+1} - x_{s-1}) / 2h,
@@ -84,8 +131,9 @@ def run_trajectory(
     did not converge within ``iterations`` Newton iterations (quadratic convergence that
     stalls means the constraint equations have no solution near the prediction: the run
     has left the method's stability region, and what would follow is not a simulation),
-    or when explicit Euler's linear solves leave a constraint condition off by more than
-    the tolerance (redundant constraints that contradict: no constrained motion exists).
+    or when explicit Euler's (or Yoshida4's) linear solves leave a constraint condition
+    off by more than the tolerance (redundant constraints that contradict: no constrained
+    motion exists).
     """
     x, xp, v = state.x, state.x_prev, state.v
     acc = problem.acc
@@ -122,6 +170,10 @@ def run_trajectory(
                 for p in range(n):
                     for q in range(d):
                         xn[p, q] = x[p, q] + vel_factor * (x[p, q] - xp[p, q]) + acc[p, q] * h2
+        elif integrator == Integrator.YOSHIDA4:
+            used, held = _triple_jump(x, xn, xp, v, problem, lam, params)  # projects itself
+            if not held:
+                failed = True
         else:
             if integrator == Integrator.EULER:
                 if not constraint_accelerations(x, v, acc, w, ci, cj, tolerance, a_tot):
@@ -135,7 +187,8 @@ def run_trajectory(
                         v[p, q] = vel_factor * (v[p, q] + h * (acc[p, q] - drag * v[p, q]))
                         xn[p, q] = x[p, q] + v[p, q] * h
             xp[:] = xn
-        used = _project(method, xn, x, problem, lam, h, iterations, tolerance)
+        if integrator != Integrator.YOSHIDA4:
+            used = _project(method, xn, x, problem, lam, h, iterations, tolerance)
         if used > step_iters:
             step_iters = used
         if method == Method.SHAKE_DIRECT and used > iterations:

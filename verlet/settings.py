@@ -25,7 +25,14 @@ class SolverSettings:
     """Validated settings of one `simulate` call.
 
     method: constraint projection, one of METHODS.
-    integrator: ``verlet`` (position Verlet) or an explicit-velocity baseline.
+    integrator: ``verlet`` (position Verlet), an explicit-velocity baseline (``euler``,
+        ``symplectic-euler``), or ``yoshida4``: Yoshida's fourth-order triple jump of the
+        symmetric, symplectic RATTLE step (SHAKE positions, velocities projected onto the
+        constraints' tangent space by a dense solve: small models). Method shake only
+        (either solver): Jakobsen and XPBD are not symmetric, so composing them would not
+        raise the order. Substeps, wind and pins as for the others; damping and drag are
+        one velocity factor per substep, a first-order split: with either the run is no
+        longer fourth order.
     iterations: sweeps per substep (jakobsen, xpbd); the sweep cap for shake.
     tolerance: shake's bound on max |r^2 - L^2| / (2 L^2), dimensionless; for explicit
         Euler also the bound on its linear solves' residuals (relative, see kernels).
@@ -61,6 +68,8 @@ class SolverSettings:
             fail("method", self.method, f"is not one of {', '.join(METHODS)}")
         if self.integrator not in INTEGRATORS:
             fail("integrator", self.integrator, f"is not one of {', '.join(INTEGRATORS)}")
+        if self.integrator == "yoshida4" and self.method != "shake":
+            fail("integrator", self.integrator, f"needs method shake, not {self.method!r}")
         if self.start not in STARTS:
             fail("start", self.start, f"is not one of {', '.join(STARTS)}")
         if self.solver not in SOLVERS:

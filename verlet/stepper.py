@@ -144,7 +144,7 @@ class Stepper:
             iterations=cfg.iterations,
             tolerance=float(cfg.tolerance),
             vel_factor=cfg.damping * np.exp(-model.drag * h)
-            if integ == Integrator.VERLET
+            if integ in (Integrator.VERLET, Integrator.YOSHIDA4)
             else float(cfg.damping),
             drag=model.drag,
         )

@@ -11,8 +11,11 @@ import verlet
 G = 9.81
 
 
-def pendulum_truth(times: np.ndarray, amplitude_rad: float, length: float = 1.0) -> np.ndarray:
-    """Bob positions (k, 2) [m] of the exact pendulum (DOP853, rtol = atol = 1e-12)."""
+def pendulum_motion(
+    times: np.ndarray, amplitude_rad: float, length: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bob positions [m] and velocities [m/s], shape (k, 2) each, of the exact pendulum
+    released at rest (DOP853, rtol = atol = 1e-12)."""
     sol = solve_ivp(
         lambda t, y: [y[1], -G / length * np.sin(y[0])],
         (0.0, float(times[-1])),
@@ -22,14 +25,21 @@ def pendulum_truth(times: np.ndarray, amplitude_rad: float, length: float = 1.0)
         atol=1e-12,
         t_eval=times,
     )
-    th = sol.y[0]
-    return np.stack([length * np.sin(th), -length * np.cos(th)], axis=1)
+    th, om = sol.y
+    positions = np.stack([length * np.sin(th), -length * np.cos(th)], axis=1)
+    velocities = np.stack([length * om * np.cos(th), length * om * np.sin(th)], axis=1)
+    return positions, velocities
 
 
 def max_error(traj: verlet.Trajectory, amplitude_rad: float) -> float:
     """Largest bob position error [m] of a pendulum trajectory against the exact one."""
-    ref = pendulum_truth(traj.times, amplitude_rad)
+    ref = pendulum_motion(traj.times, amplitude_rad)[0]
     return float(np.linalg.norm(traj.positions[:, 1] - ref, axis=1).max())
+
+
+def observed_order(errors: list[float], dts: list[float]) -> float:
+    """The slope of log error against log dt: the method's observed order."""
+    return float(np.polyfit(np.log(dts), np.log(errors), 1)[0])
 
 
 def energy_range_fraction(model: verlet.Model, traj: verlet.Trajectory) -> np.ndarray:

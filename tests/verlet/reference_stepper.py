@@ -3,10 +3,10 @@
 One Python loop per substep, one per constraint, as the tutorial and the papers write
 them: the Verlet update with its Taylor start, the Euler integrators, Jakobsen's
 relaxation, the SHAKE sweep, the XPBD update, Gauss-Seidel in the model's or a greedy
-colour order, and SHAKE's equations solved by a dense Newton iteration (the direct
-solve). The explicit Euler's constraint accelerations and velocity projection are the
-same exact linear solves as the kernels', by LU (the kernels' by least squares). Small
-models only.
+colour order, SHAKE's equations solved by a dense Newton iteration (the direct solve),
+and Yoshida's triple jump of RATTLE. The explicit Euler's constraint accelerations and
+the velocity projections are the same exact linear solves as the kernels', by LU (the
+kernels' by least squares). Small models only.
 """
 
 from __future__ import annotations
@@ -117,11 +117,34 @@ def reference_run(model: verlet.Model, dt: float, steps: int, **kw) -> tuple[np.
         ci, cj, rest, comp = ci[perm], cj[perm], rest[perm], comp[perm]
     free = (w > 0)[:, None]
     acc = np.where(free, model.gravity + model.wind * w[:, None], 0.0)
-    f = damping * np.exp(-drag * h) if integrator == "verlet" else damping
+    f = damping * np.exp(-drag * h) if integrator in ("verlet", "yoshida4") else damping
+    zero = np.zeros(len(ci))
     x, v = model.positions.copy(), np.where(free, model.velocities, 0.0)
     xs, vs, x_prev = [x.copy()], [v.copy()], x.copy()
+
+    def project(xn: np.ndarray, x_old: np.ndarray, h: float) -> None:
+        if direct:
+            shake_newton(xn, x_old, w, ci, cj, rest, tolerance)
+        elif method == "shake":
+            shake_sweeps(xn, x_old, w, ci, cj, rest, tolerance, iterations)
+        elif method == "jakobsen":
+            jakobsen(xn, w, ci, cj, rest, iterations)
+        else:
+            xpbd(xn, w, ci, cj, rest, comp, h, iterations)
+
+    # Yoshida's weights from his conditions w0 + 2 w1 = 1, w0^3 + 2 w1^3 = 0
+    w1 = 1 / (2 - 2 ** (1 / 3))
+    jumps = (w1 * h, (1 - 2 * w1) * h, w1 * h)
     for s in range(steps * substeps + 1):  # one look-ahead substep for the last velocity
-        if integrator == "verlet":
+        if integrator == "yoshida4":  # RATTLE per jump: kick, drift, SHAKE, kick, tangent
+            xn = x
+            for hs in jumps:
+                start, v = xn, v + hs / 2 * acc
+                xn = start + hs * v
+                project(xn, start, hs)
+                v = tangent_solve(xn, (xn - start) / hs + hs / 2 * acc, w, ci, cj, zero)
+            v = f * v
+        elif integrator == "verlet":
             xn = x + v * h + 0.5 * h * h * (acc - drag * v) if s == 0 and taylor else None
             xn = x + f * (x - x_prev) + acc * h * h if xn is None else xn
         elif integrator == "euler":
@@ -131,18 +154,12 @@ def reference_run(model: verlet.Model, dt: float, steps: int, **kw) -> tuple[np.
             v = f * (v + h * (acc - drag * v))
             xn = x + v * h
         predicted = xn.copy()
-        if direct:
-            shake_newton(xn, x, w, ci, cj, rest, tolerance)
-        elif method == "shake":
-            shake_sweeps(xn, x, w, ci, cj, rest, tolerance, iterations)
-        elif method == "jakobsen":
-            jakobsen(xn, w, ci, cj, rest, iterations)
-        else:
-            xpbd(xn, w, ci, cj, rest, comp, h, iterations)
+        if integrator != "yoshida4":
+            project(xn, x, h)
         if integrator == "symplectic-euler":
             v = v + (xn - predicted) / h
         elif integrator == "euler":
-            v = tangent_solve(xn, v, w, ci, cj, np.zeros(len(ci)))
+            v = tangent_solve(xn, v, w, ci, cj, zero)
         if integrator == "verlet" and (s > 0 or not taylor) and s % substeps == 0:
             vs[s // substeps] = (xn - x_prev) / (2 * h)  # central difference
         x_prev, x = x, xn

@@ -6,13 +6,9 @@ import numpy as np
 import pytest
 
 import verlet
-from tests.verlet.conftest import energy_range_fraction, max_error
+from tests.verlet.conftest import energy_range_fraction, max_error, observed_order
 
 DT_LADDER = [1 / 60, 1 / 120, 1 / 240, 1 / 480, 1 / 960]
-
-
-def observed_order(errors: list[float], dts: list[float]) -> float:
-    return float(np.polyfit(np.log(dts), np.log(errors), 1)[0])
 
 
 @pytest.mark.parametrize(

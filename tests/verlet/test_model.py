@@ -124,6 +124,14 @@ def test_grid_builder_counts_constraints():
         (dict(substeps=1.5), "substeps: 1.5 must be an integer >= 1"),
         (dict(damping=1.5), "damping: 1.5 must be a factor in (0, 1]"),
         (dict(integrator="leapfrog"), "integrator: 'leapfrog' is not one of"),
+        (
+            dict(integrator="yoshida4", method="jakobsen"),
+            "integrator: 'yoshida4' needs method shake, not 'jakobsen'",
+        ),
+        (
+            dict(integrator="yoshida4", method="xpbd"),
+            "integrator: 'yoshida4' needs method shake, not 'xpbd'",
+        ),
         (dict(tolerance=0.0), "tolerance: 0.0 must be a number in (0, 1)"),
         (dict(tolerance="1e-3"), "tolerance: '1e-3' must be a number in (0, 1)"),
         (dict(damping=True), "damping: True must be a factor in (0, 1]"),
@@ -140,6 +148,8 @@ def test_grid_builder_counts_constraints():
         "substeps",
         "damping",
         "integrator",
+        "yoshida4-jakobsen",
+        "yoshida4-xpbd",
         "tolerance",
         "string-tolerance",
         "bool-damping",

@@ -24,12 +24,12 @@ MODELS = {
     "3x3-sagging-cloth": cloth(sag=0.06),
 }
 CHAINS = ("pendulum", "3-link-chain")
-INTEGRATORS = ("verlet", "euler", "symplectic-euler")
+INTEGRATORS = ("verlet", "euler", "symplectic-euler", "yoshida4")
 STARTS = ("taylor", "tutorial")
 ORDERINGS = ("sequential", "colored")
 # SHAKE to 1e-13: both sides stop within rounding of the same root, whatever the sweeps.
-# Explicit Euler's linear solves are direct on both sides (condition number 3.9e3 on
-# the cloth), so they meet within rounding too.
+# Explicit Euler's and Yoshida4's linear solves are direct on both sides (condition
+# number 3.9e3 on the cloth), so they meet within rounding too.
 # On the 3x3 cloth the top middle particle sits 0.4 mm off the line between its pins,
 # so its two constraints pull nearly along one line and Gauss-Seidel SHAKE needs about
 # 10^4 sweeps to 1e-13; lowered by 6 cm (3x3-sagging-cloth) it needs about 140. SHAKE
@@ -44,9 +44,11 @@ CASES = [
     )
     if not (model == "3x3-cloth" and method == "shake")
     and not (model == "3x3-sagging-cloth" and (method != "shake" or start != "taylor"))
+    and not (integ == "yoshida4" and (method != "shake" or start != "taylor"))  # no start rule
 ] + [
     (model, dict(method="shake", integrator=integ, start=start, solver="direct"))
     for model, integ, start in itertools.product(CHAINS, INTEGRATORS, STARTS)
+    if not (integ == "yoshida4" and start != "taylor")
 ]
 CAPPED = [
     dict(method="shake", integrator=integ, start="taylor", ordering=order)

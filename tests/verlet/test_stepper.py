@@ -23,8 +23,16 @@ DT = 1 / 60
         dict(method="jakobsen", ordering="colored", substeps=3),
         dict(method="xpbd", integrator="symplectic-euler"),
         dict(method="shake", integrator="euler"),
+        dict(method="shake", integrator="yoshida4", substeps=2),
     ],
-    ids=["shake", "direct-tutorial", "jakobsen-colored-substeps", "xpbd-symplectic", "euler"],
+    ids=[
+        "shake",
+        "direct-tutorial",
+        "jakobsen-colored-substeps",
+        "xpbd-symplectic",
+        "euler",
+        "yoshida4-substeps",
+    ],
 )
 def test_stepping_n_times_equals_simulate_n(settings):
     # simulate is one Stepper.run: stepping one step at a time is the same arithmetic
