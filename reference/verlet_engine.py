@@ -17,7 +17,9 @@ class VerletEngine(EngineBase):
     version = "verlet-bench"
     settings_spec = {
         "method": Setting("method", "choice", "shake", "constraint projection", METHODS),
-        "integrator": Setting("integrator", "choice", "verlet", "time integrator", INTEGRATORS),
+        "integrator": Setting(
+            "integrator", "choice", "verlet", "time integrator (yoshida4: shake only)", INTEGRATORS
+        ),
         "iterations": Setting(
             "iterations",
             "int",

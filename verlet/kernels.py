@@ -42,44 +42,6 @@ _W0 = -(2.0 ** (1.0 / 3.0)) / (2.0 - 2.0 ** (1.0 / 3.0))
 
 
 @njit(cache=True, error_model="numpy")
-def _triple_jump(x, xn, xs, v, problem, lam, params):
-    """One substep of h = params.h [s] by Yoshida's composition of RATTLE, from x (kept)
-    to xn, v [m/s] in place; xs (shape (n, d)) is scratch for the stages' starts.
-
-    Each stage of hs = w h: v += (hs / 2) acc; xn = xs + hs v, projected by SHAKE along
-    the bonds of xs; v = (xn - xs) / hs + (hs / 2) acc, projected onto the constraints'
-    tangent space at xn (`project_velocities`). Then v *= params.vel_factor (damping and
-    drag as one factor per substep). Returns (the stages' largest sweep count, whether
-    every velocity projection held to the tolerance).
-    """
-    acc, w, ci, cj = problem.acc, problem.w, problem.ci, problem.cj
-    n, d = x.shape
-    xs[:] = x
-    most = 0
-    held = True
-    for stage in range(3):
-        hs = params.h * (_W0 if stage == 1 else _W1)
-        for p in range(n):
-            for q in range(d):
-                v[p, q] += 0.5 * hs * acc[p, q]
-                xn[p, q] = xs[p, q] + hs * v[p, q]
-        used = _project(
-            params.method, xn, xs, problem, lam, hs, params.iterations, params.tolerance
-        )
-        most = max(most, used)
-        for p in range(n):
-            for q in range(d):
-                v[p, q] = (xn[p, q] - xs[p, q]) / hs + 0.5 * hs * acc[p, q]
-        if not project_velocities(xn, v, w, ci, cj, params.tolerance):
-            held = False
-        xs[:] = xn
-    for p in range(n):
-        for q in range(d):
-            v[p, q] *= params.vel_factor
-    return most, held
-
-
-@njit(cache=True, error_model="numpy")
 def _all_finite(x):
     for v in x.ravel():
         if not np.isfinite(v):
@@ -118,7 +80,10 @@ def run_trajectory(
     constrained equations of motion: a includes the constraint forces of the current
     state (`constraint_accelerations`), and v is projected onto the constraints' tangent
     space at the new positions to stop drift, both by direct (dense) linear solves.
-    Yoshida4 (`_triple_jump`, SHAKE only) is fourth order and symplectic without damping
+    Yoshida4 (SHAKE only) runs three RATTLE stages of hs = w1 h, w0 h, w1 h per substep:
+    v += (hs / 2) acc; xn = xs + hs v (xs the stage's start, kept in x_prev), projected
+    by SHAKE along the bonds of xs; v = (xn - xs) / hs + (hs / 2) acc, projected onto the
+    tangent space at xn as explicit Euler's. Fourth order and symplectic without damping
     and drag; with them, their factor vel_factor = damping exp(-drag h) per substep is a
     first-order split (drag does not enter the acceleration).
 
@@ -149,6 +114,8 @@ def run_trajectory(
     total = steps * substeps
     h2 = h * h
     verlet = integrator == Integrator.VERLET
+    yoshida = integrator == Integrator.YOSHIDA4
+    stages = 3 if yoshida else 1
     out_pos[0] = x
     out_vel[0] = v
     k = 1
@@ -161,45 +128,62 @@ def run_trajectory(
     for s in range(total + 1):
         if s == total and not (look_ahead and pending >= 0):
             break
-        if verlet:
-            if s == 0 and start_taylor:
+        if yoshida:
+            xp[:] = x  # each stage's start
+        for stage in range(stages):
+            hs = h * (_W0 if stage == 1 else _W1) if yoshida else h
+            if verlet:
+                if s == 0 and start_taylor:
+                    for p in range(n):
+                        for q in range(d):
+                            xn[p, q] = (
+                                x[p, q] + v[p, q] * h + 0.5 * h2 * (acc[p, q] - drag * v[p, q])
+                            )
+                else:
+                    for p in range(n):
+                        for q in range(d):
+                            xn[p, q] = x[p, q] + vel_factor * (x[p, q] - xp[p, q]) + acc[p, q] * h2
+            elif yoshida:  # RATTLE's kick and drift
                 for p in range(n):
                     for q in range(d):
-                        xn[p, q] = x[p, q] + v[p, q] * h + 0.5 * h2 * (acc[p, q] - drag * v[p, q])
+                        v[p, q] += 0.5 * hs * acc[p, q]
+                        xn[p, q] = xp[p, q] + hs * v[p, q]
             else:
+                if integrator == Integrator.EULER:
+                    if not constraint_accelerations(x, v, acc, w, ci, cj, tolerance, a_tot):
+                        failed = True
                 for p in range(n):
                     for q in range(d):
-                        xn[p, q] = x[p, q] + vel_factor * (x[p, q] - xp[p, q]) + acc[p, q] * h2
-        elif integrator == Integrator.YOSHIDA4:
-            used, held = _triple_jump(x, xn, xp, v, problem, lam, params)  # projects itself
-            if not held:
+                        if integrator == Integrator.EULER:
+                            xn[p, q] = x[p, q] + v[p, q] * h
+                            v[p, q] = vel_factor * (v[p, q] + h * (a_tot[p, q] - drag * v[p, q]))
+                        else:
+                            v[p, q] = vel_factor * (v[p, q] + h * (acc[p, q] - drag * v[p, q]))
+                            xn[p, q] = x[p, q] + v[p, q] * h
+                xp[:] = xn
+            used = _project(
+                method, xn, xp if yoshida else x, problem, lam, hs, iterations, tolerance
+            )
+            if used > step_iters:
+                step_iters = used
+            if method == Method.SHAKE_DIRECT and used > iterations:
                 failed = True
-        else:
-            if integrator == Integrator.EULER:
-                if not constraint_accelerations(x, v, acc, w, ci, cj, tolerance, a_tot):
+            if integrator == Integrator.SYMPLECTIC_EULER:
+                for p in range(n):
+                    for q in range(d):
+                        v[p, q] += (xn[p, q] - xp[p, q]) / h
+            elif integrator == Integrator.EULER or yoshida:
+                if yoshida:  # RATTLE's second kick, then the tangent projection
+                    for p in range(n):
+                        for q in range(d):
+                            v[p, q] = (xn[p, q] - xp[p, q]) / hs + 0.5 * hs * acc[p, q]
+                    xp[:] = xn
+                if not project_velocities(xn, v, w, ci, cj, tolerance):
                     failed = True
+        if yoshida:  # damping and drag: one velocity factor per substep
             for p in range(n):
                 for q in range(d):
-                    if integrator == Integrator.EULER:
-                        xn[p, q] = x[p, q] + v[p, q] * h
-                        v[p, q] = vel_factor * (v[p, q] + h * (a_tot[p, q] - drag * v[p, q]))
-                    else:
-                        v[p, q] = vel_factor * (v[p, q] + h * (acc[p, q] - drag * v[p, q]))
-                        xn[p, q] = x[p, q] + v[p, q] * h
-            xp[:] = xn
-        if integrator != Integrator.YOSHIDA4:
-            used = _project(method, xn, x, problem, lam, h, iterations, tolerance)
-        if used > step_iters:
-            step_iters = used
-        if method == Method.SHAKE_DIRECT and used > iterations:
-            failed = True
-        if integrator == Integrator.SYMPLECTIC_EULER:
-            for p in range(n):
-                for q in range(d):
-                    v[p, q] += (xn[p, q] - xp[p, q]) / h
-        elif integrator == Integrator.EULER:
-            if not project_velocities(xn, v, w, ci, cj, tolerance):
-                failed = True
+                    v[p, q] *= vel_factor
         # Verlet central velocity of the pending sample at substep s (= x_{s+1} - x_{s-1}).
         if pending >= 0 and verlet:
             for p in range(n):
