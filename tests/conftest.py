@@ -21,12 +21,22 @@ SHARED_RESULTS = {  # session fixture -> the xdist group of every test that uses
 }
 
 
+WIDE_SCOPES = ("module", "package", "class")  # fixtures built once per worker that holds them
+
+
+def _uses_wide_fixture(item: pytest.Item) -> bool:
+    info = getattr(item, "_fixtureinfo", None)
+    defs = getattr(info, "name2fixturedefs", {}) if info is not None else {}
+    return any(d and d[-1].scope in WIDE_SCOPES for d in defs.values())
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Groups for pytest-xdist's ``--dist loadgroup`` (pyproject's addopts): the tests of
-    one module run on one worker (its module fixtures are built once), and so do all the
-    tests that read one session results folder (the standard suite runs once). The shared
-    folders' groups go first: the longest group (the standard suite, ~100 s) started last
-    would leave the other core idle at the end."""
+    """Groups for pytest-xdist's ``--dist loadgroup`` (pyproject's addopts): all the tests
+    that read one session results folder run on one worker (the standard suite runs once),
+    the tests of a module with a module or class fixture run on one worker (it is built
+    once), and every other test goes alone to whichever worker is free. The shared folders'
+    groups go first: the longest group (the standard suite, ~60 s) started last would leave
+    the other core idle at the end."""
     first = {group: rank for rank, group in enumerate(dict.fromkeys(SHARED_RESULTS.values()))}
     ranks = {}
     for item in items:
@@ -35,7 +45,13 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         if callspec is not None:  # a fixture named by a parameter (getfixturevalue)
             used |= {v for v in callspec.params.values() if isinstance(v, str)}
         shared = sorted({SHARED_RESULTS[name] for name in used & SHARED_RESULTS.keys()})
-        group = shared[-1] if shared else item.nodeid.split("::")[0]
-        item.add_marker(pytest.mark.xdist_group(group))
-        ranks[item.nodeid] = first.get(group, len(first))
+        if shared:
+            group = shared[-1]
+        elif _uses_wide_fixture(item):
+            group = item.nodeid.split("::")[0]
+        else:
+            group = None
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
+        ranks[item.nodeid] = first.get(group, len(first)) if group else len(first)
     items.sort(key=lambda item: ranks[item.nodeid])  # stable: module order kept within

@@ -323,11 +323,13 @@ def test_update_rewrites_on_request_shows_the_diff_and_keeps_set_rules(tmp_path,
     out = capsys.readouterr().out.splitlines()
     assert f"{shake}  max_position_error: 1 -> 0.000250252" in out
     assert any(line.startswith(f"{chain}  max_strain: added ") for line in out)
-    # Besides the edited value only last-bit changes may appear: another CPU's libm moves the
-    # last digit of the explicit-Euler cell, which is chaotic; the diff then shows every digit.
+    # Besides the edited value only round-off changes may appear: another CPU's libm moves
+    # the last bits of positions, and an error metric (a difference of positions ~1e4 times
+    # smaller than them) by up to 2e-11 of itself (measured: the double pendulum on a
+    # Dec 2026 machine); rel 1e-9, the check's own default rule (DEFAULT_RULE), bounds it.
     changes = [line.rsplit(": ", 1)[1].split(" -> ") for line in out if " -> " in line]
     noise = [(a, b) for a, b in changes if (a, b) != ("1", "0.000250252")]
-    assert all(math.isclose(float(a), float(b), rel_tol=1e-12) and a != b for a, b in noise)
+    assert all(math.isclose(float(a), float(b), rel_tol=1e-9) and a != b for a, b in noise)
     assert out[-1].endswith(f"{1 + len(noise)} changed, 11 added, 0 removed")  # chain: 11
     new = json.loads((folder / "regression.json").read_text())
     old = json.loads(BASELINE_BYTES)

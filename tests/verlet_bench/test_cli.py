@@ -142,7 +142,17 @@ def test_acceptance_2_an_interrupted_suite_resumes_to_the_same_metrics(
     spec, whole = uninterrupted
     out = tmp_path / "cut"
     cmd = [*EXE, "suite", str(spec), "--out", str(out), "--quiet", "--no-report", "--workers", "1"]
-    proc = subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, text=True)
+    # A child inherits an ignored SIGINT (POSIX: a background job's, or this test process's
+    # when a library of an earlier test set SIG_IGN), and Python then never raises
+    # KeyboardInterrupt; a terminal's Ctrl-C reaches a foreground command whose SIGINT is
+    # the default, so the child starts with that.
+    proc = subprocess.Popen(
+        cmd,
+        start_new_session=True,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None:
         if len(list(out.glob("cells/[0-9a-f]*.npz"))) >= 4:  # finished cells, not temporaries
