@@ -380,9 +380,8 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
                 break
             _move_along_bonds(x, w, ci, cj, rhs, -alpha, bonds)  # undo, retry with half
             alpha *= 0.5
-        if accepted:
-            worst = trial
-            rhs, lower = lower, rhs
-        else:
-            worst = _bond_residuals(x, w, ci, cj, rest, rhs)
+        if not accepted:  # no step along this direction helps: the next would be the same
+            break
+        worst = trial
+        rhs, lower = lower, rhs
     return max_iterations + 1
