@@ -30,6 +30,7 @@ PALETTE: dict[str, str] = {
     "truth": "#000000",
     "exact": "#000000",
     "verlet shake": "#1f77b4",
+    "verlet shake-direct": "#08306b",
     "verlet jakobsen": "#ff7f0e",
     "verlet xpbd": "#2ca02c",
     "verlet euler+shake": "#d62728",

@@ -13,6 +13,7 @@ from reports.load import load_results
 from reports.tables import headline_tables
 from reports.views import all_views
 from tests.reports.pages import PNG_SIGNATURE, parse_page
+from verlet.ordering import chain_order
 
 GROUPS = (
     "headline",
@@ -76,7 +77,10 @@ def test_every_table_has_a_row_per_engine_the_scenario_supports(standard_report:
                     assert not rows[label][1].startswith("n/a"), (t.title, label)
                 else:
                     assert rows[label][1].startswith("n/a"), (t.title, label)
-        assert {"verlet shake", "verlet jakobsen", "verlet xpbd"} <= set(rows)
+        # SHAKE solves directly where the constraints form chains (the spec's headline)
+        chains = chain_order(model.i, model.j, model.particle_count) is not None
+        shake = "verlet shake-direct" if chains else "verlet shake"
+        assert {shake, "verlet jakobsen", "verlet xpbd"} <= set(rows), t.title
 
 
 def test_every_tutorial_claim_is_measured(standard_report: Path):
