@@ -1,8 +1,12 @@
-"""MuJoCo models of planar trees built in Python with `mujoco.MjSpec` (no MJCF text).
+"""MuJoCo models of pinned link systems built in Python with `mujoco.MjSpec` (no MJCF text).
 
-Each link is a body with one hinge (axis (0, -1, 0), so +q swings toward +x) and a point
-mass at its end (explicit inertial at (0, 0, -L) with a tiny diagonal inertia). The model's
-(x, y) plane is MuJoCo's (x, z) plane. Built through the spec, a tree may be nested as deep
+Each link is a body with one joint at its parent particle (planar: a hinge about
+(0, -1, 0), so +q swings toward +x; 3-D: a ball) and a point mass at its end (explicit
+inertial at (0, 0, -L) with a tiny diagonal inertia), built in its t = 0 pose
+(`reference.mujoco_state`). The links span the model from every pin (`forest_of`); each
+constraint left over (a loop, a second pin) is a spatial tendon between the two bobs (or a
+bob and a world site at the pin) held at its rest length by a tendon equality. Built
+through the spec, a tree may be nested as deep
 as memory allows: MuJoCo's XML parser stops at 496 nested bodies (XML_ELEMENT_DEPTH_EXCEEDED
 at 497), the spec has no such limit. The cost does: a serial chain's joint-space inertia
 matrix is dense (nM = n (n + 1) / 2), and compiling and stepping both grow like n^3
@@ -17,7 +21,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from reference.topology import Tree
+from reference.mujoco_state import HINGE_AXIS, StartPose, to_mujoco
+from reference.topology import Forest, Tree
 from verlet import Model
 
 INTEGRATORS: dict[str, int] = {
@@ -34,16 +39,23 @@ class Layout:
     particles: shape (links,), the particle carried by body b + 1 (MuJoCo's body order,
     depth-first as the bodies are added). parent_body: shape (links,), the MuJoCo body id
     of each link's parent body (0 = world). parent_particle: shape (links,), the particle
-    each link hangs from. lengths: shape (links,) [m].
+    each link hangs from. lengths: shape (links,) [m]. loops: shape (k,), the model
+    constraints held by tendon equalities (none for a tree).
     """
 
     particles: np.ndarray
     parent_body: np.ndarray
     parent_particle: np.ndarray
     lengths: np.ndarray
+    loops: np.ndarray
+
+    @property
+    def parent_link(self) -> np.ndarray:
+        """shape (links,): each link's parent link in body order, -1 on a pin."""
+        return self.parent_body - 1
 
 
-def layout_of(tree: Tree) -> Layout:
+def layout_of(tree: Tree | Forest) -> Layout:
     """The depth-first body order of ``tree`` (MuJoCo numbers bodies depth-first)."""
     children: dict[int, list[int]] = {}
     for k, p in enumerate(tree.parent_link):
@@ -64,6 +76,7 @@ def layout_of(tree: Tree) -> Layout:
         parent_body=np.array(parents, dtype=np.int64),
         parent_particle=tree.parent[idx].copy(),
         lengths=tree.lengths[idx].copy(),
+        loops=getattr(tree, "loops", np.zeros(0, np.int64)).copy(),
     )
 
 
@@ -76,14 +89,23 @@ def build_spec(
     inertia: float,
     iterations: int,
     energy: bool,
+    pose: StartPose | None = None,
+    solref: tuple[float, float] = (0.02, 1.0),
+    solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0),
 ) -> mujoco.MjSpec:
-    """The spec of a planar tree: nested hinge bodies, point mass at each link's end.
+    """The spec of the links: nested joint bodies, a point mass at each link's end, a
+    tendon equality for each loop constraint.
 
     timestep [s] of one mj_step; integrator a key of INTEGRATORS; inertia [kg m^2] the
     diagonal inertia of each bob about its centre of mass; iterations the constraint
-    solver's (no effect without contacts); energy: MuJoCo computes its energy at every
-    step (mjENBL_ENERGY), off otherwise. Contacts are disabled; joint damping, armature
-    and frictionloss keep MuJoCo's default 0. Autoreset is left to the caller.
+    solver's (no effect without equality constraints or contacts); energy: MuJoCo computes
+    its energy at every step (mjENBL_ENERGY), off otherwise. pose: the t = 0 pose the
+    bodies are built in (None: every link hanging straight down, qpos0 of a bare MuJoCo
+    model). solref (timeconst [s], dampratio) and solimp (MuJoCo's 5 impedance numbers) of
+    every equality. Contacts are disabled; joint damping, armature and frictionloss keep
+    MuJoCo's default 0. Autoreset is left to the caller, and so is each tendon equality's
+    offset (its polycoef[0] is rest - tendon_length0, known only after compiling:
+    `hold_loop_lengths`).
     """
     spec = mujoco.MjSpec()
     spec.modelname = model.name
@@ -91,22 +113,75 @@ def build_spec(
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     opt = spec.option
     opt.timestep = timestep
-    opt.gravity = [model.gravity[0], 0.0, model.gravity[1]]
+    opt.gravity = to_mujoco(model, model.gravity).tolist()
     opt.integrator = INTEGRATORS[integrator]
     opt.iterations = iterations
     opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     if energy:
         opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
-    root = model.positions[int(np.flatnonzero(model.pinned)[0])]
+    anchors = to_mujoco(model, model.positions[layout.parent_particle])
     masses = model.masses[layout.particles]
+    ball = model.dim == 3
     bodies = [spec.worldbody]
     for k, parent in enumerate(layout.parent_body):
-        pos = [root[0], 0.0, root[1]] if parent == 0 else [0.0, 0.0, -layout.lengths[parent - 1]]
-        body = bodies[parent].add_body(name=f"link{k}", pos=pos)
-        body.add_joint(name=f"hinge{k}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0])
+        pos = anchors[k] if parent == 0 else [0.0, 0.0, -layout.lengths[parent - 1]]
+        body = bodies[parent].add_body(name=f"link{k}", pos=list(pos))
+        if pose is not None:
+            body.quat = pose.body_quats[k].tolist()
+        if ball:
+            body.add_joint(name=f"ball{k}", type=mujoco.mjtJoint.mjJNT_BALL)
+        else:
+            body.add_joint(name=f"hinge{k}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=HINGE_AXIS)
         body.explicitinertial = True
         body.mass = masses[k]
         body.ipos = [0.0, 0.0, -layout.lengths[k]]
         body.inertia = [inertia] * 3
         bodies.append(body)
+    _add_loops(spec, model, layout, bodies, solref, solimp)
     return spec
+
+
+def _add_loops(
+    spec: mujoco.MjSpec,
+    model: Model,
+    layout: Layout,
+    bodies: list,
+    solref: tuple[float, float],
+    solimp: tuple[float, ...],
+) -> None:
+    """A site at each end of every loop constraint (the bob, or the pin on the world
+    body), a spatial tendon through the two, and a tendon equality on it."""
+    body_of = {int(p): k + 1 for k, p in enumerate(layout.particles)}
+    for e, c in enumerate(layout.loops):
+        names = []
+        for end, particle in (("a", int(model.i[c])), ("b", int(model.j[c]))):
+            name = f"loop{e}{end}"
+            if particle in body_of:
+                b = body_of[particle]
+                bodies[b].add_site(name=name, pos=[0.0, 0.0, -layout.lengths[b - 1]])
+            else:  # a pin
+                spec.worldbody.add_site(name=name, pos=to_mujoco(model, model.positions[particle]))
+            names.append(name)
+        tendon = spec.add_tendon(name=f"loop{e}")
+        for name in names:
+            tendon.wrap_site(name)
+        spec.add_equality(
+            name=f"loop{e}",
+            type=mujoco.mjtEq.mjEQ_TENDON,
+            objtype=mujoco.mjtObj.mjOBJ_TENDON,
+            name1=f"loop{e}",
+            solref=list(solref),
+            solimp=list(solimp),
+        )
+
+
+def hold_loop_lengths(m: mujoco.MjModel, model: Model, layout: Layout) -> None:
+    """Set each loop's tendon equality to hold its rest length.
+
+    MuJoCo's tendon equality holds ten_length - tendon_length0 = polycoef[0], the length
+    *relative to qpos0* (mjModel.tendon_length0, computed by the compiler), not an absolute
+    length: polycoef[0] = rest - tendon_length0 (0 when qpos0 is the t = 0 pose of a model
+    that starts at rest lengths; a bare model's qpos0 hangs every link straight down).
+    """
+    for e, c in enumerate(layout.loops):
+        m.eq_data[e, 0] = model.rest[c] - m.tendon_length0[e]

@@ -1,10 +1,17 @@
-"""MuJoCo behind the engine protocol: planar trees of rigid links in reduced coordinates.
+"""MuJoCo behind the engine protocol: rigid links in reduced coordinates, planar or 3-D.
 
-The world is built with `mujoco.MjSpec` (`reference.mujoco_build`, no nesting limit) and
-stepped by MuJoCo's own C loop, `mujoco.rollout`, which records the full physics state
-(time, qpos, qvel) after every mj_step. Bob positions and velocities are computed from the
-recorded joint state after the loop (the readout), which is timed on its own. The model's
-(x, y) plane is MuJoCo's (x, z) plane; every array returned is in the model's own axes.
+The links span the model from its pins (`reference.topology.forest_of`): planar links turn
+on hinges, 3-D links on ball joints. The world is built with `mujoco.MjSpec`
+(`reference.mujoco_build`, no nesting limit) and stepped by MuJoCo's own C loop,
+`mujoco.rollout`, which records the full physics state (time, qpos, qvel) after every
+mj_step. Bob positions and velocities are computed from the recorded joint state after the
+loop (the readout, `reference.mujoco_state`: exact kinematics of qpos/qvel vectorized over
+the samples, not an mj_kinematics call per sample), timed on its own. A planar model's
+(x, y) plane is MuJoCo's (x, z) plane, a 3-D model's axes are MuJoCo's; every array
+returned is in the model's own axes.
+
+Refused: models without a pin, with a particle no chain of links ties to a pin (a free
+body), with compliant constraints, or whose t = 0 state is not one of rigid links.
 
 MuJoCo's traps, each handled here:
 - On a bad state `mj_step` silently resets to qpos0 (autoreset) and writes
@@ -19,6 +26,9 @@ MuJoCo's traps, each handled here:
   from the recorded qpos/qvel, and MuJoCo's own energy (the ``energy`` setting) from
   `mj_forward` on each recorded state.
 - Bobs are the bodies' centres of mass (``xipos``), not the joint frames (``xpos``).
+- A ball joint's qpos is a quaternion (w, x, y, z) and its qvel the angular velocity
+  relative to the parent *in the body's own rotated frame* (nq = 4, nv = 3 per joint): the
+  readout rotates it into the world before summing down the tree.
 - `mujoco.rollout` zeroes ``xfrc_applied`` unless it is a control: constant wind is
   passed as the rollout's control; with drag, wind and drag are written by a passive-force
   hook at every force evaluation.
@@ -36,58 +46,19 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, Setting, TreeEngine
-from reference.kinematics import link_angles, relative_to_parent, rigid_reason
-from reference.mujoco_build import INTEGRATORS, Layout, build_spec, layout_of
-from reference.stepping import NON_FINITE, Samples, full_state, trajectory
-from reference.topology import Tree
+from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting, UnsupportedModel
+from reference.kinematics import sliding_reason, stretched_reason
+from reference.mujoco_build import INTEGRATORS, Layout, build_spec, hold_loop_lengths, layout_of
+from reference.mujoco_state import StartPose, bob_states, start_pose, to_mujoco
+from reference.stepping import NON_FINITE, Samples, trajectory
+from reference.topology import Forest, forest_of
 from verlet import Model, Trajectory
 
 # What mujoco.rollout records after every mj_step: time, qpos, qvel (act etc. are empty).
 FULL_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
 # Largest rollout output buffer [bytes]; longer runs go through it in chunks (each one
-# starts from the last state of the previous: without constraints nothing else carries).
+# starts from the last state of the previous and its solver warmstart, qacc_warmstart).
 CHUNK_BYTES = 1 << 26
-
-
-def joint_state(model: Model, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
-    """Relative hinge angles q [rad] and rates [rad/s], shape (links,), from the model
-    (`link_angles` of each link minus its parent link's; links on the root keep theirs)."""
-    theta, omega = link_angles(model, layout.parent_particle, layout.particles)
-    parent_link = layout.parent_body - 1
-    return relative_to_parent(theta, parent_link), relative_to_parent(omega, parent_link)
-
-
-def _down_tree(values: np.ndarray, parent_link: np.ndarray) -> np.ndarray:
-    """Each link's value plus those of all its ancestors, shape (k, links, c) like values;
-    parent_link (links,) is -1 for a link on the root and precedes its children."""
-    if np.array_equal(parent_link, np.arange(-1, len(parent_link) - 1)):  # a chain
-        return np.cumsum(values, axis=1)
-    out = values.copy()
-    for k, p in enumerate(parent_link):
-        if p >= 0:
-            out[:, k] += out[:, p]
-    return out
-
-
-def bob_states(
-    model: Model, layout: Layout, qpos: np.ndarray, qvel: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Positions [m] and velocities [m/s] of every particle, shape (k, n, 2), from hinge
-    angles qpos [rad] and rates qvel [rad/s], shape (k, links), in body order.
-
-    A link at absolute angle theta (the sum of the hinge angles down from the root) puts
-    its bob at its parent's + L (sin theta, -cos theta), moving at its parent's velocity
-    + L omega (cos theta, sin theta).
-    """
-    parent_link = layout.parent_body - 1
-    absolute = _down_tree(np.stack([qpos, qvel], axis=-1), parent_link)
-    theta, omega = absolute[..., 0], absolute[..., 1]
-    sin, cos, length = np.sin(theta), np.cos(theta), layout.lengths
-    rel = np.stack([length * sin, -length * cos, length * omega * cos, length * omega * sin], -1)
-    ends = _down_tree(rel, parent_link)
-    root = model.positions[int(np.flatnonzero(model.pinned)[0])]
-    return full_state(model, layout.particles, root + ends[..., :2], ends[..., 2:])
 
 
 @dataclass(frozen=True)
@@ -95,13 +66,14 @@ class Setup:
     """A compiled MuJoCo world at t = 0 (qpos, qvel set and mj_forward called).
 
     mjmodel, mjdata: MuJoCo's model and data. layout: body -> particle map. spec: the
-    MjSpec it was compiled from.
+    MjSpec it was compiled from. pose: the t = 0 pose the bodies were built in.
     """
 
     mjmodel: mujoco.MjModel
     mjdata: mujoco.MjData
     layout: Layout
     spec: mujoco.MjSpec
+    pose: StartPose
 
 
 @contextmanager
@@ -136,7 +108,7 @@ def wind_forces(model: Model, nbody: int) -> np.ndarray | None:
     if not np.any(model.wind):
         return None
     xfrc = np.zeros((nbody, 6))
-    xfrc[1:, 0], xfrc[1:, 2] = model.wind
+    xfrc[1:, :3] = to_mujoco(model, model.wind)
     return xfrc.ravel()
 
 
@@ -150,18 +122,16 @@ def drag_hook(model: Model, setup: Setup) -> Callable[[Any, Any], None] | None:
     if model.drag == 0:
         return None
     layout = setup.layout
-    rate_mass = model.drag * model.masses[layout.particles]
+    rate_mass = (model.drag * model.masses[layout.particles])[:, None]
     root = np.asarray(setup.mjmodel.body_rootid)[1:]
-    wind_x, wind_z = float(model.wind[0]), float(model.wind[1])
+    wind = to_mujoco(model, model.wind)
 
     def hook(_m: Any, d: Any) -> None:
-        # Planar hinges about y: w = (0, w_y, 0) exactly, so v = lin + w x r in (x, z) is
-        # (lin_x + w_y r_z, lin_z - w_y r_x).
+        # cvel = (w, v at the root's subtree centre of mass): a bob moves at v + w x r
+        # (planar hinges about y: w = (0, w_y, 0) exactly, so this stays in the x-z plane)
         cvel = d.cvel[1:]
         r = d.xipos[1:] - d.subtree_com[root]
-        force = d.xfrc_applied
-        force[1:, 0] = wind_x - rate_mass * (cvel[:, 3] + cvel[:, 1] * r[:, 2])
-        force[1:, 2] = wind_z - rate_mass * (cvel[:, 5] - cvel[:, 1] * r[:, 0])
+        d.xfrc_applied[1:, :3] = wind - rate_mass * (cvel[:, 3:] + np.cross(cvel[:, :3], r))
 
     return hook
 
@@ -210,8 +180,11 @@ def roll_out(
         n = min(chunk, total - done)
         out = buf if n == buf.shape[1] else np.empty((1, n, nstate))
         control = None if xfrc is None else np.tile(xfrc, (1, n, 1))
+        warm = d.qacc_warmstart.copy()  # the rollout would zero it
         t0 = time.perf_counter()
-        rollout.rollout(m, d, state0, control, control_spec=spec, nstep=n, state=out)
+        rollout.rollout(
+            m, d, state0, control, control_spec=spec, nstep=n, initial_warmstart=warm, state=out
+        )
         seconds += time.perf_counter() - t0
         kept.append(out[0, stride - 1 :: stride].copy())
         if d.warning.number.any():
@@ -223,11 +196,13 @@ def roll_out(
     return Rolled(np.concatenate(kept), flagged, seconds)
 
 
-class MujocoEngine(TreeEngine):
-    """MuJoCo in reduced coordinates: planar trees hanging from one pinned particle."""
+class MujocoEngine(EngineBase):
+    """MuJoCo in reduced coordinates: rigid links hanging from pins, planar (hinges) or
+    3-D (ball joints), loops and second pins held by tendon equalities."""
 
     name = "mujoco"
     version = mujoco.__version__
+    dims = (2, 3)
     settings_spec = {
         "integrator": Setting(
             "integrator", "choice", "rk4", "MuJoCo integrator", tuple(INTEGRATORS)
@@ -237,7 +212,7 @@ class MujocoEngine(TreeEngine):
             "iterations",
             "int",
             100,
-            "constraint solver iterations (opt.iterations); no effect without contacts",
+            "constraint solver iterations (opt.iterations); no effect without loops",
             low=1,
         ),
         "record_every": RECORD_EVERY,
@@ -252,13 +227,30 @@ class MujocoEngine(TreeEngine):
         ),
     }
 
-    def _tree_reason(self, model: Model, tree: Tree) -> str | None:
-        layout = layout_of(tree)
-        return rigid_reason(model, layout.parent_particle, layout.particles, layout.lengths)
+    def _unsupported_reason(self, model: Model) -> str | None:
+        forest = forest_of(model)
+        if isinstance(forest, str):
+            return forest
+        if forest.order.size == 0:
+            return "needs at least one free particle, every particle is pinned"
+        return (
+            stretched_reason(model, model.i, model.j, model.rest)
+            or sliding_reason(model, forest.parent, forest.order)
+            or sliding_reason(model, model.i[forest.loops], model.j[forest.loops])
+        )
+
+    def forest(self, model: Model) -> Forest:
+        """The model's links (`forest_of`); raises UnsupportedModel for a model that has
+        none (never for one `simulate` accepted)."""
+        forest = forest_of(model)
+        if isinstance(forest, str):
+            raise UnsupportedModel(f"{self.name}: {forest}")
+        return forest
 
     def setup(self, model: Model, dt: float, settings: dict[str, Any]) -> Setup:
         """Compile the world for validated ``settings`` and set the t = 0 state."""
-        layout = layout_of(self.tree(model))
+        layout = layout_of(self.forest(model))
+        pose = start_pose(model, layout.parent_particle, layout.particles, layout.parent_link)
         spec = build_spec(
             model,
             layout,
@@ -267,15 +259,16 @@ class MujocoEngine(TreeEngine):
             inertia=settings["inertia"],
             iterations=settings["iterations"],
             energy=settings["energy"],
+            pose=pose,
         )
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         mjmodel = spec.compile()
+        hold_loop_lengths(mjmodel, model, layout)
         mjdata = mujoco.MjData(mjmodel)
-        qpos, qvel = joint_state(model, layout)
-        mjdata.qpos[:] = qpos
-        mjdata.qvel[:] = qvel
+        mjdata.qpos[:] = pose.qpos
+        mjdata.qvel[:] = pose.qvel
         mujoco.mj_forward(mjmodel, mjdata)
-        return Setup(mjmodel, mjdata, layout, spec)
+        return Setup(mjmodel, mjdata, layout, spec, pose)
 
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
@@ -303,9 +296,16 @@ class MujocoEngine(TreeEngine):
         states = rolled.states[:kept]
 
         t0 = time.perf_counter()
-        nq = m.nq
+        nq, nv = m.nq, m.nv
         positions, velocities = bob_states(
-            model, layout, states[:, 1 : 1 + nq], states[:, 1 + nq : 1 + 2 * nq]
+            model,
+            setup.pose,
+            layout.particles,
+            layout.parent_particle,
+            layout.parent_link,
+            layout.lengths,
+            states[:, 1 : 1 + nq],
+            states[:, 1 + nq : 1 + nq + nv],
         )
         info: dict[str, Any] = {}
         if settings["energy"]:
@@ -358,7 +358,12 @@ class MujocoEngine(TreeEngine):
             steps,
             settings,
             timestep=float(m.opt.timestep),
-            joints="hinge axis (0, -1, 0), model (x, y) = MuJoCo (x, z)",
+            joints=(
+                "hinge axis (0, -1, 0), model (x, y) = MuJoCo (x, z)"
+                if model.dim == 2
+                else "ball joints, model (x, y, z) = MuJoCo (x, y, z)"
+            ),
+            loops=f"{m.neq} tendon equalities (one per constraint off the spanning trees)",
             drag=drag,
             wind=wind,
             damping="none (joint damping, armature, frictionloss 0)",

@@ -1,7 +1,9 @@
 """Which models are trees hanging from one pinned particle, and their link order.
 
 Reduced-coordinate engines (pybullet multibody, MuJoCo, exact) need a tree of rigid
-links rooted at a single pinned particle; `tree_of` finds it or says why not.
+links rooted at a single pinned particle; `tree_of` finds it or says why not. Engines with
+loop constraints (MuJoCo's equalities) take any pinned model: `forest_of` spans it with
+trees hanging from every pin and lists the constraints left over (loops, second pins).
 """
 
 from __future__ import annotations
@@ -39,26 +41,20 @@ class Tree:
         return bool(np.all(self.parent_link == np.arange(-1, len(self.order) - 1)))
 
 
-def tree_of(model: Model) -> Tree | str:
-    """The model's tree, or a one-line reason why it is not a rigid tree of links."""
-    n, m = model.particle_count, model.constraint_count
-    pinned = np.flatnonzero(model.pinned)
-    if pinned.size != 1:
-        return f"needs exactly one pinned particle as the root, the model has {pinned.size}"
-    if m != n - 1:
-        return f"needs a tree ({n - 1} constraints for {n} particles), the model has {m}"
-    if np.any(model.compliance > 0):
-        return "needs rigid links, the model has compliant constraints"
-    root = int(pinned[0])
+def _breadth_first(model: Model, roots: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Links breadth-first from all ``roots`` (particle indices) at once: which particles
+    were reached, shape (n,) bool (the roots included), and the links' (order, parent,
+    parent_link, constraint) arrays (links,) as `Tree` and `Forest` hold them."""
+    n = model.particle_count
     adj: list[list[tuple[int, int]]] = [[] for _ in range(n)]
     for c, (a, b) in enumerate(zip(model.i, model.j, strict=True)):
         adj[a].append((int(b), c))
         adj[b].append((int(a), c))
     seen = np.zeros(n, bool)
-    seen[root] = True
+    seen[roots] = True
     link_of = np.full(n, -1)
     order, parent, parent_link, constraint = [], [], [], []
-    queue = deque([root])
+    queue = deque(int(r) for r in roots)
     while queue:
         p = queue.popleft()
         for q, c in adj[p]:
@@ -71,14 +67,75 @@ def tree_of(model: Model) -> Tree | str:
             parent_link.append(int(link_of[p]))
             constraint.append(c)
             queue.append(q)
+    links = [np.array(x, dtype=np.int64) for x in (order, parent, parent_link, constraint)]
+    return seen, links
+
+
+def tree_of(model: Model) -> Tree | str:
+    """The model's tree, or a one-line reason why it is not a rigid tree of links."""
+    n, m = model.particle_count, model.constraint_count
+    pinned = np.flatnonzero(model.pinned)
+    if pinned.size != 1:
+        return f"needs exactly one pinned particle as the root, the model has {pinned.size}"
+    if m != n - 1:
+        return f"needs a tree ({n - 1} constraints for {n} particles), the model has {m}"
+    if np.any(model.compliance > 0):
+        return "needs rigid links, the model has compliant constraints"
+    seen, (order, parent, parent_link, con) = _breadth_first(model, pinned)
     if not seen.all():
         return "needs a connected tree, some particles are not reachable from the root"
-    con = np.array(constraint, dtype=np.int64)
     return Tree(
-        root=root,
-        order=np.array(order, dtype=np.int64),
-        parent=np.array(parent, dtype=np.int64),
-        parent_link=np.array(parent_link, dtype=np.int64),
+        root=int(pinned[0]),
+        order=order,
+        parent=parent,
+        parent_link=parent_link,
         lengths=model.rest[con].copy(),
         constraint=con,
+    )
+
+
+@dataclass(frozen=True)
+class Forest:
+    """A model read as trees of links hanging from its pinned particles, plus the
+    constraints the trees leave out.
+
+    order: shape (links,), every free particle, breadth-first from all the pins at once
+    (a parent always comes before its children). parent: shape (links,), the particle each
+    of ``order`` hangs from (a pin or an earlier particle of ``order``). parent_link: shape
+    (links,), index into ``order`` of the parent's link, -1 for links on a pin. lengths:
+    shape (links,) [m]. constraint: shape (links,), the model constraint each link stands
+    for. loops: shape (k,), the other constraints that touch a free particle (each closes a
+    loop or ties a tree to a second pin); constraints between two pins are in neither.
+    """
+
+    order: np.ndarray
+    parent: np.ndarray
+    parent_link: np.ndarray
+    lengths: np.ndarray
+    constraint: np.ndarray
+    loops: np.ndarray
+
+
+def forest_of(model: Model) -> Forest | str:
+    """The model's spanning forest from its pins (breadth-first from every pin at once,
+    so no tree is deeper than it must be), or a one-line reason why there is none."""
+    pinned = np.flatnonzero(model.pinned)
+    if pinned.size == 0:
+        return "needs at least one pinned particle to hang the links from, the model has 0"
+    if np.any(model.compliance > 0):
+        return "needs rigid links, the model has compliant constraints"
+    seen, (order, parent, parent_link, con) = _breadth_first(model, pinned)
+    if not seen.all():
+        free = int(np.argmin(seen))
+        return f"needs every particle linked to a pin, particle {free} is not"
+    used = np.zeros(model.constraint_count, bool)
+    used[con] = True
+    between_pins = model.pinned[model.i] & model.pinned[model.j]
+    return Forest(
+        order=order,
+        parent=parent,
+        parent_link=parent_link,
+        lengths=model.rest[con].copy(),
+        constraint=con,
+        loops=np.flatnonzero(~used & ~between_pins),
     )

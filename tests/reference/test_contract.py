@@ -147,7 +147,7 @@ def test_a_model_is_refused_with_a_reason_or_simulated(name, model_name):
 def test_the_reference_solver_simulates_every_model_and_others_refuse_some():
     verlet_engine = engine_of("verlet")
     assert all(verlet_engine.supports(m) for m in candidates().values())
-    assert not engine_of("mujoco").supports(sheet())  # MuJoCo's models are trees of hinges
+    assert not engine_of("pymunk").supports(sheet())  # pymunk is a planar engine
     assert not engine_of("ballistic").supports(pendulum(30))  # free particles only
 
 

@@ -382,9 +382,18 @@ def test_bogus_integrator_is_rejected():
 @pytest.mark.parametrize(
     ("model", "reason"),
     [
-        (verlet.grid(4, 3, 0.1, 0.1, pinned=[0, 3]), "exactly one pinned particle"),
-        (verlet.grid(3, 3, 0.1, 0.1, pinned=[0]), "needs a tree"),
-        (verlet.grid(2, 1, 0.1, 0.1, pinned=[0], plane="xz"), "needs a planar model"),
+        (verlet.grid(2, 2, 0.1, 0.1), "at least one pinned particle"),
+        (verlet.grid(2, 1, 0.1, 0.1, pinned=[0, 1]), "at least one free particle"),
+        (
+            verlet.Model(positions=[[0, 0], [0, -1], [1, 0]], masses=[np.inf, 1, 1], i=[0], j=[1]),
+            "particle 2 is not",
+        ),
+        (
+            verlet.Model(
+                positions=[[0, 0], [0, -1]], masses=[np.inf, 1], i=[0], j=[1], compliance=[1e-3]
+            ),
+            "compliant",
+        ),
         (
             verlet.Model(
                 positions=[[0, 0], [0, -1.2]], masses=[np.inf, 1], i=[0], j=[1], rest=[1.0]
@@ -401,8 +410,26 @@ def test_bogus_integrator_is_rejected():
             ),
             "moves along its link",
         ),
+        (
+            verlet.Model(
+                positions=[[0, 0], [0, -1], [1, -1], [1, 0]],
+                velocities=[[0, 0], [0.5, 0], [0, 0], [0, 0]],
+                masses=[np.inf, 1, 1, np.inf],
+                i=[0, 1, 2],
+                j=[1, 2, 3],
+            ),
+            "moves along its link",
+        ),
     ],
-    ids=["cloth-two-pins", "cloth-one-pin", "3d-model", "stretched", "radial-velocity"],
+    ids=[
+        "no-pin",
+        "all-pinned",
+        "particle-off-the-pins",
+        "compliant",
+        "stretched",
+        "radial-velocity",
+        "loop-radial-velocity",
+    ],
 )
 def test_unsupported_models_say_why(model, reason):
     assert reason in ENGINE.unsupported_reason(model)
