@@ -10,6 +10,30 @@ the samples, not an mj_kinematics call per sample), timed on its own. A planar m
 (x, y) plane is MuJoCo's (x, z) plane, a 3-D model's axes are MuJoCo's; every array
 returned is in the model's own axes.
 
+Every constraint the spanning trees leave out (a loop of the cloth, the hanging rope's
+second pin) is a spatial tendon between its two bobs (or a bob and a world site at the pin)
+held at its rest length by a tendon equality. MuJoCo's equalities are soft: the solver
+treats each as a damped spring whose stiffness follows solref (time constant tc, damping
+ratio zeta) and whose give follows solimp's impedance d. At rest the stretch is
+r = (1 - d) tc^2 zeta^2 invweight0 T (T the tension; tested), and in motion the strain
+falls like tc^2. Measured (RK4, dt = 1/240 s, max strain of any link over the run / at
+the end; the spanning trees' links stay rigid to 1e-15):
+
+| solref, solimp d | hanging rope, 10 s | 6x6 cloth, 2 s | 6x6 cloth-3d, 1 s |
+|---|---|---|---|
+| MuJoCo's defaults (0.02, 1), (0.9 .. 0.95) | 0.23 / 0.024 | 0.013 / 0.0052 | 0.20 / 0.075 |
+| (2 timesteps, 1), 0.99 | 0.047 / 8.5e-4 | 0.0028 / 2.1e-4 | 0.073 / 0.012 |
+| (2 timesteps, 1), 0.9999: the defaults here | 0.046 / 8.5e-6 | 0.0027 / 1.5e-4 | 0.073 / 0.012 |
+| the same, 4 substeps | 0.0032 / 5.3e-7 | 2.0e-4 / 5.0e-5 | 0.0079 / 0.0021 |
+| (timestep / 2, 1), 0.99, refsafe off | 0.0071 / 5.3e-5 | 5.1e-4 / 1.2e-4 | 0.017 / 0.0038 |
+
+The settled rope is off the closed-form shape by 8.0e-4 m with MuJoCo's defaults and by
+1.5e-6 m (motion left after 10 s) with the defaults here. The defaults are what a MuJoCo
+user after stiff constraints sets: the smallest time constant refsafe allows (2
+timesteps, so it shrinks with substeps), critical damping and the largest impedance
+MuJoCo accepts (mjMAXIMP = 0.9999); a smaller time constant is stiffer with RK4 but makes
+Euler blow up in the first 0.05 s on all three (implicitfast too, on the rope).
+
 Refused: models without a pin, with a particle no chain of links ties to a pin (a free
 body), with compliant constraints, or whose t = 0 state is not one of rigid links.
 
@@ -32,6 +56,18 @@ MuJoCo's traps, each handled here:
 - `mujoco.rollout` zeroes ``xfrc_applied`` unless it is a control: constant wind is
   passed as the rollout's control; with drag, wind and drag are written by a passive-force
   hook at every force evaluation.
+- `mujoco.rollout` also zeroes the constraint solver's warmstart (``qacc_warmstart``)
+  unless given one: every chunk gets the previous chunk's, so a chunked run is the same
+  run to the bit.
+- ``mjEQ_DISTANCE`` is still in the enum but was removed in MuJoCo 2.2.2 (compiling one
+  fails): a distance is a two-site spatial tendon under a tendon equality.
+- A tendon equality holds ten_length - tendon_length0 = polycoef[0], relative to the
+  length at qpos0, not an absolute length; and MuJoCo weighs each constraint's softness
+  by ``invweight0``, also computed at qpos0. The bodies are built in the t = 0 pose, so
+  qpos0 is the start (a bare model's hangs every link straight down, where a loop's two
+  bobs may coincide), and polycoef[0] = rest - tendon_length0 is set after compiling.
+- refsafe (on by default) silently raises a solref time constant below 2 timesteps to 2
+  timesteps: an ``eq_timeconst`` below that switches refsafe off, so the setting holds.
 """
 
 from __future__ import annotations
@@ -56,6 +92,10 @@ from verlet import Model, Trajectory
 
 # What mujoco.rollout records after every mj_step: time, qpos, qvel (act etc. are empty).
 FULL_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+# MuJoCo's bounds on a constraint's impedance d (mjMINIMP, mjMAXIMP in mjmodel.h)
+IMPEDANCE_MIN, IMPEDANCE_MAX = 0.0001, 0.9999
+# MuJoCo's refsafe keeps solref's time constant at or above this many timesteps
+REFSAFE_STEPS = 2.0
 # Largest rollout output buffer [bytes]; longer runs go through it in chunks (each one
 # starts from the last state of the previous and its solver warmstart, qacc_warmstart).
 CHUNK_BYTES = 1 << 26
@@ -196,6 +236,13 @@ def roll_out(
     return Rolled(np.concatenate(kept), flagged, seconds)
 
 
+def eq_timeconst(dt: float, settings: dict[str, Any]) -> float:
+    """The loops' solref time constant [s]: the setting, or 2 MuJoCo timesteps if unset."""
+    if settings["eq_timeconst"] is not None:
+        return float(settings["eq_timeconst"])
+    return REFSAFE_STEPS * dt / settings["substeps"]
+
+
 class MujocoEngine(EngineBase):
     """MuJoCo in reduced coordinates: rigid links hanging from pins, planar (hinges) or
     3-D (ball joints), loops and second pins held by tendon equalities."""
@@ -224,6 +271,31 @@ class MujocoEngine(EngineBase):
             "bool",
             False,
             "compute MuJoCo's own energy at every step and record it in info['energy'] (slower)",
+        ),
+        "eq_timeconst": Setting(
+            "eq_timeconst",
+            "float",
+            None,
+            "time constant of the loops' tendon equalities (solref[0]); unset: 2 x timestep, "
+            "the stiffest MuJoCo's refsafe allows (below that refsafe is switched off)",
+            low=1e-9,
+            unit="s",
+        ),
+        "eq_dampratio": Setting(
+            "eq_dampratio",
+            "float",
+            1.0,
+            "damping ratio of the loops' tendon equalities (solref[1])",
+            low=1e-6,
+        ),
+        "eq_impedance": Setting(
+            "eq_impedance",
+            "float",
+            IMPEDANCE_MAX,
+            "impedance d of the loops' tendon equalities (solimp dmin = dmax); the static "
+            "stretch grows like (1 - d) d",
+            low=IMPEDANCE_MIN,
+            high=IMPEDANCE_MAX,
         ),
     }
 
@@ -260,8 +332,13 @@ class MujocoEngine(EngineBase):
             iterations=settings["iterations"],
             energy=settings["energy"],
             pose=pose,
+            solref=(eq_timeconst(dt, settings), settings["eq_dampratio"]),
+            solimp=(settings["eq_impedance"], settings["eq_impedance"], 0.001, 0.5, 2.0),
         )
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        if eq_timeconst(dt, settings) < REFSAFE_STEPS * dt / settings["substeps"]:
+            # refsafe would silently raise the time constant to 2 timesteps
+            spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_REFSAFE)
         mjmodel = spec.compile()
         hold_loop_lengths(mjmodel, model, layout)
         mjdata = mujoco.MjData(mjmodel)
@@ -358,12 +435,20 @@ class MujocoEngine(EngineBase):
             steps,
             settings,
             timestep=float(m.opt.timestep),
+            eq_timeconst=eq_timeconst(dt, settings),
             joints=(
                 "hinge axis (0, -1, 0), model (x, y) = MuJoCo (x, z)"
                 if model.dim == 2
                 else "ball joints, model (x, y, z) = MuJoCo (x, y, z)"
             ),
-            loops=f"{m.neq} tendon equalities (one per constraint off the spanning trees)",
+            loops=(
+                f"{m.neq} tendon equalities (one per constraint off the spanning trees), "
+                f"solref ({eq_timeconst(dt, settings)!r}, {settings['eq_dampratio']!r}), "
+                f"solimp d = {settings['eq_impedance']!r}, refsafe "
+                + ("off" if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE else "on")
+                if m.neq
+                else "none (a tree)"
+            ),
             drag=drag,
             wind=wind,
             damping="none (joint damping, armature, frictionloss 0)",
