@@ -105,15 +105,18 @@ CHUNK_BYTES = 1 << 26
 class Setup:
     """A compiled MuJoCo world at t = 0 (qpos, qvel set and mj_forward called).
 
-    mjmodel, mjdata: MuJoCo's model and data. layout: body -> particle map. spec: the
-    MjSpec it was compiled from. pose: the t = 0 pose the bodies were built in.
+    mjmodel, mjdata: MuJoCo's model and data. spec: the MjSpec it was compiled from.
+    particles: shape (nbody - 1,), the particle each moving body carries. layout: the
+    links behind the bodies and pose: the t = 0 pose they were built in (None for bodies
+    that are particles, as a flex's vertices are).
     """
 
     mjmodel: mujoco.MjModel
     mjdata: mujoco.MjData
-    layout: Layout
     spec: mujoco.MjSpec
-    pose: StartPose
+    particles: np.ndarray
+    layout: Layout | None = None
+    pose: StartPose | None = None
 
 
 @contextmanager
@@ -142,29 +145,29 @@ def passive_callback(callback: Callable[[Any, Any], None] | None) -> Iterator[No
         mujoco.set_mjcb_passive(previous)
 
 
-def wind_forces(model: Model, nbody: int) -> np.ndarray | None:
-    """The constant wind [N] on every bob as MuJoCo's xfrc_applied, shape (nbody * 6,)
-    (force at each body's centre of mass; the world body gets none), or None."""
-    if not np.any(model.wind):
+def wind_forces(wind: np.ndarray, nbody: int) -> np.ndarray | None:
+    """The constant wind [N] (3,), in MuJoCo's axes, on every bob as MuJoCo's xfrc_applied,
+    shape (nbody * 6,) (force at each body's centre of mass; the world body gets none), or
+    None without wind."""
+    if not np.any(wind):
         return None
     xfrc = np.zeros((nbody, 6))
-    xfrc[1:, :3] = to_mujoco(model, model.wind)
+    xfrc[1:, :3] = wind
     return xfrc.ravel()
 
 
-def drag_hook(model: Model, setup: Setup) -> Callable[[Any, Any], None] | None:
+def drag_hook(model: Model, setup: Setup, wind: np.ndarray) -> Callable[[Any, Any], None] | None:
     """The passive hook that writes wind and drag into xfrc_applied (at each body's centre
     of mass), or None without drag.
 
-    It computes F = wind - m * drag * v_com from the state of every force evaluation (each
-    RK4 stage included), so drag is exact to the integrator's order.
+    It computes F = wind - m * drag * v_com (wind (3,) [N] in MuJoCo's axes) from the state
+    of every force evaluation (each RK4 stage included), so drag is exact to the
+    integrator's order.
     """
     if model.drag == 0:
         return None
-    layout = setup.layout
-    rate_mass = (model.drag * model.masses[layout.particles])[:, None]
+    rate_mass = (model.drag * model.masses[setup.particles])[:, None]
     root = np.asarray(setup.mjmodel.body_rootid)[1:]
-    wind = to_mujoco(model, model.wind)
 
     def hook(_m: Any, d: Any) -> None:
         # cvel = (w, v at the root's subtree centre of mass): a bob moves at v + w x r
@@ -345,17 +348,40 @@ class MujocoEngine(EngineBase):
         mjdata.qpos[:] = pose.qpos
         mjdata.qvel[:] = pose.qvel
         mujoco.mj_forward(mjmodel, mjdata)
-        return Setup(mjmodel, mjdata, layout, spec, pose)
+        return Setup(mjmodel, mjdata, spec, layout.particles, layout, pose)
+
+    def axes(self, model: Model, vectors: np.ndarray) -> np.ndarray:
+        """Model vectors (..., d) in the MuJoCo world's axes (..., 3)."""
+        return to_mujoco(model, vectors)
+
+    def readout(
+        self, model: Model, setup: Setup, qpos: np.ndarray, qvel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Positions [m] and velocities [m/s], shape (k, n, d), of the recorded joint
+        states qpos (k, nq), qvel (k, nv)."""
+        layout, pose = setup.layout, setup.pose
+        assert layout is not None and pose is not None  # built by `setup`
+        return bob_states(
+            model,
+            pose,
+            layout.particles,
+            layout.parent_particle,
+            layout.parent_link,
+            layout.lengths,
+            qpos,
+            qvel,
+        )
 
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
     ) -> Trajectory:
         setup = self.setup(model, dt, settings)
-        m, d, layout = setup.mjmodel, setup.mjdata, setup.layout
+        m, d = setup.mjmodel, setup.mjdata
         substeps, every = settings["substeps"], settings["record_every"]
         messages: list[str] = []
-        xfrc = None if model.drag else wind_forces(model, m.nbody)
-        with captured_warnings(messages), passive_callback(drag_hook(model, setup)):
+        wind = self.axes(model, model.wind)
+        xfrc = None if model.drag else wind_forces(wind, m.nbody)
+        with captured_warnings(messages), passive_callback(drag_hook(model, setup, wind)):
             rolled = roll_out(m, d, substeps, every, steps, xfrc)
         counts = {mujoco.mjtWarning(k).name: int(c) for k, c in enumerate(d.warning.number) if c}
         mujoco_time = float(d.time)
@@ -374,15 +400,8 @@ class MujocoEngine(EngineBase):
 
         t0 = time.perf_counter()
         nq, nv = m.nq, m.nv
-        positions, velocities = bob_states(
-            model,
-            setup.pose,
-            layout.particles,
-            layout.parent_particle,
-            layout.parent_link,
-            layout.lengths,
-            states[:, 1 : 1 + nq],
-            states[:, 1 + nq : 1 + nq + nv],
+        positions, velocities = self.readout(
+            model, setup, states[:, 1 : 1 + nq], states[:, 1 + nq : 1 + nq + nv]
         )
         info: dict[str, Any] = {}
         if settings["energy"]:
@@ -401,7 +420,7 @@ class MujocoEngine(EngineBase):
             "warnings": messages,
             "warning_counts": counts,
             "mujoco_time": mujoco_time,
-            "body_particles": layout.particles.tolist(),
+            "body_particles": setup.particles.tolist(),
             "step_seconds": rolled.seconds,
             "readout_seconds": readout,
         }
@@ -436,19 +455,7 @@ class MujocoEngine(EngineBase):
             settings,
             timestep=float(m.opt.timestep),
             eq_timeconst=eq_timeconst(dt, settings),
-            joints=(
-                "hinge axis (0, -1, 0), model (x, y) = MuJoCo (x, z)"
-                if model.dim == 2
-                else "ball joints, model (x, y, z) = MuJoCo (x, y, z)"
-            ),
-            loops=(
-                f"{m.neq} tendon equalities (one per constraint off the spanning trees), "
-                f"solref ({eq_timeconst(dt, settings)!r}, {settings['eq_dampratio']!r}), "
-                f"solimp d = {settings['eq_impedance']!r}, refsafe "
-                + ("off" if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE else "on")
-                if m.neq
-                else "none (a tree)"
-            ),
+            **self._structure(model, dt, settings, m),
             drag=drag,
             wind=wind,
             damping="none (joint damping, armature, frictionloss 0)",
@@ -457,6 +464,33 @@ class MujocoEngine(EngineBase):
             mujoco_energy=energy,
             stepping="mujoco.rollout (MuJoCo's C loop); readout after the loop, timed apart",
         )
+
+    def _structure(
+        self, model: Model, dt: float, settings: dict[str, Any], m: mujoco.MjModel
+    ) -> dict[str, str]:
+        """How the particles and constraints became MuJoCo's joints and equalities."""
+        return {
+            "joints": (
+                "hinge axis (0, -1, 0), model (x, y) = MuJoCo (x, z)"
+                if model.dim == 2
+                else "ball joints, model (x, y, z) = MuJoCo (x, y, z)"
+            ),
+            "loops": (
+                f"{m.neq} tendon equalities (one per constraint off the spanning trees), "
+                + softness(dt, settings, m)
+                if m.neq
+                else "none (a tree)"
+            ),
+        }
+
+
+def softness(dt: float, settings: dict[str, Any], m: mujoco.MjModel) -> str:
+    """The equalities' solref, solimp and refsafe, for the settings record."""
+    refsafe = "off" if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE else "on"
+    return (
+        f"solref ({eq_timeconst(dt, settings)!r}, {settings['eq_dampratio']!r}), "
+        f"solimp d = {settings['eq_impedance']!r}, refsafe {refsafe}"
+    )
 
 
 def _mujoco_energy(m: mujoco.MjModel, d: mujoco.MjData, states: np.ndarray) -> np.ndarray:
