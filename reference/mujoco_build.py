@@ -80,6 +80,27 @@ def layout_of(tree: Tree | Forest) -> Layout:
     )
 
 
+def set_options(
+    spec: mujoco.MjSpec,
+    gravity: np.ndarray,
+    timestep: float,
+    integrator: str,
+    iterations: int,
+    energy: bool,
+) -> None:
+    """MuJoCo's options for a run: gravity (3,) [m/s^2] in MuJoCo's axes, timestep [s] of
+    one mj_step, integrator (a key of INTEGRATORS), the constraint solver's iterations,
+    MuJoCo's own energy on or off; contacts disabled."""
+    opt = spec.option
+    opt.timestep = timestep
+    opt.gravity = np.asarray(gravity, dtype=np.float64).tolist()
+    opt.integrator = INTEGRATORS[integrator]
+    opt.iterations = iterations
+    opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    if energy:
+        opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+
+
 def build_spec(
     model: Model,
     layout: Layout,
@@ -111,14 +132,7 @@ def build_spec(
     spec.modelname = model.name
     spec.compiler.degree = False
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
-    opt = spec.option
-    opt.timestep = timestep
-    opt.gravity = to_mujoco(model, model.gravity).tolist()
-    opt.integrator = INTEGRATORS[integrator]
-    opt.iterations = iterations
-    opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    if energy:
-        opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    set_options(spec, to_mujoco(model, model.gravity), timestep, integrator, iterations, energy)
     anchors = to_mujoco(model, model.positions[layout.parent_particle])
     masses = model.masses[layout.particles]
     ball = model.dim == 3

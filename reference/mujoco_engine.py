@@ -246,6 +246,14 @@ def eq_timeconst(dt: float, settings: dict[str, Any]) -> float:
     return REFSAFE_STEPS * dt / settings["substeps"]
 
 
+def guard(spec: mujoco.MjSpec, dt: float, settings: dict[str, Any]) -> None:
+    """Switch autoreset off (a warning ends the run instead), and refsafe too when the
+    equalities' time constant is below 2 timesteps (refsafe would silently raise it)."""
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    if eq_timeconst(dt, settings) < REFSAFE_STEPS * dt / settings["substeps"]:
+        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_REFSAFE)
+
+
 class MujocoEngine(EngineBase):
     """MuJoCo in reduced coordinates: rigid links hanging from pins, planar (hinges) or
     3-D (ball joints), loops and second pins held by tendon equalities."""
@@ -338,10 +346,7 @@ class MujocoEngine(EngineBase):
             solref=(eq_timeconst(dt, settings), settings["eq_dampratio"]),
             solimp=(settings["eq_impedance"], settings["eq_impedance"], 0.001, 0.5, 2.0),
         )
-        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-        if eq_timeconst(dt, settings) < REFSAFE_STEPS * dt / settings["substeps"]:
-            # refsafe would silently raise the time constant to 2 timesteps
-            spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_REFSAFE)
+        guard(spec, dt, settings)
         mjmodel = spec.compile()
         hold_loop_lengths(mjmodel, model, layout)
         mjdata = mujoco.MjData(mjmodel)

@@ -14,6 +14,7 @@ ENGINES: dict[str, str] = {
     "pybullet": "reference.pybullet_engine:PybulletEngine",
     "pybullet-p2p": "reference.pybullet_p2p_engine:PybulletP2PEngine",
     "mujoco": "reference.mujoco_engine:MujocoEngine",
+    "mujoco-flex": "reference.mujoco_flex_engine:MujocoFlexEngine",
     "pybullet-cloth": "reference.pybullet_cloth_engine:PybulletClothEngine",
 }
 

@@ -66,3 +66,39 @@ def assert_first_sample_is_the_model(tr: verlet.Trajectory, model: verlet.Model)
     # the model mapped into the engine's axes and back: only rounding differs
     np.testing.assert_allclose(tr.positions[0], model.positions, rtol=0, atol=1e-12)
     np.testing.assert_allclose(tr.velocities[0], model.velocities, rtol=0, atol=1e-12)
+
+
+def rope_tensions(model: verlet.Model, shape: np.ndarray) -> np.ndarray:
+    """Tension [N] of each link, shape (m,), of a rope whose constraint k joins particles
+    k and k + 1, hanging still in ``shape`` (n, 2) under gravity alone: the horizontal
+    pull H is the same in every link, and each free particle's weight m g is what the
+    vertical pulls H tan(phi) of its two links differ by."""
+    steps = np.diff(shape, axis=0)
+    slope = steps[:, 1] / steps[:, 0]
+    weight = -model.masses[1:-1] * model.gravity[1]
+    pull = float(np.median(weight / np.diff(slope)))
+    return pull * np.linalg.norm(steps, axis=1) / np.abs(steps[:, 0])
+
+
+# equality softness of the MuJoCo engines' tests: their defaults and MuJoCo's own
+SOFTNESS = {
+    "adapter-defaults": {},
+    "mujoco-defaults": {"eq_timeconst": 0.02, "eq_impedance": 0.95},
+}
+
+
+def off_the_particles() -> verlet.Model:
+    """A pendulum and a particle 2 on no constraint."""
+    return verlet.Model(positions=[[0, 0], [0, -1], [1, 0]], masses=[np.inf, 1, 1], i=[0], j=[1])
+
+
+def compliant_rod() -> verlet.Model:
+    """A pendulum whose rod is a spring (compliance 1e-3 m/N)."""
+    return verlet.Model(
+        positions=[[0, 0], [0, -1]], masses=[np.inf, 1], i=[0], j=[1], compliance=[1e-3]
+    )
+
+
+def stretched_rod() -> verlet.Model:
+    """A pendulum that starts 1.2 m from its pin on a 1 m rod."""
+    return verlet.Model(positions=[[0, 0], [0, -1.2]], masses=[np.inf, 1], i=[0], j=[1], rest=[1.0])

@@ -15,7 +15,14 @@ from reference.mujoco_build import INTEGRATORS, build_spec, layout_of
 from reference.mujoco_engine import MujocoEngine
 from reference.registry import get_engine
 from reference.topology import tree_of
-from tests.reference.helpers import G, pendulum, period_from_crossings
+from tests.reference.helpers import (
+    G,
+    compliant_rod,
+    off_the_particles,
+    pendulum,
+    period_from_crossings,
+    stretched_rod,
+)
 
 ENGINE = MujocoEngine()
 
@@ -387,22 +394,9 @@ def test_bogus_integrator_is_rejected():
     [
         (verlet.grid(2, 2, 0.1, 0.1), "at least one pinned particle"),
         (verlet.grid(2, 1, 0.1, 0.1, pinned=[0, 1]), "at least one free particle"),
-        (
-            verlet.Model(positions=[[0, 0], [0, -1], [1, 0]], masses=[np.inf, 1, 1], i=[0], j=[1]),
-            "particle 2 is not",
-        ),
-        (
-            verlet.Model(
-                positions=[[0, 0], [0, -1]], masses=[np.inf, 1], i=[0], j=[1], compliance=[1e-3]
-            ),
-            "compliant",
-        ),
-        (
-            verlet.Model(
-                positions=[[0, 0], [0, -1.2]], masses=[np.inf, 1], i=[0], j=[1], rest=[1.0]
-            ),
-            "initial lengths equal to rest",
-        ),
+        (off_the_particles(), "particle 2 is not"),
+        (compliant_rod(), "compliant"),
+        (stretched_rod(), "initial lengths equal to rest"),
         (
             verlet.Model(
                 positions=[[0, 0], [0, -1]],

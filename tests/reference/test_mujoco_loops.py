@@ -14,6 +14,7 @@ from reference.engine import validate_settings
 from reference.mujoco_build import build_spec, hold_loop_lengths, layout_of
 from reference.mujoco_engine import MujocoEngine, eq_timeconst
 from reference.mujoco_state import start_pose
+from tests.reference.helpers import SOFTNESS, rope_tensions
 
 ENGINE = MujocoEngine()
 DT = 1 / 240
@@ -22,18 +23,6 @@ DT = 1 / 240
 def settings(**overrides):
     """The engine's complete settings with ``overrides`` (as `simulate` fills them)."""
     return validate_settings(ENGINE.name, ENGINE.settings_spec, overrides)
-
-
-def closed_form_tension(model, shape: np.ndarray, constraint: int) -> float:
-    """Tension [N] of one link of a rope hanging still in ``shape`` (n, 2), under gravity
-    alone: the horizontal pull H is the same in every link, and each free particle's
-    weight m g is what the links' vertical pulls H tan(phi) on either side differ by."""
-    steps = np.diff(shape, axis=0)
-    slope = steps[:, 1] / steps[:, 0]
-    weight = -model.masses[1:-1] * model.gravity[1]
-    pull = float(np.median(weight / np.diff(slope)))
-    step = shape[model.j[constraint]] - shape[model.i[constraint]]
-    return pull * float(np.linalg.norm(step) / abs(step[0]))
 
 
 def test_a_rope_between_two_pins_is_two_chains_and_one_loop():
@@ -46,19 +35,7 @@ def test_a_rope_between_two_pins_is_two_chains_and_one_loop():
     assert setup.mjmodel.eq_type[0] == mujoco.mjtEq.mjEQ_TENDON
 
 
-@pytest.fixture(scope="module")
-def settled():
-    """The hanging rope after 20 s (drag 2/s: its motion is down by e^-20) with the
-    adapter's stiff defaults and with MuJoCo's own equality softness."""
-    model = hanging_rope().model
-    runs = {
-        "adapter-defaults": {},
-        "mujoco-defaults": {"eq_timeconst": 0.02, "eq_impedance": 0.95},
-    }
-    return model, {k: (s, ENGINE.simulate(model, DT, 4800, **s)) for k, s in runs.items()}
-
-
-@pytest.mark.parametrize("run", ["adapter-defaults", "mujoco-defaults"])
+@pytest.mark.parametrize("run", list(SOFTNESS))
 def test_hanging_rope_settles_to_the_closed_form_shape(settled, run):
     model, runs = settled
     _, traj = runs[run]
@@ -75,7 +52,7 @@ def test_hanging_rope_settles_to_the_closed_form_shape(settled, run):
     assert np.abs(traj.velocities[-1]).max() < 1e-6  # it has settled (measured 9e-9 m/s)
 
 
-@pytest.mark.parametrize("run", ["adapter-defaults", "mujoco-defaults"])
+@pytest.mark.parametrize("run", list(SOFTNESS))
 def test_static_stretch_is_the_soft_constraint_law(settled, run):
     """At rest MuJoCo's soft equality holds K d r = -R f with K = 1 / (d tc zeta)^2 and
     R = (1 - d) / d * invweight0: a stretch r = (1 - d) tc^2 zeta^2 invweight0 T."""
@@ -86,7 +63,7 @@ def test_static_stretch_is_the_soft_constraint_law(settled, run):
     end = traj.positions[-1]
     stretch = np.linalg.norm(end[model.j[loop]] - end[model.i[loop]]) - model.rest[loop]
     setup = ENGINE.setup(model, DT, full)
-    tension = closed_form_tension(model, hanging_shape(model), loop)
+    tension = rope_tensions(model, hanging_shape(model))[loop]
     law = (
         (1 - full["eq_impedance"])
         * eq_timeconst(DT, full) ** 2
