@@ -26,11 +26,13 @@ over the run / at its end):
 With every edge soft, the settled rope is off the closed-form shape by 0.024 m with
 MuJoCo's defaults (the `mujoco` engine's single soft loop: 8.0e-4 m) and 7.5e-6 m with the
 defaults here; each edge's static stretch is (1 - d) tc^2 zeta^2 invweight0 T (tested).
-Unlike the `mujoco` engine, a flex needs no pin: a free net falls as a whole.
+Unlike the `mujoco` engine, a flex needs no pin: a free net falls as a whole, a free
+particle flies its parabola.
 
-Refused: models without a constraint, with a particle on no constraint (a flex point
-must be on an element), with compliant constraints, or whose t = 0 state is not one of
-rigid links.
+A particle on no constraint is a flex point on no element, free; a model without any
+constraint (a flexcomp needs an element) is built as free bodies on slide joints. Refused:
+models whose every particle is pinned, with compliant constraints, or whose t = 0 state
+is not one of rigid links.
 
 MuJoCo's flex traps, each handled here (the `mujoco` engine's traps apply as well:
 autoreset, the stale readout after mj_step, rollout's zeroed xfrc_applied and warmstart,
@@ -40,6 +42,8 @@ refsafe):
   parsed into an `MjSpec`, and edited there.
 - flexcomp gives every point the same mass, ``mass / npoint``, pinned points included:
   each vertex body's mass is set to its particle's afterwards.
+- flexcomp silently drops a point on no element (no body, no dofs): such particles are
+  built as bodies of their own on slide joints, after the flex.
 - The edge equality holds each edge at ``flexedge_length0``, its length at qpos0 (the
   t = 0 positions), never a rest length of its own: a model that starts off its rest
   lengths is refused.
@@ -62,23 +66,46 @@ from verlet import Model
 FLEX = "net"  # the flexcomp's name; its vertex bodies are FLEX_<point id>
 
 
-def flex_xml(model: Model) -> str:
-    """MJCF of the model as one flexcomp (points, edges, pins; default softness)."""
+def _words(values: Any) -> str:
+    """MJCF numbers: floats in full precision (``repr`` of a Python float), ints as ints."""
+    return " ".join(repr(float(v)) if isinstance(v, float) else str(int(v)) for v in values)
+
+
+def _loose_bodies(model: Model, particles: np.ndarray) -> str:
+    """MJCF bodies of free ``particles`` on no constraint: point masses on slide joints
+    (mass set afterwards, as for the flex's vertices)."""
     points = np.zeros((model.particle_count, 3))
     points[:, : model.dim] = model.positions
+    joints = "".join(
+        f'<joint type="slide" axis="{_words(a.tolist())}"/>' for a in np.eye(3)[: model.dim]
+    )
+    return "".join(
+        f'<body name="{FLEX}_{k}" pos="{_words(points[k].tolist())}">'
+        f'<inertial pos="0 0 0" mass="1" diaginertia="1e-9 1e-9 1e-9"/>{joints}</body>'
+        for k in particles
+    )
 
-    def words(values: Any) -> str:
-        return " ".join(repr(float(v)) if isinstance(v, float) else str(int(v)) for v in values)
 
-    pins = np.flatnonzero(model.pinned)
-    pin = f'<pin id="{words(pins)}"/>' if pins.size else ""
+def flex_xml(model: Model) -> str:
+    """MJCF of the model as one flexcomp (points, edges, pins; default softness) and its
+    free particles on no constraint as bodies on slide joints (a flexcomp drops a point on
+    no element, and needs one element at least)."""
+    on_edge = np.zeros(model.particle_count, bool)
+    on_edge[model.i] = on_edge[model.j] = True
+    loose = _loose_bodies(model, np.flatnonzero(~on_edge & ~model.pinned))
+    if model.constraint_count == 0:
+        return f'<mujoco model="{model.name}"><worldbody>{loose}</worldbody></mujoco>'
+    points = np.zeros((model.particle_count, 3))
+    points[:, : model.dim] = model.positions
+    pins = np.flatnonzero(model.pinned & on_edge)
+    pin = f'<pin id="{_words(pins)}"/>' if pins.size else ""
     edges = np.stack([model.i, model.j], axis=1).ravel()
     return (
         f'<mujoco model="{model.name}"><worldbody>'
         f'<flexcomp name="{FLEX}" type="direct" dim="1" '
         f'dof="{"2d" if model.dim == 2 else "full"}" '
-        f'point="{words(points.ravel().tolist())}" element="{words(edges)}">'
-        f'<edge equality="true"/>{pin}</flexcomp></worldbody></mujoco>'
+        f'point="{_words(points.ravel().tolist())}" element="{_words(edges)}">'
+        f'<edge equality="true"/>{pin}</flexcomp>{loose}</worldbody></mujoco>'
     )
 
 
@@ -90,12 +117,6 @@ class MujocoFlexEngine(MujocoEngine):
     settings_spec = {k: v for k, v in MujocoEngine.settings_spec.items() if k != "inertia"}
 
     def _unsupported_reason(self, model: Model) -> str | None:
-        if model.constraint_count == 0:
-            return "needs distance constraints (a flex's edges), the model has none"
-        on_edge = np.zeros(model.particle_count, bool)
-        on_edge[model.i] = on_edge[model.j] = True
-        if not on_edge.all():
-            return f"needs every particle on an edge, particle {int(np.argmin(on_edge))} is on none"
         if model.pinned.all():
             return "needs at least one free particle, every particle is pinned"
         if np.any(model.compliance > 0):
@@ -124,12 +145,14 @@ class MujocoFlexEngine(MujocoEngine):
         )
         guard(spec, dt, settings)
         impedance = settings["eq_impedance"]
-        (equality,) = spec.equalities
-        equality.solref = [eq_timeconst(dt, settings), settings["eq_dampratio"]]
-        equality.solimp = [impedance, impedance, 0.001, 0.5, 2.0]
-        free = np.flatnonzero(~model.pinned)
-        for k in free:
-            spec.body(f"{FLEX}_{k}").mass = model.masses[k]
+        for equality in spec.equalities:  # the flex's edge equality (none without edges)
+            equality.solref = [eq_timeconst(dt, settings), settings["eq_dampratio"]]
+            equality.solimp = [impedance, impedance, 0.001, 0.5, 2.0]
+        # the particle of each body, in MuJoCo's body order (the flex's vertices in point
+        # order, then the loose particles)
+        free = np.array([int(b.name.rsplit("_", 1)[1]) for b in spec.bodies[1:]], np.int64)
+        for body, k in zip(spec.bodies[1:], free, strict=True):
+            body.mass = model.masses[k]
         mjmodel = spec.compile()
         mjdata = mujoco.MjData(mjmodel)
         mjdata.qvel[:] = model.velocities[free].ravel()  # one slide joint per model axis
@@ -154,6 +177,9 @@ class MujocoFlexEngine(MujocoEngine):
                 f"flexcomp direct dim 1, {'2' if model.dim == 2 else '3'} slide joints per "
                 f"vertex, model axes = MuJoCo's{' (z = 0)' if model.dim == 2 else ''}"
             ),
-            "loops": f"{m.nflexedge} flex edges under one edge equality, "
-            + softness(dt, settings, m),
+            "loops": (
+                f"{m.nflexedge} flex edges under one edge equality, " + softness(dt, settings, m)
+                if m.nflex
+                else "none (no constraints: free particles on slide joints)"
+            ),
         }

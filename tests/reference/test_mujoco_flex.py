@@ -17,7 +17,6 @@ from tests.reference.helpers import (
     SOFTNESS,
     G,
     compliant_rod,
-    off_the_particles,
     pendulum,
     period_from_crossings,
     rope_tensions,
@@ -144,13 +143,11 @@ def test_cloth_holds_its_edges(make, bound):
 @pytest.mark.parametrize(
     ("model", "reason"),
     [
-        (verlet.Model(positions=[[0.0, 1.0]], masses=[1.0]), "needs distance constraints"),
-        (off_the_particles(), "particle 2 is on none"),
         (verlet.grid(2, 1, 0.1, 0.1, pinned=[0, 1]), "every particle is pinned"),
         (compliant_rod(), "compliant"),
         (stretched_rod(), "initial lengths equal to rest"),
     ],
-    ids=["no-constraint", "particle-off-the-edges", "all-pinned", "compliant", "stretched"],
+    ids=["all-pinned", "compliant", "stretched"],
 )
 def test_unsupported_models_say_why(model, reason):
     assert reason in ENGINE.unsupported_reason(model)
@@ -167,3 +164,41 @@ def test_a_free_net_falls_freely():
     # parabola; round-off only)
     free_fall = np.broadcast_to(-G * traj.times[:, None] ** 2 / 2, fall.shape)
     np.testing.assert_allclose(fall, free_fall, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        verlet.Model(positions=[[0.2, 1.0]], velocities=[[0.3, 2.0]], masses=[2.0]),
+        verlet.Model(
+            positions=[[0, 0], [0, -1], [1, 0]],
+            velocities=[[0, 0], [0, 0], [0.3, 2.0]],
+            masses=[np.inf, 1, 1],
+            i=[0],
+            j=[1],
+        ),
+    ],
+    ids=["projectile", "pendulum-and-a-loose-particle"],
+)
+def test_a_particle_on_no_constraint_flies_its_parabola(model):
+    traj = ENGINE.simulate(model, DT, 240)
+    k = model.particle_count - 1  # the loose particle
+    t = traj.times[:, None]
+    parabola = model.positions[k] + model.velocities[k] * t + 0.5 * model.gravity * t**2
+    # RK4 integrates a constant acceleration exactly: round-off only
+    np.testing.assert_allclose(traj.positions[:, k], parabola, rtol=0, atol=1e-12)
+    expected = "free particles" if model.constraint_count == 0 else "1 flex edges"
+    assert expected in traj.settings["loops"]
+
+
+def test_flexcomp_drops_a_point_on_no_element():
+    raw = mujoco.MjSpec.from_string(
+        '<mujoco><worldbody><flexcomp name="f" type="direct" dim="1" dof="2d" '
+        'point="0 0 0 1 0 0 2 0 0" element="0 1"><edge equality="true"/></flexcomp>'
+        "</worldbody></mujoco>"
+    ).compile()
+    assert (raw.nbody, raw.nv) == (3, 4)  # point 2 has neither a body nor a dof
+    model = verlet.Model(positions=[[0, 0], [1, 0], [2, 0]], masses=[1, 1, 1], i=[0], j=[1])
+    setup = ENGINE.setup(model, DT, settings())
+    assert (setup.mjmodel.nbody, setup.mjmodel.nv) == (4, 6)  # built as a body of its own
+    np.testing.assert_array_equal(setup.particles, [0, 1, 2])
