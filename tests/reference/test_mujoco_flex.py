@@ -202,3 +202,30 @@ def test_flexcomp_drops_a_point_on_no_element():
     setup = ENGINE.setup(model, DT, settings())
     assert (setup.mjmodel.nbody, setup.mjmodel.nv) == (4, 6)  # built as a body of its own
     np.testing.assert_array_equal(setup.particles, [0, 1, 2])
+
+
+@pytest.mark.parametrize(
+    ("links", "wind", "drag"),
+    [(1, (0.6, 0.2), 0.5), (3, (0.6, 0.2), 0.5), (3, (0.0, 0.0), 0.8)],
+    ids=["pendulum-wind-drag", "chain3-wind-drag", "chain3-drag"],
+)
+def test_wind_and_drag_converge_on_the_rigid_chain(links, wind, drag):
+    base = (
+        verlet.chain([0.5], 1.0, 1.0)
+        if links == 1
+        else verlet.chain([1.0, 0.2, -0.5], [0.4, 0.3, 0.3], [0.5, 0.3, 0.2])
+    )
+    model = verlet.Model(
+        positions=base.positions, masses=base.masses, i=base.i, j=base.j, wind=wind, drag=drag
+    )
+    # the rigid chain: the mujoco engine, checked against DOP853 in test_mujoco
+    rigid = get_engine("mujoco").simulate(model, DT, 1200, inertia=1e-12).positions
+    off = [
+        np.abs(ENGINE.simulate(model, DT, 1200, substeps=s).positions - rigid).max() for s in (1, 4)
+    ]
+    # the edges' softness (tc = 2 timesteps: stiffness ~ 1 / timestep^2) is all that
+    # differs: 4 substeps cut the gap 16x (measured 14.6 .. 16.1); a drag or wind mapped
+    # wrong would leave a gap that does not shrink. Gap at 4 substeps measured 5.9e-6
+    # (pendulum), 4.2e-4 m (chain); bound ~2.5x
+    assert 11 < off[0] / off[1] < 22
+    assert off[1] < (1.5e-5 if links == 1 else 1e-3)
