@@ -39,8 +39,8 @@ class Layout:
     particles: shape (links,), the particle carried by body b + 1 (MuJoCo's body order,
     depth-first as the bodies are added). parent_body: shape (links,), the MuJoCo body id
     of each link's parent body (0 = world). parent_particle: shape (links,), the particle
-    each link hangs from. lengths: shape (links,) [m]. loops: shape (k,), the model
-    constraints held by tendon equalities (none for a tree).
+    each link hangs from (-1: a free root). lengths: shape (links,) [m]. loops: shape
+    (k,), the model constraints held by tendon equalities (none for a tree).
     """
 
     particles: np.ndarray
@@ -48,6 +48,12 @@ class Layout:
     parent_particle: np.ndarray
     lengths: np.ndarray
     loops: np.ndarray
+
+    @property
+    def free_root(self) -> np.ndarray:
+        """shape (links,) bool: bodies that are free roots (a particle on slide joints at
+        the body's origin, length 0), not links."""
+        return self.parent_particle < 0
 
     @property
     def parent_link(self) -> np.ndarray:
@@ -133,16 +139,25 @@ def build_spec(
     spec.compiler.degree = False
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     set_options(spec, to_mujoco(model, model.gravity), timestep, integrator, iterations, energy)
-    anchors = to_mujoco(model, model.positions[layout.parent_particle])
+    free = layout.free_root
+    anchors = to_mujoco(
+        model, model.positions[np.where(free, layout.particles, layout.parent_particle)]
+    )
     masses = model.masses[layout.particles]
     ball = model.dim == 3
+    slides = np.eye(3)[[0, 2] if model.dim == 2 else [0, 1, 2]]  # along the model's axes
     bodies = [spec.worldbody]
     for k, parent in enumerate(layout.parent_body):
         pos = anchors[k] if parent == 0 else [0.0, 0.0, -layout.lengths[parent - 1]]
         body = bodies[parent].add_body(name=f"link{k}", pos=list(pos))
         if pose is not None:
             body.quat = pose.body_quats[k].tolist()
-        if ball:
+        if free[k]:  # a free root: a point mass on slide joints
+            for a, axis in enumerate(slides):
+                body.add_joint(
+                    name=f"slide{k}_{a}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis.tolist()
+                )
+        elif ball:
             body.add_joint(name=f"ball{k}", type=mujoco.mjtJoint.mjJNT_BALL)
         else:
             body.add_joint(name=f"hinge{k}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=HINGE_AXIS)

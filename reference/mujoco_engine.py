@@ -34,8 +34,10 @@ timesteps, so it shrinks with substeps), critical damping and the largest impeda
 MuJoCo accepts (mjMAXIMP = 0.9999); a smaller time constant is stiffer with RK4 but makes
 Euler blow up in the first 0.05 s on all three (implicitfast too, on the rope).
 
-Refused: models without a pin, with a particle no chain of links ties to a pin (a free
-body), with compliant constraints, or whose t = 0 state is not one of rigid links.
+A part of the model that no link ties to a pin (a projectile, a free-falling net) hangs
+from a free root: its lowest-indexed particle on slide joints along the model's axes.
+Refused: models whose every particle is pinned, with compliant constraints, or whose t = 0
+state is not one of rigid links.
 
 MuJoCo's traps, each handled here:
 - On a bad state `mj_step` silently resets to qpos0 (autoreset) and writes
@@ -316,9 +318,10 @@ class MujocoEngine(EngineBase):
             return forest
         if forest.order.size == 0:
             return "needs at least one free particle, every particle is pinned"
+        link = ~forest.free_root
         return (
             stretched_reason(model, model.i, model.j, model.rest)
-            or sliding_reason(model, forest.parent, forest.order)
+            or sliding_reason(model, forest.parent[link], forest.order[link])
             or sliding_reason(model, model.i[forest.loops], model.j[forest.loops])
         )
 
@@ -479,7 +482,8 @@ class MujocoEngine(EngineBase):
                 "hinge axis (0, -1, 0), model (x, y) = MuJoCo (x, z)"
                 if model.dim == 2
                 else "ball joints, model (x, y, z) = MuJoCo (x, y, z)"
-            ),
+            )
+            + (f"; {roots} free roots on slide joints" if (roots := _free_roots(model, m)) else ""),
             "loops": (
                 f"{m.neq} tendon equalities (one per constraint off the spanning trees), "
                 + softness(dt, settings, m)
@@ -487,6 +491,11 @@ class MujocoEngine(EngineBase):
                 else "none (a tree)"
             ),
         }
+
+
+def _free_roots(model: Model, m: mujoco.MjModel) -> int:
+    """How many bodies of ``m`` are free roots (``model.dim`` slide joints each)."""
+    return int(np.count_nonzero(m.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE)) // model.dim
 
 
 def softness(dt: float, settings: dict[str, Any], m: mujoco.MjModel) -> str:

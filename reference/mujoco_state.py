@@ -83,27 +83,49 @@ def _from_down(u: np.ndarray) -> Rotation:
 
 def start_pose(model: Model, parent: np.ndarray, child: np.ndarray, parent_link: np.ndarray):
     """The StartPose of links joining ``parent`` to ``child`` particles, shape (links,),
-    parents before children; parent_link (links,) is -1 for links on a pin."""
+    parents before children; parent_link (links,) is -1 for links on a pin. A parent of -1
+    marks a free root: ``child`` on slide joints along the model's axes (qpos 0, qvel its
+    velocity), turned by nothing."""
     links = len(child)
+    link = parent >= 0
+    quats = np.tile([1.0, 0.0, 0.0, 0.0], (links, 1))
+    moving = to_mujoco(model, model.velocities[child])
     if model.dim == 2:
-        theta, omega = link_angles(model, parent, child)
+        theta, omega = np.zeros(links), np.zeros(links)
+        theta[link], omega[link] = link_angles(model, parent[link], child[link])
         rel, rate = relative_to_parent(theta, parent_link), relative_to_parent(omega, parent_link)
-        quats = np.zeros((links, 4))
-        quats[:, 0], quats[:, 2] = np.cos(rel / 2), -np.sin(rel / 2)
-        return StartPose(quats, np.zeros(links), rate, rel)
-    r, v = _link_vectors(model, parent, child)
-    length2 = np.einsum("kd,kd->k", r, r)
-    absolute = _from_down(r / np.sqrt(length2)[:, None])
-    omega = np.cross(r, v) / length2[:, None]
+        quats[link, 0], quats[link, 2] = np.cos(rel[link] / 2), -np.sin(rel[link] / 2)
+        qpos = [np.zeros(1) if up else np.zeros(2) for up in link]
+        qvel = [rate[b : b + 1] if up else moving[b, ::2] for b, up in enumerate(link)]
+        return StartPose(quats, np.concatenate(qpos), np.concatenate(qvel), np.where(link, rel, 0))
+    turned, omega = quats.copy(), np.zeros((links, 3))
+    if link.any():
+        r, v = _link_vectors(model, parent[link], child[link])
+        length2 = np.einsum("kd,kd->k", r, r)
+        turned[link] = _from_down(r / np.sqrt(length2)[:, None]).as_quat(scalar_first=True)
+        omega[link] = np.cross(r, v) / length2[:, None]
+    absolute = Rotation.from_quat(turned, scalar_first=True)
     up = parent_link >= 0
     parent_rot = Rotation.concatenate(
         [absolute[int(p)] if p >= 0 else Rotation.identity() for p in parent_link]
     )
     body = parent_rot.inv() * absolute
     rel_omega = omega - np.where(up[:, None], omega[np.maximum(parent_link, 0)], 0.0)
-    qvel = absolute.inv().apply(rel_omega)
-    qpos = np.tile([1.0, 0.0, 0.0, 0.0], links)
-    return StartPose(body.as_quat(scalar_first=True), qpos, qvel.ravel(), np.zeros(links))
+    ball = absolute.inv().apply(rel_omega)
+    qpos = [np.array([1.0, 0.0, 0.0, 0.0]) if up else np.zeros(3) for up in link]
+    qvel = [ball[b] if up else moving[b] for b, up in enumerate(link)]
+    return StartPose(
+        body.as_quat(scalar_first=True), np.concatenate(qpos), np.concatenate(qvel), np.zeros(links)
+    )
+
+
+def joint_addresses(model: Model, free_root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each body's first qpos and qvel column, shapes (links,): a hinge takes 1 and 1, a
+    ball 4 and 3, a free root d and d (its slide joints), in body order."""
+    link_q, link_v = (1, 1) if model.dim == 2 else (4, 3)
+    nq = np.where(free_root, model.dim, link_q)
+    nv = np.where(free_root, model.dim, link_v)
+    return np.cumsum(nq) - nq, np.cumsum(nv) - nv
 
 
 def _down_tree(values: np.ndarray, parent_link: np.ndarray) -> np.ndarray:
@@ -118,17 +140,16 @@ def _down_tree(values: np.ndarray, parent_link: np.ndarray) -> np.ndarray:
     return out
 
 
-def _bases(model: Model, parent: np.ndarray, parent_link: np.ndarray) -> np.ndarray:
-    """The pin each link's tree hangs from, in MuJoCo's axes, shape (links, 3)."""
-    pin = parent.copy()
+def _bases(
+    model: Model, particles: np.ndarray, parent: np.ndarray, parent_link: np.ndarray
+) -> np.ndarray:
+    """Where each link's tree is anchored at t = 0, in MuJoCo's axes, shape (links, 3): its
+    pin, or its free root's starting position."""
+    anchor = np.where(parent >= 0, parent, particles)
     for k, p in enumerate(parent_link):
         if p >= 0:
-            pin[k] = pin[p]
-    return to_mujoco(model, model.positions[pin])
-
-
-def _from_mujoco(model: Model, v: np.ndarray) -> np.ndarray:
-    return v if model.dim == 3 else v[..., ::2]
+            anchor[k] = anchor[p]
+    return to_mujoco(model, model.positions[anchor])
 
 
 def bob_states(
@@ -145,6 +166,7 @@ def bob_states(
     qpos (k, nq) and qvel (k, nv) of links in body order (particles, parent particles,
     parent_link, lengths [m], each (links,)).
 
+    A free root moves by its slide joints; the links below it hang from where it is.
     Planar: a link at absolute angle theta (the sum down from its pin of the t = 0 relative
     angles plus the hinge angles) puts its bob at its parent's + L (sin theta, -cos theta),
     moving at its parent's velocity + L omega (cos theta, sin theta). 3-D: a link turned
@@ -152,30 +174,43 @@ def bob_states(
     parent's + R (0, 0, -L), moving at its parent's velocity + w x R (0, 0, -L), with w its
     parent's angular velocity + R qvel.
     """
-    base = _bases(model, parent, parent_link)
-    if model.dim == 2:
-        absolute = _down_tree(np.stack([qpos + pose.angles, qvel], axis=-1), parent_link)
+    base = _bases(model, particles, parent, parent_link)
+    free = parent < 0
+    qadr, vadr = joint_addresses(model, free)
+    d, k, links = model.dim, len(qpos), len(particles)
+    # a free root's slide joints: its displacement from t = 0 and its velocity (k, r, d)
+    slid = qpos[:, qadr[free, None] + np.arange(d)]
+    sliding = qvel[:, vadr[free, None] + np.arange(d)]
+    if d == 2:
+        turn, rate = np.zeros((k, links)), np.zeros((k, links))
+        turn[:, ~free], rate[:, ~free] = qpos[:, qadr[~free]], qvel[:, vadr[~free]]
+        absolute = _down_tree(np.stack([turn + pose.angles, rate], axis=-1), parent_link)
         theta, omega = absolute[..., 0], absolute[..., 1]
         sin, cos = np.sin(theta), np.cos(theta)
         rel = np.stack(
             [lengths * sin, -lengths * cos, lengths * omega * cos, lengths * omega * sin], -1
         )
+        rel[:, free] += np.concatenate([slid, sliding], axis=-1)
         ends = _down_tree(rel, parent_link)
         pos, vel = base[:, ::2] + ends[..., :2], ends[..., 2:]
         return full_state(model, particles, pos, vel)
-    k, links = len(qpos), len(particles)
-    pos, vel, spin = np.empty((k, links, 3)), np.empty((k, links, 3)), np.empty((k, links, 3))
+    pos, vel, spin = np.empty((k, links, 3)), np.empty((k, links, 3)), np.zeros((k, links, 3))
     rotations: list[Rotation] = []
     body = Rotation.from_quat(pose.body_quats, scalar_first=True)
+    slot = np.cumsum(free) - 1
     for b in range(links):
-        joint = Rotation.from_quat(qpos[:, 4 * b : 4 * b + 4], scalar_first=True)
-        rot = body[b] * joint
         p = int(parent_link[b])
+        if free[b]:
+            rotations.append(Rotation.identity(k))
+            pos[:, b], vel[:, b] = base[b] + slid[:, slot[b]], sliding[:, slot[b]]
+            continue
+        joint = Rotation.from_quat(qpos[:, qadr[b] : qadr[b] + 4], scalar_first=True)
+        rot = body[b] * joint
         if p >= 0:
             rot = rotations[p] * rot
         rotations.append(rot)
         arm = rot.apply(DOWN * lengths[b])
-        spin[:, b] = rot.apply(qvel[:, 3 * b : 3 * b + 3]) + (spin[:, p] if p >= 0 else 0.0)
+        spin[:, b] = rot.apply(qvel[:, vadr[b] : vadr[b] + 3]) + (spin[:, p] if p >= 0 else 0.0)
         pos[:, b] = arm + (pos[:, p] if p >= 0 else base[b])
         vel[:, b] = np.cross(spin[:, b], arm) + (vel[:, p] if p >= 0 else 0.0)
     return full_state(model, particles, pos, vel)

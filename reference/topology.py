@@ -12,6 +12,8 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from verlet import Model
 
@@ -96,16 +98,20 @@ def tree_of(model: Model) -> Tree | str:
 
 @dataclass(frozen=True)
 class Forest:
-    """A model read as trees of links hanging from its pinned particles, plus the
-    constraints the trees leave out.
+    """A model read as trees of links hanging from its pinned particles (and trees whose
+    root is a free particle, for parts that no link ties to a pin), plus the constraints
+    the trees leave out.
 
-    order: shape (links,), every free particle, breadth-first from all the pins at once
-    (a parent always comes before its children). parent: shape (links,), the particle each
-    of ``order`` hangs from (a pin or an earlier particle of ``order``). parent_link: shape
-    (links,), index into ``order`` of the parent's link, -1 for links on a pin. lengths:
-    shape (links,) [m]. constraint: shape (links,), the model constraint each link stands
-    for. loops: shape (k,), the other constraints that touch a free particle (each closes a
-    loop or ties a tree to a second pin); constraints between two pins are in neither.
+    order: shape (links,), every particle that moves: first the free roots (one per part
+    without a pin, its lowest-indexed particle), then the others breadth-first from all the
+    pins and free roots at once (a parent always comes before its children). parent: shape
+    (links,), the particle each of ``order`` hangs from (a pin or an earlier particle of
+    ``order``), -1 for a free root. parent_link: shape (links,), index into ``order`` of the
+    parent's link, -1 for links on a pin and for free roots. lengths: shape (links,) [m], 0
+    for a free root. constraint: shape (links,), the model constraint each link stands for,
+    -1 for a free root. loops: shape (k,), the other constraints that touch a moving
+    particle (each closes a loop or ties a tree to a second pin); constraints between two
+    pins are in neither.
     """
 
     order: np.ndarray
@@ -115,27 +121,40 @@ class Forest:
     constraint: np.ndarray
     loops: np.ndarray
 
+    @property
+    def free_root(self) -> np.ndarray:
+        """shape (links,) bool: the entries that are free roots, not links."""
+        return self.parent < 0
+
 
 def forest_of(model: Model) -> Forest | str:
-    """The model's spanning forest from its pins (breadth-first from every pin at once,
-    so no tree is deeper than it must be), or a one-line reason why there is none."""
-    pinned = np.flatnonzero(model.pinned)
-    if pinned.size == 0:
-        return "needs at least one pinned particle to hang the links from, the model has 0"
+    """The model's spanning forest from its pins, and from one free root in each part no
+    pin holds (breadth-first from all roots at once, so no tree is deeper than it must
+    be), or a one-line reason why there is none."""
     if np.any(model.compliance > 0):
         return "needs rigid links, the model has compliant constraints"
-    seen, (order, parent, parent_link, con) = _breadth_first(model, pinned)
-    if not seen.all():
-        free = int(np.argmin(seen))
-        return f"needs every particle linked to a pin, particle {free} is not"
+    n = model.particle_count
+    graph = coo_matrix((np.ones(model.constraint_count), (model.i, model.j)), shape=(n, n))
+    _, part = connected_components(graph, directed=False)
+    held = np.zeros(part.max() + 1, bool)
+    held[part[model.pinned]] = True
+    first = np.full(part.max() + 1, n)
+    np.minimum.at(first, part, np.arange(n))
+    free = np.sort(first[~held])
+    roots = np.sort(np.concatenate([np.flatnonzero(model.pinned), free]))
+    _, (order, parent, parent_link, con) = _breadth_first(model, roots)
+    slot = {int(r): k for k, r in enumerate(free)}
+    shift = free.size
+    up = np.array([slot.get(int(p), -1) for p in parent], dtype=np.int64)
     used = np.zeros(model.constraint_count, bool)
     used[con] = True
     between_pins = model.pinned[model.i] & model.pinned[model.j]
+    none = np.full(shift, -1, np.int64)
     return Forest(
-        order=order,
-        parent=parent,
-        parent_link=parent_link,
-        lengths=model.rest[con].copy(),
-        constraint=con,
+        order=np.concatenate([free, order]).astype(np.int64),
+        parent=np.concatenate([none, parent]).astype(np.int64),
+        parent_link=np.concatenate([none, np.where(parent_link >= 0, parent_link + shift, up)]),
+        lengths=np.concatenate([np.zeros(shift), model.rest[con]]),
+        constraint=np.concatenate([none, con]).astype(np.int64),
         loops=np.flatnonzero(~used & ~between_pins),
     )

@@ -18,7 +18,6 @@ from reference.topology import tree_of
 from tests.reference.helpers import (
     G,
     compliant_rod,
-    off_the_particles,
     pendulum,
     period_from_crossings,
     stretched_rod,
@@ -392,9 +391,7 @@ def test_bogus_integrator_is_rejected():
 @pytest.mark.parametrize(
     ("model", "reason"),
     [
-        (verlet.grid(2, 2, 0.1, 0.1), "at least one pinned particle"),
         (verlet.grid(2, 1, 0.1, 0.1, pinned=[0, 1]), "at least one free particle"),
-        (off_the_particles(), "particle 2 is not"),
         (compliant_rod(), "compliant"),
         (stretched_rod(), "initial lengths equal to rest"),
         (
@@ -419,9 +416,7 @@ def test_bogus_integrator_is_rejected():
         ),
     ],
     ids=[
-        "no-pin",
         "all-pinned",
-        "particle-off-the-pins",
         "compliant",
         "stretched",
         "radial-velocity",

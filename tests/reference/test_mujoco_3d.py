@@ -200,3 +200,59 @@ def test_a_link_pointing_straight_up_starts_where_the_model_is():
     # the model mapped into MuJoCo's joints and back: round-off
     np.testing.assert_allclose(traj.positions[0], model.positions, rtol=0, atol=1e-12)
     np.testing.assert_allclose(traj.velocities[0], model.velocities, rtol=0, atol=1e-12)
+
+
+def dumbbell(dim: int) -> tuple[verlet.Model, np.ndarray, float]:
+    """Two particles (1 and 3 kg) on a 0.4 m rod, thrown up while spinning about their
+    centre of mass at 5 rad/s (in the vertical plane; in 3-D about a tilted axis). Returns
+    the model, the centre of mass's launch velocity (dim,) and the spin [rad/s]."""
+    masses, spin, launch = np.array([1.0, 3.0]), 5.0, np.array([0.4, 0.0, 3.0])
+    rod = (
+        np.array([0.3, 0.0, 0.4 * np.sqrt(1 - 0.75**2)]) if dim == 2 else np.array([0.2, 0.3, 0.1])
+    )
+    rod *= 0.4 / np.linalg.norm(rod)
+    axis = np.array([0.0, -1.0, 0.0]) if dim == 2 else np.cross(rod, [0.0, 0.0, 1.0])
+    axis /= np.linalg.norm(axis)
+    share = masses[::-1] / masses.sum()  # each particle's distance from the centre, per rod
+    arms = np.stack([-share[0] * rod, share[1] * rod])
+    vel = launch + spin * np.cross(axis, arms)
+    pick = [0, 2] if dim == 2 else [0, 1, 2]
+    model = verlet.Model(
+        positions=(arms + np.array([0.0, 0.0, 1.0]))[:, pick],
+        velocities=vel[:, pick],
+        masses=masses,
+        i=[0],
+        j=[1],
+    )
+    return model, launch[pick], spin
+
+
+@pytest.mark.parametrize("dim", [2, 3], ids=["planar", "3d"])
+def test_a_free_body_flies_its_parabola_and_keeps_its_spin(dim):
+    model, launch, spin = dumbbell(dim)
+    traj = ENGINE.simulate(model, 1 / 240, 480, inertia=1e-12)
+    assert "1 free roots on slide joints" in traj.settings["joints"]
+    t = traj.times[:, None]
+    weights = model.masses / model.masses.sum()
+    centre = np.einsum("p,kpd->kd", weights, traj.positions)
+    start = weights @ model.positions
+    # no net force but gravity: the centre of mass flies a parabola; the reduced
+    # coordinates hold it only to RK4's error in the rod's angle (fourth order: measured
+    # 2.2e-10 planar, 1.9e-10 m 3-D over 2 s, 16x less at half the step); bound 5x
+    parabola = start + launch * t + 0.5 * model.gravity * t**2
+    np.testing.assert_allclose(centre, parabola, rtol=0, atol=1e-9)
+    rod = traj.positions[:, 1] - traj.positions[:, 0]
+    rate = traj.velocities[:, 1] - traj.velocities[:, 0]
+    turning = (
+        np.linalg.norm(
+            np.cross(rod, rate)
+            if dim == 3
+            else rod[:, :1] * rate[:, 1:] - rod[:, 1:] * rate[:, :1],
+            axis=-1,
+        )
+        / 0.4**2
+    )
+    # no torque about the centre: the spin is conserved, and RK4 keeps it to round-off
+    # here (measured 7e-15 relative)
+    np.testing.assert_allclose(turning, spin, rtol=1e-12)
+    assert model.strain(traj.positions).max() < 1e-12

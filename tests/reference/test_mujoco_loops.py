@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
+import verlet
 from experiments.scenarios import cloth, cloth_3d, hanging_rope
 from reference import mujoco_engine
 from reference.closed_forms import hanging_shape
@@ -201,3 +202,17 @@ def test_mujocos_distance_equality_is_gone():
     spec.add_equality(type=mujoco.mjtEq.mjEQ_DISTANCE)
     with pytest.raises(ValueError, match="invalid type in equality constraint"):
         spec.compile()
+
+
+@pytest.mark.parametrize("plane", ["xy", "xz"], ids=["planar", "3d"])
+def test_a_net_without_pins_falls_from_a_free_root(plane):
+    model = verlet.grid(3, 3, 0.1, 0.1, plane=plane)
+    traj = ENGINE.simulate(model, DT, 240)
+    assert "1 free roots on slide joints" in traj.settings["joints"]
+    assert "4 tendon equalities" in traj.settings["loops"]  # 12 links, 8 in the tree
+    t = traj.times[:, None, None]
+    # at rest and uniformly accelerated, no link pulls: every particle falls as g t^2 / 2,
+    # which RK4 integrates exactly (measured 1.9e-14 m over 1 s)
+    np.testing.assert_allclose(
+        traj.positions, model.positions + 0.5 * model.gravity * t**2, rtol=0, atol=1e-12
+    )
