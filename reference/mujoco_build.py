@@ -40,7 +40,8 @@ class Layout:
     depth-first as the bodies are added). parent_body: shape (links,), the MuJoCo body id
     of each link's parent body (0 = world). parent_particle: shape (links,), the particle
     each link hangs from (-1: a free root). lengths: shape (links,) [m]. loops: shape
-    (k,), the model constraints held by tendon equalities (none for a tree).
+    (k,), the model constraints held by tendon equalities (none for a tree). springs:
+    shape (s,), the compliant constraints, tendons with a spring.
     """
 
     particles: np.ndarray
@@ -48,6 +49,7 @@ class Layout:
     parent_particle: np.ndarray
     lengths: np.ndarray
     loops: np.ndarray
+    springs: np.ndarray
 
     @property
     def free_root(self) -> np.ndarray:
@@ -83,6 +85,7 @@ def layout_of(tree: Tree | Forest) -> Layout:
         parent_particle=tree.parent[idx].copy(),
         lengths=tree.lengths[idx].copy(),
         loops=getattr(tree, "loops", np.zeros(0, np.int64)).copy(),
+        springs=getattr(tree, "springs", np.zeros(0, np.int64)).copy(),
     )
 
 
@@ -178,22 +181,26 @@ def _add_loops(
     solref: tuple[float, float],
     solimp: tuple[float, ...],
 ) -> None:
-    """A site at each end of every loop constraint (the bob, or the pin on the world
-    body), a spatial tendon through the two, and a tendon equality on it."""
+    """A spatial tendon through two sites (the bobs, or a pin on the world body) for every
+    loop constraint, with a tendon equality on it; then one for every compliant
+    constraint, with a spring of stiffness 1 / compliance about its rest length (MuJoCo's
+    default spring length, -1, would be the length at qpos0). Loops' tendons come first."""
     body_of = {int(p): k + 1 for k, p in enumerate(layout.particles)}
-    for e, c in enumerate(layout.loops):
-        names = []
+
+    def tendon(name: str, c: int) -> mujoco.MjsTendon:
+        out = spec.add_tendon(name=name)
         for end, particle in (("a", int(model.i[c])), ("b", int(model.j[c]))):
-            name = f"loop{e}{end}"
             if particle in body_of:
                 b = body_of[particle]
-                bodies[b].add_site(name=name, pos=[0.0, 0.0, -layout.lengths[b - 1]])
+                site = bodies[b].add_site(name=name + end, pos=[0, 0, -layout.lengths[b - 1]])
             else:  # a pin
-                spec.worldbody.add_site(name=name, pos=to_mujoco(model, model.positions[particle]))
-            names.append(name)
-        tendon = spec.add_tendon(name=f"loop{e}")
-        for name in names:
-            tendon.wrap_site(name)
+                pos = to_mujoco(model, model.positions[particle])
+                site = spec.worldbody.add_site(name=name + end, pos=pos)
+            out.wrap_site(site.name)
+        return out
+
+    for e, c in enumerate(layout.loops):
+        tendon(f"loop{e}", int(c))
         spec.add_equality(
             name=f"loop{e}",
             type=mujoco.mjtEq.mjEQ_TENDON,
@@ -202,6 +209,10 @@ def _add_loops(
             solref=list(solref),
             solimp=list(solimp),
         )
+    for e, c in enumerate(layout.springs):
+        spring = tendon(f"spring{e}", int(c))
+        spring.stiffness = [1.0 / model.compliance[c], 0.0, 0.0]
+        spring.springlength = [model.rest[c], model.rest[c]]
 
 
 def hold_loop_lengths(m: mujoco.MjModel, model: Model, layout: Layout) -> None:

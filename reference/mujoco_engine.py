@@ -36,8 +36,10 @@ Euler blow up in the first 0.05 s on all three (implicitfast too, on the rope).
 
 A part of the model that no link ties to a pin (a projectile, a free-falling net) hangs
 from a free root: its lowest-indexed particle on slide joints along the model's axes.
-Refused: models whose every particle is pinned, with compliant constraints, or whose t = 0
-state is not one of rigid links.
+Compliant constraints are never links: each is a spatial tendon between its two bobs with
+stiffness 1 / compliance and spring length rest, so it pulls (l - rest) / compliance along
+the bond, as the model defines it. Refused: models whose every particle is pinned, or
+whose t = 0 state is not one of rigid links (a spring may start stretched).
 
 MuJoCo's traps, each handled here:
 - On a bad state `mj_step` silently resets to qpos0 (autoreset) and writes
@@ -84,7 +86,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting, UnsupportedModel
+from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
 from reference.kinematics import sliding_reason, stretched_reason
 from reference.mujoco_build import INTEGRATORS, Layout, build_spec, hold_loop_lengths, layout_of
 from reference.mujoco_state import StartPose, bob_states, start_pose, to_mujoco
@@ -314,24 +316,19 @@ class MujocoEngine(EngineBase):
 
     def _unsupported_reason(self, model: Model) -> str | None:
         forest = forest_of(model)
-        if isinstance(forest, str):
-            return forest
         if forest.order.size == 0:
             return "needs at least one free particle, every particle is pinned"
         link = ~forest.free_root
+        rigid = model.compliance == 0
         return (
-            stretched_reason(model, model.i, model.j, model.rest)
+            stretched_reason(model, model.i[rigid], model.j[rigid], model.rest[rigid])
             or sliding_reason(model, forest.parent[link], forest.order[link])
             or sliding_reason(model, model.i[forest.loops], model.j[forest.loops])
         )
 
     def forest(self, model: Model) -> Forest:
-        """The model's links (`forest_of`); raises UnsupportedModel for a model that has
-        none (never for one `simulate` accepted)."""
-        forest = forest_of(model)
-        if isinstance(forest, str):
-            raise UnsupportedModel(f"{self.name}: {forest}")
-        return forest
+        """The model's links, loops and springs (`forest_of`)."""
+        return forest_of(model)
 
     def setup(self, model: Model, dt: float, settings: dict[str, Any]) -> Setup:
         """Compile the world for validated ``settings`` and set the t = 0 state."""
@@ -485,10 +482,16 @@ class MujocoEngine(EngineBase):
             )
             + (f"; {roots} free roots on slide joints" if (roots := _free_roots(model, m)) else ""),
             "loops": (
-                f"{m.neq} tendon equalities (one per constraint off the spanning trees), "
+                f"{m.neq} tendon equalities (one per rigid constraint off the spanning trees), "
                 + softness(dt, settings, m)
                 if m.neq
                 else "none (a tree)"
+            ),
+            "springs": (
+                f"{m.ntendon - m.neq} spatial tendons of stiffness 1 / compliance and spring "
+                "length rest (the compliant constraints)"
+                if m.ntendon > m.neq
+                else "none (no compliant constraints)"
             ),
         }
 

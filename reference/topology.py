@@ -43,13 +43,18 @@ class Tree:
         return bool(np.all(self.parent_link == np.arange(-1, len(self.order) - 1)))
 
 
-def _breadth_first(model: Model, roots: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Links breadth-first from all ``roots`` (particle indices) at once: which particles
-    were reached, shape (n,) bool (the roots included), and the links' (order, parent,
-    parent_link, constraint) arrays (links,) as `Tree` and `Forest` hold them."""
+def _breadth_first(
+    model: Model, roots: np.ndarray, usable: np.ndarray | None = None
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Links breadth-first from all ``roots`` (particle indices) at once, over the
+    constraints marked ``usable`` (m,) bool (default all): which particles were reached,
+    shape (n,) bool (the roots included), and the links' (order, parent, parent_link,
+    constraint) arrays (links,) as `Tree` and `Forest` hold them."""
     n = model.particle_count
     adj: list[list[tuple[int, int]]] = [[] for _ in range(n)]
     for c, (a, b) in enumerate(zip(model.i, model.j, strict=True)):
+        if usable is not None and not usable[c]:
+            continue
         adj[a].append((int(b), c))
         adj[b].append((int(a), c))
     seen = np.zeros(n, bool)
@@ -109,9 +114,10 @@ class Forest:
     ``order``), -1 for a free root. parent_link: shape (links,), index into ``order`` of the
     parent's link, -1 for links on a pin and for free roots. lengths: shape (links,) [m], 0
     for a free root. constraint: shape (links,), the model constraint each link stands for,
-    -1 for a free root. loops: shape (k,), the other constraints that touch a moving
-    particle (each closes a loop or ties a tree to a second pin); constraints between two
-    pins are in neither.
+    -1 for a free root. loops: shape (k,), the other rigid constraints that touch a moving
+    particle (each closes a loop or ties a tree to a second pin). springs: shape (s,), the
+    compliant constraints that touch a moving particle (never links). Constraints between
+    two pins are in none of them.
     """
 
     order: np.ndarray
@@ -120,6 +126,7 @@ class Forest:
     lengths: np.ndarray
     constraint: np.ndarray
     loops: np.ndarray
+    springs: np.ndarray
 
     @property
     def free_root(self) -> np.ndarray:
@@ -127,14 +134,13 @@ class Forest:
         return self.parent < 0
 
 
-def forest_of(model: Model) -> Forest | str:
-    """The model's spanning forest from its pins, and from one free root in each part no
-    pin holds (breadth-first from all roots at once, so no tree is deeper than it must
-    be), or a one-line reason why there is none."""
-    if np.any(model.compliance > 0):
-        return "needs rigid links, the model has compliant constraints"
+def forest_of(model: Model) -> Forest:
+    """The model's spanning forest of rigid links from its pins, and from one free root in
+    each part no pin holds through rigid links (breadth-first from all roots at once, so
+    no tree is deeper than it must be)."""
     n = model.particle_count
-    graph = coo_matrix((np.ones(model.constraint_count), (model.i, model.j)), shape=(n, n))
+    rigid = model.compliance == 0
+    graph = coo_matrix((np.ones(rigid.sum()), (model.i[rigid], model.j[rigid])), shape=(n, n))
     _, part = connected_components(graph, directed=False)
     held = np.zeros(part.max() + 1, bool)
     held[part[model.pinned]] = True
@@ -142,13 +148,13 @@ def forest_of(model: Model) -> Forest | str:
     np.minimum.at(first, part, np.arange(n))
     free = np.sort(first[~held])
     roots = np.sort(np.concatenate([np.flatnonzero(model.pinned), free]))
-    _, (order, parent, parent_link, con) = _breadth_first(model, roots)
+    _, (order, parent, parent_link, con) = _breadth_first(model, roots, rigid)
     slot = {int(r): k for k, r in enumerate(free)}
     shift = free.size
     up = np.array([slot.get(int(p), -1) for p in parent], dtype=np.int64)
     used = np.zeros(model.constraint_count, bool)
     used[con] = True
-    between_pins = model.pinned[model.i] & model.pinned[model.j]
+    touches = ~(model.pinned[model.i] & model.pinned[model.j])
     none = np.full(shift, -1, np.int64)
     return Forest(
         order=np.concatenate([free, order]).astype(np.int64),
@@ -156,5 +162,6 @@ def forest_of(model: Model) -> Forest | str:
         parent_link=np.concatenate([none, np.where(parent_link >= 0, parent_link + shift, up)]),
         lengths=np.concatenate([np.zeros(shift), model.rest[con]]),
         constraint=np.concatenate([none, con]).astype(np.int64),
-        loops=np.flatnonzero(~used & ~between_pins),
+        loops=np.flatnonzero(rigid & ~used & touches),
+        springs=np.flatnonzero(~rigid & touches),
     )

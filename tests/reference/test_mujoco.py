@@ -17,7 +17,6 @@ from reference.registry import get_engine
 from reference.topology import tree_of
 from tests.reference.helpers import (
     G,
-    compliant_rod,
     pendulum,
     period_from_crossings,
     stretched_rod,
@@ -392,7 +391,6 @@ def test_bogus_integrator_is_rejected():
     ("model", "reason"),
     [
         (verlet.grid(2, 1, 0.1, 0.1, pinned=[0, 1]), "at least one free particle"),
-        (compliant_rod(), "compliant"),
         (stretched_rod(), "initial lengths equal to rest"),
         (
             verlet.Model(
@@ -417,7 +415,6 @@ def test_bogus_integrator_is_rejected():
     ],
     ids=[
         "all-pinned",
-        "compliant",
         "stretched",
         "radial-velocity",
         "loop-radial-velocity",
