@@ -72,6 +72,8 @@ MuJoCo's traps, each handled here:
   bobs may coincide), and polycoef[0] = rest - tendon_length0 is set after compiling.
 - refsafe (on by default) silently raises a solref time constant below 2 timesteps to 2
   timesteps: an ``eq_timeconst`` below that switches refsafe off, so the setting holds.
+- A tendon's spring length defaults to -1, its length at qpos0 (here the t = 0 pose, which
+  a spring may start stretched from): the rest length is set explicitly.
 """
 
 from __future__ import annotations
