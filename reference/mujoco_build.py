@@ -188,16 +188,14 @@ def _add_loops(
     body_of = {int(p): k + 1 for k, p in enumerate(layout.particles)}
 
     def tendon(name: str, c: int) -> mujoco.MjsTendon:
-        out = spec.add_tendon(name=name)
-        for end, particle in (("a", int(model.i[c])), ("b", int(model.j[c]))):
+        ends = []
+        for particle in (int(model.i[c]), int(model.j[c])):
             if particle in body_of:
                 b = body_of[particle]
-                site = bodies[b].add_site(name=name + end, pos=[0, 0, -layout.lengths[b - 1]])
+                ends.append((bodies[b], [0.0, 0.0, -layout.lengths[b - 1]]))
             else:  # a pin
-                pos = to_mujoco(model, model.positions[particle])
-                site = spec.worldbody.add_site(name=name + end, pos=pos)
-            out.wrap_site(site.name)
-        return out
+                ends.append((spec.worldbody, to_mujoco(model, model.positions[particle])))
+        return two_site_tendon(spec, name, ends)
 
     for e, c in enumerate(layout.loops):
         tendon(f"loop{e}", int(c))
@@ -210,9 +208,25 @@ def _add_loops(
             solimp=list(solimp),
         )
     for e, c in enumerate(layout.springs):
-        spring = tendon(f"spring{e}", int(c))
-        spring.stiffness = [1.0 / model.compliance[c], 0.0, 0.0]
-        spring.springlength = [model.rest[c], model.rest[c]]
+        hold_as_spring(tendon(f"spring{e}", int(c)), model, int(c))
+
+
+def two_site_tendon(spec: mujoco.MjSpec, name: str, ends: list) -> mujoco.MjsTendon:
+    """A spatial tendon ``name`` through a site at each of ``ends``: (body spec, position
+    (3,) [m] in that body's frame) pairs."""
+    out = spec.add_tendon(name=name)
+    for end, (body, pos) in zip("ab", ends, strict=True):
+        site = body.add_site(name=name + end, pos=np.asarray(pos, dtype=np.float64).tolist())
+        out.wrap_site(site.name)
+    return out
+
+
+def hold_as_spring(tendon: mujoco.MjsTendon, model: Model, c: int) -> None:
+    """Make ``tendon`` the model's compliant constraint c: a linear spring of stiffness
+    1 / compliance about the rest length (MuJoCo's default spring length, -1, would be the
+    tendon's length at qpos0)."""
+    tendon.stiffness = [1.0 / model.compliance[c], 0.0, 0.0]
+    tendon.springlength = [model.rest[c], model.rest[c]]
 
 
 def hold_loop_lengths(m: mujoco.MjModel, model: Model, layout: Layout) -> None:

@@ -29,10 +29,11 @@ defaults here; each edge's static stretch is (1 - d) tc^2 zeta^2 invweight0 T (t
 Unlike the `mujoco` engine, a flex needs no pin: a free net falls as a whole, a free
 particle flies its parabola.
 
-A particle on no constraint is a flex point on no element, free; a model without any
-constraint (a flexcomp needs an element) is built as free bodies on slide joints. Refused:
-models whose every particle is pinned, with compliant constraints, or whose t = 0 state
-is not one of rigid links.
+A compliant constraint is no edge: it is a spatial tendon between its two particles'
+bodies with a spring of stiffness 1 / compliance about its rest length, as in the `mujoco`
+engine. A free particle on no rigid constraint is a body of its own on slide joints.
+Refused: models whose every particle is pinned, or whose t = 0 state is not one of rigid
+links (a spring may start stretched).
 
 MuJoCo's flex traps, each handled here (the `mujoco` engine's traps apply as well:
 autoreset, the stale readout after mj_step, rollout's zeroed xfrc_applied and warmstart,
@@ -58,7 +59,7 @@ import mujoco
 import numpy as np
 
 from reference.kinematics import sliding_reason, stretched_reason
-from reference.mujoco_build import set_options
+from reference.mujoco_build import hold_as_spring, set_options, two_site_tendon
 from reference.mujoco_engine import MujocoEngine, Setup, eq_timeconst, guard, softness
 from reference.stepping import full_state
 from verlet import Model
@@ -87,19 +88,20 @@ def _loose_bodies(model: Model, particles: np.ndarray) -> str:
 
 
 def flex_xml(model: Model) -> str:
-    """MJCF of the model as one flexcomp (points, edges, pins; default softness) and its
-    free particles on no constraint as bodies on slide joints (a flexcomp drops a point on
-    no element, and needs one element at least)."""
+    """MJCF of the model's rigid constraints as one flexcomp (points, edges, pins; default
+    softness), and of its free particles on no rigid constraint as bodies on slide joints
+    (a flexcomp drops a point on no element, and needs one element at least)."""
+    rigid = model.compliance == 0
     on_edge = np.zeros(model.particle_count, bool)
-    on_edge[model.i] = on_edge[model.j] = True
+    on_edge[model.i[rigid]] = on_edge[model.j[rigid]] = True
     loose = _loose_bodies(model, np.flatnonzero(~on_edge & ~model.pinned))
-    if model.constraint_count == 0:
+    if not rigid.any():
         return f'<mujoco model="{model.name}"><worldbody>{loose}</worldbody></mujoco>'
     points = np.zeros((model.particle_count, 3))
     points[:, : model.dim] = model.positions
     pins = np.flatnonzero(model.pinned & on_edge)
     pin = f'<pin id="{_words(pins)}"/>' if pins.size else ""
-    edges = np.stack([model.i, model.j], axis=1).ravel()
+    edges = np.stack([model.i[rigid], model.j[rigid]], axis=1).ravel()
     return (
         f'<mujoco model="{model.name}"><worldbody>'
         f'<flexcomp name="{FLEX}" type="direct" dim="1" '
@@ -119,11 +121,9 @@ class MujocoFlexEngine(MujocoEngine):
     def _unsupported_reason(self, model: Model) -> str | None:
         if model.pinned.all():
             return "needs at least one free particle, every particle is pinned"
-        if np.any(model.compliance > 0):
-            return "needs rigid links, the model has compliant constraints"
-        return stretched_reason(model, model.i, model.j, model.rest) or sliding_reason(
-            model, model.i, model.j
-        )
+        rigid = model.compliance == 0
+        i, j = model.i[rigid], model.j[rigid]
+        return stretched_reason(model, i, j, model.rest[rigid]) or sliding_reason(model, i, j)
 
     def axes(self, model: Model, vectors: np.ndarray) -> np.ndarray:
         """Model vectors (..., d) in MuJoCo's axes (..., 3): planar (x, y) -> (x, y, 0)."""
@@ -153,11 +153,27 @@ class MujocoFlexEngine(MujocoEngine):
         free = np.array([int(b.name.rsplit("_", 1)[1]) for b in spec.bodies[1:]], np.int64)
         for body, k in zip(spec.bodies[1:], free, strict=True):
             body.mass = model.masses[k]
+        self._add_springs(spec, model)
         mjmodel = spec.compile()
         mjdata = mujoco.MjData(mjmodel)
         mjdata.qvel[:] = model.velocities[free].ravel()  # one slide joint per model axis
         mujoco.mj_forward(mjmodel, mjdata)
         return Setup(mjmodel, mjdata, spec, free)
+
+    def _add_springs(self, spec: mujoco.MjSpec, model: Model) -> None:
+        """Each compliant constraint (but one between two pins) as a spatial tendon with a
+        spring, between sites at its particles' bodies (a pin's on the world)."""
+        springs = np.flatnonzero(
+            (model.compliance > 0) & ~(model.pinned[model.i] & model.pinned[model.j])
+        )
+        for e, c in enumerate(springs):
+            ends = [
+                (spec.worldbody, self.axes(model, model.positions[k]))
+                if model.pinned[k]
+                else (spec.body(f"{FLEX}_{k}"), np.zeros(3))
+                for k in (int(model.i[c]), int(model.j[c]))
+            ]
+            hold_as_spring(two_site_tendon(spec, f"spring{e}", ends), model, int(c))
 
     def readout(
         self, model: Model, setup: Setup, qpos: np.ndarray, qvel: np.ndarray
@@ -180,6 +196,12 @@ class MujocoFlexEngine(MujocoEngine):
             "loops": (
                 f"{m.nflexedge} flex edges under one edge equality, " + softness(dt, settings, m)
                 if m.nflex
-                else "none (no constraints: free particles on slide joints)"
+                else "none (no rigid constraints: free particles on slide joints)"
+            ),
+            "springs": (
+                f"{m.ntendon} spatial tendons of stiffness 1 / compliance and spring length "
+                "rest (the compliant constraints)"
+                if m.ntendon
+                else "none (no compliant constraints)"
             ),
         }

@@ -92,13 +92,54 @@ def off_the_particles() -> verlet.Model:
     return verlet.Model(positions=[[0, 0], [0, -1], [1, 0]], masses=[np.inf, 1, 1], i=[0], j=[1])
 
 
-def compliant_rod() -> verlet.Model:
-    """A pendulum whose rod is a spring (compliance 1e-3 m/N)."""
-    return verlet.Model(
-        positions=[[0, 0], [0, -1]], masses=[np.inf, 1], i=[0], j=[1], compliance=[1e-3]
-    )
-
-
 def stretched_rod() -> verlet.Model:
     """A pendulum that starts 1.2 m from its pin on a 1 m rod."""
     return verlet.Model(positions=[[0, 0], [0, -1.2]], masses=[np.inf, 1], i=[0], j=[1], rest=[1.0])
+
+
+def assert_spring_bobs(engine: Any, dim: int) -> None:
+    """A 0.5 kg particle on a spring of compliance 0.01 m/N (k = 100 N/m, rest 1 m) below
+    a pin, released 1.2 m down, bobs in ``engine`` about rest + m g / k with the period
+    2 pi sqrt(m / k) (the closed form of a linear spring)."""
+    mass, compliance = 0.5, 1e-2
+    down = [[0.0, 0.0], [0.0, -1.2]] if dim == 2 else [[0.0, 0.0, 0.0], [0.0, 0.0, -1.2]]
+    model = verlet.Model(
+        positions=down, masses=[np.inf, mass], i=[0], j=[1], rest=[1.0], compliance=[compliance]
+    )
+    traj = engine.simulate(model, 1e-3, 4000)
+    assert traj.settings["springs"].startswith("1 spatial tendons")
+    height = traj.positions[:, 1, -1]
+    rest = -(1.0 + mass * G * compliance)
+    # RK4 at w dt = 0.014: measured period error 3.3e-10 relative; bound ~10x
+    period = period_from_crossings(traj.times, height - rest)
+    assert abs(period / (2 * np.pi * np.sqrt(mass * compliance)) - 1) < 3e-9
+    # released at rest it turns at 1.2 m and at the mirror point about rest; a sample lies
+    # within half a step of the top, A (1 - cos(w dt / 2)) <= 5e-6 m (measured 1.2e-9)
+    assert abs(height.min() + 1.2) < 1e-9
+    assert abs(height.max() - (2 * rest + 1.2)) < 1e-5
+    assert np.abs(traj.positions[:, 1, :-1]).max() == 0.0  # straight down, no sideways push
+
+
+def assert_free_spring_oscillates(engine: Any) -> None:
+    """Two free particles (1 and 3 kg) on a spring (compliance 0.01 m/N, rest 0.5 m),
+    released 0.1 m stretched and falling: their separation oscillates with the period
+    2 pi sqrt(mu c) of the reduced mass mu = 0.75 kg, their centre falls freely."""
+    masses, compliance = np.array([1.0, 3.0]), 1e-2
+    model = verlet.Model(
+        positions=[[0.0, 0.0, 1.0], [0.6, 0.0, 1.0]],
+        masses=masses,
+        i=[0],
+        j=[1],
+        rest=[0.5],
+        compliance=[compliance],
+    )
+    traj = engine.simulate(model, 1e-3, 4000)
+    gap = traj.positions[:, 1, 0] - traj.positions[:, 0, 0]
+    mu = masses.prod() / masses.sum()
+    # RK4 at w dt = 0.012: measured period error -6.8e-10 relative; bound ~4x
+    period = period_from_crossings(traj.times, gap - 0.5)
+    assert abs(period / (2 * np.pi * np.sqrt(mu * compliance)) - 1) < 3e-9
+    centre = traj.positions[:, :, 2] @ masses / masses.sum()
+    # no net force but gravity: the centre falls as g t^2 / 2, exactly under RK4 but for
+    # round-off over the 78 m it falls (measured 4.1e-12 m)
+    assert np.abs(centre - (1.0 - G * traj.times**2 / 2)).max() < 1e-10

@@ -16,7 +16,8 @@ from reference.registry import get_engine
 from tests.reference.helpers import (
     SOFTNESS,
     G,
-    compliant_rod,
+    assert_free_spring_oscillates,
+    assert_spring_bobs,
     pendulum,
     period_from_crossings,
     rope_tensions,
@@ -144,10 +145,9 @@ def test_cloth_holds_its_edges(make, bound):
     ("model", "reason"),
     [
         (verlet.grid(2, 1, 0.1, 0.1, pinned=[0, 1]), "every particle is pinned"),
-        (compliant_rod(), "compliant"),
         (stretched_rod(), "initial lengths equal to rest"),
     ],
-    ids=["all-pinned", "compliant", "stretched"],
+    ids=["all-pinned", "stretched"],
 )
 def test_unsupported_models_say_why(model, reason):
     assert reason in ENGINE.unsupported_reason(model)
@@ -229,3 +229,12 @@ def test_wind_and_drag_converge_on_the_rigid_chain(links, wind, drag):
     # (pendulum), 4.2e-4 m (chain); bound ~2.5x
     assert 11 < off[0] / off[1] < 22
     assert off[1] < (1.5e-5 if links == 1 else 1e-3)
+
+
+@pytest.mark.parametrize("dim", [2, 3], ids=["planar", "3d"])
+def test_a_compliant_constraint_is_a_spring_of_its_stiffness(dim):
+    assert_spring_bobs(ENGINE, dim)  # a tendon spring, not an edge
+
+
+def test_a_spring_between_free_particles_oscillates_about_their_falling_centre():
+    assert_free_spring_oscillates(ENGINE)

@@ -15,7 +15,12 @@ from reference.engine import validate_settings
 from reference.mujoco_build import build_spec, hold_loop_lengths, layout_of
 from reference.mujoco_engine import MujocoEngine, eq_timeconst
 from reference.mujoco_state import start_pose
-from tests.reference.helpers import SOFTNESS, G, period_from_crossings, rope_tensions
+from tests.reference.helpers import (
+    SOFTNESS,
+    assert_free_spring_oscillates,
+    assert_spring_bobs,
+    rope_tensions,
+)
 
 ENGINE = MujocoEngine()
 DT = 1 / 240
@@ -220,22 +225,8 @@ def test_a_net_without_pins_falls_from_a_free_root(plane):
 
 @pytest.mark.parametrize("dim", [2, 3], ids=["planar", "3d"])
 def test_a_compliant_constraint_is_a_spring_of_its_stiffness(dim):
-    # a 0.5 kg particle on a spring of compliance 0.01 m/N (k = 100 N/m, rest 1 m) below a
-    # pin, released 1.2 m down: it bobs about rest + m g / k with period 2 pi sqrt(m / k)
-    mass, compliance = 0.5, 1e-2
-    down = [[0.0, 0.0], [0.0, -1.2]] if dim == 2 else [[0.0, 0.0, 0.0], [0.0, 0.0, -1.2]]
-    model = verlet.Model(
-        positions=down, masses=[np.inf, mass], i=[0], j=[1], rest=[1.0], compliance=[compliance]
-    )
-    traj = ENGINE.simulate(model, 1e-3, 4000)
-    assert traj.settings["springs"].startswith("1 spatial tendons")
-    height = traj.positions[:, 1, -1]
-    rest = -(1.0 + mass * G * compliance)
-    # RK4 at w dt = 0.014: measured period error 3.3e-10 relative; bound ~10x
-    period = period_from_crossings(traj.times, height - rest)
-    assert period == pytest.approx(2 * np.pi * np.sqrt(mass * compliance), rel=3e-9)
-    # released at rest it turns at 1.2 m and at the mirror point about rest; a sample lies
-    # within half a step of the top, A (1 - cos(w dt / 2)) <= 5e-6 m (measured 1.2e-9)
-    assert height.min() == pytest.approx(-1.2, abs=1e-9)
-    assert height.max() == pytest.approx(2 * rest + 1.2, abs=1e-5)
-    assert np.abs(traj.positions[:, 1, :-1]).max() == 0.0  # straight down, no sideways push
+    assert_spring_bobs(ENGINE, dim)
+
+
+def test_a_spring_between_free_particles_oscillates_about_their_falling_centre():
+    assert_free_spring_oscillates(ENGINE)
