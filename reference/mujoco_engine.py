@@ -310,7 +310,7 @@ class MujocoEngine(EngineBase):
             "float",
             IMPEDANCE_MAX,
             "impedance d of the loops' tendon equalities (solimp dmin = dmax); the static "
-            "stretch grows like (1 - d) d",
+            "stretch grows like 1 - d",
             low=IMPEDANCE_MIN,
             high=IMPEDANCE_MAX,
         ),

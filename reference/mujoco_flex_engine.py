@@ -53,6 +53,7 @@ refsafe):
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import mujoco
@@ -116,7 +117,16 @@ class MujocoFlexEngine(MujocoEngine):
 
     name = "mujoco-flex"
     rigid = False  # every edge is a soft equality: a hanging pendulum sags (6.8e-8 m)
-    settings_spec = {k: v for k, v in MujocoEngine.settings_spec.items() if k != "inertia"}
+    settings_spec = {
+        k: replace(
+            v,
+            help=v.help.replace("the loops' tendon equalities", "the edge equality").replace(
+                "without loops", "without edges"
+            ),
+        )
+        for k, v in MujocoEngine.settings_spec.items()
+        if k != "inertia"  # vertices on slide joints: no rotation
+    }
 
     def _unsupported_reason(self, model: Model) -> str | None:
         if model.pinned.all():
