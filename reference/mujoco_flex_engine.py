@@ -49,6 +49,10 @@ refsafe):
   t = 0 positions), never a rest length of its own: a model that starts off its rest
   lengths is refused.
 - A flex collides with itself and the world unless contacts are disabled (they are).
+- Drag cannot be the vertices' joint damping (m * drag on each slide would be exact):
+  the compiler refuses joint damping on a flex vertex body. Drag and wind go through the
+  `mujoco` engine's passive hook, at every force evaluation (on the hanging rope with RK4
+  the stepping took 0.89 s where damping set on the compiled model took 0.18 s).
 """
 
 from __future__ import annotations

@@ -238,3 +238,14 @@ def test_a_compliant_constraint_is_a_spring_of_its_stiffness(dim):
 
 def test_a_spring_between_free_particles_oscillates_about_their_falling_centre():
     assert_free_spring_oscillates(ENGINE)
+
+
+def test_a_flex_vertex_takes_no_joint_damping():
+    # the native way to put drag m c on a point mass on slides, refused for flex vertices:
+    # drag goes through the passive hook instead (tested above against the rigid chain)
+    spec = mujoco.MjSpec.from_string(flex_xml(hanging_rope().model))
+    spec.bodies[1].joints[0].damping = [1.0, 0.0, 0.0]
+    with pytest.raises(ValueError, match="cannot have joint damping"):
+        spec.compile()
+    traj = ENGINE.simulate(hanging_rope().model, DT, 2)
+    assert "passive hook" in traj.settings["drag"]
