@@ -1,18 +1,20 @@
-"""MuJoCo models of pinned link systems built in Python with `mujoco.MjSpec` (no MJCF text).
+"""MuJoCo models of link systems built in Python with `mujoco.MjSpec` (no MJCF text).
 
 Each link is a body with one joint at its parent particle (planar: a hinge about
 (0, -1, 0), so +q swings toward +x; 3-D: a ball) and a point mass at its end (explicit
 inertial at (0, 0, -L) with a tiny diagonal inertia), built in its t = 0 pose
-(`reference.mujoco_state`). The links span the model from every pin (`forest_of`); each
-constraint left over (a loop, a second pin) is a spatial tendon between the two bobs (or a
-bob and a world site at the pin) held at its rest length by a tendon equality. Built
-through the spec, a tree may be nested as deep
-as memory allows: MuJoCo's XML parser stops at 496 nested bodies (XML_ELEMENT_DEPTH_EXCEEDED
-at 497), the spec has no such limit. The cost does: a serial chain's joint-space inertia
-matrix is dense (nM = n (n + 1) / 2), and compiling and stepping both grow like n^3
-(measured compile 0.16, 1.2, 13.9 s and one RK4 step of 1/240 s 0.008, 0.053, 0.87 s at
-250, 500, 1000 links on a shared 2-core machine), so 10,000 links compile in hours.
-"""
+(`reference.mujoco_state`). The rigid links span the model from every pin, and from a free
+root (a particle on slide joints) in each part no pin holds (`forest_of`); each rigid
+constraint left over (a loop, a second pin) is a spatial tendon between the two bobs (or
+a bob and a world site at the pin) held at its rest length by a tendon equality, each
+compliant one such a tendon with a spring. Built through the spec, a tree may be nested
+as deep as memory allows: MuJoCo's XML parser stops at 496 nested bodies
+(XML_ELEMENT_DEPTH_EXCEEDED at 497), the spec has no such limit. The cost does: a serial
+chain's joint-space inertia matrix is dense (nM = n (n + 1) / 2), and compiling and
+stepping both grow like n^3 (measured compile 0.16, 1.2, 13.9 s and one RK4 step of
+1/240 s 0.008, 0.053, 0.87 s at 250, 500, 1000 links on a shared 2-core machine), so
+10,000 links compile in hours; 3-D chains carry 3 dofs a link (a 100-link 3-D chain
+steps RK4 at 7.4 ms per step of 1/240 s)."""
 
 from __future__ import annotations
 
