@@ -359,6 +359,8 @@ def test_run_options_go_only_to_engines_that_have_them():
 def test_run_defaults_to_the_engines_that_support_the_scenario():
     engines = {c.engine for c in planned(["cloth"])}
     assert engines == supporting("cloth")  # every engine that takes the model, no other
-    assert {"verlet", "pymunk"} <= engines and "mujoco" not in engines  # MuJoCo: trees only
+    # MuJoCo holds the second pin and the loops with equalities; pybullet multibody: trees
+    assert {"verlet", "pymunk", "mujoco", "mujoco-flex"} <= engines
+    assert "pybullet" not in engines
     methods = {dict(c.settings)["method"] for c in planned(["cloth"]) if c.engine == "verlet"}
     assert methods == {"shake", "jakobsen", "xpbd"}
