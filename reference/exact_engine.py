@@ -81,13 +81,9 @@ class ExactEngine(TreeEngine):
             "equations": npendulum.EQUATIONS_VERSION,
         }
         key = truth_cache.truth_key(model, params)
-        data = truth_cache.load(key) if settings["cache"] else None
-        cached = data is not None
-        if data is None:
-            data = self._solve(model, tree, system, dt, steps, settings)
-            if settings["cache"]:
-                truth_cache.store(key, data)
-        failed = float(data["failed_at"])
+        data, cached = truth_cache.solved(
+            key, settings["cache"], lambda: self._solve(model, tree, system, dt, steps, settings)
+        )
         energy = data["energy"]
         e_range = float(energy[0] - data["energy_min"]) if energy.size else 0.0
         drift = float(np.max(np.abs(energy - energy[0]))) if energy.size else 0.0
@@ -103,24 +99,17 @@ class ExactEngine(TreeEngine):
             drag_mapping="exact: generalized force -drag * M(theta) @ omega (translation)",
             damping_mapping="none: the exact chain has no numerical damping",
         )
-        return Trajectory(
-            times=data["times"],
-            positions=data["positions"],
-            velocities=data["velocities"],
-            wall_seconds=float(data["wall_seconds"]),
-            settings=used,
-            blew_up_at=None if np.isnan(failed) else failed,
-            info={
-                "energy": energy,
-                "energy_range": e_range,
-                "energy_drift": drift / e_range if e_range > 0 else float("nan"),
-                "theta": data["theta"],
-                "omega": data["omega"],
-                "nfev": int(data["nfev"]),
-                "message": str(data["message"]),
-                "cache_key": key,
-            },
-        )
+        info = {
+            "energy": energy,
+            "energy_range": e_range,
+            "energy_drift": drift / e_range if e_range > 0 else float("nan"),
+            "theta": data["theta"],
+            "omega": data["omega"],
+            "nfev": int(data["nfev"]),
+            "message": str(data["message"]),
+            "cache_key": key,
+        }
+        return truth_cache.trajectory_of(data, used, info)
 
     @staticmethod
     def _solve(

@@ -10,6 +10,7 @@ from reference.engine import Engine, EngineError
 ENGINES: dict[str, str] = {
     "verlet": "reference.verlet_engine:VerletEngine",
     "exact": "reference.exact_engine:ExactEngine",
+    "dae": "reference.dae_engine:DaeEngine",
     "pymunk": "reference.pymunk_engine:PymunkEngine",
     "pybullet": "reference.pybullet_engine:PybulletEngine",
     "pybullet-p2p": "reference.pybullet_p2p_engine:PybulletP2PEngine",

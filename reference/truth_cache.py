@@ -13,12 +13,13 @@ import hashlib
 import os
 import tempfile
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from verlet import Model
+from verlet import Model, Trajectory
 
 CACHE_ENV = "VERLET_BENCH_CACHE"
 
@@ -90,3 +91,34 @@ def store(key: str, arrays: Mapping[str, np.ndarray]) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def solved(
+    key: str, use_cache: bool, solve: Callable[[], dict[str, np.ndarray]]
+) -> tuple[dict[str, np.ndarray], bool]:
+    """The arrays stored under ``key`` when ``use_cache`` and present, else ``solve()``'s
+    (stored under ``key`` when ``use_cache``); and whether they came from the cache."""
+    data = load(key) if use_cache else None
+    if data is not None:
+        return data, True
+    data = solve()
+    if use_cache:
+        store(key, data)
+    return data, False
+
+
+def trajectory_of(
+    data: Mapping[str, np.ndarray], settings: dict[str, Any], info: dict[str, Any]
+) -> Trajectory:
+    """The Trajectory of a truth's arrays: ``times``, ``positions``, ``velocities``,
+    ``wall_seconds`` and ``failed_at`` (NaN when the run went through)."""
+    failed = float(data["failed_at"])
+    return Trajectory(
+        times=data["times"],
+        positions=data["positions"],
+        velocities=data["velocities"],
+        wall_seconds=float(data["wall_seconds"]),
+        settings=settings,
+        blew_up_at=None if np.isnan(failed) else failed,
+        info=info,
+    )

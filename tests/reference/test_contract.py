@@ -49,7 +49,7 @@ class BallisticEngine(EngineBase):
 
 NAMES = [*registry.engine_names(), "ballistic"]
 # settings that make two runs of an engine independent of anything stored between them
-FRESH: dict[str, dict[str, Any]] = {"exact": {"cache": False}}
+FRESH: dict[str, dict[str, Any]] = {"exact": {"cache": False}, "dae": {"cache": False}}
 
 
 @pytest.fixture(autouse=True)

@@ -1,0 +1,257 @@
+"""The DAE truth: any model of point masses and distance constraints, in 2-D or 3-D.
+
+No engine under test computes it. The free particles move in Cartesian coordinates
+under gravity, wind, drag and the springs of compliant constraints, with the rigid
+constraints' Lagrange multipliers from the acceleration-level constraint (the index-1
+formulation of ``reference.dae_system``, Baumgarte-free), integrated by scipy's DOP853
+at tight tolerances. At every output time the state is projected back onto the
+constraint manifold: positions by Gauss-Newton steps in the mass metric, then velocities
+by v - M^-1 J^T (J M^-1 J^T)^-1 J v.
+
+Two schedules (setting ``restart``):
+- True (the default): integrate piecewise between output times and restart each piece
+  from the projected state, so the projection also bounds the drift of long runs;
+  each piece's first step is the step size the previous piece reached.
+- False: one solve_ivp over the whole run, sampled at the output times; the samples are
+  projected but the integration carries its own drift on.
+
+Measured on this machine against the exact chain ODE (rtol = atol = 1e-12 both):
+restart 5e-12 m on the 60-degree pendulum over 10 s (38,500 evaluations), 6e-13 m on
+the 10-link chain over 1 s; one solve 1.0e-10 m (4,600 evaluations) and 1.5e-12 m, its
+integrated states off the constraints by up to 3e-11 (relative) before projection,
+against 1e-15 restarted. Restarting is the more accurate; it costs about 13 evaluations
+per output at least, so a sparse record (record_every) is much cheaper where the
+integrator's own steps are longer than dt.
+
+Gravity, wind (a force on every free particle) and drag (the acceleration -drag v on
+every free particle) enter as ``verlet.Model`` defines them; pinned particles never move.
+Solutions are kept in the truth cache (``reference.truth_cache``) like the exact
+engine's.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import scipy
+from scipy.integrate import DOP853, solve_ivp
+
+from reference import dae_system, truth_cache
+from reference.dae_system import DaeSystem, DependentConstraints
+from reference.engine import RECORD_EVERY, EngineBase, Setting
+from reference.kinematics import rigid_reason
+from verlet import Model, Trajectory
+
+PROJECTION_ITERATIONS = 4  # Gauss-Newton steps at most: from a 1e-11 drift two reach rounding
+PROJECTION_TOLERANCE = 1e-15  # relative |l^2 - l0^2| / (2 l0^2) at which the steps stop
+# Dependent rigid constraints leave a pivot ratio of the rounding error (2e-16 on a taut
+# straight string); measured: a chain of n links about 1 / n, the catalogue's least taut
+# cloth (sag 0.001) 8e-4
+DEPENDENT_PIVOT = 1e-10
+
+
+class DaeEngine(EngineBase):
+    """DAE truth of point masses with rigid and compliant distance constraints.
+
+    Settings: rtol, atol (DOP853), restart (integrate piecewise between outputs from the
+    projected state), cache, record_every. The Trajectory's settings add ``truth``
+    (``dop853-dae``) and ``cached``; on a cache hit ``wall_seconds`` is that of the
+    original solve. info: ``energy`` shape (k,) [J] (kinetic + potential of gravity and
+    wind + elastic energy of compliant constraints), ``energy_scale`` [J] (the largest
+    kinetic energy of the samples), ``energy_drift`` max |E - E(0)| / energy_scale,
+    ``drift`` (the largest relative constraint error |l^2 - l0^2| / (2 l0^2) of the
+    integrated states before projection), ``residual`` (the same of the recorded,
+    projected samples), ``nfev``, ``message`` (the solver's), ``cache_key``.
+    """
+
+    name = "dae"
+    version = scipy.__version__
+    settings_spec = {
+        "rtol": Setting("rtol", "float", 1e-12, "DOP853 relative tolerance", low=2.3e-14, high=0.1),
+        "atol": Setting("atol", "float", 1e-12, "DOP853 absolute tolerance", low=1e-16, high=0.1),
+        "restart": Setting(
+            "restart",
+            "bool",
+            True,
+            "integrate piecewise between outputs, restarting from the projected state",
+        ),
+        "cache": Setting("cache", "bool", True, "serve and store solutions in the truth cache"),
+        "record_every": RECORD_EVERY,
+    }
+
+    def _unsupported_reason(self, model: Model) -> str | None:
+        rigid = model.compliance == 0.0
+        free = ~model.pinned
+        rigid &= free[model.i] | free[model.j]
+        i, j = model.i[rigid], model.j[rigid]
+        parent = np.where(model.pinned[j], j, i)  # a pinned end counts as at rest
+        child = np.where(model.pinned[j], i, j)
+        reason = rigid_reason(model, parent, child, model.rest[rigid])
+        if reason is not None:
+            return reason
+        if not np.any(rigid):
+            return None
+        system = dae_system.build(model)
+        x = system.base
+        ratio = dae_system.pivot_ratio(system, x[system.rj] - x[system.ri])
+        if not ratio > DEPENDENT_PIVOT:
+            return (
+                "needs independent rigid constraints: J M^-1 J^T is singular at t = 0 "
+                f"(smallest Cholesky pivot ratio {ratio:.3g}; a taut straight string?)"
+            )
+        return None
+
+    def _simulate(
+        self, model: Model, dt: float, steps: int, settings: dict[str, Any]
+    ) -> Trajectory:
+        every = settings["record_every"]
+        params = {
+            "dt": dt,
+            "steps": steps,
+            "record_every": every,
+            "rtol": settings["rtol"],
+            "atol": settings["atol"],
+            "restart": settings["restart"],
+            "projection_iterations": PROJECTION_ITERATIONS,
+            "projection_tolerance": PROJECTION_TOLERANCE,
+            "equations": f"dae-{dae_system.EQUATIONS_VERSION}",
+        }
+        key = truth_cache.truth_key(model, params)
+        data, cached = truth_cache.solved(
+            key, settings["cache"], lambda: _solve(model, dt, steps, settings)
+        )
+        energy = data["energy"]
+        scale = float(data["energy_scale"])
+        drift = float(np.max(np.abs(energy - energy[0]))) if energy.size else 0.0
+        used = self.record(
+            dt,
+            steps,
+            settings,
+            truth="dop853-dae",
+            integrator="scipy.integrate DOP853, index-1 DAE, projected at every output",
+            cached=cached,
+            gravity_mapping="exact: m g on every free particle",
+            wind_mapping="exact: constant force on every free particle",
+            drag_mapping="exact: acceleration -drag * v on every free particle",
+            damping_mapping="none: the DAE has no numerical damping",
+        )
+        info = {
+            "energy": energy,
+            "energy_scale": scale,
+            "energy_drift": drift / scale if scale > 0 else float("nan"),
+            "drift": float(data["drift"]),
+            "residual": float(data["residual"]),
+            "nfev": int(data["nfev"]),
+            "message": str(data["message"]),
+            "cache_key": key,
+        }
+        return truth_cache.trajectory_of(data, used, info)
+
+
+def _piecewise(
+    system: DaeSystem, y: np.ndarray, times: np.ndarray, rtol: float, atol: float
+) -> tuple[list[np.ndarray], int, float, str]:
+    """Integrate between consecutive ``times``, restarting each piece from the projected
+    state. Returns the projected states reached (the first is ``y``), evaluations, the
+    largest drift before projection and the message of the last piece."""
+
+    def fun(_t: float, state: np.ndarray) -> np.ndarray:
+        return dae_system.rhs(system, state)
+
+    states, nfev, drift, message, h = [y], 0, 0.0, "no steps", None
+    for k in range(1, times.size):
+        span = float(times[k] - times[k - 1])
+        solver = DOP853(
+            fun,
+            float(times[k - 1]),
+            y,
+            float(times[k]),
+            rtol=rtol,
+            atol=atol,
+            first_step=None if h is None else min(h, span),
+        )
+        proposed = solver.h_abs
+        while solver.status == "running":
+            proposed = solver.h_abs  # the step size before the last one is cut to the bound
+            message = solver.step() or "the solver reached the output time"
+        nfev += solver.nfev
+        if solver.status != "finished" or not np.all(np.isfinite(solver.y)):
+            break
+        h = proposed
+        x, v = system.unpack(solver.y)
+        drift = max(drift, dae_system.residual(system, x))
+        x, v, _ = dae_system.project(system, x, v, PROJECTION_ITERATIONS, PROJECTION_TOLERANCE)
+        y = system.state(x, v)
+        states.append(y)
+    return states, nfev, drift, message
+
+
+def _whole(
+    system: DaeSystem, y: np.ndarray, times: np.ndarray, rtol: float, atol: float
+) -> tuple[list[np.ndarray], int, float, str]:
+    """One solve_ivp over the run sampled at ``times``, each sample projected; as
+    `_piecewise` returns."""
+    sol = solve_ivp(
+        lambda _t, state: dae_system.rhs(system, state),
+        (float(times[0]), float(times[-1])),
+        y,
+        method="DOP853",
+        t_eval=times,
+        rtol=rtol,
+        atol=atol,
+    )
+    states, drift = [], 0.0
+    for sample in sol.y.T:
+        if not np.all(np.isfinite(sample)):
+            break
+        x, v = system.unpack(sample)
+        drift = max(drift, dae_system.residual(system, x))
+        x, v, _ = dae_system.project(system, x, v, PROJECTION_ITERATIONS, PROJECTION_TOLERANCE)
+        states.append(system.state(x, v))
+    return states, int(sol.nfev), drift, str(sol.message)
+
+
+def _solve(model: Model, dt: float, steps: int, settings: dict[str, Any]) -> dict[str, np.ndarray]:
+    """Solve the model's DAE, sampled as verlet.simulate samples; the arrays to cache."""
+    every = settings["record_every"]
+    times = np.arange(steps // every + 1) * dt * every
+    system = dae_system.build(model)
+    t0 = time.perf_counter()
+    x, v, _ = dae_system.project(
+        system,
+        system.base,
+        np.where(model.pinned[:, None], 0.0, model.velocities),
+        PROJECTION_ITERATIONS,
+        PROJECTION_TOLERANCE,
+    )
+    run = _piecewise if settings["restart"] or times.size < 2 else _whole
+    try:
+        states, nfev, drift, message = run(
+            system, system.state(x, v), times, settings["rtol"], settings["atol"]
+        )
+    except DependentConstraints as exc:  # the constraints became dependent on the way
+        states, nfev, drift, message = [system.state(x, v)], 0, 0.0, str(exc)
+    wall = time.perf_counter() - t0
+    ys = np.array(states)
+    n, d = system.base.shape
+    pos = ys[:, : n * d].reshape(-1, n, d)
+    vel = ys[:, n * d :].reshape(-1, n, d)
+    energy = dae_system.energy(system, pos, vel)
+    kinetic = 0.5 * np.einsum("n,knd,knd->k", system.mass, vel, vel)
+    residual = max((dae_system.residual(system, p) for p in pos), default=0.0)
+    k = pos.shape[0]
+    return {
+        "times": times[:k],
+        "positions": pos,
+        "velocities": vel,
+        "energy": energy,
+        "energy_scale": np.float64(kinetic.max() if k else 0.0),
+        "drift": np.float64(drift),
+        "residual": np.float64(residual),
+        "wall_seconds": np.float64(wall),
+        "failed_at": np.float64(np.nan if k == times.size else times[k]),
+        "nfev": np.int64(nfev),
+        "message": np.array(message),
+    }
