@@ -50,6 +50,15 @@ PROJECTION_TOLERANCE = 1e-15  # relative |l^2 - l0^2| / (2 l0^2) at which the st
 # straight string); measured: a chain of n links about 1 / n, the catalogue's least taut
 # cloth (sag 0.001) 8e-4
 DEPENDENT_PIVOT = 1e-10
+# what a run records beside its settings: how the model's forces were mapped
+RECORD = {
+    "truth": "dop853-dae",
+    "integrator": "scipy.integrate DOP853, index-1 DAE, projected at every output",
+    "gravity_mapping": "exact: m g on every free particle",
+    "wind_mapping": "exact: constant force on every free particle",
+    "drag_mapping": "exact: acceleration -drag * v on every free particle",
+    "damping_mapping": "none: the DAE has no numerical damping",
+}
 
 
 class DaeEngine(EngineBase):
@@ -69,15 +78,15 @@ class DaeEngine(EngineBase):
     name = "dae"
     version = scipy.__version__
     settings_spec = {
-        "rtol": Setting("rtol", "float", 1e-12, "DOP853 relative tolerance", low=2.3e-14, high=0.1),
-        "atol": Setting("atol", "float", 1e-12, "DOP853 absolute tolerance", low=1e-16, high=0.1),
+        "rtol": truth_cache.RTOL,
+        "atol": truth_cache.ATOL,
         "restart": Setting(
             "restart",
             "bool",
             True,
             "integrate piecewise between outputs, restarting from the projected state",
         ),
-        "cache": Setting("cache", "bool", True, "serve and store solutions in the truth cache"),
+        "cache": truth_cache.CACHE,
         "record_every": RECORD_EVERY,
     }
 
@@ -122,25 +131,11 @@ class DaeEngine(EngineBase):
         data, cached = truth_cache.solved(
             key, settings["cache"], lambda: _solve(model, dt, steps, settings)
         )
-        energy = data["energy"]
-        scale = float(data["energy_scale"])
-        drift = float(np.max(np.abs(energy - energy[0]))) if energy.size else 0.0
-        used = self.record(
-            dt,
-            steps,
-            settings,
-            truth="dop853-dae",
-            integrator="scipy.integrate DOP853, index-1 DAE, projected at every output",
-            cached=cached,
-            gravity_mapping="exact: m g on every free particle",
-            wind_mapping="exact: constant force on every free particle",
-            drag_mapping="exact: acceleration -drag * v on every free particle",
-            damping_mapping="none: the DAE has no numerical damping",
-        )
+        used = self.record(dt, steps, settings, cached=cached, **RECORD)
         info = {
-            "energy": energy,
-            "energy_scale": scale,
-            "energy_drift": drift / scale if scale > 0 else float("nan"),
+            "energy": data["energy"],
+            "energy_scale": float(data["energy_scale"]),
+            "energy_drift": float(data["energy_drift"]),
             "drift": float(data["drift"]),
             "residual": float(data["residual"]),
             "nfev": int(data["nfev"]),
@@ -241,13 +236,16 @@ def _solve(model: Model, dt: float, steps: int, settings: dict[str, Any]) -> dic
     energy = dae_system.energy(system, pos, vel)
     kinetic = 0.5 * np.einsum("n,knd,knd->k", system.mass, vel, vel)
     residual = max((dae_system.residual(system, p) for p in pos), default=0.0)
+    scale = float(kinetic.max()) if kinetic.size else 0.0
+    change = float(np.max(np.abs(energy - energy[0]))) if energy.size else 0.0
     k = pos.shape[0]
     return {
         "times": times[:k],
         "positions": pos,
         "velocities": vel,
         "energy": energy,
-        "energy_scale": np.float64(kinetic.max() if k else 0.0),
+        "energy_scale": np.float64(scale),
+        "energy_drift": np.float64(change / scale if scale > 0 else np.nan),
         "drift": np.float64(drift),
         "residual": np.float64(residual),
         "wall_seconds": np.float64(wall),

@@ -38,8 +38,8 @@ class ExactEngine(TreeEngine):
     name = "exact"
     version = scipy.__version__
     settings_spec = {
-        "rtol": Setting("rtol", "float", 1e-12, "DOP853 relative tolerance", low=2.3e-14, high=0.1),
-        "atol": Setting("atol", "float", 1e-12, "DOP853 absolute tolerance", low=1e-16, high=0.1),
+        "rtol": truth_cache.RTOL,
+        "atol": truth_cache.ATOL,
         "link_inertia": Setting(
             "link_inertia",
             "float",
@@ -48,7 +48,7 @@ class ExactEngine(TreeEngine):
             low=0.0,
             unit="kg m^2",
         ),
-        "cache": Setting("cache", "bool", True, "serve and store solutions in the truth cache"),
+        "cache": truth_cache.CACHE,
         "record_every": RECORD_EVERY,
     }
 

@@ -19,9 +19,15 @@ from typing import Any
 
 import numpy as np
 
+from reference.engine import Setting
 from verlet import Model, Trajectory
 
 CACHE_ENV = "VERLET_BENCH_CACHE"
+
+# the settings every cached DOP853 truth takes (exact, dae)
+RTOL = Setting("rtol", "float", 1e-12, "DOP853 relative tolerance", low=2.3e-14, high=0.1)
+ATOL = Setting("atol", "float", 1e-12, "DOP853 absolute tolerance", low=1e-16, high=0.1)
+CACHE = Setting("cache", "bool", True, "serve and store solutions in the truth cache")
 
 
 def cache_dir() -> Path:
