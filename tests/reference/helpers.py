@@ -5,10 +5,21 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from scipy.interpolate import CubicHermiteSpline
 
 import verlet
 
 G = 9.81  # [m/s^2] standard gravity, the default of verlet.Model and its builders
+
+
+def hermite_period(times: np.ndarray, x: np.ndarray, v: np.ndarray) -> float:
+    """Mean period [s] between upward zero crossings of x, located on the cubic Hermite
+    interpolant of the samples x and their exact derivatives v (error O(h^4))."""
+    spline = CubicHermiteSpline(times, x, v)
+    roots = np.unique(np.round(spline.roots(extrapolate=False), 13))
+    up = roots[spline(roots, 1) > 0]
+    assert up.size >= 2, "fewer than two upward crossings"
+    return float((up[-1] - up[0]) / (up.size - 1))
 
 
 def pendulum(amplitude_deg: float, length: float = 1.0, mass: float = 1.0) -> verlet.Model:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.integrate import simpson
-from scipy.interpolate import CubicHermiteSpline
 
 import verlet
 from reference import npendulum, pendulum_period
@@ -14,7 +13,7 @@ from reference.engine import SettingError, UnsupportedModel
 from reference.exact_engine import ExactEngine
 from reference.registry import get_engine
 from reference.topology import tree_of
-from tests.reference.helpers import G, pendulum
+from tests.reference.helpers import G, hermite_period, pendulum
 
 ENGINE = ExactEngine()
 
@@ -22,16 +21,6 @@ ENGINE = ExactEngine()
 def run(model: verlet.Model, dt: float, steps: int, **settings) -> verlet.Trajectory:
     """The exact engine without the disk cache (every test solves afresh)."""
     return ENGINE.simulate(model, dt, steps, cache=False, **settings)
-
-
-def hermite_period(times: np.ndarray, x: np.ndarray, v: np.ndarray) -> float:
-    """Mean period [s] between upward zero crossings of x, located on the cubic Hermite
-    interpolant of the samples x and their exact derivatives v (error O(h^4))."""
-    spline = CubicHermiteSpline(times, x, v)
-    roots = np.unique(np.round(spline.roots(extrapolate=False), 13))
-    up = roots[spline(roots, 1) > 0]
-    assert up.size >= 2, "fewer than two upward crossings"
-    return float((up[-1] - up[0]) / (up.size - 1))
 
 
 @pytest.mark.parametrize("amplitude_deg", [10.0, 60.0, 150.0], ids=["10deg", "60deg", "150deg"])
