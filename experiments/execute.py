@@ -62,9 +62,12 @@ def _truth(cell: Cell, scen: Scenario, traj: Any, store: ResultsStore) -> tuple[
     return Truth(times, positions, shape, period), note
 
 
-def _extra(cell: Cell, scen: Scenario, engine: Any, traj: Any) -> dict[str, float]:
+def _extra(
+    cell: Cell, scen: Scenario, engine: Any, traj: Any, store: ResultsStore
+) -> dict[str, float]:
     """The metrics that need more runs of the engine: the reversal error of an engine that
-    can run backwards (`reverse`), a converged reference's own error estimate."""
+    can run backwards (`reverse`), a converged reference's own error estimate; and a
+    reference's distance to the truth cell it is checked against (`truth_distance`)."""
     out: dict[str, float] = {}
     settings = dict(cell.settings)
     reverse = getattr(engine, "reverse", None)
@@ -84,6 +87,12 @@ def _extra(cell: Cell, scen: Scenario, engine: Any, traj: Any) -> dict[str, floa
         out["reference_error_estimate"] = (
             4 / 3 * mt.max_position_error(traj.positions[:k], fine.positions[:k])
         )
+        data = store.read_trajectory(cell.truth) if cell.truth else None
+        if data is not None and len(traj.times):
+            times, positions = data
+            keep = traj.times <= times[-1] + 1e-9
+            truth = mt.sample_at(times, positions, traj.times[keep])
+            out["truth_distance"] = mt.max_position_error(traj.positions[keep], truth)
     return out
 
 
@@ -130,7 +139,7 @@ def execute(cell: Cell, group: str, root: str | Path) -> tuple[str, str]:
             duration=cell.duration,
             size=scen.size,
             truth=truth,
-            extra=_extra(cell, scen, engine, traj),
+            extra=_extra(cell, scen, engine, traj, store),
         )
         notes = dict(scored.notes)
         if note:

@@ -58,6 +58,10 @@ METRICS: dict[str, tuple[str, str]] = {
         "1",
         "converged reference: reference_error_estimate / best other engine's max error",
     ),
+    "truth_distance": (
+        "m",
+        "converged reference: largest particle distance to the DAE truth it cross-checks",
+    ),
 }
 
 

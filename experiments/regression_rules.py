@@ -58,6 +58,7 @@ DIRECTIONS = {
     "observed_order": HIGHER,
     "reference_error_estimate": LOWER,
     "converged_ratio": LOWER,
+    "truth_distance": LOWER,
 }
 OK, IMPROVED, REGRESSED, MISSING, NEW = "ok", "improved", "REGRESSED", "missing", "new"
 

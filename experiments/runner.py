@@ -142,10 +142,9 @@ def run_entries(
         first.setdefault(e.cell.key, e)
     todo = [e for k, e in first.items() if not store.finished(k)]
     summary = Summary(total=len(first), skipped=len(first) - len(todo))
-    phases = [
-        deque(e for e in todo if e.cell.role != "run"),
-        deque(e for e in todo if e.cell.role == "run"),
-    ]
+    # truths first, then the references scored against them, then the runs
+    phases = [deque(e for e in todo if e.cell.role == role) for role in ("truth", "reference")]
+    phases.append(deque(e for e in todo if e.cell.role not in ("truth", "reference")))
     bar = tqdm(
         total=len(first),
         initial=summary.skipped,

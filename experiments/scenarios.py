@@ -17,7 +17,7 @@ import numpy as np
 import verlet
 from verlet import Model
 
-TRUTHS = ("exact", "converged", "hanging-shape", "closed-form")
+TRUTHS = ("exact", "dae", "hanging-shape", "closed-form")
 
 
 class ScenarioError(ValueError):
@@ -66,8 +66,9 @@ class Scenario:
     name: catalog name. params: the parameter values used (defaults filled).
     model: the system at t = 0. dt [s], duration [s]: defaults of a run.
     truth: what it is scored against, one of TRUTHS (``exact``: the exact engine;
-        ``converged``: verlet shake at a much smaller dt; ``hanging-shape``: the static
-        hanging shape for the settled state plus a converged reference for the motion;
+        ``dae``: the DAE engine, cross-checked by verlet shake at a much smaller dt;
+        ``hanging-shape``: the static hanging shape for the settled state plus the DAE
+        truth for the motion;
         ``closed-form``: the ballistic parabola).
     chaotic: True when nearby trajectories diverge (score by predictability_horizon).
     periodic: True for a single pendulum (period_error applies).
@@ -292,7 +293,7 @@ def _net(
         name=name,
         params={**params, "wind": wind, "sag": sag},
         duration=duration,
-        truth="converged",
+        truth="dae",
         chaotic=True,
         size=chain_length(model),
         description=f"{what}, in a side wind",
@@ -409,7 +410,7 @@ SCENARIOS: dict[str, ScenarioType] = {
             cloth,
             _CLOTH,
             "planar net pinned at its top corners in a side wind (the tutorial's demo)",
-            "converged",
+            "dae",
             chaotic=True,
         ),
         ScenarioType(
@@ -417,7 +418,7 @@ SCENARIOS: dict[str, ScenarioType] = {
             cloth_3d,
             _CLOTH,
             "3-D sheet pinned at two corners, falling from horizontal (for 3-D engines)",
-            "converged",
+            "dae",
             chaotic=True,
         ),
         ScenarioType(

@@ -447,9 +447,10 @@ class ResultsStore:
 
 
 def _truth_label(cell: Cell) -> str:
-    """Which truth a run is scored against: exact, exact-rigid-link, converged,
-    hanging-shape (+ converged for the motion) or closed-form; empty for truths."""
-    if cell.role != "run" or cell.truth is None:
+    """Which truth a run (or a cross-checking reference) is scored against: exact,
+    exact-rigid-link, dae, hanging-shape (+ the DAE for the motion) or closed-form; empty
+    for truths."""
+    if cell.role == "truth" or cell.truth is None:
         return ""
     if cell.truth in ("exact-rigid-link", "closed-form"):
         return cell.truth
@@ -541,7 +542,8 @@ def _order_rows(rows: list[dict[str, str]]) -> list[dict[str, str]]:
 
 def _converged_rows(rows: list[dict[str, str]]) -> list[dict[str, str]]:
     """converged_ratio of each reference cell (per group): its error estimate over the
-    smallest max_position_error of the runs in that group scored against it."""
+    smallest max_position_error of the runs in that group scored against the truth it
+    cross-checks (against the reference itself in a folder of format 2 before the DAE)."""
     best: dict[tuple[str, str], float] = {}
     for r in rows:
         if r["metric"] == "max_position_error" and r["truth_cell"] and r["role"] == "run":
@@ -551,7 +553,7 @@ def _converged_rows(rows: list[dict[str, str]]) -> list[dict[str, str]]:
     for r in rows:
         if r["metric"] != "reference_error_estimate":
             continue
-        err = best.get((r["group"], r["cell"]))
+        err = best.get((r["group"], r["truth_cell"] or r["cell"]))
         if err is None:
             continue
         ratio = float(r["value"]) / err if err > 0 else float("inf")

@@ -6,15 +6,20 @@ Rules (by the scenario's ``truth``):
   carried by each rod), so its truth is the exact engine with ``link_inertia`` = the
   inertia the p2p run used (``exact-rigid-link``, computed after that run; the exact
   engine's disk cache shares it between cells).
-- ``converged``: verlet shake (tolerance 1e-8; the direct solve where the constraints form
-  chains, Gauss-Seidel sweeps otherwise) at dt / REFINE (16; cloths 4), recorded every
-  REFINE steps so its samples fall on the cell's times: a cell of role ``reference``. Its own
-  error is estimated by self-convergence (a second run at dt / (2 REFINE)) and stored as
-  its metric ``reference_error_estimate``.
-- ``hanging-shape``: the converged reference for the motion and, for
+- ``dae``: the DAE engine (`reference.dae_engine`: Cartesian point masses, Lagrange
+  multipliers, DOP853, projected at every output) at the same dt, duration and
+  record_every, a cell of role ``truth``. Beside it runs the cross-check: verlet shake
+  (tolerance 1e-8; the direct solve where the constraints form chains, Gauss-Seidel sweeps
+  otherwise) at dt / REFINE (16; cloths 4), recorded every REFINE steps so its samples fall
+  on the cell's times: a cell of role ``reference`` scored against the DAE truth. Its
+  largest particle distance to that truth is its metric ``truth_distance``; its own error
+  estimated by self-convergence (a second run at dt / (2 REFINE)) is
+  ``reference_error_estimate``.
+- ``hanging-shape``: the DAE truth (and its cross-check) for the motion and, for
   final_position_error, the exact static shape `reference.closed_forms.hanging_shape`.
 - ``closed-form``: the ballistic parabola x0 + v0 t + g t^2 / 2 (+ wind / m).
-Cells of the exact engine are truths themselves (role ``truth``, not scored).
+Cells of the exact and the DAE engines are truths themselves where they are the scenario's
+truth (role ``truth``, not scored); the DAE on an ``exact`` scenario is a scored run.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ REFERENCE_ITERATIONS = 20_000  # sweep cap: shake needs ~1000-2000 sweeps a step
 DIRECT_ITERATIONS = 50  # Newton cap of the direct solve (chains): it converges in 1 to 3
 RIGID_LINK = "exact-rigid-link"
 CLOSED_FORM = "closed-form"
+DAE_TRUTHS = ("dae", "hanging-shape")  # the scenario truths the DAE engine computes
 
 
 def _freeze(mapping: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
@@ -41,30 +47,40 @@ def _freeze(mapping: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
 
 
 def truth_cell(scen: Scenario, dt: float, duration: float, record_every: int) -> Cell | None:
-    """The truth or reference cell for runs of ``scen`` at this dt [s] and duration [s]."""
+    """The truth cell for runs of ``scen`` at this dt [s] and duration [s], or None where
+    the truth is no cell."""
     params = _freeze(scen.params)
-    if scen.truth == "exact":
-        settings = engine_settings("exact", {"record_every": record_every}, "truth")
-        return Cell(scen.name, params, "exact", _freeze(settings), dt, duration, role="truth")
-    if scen.truth in ("converged", "hanging-shape"):
-        refine = REFINE.get(scen.name, 16)
-        model = scen.model
-        chains = chain_order(model.i, model.j, model.particle_count) is not None
-        settings = engine_settings(
-            "verlet",
-            {  # constraints forming chains get the direct solve (converged, 10x cheaper)
-                "method": "shake",
-                "tolerance": REFERENCE_TOLERANCE,
-                "iterations": DIRECT_ITERATIONS if chains else REFERENCE_ITERATIONS,
-                "record_every": refine * record_every,
-                **({"solver": "direct"} if chains else {}),
-            },
-            "reference",
-        )
-        return Cell(
-            scen.name, params, "verlet", _freeze(settings), dt / refine, duration, role="reference"
-        )
+    if scen.truth == "exact" or scen.truth in DAE_TRUTHS:
+        engine = "exact" if scen.truth == "exact" else "dae"
+        settings = engine_settings(engine, {"record_every": record_every}, "truth")
+        return Cell(scen.name, params, engine, _freeze(settings), dt, duration, role="truth")
     return None
+
+
+def cross_check_cell(scen: Scenario, dt: float, duration: float, record_every: int) -> Cell | None:
+    """The converged verlet reference of a DAE-truth scenario (role ``reference``, scored
+    against the DAE truth cell), or None for the other scenarios."""
+    if scen.truth not in DAE_TRUTHS:
+        return None
+    truth = truth_cell(scen, dt, duration, record_every)
+    assert truth is not None
+    refine = REFINE.get(scen.name, 16)
+    model = scen.model
+    chains = chain_order(model.i, model.j, model.particle_count) is not None
+    settings = engine_settings(
+        "verlet",
+        {  # constraints forming chains get the direct solve (converged, 10x cheaper)
+            "method": "shake",
+            "tolerance": REFERENCE_TOLERANCE,
+            "iterations": DIRECT_ITERATIONS if chains else REFERENCE_ITERATIONS,
+            "record_every": refine * record_every,
+            **({"solver": "direct"} if chains else {}),
+        },
+        "reference",
+    )
+    params = _freeze(scen.params)
+    frozen = _freeze(settings)
+    return Cell(scen.name, params, "verlet", frozen, dt / refine, duration, "reference", truth.key)
 
 
 def run_cell(
@@ -79,7 +95,7 @@ def run_cell(
     the run itself with ``truth`` naming what it is scored against."""
     params = _freeze(scen.params)
     frozen = _freeze(settings)
-    if engine == "exact":
+    if engine == "exact" or (engine == "dae" and scen.truth in DAE_TRUTHS):
         return [Cell(scen.name, params, engine, frozen, dt, duration, role="truth")]
     every = int(settings.get("record_every", 1))
     if scen.truth == "exact" and engine == "pybullet-p2p":
@@ -89,7 +105,8 @@ def run_cell(
     truth = truth_cell(scen, dt, duration, every)
     assert truth is not None
     run = Cell(scen.name, params, engine, frozen, dt, duration, "run", truth.key, repeats)
-    return [truth, run]
+    check = cross_check_cell(scen, dt, duration, every)
+    return [truth, run] if check is None else [truth, check, run]
 
 
 def closed_form_positions(scen: Scenario, times: np.ndarray) -> np.ndarray:

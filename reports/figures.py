@@ -29,6 +29,7 @@ from reports.tables import Table
 PALETTE: dict[str, str] = {
     "truth": "#000000",
     "exact": "#000000",
+    "dae": "#555555",
     "verlet shake": "#1f77b4",
     "verlet jakobsen": "#ff7f0e",
     "verlet xpbd": "#2ca02c",

@@ -149,7 +149,8 @@ class CellRecord:
 
     @property
     def is_truth(self) -> bool:
-        """Exact solutions and converged references: what runs are scored against."""
+        """Exact and DAE truths, converged references: what runs are scored against or
+        checked by."""
         return self.engine == "exact" or self.role in ("truth", "reference")
 
     @property

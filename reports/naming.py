@@ -11,7 +11,16 @@ from typing import Any
 
 from reports.load import CellRecord, Results, distinct
 
-ENGINE_ORDER = ("verlet", "pymunk", "pybullet", "pybullet-p2p", "pybullet-cloth", "mujoco", "exact")
+ENGINE_ORDER = (
+    "verlet",
+    "pymunk",
+    "pybullet",
+    "pybullet-p2p",
+    "pybullet-cloth",
+    "mujoco",
+    "dae",
+    "exact",
+)
 
 
 def fmt(value: float) -> str:

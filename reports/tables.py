@@ -138,7 +138,10 @@ def headline_tables(results: Results) -> list[Table]:
 def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Table:
     head = cells[0]
     runs = [c for c in cells if not c.is_truth]
-    truths = [c for c in cells if c.is_truth and c.has_trajectory]
+    # the truth before a reference that cross-checks it (the DAE truth of the cloths)
+    truths = sorted(
+        (c for c in cells if c.is_truth and c.has_trajectory), key=lambda c: c.role != "truth"
+    )
     axes = run_axes(runs)
 
     def name(c: CellRecord) -> str:

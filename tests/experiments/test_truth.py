@@ -1,4 +1,4 @@
-"""Truths: which cell scores which, and converged references good enough to score by."""
+"""Truths: which cell scores which, and the converged references that cross-check them."""
 
 from __future__ import annotations
 
@@ -24,9 +24,27 @@ def test_a_run_and_its_exact_truth_share_dt_duration_and_sampling():
 
 
 def test_the_cloth_reference_runs_at_a_quarter_dt_on_the_same_samples():
-    ref, _ = run_cell(make_scenario("cloth"), "verlet", {"record_every": 1}, 1 / 240, 1.0)
+    _, ref, _ = run_cell(make_scenario("cloth"), "verlet", {"record_every": 1}, 1 / 240, 1.0)
     assert ref.role == "reference" and ref.dt == pytest.approx(1 / 960, rel=1e-15)
     assert dict(ref.settings)["record_every"] == 4 and dict(ref.settings)["method"] == "shake"
+
+
+@pytest.mark.parametrize("scenario", ["cloth", "cloth-3d", "hanging-rope"])
+def test_dae_truth_scores_the_run_and_the_converged_reference_cross_checks_it(scenario):
+    scen = make_scenario(scenario)
+    truth, ref, run = run_cell(scen, "pymunk", {"record_every": 2}, 1 / 120, 1.0)
+    assert truth.engine == "dae" and truth.role == "truth"
+    assert run.truth == truth.key and ref.truth == truth.key  # both against the DAE
+    assert (truth.dt, truth.duration) == (run.dt, run.duration)
+    assert dict(truth.settings)["record_every"] == 2
+    # the DAE asked for by name (as engine = "*" does) is that truth cell, run once
+    (named,) = run_cell(scen, "dae", dict(truth.settings), 1 / 120, 1.0)
+    assert named.key == truth.key
+
+
+def test_the_dae_on_an_exact_scenario_is_a_scored_run():
+    truth, run = run_cell(make_scenario("chain"), "dae", {"record_every": 1}, 1 / 120, 1.0)
+    assert truth.engine == "exact" and run.role == "run" and run.truth == truth.key
 
 
 def test_the_projectile_closed_form_is_the_parabola():
