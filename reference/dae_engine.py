@@ -23,6 +23,13 @@ against 1e-15 restarted. Restarting is the more accurate; it costs about 13 eval
 per output at least, so a sparse record (record_every) is much cheaper where the
 integrator's own steps are longer than dt.
 
+On the standard suite's models (default parameters, dt 1/240 s, every step recorded;
+this 2-core machine, shared): the cloth (36 particles, 60 links, 2 s) 2.1 s and 8,900
+evaluations, the 3-D cloth (1 s) 2.8 s and 10,000, the hanging rope (21 particles, 10 s)
+8.9 s and 42,000; constraint residual after projection 1e-15 to 2e-15. About 200 us per
+evaluation, nearly all numpy and LAPACK call overhead on these small systems: a numba
+assembly of J M^-1 J^T and fewer outputs (record_every) are the cheap gains.
+
 Gravity, wind (a force on every free particle) and drag (the acceleration -drag v on
 every free particle) enter as ``verlet.Model`` defines them; pinned particles never move.
 Solutions are kept in the truth cache (``reference.truth_cache``) like the exact

@@ -129,3 +129,29 @@ def test_progress_bar_only_on_a_terminal(tmp_path, monkeypatch, terminal, quiet,
     total = len(spec.cells)
     assert ("small: 100%" in text and f"{total}/{total}" in text) == shows
     assert shows or text == ""
+
+
+def test_a_converged_reference_cross_checks_the_dae_truth_it_ran_after(tmp_path):
+    data = {
+        "grid": [
+            {
+                "group": "headline",
+                "scenario": "cloth",
+                "duration": 0.5,
+                "runs": [{"engine": "verlet", "method": "shake"}],
+            }
+        ]
+    }
+    spec = parse_spec(data, "cloth")
+    run_entries(spec.entries, tmp_path, workers=2, quiet=True)
+    store = ResultsStore(tmp_path)
+    cells = {cell.role: cell for cell in spec.cells.values()}
+    assert cells["truth"].engine == "dae" and cells["reference"].truth == cells["truth"].key
+    run = store.read_metrics(cells["run"].key)
+    ref = store.read_metrics(cells["reference"].key)
+    # shake is second order: at dt / 4 the reference's error is 1/16 of the run's at dt
+    # (measured 1.08e-5 m against 1.72e-4 m); 1/4 leaves a margin of 4
+    assert ref["truth_distance"] < run["max_position_error"] / 4
+    # on a model without drag its self-convergence estimate is its error to O(h^3)
+    # (measured ratio 0.998)
+    assert 0.5 < ref["truth_distance"] / ref["reference_error_estimate"] < 2
