@@ -75,10 +75,12 @@ class Table:
     truth_cell: CellRecord | None
     group: str = HEADLINE
     dts: tuple[float, ...] = ()
+    cross_check: CellRecord | None = None  # a converged reference checked by the truth
 
     def meta(self, note_missing_truth: bool = False) -> list[str]:
-        """The caption's parts: description, dt, simulated duration and the truth scored
-        against (with ``note_missing_truth``, saying so when no truth trajectory is stored)."""
+        """The caption's parts: description, dt, simulated duration, the truth scored
+        against (with ``note_missing_truth``, saying so when no truth trajectory is stored)
+        and the cross-check's distance to it."""
         meta = [self.description] if self.description else []
         if self.dt:
             meta.append(f"dt = {fmt_dt(self.dt)} s")
@@ -90,6 +92,13 @@ class Table:
             missing = note_missing_truth and self.truth_cell is None
             have = " (no truth trajectory in these results)" if missing else ""
             meta.append(f"scored against: {self.truth}{have}")
+        check = self.cross_check
+        distance = check.value("truth_distance") if check is not None else None
+        if check is not None and distance is not None:
+            meta.append(
+                f"cross-check: converged verlet shake at dt = {fmt_dt(check.dt)} s is "
+                f"{fmt(distance)} m from the truth"
+            )
         return meta
 
 
@@ -192,6 +201,7 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
         truth_cell=truths[0] if truths else None,
         group=group,
         dts=tuple(dts),
+        cross_check=next((c for c in truths if c.role == "reference"), None),
     )
 
 
