@@ -348,7 +348,8 @@ def test_run_options_go_only_to_engines_that_have_them():
 
 def test_run_defaults_to_the_engines_that_support_the_scenario():
     engines = {c.engine for c in planned(["cloth"])}
-    assert engines == supporting("cloth")  # every engine that takes the model, no other
+    # every engine that takes the model, no other; the DAE is the cloth's truth, not a run
+    assert engines == supporting("cloth") - {"dae"}
     assert {"verlet", "pymunk"} <= engines and "mujoco" not in engines  # MuJoCo: trees only
     methods = {dict(c.settings)["method"] for c in planned(["cloth"]) if c.engine == "verlet"}
     assert methods == {"shake", "jakobsen", "xpbd"}
