@@ -106,3 +106,21 @@ def test_converged_references_are_ten_times_better_than_the_best_engine(
             and r["group"] == "headline"
         ]
     assert len(ratios) == 1 and ratios[0] < 0.1
+
+
+@pytest.mark.parametrize("scenario", ["cloth", "cloth-3d", "hanging-rope"])
+def test_the_dae_truth_and_its_converged_cross_check_agree(standard_report: Path, scenario: str):
+    # the cross-check is verlet shake at dt / 4 on the cloths (second order: 1/16 of
+    # shake's error at dt) and dt / 16 on the hanging rope (its drag makes verlet first
+    # order: 1/16 again); measured against the DAE in standalone runs of these models:
+    # 0.062 cloth, 0.066 cloth-3d, 0.044 hanging rope of verlet shake's error at dt
+    with open(standard_report / "metrics.csv", newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["scenario"] == scenario]
+    rows = [r for r in rows if r["group"] == "headline"]
+    (distance,) = [float(r["value"]) for r in rows if r["metric"] == "truth_distance"]
+    best = min(
+        float(r["value"])
+        for r in rows
+        if r["metric"] == "max_position_error" and r["role"] == "run"
+    )
+    assert distance < 0.1 * best
