@@ -19,9 +19,11 @@ Measured on this machine against the exact chain ODE (rtol = atol = 1e-12 both):
 restart 5e-12 m on the 60-degree pendulum over 10 s (38,500 evaluations), 6e-13 m on
 the 10-link chain over 1 s; one solve 1.0e-10 m (4,600 evaluations) and 1.5e-12 m, its
 integrated states off the constraints by up to 3e-11 (relative) before projection,
-against 1e-15 restarted. Restarting is the more accurate; it costs about 13 evaluations
-per output at least, so a sparse record (record_every) is much cheaper where the
-integrator's own steps are longer than dt.
+against 1e-15 restarted. Over 100 s of that pendulum (every 4th step recorded) the gap
+opens: restarted 7e-12 m (89,000 evaluations, energy kept to 6e-14 of its swing), one
+solve 1.6e-7 m (44,000; constraint drift 4e-9, energy 6e-9). Restarting is the more
+accurate; it costs about 13 evaluations per output at least, so a sparse record
+(record_every) is much cheaper where the integrator's own steps are longer than dt.
 
 On the standard suite's models (default parameters, dt 1/240 s, every step recorded;
 this 2-core machine, shared): the cloth (36 particles, 60 links, 2 s) 2.1 s and 8,900
@@ -152,6 +154,30 @@ class DaeEngine(EngineBase):
         return truth_cache.trajectory_of(data, used, info)
 
 
+def _piece(
+    fun: Any, y: np.ndarray, t0: float, t1: float, h: float | None, rtol: float, atol: float
+) -> tuple[np.ndarray | None, int, float, str]:
+    """DOP853 from (t0, y) to t1 [s], its first step ``h`` [s] (None: scipy's guess).
+    Returns the state at t1 (None when the solver failed or the constraints became
+    dependent), the evaluations, the step size it reached before its last step was cut to
+    t1, and why it stopped."""
+    nfev = 0
+    try:
+        solver = DOP853(
+            fun, t0, y, t1, rtol=rtol, atol=atol, first_step=None if h is None else min(h, t1 - t0)
+        )
+        reached, message = solver.h_abs, "the solver reached the output time"
+        while solver.status == "running":
+            reached = solver.h_abs
+            message = solver.step() or message
+        nfev = solver.nfev
+    except DependentConstraints as exc:  # the rigid constraints became dependent on the way
+        return None, nfev, 0.0, str(exc)
+    if solver.status != "finished" or not np.all(np.isfinite(solver.y)):
+        return None, nfev, reached, message
+    return solver.y, nfev, reached, message
+
+
 def _piecewise(
     system: DaeSystem, y: np.ndarray, times: np.ndarray, rtol: float, atol: float
 ) -> tuple[list[np.ndarray], int, float, str]:
@@ -164,25 +190,12 @@ def _piecewise(
 
     states, nfev, drift, message, h = [y], 0, 0.0, "no steps", None
     for k in range(1, times.size):
-        span = float(times[k] - times[k - 1])
-        solver = DOP853(
-            fun,
-            float(times[k - 1]),
-            y,
-            float(times[k]),
-            rtol=rtol,
-            atol=atol,
-            first_step=None if h is None else min(h, span),
-        )
-        proposed = solver.h_abs
-        while solver.status == "running":
-            proposed = solver.h_abs  # the step size before the last one is cut to the bound
-            message = solver.step() or "the solver reached the output time"
-        nfev += solver.nfev
-        if solver.status != "finished" or not np.all(np.isfinite(solver.y)):
+        t0, t1 = float(times[k - 1]), float(times[k])
+        end, used, h, message = _piece(fun, y, t0, t1, h, rtol, atol)
+        nfev += used
+        if end is None:
             break
-        h = proposed
-        x, v = system.unpack(solver.y)
+        x, v = system.unpack(end)
         drift = max(drift, dae_system.residual(system, x))
         x, v, _ = dae_system.project(system, x, v, PROJECTION_ITERATIONS, PROJECTION_TOLERANCE)
         y = system.state(x, v)
@@ -233,7 +246,7 @@ def _solve(model: Model, dt: float, steps: int, settings: dict[str, Any]) -> dic
         states, nfev, drift, message = run(
             system, system.state(x, v), times, settings["rtol"], settings["atol"]
         )
-    except DependentConstraints as exc:  # the constraints became dependent on the way
+    except DependentConstraints as exc:  # one solve (restart False): none of it is kept
         states, nfev, drift, message = [system.state(x, v)], 0, 0.0, str(exc)
     wall = time.perf_counter() - t0
     ys = np.array(states)
