@@ -52,14 +52,15 @@ class Gram:
     rows, cols: shape (p,), the constraint pairs (k, l) of its upper triangle (in the
     banded order, rows <= cols) that share a free particle; weight: shape (p,) [1/kg],
     S_kl = sum of the shared particles' E_kp E_lp w_p; order: shape (m,), the banded
-    order (constraint order[q] at position q); band: the upper bandwidth u; at: the
-    (row, column) of each pair in LAPACK's upper banded storage ab, shape (u + 1, m).
+    order (constraint order[q] at position q), None when it is the constraints' own;
+    band: the upper bandwidth u; at: the (row, column) of each pair in LAPACK's upper
+    banded storage ab, shape (u + 1, m).
     """
 
     rows: np.ndarray
     cols: np.ndarray
     weight: np.ndarray
-    order: np.ndarray
+    order: np.ndarray | None
     band: int
     at: tuple[np.ndarray, np.ndarray]
 
@@ -75,11 +76,11 @@ class DaeSystem:
     accel: shape (n, d) [m/s^2], W f (gravity plus wind over mass, 0 pinned). drag [1/s].
     wind: shape (d,) [N]. gravity: shape (d,) [m/s^2].
     ri, rj: shape (m,) the particles of the rigid constraints (bond r = x[rj] - x[ri]);
-    ET: shape (n, m) sparse, the transpose of their incidence E (scatters bond-wise
-    vectors onto the particles: +q at rj, -q at ri); rest2: shape (m,) [m^2], rest
-    lengths squared. gram: structure of J W J^T. si, sj, soft_ET: the same for the
-    compliant constraints (s,); soft_rest: shape (s,) [m]; stiffness: shape (s,) [N/m],
-    1 / compliance.
+    ET: shape (n, m), dense for small systems, the transpose of their incidence E
+    (scatters bond-wise vectors onto the particles: +q at rj, -q at ri); rest2: shape
+    (m,) [m^2], rest lengths squared. gram: structure of J W J^T. si, sj, soft_ET: the
+    same for the compliant constraints (s,); soft_rest: shape (s,) [m]; stiffness:
+    shape (s,) [N/m], 1 / compliance.
     """
 
     moving: np.ndarray
@@ -92,12 +93,12 @@ class DaeSystem:
     gravity: np.ndarray
     ri: np.ndarray
     rj: np.ndarray
-    ET: csr_matrix
+    ET: csr_matrix | np.ndarray
     rest2: np.ndarray
     gram: Gram
     si: np.ndarray
     sj: np.ndarray
-    soft_ET: csr_matrix
+    soft_ET: csr_matrix | np.ndarray
     soft_rest: np.ndarray
     stiffness: np.ndarray
 
@@ -146,7 +147,19 @@ def _gram(E: csr_matrix, w: np.ndarray) -> Gram:
     rows, cols, weight = coo.row[keep], coo.col[keep], coo.data[keep]
     band = int(np.max(position[cols] - position[rows])) if rows.size else 0
     at = (band + position[rows] - position[cols], position[cols])
-    return Gram(rows.astype(np.int64), cols.astype(np.int64), weight, order, band, at)
+    same = bool(np.array_equal(order, np.arange(m)))
+    return Gram(
+        rows.astype(np.int64), cols.astype(np.int64), weight, None if same else order, band, at
+    )
+
+
+DENSE_SCATTER = 20_000  # n m up to which E^T is a dense array (a matmul beats scipy.sparse)
+
+
+def _scatter(E: csr_matrix) -> csr_matrix | np.ndarray:
+    """E^T (n, m): dense for small systems, where numpy's matmul costs less than the call
+    overhead of scipy.sparse; sparse above DENSE_SCATTER entries."""
+    return E.T.toarray() if E.shape[0] * E.shape[1] <= DENSE_SCATTER else E.T.tocsr()
 
 
 def build(model: Model) -> DaeSystem:
@@ -172,12 +185,12 @@ def build(model: Model) -> DaeSystem:
         gravity=np.array(model.gravity, np.float64),
         ri=ri,
         rj=rj,
-        ET=E.T.tocsr(),
+        ET=_scatter(E),
         rest2=np.asarray(model.rest[rigid], np.float64) ** 2,
         gram=_gram(E, w),
         si=si,
         sj=sj,
-        soft_ET=_incidence(si, sj, n).T.tocsr(),
+        soft_ET=_scatter(_incidence(si, sj, n)),
         soft_rest=np.asarray(model.rest[soft], np.float64),
         stiffness=1.0 / np.asarray(model.compliance[soft], np.float64),
     )
@@ -219,24 +232,32 @@ def factor(system: DaeSystem, r: np.ndarray) -> np.ndarray:
     return chol
 
 
-def solve(system: DaeSystem, chol: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(J W J^T)^-1 b, b shape (m,) in constraint order, with the factor from `factor`."""
+def _banded_order(system: DaeSystem, b: np.ndarray) -> np.ndarray:
     order = system.gram.order
-    x, info = lapack.dpbtrs(chol, b[order], lower=0)
-    _check(info)
-    out = np.empty_like(b)
+    return b if order is None else b[order]
+
+
+def _constraint_order(system: DaeSystem, x: np.ndarray) -> np.ndarray:
+    order = system.gram.order
+    if order is None:
+        return x
+    out = np.empty_like(x)
     out[order] = x
     return out
+
+
+def solve(system: DaeSystem, chol: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(J W J^T)^-1 b, b shape (m,) in constraint order, with the factor from `factor`."""
+    x, info = lapack.dpbtrs(chol, _banded_order(system, b), lower=0)
+    _check(info)
+    return _constraint_order(system, x)
 
 
 def factor_solve(system: DaeSystem, r: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(J W J^T)^-1 b at the bond vectors r (m, d), b (m,): one LAPACK call (dpbsv)."""
-    order = system.gram.order
-    _, x, info = lapack.dpbsv(_banded(system, r), b[order], lower=0)
+    _, x, info = lapack.dpbsv(_banded(system, r), _banded_order(system, b), lower=0)
     _check(info)
-    out = np.empty_like(b)
-    out[order] = x
-    return out
+    return _constraint_order(system, x)
 
 
 def spring_forces(system: DaeSystem, x: np.ndarray) -> np.ndarray:
