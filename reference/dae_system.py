@@ -38,7 +38,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from verlet import Model
 
 # Bump when the equations or their numerical treatment change: it is part of the cache key.
-EQUATIONS_VERSION = 2
+EQUATIONS_VERSION = 3
 
 
 class DependentConstraints(np.linalg.LinAlgError):
