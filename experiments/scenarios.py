@@ -7,6 +7,7 @@ spec files are validated before anything runs) and returns a frozen `Scenario`.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import partial
@@ -304,6 +305,81 @@ cloth: Callable[..., Scenario] = partial(_net, 2)
 cloth_3d: Callable[..., Scenario] = partial(_net, 3)
 
 
+def _chain_3d_model(directions: np.ndarray, length: float, masses: np.ndarray, name: str) -> Model:
+    """A 3-D serial chain from a pin at the origin: link k along ``directions[k]`` (unit
+    vectors, shape (links, 3)), each ``length`` [m] long; gravity along -z."""
+    links = directions.shape[0]
+    pos = np.vstack([np.zeros((1, 3)), np.cumsum(directions * length, axis=0)])
+    return Model(
+        positions=pos,
+        masses=np.concatenate([[np.inf], masses]),
+        i=np.arange(links),
+        j=np.arange(1, links + 1),
+        rest=np.full(links, length),
+        gravity=(0.0, 0.0, -9.81),
+        name=name,
+    )
+
+
+def spherical_pendulum(
+    polar: float = 60.0, spin: float = 2.0, length: float = 1.0, mass: float = 1.0
+) -> Scenario:
+    """A point mass on a rod from a pin, released at ``polar`` from straight down with
+    the azimuthal angular speed ``spin``: the bob's velocity is spin times its distance
+    from the vertical axis, horizontal and perpendicular to the rod's plane. At
+    spin = sqrt(g / (L cos polar)) it is a conical pendulum (polar stays constant)."""
+    a = np.radians(polar)
+    model = _chain_3d_model(
+        np.array([[np.sin(a), 0.0, -np.cos(a)]]), length, np.array([mass]), "spherical-pendulum"
+    )
+    velocities = np.zeros((2, 3))
+    velocities[1, 1] = spin * length * np.sin(a)
+    model = dataclasses.replace(model, velocities=velocities)
+    return Scenario(
+        model=model,
+        name="spherical-pendulum",
+        params={"polar": polar, "spin": spin, "length": length, "mass": mass},
+        duration=10.0,
+        truth="converged",
+        size=length,
+        description=f"3-D pendulum released at {polar:g} deg from down spinning at {spin:g} rad/s",
+    )
+
+
+def chain_3d(
+    links: int = 10,
+    angle: float = 60.0,
+    twist: float = 20.0,
+    link_length: float = 0.1,
+    mass: float = 0.1,
+) -> Scenario:
+    """A 3-D chain released from rest as a helix: every link tilted ``angle`` from
+    straight down, each turned ``twist`` about the vertical from the one above it."""
+    a = np.radians(angle)
+    phi = np.radians(twist) * np.arange(links)
+    directions = np.stack(
+        [np.sin(a) * np.cos(phi), np.sin(a) * np.sin(phi), np.full(links, -np.cos(a))], axis=1
+    )
+    model = _chain_3d_model(directions, link_length, np.full(links, mass), "chain-3d")
+    return Scenario(
+        model=model,
+        name="chain-3d",
+        params={
+            "links": links,
+            "angle": angle,
+            "twist": twist,
+            "link_length": link_length,
+            "mass": mass,
+        },
+        duration=2.0,
+        truth="converged",
+        chaotic=True,
+        size=links * link_length,
+        description=f"3-D {links}-link chain released as a helix (tilt {angle:g} deg, "
+        f"twist {twist:g} deg per link)",
+    )
+
+
 def projectile(speed: float = 5.0, angle: float = 60.0, mass: float = 1.0) -> Scenario:
     a = np.radians(angle)
     model = Model(
@@ -417,6 +493,32 @@ SCENARIOS: dict[str, ScenarioType] = {
             cloth_3d,
             _CLOTH,
             "3-D sheet pinned at two corners, falling from horizontal (for 3-D engines)",
+            "converged",
+            chaotic=True,
+        ),
+        ScenarioType(
+            "spherical-pendulum",
+            spherical_pendulum,
+            (
+                _p("polar", "float", 60.0, "deg", "release angle from straight down", 0, 179),
+                _p("spin", "float", 2.0, "rad/s", "azimuthal angular speed at release", -1e3, 1e3),
+                _p("length", "float", 1.0, "m", "rod length", 1e-3, 1e3),
+                _p("mass", "float", 1.0, "kg", "bob mass", 1e-6, 1e6),
+            ),
+            "3-D point-mass pendulum released with a spin (for 3-D engines)",
+            "converged",
+        ),
+        ScenarioType(
+            "chain-3d",
+            chain_3d,
+            (
+                _p("links", "int", 10, "", "number of rigid links", 1, 200),
+                _p("angle", "float", 60.0, "deg", f"tilt of every link, {_ANGLE}", 0, 179),
+                _p("twist", "float", 20.0, "deg", "turn about the vertical per link", -180, 180),
+                _p("link_length", "float", 0.1, "m", "length of each link", 1e-3, 1e3),
+                _p("mass", "float", 0.1, "kg", "mass of each bob", 1e-6, 1e6),
+            ),
+            "3-D rigid-link chain released from rest as a helix (for 3-D engines)",
             "converged",
             chaotic=True,
         ),

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from experiments.cells import Cell, Entry
+from experiments.labels import label_of
 from experiments.metrics import METRICS, observed_order
 from experiments.scenarios import scenario_type
 from experiments.scoring import Scored
@@ -69,6 +70,7 @@ FAILURE_COLUMNS = (
     "kind",
     "reason",
     "group",
+    "label",
 )
 FAILURE_KINDS = ("unsupported", "error", "crash", "timeout")
 TIMING_METRICS = ("wall_per_sim_second", "realtime_factor")
@@ -404,6 +406,7 @@ class ResultsStore:
                     "kind": failure["kind"],
                     "reason": failure["reason"],
                     "group": entry.group,
+                    "label": label_of(c.engine, dict(c.settings)),
                 }
             )
         rows.sort(

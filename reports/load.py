@@ -342,6 +342,8 @@ def load_results(root: Path | str) -> Results:
                 continue  # a trajectory supersedes an older failure
             rec = records.setdefault(key, _from_row(row))
             rec["failure"] = Failure(kind=row["kind"], reason=row.get("reason", "") or "")
+            if row.get("label"):  # the name the run was given (the row has no cell file)
+                rec["meta"] = {"label": row["label"]}
             groups.setdefault(key, set()).add(row.get("group", "") or rec["group"])
         except (KeyError, ValueError, TypeError) as exc:
             problems.append(f"failures.csv line {n}: cannot be read ({exc!r})")

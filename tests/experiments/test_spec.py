@@ -9,6 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from experiments.scenarios import SCENARIOS
 from experiments.spec import (
     STANDARD,
     Cell,
@@ -172,15 +173,8 @@ def test_the_standard_suite_has_every_agreed_group():
         "stability-map",
     }
     headline = {e.cell.scenario for e in spec.entries if e.group == "headline"}
-    assert headline == {
-        "pendulum",
-        "double-pendulum",
-        "chain",
-        "rope",
-        "hanging-rope",
-        "cloth",
-        "cloth-3d",
-    }
+    # every scenario of the catalogue (the free projectile is the energy group's)
+    assert headline == set(SCENARIOS) - {"projectile"}
     for e in spec.entries:  # every scored run has a truth
         assert e.cell.role != "run" or e.cell.truth is not None
 

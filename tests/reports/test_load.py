@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 
 from experiments.labels import label_of
+from experiments.spec import read_spec
+from experiments.store import ResultsStore
 from reports import write_report
 from reports.load import ResultsError, load_results
 from tests.reports.pages import PNG_SIGNATURE, parse_page
@@ -91,3 +93,21 @@ def test_report_can_go_to_another_folder(fixture_report: Path, tmp_path: Path):
     assert not (root / "index.html").exists()
     for src in parse_page(index).images:
         assert (out / src).is_file()
+
+
+def test_a_cell_that_did_not_run_keeps_its_engine_and_variant_name(tmp_path: Path):
+    # an unsupported cell has no cell file: failures.csv carries the name it was asked for,
+    # so MuJoCo's two integrators stay two rows ("mujoco euler", "mujoco rk4") in its table
+    spec_file = tmp_path / "s.toml"
+    spec_file.write_text(
+        'name = "n"\n[[grid]]\ngroup = "g"\nscenario = "cloth-3d"\n'
+        'runs = [{ engine = "mujoco", integrator = ["euler", "rk4"] }, { engine = "pymunk" }]\n'
+    )
+    spec, _ = read_spec(spec_file)
+    store = ResultsStore(tmp_path / "out")
+    runs = [e for e in spec.entries if e.cell.role == "run"]
+    for e in runs:
+        store.write_failure(e.cell, e.group, "unsupported", "needs a planar model")
+    store.write_tables(runs)
+    labels = sorted(c.label for c in load_results(tmp_path / "out").cells)
+    assert labels == ["mujoco euler", "mujoco rk4", "pymunk"]
