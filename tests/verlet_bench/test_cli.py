@@ -14,6 +14,7 @@ import types
 import pytest
 
 from experiments.store import TIMING_METRICS
+from reports.naming import fmt
 from verlet_bench.cli import main
 
 pytestmark = pytest.mark.usefixtures("private_truth_cache")
@@ -61,6 +62,34 @@ def test_acceptance_1_a_metrics_row_per_engine_and_metric(pendulum_run):
     for r in table:
         assert r["dt"] == repr(1 / 240) and r["duration"] == "10.0"
     assert (pendulum_run / "manifest.json").exists() and (pendulum_run / "failures.csv").exists()
+
+
+def test_run_prints_the_headline_table_the_folder_stores(tmp_path, capsys, private_truth_cache):
+    out = tmp_path / "p"
+    argv = ["run", "pendulum", "--engines", "verlet,pymunk", "--duration", "2", "--no-report"]
+    assert main([*argv, "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    lines = text.splitlines()
+    head = next(k for k, line in enumerate(lines) if line.startswith("engine "))
+    col = lines[head].index("max position error")
+    printed = {}
+    for line in lines[head + 2 : head + 6]:
+        label = line[: lines[head].index("status")].strip()
+        printed[label] = line[col:].split()[0]
+    stored = {
+        ("verlet " + r["method"]) if r["engine"] == "verlet" else r["engine"]: float(r["value"])
+        for r in rows(out / "metrics.csv")
+        if r["metric"] == "max_position_error"
+    }
+    assert (
+        set(printed) == set(stored) == {"verlet shake", "verlet jakobsen", "verlet xpbd", "pymunk"}
+    )
+
+    for label, value in stored.items():  # the stored value, as the report formats it
+        assert printed[label].rstrip("*") == fmt(value), label
+    # the best is marked: second-order SHAKE, 150x below pymunk and 600x below the
+    # first-order sweeps at 1/240 s (measured 8.8e-5, 0.014, 0.057 m over 2 s)
+    assert [k for k, v in printed.items() if v.endswith("*")] == ["verlet shake"]
 
 
 # The engines' own numbers at this configuration (once pinned here from the engine notes,

@@ -232,16 +232,19 @@ def execute(
     report: bool,
     scheduler: str | None = None,
     strict: bool = False,
+    tables: bool = False,
 ) -> int:
     """Run the spec into ``out`` (locally, or on the Dask ``scheduler``) and write the
-    report; the exit status: 1 when the report fails or, with ``strict``, a cell failed
-    (unsupported pairs aside), else 0."""
+    report (and with ``tables``, print its headline tables); the exit status: 1 when the
+    report fails or, with ``strict``, a cell failed (unsupported pairs aside), else 0."""
     reported = [0]
 
     def then(summary: Any) -> None:  # still holding the folder's lock: one writer at a time
         if not quiet:
             print(f"{out}: {summary.line()}")
         reported[0] = write_report(out, quiet) if report else 0
+        if tables and not quiet and reported[0] == 0:
+            print_tables(out)
 
     summary = run_spec(spec, out, text, command, workers, quiet, scheduler, then)
     status = reported[0]
@@ -318,6 +321,17 @@ def write_report(out: Path, quiet: bool) -> int:
     return 0
 
 
+def print_tables(out: Path) -> None:
+    """The headline tables of the results folder ``out`` as aligned text on stdout."""
+    from reports.load import load_results
+    from reports.tables import headline_tables
+    from reports.terminal import tables_text
+
+    text = tables_text(headline_tables(load_results(out)))
+    if text:
+        print(f"\n{text}")
+
+
 def run(args: argparse.Namespace) -> int:
     import json
 
@@ -333,4 +347,5 @@ def run(args: argparse.Namespace) -> int:
         args.quiet,
         not args.no_report,
         strict=args.strict,
+        tables=True,
     )
