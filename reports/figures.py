@@ -31,6 +31,7 @@ PALETTE: dict[str, str] = {
     "exact": "#000000",
     "dae": "#555555",
     "verlet shake": "#1f77b4",
+    "verlet shake-direct": "#08306b",
     "verlet jakobsen": "#ff7f0e",
     "verlet xpbd": "#2ca02c",
     "verlet euler+shake": "#d62728",
