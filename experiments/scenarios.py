@@ -341,7 +341,7 @@ def spherical_pendulum(
         name="spherical-pendulum",
         params={"polar": polar, "spin": spin, "length": length, "mass": mass},
         duration=10.0,
-        truth="converged",
+        truth="dae",
         size=length,
         description=f"3-D pendulum released at {polar:g} deg from down spinning at {spin:g} rad/s",
     )
@@ -373,7 +373,7 @@ def chain_3d(
             "mass": mass,
         },
         duration=2.0,
-        truth="converged",
+        truth="dae",
         chaotic=True,
         size=links * link_length,
         description=f"3-D {links}-link chain released as a helix (tilt {angle:g} deg, "
@@ -507,7 +507,7 @@ SCENARIOS: dict[str, ScenarioType] = {
                 _p("mass", "float", 1.0, "kg", "bob mass", 1e-6, 1e6),
             ),
             "3-D point-mass pendulum released with a spin (for 3-D engines)",
-            "converged",
+            "dae",
         ),
         ScenarioType(
             "chain-3d",
@@ -520,7 +520,7 @@ SCENARIOS: dict[str, ScenarioType] = {
                 _p("mass", "float", 0.1, "kg", "mass of each bob", 1e-6, 1e6),
             ),
             "3-D rigid-link chain released from rest as a helix (for 3-D engines)",
-            "converged",
+            "dae",
             chaotic=True,
         ),
         ScenarioType(

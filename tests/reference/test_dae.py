@@ -134,6 +134,22 @@ def test_a_3d_net_with_loops_and_two_pins_keeps_its_constraints_and_energy(engin
     assert tr.info["energy_drift"] < 1e-10
 
 
+def test_the_conical_pendulum_keeps_its_angle_rate_and_angular_momentum(engine):
+    a = np.radians(45.0)
+    w = np.sqrt(G / np.cos(a))  # the conical rate of a 1 m rod
+    model = make_scenario("spherical-pendulum", {"polar": 45.0, "spin": w}).model
+    tr = run(engine, model, 1 / 240, 480, record_every=4)
+    x, v = tr.positions[:, 1], tr.velocities[:, 1]
+    polar = np.arctan2(np.hypot(x[:, 0], x[:, 1]), -x[:, 2])
+    azimuth = np.unwrap(np.arctan2(x[:, 1], x[:, 0]))
+    lz = x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0]  # per unit mass; gravity has no torque on it
+    # closed form: constant polar angle, azimuth w t; the DAE's only error is its
+    # tolerance 1e-12 per step (measured 1e-15 for all three over 2 s)
+    assert np.abs(polar - a).max() < 1e-9
+    assert np.abs(azimuth - azimuth[0] - w * tr.times).max() < 1e-9
+    assert np.ptp(lz) < 1e-9 * abs(lz[0])
+
+
 def test_dependent_constraints_are_refused_with_a_reason(engine):
     # the top row hangs taut and straight between its pins: the middle particle's two
     # links pull along one line, so J M^-1 J^T is singular
