@@ -26,11 +26,13 @@ accurate; it costs about 13 evaluations per output at least, so a sparse record
 (record_every) is much cheaper where the integrator's own steps are longer than dt.
 
 On the standard suite's models (default parameters, dt 1/240 s, every step recorded;
-this 2-core machine, shared): the cloth (36 particles, 60 links, 2 s) 2.1 s and 8,900
-evaluations, the 3-D cloth (1 s) 2.8 s and 10,000, the hanging rope (21 particles, 10 s)
-8.9 s and 42,000; constraint residual after projection 1e-15 to 2e-15. About 200 us per
-evaluation, nearly all numpy and LAPACK call overhead on these small systems: a numba
-assembly of J M^-1 J^T and fewer outputs (record_every) are the cheap gains.
+this 2-core machine, shared with other jobs): the cloth (36 particles, 60 links, 2 s)
+2.1 s and 8,900 evaluations, the 3-D cloth (1 s) 2.4 to 2.8 s and 10,000, the hanging
+rope (21 particles, 10 s) 8.9 to 10 s and 42,000, the spherical pendulum (10 s) 4.1 s
+and 38,500, the 3-D chain (10 links, 2 s) 1.1 s and 9,200; constraint residual after
+projection 1e-15 to 2e-15. 100 to 240 us per evaluation, nearly all numpy and LAPACK
+call overhead on these small systems: a numba assembly of J M^-1 J^T and fewer outputs
+(record_every) are the cheap gains.
 
 Gravity, wind (a force on every free particle) and drag (the acceleration -drag v on
 every free particle) enter as ``verlet.Model`` defines them; pinned particles never move.
