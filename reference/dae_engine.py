@@ -51,7 +51,7 @@ from scipy.integrate import DOP853, solve_ivp
 
 from reference import dae_system, truth_cache
 from reference.dae_system import DaeSystem, DependentConstraints
-from reference.engine import RECORD_EVERY, EngineBase, Setting
+from reference.engine import EngineBase, Setting
 from reference.kinematics import rigid_reason
 from verlet import Model, Trajectory
 
@@ -88,18 +88,14 @@ class DaeEngine(EngineBase):
 
     name = "dae"
     version = scipy.__version__
-    settings_spec = {
-        "rtol": truth_cache.RTOL,
-        "atol": truth_cache.ATOL,
-        "restart": Setting(
+    settings_spec = truth_cache.truth_settings(
+        restart=Setting(
             "restart",
             "bool",
             True,
             "integrate piecewise between outputs, restarting from the projected state",
-        ),
-        "cache": truth_cache.CACHE,
-        "record_every": RECORD_EVERY,
-    }
+        )
+    )
 
     def _unsupported_reason(self, model: Model) -> str | None:
         rigid = model.compliance == 0.0
@@ -126,13 +122,8 @@ class DaeEngine(EngineBase):
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
     ) -> Trajectory:
-        every = settings["record_every"]
         params = {
-            "dt": dt,
-            "steps": steps,
-            "record_every": every,
-            "rtol": settings["rtol"],
-            "atol": settings["atol"],
+            **truth_cache.run_params(dt, steps, settings),
             "restart": settings["restart"],
             "projection_iterations": PROJECTION_ITERATIONS,
             "projection_tolerance": PROJECTION_TOLERANCE,

@@ -16,7 +16,7 @@ import numpy as np
 import scipy
 
 from reference import npendulum, truth_cache
-from reference.engine import RECORD_EVERY, Setting, TreeEngine
+from reference.engine import Setting, TreeEngine
 from reference.kinematics import link_angles, rigid_reason
 from reference.topology import Tree
 from verlet import Model, Trajectory
@@ -37,20 +37,16 @@ class ExactEngine(TreeEngine):
 
     name = "exact"
     version = scipy.__version__
-    settings_spec = {
-        "rtol": truth_cache.RTOL,
-        "atol": truth_cache.ATOL,
-        "link_inertia": Setting(
+    settings_spec = truth_cache.truth_settings(
+        link_inertia=Setting(
             "link_inertia",
             "float",
             0.0,
             "inertia of each bob about its centre, carried by its link (0 = point masses)",
             low=0.0,
             unit="kg m^2",
-        ),
-        "cache": truth_cache.CACHE,
-        "record_every": RECORD_EVERY,
-    }
+        )
+    )
 
     def _unsupported_reason(self, model: Model) -> str | None:
         if model.gravity[0] != 0.0:
@@ -69,14 +65,9 @@ class ExactEngine(TreeEngine):
     ) -> Trajectory:
         tree = self.tree(model)
         inertia = settings["link_inertia"]
-        every = settings["record_every"]
         system = npendulum.chain_system(model, tree, inertia)
         params = {
-            "dt": dt,
-            "steps": steps,
-            "record_every": every,
-            "rtol": settings["rtol"],
-            "atol": settings["atol"],
+            **truth_cache.run_params(dt, steps, settings),
             "link_inertia": inertia,
             "equations": npendulum.EQUATIONS_VERSION,
         }

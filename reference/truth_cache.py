@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from reference.engine import Setting
+from reference.engine import RECORD_EVERY, Setting
 from verlet import Model, Trajectory
 
 CACHE_ENV = "VERLET_BENCH_CACHE"
@@ -28,6 +28,12 @@ CACHE_ENV = "VERLET_BENCH_CACHE"
 RTOL = Setting("rtol", "float", 1e-12, "DOP853 relative tolerance", low=2.3e-14, high=0.1)
 ATOL = Setting("atol", "float", 1e-12, "DOP853 absolute tolerance", low=1e-16, high=0.1)
 CACHE = Setting("cache", "bool", True, "serve and store solutions in the truth cache")
+
+
+def truth_settings(**own: Setting) -> dict[str, Setting]:
+    """A cached DOP853 truth's settings: rtol, atol, the engine's ``own``, cache and
+    record_every, in that order."""
+    return {"rtol": RTOL, "atol": ATOL, **own, "cache": CACHE, "record_every": RECORD_EVERY}
 
 
 def cache_dir() -> Path:
@@ -65,6 +71,13 @@ def truth_key(model: Model, params: Mapping[str, float | int | str | bool]) -> s
         text = float(value).hex() if isinstance(value, float) else repr(value)
         h.update(f"{name}={text};".encode())
     return h.hexdigest()
+
+
+def run_params(dt: float, steps: int, settings: Mapping[str, Any]) -> dict[str, Any]:
+    """The key parameters every DOP853 truth shares: dt [s], steps, record_every, rtol,
+    atol (from the engine's validated ``settings``)."""
+    keys = ("record_every", "rtol", "atol")
+    return {"dt": dt, "steps": steps, **{k: settings[k] for k in keys}}
 
 
 def cache_path(key: str) -> Path:
