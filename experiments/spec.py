@@ -12,8 +12,9 @@ A spec is a table with ``name`` (optional, default the file's stem), ``descripti
     runs = [{ engine = "verlet", method = ["shake", "xpbd"] }, { engine = "*" }]
 
 Each ``runs`` entry names an engine and its settings (a value or a list: an axis).
-``engine = "*"`` stands for every registered engine not named in another entry of the
-grid; its settings go only to the engines that accept them. The cells of a grid are
+``engine = "*"`` stands for every registered engine under test not named in another entry
+of the grid (the truths, `reference.TRUTH_ENGINES`, are left out: every scored cell gets
+its truth cell anyway); its settings go only to the engines that accept them. The cells of a grid are
 the product of every axis. Every key and value is checked before anything runs;
 errors are one line naming the key (`SpecError`). A setting under ``engine = "*"`` that
 none of the engines it stands for has is an error (a typo), named with the similar
@@ -221,7 +222,7 @@ def _check_wildcard(combos: list[dict[str, Any]], engines: list[str], where: str
 
 def _runs(runs: Any, where: str) -> list[tuple[str, list[dict[str, Any]], bool]]:
     """(engine, settings combos, is_wildcard) per runs entry, wildcards expanded."""
-    from reference import engine_names
+    from reference import engine_names, tested_engine_names
 
     if not isinstance(runs, list) or not runs:
         raise SpecError(f"{where}: must be a non-empty list of {{ engine = ... }} tables")
@@ -245,8 +246,8 @@ def _runs(runs: Any, where: str) -> list[tuple[str, list[dict[str, Any]], bool]]
     out = []
     for name, combos, w in parsed:
         if name == "*":
-            _check_wildcard(combos, [e for e in engine_names() if e not in named], w)
-            for other in engine_names():
+            _check_wildcard(combos, [e for e in tested_engine_names() if e not in named], w)
+            for other in tested_engine_names():
                 if other in named:
                     continue
                 subset = [accepted(other, c) for c in combos]

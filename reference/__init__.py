@@ -14,10 +14,18 @@ from reference.engine import (
     UnsupportedModel,
     validate_settings,
 )
-from reference.registry import ENGINES, UnknownEngine, engine_names, get_engine
+from reference.registry import (
+    ENGINES,
+    TRUTH_ENGINES,
+    UnknownEngine,
+    engine_names,
+    get_engine,
+    tested_engine_names,
+)
 
 __all__ = [
     "ENGINES",
+    "TRUTH_ENGINES",
     "Engine",
     "EngineBase",
     "EngineError",
@@ -30,6 +38,7 @@ __all__ = [
     "hanging_shape",
     "normal_modes",
     "pendulum_period",
+    "tested_engine_names",
     "validate_settings",
 ]
 

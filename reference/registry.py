@@ -18,6 +18,11 @@ ENGINES: dict[str, str] = {
     "pybullet-cloth": "reference.pybullet_cloth_engine:PybulletClothEngine",
 }
 
+# The truths judge the engines and are not among them: `engine = "*"` in a spec and `run`
+# without --engines leave them out (each scored cell gets its truth cell on its own, and a
+# truth named explicitly still runs as an engine).
+TRUTH_ENGINES: tuple[str, ...] = ("exact", "dae")
+
 _cache: dict[str, Engine] = {}
 
 
@@ -27,6 +32,11 @@ class UnknownEngine(EngineError):
 
 def engine_names() -> list[str]:
     return list(ENGINES)
+
+
+def tested_engine_names() -> list[str]:
+    """The registered engines under test: every engine but the truths."""
+    return [name for name in ENGINES if name not in TRUTH_ENGINES]
 
 
 def get_engine(name: str) -> Engine:

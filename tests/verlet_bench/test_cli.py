@@ -38,20 +38,23 @@ def pendulum_run(tmp_path_factory, private_truth_cache):
 
 
 def supporting(scenario: str, **params: float) -> set[str]:
-    """The registered engines whose `supports` accepts the scenario's model: what `run`
-    without --engines must run (read from the engines, so a new engine counts too)."""
+    """The registered engines under test whose `supports` accepts the scenario's model:
+    what `run` without --engines must run (read from the engines, so a new engine counts
+    too; the truths are not among them)."""
     from experiments.scenarios import make_scenario
     from reference import get_engine
-    from reference.registry import engine_names
+    from reference.registry import tested_engine_names
 
     model = make_scenario(scenario, params).model
-    return {name for name in engine_names() if get_engine(name).supports(model)}
+    return {name for name in tested_engine_names() if get_engine(name).supports(model)}
 
 
 # the exact truth unlabelled, verlet once per method, every other engine once
-EXPECTED_ENGINES = {(name, "") for name in supporting("pendulum", amplitude=60) - {"verlet"}} | {
-    ("verlet", method) for method in ("shake", "jakobsen", "xpbd")
-}
+EXPECTED_ENGINES = (
+    {(name, "") for name in supporting("pendulum", amplitude=60) - {"verlet"}}
+    | {("verlet", method) for method in ("shake", "jakobsen", "xpbd")}
+    | {("exact", "")}
+)
 
 
 def test_acceptance_1_a_metrics_row_per_engine_and_metric(pendulum_run):
@@ -387,8 +390,8 @@ def test_run_options_go_only_to_engines_that_have_them():
 
 def test_run_defaults_to_the_engines_that_support_the_scenario():
     engines = {c.engine for c in planned(["cloth"])}
-    # every engine that takes the model, no other; the DAE is the cloth's truth, not a run
-    assert engines == supporting("cloth") - {"dae"}
+    # every engine under test that takes the model, no other (the DAE is the cloth's truth)
+    assert engines == supporting("cloth")
     assert {"verlet", "pymunk"} <= engines and "mujoco" not in engines  # MuJoCo: trees only
     methods = {dict(c.settings)["method"] for c in planned(["cloth"]) if c.engine == "verlet"}
     assert methods == {"shake", "jakobsen", "xpbd"}

@@ -10,7 +10,7 @@ from typing import Any
 
 NAME = "run"
 HELP = (
-    "Run one scenario on every engine that supports it (the exact truth included) and "
+    "Run one scenario on every engine that supports it, scored against its truth, and "
     "write a results folder with metrics, trajectories and the report."
 )
 EXAMPLE = "verlet-bench run pendulum --set amplitude=60 --dt 1/240 --duration 10 --out results/p60"
@@ -138,7 +138,13 @@ def build_spec(args: argparse.Namespace) -> Any:
     """The in-memory spec of a `run` command; UsageError for any bad input."""
     from experiments.scenarios import ScenarioError, make_scenario, scenario_type
     from experiments.spec import SpecError, parse_dt, parse_duration, parse_spec
-    from reference import EngineError, engine_names, get_engine, validate_settings
+    from reference import (
+        EngineError,
+        engine_names,
+        get_engine,
+        tested_engine_names,
+        validate_settings,
+    )
     from verlet_bench.cli import UsageError
     from verlet_bench.preflight import limits
 
@@ -169,7 +175,7 @@ def build_spec(args: argparse.Namespace) -> Any:
                 raise UsageError(f"--engines: {n!r} is unknown; valid engines: {valid}")
     else:
         names = []
-        for n in engine_names():
+        for n in tested_engine_names():  # the truth cell comes with the scored runs
             try:
                 if get_engine(n).supports(scen.model):
                     names.append(n)
