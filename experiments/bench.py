@@ -1,17 +1,26 @@
-"""The `verlet-bench bench` measurements on a pinned rope: projection kernels, wall time
-per simulated second, and cost at equal accuracy.
+"""The `verlet-bench bench` measurements on a pinned rope: projection kernels against this
+machine's floor, wall time per simulated second, and cost at equal accuracy.
 
 The rope: ``n`` links of 1/n m and 1/n kg (1 m, 1 kg in all), pinned at one end and
-released from rest tilted 10 degrees from straight down. Every timing is a median over
+released from rest tilted 10 degrees from straight down. Every table is timed over
 ``repeats`` repeats, and every repeat runs every configuration of its table in turn
-(interleaved), so slow phases of a shared machine hit all rows alike; ratios are
-medians of same-repeat ratios. Engine wall times are ``Trajectory.wall_seconds``
-(stepping and readout, not setup).
+(interleaved), so slow phases of a shared machine hit all rows alike; every ratio is the
+median of same-repeat ratios with its spread (`experiments.bench_stats`). The projection
+kernels are each timed right after a sample of the floor kernel (`experiments.bench_floor`),
+floor, kernel, floor, kernel, and judged against that sample.
+
+The timed region is the same for every engine: its stepping alone (MuJoCo's
+``mujoco.rollout``; pymunk's ``space.step`` loop; pybullet's ``stepSimulation`` loop;
+verlet's one compiled call), ``info["step_seconds"]`` where the adapter splits it off; the
+readout of the positions (``info["readout_seconds"]``) and everything else the run's call
+took (setup, model compile, conversion: its outer wall time minus both) are kept as
+columns of their own.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -23,6 +32,8 @@ from numba import njit
 
 import verlet
 from experiments import metrics
+from experiments.bench_floor import floor_repeatedly
+from experiments.bench_stats import UNMEASURED, least_per_repeat, ratio_spread, spread, verdict
 from reference import UnsupportedModel, get_engine
 from verlet.ordering import chain_order, color_order
 from verlet.projections import (
@@ -32,28 +43,32 @@ from verlet.projections import (
     project_xpbd,
 )
 
-# PERF_ANCHORS: one Gauss-Seidel projection whose result the next one reads costs 23.5 ns
-# on this machine (69 cycles of dependent sub-mul-add-sqrt-div latency).
-LATENCY_FLOOR_NS = 23.5
 KERNELS = ("jakobsen", "shake", "xpbd", "shake-direct")
+# the goals (issue 13): verlet this many times cheaper than every peer's cheapest
+# qualifying configuration, by rope size [links]; kernels at most FLOOR_GOAL x the floor
+PEER_GOALS = {100: 10.0, 1000: 50.0}
+FLOOR_GOAL = 1.1
 
 
 @dataclass(frozen=True)
 class BenchConfig:
     """What one bench run measures.
 
-    dt [s] outer step; duration [s] simulated per run; tilt [deg] of the release;
-    speed_sizes / accuracy_sizes: rope link counts of the timing table and of the
-    equal-accuracy search; kernel_links, kernel_sweeps: the projection-kernel state and
-    the sweeps per projection; kernel_seconds [s]: target wall time of one kernel sample;
-    substeps_grid, iterations_grid: the search grid; strain_limit (relative) and
+    repeats: repeats of the timing tables (speed, accuracy); kernel_repeats: of the
+    kernel table (floor and kernel samples alternate, so each kernel has that many
+    ratios); dt [s] outer step; duration [s] simulated per run; tilt [deg] of the
+    release; speed_sizes / accuracy_sizes: rope link counts of the timing table and of
+    the equal-accuracy search; kernel_links, kernel_sweeps: the projection-kernel state
+    and the sweeps per projection; kernel_seconds [s]: target wall time of one kernel
+    sample; substeps_grid, iterations_grid: the search grid; strain_limit (relative) and
     error_limit [m]: the accuracy every searched configuration must reach; search_budget
     [s]: wall time allowed per engine and size; reference_substeps: substeps of the
     converged verlet reference where the exact truth is out of reach (its self-check
     runs twice as many).
     """
 
-    repeats: int = 5
+    repeats: int = 9
+    kernel_repeats: int = 21
     dt: float = 1 / 240
     duration: float = 1.0
     tilt: float = 10.0
@@ -76,6 +91,7 @@ class BenchConfig:
 
 
 QUICK = BenchConfig(
+    repeats=7,
     speed_sizes=(10, 100),
     accuracy_sizes=(100,),
     substeps_grid=(1, 2, 4, 8, 16),
@@ -122,10 +138,66 @@ def simulate(run: Run, model: verlet.Model, dt: float, steps: int) -> verlet.Tra
         return None
 
 
+def reached_seconds(traj: verlet.Trajectory, dt: float, steps: int) -> float:
+    """Simulated seconds the run reached [s]: up to its blow-up, else steps * dt."""
+    return traj.blew_up_at if traj.blew_up_at is not None else steps * dt
+
+
 def wall_per_sim_second(traj: verlet.Trajectory, dt: float, steps: int) -> float:
-    """Wall seconds of stepping per simulated second reached (up to a blow-up)."""
-    reached = traj.blew_up_at if traj.blew_up_at is not None else steps * dt
-    return traj.wall_seconds / reached if reached > 0 else float("nan")
+    """Wall seconds of the stepping alone (`split_seconds`) per simulated second reached
+    (up to a blow-up)."""
+    reached = reached_seconds(traj, dt, steps)
+    return split_seconds(traj)[0] / reached if reached > 0 else float("nan")
+
+
+def split_seconds(traj: verlet.Trajectory) -> tuple[float, float]:
+    """(stepping, readout) wall seconds of a run: the adapter's ``info["step_seconds"]``
+    and ``info["readout_seconds"]`` where it splits them, else (``wall_seconds``, 0):
+    verlet's compiled call writes its record as it steps, it has no readout of its own."""
+    step = traj.info.get("step_seconds")
+    if step is None or not math.isfinite(step):
+        return traj.wall_seconds, 0.0
+    readout = traj.info.get("readout_seconds")
+    return float(step), float(readout) if readout is not None and math.isfinite(readout) else 0.0
+
+
+Timings = dict[str, list[float]]
+
+
+def new_timings() -> Timings:
+    """Per-repeat lists: ``step`` and ``readout`` [s per simulated second reached],
+    ``setup`` [s per run: the call's wall time outside both: building the world, compiling
+    the model, converting the record]."""
+    return {"step": [], "readout": [], "setup": []}
+
+
+def timed(
+    run: Run, model: verlet.Model, dt: float, steps: int, into: Timings | None = None
+) -> verlet.Trajectory | None:
+    """`simulate` the run, appending its split times to ``into``; None if unsupported."""
+    t0 = time.perf_counter()
+    traj = simulate(run, model, dt, steps)
+    outer = time.perf_counter() - t0
+    if traj is not None and into is not None:
+        step, readout = split_seconds(traj)
+        reached = reached_seconds(traj, dt, steps)
+        nan = float("nan")
+        into["step"].append(step / reached if reached > 0 else nan)
+        into["readout"].append(readout / reached if reached > 0 else nan)
+        into["setup"].append(outer - step - readout)
+    return traj
+
+
+def timing_figures(t: Timings) -> dict[str, Any]:
+    """A timed row's JSON figures: the medians of ``t`` (`new_timings`) and every repeat."""
+    return {
+        "wall_per_sim_second": float(np.median(t["step"])),
+        "wall_repeats": list(t["step"]),
+        "readout_per_sim_second": float(np.median(t["readout"])),
+        "readout_repeats": list(t["readout"]),
+        "setup_seconds": float(np.median(t["setup"])),
+        "setup_repeats": list(t["setup"]),
+    }
 
 
 def state(blew_up_at: float | None, strain: float, limit: float) -> str:
@@ -136,11 +208,6 @@ def state(blew_up_at: float | None, strain: float, limit: float) -> str:
     if strain > metrics.EXPLODED_STRAIN:
         return "exploded"
     return "stretched" if strain > limit else "ok"
-
-
-def same_repeat_ratio(rows: Sequence[float], reference: Sequence[float]) -> float:
-    """Median over repeats of row / reference, both measured in the same repeats."""
-    return float(np.median(np.asarray(rows) / np.asarray(reference)))
 
 
 # ---------------------------------------------------------------- projection kernels
@@ -196,11 +263,25 @@ def kernel_rows(sweeps: int) -> list[tuple[str, str, str, int, float]]:
     ]
 
 
-def measure_kernels(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str, Any]]:
-    """ns per constraint-iteration of every projection at ``cfg.kernel_links`` links."""
+def _calls_for(sample: Callable[[int], object], seconds: float) -> int:
+    """How many calls of ``sample(calls)`` take about ``seconds`` (one warm-up call, untimed:
+    it compiles or loads the cache, then three timed)."""
+    sample(1)
+    t0 = time.perf_counter()
+    sample(3)
+    per_call = (time.perf_counter() - t0) / 3
+    return max(1, round(seconds / max(per_call, 1e-9)))
+
+
+def measure_kernels(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, Any]:
+    """ns per constraint-iteration of this machine's floor (`bench_floor`) and of every
+    projection at ``cfg.kernel_links`` links, timed floor, kernel, floor, kernel, ...
+    ``cfg.kernel_repeats`` times; returns ``{"floor": ..., "rows": [...]}``."""
     st = kernel_state(cfg.kernel_links, cfg.tilt)
     model = st["model"]
     n, m = model.particle_count, model.constraint_count
+    if not (np.array_equal(model.i, np.arange(m)) and np.array_equal(model.j, np.arange(1, n))):
+        raise RuntimeError("the floor kernel needs the rope's links in chain order, k to k + 1")
     prepared = []
     for label, kernel, order, iters, tol in kernel_rows(cfg.kernel_sweeps):
         if order == "colored":
@@ -216,35 +297,57 @@ def measure_kernels(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[s
         args += [model.rest[perm].copy(), model.compliance[perm].copy(), st["h"], iters, tol]
         # the direct solve's scratch: 4 rows + the d rows of the previous bonds
         work = (np.empty_like(st["x_pred"]), np.zeros((4 + st["x_pred"].shape[1], m)))
-        _project_repeatedly(*args, 1, *work)  # compile or load the cache, untimed
+
+        def sample(calls: int, args: list = args, work: tuple = work) -> int:
+            return _project_repeatedly(*args, calls, *work)
+
+        prepared.append((label, kernel, order, sample, _calls_for(sample, cfg.kernel_seconds)))
+    floor_args = (st["x_pred"], model.inverse_masses, model.rest.copy(), cfg.kernel_sweeps)
+    floor_x = np.empty_like(st["x_pred"])
+
+    def floor_sample(calls: int) -> int:
+        return floor_repeatedly(*floor_args, calls, floor_x)
+
+    floor_calls = _calls_for(floor_sample, cfg.kernel_seconds)
+
+    def ns_per_constraint_iteration(sample: Callable[[int], int], calls: int) -> tuple[float, int]:
         t0 = time.perf_counter()
-        _project_repeatedly(*args, 3, *work)
-        per_call = (time.perf_counter() - t0) / 3
-        calls = max(1, round(cfg.kernel_seconds / max(per_call, 1e-9)))
-        prepared.append((label, kernel, order, args, calls, work))
+        total = sample(calls)
+        return 1e9 * (time.perf_counter() - t0) / (total * m), total
+
     walls: dict[str, list[float]] = {p[0]: [] for p in prepared}
+    floors: dict[str, list[float]] = {p[0]: [] for p in prepared}
     counts: dict[str, int] = {}
-    for r in range(cfg.repeats):
-        for label, _, _, args, calls, work in prepared:
-            t0 = time.perf_counter()
-            total = _project_repeatedly(*args, calls, *work)
-            walls[label].append((time.perf_counter() - t0) / (total * m))
-            counts[label] = total
-        log(f"kernels: repeat {r + 1}/{cfg.repeats}")
-    ref = 1e9 * np.asarray(walls["jakobsen sequential"])
-    return [
+    for r in range(cfg.kernel_repeats):
+        for label, _, _, sample, calls in prepared:
+            floors[label].append(ns_per_constraint_iteration(floor_sample, floor_calls)[0])
+            ns, total = ns_per_constraint_iteration(sample, calls)
+            walls[label].append(ns)
+            counts[label] = total / calls
+        log(f"kernels: repeat {r + 1}/{cfg.kernel_repeats}")
+    ref = walls["jakobsen sequential"]
+    all_floors = [f for p in prepared for f in floors[p[0]]]
+    floor = {
+        "kernel": "bench_floor.floor_sweeps: one planar projection per link down the chain",
+        "constraints": m,
+        "sweeps": cfg.kernel_sweeps,
+        "ns_per_constraint_iteration": spread(all_floors),
+    }
+    rows = [
         kernel_row(
             label,
             kernel,
             order,
             m,
-            counts[label] / calls,
-            1e9 * np.asarray(walls[label]),
+            counts[label],
+            walls[label],
+            floors[label],
             ref,
             cfg.kernel_sweeps,
         )
-        for label, kernel, order, _args, calls, _ in prepared
+        for label, kernel, order, _sample, _calls in prepared
     ]
+    return {"floor": floor, "rows": rows}
 
 
 def kernel_row(
@@ -253,31 +356,33 @@ def kernel_row(
     ordering: str,
     constraints: int,
     per_projection: float,
-    ns: np.ndarray,
-    reference_ns: np.ndarray,
+    ns: Sequence[float],
+    floor_ns: Sequence[float],
+    reference_ns: Sequence[float],
     sweeps: int,
 ) -> dict[str, Any]:
-    """One kernel's JSON row from its timings: ``ns`` and ``reference_ns`` (the sequential
-    jakobsen sweep's), shape (repeats,) [ns per constraint-iteration], measured in the
-    same repeats; ``per_projection``: sweeps (Newton iterations) per projection."""
-    ns = np.asarray(ns, dtype=float)
-    reference_ns = np.asarray(reference_ns, dtype=float)
+    """One kernel's JSON row from its timings, all shape (repeats,) [ns per
+    constraint-iteration]: ``ns`` its own, ``floor_ns`` the floor sample taken just before
+    each, ``reference_ns`` the sequential jakobsen sweep's in the same repeats;
+    ``per_projection``: sweeps (Newton iterations) per projection. Every ratio is a
+    `ratio_spread` of same-repeat ratios."""
+    ns_a = np.asarray(ns, dtype=float)
+    ref_a = np.asarray(reference_ns, dtype=float)
     return {
         "label": label,
         "kernel": kernel,
         "ordering": ordering,
         "constraints": constraints,
         "iterations_per_projection": per_projection,
-        "ns_per_constraint_iteration": float(np.median(ns)),
-        "ns_repeats": ns.tolist(),
-        "ratio_to_floor": float(np.median(ns) / LATENCY_FLOOR_NS),
+        "ns_per_constraint_iteration": float(np.median(ns_a)),
+        "ns_repeats": ns_a.tolist(),
+        "floor_ns_repeats": list(map(float, floor_ns)),
+        "ratio_to_floor": ratio_spread(ns_a, floor_ns),
         # per iteration, against this run's sequential jakobsen sweep (same repeats)
-        "ratio_to_sequential": same_repeat_ratio(ns, reference_ns),
-        "ns_per_constraint_projection": float(np.median(ns) * per_projection),
+        "ratio_to_sequential": ratio_spread(ns_a, ref_a),
+        "ns_per_constraint_projection": float(np.median(ns_a) * per_projection),
         # one whole projection against `sweeps` sequential jakobsen sweeps
-        "projection_ratio_to_jakobsen": same_repeat_ratio(
-            ns * per_projection, reference_ns * sweeps
-        ),
+        "projection_ratio_to_jakobsen": ratio_spread(ns_a * per_projection, ref_a * sweeps),
     }
 
 
@@ -303,23 +408,22 @@ def speed_runs(iterations: int = 10) -> list[Run]:
 
 
 def measure_speed(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str, Any]]:
-    """Wall seconds per simulated second of every `speed_runs` row at every size, with
-    the ratio to verlet jakobsen (same repeats), max strain and blow-up time."""
+    """Wall seconds per simulated second of every `speed_runs` row at every size, split
+    into stepping, readout and setup, with the stepping's ratio to verlet jakobsen's
+    (same repeats), max strain and blow-up time."""
     runs = speed_runs()
     out = []
     for n in cfg.speed_sizes:
         model = rope(n, cfg.tilt)
-        walls: dict[str, list[float]] = {r.label: [] for r in runs}
+        times: dict[str, Timings] = {r.label: new_timings() for r in runs}
         first: dict[str, verlet.Trajectory | None] = {}
         for rep in range(cfg.repeats):
             for run in runs:
-                traj = simulate(run, model, cfg.dt, cfg.steps)
+                traj = timed(run, model, cfg.dt, cfg.steps, times[run.label])
                 if rep == 0:
                     first[run.label] = traj
-                if traj is not None:
-                    walls[run.label].append(wall_per_sim_second(traj, cfg.dt, cfg.steps))
             log(f"speed: {n} links, repeat {rep + 1}/{cfg.repeats}")
-        ref = walls[runs[0].label]
+        ref = times[runs[0].label]
         for run in runs:
             traj = first[run.label]
             row: dict[str, Any] = {"links": n, "label": run.label, "engine": run.engine}
@@ -329,25 +433,24 @@ def measure_speed(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str
                 out.append(row)
                 continue
             strain = float(model.strain(traj.positions).max())
-            row |= speed_figures(walls[run.label], ref, strain, traj.blew_up_at, cfg.strain_limit)
+            row |= speed_figures(times[run.label], ref, strain, traj.blew_up_at, cfg.strain_limit)
             out.append(row)
     return out
 
 
 def speed_figures(
-    walls: Sequence[float],
-    reference: Sequence[float],
+    times: Timings,
+    reference: Timings,
     strain: float,
     blew_up_at: float | None,
     strain_limit: float,
 ) -> dict[str, Any]:
-    """A timing row's figures: ``walls`` and ``reference`` (verlet jakobsen's) are wall
-    seconds per simulated second, one per repeat, the same repeats; ``strain`` the run's
-    max strain (relative)."""
+    """A timing row's figures: ``times`` and ``reference`` (verlet jakobsen's) are
+    `new_timings` of the same repeats; ``strain`` the run's max strain (relative). The
+    ratio is of the stepping alone."""
     return {
-        "wall_per_sim_second": float(np.median(walls)),
-        "wall_repeats": list(walls),
-        "ratio_to_verlet": same_repeat_ratio(walls, reference),
+        **timing_figures(times),
+        "ratio_to_verlet": ratio_spread(times["step"], reference["step"]),
         "max_strain": strain,
         "blew_up_at": blew_up_at,
         "state": state(blew_up_at, strain, strain_limit),
@@ -470,10 +573,10 @@ def search_one(
         if traj is None:
             result["unsupported"] = get_engine(search.engine).unsupported_reason(model)
             return result
-        verdict = judge(traj, model, truth["positions"], cfg)
+        judged = judge(traj, model, truth["positions"], cfg)
         wall = wall_per_sim_second(traj, cfg.dt, cfg.steps)  # this one run, not a median
-        tried.append({"label": run.label, "settings": run.kwargs, "wall_once": wall, **verdict})
-        if verdict["ok"]:
+        tried.append({"label": run.label, "settings": run.kwargs, "wall_once": wall, **judged})
+        if judged["ok"]:
             result["found"] = tried[-1]
             result["run"] = run
             return result
@@ -504,13 +607,12 @@ def measure_accuracy(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[
             log(f"accuracy: {n} links, searching {search.name}")
             results.append(search_one(search, cfg, model, truths[kind]))
         found = [r for r in results if "run" in r]
-        walls: dict[str, list[float]] = {r["name"]: [] for r in found}
+        times: dict[str, Timings] = {r["name"]: new_timings() for r in found}
         for rep in range(cfg.repeats):
             for r in found:
-                traj = simulate(r["run"], model, cfg.dt, cfg.steps)
-                walls[r["name"]].append(wall_per_sim_second(traj, cfg.dt, cfg.steps))
+                timed(r["run"], model, cfg.dt, cfg.steps, times[r["name"]])
             log(f"accuracy: {n} links, timing repeat {rep + 1}/{cfg.repeats}")
-        out.append(accuracy_entry(n, truths, results, walls))
+        out.append(accuracy_entry(n, truths, results, times))
     return out
 
 
@@ -518,31 +620,80 @@ def accuracy_entry(
     links: int,
     truths: dict[str, dict[str, Any]],
     results: list[dict[str, Any]],
-    walls: dict[str, list[float]],
+    times: dict[str, Timings],
 ) -> dict[str, Any]:
     """One size's JSON entry: ``results`` are `search_one`'s (updated in place: ``run``
-    dropped, medians and ratios added); ``walls``: wall seconds per simulated second of
-    every found configuration by search name, one per repeat, the same repeats. The best
-    verlet is the found verlet configuration of least median."""
+    dropped, timings and ratios added); ``times``: the `new_timings` of every found
+    configuration by search name, the same repeats. The best verlet is the found verlet
+    configuration of least median stepping; ``cheapest_peer_ratio`` is the `ratio_spread`
+    of the cheapest peer's stepping in each repeat (whichever peer that is) to the best
+    verlet's, or None when no peer qualified."""
     verlets = [r for r in results if "run" in r and r["engine"] == "verlet"]
-    best = min(verlets, key=lambda r: np.median(walls[r["name"]])) if verlets else None
+    best = min(verlets, key=lambda r: np.median(times[r["name"]]["step"])) if verlets else None
     for r in results:
         if r.pop("run", None) is not None:
-            r["wall_per_sim_second"] = float(np.median(walls[r["name"]]))
-            r["wall_repeats"] = walls[r["name"]]
+            r |= timing_figures(times[r["name"]])
             if best is not None:
-                r["ratio_to_best_verlet"] = same_repeat_ratio(walls[r["name"]], walls[best["name"]])
-    peers = [r for r in results if r["engine"] != "verlet"]
+                r["ratio_to_best_verlet"] = ratio_spread(
+                    times[r["name"]]["step"], times[best["name"]]["step"]
+                )
+    peers = [
+        times[r["name"]]["step"] for r in results if r["engine"] != "verlet" and r["name"] in times
+    ]
+    cheapest = None
+    if peers and best is not None:
+        cheapest = ratio_spread(least_per_repeat(peers), times[best["name"]]["step"])
     return {
         "links": links,
         "truths": {k: {a: b for a, b in v.items() if a != "positions"} for k, v in truths.items()},
         "best_verlet": best["name"] if best else None,
         "engines": results,
-        "cheapest_peer_ratio": min(
-            (r["ratio_to_best_verlet"] for r in peers if "ratio_to_best_verlet" in r),
-            default=None,
-        ),
+        "cheapest_peer_ratio": cheapest,
     }
+
+
+# ---------------------------------------------------------------- goals
+
+
+def goals(result: dict[str, Any]) -> list[dict[str, Any]]:
+    """The issue's goals, judged on this run's spreads (`bench_stats.verdict`): every
+    kernel at most FLOOR_GOAL x the floor; at each size of PEER_GOALS, verlet that many
+    times cheaper than the cheapest qualifying peer. Each entry: ``name``, ``goal``,
+    ``at_least``, ``ratio`` (a spread, or None) and ``verdict``; a size where no peer
+    qualified adds what the dearest failed peer configuration cost (one run) against the
+    best verlet's median, a floor under what a qualifying one would cost."""
+    out = []
+    for k in result["kernels"]["rows"]:
+        out.append(
+            {
+                "name": f"{k['label']} within {FLOOR_GOAL:g}x of the floor",
+                "goal": FLOOR_GOAL,
+                "at_least": False,
+                "ratio": k["ratio_to_floor"],
+                "verdict": verdict(k["ratio_to_floor"], FLOOR_GOAL, at_least=False),
+            }
+        )
+    for acc in result["accuracy"]:
+        goal = PEER_GOALS.get(acc["links"])
+        if goal is None:
+            continue
+        ratio = acc["cheapest_peer_ratio"]
+        entry: dict[str, Any] = {
+            "name": f"verlet {goal:g}x cheaper than every peer at {acc['links']} links",
+            "goal": goal,
+            "at_least": True,
+            "ratio": ratio,
+            "verdict": UNMEASURED if ratio is None else verdict(ratio, goal, at_least=True),
+        }
+        best = next((e for e in acc["engines"] if e["name"] == acc["best_verlet"]), None)
+        if ratio is None and best is not None:
+            fails = [t for e in acc["engines"] if e["engine"] != "verlet" for t in e["tried"]]
+            if fails:
+                dearest = max(fails, key=lambda t: t["wall_once"])
+                entry["dearest_failed_peer"] = dearest["label"]
+                entry["dearest_failed_ratio"] = dearest["wall_once"] / best["wall_per_sim_second"]
+        out.append(entry)
+    return out
 
 
 # ---------------------------------------------------------------- the whole bench
@@ -570,14 +721,30 @@ def machine() -> dict[str, Any]:
     }
 
 
+def first_call_seconds() -> float:
+    """Wall seconds the process's first `verlet.simulate` call took beyond a second,
+    identical one (a 10-link direct-SHAKE rope, 1 step): numba's compile or cache load,
+    the setup verlet pays once per process, outside every timed region."""
+    model = rope(10)
+    took = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        verlet.simulate(model, 1 / 240, 1, **DIRECT)
+        took.append(time.perf_counter() - t0)
+    return took[0] - took[1]
+
+
 def run_bench(cfg: BenchConfig, log: Callable[[str], None] = lambda _: None) -> dict[str, Any]:
-    """All three measurements: a JSON-ready dict with ``machine``, ``config``, ``kernels``,
-    ``speed`` and ``accuracy`` (docs/BENCH.md describes the fields)."""
+    """All three measurements: a JSON-ready dict with ``machine``, ``config``,
+    ``verlet_first_call_seconds``, ``kernels`` (``floor``, ``rows``), ``speed``,
+    ``accuracy`` and ``goals`` (docs/BENCH.md describes the fields)."""
     t0 = time.perf_counter()
     result: dict[str, Any] = {"machine": machine(), "config": asdict(cfg)}
+    result["verlet_first_call_seconds"] = first_call_seconds()
     result["kernels"] = measure_kernels(cfg, log)
     result["speed"] = measure_speed(cfg, log)
     result["accuracy"] = measure_accuracy(cfg, log)
+    result["goals"] = goals(result)
     result["machine"]["load_average_end"] = list(os.getloadavg())
     result["wall_seconds"] = time.perf_counter() - t0
     return result

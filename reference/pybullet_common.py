@@ -169,24 +169,29 @@ def run_world(
     order; the others keep their t = 0 position and zero velocity. read() gives the
     engine-axes state, shape (k, 6): position [m] then velocity [m/s]. push(state)
     applies this substep's external forces (pybullet clears them after every
-    stepSimulation), so with a push the state is read after every substep.
+    stepSimulation), so with a push the state is read after every substep, inside the
+    stepping (the forces need it); without one, advance only steps and the readout after
+    each step is `step_loop`'s, timed apart (``step_seconds``, ``readout_seconds``).
     """
     step, substeps = client.stepSimulation, settings["substeps"]
-    state = read()
+    if push is None:
 
-    def advance(_s: int) -> None:
-        nonlocal state
-        for _ in range(substeps):
-            if push is not None:
+        def advance(_s: int) -> None:
+            for _ in range(substeps):
+                step()
+
+        samples = step_loop(advance, read, dt, steps, settings["record_every"])
+    else:
+        state = read()
+
+        def advance(_s: int) -> None:
+            nonlocal state
+            for _ in range(substeps):
                 push(state)
                 step()
                 state = read()
-            else:
-                step()
-        if push is None:
-            state = read()
 
-    samples = step_loop(advance, lambda: state, dt, steps, settings["record_every"])
+        samples = step_loop(advance, lambda: state, dt, steps, settings["record_every"])
     raw = samples.states
     pos, vel = full_state(model, moving, from_engine(raw[..., :3]), from_engine(raw[..., 3:]))
     return samples, pos, vel

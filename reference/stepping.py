@@ -3,9 +3,11 @@
 An adapter gives two closures: ``advance(s)`` performs step s (all its substeps) and
 ``read()`` returns the engine's state as an array (any shape, the same every time). The
 loop records sample 0 before the clock starts, then the state after every
-``record_every``-th step. Blow-up rule: the run ends at the first step whose state is not
-finite, or that ``advance`` flags (it returns the first bad step and why); every sample
-from the bad step on is dropped and ``blew_up_at`` is that step's time.
+``record_every``-th step; the wall time of ``advance`` (the stepping) and of ``read`` (the
+readout) are kept apart as well as the whole loop's. Blow-up rule: the run ends at the
+first step whose state is not finite, or that ``advance`` flags (it returns the first bad
+step and why); every sample from the bad step on is dropped and ``blew_up_at`` is that
+step's time.
 """
 
 from __future__ import annotations
@@ -31,7 +33,9 @@ class Samples:
 
     states: shape (k, *state) the engine states read, sample i after step i * record_every.
     times: shape (k,) [s]. wall_seconds: the loop alone. blew_up_at [s] and failure (why)
-    are None for a run that went through.
+    are None for a run that went through. step_seconds, readout_seconds: the parts of the
+    loop's wall time spent in ``advance`` and in ``read`` [s] (the rest is the loop's own
+    bookkeeping: the finiteness test, storing the samples, the clock reads).
     """
 
     states: np.ndarray
@@ -39,6 +43,8 @@ class Samples:
     wall_seconds: float
     blew_up_at: float | None
     failure: str | None
+    step_seconds: float = float("nan")
+    readout_seconds: float = float("nan")
 
 
 def step_loop(
@@ -59,23 +65,28 @@ def step_loop(
     states = np.empty((steps // record_every + 1, *first.shape))
     states[0] = first
     written, bad, why = 1, None, None
-    isfinite = np.isfinite
-    t0 = time.perf_counter()
+    isfinite, clock = np.isfinite, time.perf_counter
+    stepping = reading = 0.0
+    t0 = clock()
     for s in range(1, steps + 1):
+        ta = clock()
         flagged = advance(s)
+        tb = clock()
+        stepping += tb - ta
         if flagged is not None:
             bad, why = flagged
             break
         keep = s % record_every == 0
         if keep or read_every_step:
             state = read()
+            reading += clock() - tb
             if not isfinite(state).all():
                 bad, why = s, NON_FINITE
                 break
             if keep:
                 states[written] = state
                 written += 1
-    wall = time.perf_counter() - t0
+    wall = clock() - t0
     if bad is not None:
         written = min(written, -(-bad // record_every))  # samples of steps before `bad`
     return Samples(
@@ -84,6 +95,8 @@ def step_loop(
         wall_seconds=wall,
         blew_up_at=None if bad is None else bad * dt,
         failure=why,
+        step_seconds=stepping,
+        readout_seconds=reading,
     )
 
 
@@ -111,10 +124,13 @@ def trajectory(
 ) -> Trajectory:
     """The Trajectory of a stepped run: positions, velocities (k, n, d) in the model's axes.
 
-    info gains ``blow_up`` (why the run ended early, or None) and the largest t = 0
-    differences from the model [m, m/s] (nonzero when the engine cannot hold its state).
+    info gains ``blow_up`` (why the run ended early, or None), ``step_seconds`` and
+    ``readout_seconds`` (the samples' split of the loop's wall time [s], unless the engine
+    put its own in ``info``) and the largest t = 0 differences from the model [m, m/s]
+    (nonzero when the engine cannot hold its state).
     """
-    info = {**info, "blow_up": samples.failure}
+    split = {"step_seconds": samples.step_seconds, "readout_seconds": samples.readout_seconds}
+    info = {**split, **info, "blow_up": samples.failure}
     if len(positions):  # an engine may flag its very first step (no sample kept)
         info["initial_position_error"] = float(np.abs(positions[0] - model.positions).max())
         info["initial_velocity_error"] = float(np.abs(velocities[0] - model.velocities).max())

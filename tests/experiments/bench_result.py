@@ -14,25 +14,41 @@ import numpy as np
 
 import verlet
 from experiments import bench
-from experiments.bench_text import goals
+from experiments.bench_stats import spread
 
-CFG = replace(bench.QUICK, speed_sizes=(10,), accuracy_sizes=(100, 1000))
+CFG = replace(
+    bench.QUICK, repeats=5, kernel_repeats=5, speed_sizes=(10,), accuracy_sizes=(100, 1000)
+)
 STEPS = CFG.steps
 MODEL = bench.rope(1, CFG.tilt)  # one 1 m link: pin at the origin, tip 1 m away
 REST = MODEL.positions  # shape (2, 2) [m]
 
-# ns per constraint-iteration, per repeat; the sequential jakobsen sweep is the reference
-KERNEL_REF = [20.0, 40.0, 20.0, 40.0, 30.0]  # median 30
-# ratios to KERNEL_REF [1.5, 3, 2.5, 1, 2]: median 2, while the ratio of medians is 50/30
+# Spreads are numpy's 10th and 90th percentiles of 5 per-repeat values: with the values
+# sorted s0 <= ... <= s4, low = s0 + 0.4 (s1 - s0) and high = s3 + 0.6 (s4 - s3).
+
+# ns per constraint-iteration, per repeat: the floor sample taken before each kernel sample
+FLOOR = [20.0, 40.0, 20.0, 40.0, 25.0]
+# the sequential jakobsen sweep, the reference of "x seq": to FLOOR [1, 1, 1, 1, 1.2]:
+# median 1, spread 1 to 1.12, so "within 1.1x" is inside the noise
+KERNEL_REF = [20.0, 40.0, 20.0, 40.0, 30.0]
+# the other sequential kernels: to KERNEL_REF [1.5, 3, 2.5, 1, 2] (median 2, while the
+# ratio of medians is 50 / 30); to FLOOR [1.5, 3, 2.5, 1, 2.4]: median 2.4, spread 1.2 to
+# 2.8, wholly above 1.1: not met
 KERNEL_OTHER = [30.0, 120.0, 50.0, 40.0, 60.0]
-# median 47 = 2 x 23.5 (the floor: met, <= 2); ratios to KERNEL_REF
-# [2.35, 2.5, 2.35, 2.5, 1.33]: median 2.35 (not met)
+# the coloured kernels: to FLOOR [0.5, 0.5, 0.5, 0.5, 0.6]: spread 0.5 to 0.56: goal met
+KERNEL_FAST = [10.0, 20.0, 10.0, 20.0, 15.0]
+# direct SHAKE: to FLOOR [2.35, 2.5, 2.35, 2.5, 1.6]: median 2.35, spread 1.9 to 2.5; to
+# KERNEL_REF [2.35, 2.5, 2.35, 2.5, 1.33]: median 2.35
 KERNEL_DIRECT = [47.0, 100.0, 47.0, 100.0, 40.0]
 DIRECT_NEWTON = 3.0  # Newton iterations per direct projection
 
-# wall seconds per simulated second, per repeat; verlet jakobsen is the reference
+# wall seconds per simulated second of the stepping, per repeat; verlet jakobsen is the
+# reference; readout [s per simulated second] and setup [s per run] beside it
 SPEED_REF = [0.1, 0.2, 0.1, 0.2, 0.15]
-SPEED_OTHER = [0.3, 0.4, 0.5, 0.2, 0.6]  # ratios [3, 2, 5, 1, 4]: median 3; median 0.4
+# ratios to SPEED_REF [3, 2, 5, 1, 4]: median 3, spread 1.4 to 4.6; median 0.4
+SPEED_OTHER = [0.3, 0.4, 0.5, 0.2, 0.6]
+SPEED_READOUT = [0.05, 0.07, 0.06, 0.05, 0.05]  # median 0.05
+SPEED_SETUP = [0.01, 0.03, 0.02, 0.02, 0.02]  # median 0.02
 # (label, strain, blew_up_at) of the rows with a state other than ok
 SPEED_STATES = {
     "verlet xpbd": (0.02, None),  # stretched (limit 1 %)
@@ -110,37 +126,59 @@ RK4_MISSES = {
     "mujoco rk4 dt=1/1920": Outcome(0.0155, 0.0078),
     "mujoco rk4 dt=1/3840": Outcome(0.04, 0.025, wall=2.0),
 }
-# timed walls by search name: best verlet = shake direct (median 0.03 against 0.045)
+# mujoco euler qualifies at its first candidate
+EULER_OK = {"mujoco euler dt=1/240": Outcome(0.0, 0.001)}
+# timed stepping [s per simulated second] by search name: best verlet = shake direct
+# (median 0.03 against 0.045)
 ACCURACY_WALLS = {
     "verlet shake direct": [0.02, 0.04, 0.02, 0.04, 0.03],
     "verlet jakobsen coloured": [0.01, 0.06, 0.04, 0.05, 0.045],
-    # ratios to shake direct [15, 10, 20, 12.5, 10]: median 12.5 (>= 10: met)
-    "pymunk": [0.3, 0.4, 0.4, 0.5, 0.3],
+    # ratios to shake direct [15, 9, 20, 12.5, 10]: median 12.5
+    "pymunk": [0.3, 0.36, 0.4, 0.5, 0.3],
+    # ratios [25, 15, 15, 11.25, 20]: median 15
+    "mujoco euler": [0.5, 0.6, 0.3, 0.45, 0.6],
 }
+# the cheaper peer repeat by repeat: [15, 9, 15, 11.25, 10], median 11.25 (not 12.5, the
+# least of the peers' medians); spread 9.4 to 15 holds the goal 10: inside the noise
+CHEAPEST_PEER = [15.0, 9.0, 15.0, 11.25, 10.0]
+ACCURACY_READOUT = 0.004  # every repeat, peers; verlet has none
+ACCURACY_SETUP = 0.2  # every repeat
 
 
-def kernels() -> list[dict[str, Any]]:
-    """The kernel rows: sequential jakobsen is KERNEL_REF, direct SHAKE KERNEL_DIRECT with
-    DIRECT_NEWTON iterations, the others KERNEL_OTHER with CFG.kernel_sweeps sweeps."""
+def kernels() -> dict[str, Any]:
+    """The kernel table: floor FLOOR; sequential jakobsen KERNEL_REF, the other sequential
+    kernels KERNEL_OTHER and the coloured ones KERNEL_FAST, CFG.kernel_sweeps sweeps each;
+    direct SHAKE KERNEL_DIRECT with DIRECT_NEWTON iterations."""
     rows = []
     for label, kernel, order, iters, _ in bench.kernel_rows(CFG.kernel_sweeps):
+        per = float(iters)
         if kernel == "shake-direct":
             ns, per = KERNEL_DIRECT, DIRECT_NEWTON
+        elif label == "jakobsen sequential":
+            ns = KERNEL_REF
         else:
-            ns = KERNEL_REF if label == "jakobsen sequential" else KERNEL_OTHER
-            per = float(iters)
-        rows.append(kernel_row(label, kernel, order, ns, per))
-    return rows
+            ns = KERNEL_FAST if order == "colored" else KERNEL_OTHER
+        rows.append(
+            bench.kernel_row(label, kernel, order, 1, per, ns, FLOOR, KERNEL_REF, CFG.kernel_sweeps)
+        )
+    floor = {
+        "kernel": "synthetic floor",
+        "constraints": 1,
+        "sweeps": CFG.kernel_sweeps,
+        "ns_per_constraint_iteration": spread(FLOOR * len(rows)),
+    }
+    return {"floor": floor, "rows": rows}
 
 
-def kernel_row(label: str, kernel: str, order: str, ns: list[float], per: float) -> dict:
-    return bench.kernel_row(
-        label, kernel, order, 1, per, np.array(ns), np.array(KERNEL_REF), CFG.kernel_sweeps
-    )
+def timings(step: list[float], readout: float, setup: float) -> bench.Timings:
+    n = len(step)
+    return {"step": list(step), "readout": [readout] * n, "setup": [setup] * n}
 
 
 def speed() -> list[dict[str, Any]]:
     """The 10-link timing rows: verlet jakobsen SPEED_REF, the others SPEED_OTHER."""
+    ref: bench.Timings = {"step": SPEED_REF, "readout": [0.0] * 5, "setup": SPEED_SETUP}
+    other: bench.Timings = {"step": SPEED_OTHER, "readout": SPEED_READOUT, "setup": SPEED_SETUP}
     rows = []
     for run in bench.speed_runs():
         row: dict[str, Any] = {"links": 10, "label": run.label, "engine": run.engine}
@@ -148,25 +186,34 @@ def speed() -> list[dict[str, Any]]:
         if run.label == UNSUPPORTED:
             row["unsupported"] = "synthetic: not representable"
         else:
-            walls = SPEED_REF if run.label == "verlet jakobsen" else SPEED_OTHER
+            times = ref if run.label == "verlet jakobsen" else other
             strain, blew = SPEED_STATES.get(run.label, (0.001, None))
-            row |= bench.speed_figures(walls, SPEED_REF, strain, blew, CFG.strain_limit)
+            row |= bench.speed_figures(times, ref, strain, blew, CFG.strain_limit)
         rows.append(row)
     return rows
 
 
 def accuracy(links: int, peers_qualify: bool) -> dict[str, Any]:
     """One accuracy entry from stand-in searches: the two verlet searches qualify, mujoco
-    rk4 misses, pymunk qualifies only when ``peers_qualify``."""
+    rk4 misses, pymunk and mujoco euler qualify only when ``peers_qualify``."""
     results = [
         search("verlet shake direct", VERLET_OK),
         search("verlet jakobsen coloured", VERLET_OK),
         search("pymunk", PYMUNK if peers_qualify else {}),
+        search("mujoco euler", EULER_OK if peers_qualify else {}),
         search("mujoco rk4", RK4_MISSES),
     ]
-    walls = {r["name"]: ACCURACY_WALLS[r["name"]] for r in results if "run" in r}
+    times = {
+        r["name"]: timings(
+            ACCURACY_WALLS[r["name"]],
+            0.0 if r["engine"] == "verlet" else ACCURACY_READOUT,
+            ACCURACY_SETUP,
+        )
+        for r in results
+        if "run" in r
+    }
     truths = {"point": dict(TRUTH)}
-    return bench.accuracy_entry(links, truths, results, walls)
+    return bench.accuracy_entry(links, truths, results, times)
 
 
 def result() -> dict[str, Any]:
@@ -184,8 +231,9 @@ def result() -> dict[str, Any]:
         "kernels": kernels(),
         "speed": speed(),
         "accuracy": [accuracy(100, True), accuracy(1000, False)],
+        "verlet_first_call_seconds": 0.5,
         "wall_seconds": 12.0,
     }
-    out["goals"] = goals(out)
+    out["goals"] = bench.goals(out)
     out["command"] = "verlet-bench bench --quick"
     return out

@@ -1,8 +1,9 @@
-"""`verlet-bench bench`: its arithmetic (same-repeat ratios, the cheapest qualifying
-configuration, the nearest miss, the goals, the JSON and the tables) on a synthetic result
-whose figures follow by hand (tests/experiments/bench_result.py); one tiny real kernel
-measurement; the physics the verdicts rest on; the usage errors. Timings are never
-asserted: the machine is shared and noisy."""
+"""`verlet-bench bench`: its arithmetic (same-repeat ratios with their spreads, the verdict
+words, the cheapest qualifying configuration, the nearest miss, the goals, the JSON, the
+tables and docs/BENCH.md's Markdown) on a synthetic result whose figures follow by hand
+(tests/experiments/bench_result.py); one tiny real kernel measurement; the floor kernel's
+physics; the physics the verdicts rest on; the usage errors. Timings are never asserted:
+the machine is shared and noisy."""
 
 from __future__ import annotations
 
@@ -13,8 +14,12 @@ import numpy as np
 import pytest
 
 from experiments import bench
+from experiments.bench_doc import markdown
+from experiments.bench_floor import floor_sweeps
+from experiments.bench_stats import MET, NOISE, NOT_MET, UNMEASURED, ratio_spread, spread, verdict
 from experiments.bench_text import report
 from tests.experiments import bench_result as syn
+from verlet.projections import project_jakobsen
 from verlet_bench.cli import main
 
 # the same-repeat ratios and medians below are exact up to float rounding of the inputs
@@ -35,36 +40,108 @@ def by(rows, key, value):
     return next(r for r in rows if r[key] == value)
 
 
+# ---------------------------------------------------------------- spreads and verdicts
+
+
+def test_a_spread_is_the_percentiles_of_the_per_repeat_values():
+    # numpy's linear rule on 5 sorted values: p10 = s0 + 0.4 (s1 - s0), p90 = s3 + 0.6 (s4 - s3)
+    out = spread([5.0, 1.0, 3.0, 2.0, 4.0])
+    assert (out["median"], out["min"], out["max"]) == (3.0, 1.0, 5.0)
+    assert out["low"] == pytest.approx(1.4, rel=REL) and out["high"] == pytest.approx(4.6, rel=REL)
+    assert out["repeats"] == [5.0, 1.0, 3.0, 2.0, 4.0]
+
+
+def test_a_ratio_spread_divides_repeat_by_repeat():
+    # [3, 2, 5, 1, 4]: median 3, while the ratio of the medians would be 0.4 / 0.15
+    out = ratio_spread(syn.SPEED_OTHER, syn.SPEED_REF)
+    assert out["median"] == pytest.approx(3.0, rel=REL)
+    with pytest.raises(ValueError, match=r"\(5,\) repeats against \(4,\)"):
+        ratio_spread([1.0] * 5, [1.0] * 4)
+
+
+def test_a_run_of_no_time_is_left_out_of_a_spread():
+    out = ratio_spread([1.0, 2.0, 3.0], [1.0, 0.0, 1.0])  # 2 / 0 is no ratio
+    assert out["median"] == 2.0 and out["repeats"][1] == float("inf")
+
+
+@pytest.mark.parametrize(
+    "low, high, goal, at_least, word",
+    [
+        (10.0, 15.0, 10.0, True, MET),  # the whole spread at or above the goal
+        (9.4, 15.0, 10.0, True, NOISE),
+        (5.0, 9.9, 10.0, True, NOT_MET),
+        (0.5, 1.1, 1.1, False, MET),  # the whole spread at or below the goal
+        (1.0, 1.12, 1.1, False, NOISE),
+        (1.2, 2.8, 1.1, False, NOT_MET),
+        (float("nan"), float("nan"), 10.0, True, UNMEASURED),
+    ],
+    ids=["above", "straddles", "below", "at-most-met", "at-most-noise", "at-most-not", "empty"],
+)
+def test_the_verdict_follows_the_whole_spread(low, high, goal, at_least, word):
+    ratio = {"median": (low + high) / 2, "low": low, "high": high}
+    assert verdict(ratio, goal, at_least) == word
+
+
 # ---------------------------------------------------------------- kernels
 
 
 def test_kernel_ratios_are_medians_of_same_repeat_ratios(result):
-    kernels = result["kernels"]
+    kernels = result["kernels"]["rows"]
     assert [k["label"] for k in kernels] == [row[0] for row in bench.kernel_rows(10)]
     ref = by(kernels, "label", "jakobsen sequential")
-    assert ref["ratio_to_sequential"] == 1.0
-    assert ref["ratio_to_floor"] == pytest.approx(30 / 23.5, rel=REL)
-    other = by(kernels, "label", "xpbd coloured")
+    assert ref["ratio_to_sequential"]["median"] == 1.0
+    # to the floor sample before each: [1, 1, 1, 1, 1.2]
+    floor = ref["ratio_to_floor"]
+    assert (floor["median"], floor["low"]) == (1.0, 1.0)
+    assert floor["high"] == pytest.approx(1.12, rel=REL)
+    other = by(kernels, "label", "xpbd sequential")
     assert other["ns_per_constraint_iteration"] == 50.0
     # median of [1.5, 3, 2.5, 1, 2], not the ratio of medians 50 / 30
-    assert other["ratio_to_sequential"] == pytest.approx(2.0, rel=REL)
+    assert other["ratio_to_sequential"]["median"] == pytest.approx(2.0, rel=REL)
+    low_high = (other["ratio_to_floor"]["low"], other["ratio_to_floor"]["high"])
+    assert other["ratio_to_floor"]["median"] == pytest.approx(2.4, rel=REL)
+    assert low_high == pytest.approx((1.2, 2.8), rel=REL)
     assert other["ns_per_constraint_projection"] == pytest.approx(500.0, rel=REL)
-    assert other["projection_ratio_to_jakobsen"] == pytest.approx(2.0, rel=REL)
+    assert other["projection_ratio_to_jakobsen"]["median"] == pytest.approx(2.0, rel=REL)
     direct = by(kernels, "kernel", "shake-direct")
-    assert direct["ratio_to_floor"] == 2.0  # 47 / 23.5
-    assert direct["ratio_to_sequential"] == pytest.approx(2.35, rel=REL)  # 47 / 20
+    d_floor = direct["ratio_to_floor"]
+    assert (d_floor["median"], d_floor["low"], d_floor["high"]) == pytest.approx((2.35, 1.9, 2.5))
+    assert direct["ratio_to_sequential"]["median"] == pytest.approx(2.35, rel=REL)  # 47 / 20
     assert direct["ns_per_constraint_projection"] == pytest.approx(141.0, rel=REL)  # 47 x 3
     # per repeat: 3 iterations / 10 jakobsen sweeps of the same repeat: 0.3 x 2.35
-    assert direct["projection_ratio_to_jakobsen"] == pytest.approx(0.705, rel=REL)
+    assert direct["projection_ratio_to_jakobsen"]["median"] == pytest.approx(0.705, rel=REL)
+
+
+def test_the_floor_kernel_is_a_sequential_projection_down_the_chain():
+    # the floor must do a projection's whole work, or it would be no floor: on a chain in
+    # index order it is project_jakobsen, operation for operation (bit for bit)
+    model = bench.rope(20)
+    rng = np.random.default_rng(7)
+    x0 = model.positions + rng.normal(0.0, 0.01, model.positions.shape)
+    x0[0] = model.positions[0]  # the pin
+    a, b = x0.copy(), x0.copy()
+    assert floor_sweeps(a, model.inverse_masses, model.rest.copy(), 30) == 30
+    project_jakobsen(b, model.inverse_masses, model.i, model.j, model.rest, 30)
+    np.testing.assert_array_equal(a, b)
+    # Gauss-Seidel sweeps converge on a chain: 30 of them take a 1e-2 m jitter of 5 cm
+    # links far below its start (measured 1e-6; a tenth of the start is the bound)
+    assert model.strain(a[None]).max() < 0.1 * model.strain(x0[None]).max()
+    assert np.array_equal(a[0], model.positions[0])  # the pinned end never moves
 
 
 def test_a_real_kernel_measurement_gives_finite_figures():
-    cfg = replace(bench.QUICK, kernel_links=10, kernel_seconds=0.002)
-    rows = bench.measure_kernels(cfg, lambda _: None)
+    cfg = replace(bench.QUICK, kernel_links=10, kernel_seconds=0.002, kernel_repeats=5)
+    out = bench.measure_kernels(cfg, lambda _: None)
+    rows = out["rows"]
     assert [r["label"] for r in rows] == [row[0] for row in bench.kernel_rows(cfg.kernel_sweeps)]
+    floor = out["floor"]["ns_per_constraint_iteration"]
+    assert len(floor["repeats"]) == cfg.kernel_repeats * len(rows)  # one before each kernel
+    assert np.isfinite(floor["median"]) and floor["median"] > 0
     for r in rows:
-        assert len(r["ns_repeats"]) == cfg.repeats
+        assert len(r["ns_repeats"]) == len(r["floor_ns_repeats"]) == cfg.kernel_repeats
         assert all(np.isfinite(x) and x > 0 for x in r["ns_repeats"])
+        assert r["ratio_to_floor"]["low"] <= r["ratio_to_floor"]["median"]
+        assert r["ratio_to_floor"]["median"] <= r["ratio_to_floor"]["high"]
         if r["kernel"] == "shake-direct":
             # Newton converges quadratically from a one-substep prediction (measured 2)
             assert 1 <= r["iterations_per_projection"] <= 5
@@ -78,12 +155,15 @@ def test_a_real_kernel_measurement_gives_finite_figures():
 def test_speed_ratios_are_medians_of_same_repeat_ratios(result):
     rows = {r["label"]: r for r in result["speed"]}
     assert list(rows) == [r.label for r in bench.speed_runs()]
-    assert rows["verlet jakobsen"]["ratio_to_verlet"] == 1.0
+    assert rows["verlet jakobsen"]["ratio_to_verlet"]["median"] == 1.0
     other = rows["pymunk"]
     assert other["wall_per_sim_second"] == pytest.approx(0.4, rel=REL)
     # median of [3, 2, 5, 1, 4]; the ratio of medians would be 0.4 / 0.15
-    assert other["ratio_to_verlet"] == pytest.approx(3.0, rel=REL)
+    ratio = other["ratio_to_verlet"]
+    assert (ratio["median"], ratio["low"], ratio["high"]) == pytest.approx((3.0, 1.4, 4.6))
     assert other["wall_repeats"] == syn.SPEED_OTHER
+    # the readout and the setup are their own columns, outside the ratio
+    assert other["readout_per_sim_second"] == 0.05 and other["setup_seconds"] == 0.02
     assert "wall_per_sim_second" not in rows[syn.UNSUPPORTED]
 
 
@@ -107,6 +187,29 @@ def test_wall_per_sim_second_counts_only_the_time_reached():
     assert bench.wall_per_sim_second(traj, 0.25, 8) == pytest.approx(0.4)  # 0.2 s / 0.5 s
     whole = replace(traj, blew_up_at=None)
     assert bench.wall_per_sim_second(whole, 0.25, 8) == pytest.approx(0.1)  # 0.2 s / 2 s
+
+
+def test_the_timed_region_is_the_adapters_stepping_alone():
+    times = np.arange(3) * 0.25
+    info = {"step_seconds": 0.15, "readout_seconds": 0.05}
+    traj = bench.verlet.Trajectory(times, np.zeros((3, 2, 2)), None, 0.2, info=info)
+    assert bench.split_seconds(traj) == (0.15, 0.05)
+    assert bench.wall_per_sim_second(traj, 0.25, 8) == pytest.approx(0.075)  # 0.15 s / 2 s
+    # verlet's compiled call has no split: all of it is stepping, no readout
+    plain = replace(traj, info={})
+    assert bench.split_seconds(plain) == (0.2, 0.0)
+
+
+@pytest.mark.parametrize("label", ["pymunk", "pybullet multibody", "pybullet-p2p", "mujoco euler"])
+def test_the_peers_time_their_readout_apart(label):
+    run = next(r for r in bench.speed_runs() if r.label == label)
+    into = bench.new_timings()
+    traj = bench.timed(run, bench.rope(10), bench.QUICK.dt, 24, into)
+    step, readout = bench.split_seconds(traj)
+    # both parts were timed; the stepping is no more than the engine's own timed loop
+    assert step > 0 and readout > 0 and step <= traj.wall_seconds
+    assert into["step"] == [step / (24 * bench.QUICK.dt)]
+    assert into["setup"][0] >= 0
 
 
 # ---------------------------------------------------------------- cost at equal accuracy
@@ -169,24 +272,37 @@ def test_accuracy_ratios_are_against_the_cheapest_verlet(result):
     assert all("run" not in e for e in engines.values())
     # shake direct's median 0.03 beats jakobsen coloured's 0.045
     assert acc["best_verlet"] == "verlet shake direct"
-    assert engines["verlet shake direct"]["ratio_to_best_verlet"] == 1.0
-    # same-repeat ratios [0.5, 1.5, 2, 1.25, 1.5] and [15, 10, 20, 12.5, 10]
-    assert engines["verlet jakobsen coloured"]["ratio_to_best_verlet"] == pytest.approx(1.5)
-    assert engines["pymunk"]["ratio_to_best_verlet"] == pytest.approx(12.5)
+    assert engines["verlet shake direct"]["ratio_to_best_verlet"]["median"] == 1.0
+    # same-repeat ratios [0.5, 1.5, 2, 1.25, 1.5] and [15, 9, 20, 12.5, 10]
+    assert engines["verlet jakobsen coloured"]["ratio_to_best_verlet"]["median"] == 1.5
+    pymunk = engines["pymunk"]["ratio_to_best_verlet"]
+    assert (pymunk["median"], pymunk["low"], pymunk["high"]) == pytest.approx((12.5, 9.4, 18.0))
+    assert engines["pymunk"]["readout_per_sim_second"] == syn.ACCURACY_READOUT
+    assert engines["pymunk"]["setup_seconds"] == syn.ACCURACY_SETUP
     assert "ratio_to_best_verlet" not in engines["mujoco rk4"]  # none found, never timed
-    assert acc["cheapest_peer_ratio"] == pytest.approx(12.5)
+
+
+def test_the_cheapest_peer_is_taken_repeat_by_repeat(result):
+    cheapest = result["accuracy"][0]["cheapest_peer_ratio"]
+    # [15, 9, 15, 11.25, 10]: median 11.25, where the least peer median is pymunk's 12.5
+    assert cheapest["repeats"] == pytest.approx(syn.CHEAPEST_PEER, rel=REL)
+    assert cheapest["median"] == pytest.approx(11.25, rel=REL)
+    assert (cheapest["low"], cheapest["high"]) == pytest.approx((9.4, 15.0), rel=REL)
     assert result["accuracy"][1]["cheapest_peer_ratio"] is None  # no peer qualified
 
 
-def test_goals_follow_the_ratios(result):
-    g = result["goals"]
-    assert g["direct_within_2x_of_floor"] == {"ratio": 2.0, "met": True}  # <= 2 is met
-    seq = g["direct_within_2x_of_sequential_sweep"]
-    assert seq["ratio"] == pytest.approx(2.35) and seq["met"] is False
-    at100 = g["verlet_10x_cheaper_at_100_links"]
-    assert at100["ratio"] == pytest.approx(12.5) and at100["met"] is True
-    at1000 = g["verlet_10x_cheaper_at_1000_links"]
-    assert at1000["ratio"] is None and at1000["met"] is None
+def test_goals_follow_the_spreads(result):
+    g = {goal["name"]: goal for goal in result["goals"]}
+    within = "within 1.1x of the floor"
+    # [1, 1, 1, 1, 1.2]: spread 1 to 1.12 holds 1.1
+    assert g[f"jakobsen sequential {within}"]["verdict"] == NOISE
+    assert g[f"xpbd sequential {within}"]["verdict"] == NOT_MET  # 1.2 to 2.8
+    assert g[f"jakobsen coloured {within}"]["verdict"] == MET  # 0.5 to 0.56
+    assert g[f"shake direct (per newton it.) {within}"]["verdict"] == NOT_MET  # 1.9 to 2.5
+    at100 = g["verlet 10x cheaper than every peer at 100 links"]
+    assert at100["ratio"]["median"] == pytest.approx(11.25) and at100["verdict"] == NOISE
+    at1000 = g["verlet 50x cheaper than every peer at 1000 links"]
+    assert at1000["ratio"] is None and at1000["verdict"] == UNMEASURED
     # the dearest failed peer run: rk4 at dt=1/3840, 2.0 s against the best verlet's 0.03
     assert at1000["dearest_failed_peer"] == "mujoco rk4 dt=1/3840"
     assert at1000["dearest_failed_ratio"] == pytest.approx(2.0 / 0.03)
@@ -198,6 +314,7 @@ def test_goals_follow_the_ratios(result):
 def test_the_result_survives_json(result):
     back = json.loads(json.dumps(result))
     assert report(back) == report(result)
+    assert markdown(back) == markdown(result)
 
 
 def line_of(text: list[str], label: str, after: str = "") -> str:
@@ -206,40 +323,87 @@ def line_of(text: list[str], label: str, after: str = "") -> str:
 
 
 def test_the_kernel_table_prints_the_figures(text):
+    assert any(
+        ln.startswith("   floor (this machine, this run): 25.0 (20.0-40.0) ns") for ln in text
+    )
     ref = line_of(text, "jakobsen sequential").split()
-    assert ref[2:] == ["30.0", "1.28", "1.00", "10.00", "300", "1.00"]  # 30/23.5 = 1.28
+    assert ref[2:5] == ["30.0", "1.00", "(1.00-1.12)"]  # to the floor: [1, 1, 1, 1, 1.2]
+    assert ref[5:] == ["1.00", "(1.00-1.00)", "10.00", "300", "1.00", "(1.00-1.00)"]
     direct = line_of(text, "shake direct (per newton it.)").split()
-    assert direct[5:10] == ["47.0", "2.00", "2.35", "3.00", "141"]
-    assert direct[10] in ("0.70", "0.71")  # 0.705, rounded either way in binary
+    assert direct[5:9] == ["47.0", "2.35", "(1.90-2.50)", "2.35"]
+    assert direct[10:12] == ["3.00", "141"]
     assert any("x floor" in ln and "x jak10" in ln for ln in text)
 
 
 def test_the_speed_table_prints_the_figures(text):
-    assert line_of(text, "pymunk", "10").split()[1:] == ["10", "0.4", "3.00", "10", "exploded"]
+    pymunk = line_of(text, "pymunk", "10").split()[1:]
+    assert pymunk == ["10", "0.4", "0.05", "0.02", "3", "(1.4-4.6)", "10", "exploded"]
     assert line_of(text, "verlet xpbd ", "10").split()[-1] == "stretched"
     assert line_of(text, "mujoco euler").endswith("blew up at 0.5 s")
-    assert line_of(text, syn.UNSUPPORTED).split()[2:] == ["10", "n/a", "n/a", "-", "unsupported"]
+    unsupported = line_of(text, syn.UNSUPPORTED).split()[2:]
+    assert unsupported == ["10", "n/a", "-", "-", "-", "-", "unsupported"]
 
 
 def test_the_accuracy_table_prints_found_and_missed(text):
-    start = text.index(next(ln for ln in text if ln.startswith("   100 links, truth")))
-    block = text[start : text.index(next(ln for ln in text if ln.startswith("   1000 links")))]
+    start = text.index("3. COST AT EQUAL ACCURACY, 100 links")
+    block = text[start : text.index("3. COST AT EQUAL ACCURACY, 1000 links")]
     pymunk = line_of(block, "pymunk").split()
-    assert pymunk[1:] == ["dt=1/240", "it=50", "0.001", "0.005", "0.4", "12.5", "3", "tried"]
+    assert pymunk[1:7] == ["dt=1/240", "it=50", "0.001", "0.005", "0.36", "0.004"]
+    assert pymunk[7:] == ["0.2", "12.5", "(9.4-18)", "3", "tried"]
     rk4 = line_of(block, "mujoco rk4")
     assert rk4.split()[2:6] == ["none", "found", "0.015", "0.008"]  # the nearest miss's
     assert rk4.endswith("none found in the searched grid; nearest dt=1/960")
     # the last line before the blank one that separates the sizes
-    assert block[-2].endswith("best verlet: verlet shake direct; cheapest peer / best verlet: 12.5")
+    assert block[-2].endswith("repeat by repeat: 11.2 (9.4-15)")
 
 
-def test_the_goal_lines_say_met_or_not(text):
-    goals = text[text.index("GOALS (ratios from this run)") :]
-    assert "   direct within 2x of floor: 2 -> met" in goals
-    assert "   direct within 2x of sequential sweep: 2.35 -> NOT met" in goals
-    assert "   verlet 10x cheaper at 100 links: 12.5 -> met" in goals
-    assert any("1000 links: - -> not measurable" in ln for ln in goals)
+def test_the_goal_lines_say_met_not_met_or_inside_the_noise(text):
+    goals = text[next(k for k, ln in enumerate(text) if ln.startswith("GOALS")) :]
+    assert (
+        "   jakobsen sequential within 1.1x of the floor (ratio <= 1.1): 1 (1-1.12) -> "
+        "inside the noise"
+    ) in goals
+    assert any(ln.endswith("(1.9-2.5) -> not met") for ln in goals)
+    assert any(ln.endswith("(0.5-0.56) -> goal met") for ln in goals)
+    assert (
+        "   verlet 10x cheaper than every peer at 100 links (ratio >= 10): 11.2 (9.4-15) -> "
+        "inside the noise"
+    ) in goals
+    assert any("1000 links (ratio >= 50): - -> not measurable" in ln for ln in goals)
     assert any("mujoco rk4 dt=1/3840, failed at 66.7x" in ln for ln in goals)
+
+
+def test_the_markdown_page_holds_every_table_of_the_result(result):
+    page = markdown(result).splitlines()
+    rows = [ln for ln in page if ln.startswith("| ")]
+    for table in bench_tables(result):
+        header = "| " + " | ".join(table.header) + " |"
+        at = page.index(header, page.index(f"### {table.title}"))
+        width = len(table.header)
+        # the rule, then one Markdown row per table row, every one as wide as the header
+        assert page[at + 1].count("|") == width + 1
+        for k, cells in enumerate(table.rows):
+            assert page[at + 2 + k] == "| " + " | ".join(cells) + " |"
+    assert len(rows) == sum(1 + len(t.rows) for t in bench_tables(result))
+    text = "\n".join(page)
+    # the method's figures come from the run's config, not from prose
+    assert f"search budget of {syn.CFG.search_budget:g} s" in text
+    assert f"measured {syn.CFG.repeats} times" in text
+    assert "- verlet 10x cheaper than every peer at 100 links (ratio >= 10): 11.2 (9.4-15)" in text
+    assert page[0] == "# The bench: `verlet-bench bench`"
+
+
+def bench_tables(result):
+    from experiments.bench_text import tables
+
+    return tables(result)
+
+
+def test_the_markdown_command_prints_the_page_of_a_bench_json(result, tmp_path, capsys):
+    path = tmp_path / "bench.json"
+    path.write_text(json.dumps(result))
+    assert main(["bench", "--markdown", str(path)]) == 0
+    assert capsys.readouterr().out == markdown(result)
 
 
 # ---------------------------------------------------------------- physics of the verdicts
@@ -281,11 +445,26 @@ def test_direct_shake_on_100_links_needs_half_the_bench_dt():
         (["--repeats", "3"], "--repeats: '3' must be at least 5"),
         (["--repeats", "five"], "--repeats: 'five' is not an integer"),
         (["--json", "."], "--json: '.' is a folder, not a file"),
+        (["--markdown", "no-such.json"], "--markdown: 'no-such.json' is not a file"),
     ],
-    ids=["too-few-repeats", "repeats-not-integer", "json-is-a-folder"],
+    ids=["too-few-repeats", "repeats-not-integer", "json-is-a-folder", "markdown-missing"],
 )
 def test_bad_options_give_one_line(argv, message, capsys):
     assert main(["bench", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"verlet-bench: error: {message}")
+    assert "\n" not in err
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [("{not json", "is not JSON"), ("[1, 2]", "not a JSON object"), ("{}", "no 'machine' field")],
+    ids=["not-json", "not-an-object", "not-a-bench-json"],
+)
+def test_a_bad_markdown_source_gives_one_line(content, message, tmp_path, capsys):
+    path = tmp_path / "bench.json"
+    path.write_text(content)
+    assert main(["bench", "--markdown", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"verlet-bench: error: --markdown: {str(path)!r} ") and message in err
     assert "\n" not in err

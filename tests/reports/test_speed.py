@@ -37,7 +37,7 @@ def test_a_bench_json_shows_every_kernel_and_engine_row(fixture_report, tmp_path
     md = (root / "report.md").read_text()
     section = page[page.index('id="speed"') : page.index('id="failures"')]
     assert "written by `verlet-bench bench --quick`" in section
-    for k in tiny_bench["kernels"]:
+    for k in tiny_bench["kernels"]["rows"]:
         assert k["label"] in section and k["label"] in md
         assert f"{k['ns_per_constraint_iteration']:.1f}" in section  # the measured figure
     for row in tiny_bench["speed"]:
@@ -45,7 +45,9 @@ def test_a_bench_json_shows_every_kernel_and_engine_row(fixture_report, tmp_path
     assert "GOALS" in section and "GOALS" in md
     # the markdown holds the bench's printed tables as they are, line by line
     assert report(tiny_bench) in md
-    assert "verlet 10x cheaper at 100 links: 12.5 -&gt; met" in section  # escaped in HTML
+    # a goal's ratio with its spread and its verdict, escaped in HTML
+    goal = "verlet 10x cheaper than every peer at 100 links (ratio &gt;= 10): 11.2 (9.4-15)"
+    assert f"{goal} -&gt; inside the noise" in section
 
 
 def test_without_a_bench_json_the_report_says_how_to_add_one(fixture_report):

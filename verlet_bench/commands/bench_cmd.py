@@ -1,5 +1,6 @@
 """`verlet-bench bench`: projection kernels, wall time per simulated second and cost at
-equal accuracy on a pinned rope, printed as tables and written as JSON."""
+equal accuracy on a pinned rope, printed as tables and written as JSON; with
+``--markdown BENCH_JSON``, no run: docs/BENCH.md's text from a written bench.json."""
 
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ HELP = (
     "accuracy (max strain < 1 %, 1-second position error < 1 cm)."
 )
 EXAMPLE = "verlet-bench bench --quick --json bench.json"
+# docs/BENCH.md is this command's output, never edited by hand
+MARKDOWN_EXAMPLE = "verlet-bench bench --markdown bench.json > docs/BENCH.md"
 MIN_REPEATS = 5
 
 
@@ -29,6 +32,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--repeats", help=f"repeats per timing, median taken (default {MIN_REPEATS}, min 5)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    parser.add_argument(
+        "--markdown",
+        metavar="BENCH_JSON",
+        help=f"run nothing: print docs/BENCH.md from a bench.json ({MARKDOWN_EXAMPLE})",
+    )
 
 
 def _repeats(value: str | None) -> int:
@@ -60,13 +68,40 @@ def json_path(args: argparse.Namespace) -> Path:
     return out / "bench.json"
 
 
+def read_result(value: str) -> dict:
+    """The bench result in the JSON file ``value``; UsageError naming --markdown if it is
+    missing or not a bench.json."""
+    import json
+
+    from verlet_bench.cli import UsageError
+
+    path = Path(value)
+    if not path.is_file():
+        raise UsageError(f"--markdown: {value!r} is not a file")
+    try:
+        result = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise UsageError(f"--markdown: {value!r} is not JSON ({err})") from None
+    if not isinstance(result, dict):
+        raise UsageError(f"--markdown: {value!r} is not a bench.json (not a JSON object)")
+    for key in ("machine", "config", "kernels", "speed", "accuracy", "goals"):
+        if key not in result:
+            raise UsageError(f"--markdown: {value!r} is not a bench.json (no {key!r} field)")
+    return result
+
+
 def run(args: argparse.Namespace) -> int:
     import json
     from dataclasses import replace
 
     from experiments import bench
-    from experiments.bench_text import goals, report
+    from experiments.bench_text import report
 
+    if args.markdown is not None:
+        from experiments.bench_doc import markdown
+
+        print(markdown(read_result(args.markdown)), end="")
+        return 0
     repeats = _repeats(args.repeats)
     path = json_path(args)
     cfg = replace(bench.QUICK if args.quick else bench.BenchConfig(), repeats=repeats)
@@ -76,7 +111,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"bench: {text}", file=sys.stderr, flush=True)
 
     result = bench.run_bench(cfg, log)
-    result["goals"] = goals(result)
     result["command"] = "verlet-bench bench" + " --quick" * args.quick
     print(report(result))
     path.parent.mkdir(parents=True, exist_ok=True)

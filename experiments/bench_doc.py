@@ -1,0 +1,166 @@
+"""docs/BENCH.md from a bench result: `verlet-bench bench --markdown bench.json >
+docs/BENCH.md` prints `markdown` of the file's result, so the page is never edited by hand.
+
+The page is a fixed header (the commands), the method in words with every figure taken
+from the run's own ``config`` (repeats, grid, budget, limits, goals), the run's tables
+(`experiments.bench_text.tables`, drawn as Markdown) and goal verdicts, and a fixed
+description of the JSON fields.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from experiments.bench_stats import SPREAD_PERCENTILES
+from experiments.bench_text import Table, goal_lines, goal_rule, machine_lines, tables
+
+COMMANDS = """\
+```
+verlet-bench bench                      # the full run
+verlet-bench bench --quick              # 10 and 100 links, a coarse grid: under 2 minutes
+verlet-bench bench --json out.json      # or --out FOLDER for FOLDER/bench.json (default: ./)
+verlet-bench bench --repeats 15         # more repeats per timing table (at least 5)
+verlet-bench bench --markdown bench.json > docs/BENCH.md   # this page, from a run's JSON
+```"""
+
+JSON_FIELDS = """\
+## JSON fields
+
+- `machine`: `cpu`, `cpu_mhz`, `platform`, `versions` (python, numpy, scipy, numba, pymunk,
+  pybullet, mujoco, verlet-bench), `load_average` and `load_average_end` (1, 5, 15 min).
+- `config`: the `BenchConfig` used (repeats, kernel repeats, dt, duration, tilt, sizes,
+  grids, limits, budget, reference substeps).
+- `verlet_first_call_seconds`: the process's first verlet call beyond a second one (numba
+  compile or cache load).
+- A ratio (`ratio_*`, `cheapest_peer_ratio`, a goal's `ratio`) is a spread: `median`,
+  `low` and `high` (the 10th and 90th percentiles), `min`, `max` and `repeats` (every
+  per-repeat ratio).
+- `kernels`: `floor` (`kernel`, `constraints`, `sweeps`, `ns_per_constraint_iteration`: a
+  spread of every floor sample) and `rows[]`: `label`, `kernel`, `ordering`,
+  `constraints`, `iterations_per_projection`, `ns_per_constraint_iteration` (median),
+  `ns_repeats`, `floor_ns_repeats` (the floor sample taken just before each), the ratios
+  `ratio_to_floor`, `ratio_to_sequential`, `projection_ratio_to_jakobsen`, and
+  `ns_per_constraint_projection`.
+- `speed[]`: `links`, `label`, `engine`, `settings`, then `wall_per_sim_second` (the
+  stepping, median) and `wall_repeats`, `readout_per_sim_second` and `readout_repeats`,
+  `setup_seconds` and `setup_repeats`, `ratio_to_verlet`, `max_strain`, `blew_up_at` [s] or
+  null, `state`; or `unsupported` (the engine's reason).
+- `accuracy[]`: `links`, `truths` (per truth kind: `source`, `link_inertia`, and beyond the
+  exact engine's reach `self_convergence` [m] and `self_convergence_ok`), `best_verlet`,
+  `cheapest_peer_ratio` (null when no peer qualified), and `engines[]`: `name`, `engine`,
+  `truth`, `tried[]` (every configuration run: `label`, `settings`, `wall_once` (the
+  stepping of that one run), `max_strain`, `max_error` [m], `blew_up_at`, `ok`), then
+  `found` (the qualifying entry), the timing fields of `speed[]` and
+  `ratio_to_best_verlet`; or `stopped` and `closest` (the nearest miss); or `unsupported`.
+- `goals[]`: `name`, `goal`, `at_least` (true: the ratio must be at least the goal),
+  `ratio`, `verdict` (`goal met`, `not met`, `inside the noise`, `not measurable`), and
+  where no peer qualified `dearest_failed_peer` and `dearest_failed_ratio`.
+- `wall_seconds` (the whole bench), `command`.
+"""
+
+
+def method(result: dict[str, Any]) -> list[str]:
+    """The method in words, every figure from the run's ``config`` and ``goals``."""
+    cfg = result["config"]
+    low, high = SPREAD_PERCENTILES
+    dt = f"1/{round(1 / cfg['dt'])} s"
+    finest = f"1/{round(max(cfg['substeps_grid']) / cfg['dt'])} s"
+    peer_goals = [g for g in result["goals"] if g["at_least"]]
+    floor_goal = next((g["goal"] for g in result["goals"] if not g["at_least"]), None)
+    return [
+        "## How it measures",
+        "",
+        "Everything runs on one rope: `n` links of 1/n m and 1/n kg (1 m, 1 kg in all), pinned "
+        f"at one end and released from rest tilted {cfg['tilt']:g} degrees from straight down, "
+        f"dt = {dt}, {cfg['duration']:g} simulated second(s). Each timing table is measured "
+        f"{cfg['repeats']} times (`--repeats`), and every repeat runs every configuration of "
+        "the table in turn, so a busy phase of the shared machine slows all rows alike. Every "
+        "ratio is formed within each repeat first and given as the median of those "
+        f"per-repeat ratios with their spread, the {low:g}th to {high:g}th percentile. A goal "
+        "is met only when the whole spread is on its side, not met when the whole spread is "
+        "on the other side, and inside the noise otherwise.",
+        "",
+        "**Timed region.** The same for every engine: its stepping alone, in its native loop: "
+        "MuJoCo's `mujoco.rollout` (energy off), pymunk's `space.step` loop, pybullet's "
+        "`stepSimulation` loop, verlet's one compiled call (which writes its record as it "
+        "steps). The readout of the positions (pymunk's batch body read, pybullet's "
+        "getLinkStates call, MuJoCo's positions from the recorded joint state) is its own "
+        "column, and so is the setup: the rest of the run's call (building the world, "
+        "MuJoCo's model compile, the conversion of the record), in seconds per run.",
+        "",
+        f"**1. Projection kernels.** The real projection problem of a {cfg['kernel_links']}-link "
+        "rope (its state after 60 substeps of h = 1/3840 s and the Verlet prediction of the "
+        "next substep) is projected again and again inside one compiled loop (the state reset "
+        f"each time), about {cfg['kernel_seconds'] * 1000:g} ms per sample, "
+        f"{cfg['kernel_sweeps']} sweeps per projection (direct SHAKE: Newton to 1e-10). The "
+        "floor is this machine's, measured in the same run: one planar distance projection "
+        "per link down the chain (`experiments/bench_floor.py`), the dependent load, "
+        "compute and store chain a sequential projection cannot beat. Floor and kernel "
+        f"samples alternate, {cfg['kernel_repeats']} of each per kernel, and `x floor` is "
+        "each kernel sample over the floor sample just before it"
+        + (f"; the goal is at most {floor_goal:g}x." if floor_goal is not None else "."),
+        "",
+        "**2. Wall seconds per simulated second** of every engine at one common setting: no "
+        "substeps, 10 iterations where an engine iterates. Equal settings are not equal "
+        "accuracy: `strain` (max |length - rest| / rest over the run) and `state` say what "
+        "each configuration delivered.",
+        "",
+        "**3. Cost at equal accuracy.** For each engine, its configurations (substeps "
+        f"{list(cfg['substeps_grid'])} of {dt}, down to {finest}; iterations "
+        f"{list(cfg['iterations_grid'])} where the engine iterates) are run cheapest first, "
+        "by the cost proxy substeps x (iterations + 10), until one keeps the max strain "
+        f"below {cfg['strain_limit']:.0%} and the largest particle distance from the truth "
+        f"over the run below {cfg['error_limit'] * 100:g} cm, within a search budget of "
+        f"{cfg['search_budget']:g} s per engine and size. The qualifying configurations are "
+        "then timed together and divided by the cheapest qualifying verlet one; the cheapest "
+        "peer's ratio is taken repeat by repeat (whichever peer is cheapest in that repeat). "
+        f"The truth up to {cfg['exact_max_links']} links is the exact engine (DOP853; for "
+        "pybullet-p2p the rigid-link chain of its sphere inertia); beyond, verlet direct "
+        f"SHAKE at dt/{cfg['reference_substeps']}, whose self-convergence against half that "
+        "step is shown and must lie 10x below the error limit."
+        + "".join(f" Goal: {g['name']}." for g in peer_goals),
+        "",
+    ]
+
+
+def md_table(table: Table) -> list[str]:
+    """A `Table` as a Markdown table (figures right-aligned), its notes above, its
+    ``after`` lines below."""
+
+    def row(cells: tuple[str, ...]) -> str:
+        return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+    last = len(table.header) - 1
+    rule = "|" + "|".join("---" if c in (0, last) else "--:" for c in range(last + 1)) + "|"
+    notes = [" ".join(table.notes), ""] if table.notes else []
+    after = ["", *table.after] if table.after else []
+    return (
+        [f"### {table.title}", "", *notes, row(table.header), rule]
+        + [row(r) for r in table.rows]
+        + after
+        + [""]
+    )
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """docs/BENCH.md for the bench result ``result`` (a bench.json's content)."""
+    command = result.get("command", "verlet-bench bench")
+    out = [
+        "# The bench: `verlet-bench bench`",
+        "",
+        "<!-- Generated: `verlet-bench bench --markdown bench.json > docs/BENCH.md` from the "
+        "bench.json of the run shown; change experiments/bench_doc.py, not this file. -->",
+        "",
+        COMMANDS,
+        "",
+        *method(result),
+        "## This run",
+        "",
+        f"`{command}`: " + " ".join(machine_lines(result)),
+        "",
+    ]
+    for table in tables(result):
+        out += md_table(table)
+    out += ["### Goals", "", goal_rule() + ".", ""]
+    out += [f"- {line.strip()}" for line in goal_lines(result)]
+    return "\n".join([*out, "", JSON_FIELDS])
