@@ -67,7 +67,7 @@ class BenchConfig:
     runs twice as many).
     """
 
-    repeats: int = 9
+    repeats: int = 11
     kernel_repeats: int = 21
     dt: float = 1 / 240
     duration: float = 1.0
@@ -91,7 +91,7 @@ class BenchConfig:
 
 
 QUICK = BenchConfig(
-    repeats=7,
+    repeats=9,
     speed_sizes=(10, 100),
     accuracy_sizes=(100,),
     substeps_grid=(1, 2, 4, 8, 16),

@@ -29,7 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", help="JSON output file (default: bench.json in --out or cwd)")
     parser.add_argument("--out", help="folder for bench.json (default: the current folder)")
     parser.add_argument(
-        "--repeats", help=f"repeats per timing, median taken (default {MIN_REPEATS}, min 5)"
+        "--repeats",
+        help=f"repeats of the timing tables (default 11, --quick 9; at least {MIN_REPEATS})",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     parser.add_argument(
@@ -39,11 +40,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _repeats(value: str | None) -> int:
+def _repeats(value: str | None) -> int | None:
+    """The --repeats value, None when not given (the configuration's own)."""
     from verlet_bench.cli import UsageError
 
     if value is None:
-        return MIN_REPEATS
+        return None
     try:
         repeats = int(value)
     except ValueError:
@@ -104,7 +106,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     repeats = _repeats(args.repeats)
     path = json_path(args)
-    cfg = replace(bench.QUICK if args.quick else bench.BenchConfig(), repeats=repeats)
+    cfg = bench.QUICK if args.quick else bench.BenchConfig()
+    if repeats is not None:
+        cfg = replace(cfg, repeats=repeats)
 
     def log(text: str) -> None:
         if not args.quiet:
