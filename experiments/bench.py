@@ -1,40 +1,48 @@
 """The `verlet-bench bench` measurements on a pinned rope: projection kernels against this
 machine's floor, wall time per simulated second, and cost at equal accuracy.
 
-The rope: ``n`` links of 1/n m and 1/n kg (1 m, 1 kg in all), pinned at one end and
-released from rest tilted 10 degrees from straight down. Every table is timed over
-``repeats`` repeats, and every repeat runs every configuration of its table in turn
-(interleaved), so slow phases of a shared machine hit all rows alike; every ratio is the
-median of same-repeat ratios with its spread (`experiments.bench_stats`). The projection
-kernels are each timed right after a sample of the floor kernel (`experiments.bench_floor`),
-floor, kernel, floor, kernel, and judged against that sample.
-
-The timed region is the same for every engine: its stepping alone (MuJoCo's
-``mujoco.rollout``; pymunk's ``space.step`` loop; pybullet's ``stepSimulation`` loop;
-verlet's one compiled call), ``info["step_seconds"]`` where the adapter splits it off; the
-readout of the positions (``info["readout_seconds"]``) and everything else the run's call
-took (setup, model compile, conversion: its outer wall time minus both) are kept as
-columns of their own.
+The rope (`bench_runs.rope`): ``n`` links of 1/n m and 1/n kg (1 m, 1 kg in all), pinned
+at one end and released from rest tilted 10 degrees from straight down. Every table is
+timed over ``repeats`` repeats, and every repeat runs every configuration of its table in
+turn (interleaved), so slow phases of a shared machine hit all rows alike; every ratio is
+the median of same-repeat ratios with its spread (`experiments.bench_stats`). The
+projection kernels are each timed right after a sample of the floor kernel
+(`experiments.bench_floor`), floor, kernel, floor, kernel, and judged against that
+sample. Every engine is timed on the same region (`experiments.bench_runs`), and each
+one's cheapest configuration at equal accuracy comes from the same symmetric search
+(`experiments.bench_search`).
 """
 
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 from numba import njit
 
 import verlet
-from experiments import metrics
+from experiments.bench_config import BenchConfig
 from experiments.bench_floor import floor_repeatedly
+from experiments.bench_runs import (
+    DIRECT,
+    Run,
+    Timings,
+    make_run,
+    new_timings,
+    outer,
+    rope,
+    state,
+    timed,
+    timing_figures,
+)
+from experiments.bench_search import SEARCHES, search_one, truth_of
 from experiments.bench_stats import UNMEASURED, least_per_repeat, ratio_spread, spread, verdict
-from reference import UnsupportedModel, get_engine
+from reference import get_engine
 from verlet.ordering import chain_order, color_order
 from verlet.projections import (
     project_jakobsen,
@@ -48,166 +56,6 @@ KERNELS = ("jakobsen", "shake", "xpbd", "shake-direct")
 # qualifying configuration, by rope size [links]; kernels at most FLOOR_GOAL x the floor
 PEER_GOALS = {100: 10.0, 1000: 50.0}
 FLOOR_GOAL = 1.1
-
-
-@dataclass(frozen=True)
-class BenchConfig:
-    """What one bench run measures.
-
-    repeats: repeats of the timing tables (speed, accuracy); kernel_repeats: of the
-    kernel table (floor and kernel samples alternate, so each kernel has that many
-    ratios); dt [s] outer step; duration [s] simulated per run; tilt [deg] of the
-    release; speed_sizes / accuracy_sizes: rope link counts of the timing table and of
-    the equal-accuracy search; kernel_links, kernel_sweeps: the projection-kernel state
-    and the sweeps per projection; kernel_seconds [s]: target wall time of one kernel
-    sample; substeps_grid, iterations_grid: the search grid; strain_limit (relative) and
-    error_limit [m]: the accuracy every searched configuration must reach; search_budget
-    [s]: wall time allowed per engine and size; reference_substeps: substeps of the
-    converged verlet reference where the exact truth is out of reach (its self-check
-    runs twice as many).
-    """
-
-    repeats: int = 11
-    kernel_repeats: int = 21
-    dt: float = 1 / 240
-    duration: float = 1.0
-    tilt: float = 10.0
-    speed_sizes: tuple[int, ...] = (10, 100, 1000)
-    accuracy_sizes: tuple[int, ...] = (100, 1000)
-    kernel_links: int = 1000
-    kernel_sweeps: int = 10
-    kernel_seconds: float = 0.02
-    substeps_grid: tuple[int, ...] = (1, 2, 4, 8, 16, 32)
-    iterations_grid: tuple[int, ...] = (10, 20, 50, 100, 200)
-    strain_limit: float = 0.01
-    error_limit: float = 0.01
-    search_budget: float = 60.0
-    reference_substeps: int = 128
-    exact_max_links: int = 100
-
-    @property
-    def steps(self) -> int:
-        return round(self.duration / self.dt)
-
-
-QUICK = BenchConfig(
-    repeats=9,
-    speed_sizes=(10, 100),
-    accuracy_sizes=(100,),
-    substeps_grid=(1, 2, 4, 8, 16),
-    iterations_grid=(10, 50),
-    search_budget=10.0,
-)
-
-
-@dataclass(frozen=True)
-class Run:
-    """One engine configuration: ``engine`` is a registry name; ``settings`` its
-    keyword settings (for ``verlet``: `verlet.simulate`'s, solver and ordering included)."""
-
-    engine: str
-    label: str
-    settings: tuple[tuple[str, Any], ...] = ()
-
-    @property
-    def kwargs(self) -> dict[str, Any]:
-        return dict(self.settings)
-
-
-def make_run(engine: str, label: str, **settings: Any) -> Run:
-    return Run(engine, label, tuple(settings.items()))
-
-
-# direct SHAKE: Newton converges in 2-3 iterations; 50 only bounds a failing solve
-DIRECT = {"method": "shake", "solver": "direct", "iterations": 50}
-COLORED = ("ordering", "colored")
-
-
-def rope(links: int, tilt: float = 10.0) -> verlet.Model:
-    """The bench rope: ``links`` links, 1 m and 1 kg in all, tilted ``tilt`` degrees."""
-    return verlet.chain(np.full(links, np.radians(tilt)), 1.0 / links, 1.0 / links, name="rope")
-
-
-def simulate(run: Run, model: verlet.Model, dt: float, steps: int) -> verlet.Trajectory | None:
-    """The run's trajectory, or None when its engine cannot represent the model."""
-    if run.engine == "verlet":
-        return verlet.simulate(model, dt, steps, **run.kwargs)
-    try:
-        return get_engine(run.engine).simulate(model, dt, steps, **run.kwargs)
-    except UnsupportedModel:
-        return None
-
-
-def reached_seconds(traj: verlet.Trajectory, dt: float, steps: int) -> float:
-    """Simulated seconds the run reached [s]: up to its blow-up, else steps * dt."""
-    return traj.blew_up_at if traj.blew_up_at is not None else steps * dt
-
-
-def wall_per_sim_second(traj: verlet.Trajectory, dt: float, steps: int) -> float:
-    """Wall seconds of the stepping alone (`split_seconds`) per simulated second reached
-    (up to a blow-up)."""
-    reached = reached_seconds(traj, dt, steps)
-    return split_seconds(traj)[0] / reached if reached > 0 else float("nan")
-
-
-def split_seconds(traj: verlet.Trajectory) -> tuple[float, float]:
-    """(stepping, readout) wall seconds of a run: the adapter's ``info["step_seconds"]``
-    and ``info["readout_seconds"]`` where it splits them, else (``wall_seconds``, 0):
-    verlet's compiled call writes its record as it steps, it has no readout of its own."""
-    step = traj.info.get("step_seconds")
-    if step is None or not math.isfinite(step):
-        return traj.wall_seconds, 0.0
-    readout = traj.info.get("readout_seconds")
-    return float(step), float(readout) if readout is not None and math.isfinite(readout) else 0.0
-
-
-Timings = dict[str, list[float]]
-
-
-def new_timings() -> Timings:
-    """Per-repeat lists: ``step`` and ``readout`` [s per simulated second reached],
-    ``setup`` [s per run: the call's wall time outside both: building the world, compiling
-    the model, converting the record]."""
-    return {"step": [], "readout": [], "setup": []}
-
-
-def timed(
-    run: Run, model: verlet.Model, dt: float, steps: int, into: Timings | None = None
-) -> verlet.Trajectory | None:
-    """`simulate` the run, appending its split times to ``into``; None if unsupported."""
-    t0 = time.perf_counter()
-    traj = simulate(run, model, dt, steps)
-    outer = time.perf_counter() - t0
-    if traj is not None and into is not None:
-        step, readout = split_seconds(traj)
-        reached = reached_seconds(traj, dt, steps)
-        nan = float("nan")
-        into["step"].append(step / reached if reached > 0 else nan)
-        into["readout"].append(readout / reached if reached > 0 else nan)
-        into["setup"].append(outer - step - readout)
-    return traj
-
-
-def timing_figures(t: Timings) -> dict[str, Any]:
-    """A timed row's JSON figures: the medians of ``t`` (`new_timings`) and every repeat."""
-    return {
-        "wall_per_sim_second": float(np.median(t["step"])),
-        "wall_repeats": list(t["step"]),
-        "readout_per_sim_second": float(np.median(t["readout"])),
-        "readout_repeats": list(t["readout"]),
-        "setup_seconds": float(np.median(t["setup"])),
-        "setup_repeats": list(t["setup"]),
-    }
-
-
-def state(blew_up_at: float | None, strain: float, limit: float) -> str:
-    """``blew up at T s``, ``exploded`` (a link past metrics.EXPLODED_STRAIN),
-    ``stretched`` (strain above ``limit``) or ``ok``."""
-    if blew_up_at is not None:
-        return f"blew up at {blew_up_at:.3g} s"
-    if strain > metrics.EXPLODED_STRAIN:
-        return "exploded"
-    return "stretched" if strain > limit else "ok"
 
 
 # ---------------------------------------------------------------- projection kernels
@@ -460,135 +308,6 @@ def speed_figures(
 # ---------------------------------------------------------------- cost at equal accuracy
 
 
-@dataclass(frozen=True)
-class Search:
-    """One engine's search space, cheapest first. truth: ``point`` (the point-mass
-    chain) or ``rigid`` (rigid links of the engine's sphere inertia: pybullet-p2p)."""
-
-    name: str
-    engine: str
-    base: tuple[tuple[str, Any], ...]
-    iterative: bool
-    truth: str = "point"
-
-    def candidates(self, cfg: BenchConfig) -> list[Run]:
-        """The grid sorted by a cost proxy, substeps x (iterations + 10): an iteration
-        costs about a tenth of a step's fixed work (pymunk, PERF_ANCHORS)."""
-        its = cfg.iterations_grid if self.iterative else (0,)
-        grid = sorted(
-            ((s, it) for s in cfg.substeps_grid for it in its),
-            key=lambda p: (p[0] * (p[1] + 10), p[0]),
-        )
-        out = []
-        for s, it in grid:
-            settings = (*self.base, ("substeps", s)) + ((("iterations", it),) if it else ())
-            label = f"{self.name} dt=1/{round(s / cfg.dt)}" + (f" it={it}" if it else "")
-            out.append(Run(self.engine, label, settings))
-        return out
-
-
-SEARCHES = (
-    Search("verlet shake direct", "verlet", tuple(DIRECT.items()), False),
-    Search("verlet jakobsen coloured", "verlet", (("method", "jakobsen"), COLORED), True),
-    Search("verlet xpbd coloured", "verlet", (("method", "xpbd"), COLORED), True),
-    Search("pymunk", "pymunk", (), True),
-    Search("pybullet multibody", "pybullet", (), False),
-    Search("pybullet-p2p", "pybullet-p2p", (), True, truth="rigid"),
-    Search("mujoco euler", "mujoco", (("integrator", "euler"),), False),
-    Search("mujoco rk4", "mujoco", (("integrator", "rk4"),), False),
-)
-
-
-def truth_of(cfg: BenchConfig, model: verlet.Model, kind: str) -> dict[str, Any]:
-    """The positions (k, n, d) [m] every candidate is judged against, and how they were got.
-
-    Up to ``exact_max_links``: the exact engine (point masses, or rigid links of the p2p
-    spheres' inertia). Beyond: verlet direct SHAKE at ``reference_substeps``, with its
-    self-convergence (against twice the substeps) reported; it must lie 10x below the
-    error limit for the verdicts to stand.
-    """
-    n = model.constraint_count
-    if n <= cfg.exact_max_links:
-        inertia = 0.0
-        if kind == "rigid":
-            probe = get_engine("pybullet-p2p").simulate(model, cfg.dt, 0)
-            inertia = float(probe.settings["inertia"])
-        traj = get_engine("exact").simulate(model, cfg.dt, cfg.steps, link_inertia=inertia)
-        return {"positions": traj.positions, "source": "exact", "link_inertia": inertia}
-    kw = {"method": "shake", "solver": "direct", "iterations": 50, "tolerance": 1e-12}
-    s = cfg.reference_substeps
-    ref = verlet.simulate(model, cfg.dt, cfg.steps, substeps=s, **kw)
-    fine = verlet.simulate(model, cfg.dt, cfg.steps, substeps=2 * s, **kw)
-    self_error = metrics.max_position_error(ref.positions, fine.positions)
-    return {
-        "positions": ref.positions,
-        "source": f"verlet shake direct dt=1/{round(s / cfg.dt)}",
-        "self_convergence": self_error,
-        "self_convergence_ok": bool(self_error < cfg.error_limit / 10),
-        "link_inertia": 0.0,
-    }
-
-
-def judge(
-    traj: verlet.Trajectory, model: verlet.Model, truth: np.ndarray, cfg: BenchConfig
-) -> dict[str, Any]:
-    """Max strain, max position error over the run [m] and whether both are in limits."""
-    k = traj.positions.shape[0]
-    strain = float(model.strain(traj.positions).max())
-    error = metrics.max_position_error(traj.positions, truth[:k])
-    ok = (
-        traj.blew_up_at is None
-        and k == truth.shape[0]
-        and strain < cfg.strain_limit
-        and error < cfg.error_limit
-    )
-    return {"max_strain": strain, "max_error": error, "blew_up_at": traj.blew_up_at, "ok": ok}
-
-
-Simulate = Callable[[Run, verlet.Model, float, int], "verlet.Trajectory | None"]
-
-
-def search_one(
-    search: Search,
-    cfg: BenchConfig,
-    model: verlet.Model,
-    truth: dict[str, Any],
-    simulate: Simulate = simulate,
-) -> dict[str, Any]:
-    """Run the candidates cheapest first until one qualifies, the grid ends or the
-    budget is spent. The result holds every ``tried`` record and then ``found`` (the
-    qualifying one), or ``stopped`` (why not) and ``closest``, or ``unsupported``.
-    ``simulate``: how a candidate is run (`simulate`, or a stand-in in the tests)."""
-    tried: list[dict[str, Any]] = []
-    spent = 0.0
-    result: dict[str, Any] = {"name": search.name, "engine": search.engine, "tried": tried}
-    result["truth"] = truth["source"]
-    for run in search.candidates(cfg):
-        if spent > cfg.search_budget:
-            result["stopped"] = f"search budget of {cfg.search_budget:g} s spent"
-            break
-        t0 = time.perf_counter()
-        traj = simulate(run, model, cfg.dt, cfg.steps)
-        spent += time.perf_counter() - t0
-        if traj is None:
-            result["unsupported"] = get_engine(search.engine).unsupported_reason(model)
-            return result
-        judged = judge(traj, model, truth["positions"], cfg)
-        wall = wall_per_sim_second(traj, cfg.dt, cfg.steps)  # this one run, not a median
-        tried.append({"label": run.label, "settings": run.kwargs, "wall_once": wall, **judged})
-        if judged["ok"]:
-            result["found"] = tried[-1]
-            result["run"] = run
-            return result
-    result.setdefault("stopped", "none found in the searched grid")
-    if tried:  # the nearest miss: the smallest worst ratio of a figure to its limit
-        result["closest"] = min(
-            tried,
-            key=lambda t: max(t["max_strain"] / cfg.strain_limit, t["max_error"] / cfg.error_limit),
-        )
-    return result
-
-
 def measure_accuracy(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str, Any]]:
     """Per size: every engine's cheapest qualifying configuration, then all of them timed
     interleaved; ratios to the cheapest verlet one (same repeats)."""
@@ -610,7 +329,7 @@ def measure_accuracy(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[
         times: dict[str, Timings] = {r["name"]: new_timings() for r in found}
         for rep in range(cfg.repeats):
             for r in found:
-                timed(r["run"], model, cfg.dt, cfg.steps, times[r["name"]])
+                timed(r["run"], model, *outer(r["run"], cfg), times[r["name"]])
             log(f"accuracy: {n} links, timing repeat {rep + 1}/{cfg.repeats}")
         out.append(accuracy_entry(n, truths, results, times))
     return out
@@ -645,7 +364,10 @@ def accuracy_entry(
         cheapest = ratio_spread(least_per_repeat(peers), times[best["name"]]["step"])
     return {
         "links": links,
-        "truths": {k: {a: b for a, b in v.items() if a != "positions"} for k, v in truths.items()},
+        "truths": {
+            k: {a: b for a, b in v.items() if a not in ("positions", "at")}
+            for k, v in truths.items()
+        },
         "best_verlet": best["name"] if best else None,
         "engines": results,
         "cheapest_peer_ratio": cheapest,

@@ -12,7 +12,14 @@ from __future__ import annotations
 from typing import Any
 
 from experiments.bench_stats import SPREAD_PERCENTILES
-from experiments.bench_text import Table, goal_lines, goal_rule, machine_lines, tables
+from experiments.bench_text import (
+    Table,
+    goal_lines,
+    goal_rule,
+    machine_lines,
+    search_words,
+    tables,
+)
 
 COMMANDS = """\
 ```
@@ -64,7 +71,6 @@ def method(result: dict[str, Any]) -> list[str]:
     cfg = result["config"]
     low, high = SPREAD_PERCENTILES
     dt = f"1/{round(1 / cfg['dt'])} s"
-    finest = f"1/{round(max(cfg['substeps_grid']) / cfg['dt'])} s"
     peer_goals = [g for g in result["goals"] if g["at_least"]]
     floor_goal = next((g["goal"] for g in result["goals"] if not g["at_least"]), None)
     return [
@@ -105,15 +111,20 @@ def method(result: dict[str, Any]) -> list[str]:
         "accuracy: `strain` (max |length - rest| / rest over the run) and `state` say what "
         "each configuration delivered.",
         "",
-        "**3. Cost at equal accuracy.** For each engine, its configurations (substeps "
-        f"{list(cfg['substeps_grid'])} of {dt}, down to {finest}; iterations "
-        f"{list(cfg['iterations_grid'])} where the engine iterates) are run cheapest first, "
-        "by the cost proxy substeps x (iterations + 10), until one keeps the max strain "
-        f"below {cfg['strain_limit']:.0%} and the largest particle distance from the truth "
-        f"over the run below {cfg['error_limit'] * 100:g} cm, within a search budget of "
-        f"{cfg['search_budget']:g} s per engine and size. The qualifying configurations are "
-        "then timed together and divided by the cheapest qualifying verlet one; the cheapest "
-        "peer's ratio is taken repeat by repeat (whichever peer is cheapest in that repeat). "
+        "**3. Cost at equal accuracy.** The same search for every engine, verlet included "
+        "(`experiments/bench_search.py`): "
+        + search_words(cfg)
+        + ". Rates above 1/240 s run as substeps of an outer step between 1/240 and 1/480 "
+        "s; a variant stops early when a failing run that went the whole way already cost "
+        "more than the cheapest qualifying run found. A configuration qualifies when it "
+        f"keeps the max strain below {cfg['strain_limit']:.0%} and the largest particle "
+        f"distance from the truth over the run below {cfg['error_limit'] * 100:g} cm; the "
+        "truth is interpolated to each run's own sample times (cubic Hermite through the "
+        "truth's positions and velocities at 1/240 s; its check, the spline through every "
+        "second sample at the others, is shown). The cheapest measured qualifying run of "
+        "each engine is then timed together with the others and divided by the cheapest "
+        "qualifying verlet one; the cheapest peer's ratio is taken repeat by repeat "
+        "(whichever peer is cheapest in that repeat). "
         f"The truth up to {cfg['exact_max_links']} links is the exact engine (DOP853; for "
         "pybullet-p2p the rigid-link chain of its sphere inertia); beyond, verlet direct "
         f"SHAKE at dt/{cfg['reference_substeps']}, whose self-convergence against half that "

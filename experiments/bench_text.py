@@ -136,6 +136,9 @@ def _truth_line(links: int, kind: str, t: dict[str, Any]) -> str:
         line += f", self-convergence (vs half dt) {t['self_convergence']:.2g} m ({ok})"
     if t.get("link_inertia"):
         line += f", link inertia {t['link_inertia']:.3g} kg m^2"
+    if "interpolation_check" in t:
+        ok = "ok" if t["interpolation_ok"] else "NOT 10x below the limit"
+        line += f", interpolation check {t['interpolation_check']:.2g} m ({ok})"
     return line
 
 
@@ -153,7 +156,7 @@ def _accuracy_row(r: dict[str, Any]) -> tuple[str, ...]:
             f"{r['readout_per_sim_second']:.2g}",
             f"{r['setup_seconds']:.2g}",
             ratio_text(r.get("ratio_to_best_verlet")),
-            f"{len(r['tried'])} tried",
+            f"{len(r['tried'])} tried" + ("; budget spent" if "stopped" in r else ""),
         )
     note = r["stopped"]
     closest = r.get("closest") or {}
@@ -172,15 +175,24 @@ def _accuracy_row(r: dict[str, Any]) -> tuple[str, ...]:
     )
 
 
+def search_words(cfg: dict[str, Any]) -> str:
+    """The search of `experiments.bench_search` in one sentence, from a result's config."""
+    return (
+        f"each setting variant (iterations {list(cfg['iterations_grid'])}, SHAKE tolerances "
+        f"{list(cfg['tolerances'])}, p2p erp {list(cfg['erps'])}, MuJoCo "
+        f"{', '.join(cfg['integrators'])}) has its step bisected on the qualification boundary "
+        f"from 1/{round(1 / cfg['dt'])} s, coarser and finer (1/{cfg['min_hz']} to "
+        f"1/{cfg['max_hz']} s), to a factor {cfg['resolution']:g}; "
+        f"{cfg['search_budget']:g} s budget per engine"
+    )
+
+
 def accuracy_tables(result: dict[str, Any]) -> list[Table]:
     cfg = result["config"]
     notes = (
-        f"cheapest configuration with max strain < {cfg['strain_limit']:.0%} and max position "
-        f"error over {cfg['duration']:g} s < {cfg['error_limit'] * 100:g} cm;",
-        f"grid: substeps {list(cfg['substeps_grid'])} of dt = 1/{round(1 / cfg['dt'])}, "
-        f"iterations {list(cfg['iterations_grid'])},",
-        f"cheapest first by substeps x (iterations + 10), {cfg['search_budget']:g} s search "
-        "budget per engine;",
+        f"cheapest measured configuration with max strain < {cfg['strain_limit']:.0%} and max "
+        f"position error over {cfg['duration']:g} s < {cfg['error_limit'] * 100:g} cm;",
+        search_words(cfg) + ";",
         f"the qualifying configurations timed together, {cfg['repeats']} repeats; step, "
         "readout, setup as in table 2;",
         f"x best verlet: {spread_words()}; none found: strain and error of the nearest miss",

@@ -7,6 +7,7 @@ so that each verdict sits on the side of its limit the tests name. Nothing is me
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -14,10 +15,18 @@ import numpy as np
 
 import verlet
 from experiments import bench
+from experiments.bench_config import QUICK, BenchConfig
+from experiments.bench_search import SEARCHES, Simulate, search_one
 from experiments.bench_stats import spread
 
+# the searches go up to 1/1920 s: a rule that never qualifies is tried at 240 .. 1920
 CFG = replace(
-    bench.QUICK, repeats=5, kernel_repeats=5, speed_sizes=(10,), accuracy_sizes=(100, 1000)
+    QUICK,
+    repeats=5,
+    kernel_repeats=5,
+    speed_sizes=(10,),
+    accuracy_sizes=(100, 1000),
+    max_hz=1920,
 )
 STEPS = CFG.steps
 MODEL = bench.rope(1, CFG.tilt)  # one 1 m link: pin at the origin, tip 1 m away
@@ -82,16 +91,24 @@ def displaced(strain: float, error: float) -> np.ndarray:
     return REST + np.array([-strain / 2 * along + w, strain / 2 * along + w])
 
 
-TRUTH = {"positions": np.repeat(REST[None], STEPS + 1, axis=0), "source": "exact"}
+def _constant_truth(times: np.ndarray) -> np.ndarray:
+    """The resting link at every time (j,) asked: shape (j, 2, 2) [m]."""
+    return np.repeat(REST[None], len(times), axis=0)
 
 
-def stand_in(outcomes: dict[str, Outcome], calls: list[str]) -> bench.Simulate:
-    """A `bench.simulate` stand-in: the run labelled L gives ``outcomes[L]`` (a stretched
-    miss, strain 0.5 and error 0.5 m, for labels not listed); ``calls`` records the labels."""
+TRUTH = {"at": _constant_truth, "source": "exact"}
+
+# A stand-in run's outcome from its step rate hz [steps per simulated second] and settings.
+Rule = Callable[[int, dict[str, Any]], Outcome]
+
+
+def stand_in(rule: Rule, calls: list[str]) -> Simulate:
+    """A `bench_runs.simulate` stand-in: a run gives ``rule(hz, settings)`` (hz: its rate,
+    outer steps times substeps); ``calls`` records the labels run."""
 
     def run(run: bench.Run, model: verlet.Model, dt: float, steps: int) -> verlet.Trajectory:
         calls.append(run.label)
-        o = outcomes.get(run.label, Outcome(0.5, 0.5))
+        o = rule(run.hz * run.kwargs["substeps"], run.kwargs)
         k = steps + 1 if o.blew_up_at is None else round(o.blew_up_at / dt)
         positions = np.repeat(displaced(o.strain, o.error)[None], k, axis=0)
         times = np.arange(k) * dt
@@ -100,34 +117,60 @@ def stand_in(outcomes: dict[str, Outcome], calls: list[str]) -> bench.Simulate:
     return run
 
 
-def search(name: str, outcomes: dict[str, Outcome], cfg: bench.BenchConfig = CFG) -> dict:
-    """`bench.search_one` of the search ``name`` on stand-in runs."""
-    s = next(s for s in bench.SEARCHES if s.name == name)
-    return bench.search_one(s, cfg, MODEL, TRUTH, stand_in(outcomes, []))
+def search(name: str, rule: Rule, cfg: BenchConfig = CFG, calls: list[str] | None = None) -> dict:
+    """`bench_search.search_one` of the search ``name`` on stand-in runs."""
+    s = next(s for s in SEARCHES if s.name == name)
+    return search_one(s, cfg, MODEL, TRUTH, stand_in(rule, [] if calls is None else calls))
 
 
-# accuracy at "100 links": pymunk qualifies at its third candidate (cost 1 x 60)
-PYMUNK = {
-    "pymunk dt=1/240 it=10": Outcome(0.02, 0.011),
-    "pymunk dt=1/480 it=10": Outcome(0.001, 0.02, wall=0.9),
-    "pymunk dt=1/240 it=50": Outcome(0.001, 0.005),
+def from_rate(threshold: int, ok: Outcome, miss: Outcome = Outcome(0.5, 0.5)) -> Rule:
+    """Qualifies (``ok``) from ``threshold`` steps per simulated second on, else ``miss``;
+    the stepping costs 1 ms per 1000 steps either way (wall = hz * 1e-6 s)."""
+
+    def rule(hz: int, _settings: dict[str, Any]) -> Outcome:
+        o = ok if hz >= threshold else miss
+        return replace(o, wall=hz * 1e-6)
+
+    return rule
+
+
+# the verlet searches qualify from 1/240 s on, at every tolerance and iteration count
+VERLET_DIRECT = from_rate(240, Outcome(0.0, 0.002))
+VERLET_JAKOBSEN = from_rate(240, Outcome(0.005, 0.004))
+
+
+def pymunk_rule(hz: int, settings: dict[str, Any]) -> Outcome:
+    """pymunk at "100 links": 1 iteration qualifies from 1/480 s, 10 from 1/240 s; a step
+    costs (iterations + 10) us, so 10 iterations at 1/240 (4.8 ms) beat 1 at 1/480 (5.28)."""
+    needs = 480 if settings["iterations"] == 1 else 240
+    o = Outcome(0.001, 0.005) if hz >= needs else Outcome(0.02, 0.011)
+    return replace(o, wall=hz * (settings["iterations"] + 10) * 1e-6)
+
+
+# mujoco qualifies from 1/240 s on with every integrator
+MUJOCO = from_rate(240, Outcome(0.0, 0.001))
+
+# pybullet multibody never qualifies (CFG searches up to 1/1920 s); worst ratio to a limit
+# per rate: 5, 3, 1.5, 1.55 (the nearest miss, 1/960, has neither the least strain nor the
+# least error); its finest run is the dearest peer run of all (2 s)
+PYBULLET_MISSES = {
+    240: Outcome(0.05, 0.03),
+    480: Outcome(0.005, 0.03),
+    960: Outcome(0.015, 0.008),
+    1920: Outcome(0.0155, 0.0078, wall=2.0),
 }
-# the verlet searches qualify at their first candidate
-VERLET_OK = {
-    "verlet shake direct dt=1/240": Outcome(0.0, 0.002),
-    "verlet jakobsen coloured dt=1/240 it=10": Outcome(0.005, 0.004),
-}
-# mujoco rk4 never qualifies; worst ratio to a limit per candidate: 5, 3, 1.5, 1.55, 4
-# (the nearest miss, dt=1/960, has neither the least strain nor the least error)
-RK4_MISSES = {
-    "mujoco rk4 dt=1/240": Outcome(0.05, 0.03),
-    "mujoco rk4 dt=1/480": Outcome(0.005, 0.03),
-    "mujoco rk4 dt=1/960": Outcome(0.015, 0.008),
-    "mujoco rk4 dt=1/1920": Outcome(0.0155, 0.0078),
-    "mujoco rk4 dt=1/3840": Outcome(0.04, 0.025, wall=2.0),
-}
-# mujoco euler qualifies at its first candidate
-EULER_OK = {"mujoco euler dt=1/240": Outcome(0.0, 0.001)}
+
+
+def pybullet_rule(hz: int, _settings: dict[str, Any]) -> Outcome:
+    """PYBULLET_MISSES at its rates; the bisection never starts (nothing qualifies)."""
+    return PYBULLET_MISSES[hz]
+
+
+def never(hz: int, _settings: dict[str, Any]) -> Outcome:
+    """A stretched miss at every rate, 1 ms per 1000 steps (at most 1.92 ms in CFG)."""
+    return Outcome(0.5, 0.5, wall=hz * 1e-6)
+
+
 # timed stepping [s per simulated second] by search name: best verlet = shake direct
 # (median 0.03 against 0.045)
 ACCURACY_WALLS = {
@@ -136,7 +179,7 @@ ACCURACY_WALLS = {
     # ratios to shake direct [15, 9, 20, 12.5, 10]: median 12.5
     "pymunk": [0.3, 0.36, 0.4, 0.5, 0.3],
     # ratios [25, 15, 15, 11.25, 20]: median 15
-    "mujoco euler": [0.5, 0.6, 0.3, 0.45, 0.6],
+    "mujoco": [0.5, 0.6, 0.3, 0.45, 0.6],
 }
 # the cheaper peer repeat by repeat: [15, 9, 15, 11.25, 10], median 11.25 (not 12.5, the
 # least of the peers' medians); spread 9.4 to 15 holds the goal 10: inside the noise
@@ -194,14 +237,14 @@ def speed() -> list[dict[str, Any]]:
 
 
 def accuracy(links: int, peers_qualify: bool) -> dict[str, Any]:
-    """One accuracy entry from stand-in searches: the two verlet searches qualify, mujoco
-    rk4 misses, pymunk and mujoco euler qualify only when ``peers_qualify``."""
+    """One accuracy entry from stand-in searches: the two verlet searches qualify,
+    pybullet multibody misses, pymunk and mujoco qualify only when ``peers_qualify``."""
     results = [
-        search("verlet shake direct", VERLET_OK),
-        search("verlet jakobsen coloured", VERLET_OK),
-        search("pymunk", PYMUNK if peers_qualify else {}),
-        search("mujoco euler", EULER_OK if peers_qualify else {}),
-        search("mujoco rk4", RK4_MISSES),
+        search("verlet shake direct", VERLET_DIRECT),
+        search("verlet jakobsen coloured", VERLET_JAKOBSEN),
+        search("pymunk", pymunk_rule if peers_qualify else never),
+        search("pybullet multibody", pybullet_rule),
+        search("mujoco", MUJOCO if peers_qualify else never),
     ]
     times = {
         r["name"]: timings(

@@ -13,7 +13,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from experiments import bench
+from experiments import bench, bench_runs, bench_search
+from experiments.bench_config import QUICK
 from experiments.bench_doc import markdown
 from experiments.bench_floor import floor_sweeps
 from experiments.bench_stats import MET, NOISE, NOT_MET, UNMEASURED, ratio_spread, spread, verdict
@@ -130,7 +131,7 @@ def test_the_floor_kernel_is_a_sequential_projection_down_the_chain():
 
 
 def test_a_real_kernel_measurement_gives_finite_figures():
-    cfg = replace(bench.QUICK, kernel_links=10, kernel_seconds=0.002, kernel_repeats=5)
+    cfg = replace(QUICK, kernel_links=10, kernel_seconds=0.002, kernel_repeats=5)
     out = bench.measure_kernels(cfg, lambda _: None)
     rows = out["rows"]
     assert [r["label"] for r in rows] == [row[0] for row in bench.kernel_rows(cfg.kernel_sweeps)]
@@ -184,84 +185,153 @@ def test_a_row_state_follows_strain_and_blow_up(strain, blew_up_at, expect):
 def test_wall_per_sim_second_counts_only_the_time_reached():
     times = np.arange(3) * 0.25
     traj = bench.verlet.Trajectory(times, np.zeros((3, 2, 2)), None, 0.2, blew_up_at=0.5)
-    assert bench.wall_per_sim_second(traj, 0.25, 8) == pytest.approx(0.4)  # 0.2 s / 0.5 s
+    assert bench_runs.wall_per_sim_second(traj, 0.25, 8) == pytest.approx(0.4)  # 0.2 s / 0.5 s
     whole = replace(traj, blew_up_at=None)
-    assert bench.wall_per_sim_second(whole, 0.25, 8) == pytest.approx(0.1)  # 0.2 s / 2 s
+    assert bench_runs.wall_per_sim_second(whole, 0.25, 8) == pytest.approx(0.1)  # 0.2 s / 2 s
 
 
 def test_the_timed_region_is_the_adapters_stepping_alone():
     times = np.arange(3) * 0.25
     info = {"step_seconds": 0.15, "readout_seconds": 0.05}
     traj = bench.verlet.Trajectory(times, np.zeros((3, 2, 2)), None, 0.2, info=info)
-    assert bench.split_seconds(traj) == (0.15, 0.05)
-    assert bench.wall_per_sim_second(traj, 0.25, 8) == pytest.approx(0.075)  # 0.15 s / 2 s
+    assert bench_runs.split_seconds(traj) == (0.15, 0.05)
+    assert bench_runs.wall_per_sim_second(traj, 0.25, 8) == pytest.approx(0.075)  # 0.15 s / 2 s
     # verlet's compiled call has no split: all of it is stepping, no readout
     plain = replace(traj, info={})
-    assert bench.split_seconds(plain) == (0.2, 0.0)
+    assert bench_runs.split_seconds(plain) == (0.2, 0.0)
 
 
 @pytest.mark.parametrize("label", ["pymunk", "pybullet multibody", "pybullet-p2p", "mujoco euler"])
 def test_the_peers_time_their_readout_apart(label):
     run = next(r for r in bench.speed_runs() if r.label == label)
     into = bench.new_timings()
-    traj = bench.timed(run, bench.rope(10), bench.QUICK.dt, 24, into)
-    step, readout = bench.split_seconds(traj)
+    traj = bench.timed(run, bench.rope(10), QUICK.dt, 24, into)
+    step, readout = bench_runs.split_seconds(traj)
     # both parts were timed; the stepping is no more than the engine's own timed loop
     assert step > 0 and readout > 0 and step <= traj.wall_seconds
-    assert into["step"] == [step / (24 * bench.QUICK.dt)]
+    assert into["step"] == [step / (24 * QUICK.dt)]
     assert into["setup"][0] >= 0
 
 
 # ---------------------------------------------------------------- cost at equal accuracy
 
 
-def test_search_candidates_run_cheapest_first():
-    cfg = bench.QUICK
-    pymunk = next(s for s in bench.SEARCHES if s.name == "pymunk")
-    runs = pymunk.candidates(cfg)
-    cost = [r.kwargs["substeps"] * (r.kwargs["iterations"] + 10) for r in runs]
-    assert cost == sorted(cost)
-    assert len(runs) == len(cfg.substeps_grid) * len(cfg.iterations_grid)
-    assert runs[0].label == "pymunk dt=1/240 it=10"
-    rk4 = next(s for s in bench.SEARCHES if s.name == "mujoco rk4")
-    assert [r.kwargs["substeps"] for r in rk4.candidates(cfg)] == list(cfg.substeps_grid)
+def pybullet_search() -> bench_search.Search:
+    return next(s for s in bench_search.SEARCHES if s.name == "pybullet multibody")
 
 
-def test_the_search_stops_at_the_first_qualifying_candidate():
+@pytest.mark.parametrize(
+    "hz, substeps, outer_hz",
+    [(120, 1, 120), (311, 1, 311), (700, 2, 350), (1000, 4, 250)],
+    ids=["coarser", "between", "two-substeps", "four-substeps"],
+)
+def test_a_rate_above_the_bench_dt_runs_as_substeps_of_a_recorded_step(hz, substeps, outer_hz):
+    run = pybullet_search().run((), hz, QUICK)
+    assert (run.kwargs["substeps"], run.hz) == (substeps, outer_hz)
+    assert run.label == f"pybullet multibody dt=1/{substeps * outer_hz}"
+    # the record stays between 1/480 and 1/240 s (or the run's own coarser step)
+    assert bench_runs.outer(run, QUICK) == (1 / outer_hz, outer_hz)
+
+
+def test_every_engine_searches_its_settings_from_one_iteration():
+    variants = {s.name: s.variants(QUICK) for s in bench_search.SEARCHES}
+    assert variants["pymunk"] == [(("iterations", it),) for it in QUICK.iterations_grid]
+    assert QUICK.iterations_grid[0] == 1 and bench.BenchConfig().iterations_grid[0] == 1
+    assert [dict(v)["integrator"] for v in variants["mujoco"]] == ["euler", "implicitfast", "rk4"]
+    assert [dict(v)["tolerance"] for v in variants["verlet shake direct"]] == [1e-4, 1e-10]
+    assert variants["pybullet multibody"] == [()]
+
+
+@pytest.mark.parametrize(
+    "threshold, tried_first",
+    [(300, [240, 480]), (100, [240, 120, 60])],
+    ids=["finer-than-240", "coarser-than-240"],
+)
+def test_the_boundary_is_bisected_on_either_side_of_the_bench_dt(threshold, tried_first):
     calls: list[str] = []
-    s = next(s for s in bench.SEARCHES if s.name == "pymunk")
-    out = bench.search_one(s, syn.CFG, syn.MODEL, syn.TRUTH, syn.stand_in(syn.PYMUNK, calls))
-    assert calls == list(syn.PYMUNK)  # costs 20, 40, 60: nothing after the third
-    assert out["found"]["label"] == "pymunk dt=1/240 it=50"
-    assert [t["ok"] for t in out["tried"]] == [False, False, True]
-    first = out["tried"][0]  # strain 2 % > 1 %; error 1.1 cm > 1 cm
-    assert first["max_strain"] == pytest.approx(0.02, rel=1e-9)
-    assert first["max_error"] == pytest.approx(0.011, rel=1e-9)
-    assert out["tried"][1]["wall_once"] == 0.9  # 0.9 s over the whole simulated second
-    assert "stopped" not in out and "closest" not in out
+    ok = syn.Outcome(0.0, 0.001)
+    out = syn.search("pybullet multibody", syn.from_rate(threshold, ok), calls=calls)
+    rates = [t["hz"] for t in out["tried"]]
+    assert rates[: len(tried_first)] == tried_first  # doubling or halving from 1/240 s
+    assert all(t["ok"] == (t["hz"] >= threshold) for t in out["tried"])
+    # the cheapest qualifying rate is within the resolution of the boundary
+    found = out["found"]["hz"]
+    assert threshold <= found <= threshold * syn.CFG.resolution
+    (b,) = out["boundaries"]
+    assert b["fails_hz"] < threshold <= b["qualifies_hz"] == found
+    assert b["qualifies_hz"] / b["fails_hz"] <= syn.CFG.resolution
+    assert len(calls) == len(set(calls))  # no rate run twice
 
 
-def test_a_candidate_that_blew_up_never_qualifies():
-    blew = {"mujoco rk4 dt=1/240": syn.Outcome(0.0, 0.0, wall=0.2, blew_up_at=0.5)}
-    out = syn.search("mujoco rk4", blew)
+def test_the_cheapest_measured_variant_wins_and_a_hopeless_one_stops():
+    out = syn.search("pymunk", syn.pymunk_rule)
+    # 10 iterations at 1/240 s (4.8 ms) beat 1 iteration at 1/480 s (5.28 ms)
+    assert out["found"]["label"] == "pymunk dt=1/240 it=10"
+    assert out["found"]["wall_once"] == pytest.approx(240 * 20e-6)
+    one = next(b for b in out["boundaries"] if b["settings"] == {"iterations": 1})
+    # bisecting 1 iteration between 1/240 and 1/480: 1/339 and 1/403 fail cheaper than
+    # 4.8 ms; 1/440 fails at 4.84 ms, dearer than the best: finer can only cost more
+    assert one["ended"] == "dearer than the cheapest found"
+    one_rates = [t["hz"] for t in out["tried"] if t["settings"]["iterations"] == 1]
+    assert one_rates == [240, 480, 339, 403, 440]
+
+
+def test_a_run_that_blew_up_never_qualifies_and_stops_nothing():
+    def rule(hz, _settings):
+        if hz < 960:  # blows up half-way, costing much per simulated second reached
+            return syn.Outcome(0.0, 0.0, wall=0.2, blew_up_at=0.5)
+        return syn.Outcome(0.0, 0.001, wall=hz * 1e-6)
+
+    out = syn.search("pybullet multibody", rule)
     first = out["tried"][0]
     assert not first["ok"] and first["blew_up_at"] == 0.5
     assert first["wall_once"] == pytest.approx(0.4)  # 0.2 s over the 0.5 s reached
+    assert 960 <= out["found"]["hz"] <= 960 * syn.CFG.resolution
 
 
-def test_without_a_qualifying_candidate_the_nearest_miss_is_kept():
-    out = syn.search("mujoco rk4", syn.RK4_MISSES)
-    assert out["stopped"] == "none found in the searched grid"
-    assert "found" not in out and len(out["tried"]) == len(syn.RK4_MISSES)
+def test_without_a_qualifying_run_the_nearest_miss_is_kept():
+    out = syn.search("pybullet multibody", syn.pybullet_rule)
+    assert out["stopped"] == "no variant qualifies within the searched rates"
+    assert [t["hz"] for t in out["tried"]] == [240, 480, 960, 1920]  # up to CFG.max_hz
+    assert out["boundaries"][0]["ended"] == "fails up to 1/1920 s"
     # the smallest worst ratio to a limit, 1.5 (strain 1.5 %), beats the least strain
-    # (dt=1/480, error ratio 3) and the least error (dt=1/1920, strain ratio 1.55)
-    assert out["closest"]["label"] == "mujoco rk4 dt=1/960"
+    # (1/480, error ratio 3) and the least error (1/1920, strain ratio 1.55)
+    assert out["closest"]["label"] == "pybullet multibody dt=1/960"
+    first = out["tried"][0]  # strain 5 % > 1 %; error 3 cm > 1 cm
+    assert first["max_strain"] == pytest.approx(0.05, rel=1e-9)
+    assert first["max_error"] == pytest.approx(0.03, rel=1e-9)
 
 
 def test_a_spent_budget_stops_the_search_before_any_run():
-    out = syn.search("pymunk", syn.PYMUNK, replace(syn.CFG, search_budget=-1.0))
+    out = syn.search("pymunk", syn.pymunk_rule, replace(syn.CFG, search_budget=-1.0))
     assert out["stopped"] == "search budget of -1 s spent"
     assert out["tried"] == [] and "closest" not in out
+
+
+def test_the_truth_is_interpolated_to_each_runs_own_times():
+    # a cubic Hermite spline reproduces a free fall (a parabola) exactly: positions at
+    # 1/311 s from samples at 1/240 s, to rounding
+    g, t = np.array([0.0, -9.81]), np.arange(241) / 240
+    x0, v0 = np.array([0.3, 1.0]), np.array([0.5, 2.0])
+    pos = (x0 + v0 * t[:, None] + 0.5 * g * t[:, None] ** 2)[:, None, :]
+    vel = (v0 + g * t[:, None])[:, None, :]
+    at = bench_search.hermite(t, pos, vel)
+    u = np.arange(312) / 311
+    exact = (x0 + v0 * u[:, None] + 0.5 * g * u[:, None] ** 2)[:, None, :]
+    np.testing.assert_allclose(at(u), exact, rtol=0, atol=1e-13)
+    assert bench_search.interpolation_check(t, pos, vel) < 1e-13
+
+
+def test_a_swinging_pendulums_interpolation_check_is_fourth_order():
+    # a pendulum's small swing x = A sin(w t): the spline's error through every second
+    # sample (spacing H) is at most H^4 |x''''| / 384 = H^4 A w^4 / 384 (cubic Hermite)
+    w, amp = 2 * np.pi, 0.1
+    for hz in (120, 240):
+        t = np.arange(hz + 1) / hz
+        pos = np.stack([amp * np.sin(w * t), np.zeros_like(t)], axis=-1)[:, None, :]
+        vel = np.stack([amp * w * np.cos(w * t), np.zeros_like(t)], axis=-1)[:, None, :]
+        bound = (2 / hz) ** 4 * amp * w**4 / 384
+        assert bench_search.interpolation_check(t, pos, vel) <= bound
 
 
 def test_accuracy_ratios_are_against_the_cheapest_verlet(result):
@@ -279,7 +349,7 @@ def test_accuracy_ratios_are_against_the_cheapest_verlet(result):
     assert (pymunk["median"], pymunk["low"], pymunk["high"]) == pytest.approx((12.5, 9.4, 18.0))
     assert engines["pymunk"]["readout_per_sim_second"] == syn.ACCURACY_READOUT
     assert engines["pymunk"]["setup_seconds"] == syn.ACCURACY_SETUP
-    assert "ratio_to_best_verlet" not in engines["mujoco rk4"]  # none found, never timed
+    assert "ratio_to_best_verlet" not in engines["pybullet multibody"]  # none found, never timed
 
 
 def test_the_cheapest_peer_is_taken_repeat_by_repeat(result):
@@ -303,8 +373,8 @@ def test_goals_follow_the_spreads(result):
     assert at100["ratio"]["median"] == pytest.approx(11.25) and at100["verdict"] == NOISE
     at1000 = g["verlet 50x cheaper than every peer at 1000 links"]
     assert at1000["ratio"] is None and at1000["verdict"] == UNMEASURED
-    # the dearest failed peer run: rk4 at dt=1/3840, 2.0 s against the best verlet's 0.03
-    assert at1000["dearest_failed_peer"] == "mujoco rk4 dt=1/3840"
+    # the dearest failed peer run: pybullet at 1/1920 s, 2.0 s against the best verlet's 0.03
+    assert at1000["dearest_failed_peer"] == "pybullet multibody dt=1/1920"
     assert at1000["dearest_failed_ratio"] == pytest.approx(2.0 / 0.03)
 
 
@@ -348,11 +418,12 @@ def test_the_accuracy_table_prints_found_and_missed(text):
     start = text.index("3. COST AT EQUAL ACCURACY, 100 links")
     block = text[start : text.index("3. COST AT EQUAL ACCURACY, 1000 links")]
     pymunk = line_of(block, "pymunk").split()
-    assert pymunk[1:7] == ["dt=1/240", "it=50", "0.001", "0.005", "0.36", "0.004"]
-    assert pymunk[7:] == ["0.2", "12.5", "(9.4-18)", "3", "tried"]
-    rk4 = line_of(block, "mujoco rk4")
-    assert rk4.split()[2:6] == ["none", "found", "0.015", "0.008"]  # the nearest miss's
-    assert rk4.endswith("none found in the searched grid; nearest dt=1/960")
+    assert pymunk[1:7] == ["dt=1/240", "it=10", "0.001", "0.005", "0.36", "0.004"]
+    # tried: 1/240, 1/120 and 3 bisections (10 iterations), 5 runs of 1 iteration
+    assert pymunk[7:] == ["0.2", "12.5", "(9.4-18)", "10", "tried"]
+    miss = line_of(block, "pybullet multibody")
+    assert miss.split()[2:6] == ["none", "found", "0.015", "0.008"]  # the nearest miss's
+    assert miss.endswith("no variant qualifies within the searched rates; nearest dt=1/960")
     # the last line before the blank one that separates the sizes
     assert block[-2].endswith("repeat by repeat: 11.2 (9.4-15)")
 
@@ -370,7 +441,7 @@ def test_the_goal_lines_say_met_not_met_or_inside_the_noise(text):
         "inside the noise"
     ) in goals
     assert any("1000 links (ratio >= 50): - -> not measurable" in ln for ln in goals)
-    assert any("mujoco rk4 dt=1/3840, failed at 66.7x" in ln for ln in goals)
+    assert any("pybullet multibody dt=1/1920, failed at 66.7x" in ln for ln in goals)
 
 
 def test_the_markdown_page_holds_every_table_of_the_result(result):
@@ -387,7 +458,7 @@ def test_the_markdown_page_holds_every_table_of_the_result(result):
     assert len(rows) == sum(1 + len(t.rows) for t in bench_tables(result))
     text = "\n".join(page)
     # the method's figures come from the run's config, not from prose
-    assert f"search budget of {syn.CFG.search_budget:g} s" in text
+    assert f"{syn.CFG.search_budget:g} s budget per engine" in text
     assert f"measured {syn.CFG.repeats} times" in text
     assert "- verlet 10x cheaper than every peer at 100 links (ratio >= 10): 11.2 (9.4-15)" in text
     assert page[0] == "# The bench: `verlet-bench bench`"
@@ -413,7 +484,7 @@ def test_the_markdown_command_prints_the_page_of_a_bench_json(result, tmp_path, 
 def test_reduced_coordinates_hold_the_link_lengths(label):
     run = next(r for r in bench.speed_runs() if r.label == label)
     model = bench.rope(10)
-    traj = bench.simulate(run, model, bench.QUICK.dt, bench.QUICK.steps)
+    traj = bench_runs.simulate(run, model, QUICK.dt, QUICK.steps)
     # joint coordinates keep every link length by construction: rounding only
     assert model.strain(traj.positions).max() < 1e-12
 
@@ -421,11 +492,11 @@ def test_reduced_coordinates_hold_the_link_lengths(label):
 def test_direct_shake_on_100_links_needs_half_the_bench_dt():
     # Stormer-SHAKE is explicit in the transverse waves: 100 links need h < ~1/330 s, so
     # 1/240 fails and 1/480 holds the direct solve's 1e-10 tolerance
-    model, cfg = bench.rope(100), bench.QUICK
+    model, cfg = bench.rope(100), QUICK
     strains = {}
     for substeps in (1, 2):
-        traj = bench.simulate(
-            bench.make_run("verlet", "direct", substeps=substeps, **bench.DIRECT),
+        traj = bench_runs.simulate(
+            bench_runs.make_run("verlet", "direct", substeps=substeps, **bench_runs.DIRECT),
             model,
             cfg.dt,
             cfg.steps,

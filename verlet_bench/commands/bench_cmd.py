@@ -97,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from experiments import bench
+    from experiments.bench_config import QUICK, BenchConfig
     from experiments.bench_text import report
 
     if args.markdown is not None:
@@ -106,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     repeats = _repeats(args.repeats)
     path = json_path(args)
-    cfg = bench.QUICK if args.quick else bench.BenchConfig()
+    cfg = QUICK if args.quick else BenchConfig()
     if repeats is not None:
         cfg = replace(cfg, repeats=repeats)
 

@@ -1,0 +1,73 @@
+"""What one `verlet-bench bench` run measures: its configuration, full and ``--quick``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """What one bench run measures.
+
+    repeats: repeats of the timing tables (speed, accuracy); kernel_repeats: of the
+    kernel table (floor and kernel samples alternate, so each kernel has that many
+    ratios); dt [s]: the step of the timing table and the one the searches start from;
+    duration [s] simulated per run; tilt [deg] of the release; speed_sizes /
+    accuracy_sizes: rope link counts of the timing table and of the equal-accuracy
+    search; kernel_links, kernel_sweeps: the projection-kernel state and the sweeps per
+    projection; kernel_seconds [s]: target wall time of one kernel sample.
+
+    The search (`experiments.bench_search`), per engine: every variant of its settings
+    (iterations_grid where it iterates; verlet's SHAKE tolerances; pybullet-p2p's erps;
+    MuJoCo's integrators), each with its step rate bisected on the qualification
+    boundary between min_hz and max_hz [steps per simulated second] until the rates
+    that fail and qualify are within a factor ``resolution``; strain_limit (relative)
+    and error_limit [m]: the accuracy a configuration must reach; search_budget [s]:
+    wall time allowed per engine and size. reference_substeps: substeps of 1/dt of the
+    converged verlet reference where the exact truth (up to exact_max_links) is out of
+    reach (its self-check runs twice as many).
+    """
+
+    repeats: int = 11
+    kernel_repeats: int = 21
+    dt: float = 1 / 240
+    duration: float = 1.0
+    tilt: float = 10.0
+    speed_sizes: tuple[int, ...] = (10, 100, 1000)
+    accuracy_sizes: tuple[int, ...] = (100, 1000)
+    kernel_links: int = 1000
+    kernel_sweeps: int = 10
+    kernel_seconds: float = 0.02
+    iterations_grid: tuple[int, ...] = (1, 2, 5, 10, 20, 50)
+    tolerances: tuple[float, ...] = (1e-3, 1e-4, 1e-6, 1e-10)
+    erps: tuple[float, ...] = (0.8, 1.0, 0.2)
+    integrators: tuple[str, ...] = ("euler", "implicitfast", "rk4")
+    min_hz: int = 15
+    max_hz: int = 240 * 2**12
+    resolution: float = 1.03
+    strain_limit: float = 0.01
+    error_limit: float = 0.01
+    search_budget: float = 60.0
+    reference_substeps: int = 128
+    exact_max_links: int = 100
+
+    @property
+    def steps(self) -> int:
+        return round(self.duration / self.dt)
+
+    @property
+    def hz(self) -> int:
+        """Steps per simulated second at ``dt``."""
+        return round(1 / self.dt)
+
+
+QUICK = BenchConfig(
+    repeats=9,
+    speed_sizes=(10, 100),
+    accuracy_sizes=(100,),
+    iterations_grid=(1, 10),
+    tolerances=(1e-4, 1e-10),
+    erps=(0.8,),
+    resolution=1.1,
+    search_budget=6.0,
+)

@@ -1,0 +1,317 @@
+"""The symmetric search for each engine's cheapest configuration at equal accuracy.
+
+Every engine, verlet included, goes through the same procedure. Its settings that matter
+form variants (iterations from 1 where it iterates, verlet's SHAKE tolerance, pybullet-p2p's
+erp, MuJoCo's integrators), and for each variant the step rate (steps per simulated
+second, F; the step is 1/F s) is searched on both sides of the bench's 1/240 s: from 240
+down by halving while the configuration qualifies, or up by doubling (substeps without a
+small cap) until it does, then bisected (geometric means) between the rate that fails and
+the one that qualifies until they are within a factor ``resolution``. Qualifying is
+assumed to hold from some rate on (a finer step is no less accurate or stable). Rates above
+the bench's are run as substeps of an outer step between 1/240 and 1/480 s, so every run
+is recorded, and judged, at least 240 times per simulated second.
+
+A variant stops early when a failing run already costs more (its one-run stepping time)
+than the cheapest qualifying run found so far: a finer step would only cost more. The
+whole search stops when its wall-time budget is spent. The result is the cheapest
+*measured* qualifying run; the bench then times it again with the others, interleaved.
+
+Every run is judged against one truth per model: the exact engine's (or a converged verlet
+reference's) positions and velocities at 1/240 s, interpolated to the run's own sample
+times by a cubic Hermite spline (scipy). Its interpolation error is checked in the run:
+the spline through every second sample, at the samples left out, must lie 10x below the
+error limit (the spline through all of them is about 16x better again: h^4).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from itertools import product
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+import verlet
+from experiments import metrics
+from experiments.bench_config import BenchConfig
+from experiments.bench_runs import COLORED, DIRECT, Run, outer, simulate, wall_per_sim_second
+from reference import get_engine
+
+Variant = tuple[tuple[str, Any], ...]
+Simulate = Callable[[Run, verlet.Model, float, int], "verlet.Trajectory | None"]
+
+# how a variant's setting reads in a label
+_LABELS: dict[str, Callable[[Any], str]] = {
+    "tolerance": lambda v: f" tol={v:g}",
+    "iterations": lambda v: f" it={v}",
+    "erp": lambda v: f" erp={v:g}",
+    "integrator": lambda v: f" {v}",
+}
+
+
+def _axis(cfg: BenchConfig, name: str) -> tuple[Any, ...]:
+    """The values the configuration searches for the setting ``name``."""
+    return {
+        "tolerance": cfg.tolerances,
+        "iterations": cfg.iterations_grid,
+        "erp": cfg.erps,
+        "integrator": cfg.integrators,
+    }[name]
+
+
+@dataclass(frozen=True)
+class Search:
+    """One engine's search: ``base`` settings always given, ``axes`` the names of the
+    settings varied (`_axis`), cheapest per step first; truth: ``point`` (the point-mass
+    chain) or ``rigid`` (rigid links of the engine's sphere inertia: pybullet-p2p)."""
+
+    name: str
+    engine: str
+    base: Variant
+    axes: tuple[str, ...] = ()
+    truth: str = "point"
+
+    def variants(self, cfg: BenchConfig) -> list[Variant]:
+        """Every combination of the axes' values, the first axis outermost."""
+        values = [_axis(cfg, a) for a in self.axes]
+        return [tuple(zip(self.axes, combo, strict=True)) for combo in product(*values)]
+
+    def run(self, variant: Variant, hz: int, cfg: BenchConfig) -> Run:
+        """The variant at about ``hz`` steps per simulated second: above the bench's rate,
+        substeps of an outer step of 1 / (cfg.hz .. 2 cfg.hz) s (the rate rounded to a
+        multiple of the substeps)."""
+        substeps = max(1, hz // cfg.hz)
+        outer_hz = max(1, round(hz / substeps))
+        label = f"{self.name} dt=1/{outer_hz * substeps}"
+        label += "".join(_LABELS[k](v) for k, v in variant)
+        settings = (*self.base, *variant, ("substeps", substeps))
+        return Run(self.engine, label, settings, outer_hz)
+
+
+SEARCHES = (
+    Search("verlet shake direct", "verlet", tuple(DIRECT.items()), ("tolerance",)),
+    Search(
+        "verlet jakobsen coloured", "verlet", (("method", "jakobsen"), COLORED), ("iterations",)
+    ),
+    Search("verlet xpbd coloured", "verlet", (("method", "xpbd"), COLORED), ("iterations",)),
+    Search("pymunk", "pymunk", (), ("iterations",)),
+    Search("pybullet multibody", "pybullet", ()),  # iterations are a no-op without contacts
+    Search("pybullet-p2p", "pybullet-p2p", (), ("erp", "iterations"), truth="rigid"),
+    Search("mujoco", "mujoco", (), ("integrator",)),
+)
+
+
+def hermite(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray):
+    """The cubic Hermite spline through positions (k, n, d) [m] with velocities [m/s] at
+    times (k,) [s]: a callable of times (j,) giving positions (j, n, d)."""
+    return CubicHermiteSpline(times, positions, velocities, axis=0)
+
+
+def interpolation_check(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray) -> float:
+    """Max distance [m] between the spline through every second sample and the samples
+    it leaves out (inside its span): an upper bound on the error of the spline through
+    all of them."""
+    evens = np.arange(0, len(times), 2)
+    odds = np.arange(1, evens[-1], 2)
+    spline = hermite(times[evens], positions[evens], velocities[evens])
+    return metrics.max_position_error(spline(times[odds]), positions[odds])
+
+
+def truth_of(cfg: BenchConfig, model: verlet.Model, kind: str) -> dict[str, Any]:
+    """What every candidate is judged against: ``at`` (times (j,) [s] -> positions (j, n, d)
+    [m], the spline through the truth's samples at cfg.dt), its ``source`` and checks.
+
+    Up to ``exact_max_links``: the exact engine (point masses, or rigid links of the p2p
+    spheres' inertia). Beyond: verlet direct SHAKE at ``reference_substeps``, with its
+    self-convergence (against twice the substeps) reported; it must lie 10x below the
+    error limit for the verdicts to stand, and so must the interpolation check.
+    """
+    n = model.constraint_count
+    out: dict[str, Any] = {"link_inertia": 0.0}
+    if n <= cfg.exact_max_links:
+        if kind == "rigid":
+            probe = get_engine("pybullet-p2p").simulate(model, cfg.dt, 0)
+            out["link_inertia"] = float(probe.settings["inertia"])
+        traj = get_engine("exact").simulate(
+            model, cfg.dt, cfg.steps, link_inertia=out["link_inertia"]
+        )
+        out["source"] = "exact"
+    else:
+        kw = {"method": "shake", "solver": "direct", "iterations": 50, "tolerance": 1e-12}
+        s = cfg.reference_substeps
+        traj = verlet.simulate(model, cfg.dt, cfg.steps, substeps=s, **kw)
+        fine = verlet.simulate(model, cfg.dt, cfg.steps, substeps=2 * s, **kw)
+        self_error = metrics.max_position_error(traj.positions, fine.positions)
+        out["source"] = f"verlet shake direct dt=1/{round(s / cfg.dt)}"
+        out["self_convergence"] = self_error
+        out["self_convergence_ok"] = bool(self_error < cfg.error_limit / 10)
+    check = interpolation_check(traj.times, traj.positions, traj.velocities)
+    out["interpolation_check"] = check
+    out["interpolation_ok"] = bool(check < cfg.error_limit / 10)
+    out["at"] = hermite(traj.times, traj.positions, traj.velocities)
+    return out
+
+
+def judge(
+    traj: verlet.Trajectory,
+    model: verlet.Model,
+    truth: dict[str, Any],
+    cfg: BenchConfig,
+    steps: int,
+) -> dict[str, Any]:
+    """Max strain, max position error [m] over the run against the truth at the run's own
+    sample times, and whether the run went all ``steps`` with both in limits."""
+    strain = float(model.strain(traj.positions).max())
+    error = metrics.max_position_error(traj.positions, truth["at"](traj.times))
+    ok = (
+        traj.blew_up_at is None
+        and len(traj.times) == steps + 1
+        and strain < cfg.strain_limit
+        and error < cfg.error_limit
+    )
+    return {"max_strain": strain, "max_error": error, "blew_up_at": traj.blew_up_at, "ok": ok}
+
+
+def search_one(
+    search: Search,
+    cfg: BenchConfig,
+    model: verlet.Model,
+    truth: dict[str, Any],
+    simulate: Simulate = simulate,
+) -> dict[str, Any]:
+    """Search every variant's qualification boundary (module docstring) within the
+    budget. The result holds every ``tried`` record (``label``, ``settings``, ``hz``,
+    ``wall_once``: the stepping of that run per simulated second, and `judge`'s figures),
+    ``boundaries`` (per variant: the rates that failed and qualified, or why the variant
+    ended), then ``found`` (the cheapest qualifying record) and ``run`` (its Run), and
+    ``stopped`` when the budget ran out; without a qualifying run, ``stopped`` and
+    ``closest`` (the nearest miss); or ``unsupported``. ``simulate``: how a run is made
+    (`bench_runs.simulate`, or a stand-in in the tests)."""
+    tried: list[dict[str, Any]] = []
+    runs: dict[str, Run] = {}
+    done: dict[tuple[Variant, int], dict[str, Any]] = {}
+    boundaries: list[dict[str, Any]] = []
+    result: dict[str, Any] = {"name": search.name, "engine": search.engine, "tried": tried}
+    result["truth"] = truth["source"]
+    result["boundaries"] = boundaries
+    spent = 0.0
+    best: dict[str, Any] | None = None
+
+    def attempt(variant: Variant, hz: int) -> dict[str, Any] | None:
+        """The record of the variant at about ``hz``; None when the budget is spent or the
+        engine cannot represent the model (noted in ``result``)."""
+        nonlocal spent, best
+        if (variant, hz) in done:
+            return done[(variant, hz)]
+        if spent > cfg.search_budget:
+            result["stopped"] = f"search budget of {cfg.search_budget:g} s spent"
+            return None
+        run = search.run(variant, hz, cfg)
+        dt, steps = outer(run, cfg)
+        t0 = time.perf_counter()
+        traj = simulate(run, model, dt, steps)
+        spent += time.perf_counter() - t0
+        if traj is None:
+            result["unsupported"] = get_engine(search.engine).unsupported_reason(model)
+            return None
+        rec = {
+            "label": run.label,
+            "settings": run.kwargs,
+            "hz": run.hz * run.kwargs["substeps"],
+            "wall_once": wall_per_sim_second(traj, dt, steps),
+            **judge(traj, model, truth, cfg, steps),
+        }
+        tried.append(rec)
+        runs[run.label] = run
+        done[(variant, hz)] = rec
+        if rec["ok"] and (best is None or rec["wall_once"] < best["wall_once"]):
+            best = rec
+        return rec
+
+    def hopeless(rec: dict[str, Any]) -> bool:
+        """A failing run that went the whole way and already cost more than the cheapest
+        qualifying one: a finer step of its variant would cost more still. (A run that blew
+        up says nothing: its cost per simulated second reached can exceed a finer step's.)"""
+        if best is None or rec["blew_up_at"] is not None:
+            return False
+        return rec["wall_once"] >= best["wall_once"]
+
+    # bracket every variant's boundary, breadth-first over the rates (so that no variant's
+    # finer, dearer runs take the budget before the others had their turn): halve while
+    # it qualifies, double while it fails
+    lo: dict[Variant, int] = {}
+    hi: dict[Variant, int] = {}
+    ended: dict[Variant, str] = {}
+    at = {v: cfg.hz for v in search.variants(cfg)}
+    while at and "stopped" not in result:
+        for variant, hz in list(at.items()):
+            rec = attempt(variant, hz)
+            if rec is None:
+                if "unsupported" in result:
+                    return result
+                break
+            (hi if rec["ok"] else lo)[variant] = hz
+            del at[variant]
+            if variant in lo and variant in hi:
+                continue
+            if rec["ok"]:
+                if hz <= cfg.min_hz:
+                    ended[variant] = f"qualifies down to 1/{cfg.min_hz} s"
+                else:
+                    at[variant] = max(cfg.min_hz, hz // 2)
+            elif hopeless(rec):
+                ended[variant] = "dearer than the cheapest found"
+            elif hz >= cfg.max_hz:
+                ended[variant] = f"fails up to 1/{cfg.max_hz} s"
+            else:
+                at[variant] = min(cfg.max_hz, hz * 2)
+    # then bisect the bracketed ones, the cheapest qualifying first
+    bracketed = [v for v in search.variants(cfg) if v in lo and v in hi]
+    bracketed.sort(key=lambda v: done[(v, hi[v])]["wall_once"])
+    for variant in bracketed:
+        a, b = lo[variant], hi[variant]
+        settled = b / a <= cfg.resolution
+        while not settled and "stopped" not in result:
+            mid = round(math.sqrt(a * b))
+            if mid in (a, b):  # neighbouring rates
+                settled = True
+                break
+            rec = attempt(variant, mid)
+            if rec is None:
+                break
+            if rec["ok"]:
+                b = mid
+            elif hopeless(rec):
+                ended[variant] = "dearer than the cheapest found"
+                break
+            else:
+                a = mid
+            settled = b / a <= cfg.resolution
+        lo[variant], hi[variant] = a, b
+        if settled:
+            ended.setdefault(variant, f"fails at 1/{a} s, qualifies at 1/{b} s")
+    for variant in search.variants(cfg):
+        if variant in lo or variant in hi:
+            boundaries.append(
+                {
+                    "settings": dict(variant),
+                    "fails_hz": lo.get(variant),
+                    "qualifies_hz": hi.get(variant),
+                    "ended": ended.get(variant, "search budget spent"),
+                }
+            )
+    if best is not None:
+        result["found"] = best
+        result["run"] = runs[best["label"]]
+        return result
+    result.setdefault("stopped", "no variant qualifies within the searched rates")
+    if tried:  # the nearest miss: the smallest worst ratio of a figure to its limit
+        result["closest"] = min(
+            tried,
+            key=lambda t: max(t["max_strain"] / cfg.strain_limit, t["max_error"] / cfg.error_limit),
+        )
+    return result
