@@ -69,5 +69,5 @@ QUICK = BenchConfig(
     tolerances=(1e-4, 1e-10),
     erps=(0.8,),
     resolution=1.1,
-    search_budget=6.0,
+    search_budget=10.0,
 )

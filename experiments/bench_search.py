@@ -11,9 +11,11 @@ assumed to hold from some rate on (a finer step is no less accurate or stable). 
 the bench's are run as substeps of an outer step between 1/240 and 1/480 s, so every run
 is recorded, and judged, at least 240 times per simulated second.
 
-A variant stops early when a failing run already costs more (its one-run stepping time)
-than the cheapest qualifying run found so far: a finer step would only cost more. The
-whole search stops when its wall-time budget is spent. The result is the cheapest
+While the boundaries are bracketed, the pending run of least estimated cost (the
+variant's last stepping time scaled by the rate) goes first, so the variants share the
+budget by cost. A variant stops early when a failing run already costs more (its one-run
+stepping time) than the cheapest qualifying run found so far: a finer step would only cost
+more. The whole search stops when its wall-time budget is spent. The result is the cheapest
 *measured* qualifying run; the bench then times it again with the others, interleaved.
 
 Every run is judged against one truth per model: the exact engine's (or a converged verlet
@@ -240,35 +242,40 @@ def search_one(
             return False
         return rec["wall_once"] >= best["wall_once"]
 
-    # bracket every variant's boundary, breadth-first over the rates (so that no variant's
-    # finer, dearer runs take the budget before the others had their turn): halve while
-    # it qualifies, double while it fails
+    # bracket every variant's boundary, halving its rate while it qualifies and doubling
+    # it while it fails; the pending run of least estimated cost goes first (the last run's
+    # stepping time scaled by the rate), so that no variant's finer, dearer runs take the
+    # budget before the others had their turn at that cost
     lo: dict[Variant, int] = {}
     hi: dict[Variant, int] = {}
     ended: dict[Variant, str] = {}
-    at = {v: cfg.hz for v in search.variants(cfg)}
-    while at and "stopped" not in result:
-        for variant, hz in list(at.items()):
-            rec = attempt(variant, hz)
-            if rec is None:
-                if "unsupported" in result:
-                    return result
-                break
-            (hi if rec["ok"] else lo)[variant] = hz
-            del at[variant]
-            if variant in lo and variant in hi:
+    pending = {v: cfg.hz for v in search.variants(cfg)}
+    estimate = dict.fromkeys(pending, 0.0)
+    while pending and "stopped" not in result:
+        variant = min(pending, key=estimate.__getitem__)  # the first of equals: variant order
+        hz = pending.pop(variant)
+        rec = attempt(variant, hz)
+        if rec is None:
+            if "unsupported" in result:
+                return result
+            break
+        (hi if rec["ok"] else lo)[variant] = hz
+        if variant in lo and variant in hi:
+            continue
+        if rec["ok"]:
+            if hz <= cfg.min_hz:
+                ended[variant] = f"qualifies down to 1/{cfg.min_hz} s"
                 continue
-            if rec["ok"]:
-                if hz <= cfg.min_hz:
-                    ended[variant] = f"qualifies down to 1/{cfg.min_hz} s"
-                else:
-                    at[variant] = max(cfg.min_hz, hz // 2)
-            elif hopeless(rec):
-                ended[variant] = "dearer than the cheapest found"
-            elif hz >= cfg.max_hz:
-                ended[variant] = f"fails up to 1/{cfg.max_hz} s"
-            else:
-                at[variant] = min(cfg.max_hz, hz * 2)
+            pending[variant] = max(cfg.min_hz, hz // 2)
+        elif hopeless(rec):
+            ended[variant] = "dearer than the cheapest found"
+            continue
+        elif hz >= cfg.max_hz:
+            ended[variant] = f"fails up to 1/{cfg.max_hz} s"
+            continue
+        else:
+            pending[variant] = min(cfg.max_hz, hz * 2)
+        estimate[variant] = rec["wall_once"] * pending[variant] / hz
     # then bisect the bracketed ones, the cheapest qualifying first
     bracketed = [v for v in search.variants(cfg) if v in lo and v in hi]
     bracketed.sort(key=lambda v: done[(v, hi[v])]["wall_once"])

@@ -276,6 +276,20 @@ def test_the_cheapest_measured_variant_wins_and_a_hopeless_one_stops():
     assert one_rates == [240, 480, 339, 403, 440]
 
 
+def test_the_variants_share_the_budget_by_cost():
+    # nothing qualifies; a step costs 1 us with 1 iteration and 8 us with 10: after both
+    # ran at 1/240 s, the pending run of least estimated cost goes first, so 1 iteration
+    # goes up to CFG's finest rate before 10 iterations run again (their 1/480 s would
+    # cost 3.84 ms, more than 1 iteration's 1/1920 s, 1.92 ms)
+    def rule(hz, settings):
+        return syn.Outcome(0.5, 0.5, wall=hz * (1 if settings["iterations"] == 1 else 8) * 1e-6)
+
+    calls: list[str] = []
+    syn.search("pymunk", rule, calls=calls)
+    order = [(240, 1), (240, 10), (480, 1), (960, 1), (1920, 1), (480, 10), (960, 10), (1920, 10)]
+    assert calls == [f"pymunk dt=1/{hz} it={it}" for hz, it in order]
+
+
 def test_a_run_that_blew_up_never_qualifies_and_stops_nothing():
     def rule(hz, _settings):
         if hz < 960:  # blows up half-way, costing much per simulated second reached
