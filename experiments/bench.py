@@ -382,8 +382,10 @@ def goals(result: dict[str, Any]) -> list[dict[str, Any]]:
     kernel at most FLOOR_GOAL x the floor; at each size of PEER_GOALS, verlet that many
     times cheaper than the cheapest qualifying peer. Each entry: ``name``, ``goal``,
     ``at_least``, ``ratio`` (a spread, or None) and ``verdict``; a size where no peer
-    qualified adds what the dearest failed peer configuration cost (one run) against the
-    best verlet's median, a floor under what a qualifying one would cost."""
+    qualified adds what the dearest peer run that went the whole way and still failed cost
+    (its one-run stepping per simulated second) against the best verlet's median: what a
+    peer paid without reaching the accuracy. (A run that blew up early is left out: its
+    cost per simulated second reached says little about a whole run.)"""
     out = []
     for k in result["kernels"]["rows"]:
         out.append(
@@ -409,7 +411,13 @@ def goals(result: dict[str, Any]) -> list[dict[str, Any]]:
         }
         best = next((e for e in acc["engines"] if e["name"] == acc["best_verlet"]), None)
         if ratio is None and best is not None:
-            fails = [t for e in acc["engines"] if e["engine"] != "verlet" for t in e["tried"]]
+            fails = [
+                t
+                for e in acc["engines"]
+                if e["engine"] != "verlet"
+                for t in e["tried"]
+                if t["blew_up_at"] is None
+            ]
             if fails:
                 dearest = max(fails, key=lambda t: t["wall_once"])
                 entry["dearest_failed_peer"] = dearest["label"]

@@ -178,6 +178,17 @@ def judge(
     return {"max_strain": strain, "max_error": error, "blew_up_at": traj.blew_up_at, "ok": ok}
 
 
+def nearest_miss(tried: list[dict[str, Any]], cfg: BenchConfig) -> dict[str, Any]:
+    """The tried record nearest to qualifying: of the runs that went the whole way (all
+    runs if none did), the smallest worst ratio of strain and error to their limits (a
+    run that blew up was judged only up to its blow-up)."""
+    whole = [t for t in tried if t["blew_up_at"] is None] or tried
+    return min(
+        whole,
+        key=lambda t: max(t["max_strain"] / cfg.strain_limit, t["max_error"] / cfg.error_limit),
+    )
+
+
 def search_one(
     search: Search,
     cfg: BenchConfig,
@@ -316,9 +327,6 @@ def search_one(
         result["run"] = runs[best["label"]]
         return result
     result.setdefault("stopped", "no variant qualifies within the searched rates")
-    if tried:  # the nearest miss: the smallest worst ratio of a figure to its limit
-        result["closest"] = min(
-            tried,
-            key=lambda t: max(t["max_strain"] / cfg.strain_limit, t["max_error"] / cfg.error_limit),
-        )
+    if tried:
+        result["closest"] = nearest_miss(tried, cfg)
     return result

@@ -230,7 +230,7 @@ def goal_lines(result: dict[str, Any]) -> list[str]:
         out.append(text + g["verdict"])
         if "dearest_failed_peer" in g:
             out.append(
-                f"   (no peer qualified; the dearest peer configuration tried, "
+                f"   (no peer qualified; the dearest peer run that went the whole way, "
                 f"{g['dearest_failed_peer']}, failed at {g['dearest_failed_ratio']:.3g}x the "
                 "best verlet's cost)"
             )

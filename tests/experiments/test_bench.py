@@ -316,6 +316,36 @@ def test_without_a_qualifying_run_the_nearest_miss_is_kept():
     assert first["max_error"] == pytest.approx(0.03, rel=1e-9)
 
 
+def test_the_nearest_miss_went_the_whole_way():
+    # 1/240 s blows up half-way with tiny strain and error up to then: no nearest miss
+    misses = {240: (0.0, 0.001), 480: (0.02, 0.02), 960: (0.03, 0.03), 1920: (0.04, 0.04)}
+
+    def rule(hz, _settings):
+        blew = 0.5 if hz == 240 else None
+        return syn.Outcome(*misses[hz], blew_up_at=blew)
+
+    out = syn.search("pybullet multibody", rule)
+    assert out["closest"]["label"] == "pybullet multibody dt=1/480"
+
+
+def test_the_dearest_failed_peer_run_went_the_whole_way():
+    # a peer run that blew up at 0.01 s cost 5 s per simulated second reached, a whole
+    # failing run 1 s: the whole one is what the peer paid without qualifying
+    tried = [
+        {"label": "p early", "wall_once": 5.0, "blew_up_at": 0.01},
+        {"label": "p whole", "wall_once": 1.0, "blew_up_at": None},
+    ]
+    engines = [
+        {"name": "v", "engine": "verlet", "wall_per_sim_second": 0.1, "tried": []},
+        {"name": "p", "engine": "pymunk", "tried": tried},
+    ]
+    acc = {"links": 1000, "cheapest_peer_ratio": None, "best_verlet": "v", "engines": engines}
+    (goal,) = bench.goals({"kernels": {"rows": []}, "accuracy": [acc]})
+    assert goal["verdict"] == UNMEASURED
+    assert goal["dearest_failed_peer"] == "p whole"
+    assert goal["dearest_failed_ratio"] == pytest.approx(10.0)  # 1 s / 0.1 s
+
+
 def test_a_spent_budget_stops_the_search_before_any_run():
     out = syn.search("pymunk", syn.pymunk_rule, replace(syn.CFG, search_budget=-1.0))
     assert out["stopped"] == "search budget of -1 s spent"
