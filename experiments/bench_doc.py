@@ -62,7 +62,8 @@ JSON_FIELDS = """\
 - `goals[]`: `name`, `goal`, `at_least` (true: the ratio must be at least the goal),
   `ratio`, `verdict` (`goal met`, `not met`, `inside the noise`, `not measurable`), and
   where no peer qualified `dearest_failed_peer` and `dearest_failed_ratio`.
-- `wall_seconds` (the whole bench), `command`.
+- `wall_seconds` (the whole bench), `command`; `rederived` where derived fields of a
+  stored run were recomputed afterwards from its own records (and what).
 """
 
 
@@ -141,9 +142,10 @@ def md_table(table: Table) -> list[str]:
     def row(cells: tuple[str, ...]) -> str:
         return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
 
-    last = len(table.header) - 1
-    rule = "|" + "|".join("---" if c in (0, last) else "--:" for c in range(last + 1)) + "|"
-    notes = [" ".join(table.notes), ""] if table.notes else []
+    width = len(table.header)
+    last = width - 1 if table.last_is_note else 0
+    rule = "|" + "|".join("---" if c in (0, last) else "--:" for c in range(width)) + "|"
+    notes = [*(f"- {n}" for n in table.notes), ""] if table.notes else []
     after = ["", *table.after] if table.after else []
     return (
         [f"### {table.title}", "", *notes, row(table.header), rule]
@@ -170,6 +172,8 @@ def markdown(result: dict[str, Any]) -> str:
         f"`{command}`: " + " ".join(machine_lines(result)),
         "",
     ]
+    if "rederived" in result:
+        out += [f"Rederived: {result['rederived']}.", ""]
     for table in tables(result):
         out += md_table(table)
     out += ["### Goals", "", goal_rule() + ".", ""]

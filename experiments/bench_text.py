@@ -14,22 +14,23 @@ from experiments.bench_stats import SPREAD_PERCENTILES
 
 @dataclass(frozen=True)
 class Table:
-    """One table: ``title`` and ``notes`` (lines above it), ``header`` and ``rows`` (cells
-    as text, the first and last columns names and notes, the others figures), ``after``
-    (lines below it)."""
+    """One table: ``title`` and ``notes`` (statements above it, one a line), ``header`` and
+    ``rows`` (cells as text: the first column names, the others figures, the last one notes
+    where ``last_is_note``), ``after`` (lines below it)."""
 
     title: str
     notes: tuple[str, ...]
     header: tuple[str, ...]
     rows: tuple[tuple[str, ...], ...]
     after: tuple[str, ...] = ()
+    last_is_note: bool = True
 
 
 def plain(table: Table) -> list[str]:
-    """Plain-text columns: figures right-aligned, the first and last columns left-aligned."""
+    """Plain-text columns: figures right-aligned, names (and notes) left-aligned."""
     header, rows = list(table.header), [list(r) for r in table.rows]
     widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
-    last = len(header) - 1
+    last = len(header) - 1 if table.last_is_note else 0
 
     def line(r: list[str]) -> str:
         cells = [
@@ -88,13 +89,14 @@ def kernel_table(result: dict[str, Any]) -> Table:
         floor_line(result),
         f"each kernel sample follows a floor sample, {cfg['kernel_repeats']} repeats; ratios: "
         + spread_words(),
-        "ns/c-it: ns per constraint-iteration (median); x floor: / the floor sample before it;",
-        "x seq: / this run's jakobsen sequential; it/proj: sweeps (newton iterations) per",
-        f"projection; ns/c-proj: per constraint and projection; x jak{sweeps}: one projection /",
+        "ns/c-it: ns per constraint-iteration (median); x floor: / the floor sample before it; "
+        "x seq: / this run's jakobsen sequential; it/proj: sweeps (newton iterations) per "
+        f"projection; ns/c-proj: per constraint and projection; x jak{sweeps}: one projection / "
         f"{sweeps} sequential jakobsen sweeps",
     )
     header = ("projection", "ns/c-it", "x floor", "x seq", "it/proj", "ns/c-proj", f"x jak{sweeps}")
-    return Table(f"1. PROJECTION KERNELS at {n} constraints", notes, header, rows)
+    title = f"1. PROJECTION KERNELS at {n} constraints"
+    return Table(title, notes, header, rows, last_is_note=False)
 
 
 def speed_table(result: dict[str, Any]) -> Table:
@@ -118,11 +120,10 @@ def speed_table(result: dict[str, Any]) -> Table:
         )
     notes = (
         f"rope tilted {cfg['tilt']:g} deg, dt = 1/{round(1 / cfg['dt'])}, no substeps, 10 "
-        "iterations (shake gauss-seidel: to 1e-10, cap 100;",
-        f"direct: cap 50); {cfg['repeats']} repeats, interleaved; step: the stepping alone, "
-        "s per simulated second;",
-        "readout: reading the positions, s per simulated second; setup: the rest of the "
-        "call, s per run;",
+        "iterations (shake gauss-seidel: to 1e-10, cap 100; direct: cap 50); "
+        f"{cfg['repeats']} repeats, interleaved",
+        "step: the stepping alone, s per simulated second; readout: reading the positions, s "
+        "per simulated second; setup: the rest of the call, s per run",
         f"x verlet: step / verlet jakobsen's step, {spread_words()}; strain: max over the run",
     )
     header = ("engine", "links", "step", "readout", "setup", "x verlet", "strain", "state")
@@ -162,6 +163,8 @@ def _accuracy_row(r: dict[str, Any]) -> tuple[str, ...]:
     closest = r.get("closest") or {}
     if closest:
         note += f"; nearest {closest['label'][len(r['name']) + 1 :]}"
+        if closest.get("blew_up_at") is not None:
+            note += f" (blew up at {closest['blew_up_at']:.3g} s)"
     return (
         r["name"],
         "none found",
@@ -191,11 +194,12 @@ def accuracy_tables(result: dict[str, Any]) -> list[Table]:
     cfg = result["config"]
     notes = (
         f"cheapest measured configuration with max strain < {cfg['strain_limit']:.0%} and max "
-        f"position error over {cfg['duration']:g} s < {cfg['error_limit'] * 100:g} cm;",
-        search_words(cfg) + ";",
+        f"position error over {cfg['duration']:g} s < {cfg['error_limit'] * 100:g} cm",
+        search_words(cfg),
         f"the qualifying configurations timed together, {cfg['repeats']} repeats; step, "
-        "readout, setup as in table 2;",
-        f"x best verlet: {spread_words()}; none found: strain and error of the nearest miss",
+        "readout, setup as in table 2",
+        f"x best verlet: {spread_words()}; none found: strain and error of the nearest miss "
+        "(of the runs that went the whole way, if any did)",
     )
     out = []
     for k, acc in enumerate(result["accuracy"]):

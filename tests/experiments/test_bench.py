@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -506,6 +507,13 @@ def test_the_markdown_page_holds_every_table_of_the_result(result):
     assert f"measured {syn.CFG.repeats} times" in text
     assert "- verlet 10x cheaper than every peer at 100 links (ratio >= 10): 11.2 (9.4-15)" in text
     assert page[0] == "# The bench: `verlet-bench bench`"
+
+
+def test_docs_bench_md_is_the_page_of_docs_bench_json():
+    # the page is never edited by hand: `verlet-bench bench --markdown docs/bench.json`
+    docs = Path(__file__).resolve().parents[2] / "docs"
+    result = json.loads((docs / "bench.json").read_text())
+    assert (docs / "BENCH.md").read_text() == markdown(result)
 
 
 def bench_tables(result):
