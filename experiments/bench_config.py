@@ -23,7 +23,8 @@ class BenchConfig:
     boundary between min_hz and max_hz [steps per simulated second] until the rates
     that fail and qualify are within a factor ``resolution``; strain_limit (relative)
     and error_limit [m]: the accuracy a configuration must reach; search_budget [s]:
-    wall time allowed per engine and size. reference_substeps: substeps of 1/dt of the
+    wall time allowed per engine and size; confirm_runs: runs of a qualifying configuration
+    during the search, the least of them its cost. reference_substeps: substeps of 1/dt of the
     converged verlet reference where the exact truth (up to exact_max_links) is out of
     reach (its self-check runs twice as many).
     """
@@ -48,6 +49,7 @@ class BenchConfig:
     strain_limit: float = 0.01
     error_limit: float = 0.01
     search_budget: float = 60.0
+    confirm_runs: int = 3
     reference_substeps: int = 128
     exact_max_links: int = 100
 

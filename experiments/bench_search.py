@@ -13,9 +13,11 @@ is recorded, and judged, at least 240 times per simulated second.
 
 While the boundaries are bracketed, the pending run of least estimated cost (the
 variant's last stepping time scaled by the rate) goes first, so the variants share the
-budget by cost. A variant stops early when a failing run already costs more (its one-run
-stepping time) than the cheapest qualifying run found so far: a finer step would only cost
-more. The whole search stops when its wall-time budget is spent. The result is the cheapest
+budget by cost. A qualifying run is run ``confirm_runs`` times and costed by the least, so
+that one slow moment of a shared machine does not decide the cheapest. A variant stops
+early when a failing run already costs more (its one-run stepping time) than the cheapest
+qualifying run found so far: a finer step would only cost more. The whole search stops
+when its wall-time budget is spent. The result is the cheapest
 *measured* qualifying run; the bench then times it again with the others, interleaved.
 
 Every run is judged against one truth per model: the exact engine's (or a converged verlet
@@ -198,7 +200,8 @@ def search_one(
 ) -> dict[str, Any]:
     """Search every variant's qualification boundary (module docstring) within the
     budget. The result holds every ``tried`` record (``label``, ``settings``, ``hz``,
-    ``wall_once``: the stepping of that run per simulated second, and `judge`'s figures),
+    ``wall_once``: the stepping of that run per simulated second, for a qualifying one
+    the least of ``cfg.confirm_runs`` runs, all in ``wall_runs``; and `judge`'s figures),
     ``boundaries`` (per variant: the rates that failed and qualified, or why the variant
     ended), then ``found`` (the cheapest qualifying record) and ``run`` (its Run), and
     ``stopped`` when the budget ran out; without a qualifying run, ``stopped`` and
@@ -238,6 +241,14 @@ def search_one(
             "wall_once": wall_per_sim_second(traj, dt, steps),
             **judge(traj, model, truth, cfg, steps),
         }
+        if rec["ok"]:  # a candidate for the cheapest: the least of a few runs, not one
+            walls = [rec["wall_once"]]
+            for _ in range(cfg.confirm_runs - 1):
+                t0 = time.perf_counter()
+                again = simulate(run, model, dt, steps)
+                spent += time.perf_counter() - t0
+                walls.append(wall_per_sim_second(again, dt, steps))
+            rec["wall_once"], rec["wall_runs"] = min(walls), walls
         tried.append(rec)
         runs[run.label] = run
         done[(variant, hz)] = rec

@@ -261,7 +261,12 @@ def test_the_boundary_is_bisected_on_either_side_of_the_bench_dt(threshold, trie
     (b,) = out["boundaries"]
     assert b["fails_hz"] < threshold <= b["qualifies_hz"] == found
     assert b["qualifies_hz"] / b["fails_hz"] <= syn.CFG.resolution
-    assert len(calls) == len(set(calls))  # no rate run twice
+    assert len(rates) == len(set(rates))  # no rate tried twice
+    # a qualifying run is run confirm_runs times, a failing one once
+    assert len(calls) == len(rates) + (syn.CFG.confirm_runs - 1) * sum(
+        t["ok"] for t in out["tried"]
+    )
+    assert out["found"]["wall_runs"] == [out["found"]["hz"] * 1e-6] * syn.CFG.confirm_runs
 
 
 def test_the_cheapest_measured_variant_wins_and_a_hopeless_one_stops():
