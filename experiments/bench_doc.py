@@ -55,8 +55,10 @@ JSON_FIELDS = """\
 - `accuracy[]`: `links`, `truths` (per truth kind: `source`, `link_inertia`, and beyond the
   exact engine's reach `self_convergence` [m] and `self_convergence_ok`), `best_verlet`,
   `cheapest_peer_ratio` (null when no peer qualified), and `engines[]`: `name`, `engine`,
-  `truth`, `tried[]` (every configuration run: `label`, `settings`, `wall_once` (the
-  stepping of that one run), `max_strain`, `max_error` [m], `blew_up_at`, `ok`), then
+  `truth`, `boundaries[]` (per setting variant: `settings`, `fails_hz`, `qualifies_hz`,
+  `ended`), `tried[]` (every configuration run: `label`, `settings`, `hz`, `wall_once`
+  (the stepping of that run per simulated second; for a qualifying one the least of
+  `wall_runs`), `max_strain`, `max_error` [m], `blew_up_at`, `ok`), then
   `found` (the qualifying entry), the timing fields of `speed[]` and
   `ratio_to_best_verlet`; or `stopped` and `closest` (the nearest miss); or `unsupported`.
 - `goals[]`: `name`, `goal`, `at_least` (true: the ratio must be at least the goal),
@@ -115,6 +117,12 @@ def method(result: dict[str, Any]) -> list[str]:
         "**3. Cost at equal accuracy.** The same search for every engine, verlet included "
         "(`experiments/bench_search.py`): "
         + search_words(cfg)
+        + (
+            f". A qualifying run is run {cfg['confirm_runs']} times during the search and costed "
+            "by the least"
+            if "confirm_runs" in cfg
+            else ""
+        )
         + ". Rates above 1/240 s run as substeps of an outer step between 1/240 and 1/480 "
         "s; a variant stops early when a failing run that went the whole way already cost "
         "more than the cheapest qualifying run found. A configuration qualifies when it "
