@@ -1,5 +1,6 @@
 """`verlet-bench bench`: projection kernels, wall time per simulated second and cost at
-equal accuracy on a pinned rope, printed as tables and written as JSON."""
+equal accuracy on a pinned rope, printed as tables and written as JSON; with
+``--markdown BENCH_JSON``, no run: docs/BENCH.md's text from a written bench.json."""
 
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ HELP = (
     "accuracy (max strain < 1 %, 1-second position error < 1 cm)."
 )
 EXAMPLE = "verlet-bench bench --quick --json bench.json"
+# docs/BENCH.md is this command's output, never edited by hand
+MARKDOWN_EXAMPLE = "verlet-bench bench --markdown bench.json > docs/BENCH.md"
 MIN_REPEATS = 5
 
 
@@ -26,16 +29,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", help="JSON output file (default: bench.json in --out or cwd)")
     parser.add_argument("--out", help="folder for bench.json (default: the current folder)")
     parser.add_argument(
-        "--repeats", help=f"repeats per timing, median taken (default {MIN_REPEATS}, min 5)"
+        "--repeats",
+        help=f"repeats of the timing tables (default 11, --quick 9; at least {MIN_REPEATS})",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    parser.add_argument(
+        "--markdown",
+        metavar="BENCH_JSON",
+        help=f"run nothing: print docs/BENCH.md from a bench.json ({MARKDOWN_EXAMPLE})",
+    )
 
 
-def _repeats(value: str | None) -> int:
+def _repeats(value: str | None) -> int | None:
+    """The --repeats value, None when not given (the configuration's own)."""
     from verlet_bench.cli import UsageError
 
     if value is None:
-        return MIN_REPEATS
+        return None
     try:
         repeats = int(value)
     except ValueError:
@@ -60,23 +70,52 @@ def json_path(args: argparse.Namespace) -> Path:
     return out / "bench.json"
 
 
+def read_result(value: str) -> dict:
+    """The bench result in the JSON file ``value``; UsageError naming --markdown if it is
+    missing or not a bench.json."""
+    import json
+
+    from verlet_bench.cli import UsageError
+
+    path = Path(value)
+    if not path.is_file():
+        raise UsageError(f"--markdown: {value!r} is not a file")
+    try:
+        result = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise UsageError(f"--markdown: {value!r} is not JSON ({err})") from None
+    if not isinstance(result, dict):
+        raise UsageError(f"--markdown: {value!r} is not a bench.json (not a JSON object)")
+    for key in ("machine", "config", "kernels", "speed", "accuracy", "goals"):
+        if key not in result:
+            raise UsageError(f"--markdown: {value!r} is not a bench.json (no {key!r} field)")
+    return result
+
+
 def run(args: argparse.Namespace) -> int:
     import json
     from dataclasses import replace
 
     from experiments import bench
-    from experiments.bench_text import goals, report
+    from experiments.bench_config import QUICK, BenchConfig
+    from experiments.bench_text import report
 
+    if args.markdown is not None:
+        from experiments.bench_doc import markdown
+
+        print(markdown(read_result(args.markdown)), end="")
+        return 0
     repeats = _repeats(args.repeats)
     path = json_path(args)
-    cfg = replace(bench.QUICK if args.quick else bench.BenchConfig(), repeats=repeats)
+    cfg = QUICK if args.quick else BenchConfig()
+    if repeats is not None:
+        cfg = replace(cfg, repeats=repeats)
 
     def log(text: str) -> None:
         if not args.quiet:
             print(f"bench: {text}", file=sys.stderr, flush=True)
 
     result = bench.run_bench(cfg, log)
-    result["goals"] = goals(result)
     result["command"] = "verlet-bench bench" + " --quick" * args.quick
     print(report(result))
     path.parent.mkdir(parents=True, exist_ok=True)
