@@ -14,8 +14,8 @@ A spec is a table with ``name`` (optional, default the file's stem), ``descripti
 Each ``runs`` entry names an engine and its settings (a value or a list: an axis).
 ``engine = "*"`` stands for every registered engine under test not named in another entry
 of the grid (the truths, `reference.TRUTH_ENGINES`, are left out: every scored cell gets
-its truth cell anyway); its settings go only to the engines that accept them. The cells of a grid are
-the product of every axis. Every key and value is checked before anything runs;
+its truth cell anyway); its settings go only to the engines that accept them. The cells
+of a grid are the product of every axis. Every key and value is checked before anything runs;
 errors are one line naming the key (`SpecError`). A setting under ``engine = "*"`` that
 none of the engines it stands for has is an error (a typo), named with the similar
 settings and the engines that have them.
