@@ -35,7 +35,7 @@ class BenchConfig:
     duration: float = 1.0
     tilt: float = 10.0
     speed_sizes: tuple[int, ...] = (10, 100, 1000)
-    accuracy_sizes: tuple[int, ...] = (100, 1000)
+    accuracy_sizes: tuple[int, ...] = (10, 100, 1000)
     kernel_links: int = 1000
     kernel_sweeps: int = 10
     kernel_seconds: float = 0.02
@@ -66,7 +66,7 @@ class BenchConfig:
 QUICK = BenchConfig(
     repeats=9,
     speed_sizes=(10, 100),
-    accuracy_sizes=(100,),
+    accuracy_sizes=(10, 100),
     iterations_grid=(1, 10),
     tolerances=(1e-4, 1e-10),
     erps=(0.8,),

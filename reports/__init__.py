@@ -41,7 +41,7 @@ def write_report(
     from reports.claims import tutorial_claims
     from reports.load import load_results
     from reports.render import Job, render
-    from reports.speed import load_speed
+    from reports.speed import SCALING, load_speed, scaling_figure
     from reports.tables import headline_tables
     from reports.views import all_views
 
@@ -77,6 +77,9 @@ def write_report(
         if results.group(name):
             png = figs_dir / f"{name}.png"
             jobs.append((name, getattr(sweep_figures, name), (results, png)))
+    speed = load_speed(results.root)
+    if speed.scaling:
+        jobs.append((SCALING, scaling_figure, (speed, figs_dir / f"{SCALING}.png")))
     planned = {"index.html", "report.md"} | {
         args[-1].relative_to(out).as_posix()
         for _, _, args in jobs  # each job's file
@@ -88,7 +91,6 @@ def write_report(
     made = {k: v for k, v in drawn.items() if v is not None}
     command = f"verlet-bench report {results_dir}" + (f" --out {out_dir}" if out_dir else "")
     index = out / "index.html"
-    speed = load_speed(results.root)
     page = html.page(
         results, tables, views, claims, unmeasured, made, gifs, motion, out, command, speed
     )

@@ -14,7 +14,7 @@ from reports.claims import Claim
 from reports.figures import colour
 from reports.load import Results
 from reports.naming import fmt_dt, slug
-from reports.speed import Speed
+from reports.speed import SCALING, Speed
 from reports.tables import Row, Table, failure_lines
 from reports.views import View, axis_name
 
@@ -237,6 +237,12 @@ def page(
     anim_html = (
         f"<p>Animations of the engines side by side:</p><ul>{''.join(anims)}</ul>" if anims else ""
     )
+    scaling_html = figure(
+        figures.get(SCALING),
+        out_dir,
+        "Cost at equal accuracy against the rope's links, log-log: each engine's cheapest "
+        "qualifying configuration at each size, with the fitted exponent (n^k).",
+    )
     data = json.dumps(player, separators=(",", ":")).replace("</", "<\\/")
     spec = m.get("spec")
     description = spec.get("description", "") if isinstance(spec, dict) else ""
@@ -272,7 +278,7 @@ def page(
 <canvas id="player-canvas" width="920" height="260"></canvas>
 {anim_html}
 <h2 id="speed">Speed on this machine</h2>
-<p>{e(speed.note)}</p>{f"<pre>{e(speed.text)}</pre>" if speed.text else ""}
+<p>{e(speed.note)}</p>{scaling_html}{f"<pre>{e(speed.text)}</pre>" if speed.text else ""}
 <h2 id="failures">Cells without a trajectory</h2>
 {failures_table(results)}
 {footer(results, command)}

@@ -9,7 +9,7 @@ from reports.claims import Claim
 from reports.html import unreadable_cells
 from reports.load import Results
 from reports.naming import fmt_dt
-from reports.speed import Speed
+from reports.speed import SCALING, Speed
 from reports.tables import Table, failure_lines
 from reports.views import View
 
@@ -72,6 +72,9 @@ def report(
             if fig is not None:
                 out += [f"![{name}]({fig.relative_to(out_dir).as_posix()})", ""]
     out += ["", "## Speed on this machine", "", speed.note]
+    if SCALING in figures:
+        rel = figures[SCALING].relative_to(out_dir).as_posix()
+        out += ["", f"![cost at equal accuracy against links]({rel})"]
     if speed.text:
         out += ["", "```", speed.text, "```"]
     lines = failure_lines(results)

@@ -66,3 +66,35 @@ def test_an_unreadable_bench_json_is_a_note_not_a_crash(tmp_path, content):
     speed = load_speed(tmp_path)
     assert speed.text is None
     assert speed.note.startswith("bench.json could not be read (")
+
+
+def test_the_exponent_of_a_power_law_is_its_power():
+    # cost = c n^k on any sizes: the log-log least-squares slope is k exactly (round-off)
+    from reports.speed import exponent
+
+    sizes = (10, 100, 1000, 10000)
+    assert exponent(tuple((n, 3e-7 * n**2) for n in sizes)) == pytest.approx(2.0, abs=1e-12)
+    assert exponent(tuple((n, 5e-5 * n**1.5) for n in sizes[:2])) == pytest.approx(1.5, abs=1e-12)
+    assert exponent(((100, 1.0),)) is None  # one size: no slope
+
+
+def test_the_scaling_figure_draws_each_engine_that_qualified_at_its_sizes(
+    fixture_report, tmp_path, tiny_bench
+):
+    from reports.speed import scaling_points
+
+    points, rule = scaling_points(tiny_bench)
+    # only qualifying runs: the synthetic peers qualify at 100 links only, verlet at both
+    found = {
+        (a["links"], e["name"])
+        for a in tiny_bench["accuracy"]
+        for e in a["engines"]
+        if e.get("found")
+    }
+    assert {(n, name) for name, pts in points.items() for n, _ in pts} == found
+    assert "strain" in rule and "error" in rule
+    root = report_with(fixture_report, tmp_path, json.dumps(tiny_bench))
+    png = root / "figures" / "speed-scaling.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for name in ("index.html", "report.md"):
+        assert "figures/speed-scaling.png" in (root / name).read_text()
