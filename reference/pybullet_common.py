@@ -1,9 +1,11 @@
-"""What the pybullet adapters share: a private physics client, the plane mapping, the
+"""What the pybullet adapters share: a private physics client, the axes mapping, the
 world reset, the wind, the step loop's closures, the settings record, and the run of the
-planar-tree adapters (multibody and p2p rope) from their built world.
+adapters that build a world of links (multibody and p2p rope) from their built world.
 
-pybullet is 3-D with gravity along -z. A planar model's (x, y) goes into pybullet's
-(x, z) plane (y = 0), and every readout maps back, so trajectories are in the model's axes.
+pybullet is 3-D with its gravity set freely (setGravity). A planar model's (x, y) goes
+into pybullet's (x, z) plane (y = 0), so the model's gravity along -y is pybullet's -z; a
+3-D model's (x, y, z) is pybullet's (x, y, z) as it is, with gravity the model's vector
+(the 3-D scenarios' -z). Every readout maps back, so trajectories are in the model's axes.
 """
 
 from __future__ import annotations
@@ -36,18 +38,23 @@ VERSION = importlib.metadata.version("pybullet")
 SUBSTEPPING = "k stepSimulation calls of fixedTimeStep = dt / k (numSubSteps = 0)"
 
 
-def to_engine(xy: np.ndarray) -> np.ndarray:
-    """Planar model vectors (..., 2) -> pybullet vectors (..., 3) in the x-z plane."""
-    xy = np.asarray(xy, dtype=float)
-    out = np.zeros((*xy.shape[:-1], 3))
-    out[..., 0] = xy[..., 0]
-    out[..., 2] = xy[..., 1]
+def to_engine(vectors: np.ndarray) -> np.ndarray:
+    """Model vectors -> pybullet vectors (..., 3): planar (..., 2) into the x-z plane,
+    3-D (..., 3) unchanged (a copy)."""
+    v = np.asarray(vectors, dtype=float)
+    if v.shape[-1] == 3:
+        return v.copy()
+    out = np.zeros((*v.shape[:-1], 3))
+    out[..., 0] = v[..., 0]
+    out[..., 2] = v[..., 1]
     return out
 
 
-def from_engine(xyz: np.ndarray) -> np.ndarray:
-    """pybullet vectors (..., 3) -> planar model vectors (..., 2): (x, z) -> (x, y)."""
-    return np.asarray(xyz, dtype=float)[..., ::2]
+def from_engine(xyz: np.ndarray, dim: int = 2) -> np.ndarray:
+    """pybullet vectors (..., 3) -> model vectors of dimension ``dim``: planar (..., 2)
+    from (x, z), 3-D (..., 3) unchanged."""
+    xyz = np.asarray(xyz, dtype=float)
+    return xyz if dim == 3 else xyz[..., ::2]
 
 
 @contextlib.contextmanager
@@ -188,7 +195,8 @@ def run_world(
 
     samples = step_loop(advance, lambda: state, dt, steps, settings["record_every"])
     raw = samples.states
-    pos, vel = full_state(model, moving, from_engine(raw[..., :3]), from_engine(raw[..., 3:]))
+    d = model.dim
+    pos, vel = full_state(model, moving, from_engine(raw[..., :3], d), from_engine(raw[..., 3:], d))
     return samples, pos, vel
 
 
@@ -237,7 +245,7 @@ class PybulletBase(EngineBase):
 
 @dataclass(frozen=True)
 class BuiltWorld:
-    """What a planar-tree adapter built in its client for one run.
+    """What a links adapter (`LinksBase`) built in its client for one run.
 
     moving: shape (k,) the model particles ``read`` returns, in its order. read() gives
     their engine-axes state, shape (k, 6): position [m] then velocity [m/s]. targets:
@@ -255,22 +263,21 @@ class BuiltWorld:
     info: dict[str, Any]
 
 
-class PlanarTreeBase(PybulletBase, TreeEngine):
-    """A pybullet adapter of planar trees hanging from one pinned particle: its run is
-    the reset world (gravity in engine axes), the subclass's ``_build``, then `run_world`
-    with the wind at each row of the state, and the settings record.
+class LinksBase(PybulletBase):
+    """A pybullet adapter that builds the model's links as bodies: its run is the reset
+    world (gravity in engine axes), the subclass's ``_build``, then `run_world` with the
+    wind at each row of the state, and the settings record.
     """
 
-    def _build(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
-        """Create the model's tree in the emptied client ``c`` with its t = 0 state."""
+    def _build(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:
+        """Create the model in the emptied client ``c`` with its t = 0 state."""
         raise NotImplementedError
 
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
     ) -> Trajectory:
-        tree = self.tree(model)
         c = self.reset(dt, settings, to_engine(model.gravity))
-        world = self._build(c, model, tree, settings)
+        world = self._build(c, model, settings)
         push = wind_push(c, model, world.targets)
         samples, pos, vel = run_world(c, model, world.moving, world.read, dt, steps, settings, push)
         out = {
@@ -284,3 +291,15 @@ class PlanarTreeBase(PybulletBase, TreeEngine):
             "drag": world.drag,
         }
         return trajectory(model, samples, pos, vel, out, world.info)
+
+
+class PlanarTreeBase(LinksBase, TreeEngine):
+    """A `LinksBase` adapter of planar trees hanging from one pinned particle: the
+    subclass's ``_build_tree`` gets the model's `Tree`."""
+
+    def _build_tree(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
+        """Create the model's tree in the emptied client ``c`` with its t = 0 state."""
+        raise NotImplementedError
+
+    def _build(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:
+        return self._build_tree(c, model, self.tree(model), settings)

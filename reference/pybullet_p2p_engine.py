@@ -163,7 +163,7 @@ class PybulletP2PEngine(PlanarTreeBase):
             )
         return reason
 
-    def _build(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
+    def _build_tree(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
         inertia = sphere_inertia(model, tree, settings["inertia"])
         # Bullet scales a rigid body's velocity by (1 - d)^h each step: d = 1 - exp(-drag)
         # is the model's linear drag exactly (exp(-drag h), as the Verlet solver applies it)

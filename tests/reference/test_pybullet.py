@@ -13,7 +13,7 @@ from reference.closed_forms import pendulum_period
 from reference.engine import UnsupportedModel
 from reference.pybullet_engine import MAX_LINKS, PybulletEngine, build_multibody
 from reference.registry import get_engine
-from reference.topology import tree_of
+from reference.topology import skeleton_of
 from tests.reference.helpers import MOVING_TREES, G, chain10, pendulum, period_from_crossings
 
 ENGINE_TYPE = PybulletEngine  # the module's `engine` fixture (conftest)
@@ -86,10 +86,7 @@ def test_default_velocity_motors_lock_the_joints(engine):
     mb = build_multibody(
         c,
         model,
-        tree_of(model),
-        inertia=1e-9,
-        damping=0.0,
-        max_joint_velocity=1e4,
+        skeleton_of(model),
         motors_off=False,
     )
     start = np.array(c.getLinkState(mb.body, 0)[0])
@@ -210,7 +207,7 @@ def test_link_cap(engine):
     for links in (MAX_LINKS + 1, 128):
         reason = engine.unsupported_reason(verlet.chain([0.1] * links, 0.01, 0.01))
         assert reason is not None and f"at most {MAX_LINKS} links" in reason
-    with pytest.raises(UnsupportedModel, match="has 128"):
+    with pytest.raises(UnsupportedModel, match="needs 128"):
         engine.simulate(verlet.chain([0.1] * 128, 0.01, 0.01), 1 / 240, 1)
 
 
@@ -219,12 +216,13 @@ def test_pybullet_state_api_fails_beyond_the_cap(engine, links):
     """Why the cap: beyond 121 links pybullet reads back wrong joint or link states."""
     model = verlet.chain([0.0] * links, 0.01, 0.01)
     c = engine.client.reset(1 / 240, 50, np.zeros(3))
-    tree = tree_of(model)
+    tree = skeleton_of(model)
     if links == 128:
-        with pytest.raises(pybullet.error, match="out-of-range"):
-            build_multibody(c, model, tree, inertia=1e-9, damping=0.0, max_joint_velocity=1e4)
+        # createMultiBody kept 127 links: asking for the 128th fails
+        with pytest.raises(pybullet.error, match="GetJointInfo failed"):
+            build_multibody(c, model, tree)
         return
-    b = build_multibody(c, model, tree, inertia=1e-9, damping=0.0, max_joint_velocity=1e4).body
+    b = build_multibody(c, model, tree).body
     q = np.linspace(0.1, 0.2, links)
     for j in range(links):
         c.resetJointState(b, j, float(q[j]), 0.0)
@@ -260,10 +258,26 @@ def test_settings_are_recorded(engine):
     assert s["numSubSteps"] == 0 and s["drag"] == "none"
 
 
-def test_cloth_is_not_a_tree(engine):
+@pytest.mark.parametrize(
+    ("model", "reason"),
+    [
+        (verlet.grid(3, 3, 0.1, 0.1, pinned=[]), "needs a pinned particle"),
+        (
+            verlet.Model(positions=[[0, 0], [0, -1], [3, 0]], masses=[np.inf, 1, 1], i=[0], j=[1]),
+            "particle 2 is not",
+        ),
+        (
+            verlet.Model(
+                positions=[[0, 0], [0, -1]], masses=[np.inf, 1], i=[0], j=[1], compliance=[1e-3]
+            ),
+            "needs rigid links",
+        ),
+    ],
+    ids=["no-pin", "unreachable", "compliant"],
+)
+def test_what_cannot_be_built_is_refused(engine, model, reason):
     # the engine-specific reasons; that every refusal has one is test_contract's
-    cloth = verlet.grid(3, 3, 0.1, 0.1, pinned=[0])
-    assert "needs a tree" in engine.unsupported_reason(cloth)
+    assert reason in engine.unsupported_reason(model)
 
 
 def test_inertia_with_other_parameters_is_dropped(engine):
@@ -271,7 +285,7 @@ def test_inertia_with_other_parameters_is_dropped(engine):
     model = pendulum(10)
     c = engine.client.reset(1 / 240, 50, np.zeros(3))
     b = build_multibody(
-        c, model, tree_of(model), inertia=0.1, damping=0.0, max_joint_velocity=1e4
+        c, model, skeleton_of(model), inertia=0.1, damping=0.0, max_joint_velocity=1e4
     ).body
     assert c.getDynamicsInfo(b, 0)[2] == pytest.approx((0.1,) * 3, rel=1e-12)
     c.changeDynamics(b, 0, localInertiaDiagonal=[0.2] * 3, maxJointVelocity=1e4)
