@@ -136,26 +136,44 @@ class Client:
 
 
 def wind_push(
-    client, model: Model, targets: list[tuple[int, int]]
+    client,
+    model: Model,
+    targets: list[tuple[int, int]],
+    drag_masses: np.ndarray | None = None,
 ) -> Callable[[np.ndarray], None] | None:
-    """The ``push`` of `step_loop` for the model's wind, or None when there is none.
+    """The ``push`` of `step_loop` for the model's wind (and, given ``drag_masses``, its
+    drag), or None when there is nothing to push.
 
     targets: one (body, link) per row of the state ``read`` returns (link -1: the base).
     push(state) applies the wind (the model's constant force per particle [N], in engine
     axes) at each row's position (state[:, :3]) in WORLD_FRAME, so it adds no torque.
+    drag_masses: shape (rows,) [kg], the particle mass of each row: the model's linear
+    drag is then the force -m drag v of the row's velocity (state[:, 3:]) at the start of
+    the substep, added to the wind (explicit, first order in the step like pybullet's
+    own integrator).
     """
     wind = to_engine(model.wind)
-    if not np.any(wind != 0):
+    drag = model.drag if drag_masses is not None else 0.0
+    if not np.any(wind != 0) and drag == 0:
         return None
-    force = wind.tolist()
     frame = pybullet.WORLD_FRAME
     apply = client.applyExternalForce
+    if drag == 0:
+        force = wind.tolist()
 
-    def push(state: np.ndarray) -> None:
-        for (body, link), at in zip(targets, state[:, :3].tolist(), strict=True):
-            apply(body, link, force, at, frame)
+        def push(state: np.ndarray) -> None:
+            for (body, link), at in zip(targets, state[:, :3].tolist(), strict=True):
+                apply(body, link, force, at, frame)
 
-    return push
+        return push
+    rate = -drag * np.asarray(drag_masses, float)[:, None]
+
+    def push_with_drag(state: np.ndarray) -> None:
+        forces = (wind + rate * state[:, 3:]).tolist()
+        for (body, link), at, f in zip(targets, state[:, :3].tolist(), forces, strict=True):
+            apply(body, link, f, at, frame)
+
+    return push_with_drag
 
 
 def run_world(
@@ -251,7 +269,9 @@ class BuiltWorld:
     their engine-axes state, shape (k, 6): position [m] then velocity [m/s]. targets:
     the (body, link) of each row, where the wind acts; wind_at: what a row is, for the
     record. mapping: how the model was mapped (settings record entries, before ``wind``);
-    drag: how drag was mapped; info: the Trajectory's info.
+    drag: how drag was mapped; info: the Trajectory's info. drag_masses: shape (k,) [kg]
+    the particle mass of each row when the model's drag is applied as a force
+    (`wind_push`), None when the adapter maps drag itself.
     """
 
     moving: np.ndarray
@@ -261,6 +281,7 @@ class BuiltWorld:
     mapping: dict[str, Any]
     drag: str
     info: dict[str, Any]
+    drag_masses: np.ndarray | None = None
 
 
 class LinksBase(PybulletBase):
@@ -278,14 +299,14 @@ class LinksBase(PybulletBase):
     ) -> Trajectory:
         c = self.reset(dt, settings, to_engine(model.gravity))
         world = self._build(c, model, settings)
-        push = wind_push(c, model, world.targets)
+        push = wind_push(c, model, world.targets, world.drag_masses)
         samples, pos, vel = run_world(c, model, world.moving, world.read, dt, steps, settings, push)
         out = {
             **stepping_settings(self, dt, steps, settings),
             **world.mapping,
             "wind": (
                 f"applyExternalForce at {world.wind_at} (WORLD_FRAME) every substep"
-                if push is not None
+                if np.any(model.wind != 0)
                 else "none"
             ),
             "drag": world.drag,

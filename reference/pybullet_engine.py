@@ -252,9 +252,9 @@ class PybulletEngine(LinksBase):
         "erp": Setting(
             "erp",
             "float",
-            0.2,
-            "global error reduction of the closing rods (pybullet's default 0.2; no effect "
-            "on a tree)",
+            0.8,
+            "global error reduction of the closing rods (pybullet's default 0.2: 3.4x the "
+            "hanging rope's strain of 0.8; no effect on a tree)",
             low=0,
             high=1,
         ),
@@ -343,14 +343,16 @@ class PybulletEngine(LinksBase):
                 **({"maxForce": MAX_FORCE} if closing else {}),
             },
             drag=(
-                "not expressible: linearDamping is -m d v (1 + |v|) and jointDamping acts on "
-                "relative joint rates; run without drag"
+                "applyExternalForce -m drag v at each bob every substep (explicit; "
+                "linearDamping is -m d v (1 + |v|) and jointDamping acts on joint rates)"
                 if model.drag > 0
                 else "none"
             ),
+            drag_masses=model.masses[mb.moving],
             info={
                 "body": body,
                 "links": len(links) + closing,
+                "bobs": list(links),
                 "rods": list(mb.rods),
                 "constraints": list(mb.constraints),
                 "length_mismatch": float(np.max(np.abs(nominal - lengths))),

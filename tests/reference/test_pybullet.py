@@ -235,12 +235,17 @@ def test_pybullet_state_api_fails_beyond_the_cap(engine, links):
         assert np.abs(got - bob0).max() > 1e-4  # and link 0 reads back in the wrong place
 
 
-def test_drag_is_recorded_as_not_expressible(engine):
-    plain = pendulum(30)
-    dragged = verlet.chain([np.radians(30)], 1.0, 1.0, drag=0.5)
-    a = engine.simulate(dragged, 1 / 240, 100)
-    assert a.settings["drag"].startswith("not expressible")
-    np.testing.assert_array_equal(a.positions, engine.simulate(plain, 1 / 240, 100).positions)
+def test_drag_is_linear_drag_applied_each_substep(engine):
+    drag, h = 0.5, 1 / 240
+    model = verlet.chain([0.0], 1.0, 1.0, angular_velocities=[2.0], gravity=0.0, drag=drag)
+    tr = engine.simulate(model, h, 480)
+    omega = np.linalg.norm(tr.velocities[:, 1], axis=1)
+    # the force -m drag v at the start of each step: v *= (1 - drag h) per step, whose
+    # gap to exp(-drag t) is t drag^2 h / 2 = 1.0e-3 at 2 s (first order, as pybullet's
+    # integrator); margin 1.5x
+    np.testing.assert_allclose(omega, 2.0 * np.exp(-drag * tr.times), rtol=1.5e-3)
+    assert abs(omega[-1] / (2.0 * (1 - drag * h) ** 480) - 1) < 1e-6  # the explicit form
+    assert tr.settings["drag"].startswith("applyExternalForce")
 
 
 def test_blow_up_keeps_the_good_samples(engine):
