@@ -9,6 +9,17 @@ a static mass-0 anchor body: maximal-coordinate bodies cannot be constrained to 
 world. ENGINE_NOTES 3b lists the defaults set here: mass and inertia in one
 changeDynamics call, maxForce 1e9, the global erp, solver iterations, sleeping off,
 collisions off.
+
+Limits, measured: maximal coordinates have no coordinate cap (the multibody's is 121
+links): 5000 links build (about 10 s) and step. But the iterative solve does not hold a
+deep chain: hanging straight down at rest, 122 links stretch 21 % within 1 s at 1/240 s
+and 50 iterations, 300 links 37 % within 0.1 s (2 % with 8 substeps), 1000 links 1290 %.
+Several pins and loops are refused: a second rod on a sphere is rigid in it and freezes
+the angle at that particle, so a closing rod would need a body of its own, another
+system; the multibody adapter (`reference.pybullet_engine`) closes them with
+point-to-point rods on the exact point masses. 3-D trees are refused too: the spheres'
+truth is the rigid-link chain of their inertia, which the exact engine has in the plane
+only.
 """
 
 from __future__ import annotations
@@ -160,6 +171,11 @@ class PybulletP2PEngine(PlanarTreeBase):
             return (
                 f"{reason}; graphs with loops (cloth) cannot be built: two offset "
                 "point-to-point rods on one sphere make it rigid"
+            )
+        if reason is not None and np.count_nonzero(model.pinned) > 1:
+            return (
+                f"{reason}; a rod onto a second pin would be a second offset "
+                "point-to-point rod on one sphere, which makes it rigid"
             )
         return reason
 

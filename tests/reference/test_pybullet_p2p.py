@@ -246,3 +246,24 @@ def test_loops_cannot_be_built(engine):
     # two offset point-to-point rods on one sphere make it rigid (ENGINE_NOTES 3b)
     reason = engine.unsupported_reason(verlet.grid(3, 3, 0.1, 0.1, pinned=[0]))
     assert "graphs with loops (cloth) cannot be built" in reason
+
+
+def test_a_chain_deeper_than_the_multibody_cap_is_built_but_sags(engine):
+    # maximal coordinates have no coordinate cap: 300 links (the multibody holds 121;
+    # 5000 were measured to build and step). Hanging straight down at rest it should stay
+    model = verlet.chain([0.0] * 300, 1 / 300, 1 / 300)
+    tr = engine.simulate(model, 1 / 240, 24)
+    assert tr.info["spheres"] == 300
+    sag = model.strain(tr.positions).max()
+    # but the iterative solve cannot hold it: measured strain 0.37 within 0.1 s at the
+    # defaults (1/240 s, 50 iterations), 0.0215 with 8 substeps
+    assert sag > 0.1
+    fine = model.strain(engine.simulate(model, 1 / 240, 24, substeps=8).positions).max()
+    assert fine < sag / 10
+
+
+def test_a_second_pin_cannot_be_built(engine):
+    rope = verlet.Model(
+        positions=[[0, 0], [0.3, -0.4], [0.6, 0]], masses=[np.inf, 1, np.inf], i=[0, 1], j=[1, 2]
+    )
+    assert "second offset point-to-point rod on one sphere" in engine.unsupported_reason(rope)
