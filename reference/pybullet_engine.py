@@ -1,18 +1,23 @@
 """pybullet's Featherstone multibody (reduced coordinates) behind the engine protocol.
 
-A model becomes one multibody with a fixed base at its first pin: a spanning tree of links
-through the moving particles (`reference.topology.skeleton_of`), each link's centre of
-mass at its bob, joints relative to the parent link: revolute about (0, -1, 0) in a
-planar model (x-z plane, so +q swings toward +x), ball joints (JOINT_SPHERICAL) in 3-D,
-where the model's axes are pybullet's and gravity is the model's vector. Every other
-constraint (a loop of the cloth, the rope's second pin) is a closing rod: one more link,
-hanging from one end's bob with its centre of mass at the rod's far end, which a
-point-to-point constraint (JOINT_POINT2POINT) joins to the far particle's bob, or to the
-world at a pin. A particle at the tip of k rods shares its mass equally among its bob and
+A model becomes one multibody per pin, each with its fixed base at the pin: a spanning
+forest of link trees grown together from the pins through the moving particles
+(`reference.topology.skeleton_of`), each link's centre of mass at its bob, joints relative
+to the parent link: revolute about (0, -1, 0) in a planar model (x-z plane, so +q swings
+toward +x), ball joints (JOINT_SPHERICAL) in 3-D, where the model's axes are pybullet's
+and gravity is the model's vector. Every other constraint (a loop of the cloth, where the
+hanging rope's two trees meet, a rod onto a pin) is a closing rod: one more link, hanging
+from one end's bob with its centre of mass at the rod's far end, which a point-to-point
+constraint (JOINT_POINT2POINT) joins to the far particle's bob (in any multibody), or to
+the world at a pin. A point-to-point joins two points; a distance between two bobs needs
+the rod between them, so the rod is a rigid link and only its end is left to the
+constraint. A particle at the tip of k rods shares its mass equally among its bob and
 those k tips (held together, they are its point mass); a rod ending on a pin carries its
-carrier's mass there (held still, it moves nothing). The tree's links are exact; the
+carrier's mass there (held still, it moves nothing). The trees' links are exact; the
 point-to-point constraints are solved iteratively (``iterations``, global ``erp``) and
-are soft.
+give way while things move fast (largest strain at 1/240 s: hanging rope 8.3e-3, cloth
+1.0e-3, 3-D cloth 1.8e-2; at rest 1e-10). Drag is the force -m drag v at each bob, from
+the state at the start of each substep.
 
 Every default that changes the physics is switched off (ENGINE_NOTES 3a): velocity motors
 (they lock revolute joints), linear and angular damping (0.04, F = -m d v (1 + |v|)), the
@@ -28,7 +33,8 @@ Traps of this adapter's own, each handled and tested:
 - createMultiBody numbers the links depth-first whatever order they are given in (a
   branching tree's links come back under other numbers): they are passed in that order;
 - the state API holds 121 revolute links, and 40 ball-joint links (getLinkStates reads
-  link 0 wrong from 41; getJointStatesMultiDof returns nothing from 32);
+  link 0 wrong from 41; getJointStatesMultiDof returns nothing from 32), per multibody;
+  a tree per pin keeps the 3-D cloth (60 links) at 29 and 31 per multibody;
 - a point-to-point constraint's maxForce defaults to 500 N (ENGINE_NOTES 3b): 1e9.
 """
 
@@ -60,38 +66,41 @@ FREE_QUATERNION = [0.0, 0.0, 0.0, 1.0]  # a ball motor's target: only its force 
 
 
 @dataclass(frozen=True)
-class Multibody:
-    """A built multibody. body: pybullet id; links: shape (moving,) link indices of the
-    bobs, in the order of ``moving`` (the model particle each link's bob stands for);
-    rods: the link index of each closing rod (`Skeleton` order); constraints: the
-    point-to-point constraint id that closes each rod; masses: shape (links,) [kg] of
-    every link in pybullet's numbering (the bobs' and rods' shares of the particle masses)."""
+class Multibodies:
+    """A skeleton built as multibodies, one per tree with links.
 
-    body: int
-    links: list[int]
+    bodies: pybullet ids. bobs: the (body, link) of each bob, in the order of
+    ``moving`` (shape (moving,), the model particle each bob stands for). rods: the
+    (body, link) of each closing rod (`Skeleton` order); constraints: the
+    point-to-point constraint id that closes each rod. masses: per body, shape (links,)
+    [kg] of its links in pybullet's numbering (the bobs' and rods' shares of the
+    particle masses).
+    """
+
+    bodies: list[int]
+    bobs: list[tuple[int, int]]
     moving: np.ndarray
-    rods: list[int]
+    rods: list[tuple[int, int]]
     constraints: list[int]
-    masses: np.ndarray
+    masses: list[np.ndarray]
 
 
-def link_masses(model: Model, skeleton: Skeleton) -> np.ndarray:
-    """Mass [kg] of every link, shape (tree links + rods,): a particle at the tip of k
-    closing rods shares its mass equally among its bob and those k rod tips (held
-    together, they are the particle's point mass); a rod ending on a pin has its
-    carrier's mass there (held still, it moves nothing; a mass of the bobs' scale keeps
-    the solve well conditioned)."""
-    tree = skeleton.tree
+def mass_shares(model: Model, skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """Mass [kg] of each bob, shape (moving,) in `Skeleton.moving` order, and of each
+    closing rod's tip, shape (c,): a particle at the tip of k closing rods shares its mass
+    equally among its bob and those k rod tips (held together, they are the particle's
+    point mass); a rod ending on a pin has its carrier's mass there (held still, it moves
+    nothing; a mass of the bobs' scale keeps the solve well conditioned)."""
     moving_tips = skeleton.tip[~model.pinned[skeleton.tip]]
     shares = 1 + np.bincount(moving_tips, minlength=model.particle_count)
-    bob = model.masses[tree.order] / shares[tree.order]
-    at_pin = model.pinned[skeleton.tip]
+    moving = skeleton.moving
+    bob = model.masses[moving] / shares[moving]
     rod = np.where(
-        at_pin,
+        model.pinned[skeleton.tip],
         model.masses[skeleton.carrier],
         model.masses[skeleton.tip] / shares[skeleton.tip],
     )
-    return np.concatenate([bob, rod])
+    return bob, rod
 
 
 def depth_first(parent_link: np.ndarray) -> np.ndarray:
@@ -109,56 +118,54 @@ def depth_first(parent_link: np.ndarray) -> np.ndarray:
     return np.array(out, dtype=np.int64)
 
 
-def build_multibody(
+@dataclass(frozen=True)
+class LinkSpec:
+    """The links of one multibody, in any order a parent comes before its child: up
+    (links,) parent link (-1: the base), parent and child (links,) the particles each
+    link joins (the child is its centre of mass), lengths (links,) [m], masses (links,)
+    [kg]; root: the pinned particle of the base."""
+
+    root: int
+    up: np.ndarray
+    parent: np.ndarray
+    child: np.ndarray
+    lengths: np.ndarray
+    masses: np.ndarray
+
+
+def create_links(
     c,
     model: Model,
-    skeleton: Skeleton,
+    spec: LinkSpec,
     *,
-    inertia: float = 1e-9,
-    damping: float = 0.0,
-    max_joint_velocity: float = 1e4,
-    motors_off: bool = True,
-) -> Multibody:
-    """Create the skeleton as one multibody in client ``c`` and set its t = 0 state.
-
-    Links: the tree's (joint at the parent's bob, centre of mass at the link's own bob),
-    then one per closing rod, hanging from its carrier's bob with its centre of mass at
-    the rod's tip, which a point-to-point constraint joins to the tip particle's bob (or
-    to the world at a pin). Joints: revolute about (0, -1, 0) in a planar model (x-z
-    plane), ball joints in 3-D. inertia: localInertiaDiagonal entry of every link
-    [kg m^2]. damping: linear and angular damping of base and links (pybullet's default
-    is 0.04). max_joint_velocity: joint speed clamp [rad/s] (pybullet's default is 100).
-    The defaults are the engine's settings' defaults.
-    motors_off: give the default motors force 0 (left on, a revolute joint's velocity
-    motor holds it still and a ball joint's position motor pulls it back to rest).
-    """
-    tree = skeleton.tree
-    nt, nr = len(tree.order), len(skeleton.closing)
-    nl = nt + nr
-    link_of = np.full(model.particle_count, -1)
-    link_of[tree.order] = np.arange(nt)
-    up = np.concatenate([tree.parent_link, link_of[skeleton.carrier]])
+    inertia: float,
+    damping: float,
+    max_joint_velocity: float,
+    motors_off: bool,
+) -> tuple[int, np.ndarray]:
+    """Create one multibody of ``spec``'s links in client ``c`` with its t = 0 state;
+    returns its id and the pybullet link number of each of ``spec``'s links, shape
+    (links,). Settings as `build_multibody`."""
+    nl = len(spec.up)
     # pybullet numbers the links of createMultiBody depth-first whatever the order given:
     # pass them in that order, so that the numbers are ours
-    order = depth_first(up)
+    order = depth_first(spec.up)
     index = np.empty(nl, dtype=np.int64)
     index[order] = np.arange(nl)
-    parent_link = np.where(up[order] >= 0, index[np.maximum(up[order], 0)], -1)
-    parent = np.concatenate([tree.parent, skeleton.carrier])[order]
-    child = np.concatenate([tree.order, skeleton.tip])[order]
-    lengths = np.concatenate([tree.lengths, skeleton.lengths])[order]
-    masses = link_masses(model, skeleton)[order]
-    bobs, rods = index[:nt], index[nt:]
+    up = spec.up[order]
+    parent_link = np.where(up >= 0, index[np.maximum(up, 0)], -1)
+    parent, child = spec.parent[order], spec.child[order]
+    lengths = spec.lengths[order]
     planar = model.dim == 2
-    link_pos = [[0.0, 0.0, 0.0] if p < 0 else [0.0, 0.0, -float(lengths[p])] for p in parent_link]
     pos = to_engine(model.positions)
+    link_pos = [[0.0, 0.0, 0.0] if p < 0 else [0.0, 0.0, -float(lengths[p])] for p in parent_link]
     joint = pybullet.JOINT_REVOLUTE if planar else pybullet.JOINT_SPHERICAL
     body = c.createMultiBody(
         baseMass=0,
         baseCollisionShapeIndex=-1,
         baseVisualShapeIndex=-1,
-        basePosition=pos[tree.root].tolist(),
-        linkMasses=masses.tolist(),
+        basePosition=pos[spec.root].tolist(),
+        linkMasses=spec.masses[order].tolist(),
         linkCollisionShapeIndices=[-1] * nl,
         linkVisualShapeIndices=[-1] * nl,
         linkPositions=link_pos,
@@ -206,15 +213,91 @@ def build_multibody(
             c.setJointMotorControlMultiDof(
                 body, k, pybullet.POSITION_CONTROL, targetPosition=FREE_QUATERNION, force=[0.0]
             )
+    return body, index
+
+
+def tree_links(skeleton: Skeleton) -> list[int]:
+    """Links of each tree's multibody, its tree links plus the closing rods its
+    particles carry (0 for a tree without links, which builds no multibody)."""
+    carried = np.bincount(skeleton.member[skeleton.carrier], minlength=len(skeleton.trees))
+    return [
+        len(t.order) + int(k) if len(t.order) else 0
+        for t, k in zip(skeleton.trees, carried, strict=True)
+    ]
+
+
+def build_multibody(
+    c,
+    model: Model,
+    skeleton: Skeleton,
+    *,
+    inertia: float = 1e-9,
+    damping: float = 0.0,
+    max_joint_velocity: float = 1e4,
+    motors_off: bool = True,
+) -> Multibodies:
+    """Create the skeleton as multibodies in client ``c`` (one per tree, its fixed base
+    at the tree's pin) and set their t = 0 state.
+
+    Links: the tree's (joint at the parent's bob, centre of mass at the link's own bob),
+    then one per closing rod its particles carry, hanging from the carrier's bob with its
+    centre of mass at the rod's tip, which a point-to-point constraint joins to the tip
+    particle's bob (in any multibody) or to the world at a pin. Joints: revolute about
+    (0, -1, 0) in a planar model (x-z plane), ball joints in 3-D. inertia:
+    localInertiaDiagonal entry of every link [kg m^2]. damping: linear and angular damping
+    of base and links (pybullet's default is 0.04). max_joint_velocity: joint speed clamp
+    [rad/s] (pybullet's default is 100). The defaults are the engine's settings'
+    defaults. motors_off: give the default motors force 0 (left on, a revolute joint's
+    velocity motor holds it still and a ball joint's position motor pulls it back to
+    rest).
+    """
+    bob_mass, rod_mass = mass_shares(model, skeleton)
+    n = model.particle_count
+    bob_at: list[tuple[int, int]] = [(-1, -1)] * n
+    rod_at: list[tuple[int, int]] = [(-1, -1)] * len(skeleton.closing)
+    bodies, masses, start = [], [], 0
+    options = {
+        "inertia": inertia,
+        "damping": damping,
+        "max_joint_velocity": max_joint_velocity,
+        "motors_off": motors_off,
+    }
+    for t, tree in enumerate(skeleton.trees):
+        nt = len(tree.order)
+        if nt == 0:
+            continue
+        rods = np.flatnonzero(skeleton.member[skeleton.carrier] == t)
+        link_of = np.full(n, -1)
+        link_of[tree.order] = np.arange(nt)
+        spec = LinkSpec(
+            root=tree.root,
+            up=np.concatenate([tree.parent_link, link_of[skeleton.carrier[rods]]]),
+            parent=np.concatenate([tree.parent, skeleton.carrier[rods]]),
+            child=np.concatenate([tree.order, skeleton.tip[rods]]),
+            lengths=np.concatenate([tree.lengths, skeleton.lengths[rods]]),
+            masses=np.concatenate([bob_mass[start : start + nt], rod_mass[rods]]),
+        )
+        start += nt
+        body, index = create_links(c, model, spec, **options)
+        for q, k in zip(tree.order.tolist(), index[:nt].tolist(), strict=True):
+            bob_at[q] = (body, k)
+        for r, k in zip(rods.tolist(), index[nt:].tolist(), strict=True):
+            rod_at[r] = (body, k)
+        bodies.append(body)
+        order = np.empty(len(index), dtype=np.int64)
+        order[index] = np.arange(len(index))
+        masses.append(spec.masses[order])
+    pos = to_engine(model.positions)
     constraints = []
-    for r in range(nr):
-        tip = int(skeleton.tip[r])
+    for r, tip in enumerate(skeleton.tip.tolist()):
         at_pin = bool(model.pinned[tip])
+        body, link = rod_at[r]
+        other = (-1, -1) if at_pin else bob_at[tip]
         con = c.createConstraint(
             body,
-            int(rods[r]),
-            -1 if at_pin else body,
-            -1 if at_pin else int(bobs[link_of[tip]]),
+            link,
+            other[0],
+            other[1],
             pybullet.JOINT_POINT2POINT,
             [0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0],  # the rod link's centre of mass: its tip
@@ -222,19 +305,20 @@ def build_multibody(
         )
         c.changeConstraint(con, maxForce=MAX_FORCE)
         constraints.append(con)
-    return Multibody(
-        body=body,
-        links=bobs.tolist(),
-        moving=tree.order,
-        rods=rods.tolist(),
+    moving = skeleton.moving
+    return Multibodies(
+        bodies=bodies,
+        bobs=[bob_at[q] for q in moving.tolist()],
+        moving=moving,
+        rods=rod_at,
         constraints=constraints,
         masses=masses,
     )
 
 
 class PybulletEngine(LinksBase):
-    """pybullet multibody: a spanning tree of rigid links from one pin (revolute joints in
-    a planar model, ball joints in 3-D), loops and further pins closed by point-to-point
+    """pybullet multibody: a tree of rigid links from each pin (revolute joints in a
+    planar model, ball joints in 3-D), loops and meeting trees closed by point-to-point
     rods."""
 
     name = "pybullet"
@@ -244,9 +328,10 @@ class PybulletEngine(LinksBase):
         "iterations": Setting(
             "iterations",
             "int",
-            50,
-            "numSolverIterations: solves the closing rods' point-to-point constraints "
-            "(no effect on a tree)",
+            200,
+            "numSolverIterations of the closing rods' point-to-point constraints (no "
+            "effect on a tree). The 3-D cloth at 1/240 s strains 866 % at 50, 7.4 % at "
+            "100, 1.8 % at 200 and no less beyond",
             low=1,
         ),
         "erp": Setting(
@@ -284,19 +369,20 @@ class PybulletEngine(LinksBase):
         skeleton = skeleton_of(model)
         if isinstance(skeleton, str):
             return skeleton
-        links = len(skeleton.tree.order) + len(skeleton.closing)
-        if len(skeleton.tree.order) == 0:
+        if len(skeleton.moving) == 0:
             return "needs a moving particle on a link, the model has none"
+        links = max(tree_links(skeleton))
         if model.dim == 2 and links > MAX_LINKS:
             return (
-                f"at most {MAX_LINKS} links (tree links + closing rods), the model needs "
-                f"{links} (createMultiBody truncates beyond 127 and the state API corrupts "
-                "beyond 121)"
+                f"at most {MAX_LINKS} links per multibody (tree links + closing rods), the "
+                f"model's largest tree needs {links} (createMultiBody truncates beyond 127 "
+                "and the state API corrupts beyond 121)"
             )
         if model.dim == 3 and links > MAX_BALL_LINKS:
             return (
-                f"at most {MAX_BALL_LINKS} ball-joint links (tree links + closing rods), the "
-                f"model needs {links} (getLinkStates reads link 0 wrong from 41)"
+                f"at most {MAX_BALL_LINKS} ball-joint links per multibody (tree links + "
+                f"closing rods), the model's largest tree needs {links} (getLinkStates "
+                "reads link 0 wrong from 41)"
             )
         return None
 
@@ -311,25 +397,32 @@ class PybulletEngine(LinksBase):
             damping=settings["link_damping"],
             max_joint_velocity=settings["max_joint_velocity"],
         )
-        body, links = mb.body, mb.links
         get_states = c.getLinkStates  # bound once: BulletClient builds it on each lookup
+        # one batch read per multibody; its bobs are contiguous in ``moving`` order
+        batches = [(b, [k for body, k in mb.bobs if body == b]) for b in mb.bodies]
 
         def read() -> np.ndarray:
             # without computeForwardKinematics the link poses are those of the step
             # before, and every sample would lag one step behind the state
-            states = get_states(body, links, computeLinkVelocity=1, computeForwardKinematics=1)
-            return np.array([s[0] + s[6] for s in states])
+            return np.array(
+                [
+                    s[0] + s[6]
+                    for body, links in batches
+                    for s in get_states(
+                        body, links, computeLinkVelocity=1, computeForwardKinematics=1
+                    )
+                ]
+            )
 
-        tree = skeleton.tree
-        parent = np.concatenate([tree.parent, skeleton.carrier])
-        child = np.concatenate([tree.order, skeleton.tip])
-        lengths = np.concatenate([tree.lengths, skeleton.lengths])
+        parent = np.concatenate([*(t.parent for t in skeleton.trees), skeleton.carrier])
+        child = np.concatenate([skeleton.moving, skeleton.tip])
+        lengths = np.concatenate([*(t.lengths for t in skeleton.trees), skeleton.lengths])
         nominal = np.linalg.norm(model.positions[child] - model.positions[parent], axis=1)
         closing = len(mb.rods)
         return BuiltWorld(
             moving=mb.moving,
             read=read,
-            targets=[(body, link) for link in links],
+            targets=list(mb.bobs),
             wind_at="each bob",
             mapping={
                 "joints": "revolute about (0, -1, 0)" if model.dim == 2 else "spherical",
@@ -339,6 +432,7 @@ class PybulletEngine(LinksBase):
                     else "ball position motors force 0 (setJointMotorControlMultiDof)"
                 ),
                 "jointDamping": 0.0,
+                "multibodies": len(mb.bodies),
                 "closing_rods": closing,
                 **({"maxForce": MAX_FORCE} if closing else {}),
             },
@@ -350,9 +444,10 @@ class PybulletEngine(LinksBase):
             ),
             drag_masses=model.masses[mb.moving],
             info={
-                "body": body,
-                "links": len(links) + closing,
-                "bobs": list(links),
+                "body": mb.bodies[0],
+                "bodies": list(mb.bodies),
+                "links": len(mb.bobs) + closing,
+                "bobs": list(mb.bobs),
                 "rods": list(mb.rods),
                 "constraints": list(mb.constraints),
                 "length_mismatch": float(np.max(np.abs(nominal - lengths))),

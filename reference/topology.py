@@ -1,5 +1,5 @@
 """Which models are trees hanging from one pinned particle, and their link order; any
-model read as a spanning tree from one pin plus closing rods.
+model read as a spanning forest from its pins plus closing rods (`skeleton_of`).
 
 Reduced-coordinate engines (pybullet multibody, MuJoCo, exact) need a tree of rigid
 links rooted at a single pinned particle; `tree_of` finds it or says why not.
@@ -59,91 +59,114 @@ def tree_of(model: Model) -> Tree | str:
         return f"needs a tree ({n - 1} constraints for {n} particles), the model has {m}"
     if np.any(model.compliance > 0):
         return "needs rigid links, the model has compliant constraints"
-    tree, link_of = _spanning_tree(model, int(pinned[0]))
-    if np.count_nonzero(link_of >= 0) != n - 1:
+    (tree,), member = _spanning_forest(model, [int(pinned[0])])
+    if np.count_nonzero(member >= 0) != n - 1:
         return "needs a connected tree, some particles are not reachable from the root"
     return tree
 
 
-def _spanning_tree(model: Model, root: int) -> tuple[Tree, np.ndarray]:
-    """The breadth-first tree from ``root`` through the moving particles, and each
-    particle's link index in it, shape (n,) (-1: not in the tree, or pinned)."""
+def _spanning_forest(model: Model, roots: list[int]) -> tuple[list[Tree], np.ndarray]:
+    """Breadth-first trees grown together from the pinned ``roots`` through the moving
+    particles (each particle joins the tree that reaches it first), and each particle's
+    tree index, shape (n,) (-1: in no tree, or pinned)."""
     adj = _neighbours(model)
     pinned = model.pinned
+    member = np.full(model.particle_count, -1)
     link_of = np.full(model.particle_count, -1)
-    order, parent, parent_link, constraint = [], [], [], []
-    queue = deque([root])
+    parts: list[tuple[list[int], list[int], list[int], list[int]]] = [
+        ([], [], [], []) for _ in roots
+    ]
+    queue = deque((r, t) for t, r in enumerate(roots))
     while queue:
-        p = queue.popleft()
+        p, t = queue.popleft()
+        order, parent, parent_link, constraint = parts[t]
         for q, c in adj[p]:
-            if pinned[q] or link_of[q] >= 0:
+            if pinned[q] or member[q] >= 0:
                 continue
+            member[q] = t
             link_of[q] = len(order)
             order.append(q)
             parent.append(p)
-            parent_link.append(int(link_of[p]))
+            parent_link.append(-1 if pinned[p] else int(link_of[p]))
             constraint.append(c)
-            queue.append(q)
-    con = np.array(constraint, dtype=np.int64)
-    tree = Tree(
-        root=root,
-        order=np.array(order, dtype=np.int64),
-        parent=np.array(parent, dtype=np.int64),
-        parent_link=np.array(parent_link, dtype=np.int64),
-        lengths=model.rest[con].copy(),
-        constraint=con,
-    )
-    return tree, link_of
+            queue.append((q, t))
+    trees = []
+    for root, (order, parent, parent_link, constraint) in zip(roots, parts, strict=True):
+        con = np.array(constraint, dtype=np.int64)
+        trees.append(
+            Tree(
+                root=root,
+                order=np.array(order, dtype=np.int64),
+                parent=np.array(parent, dtype=np.int64),
+                parent_link=np.array(parent_link, dtype=np.int64),
+                lengths=model.rest[con].copy(),
+                constraint=con,
+            )
+        )
+    return trees, member
 
 
 @dataclass(frozen=True)
 class Skeleton:
-    """A model read as a tree of links from one pin plus closing rods.
+    """A model read as a forest of link trees, one from each pin, plus closing rods.
 
-    tree: the links of a breadth-first spanning tree from the first pinned particle
-    through the moving particles only (`Tree`; its ``order`` holds every moving
-    particle once). The constraints the tree leaves out close loops or end on another
-    pin; each is a rod carried by a moving particle: closing (c,) the constraint
-    indices, carrier (c,) the moving particle the rod hangs from, tip (c,) the
-    particle at its far end (moving, or pinned), lengths (c,) [m] their rest lengths.
-    Constraints between two pinned particles join nothing that moves and are left out.
+    trees: breadth-first trees grown together from every pin through the moving
+    particles (`Tree`s; each moving particle is in exactly one, the first to reach it;
+    a pin without moving neighbours has an empty tree). member: shape (n,) the tree
+    index of each particle (-1: pinned). The constraints the trees leave out close loops,
+    join two trees or end on a pin; each is a rod carried by a moving particle: closing
+    (c,) the constraint indices, carrier (c,) the moving particle the rod hangs from (of
+    two moving ends, the one whose tree has fewer links so far), tip (c,) the particle at
+    its far end (moving, or pinned), lengths (c,) [m] their rest lengths. Constraints
+    between two pinned particles join nothing that moves and are left out.
     """
 
-    tree: Tree
+    trees: tuple[Tree, ...]
+    member: np.ndarray
     closing: np.ndarray
     carrier: np.ndarray
     tip: np.ndarray
     lengths: np.ndarray
 
+    @property
+    def moving(self) -> np.ndarray:
+        """Shape (moving,) every tree's particles, tree after tree."""
+        return np.concatenate([t.order for t in self.trees])
+
 
 def skeleton_of(model: Model) -> Skeleton | str:
-    """The model's spanning tree from its first pin plus closing rods, or a one-line
-    reason why it has none (no pin, compliant constraints, or a moving particle not
-    reachable from the first pin through moving particles)."""
+    """The model's spanning forest from its pins plus closing rods, or a one-line reason
+    why it has none (no pin, compliant constraints, or a moving particle not connected
+    to any pin)."""
     pinned = model.pinned
     pins = np.flatnonzero(pinned)
     if pins.size == 0:
         return "needs a pinned particle as the root, the model has none"
     if np.any(model.compliance > 0):
         return "needs rigid links, the model has compliant constraints"
-    root = int(pins[0])
-    tree, link_of = _spanning_tree(model, root)
-    unreached = np.flatnonzero(~pinned & (link_of < 0))
+    trees, member = _spanning_forest(model, pins.tolist())
+    unreached = np.flatnonzero(~pinned & (member < 0))
     if unreached.size:
         return (
-            f"needs every moving particle reachable from the first pin {root} through moving "
-            f"particles, particle {int(unreached[0])} is not"
+            f"needs every moving particle connected to a pin, particle {int(unreached[0])} is not"
         )
     in_tree = np.zeros(model.constraint_count, bool)
-    in_tree[tree.constraint] = True
+    for tree in trees:
+        in_tree[tree.constraint] = True
     rest = np.flatnonzero(~in_tree & ~(pinned[model.i] & pinned[model.j]))
-    i, j = model.i[rest], model.j[rest]
-    carrier = np.where(pinned[i], j, i)  # a moving end carries the rod
-    tip = np.where(pinned[i], i, j)
+    links = [len(t.order) for t in trees]
+    carrier, tip = [], []
+    for a, b in zip(model.i[rest].tolist(), model.j[rest].tolist(), strict=True):
+        if pinned[a] or (not pinned[b] and links[member[b]] < links[member[a]]):
+            a, b = b, a  # a moving end carries the rod; of two, the smaller tree's
+        links[member[a]] += 1
+        carrier.append(a)
+        tip.append(b)
     return Skeleton(
-        tree=tree,
+        trees=tuple(trees),
+        member=member,
         closing=rest.astype(np.int64),
-        carrier=carrier.astype(np.int64),
-        tip=tip.astype(np.int64),
+        carrier=np.array(carrier, dtype=np.int64),
+        tip=np.array(tip, dtype=np.int64),
         lengths=model.rest[rest].copy(),
     )

@@ -89,11 +89,11 @@ def test_default_velocity_motors_lock_the_joints(engine):
         skeleton_of(model),
         motors_off=False,
     )
-    start = np.array(c.getLinkState(mb.body, 0)[0])
+    start = np.array(c.getLinkState(mb.bodies[0], 0)[0])
     for _ in range(240):
         c.stepSimulation()
     # a default motor holds the released pendulum still for a whole second
-    assert np.linalg.norm(np.array(c.getLinkState(mb.body, 0)[0]) - start) < 1e-9
+    assert np.linalg.norm(np.array(c.getLinkState(mb.bodies[0], 0)[0]) - start) < 1e-9
     tr = engine.simulate(model, 1 / 240, 240)
     # with the motors at force 0 the bob falls through the bottom (x changes sign)
     assert tr.positions[:, 1, 0].min() < -0.5
@@ -222,7 +222,7 @@ def test_pybullet_state_api_fails_beyond_the_cap(engine, links):
         with pytest.raises(pybullet.error, match="GetJointInfo failed"):
             build_multibody(c, model, tree)
         return
-    b = build_multibody(c, model, tree).body
+    b = build_multibody(c, model, tree).bodies[0]
     q = np.linspace(0.1, 0.2, links)
     for j in range(links):
         c.resetJointState(b, j, float(q[j]), 0.0)
@@ -291,7 +291,7 @@ def test_inertia_with_other_parameters_is_dropped(engine):
     c = engine.client.reset(1 / 240, 50, np.zeros(3))
     b = build_multibody(
         c, model, skeleton_of(model), inertia=0.1, damping=0.0, max_joint_velocity=1e4
-    ).body
+    ).bodies[0]
     assert c.getDynamicsInfo(b, 0)[2] == pytest.approx((0.1,) * 3, rel=1e-12)
     c.changeDynamics(b, 0, localInertiaDiagonal=[0.2] * 3, maxJointVelocity=1e4)
     # pybullet ignored the new inertia silently: still 0.1, not 0.2

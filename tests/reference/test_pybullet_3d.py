@@ -109,11 +109,11 @@ def released_3d_pendulum(engine: PybulletEngine, motors_off: bool, mode: int | N
         motors_off=motors_off,
     )
     if mode is not None:
-        c.setJointMotorControlMultiDof(mb.body, 0, mode, force=[0.0])
+        c.setJointMotorControlMultiDof(mb.bodies[0], 0, mode, force=[0.0])
     x = []
     for _ in range(240):
         c.stepSimulation()
-        x.append(c.getLinkState(mb.body, 0, computeForwardKinematics=1)[0][0])
+        x.append(c.getLinkState(mb.bodies[0], 0, computeForwardKinematics=1)[0][0])
     return np.array(x)
 
 
@@ -185,10 +185,17 @@ def test_ball_joint_state_api_fails_beyond_the_cap(engine, links):
     )
     c = engine.client.reset(1 / 240, 50, np.zeros(3))
     mb = build_multibody(c, model, skeleton_of(model))
-    got = np.array([s[0] for s in c.getLinkStates(mb.body, mb.links, computeForwardKinematics=1)])
+    got = np.array(
+        [
+            s[0]
+            for s in c.getLinkStates(
+                mb.bodies[0], [k for _, k in mb.bobs], computeForwardKinematics=1
+            )
+        ]
+    )
     wrong = np.abs(got - model.positions[1:]).max(axis=1) > 1e-9
     if links == 32:
-        assert c.getJointStateMultiDof(mb.body, links - 1)[0] == ()  # the state is missing
+        assert c.getJointStateMultiDof(mb.bodies[0], links - 1)[0] == ()  # the state is missing
         assert not wrong.any()  # but the link poses still read right
     else:
         assert wrong[0]  # link 0 reads back in the wrong place
