@@ -338,8 +338,10 @@ class PybulletEngine(LinksBase):
             "erp",
             "float",
             0.8,
-            "global error reduction of the closing rods (pybullet's default 0.2: 3.4x the "
-            "hanging rope's strain of 0.8; no effect on a tree)",
+            "global error reduction of the closing rods (no effect on a tree). Measured on "
+            "the hanging rope: largest strain 2.9e-2 at pybullet's default 0.2, 8.3e-3 at "
+            "0.8, 6.8e-3 at 1; undamped, it loses the least energy at 0.8 (0.079 J in 10 s; "
+            "0.088 at 1, 0.122 at 0.2)",
             low=0,
             high=1,
         ),

@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 import verlet
 from experiments.scenarios import make_scenario
 from reference.pybullet_engine import MAX_BALL_LINKS, PybulletEngine, build_multibody
+from reference.registry import get_engine
 from reference.topology import skeleton_of
 from tests.reference.helpers import MOVING_TREES, G, pendulum
 
@@ -95,6 +96,25 @@ def test_3d_chain_holds_its_links_rigid(engine):
     assert scen.model.strain(tr.positions).max() < 1e-12
     # and the helix does leave its start (it is released, not frozen by a motor)
     assert np.abs(tr.positions[-1] - scen.model.positions).max() > 0.05
+
+
+def test_twisted_3d_chain_converges_to_shake_first_order(engine):
+    scen = make_scenario("chain-3d")  # a helix: every link's joint turns out of any plane
+    model, steps = scen.model, 120  # 0.5 s
+    ref = get_engine("verlet").simulate(
+        model, 1 / 240, steps, method="shake", solver="direct", tolerance=1e-12, substeps=128
+    )
+    err = {
+        k: np.linalg.norm(
+            engine.simulate(model, 1 / 240, steps, substeps=k).positions - ref.positions, axis=-1
+        ).max()
+        for k in (8, 16)
+    }
+    # SHAKE at 1/30720 s is second order: 1.3e-7 m from its own half step, far below
+    # these. pybullet's semi-implicit Euler is first order: measured 1.67e-2 and 8.29e-3
+    # m (1/240 s itself goes unstable at 0.18 s, as the planar chain does); bound 1.5x
+    assert err[16] < 1.2e-2
+    assert err[8] / err[16] == pytest.approx(2.0, rel=0.1)
 
 
 def released_3d_pendulum(engine: PybulletEngine, motors_off: bool, mode: int | None = None):
