@@ -1,7 +1,8 @@
 """pybullet's Featherstone multibody (reduced coordinates) behind the engine protocol.
 
-A model becomes one multibody per pin, each with its fixed base at the pin: a spanning
-forest of link trees grown together from the pins through the moving particles
+A model becomes one multibody per pin, each with its fixed base at the pin (and more
+where a tree exceeds pybullet's link cap, below): a spanning forest of link trees grown
+together from the pins through the moving particles
 (`reference.topology.skeleton_of`), each link's centre of mass at its bob, joints relative
 to the parent link: revolute about (0, -1, 0) in a planar model (x-z plane, so +q swings
 toward +x), ball joints (JOINT_SPHERICAL) in 3-D, where the model's axes are pybullet's
@@ -33,8 +34,13 @@ Traps of this adapter's own, each handled and tested:
 - createMultiBody numbers the links depth-first whatever order they are given in (a
   branching tree's links come back under other numbers): they are passed in that order;
 - the state API holds 121 revolute links, and 40 ball-joint links (getLinkStates reads
-  link 0 wrong from 41; getJointStatesMultiDof returns nothing from 32), per multibody;
-  a tree per pin keeps the 3-D cloth (60 links) at 29 and 31 per multibody;
+  link 0 wrong from 41; getJointStatesMultiDof returns nothing from 32), per multibody:
+  a tree per pin keeps the 3-D cloth (60 links) at 29 and 31 per multibody, and a
+  deeper tree is cut into pieces under the cap, each a multibody whose floating base is
+  a particle (its mass share, no turning: every force on it acts at its centre), joined
+  by closing rods where it was cut. Only more than the cap of links on one particle is
+  refused. A 1000-link chain runs as 9 multibodies (at 1/3840 s: strain 2.7e-4, energy
+  drift 4e-5 J in 1 s, 136 s of stepping per simulated second on this machine);
 - a point-to-point constraint's maxForce defaults to 500 N (ENGINE_NOTES 3b): 1e9.
 """
 
@@ -123,7 +129,8 @@ class LinkSpec:
     """The links of one multibody, in any order a parent comes before its child: up
     (links,) parent link (-1: the base), parent and child (links,) the particles each
     link joins (the child is its centre of mass), lengths (links,) [m], masses (links,)
-    [kg]; root: the pinned particle of the base."""
+    [kg]; root: the particle of the base, fixed (base_mass 0: a pin) or floating (its
+    mass share base_mass [kg], its centre of mass at the particle, moving with it)."""
 
     root: int
     up: np.ndarray
@@ -131,6 +138,7 @@ class LinkSpec:
     child: np.ndarray
     lengths: np.ndarray
     masses: np.ndarray
+    base_mass: float = 0.0
 
 
 def create_links(
@@ -161,7 +169,7 @@ def create_links(
     link_pos = [[0.0, 0.0, 0.0] if p < 0 else [0.0, 0.0, -float(lengths[p])] for p in parent_link]
     joint = pybullet.JOINT_REVOLUTE if planar else pybullet.JOINT_SPHERICAL
     body = c.createMultiBody(
-        baseMass=0,
+        baseMass=spec.base_mass,
         baseCollisionShapeIndex=-1,
         baseVisualShapeIndex=-1,
         basePosition=pos[spec.root].tolist(),
@@ -181,6 +189,9 @@ def create_links(
     if parents != parent_link.tolist():  # the depth-first numbering did not hold
         raise RuntimeError(f"pybullet numbered the links' parents {parents}")
     c.changeDynamics(body, -1, linearDamping=damping, angularDamping=damping)
+    if spec.base_mass > 0:  # a floating base: a particle, not turning (no torque on it)
+        c.changeDynamics(body, -1, localInertiaDiagonal=[inertia] * 3)
+        c.resetBaseVelocity(body, to_engine(model.velocities[spec.root]).tolist(), [0.0] * 3)
     if planar:
         theta, omega = link_angles(model, parent, child)
         q, qdot = relative_to_parent(theta, parent_link), relative_to_parent(omega, parent_link)
@@ -216,14 +227,17 @@ def create_links(
     return body, index
 
 
+def link_cap(model: Model) -> int:
+    """The most links one multibody of ``model`` holds: MAX_LINKS revolute (planar),
+    MAX_BALL_LINKS ball joints (3-D)."""
+    return MAX_LINKS if model.dim == 2 else MAX_BALL_LINKS
+
+
 def tree_links(skeleton: Skeleton) -> list[int]:
     """Links of each tree's multibody, its tree links plus the closing rods its
-    particles carry (0 for a tree without links, which builds no multibody)."""
+    particles carry (a pinned tree without links builds no multibody)."""
     carried = np.bincount(skeleton.member[skeleton.carrier], minlength=len(skeleton.trees))
-    return [
-        len(t.order) + int(k) if len(t.order) else 0
-        for t, k in zip(skeleton.trees, carried, strict=True)
-    ]
+    return [len(t.order) + int(k) for t, k in zip(skeleton.trees, carried, strict=True)]
 
 
 def build_multibody(
@@ -262,10 +276,11 @@ def build_multibody(
         "max_joint_velocity": max_joint_velocity,
         "motors_off": motors_off,
     }
-    for t, tree in enumerate(skeleton.trees):
+    for t, (tree, floating) in enumerate(zip(skeleton.trees, skeleton.floating, strict=True)):
         nt = len(tree.order)
-        if nt == 0:
+        if nt == 0 and not floating:
             continue
+        base = 1 if floating else 0
         rods = np.flatnonzero(skeleton.member[skeleton.carrier] == t)
         link_of = np.full(n, -1)
         link_of[tree.order] = np.arange(nt)
@@ -275,10 +290,13 @@ def build_multibody(
             parent=np.concatenate([tree.parent, skeleton.carrier[rods]]),
             child=np.concatenate([tree.order, skeleton.tip[rods]]),
             lengths=np.concatenate([tree.lengths, skeleton.lengths[rods]]),
-            masses=np.concatenate([bob_mass[start : start + nt], rod_mass[rods]]),
+            masses=np.concatenate([bob_mass[start + base : start + base + nt], rod_mass[rods]]),
+            base_mass=float(bob_mass[start]) if floating else 0.0,
         )
-        start += nt
+        start += base + nt
         body, index = create_links(c, model, spec, **options)
+        if floating:
+            bob_at[tree.root] = (body, -1)
         for q, k in zip(tree.order.tolist(), index[:nt].tolist(), strict=True):
             bob_at[q] = (body, k)
         for r, k in zip(rods.tolist(), index[nt:].tolist(), strict=True):
@@ -368,7 +386,7 @@ class PybulletEngine(LinksBase):
     }
 
     def _unsupported_reason(self, model: Model) -> str | None:
-        skeleton = skeleton_of(model)
+        skeleton = skeleton_of(model, link_cap(model))
         if isinstance(skeleton, str):
             return skeleton
         if len(skeleton.moving) == 0:
@@ -389,7 +407,7 @@ class PybulletEngine(LinksBase):
         return None
 
     def _build(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:
-        skeleton = skeleton_of(model)
+        skeleton = skeleton_of(model, link_cap(model))
         assert not isinstance(skeleton, str)  # simulate checked _unsupported_reason
         mb = build_multibody(
             c,
@@ -399,25 +417,36 @@ class PybulletEngine(LinksBase):
             damping=settings["link_damping"],
             max_joint_velocity=settings["max_joint_velocity"],
         )
-        get_states = c.getLinkStates  # bound once: BulletClient builds it on each lookup
-        # one batch read per multibody; its bobs are contiguous in ``moving`` order
-        batches = [(b, [k for body, k in mb.bobs if body == b]) for b in mb.bodies]
+        # bound once: BulletClient builds them on each lookup
+        get_states, get_base, get_base_velocity = (
+            c.getLinkStates,
+            c.getBasePositionAndOrientation,
+            c.getBaseVelocity,
+        )
+        # one batch read per multibody (its floating base first, then its links): its
+        # bobs are contiguous in ``moving`` order
+        batches = [
+            (b, (b, -1) in mb.bobs, [k for body, k in mb.bobs if body == b and k >= 0])
+            for b in mb.bodies
+        ]
 
         def read() -> np.ndarray:
-            # without computeForwardKinematics the link poses are those of the step
-            # before, and every sample would lag one step behind the state
-            return np.array(
-                [
+            rows = []
+            for body, floating, links in batches:
+                if floating:
+                    rows.append(get_base(body)[0] + get_base_velocity(body)[0])
+                # without computeForwardKinematics the link poses are those of the step
+                # before, and every sample would lag one step behind the state
+                rows.extend(
                     s[0] + s[6]
-                    for body, links in batches
                     for s in get_states(
                         body, links, computeLinkVelocity=1, computeForwardKinematics=1
                     )
-                ]
-            )
+                )
+            return np.array(rows)
 
         parent = np.concatenate([*(t.parent for t in skeleton.trees), skeleton.carrier])
-        child = np.concatenate([skeleton.moving, skeleton.tip])
+        child = np.concatenate([*(t.order for t in skeleton.trees), skeleton.tip])
         lengths = np.concatenate([*(t.lengths for t in skeleton.trees), skeleton.lengths])
         nominal = np.linalg.norm(model.positions[child] - model.positions[parent], axis=1)
         closing = len(mb.rods)

@@ -106,23 +106,82 @@ def _spanning_forest(model: Model, roots: list[int]) -> tuple[list[Tree], np.nda
     return trees, member
 
 
+def _cut(tree: Tree, max_links: int) -> list[Tree]:
+    """``tree`` cut into pieces of at most ``max_links`` links where it can be: the
+    piece at its root first, then one per cut link, whose particle is the piece's root
+    (a moving one; the cut link's constraint is left to close the seam). A link keeps
+    its place unless its subtree, counting one link for each seam below, would make its
+    piece too big; then its largest subtrees are cut off first."""
+    n = len(tree.order)
+    children: list[list[int]] = [[] for _ in range(n + 1)]
+    for k, p in enumerate(tree.parent_link.tolist()):
+        children[p + 1].append(k)
+    size = np.ones(n, dtype=np.int64)
+    cut = np.zeros(n, bool)
+    for k in [*range(n - 1, -1, -1), n]:  # links from the leaves up (BFS reversed), root last
+        kids = children[k + 1] if k < n else children[0]
+        own = 1 if k < n else 0
+        total = own + sum(int(size[c]) if not cut[c] else 1 for c in kids)
+        while total > max_links:
+            big = [c for c in kids if not cut[c] and size[c] > 1]
+            if not big:
+                break
+            c = max(big, key=lambda c: size[c])
+            cut[c] = True
+            total -= int(size[c]) - 1
+        if k < n:
+            size[k] = total
+    if not cut.any():
+        return [tree]
+    piece = np.zeros(n, dtype=np.int64)  # 0: the root's piece
+    roots = [tree.root]
+    for k in range(n):  # BFS order: a parent's piece is known before its children's
+        if cut[k]:
+            piece[k] = len(roots)
+            roots.append(int(tree.order[k]))
+        else:
+            up = tree.parent_link[k]
+            piece[k] = 0 if up < 0 else piece[up]
+    pieces = []
+    for t, root in enumerate(roots):
+        links = np.flatnonzero((piece == t) & ~cut)
+        where = np.full(n, -1)
+        where[links] = np.arange(len(links))
+        up = tree.parent_link[links]
+        parent_link = np.where((up >= 0) & ~cut[np.maximum(up, 0)], where[np.maximum(up, 0)], -1)
+        pieces.append(
+            Tree(
+                root=root,
+                order=tree.order[links],
+                parent=tree.parent[links],
+                parent_link=parent_link.astype(np.int64),
+                lengths=tree.lengths[links],
+                constraint=tree.constraint[links],
+            )
+        )
+    return pieces
+
+
 @dataclass(frozen=True)
 class Skeleton:
     """A model read as a forest of link trees, one from each pin, plus closing rods.
 
     trees: breadth-first trees grown together from every pin through the moving
     particles (`Tree`s; each moving particle is in exactly one, the first to reach it;
-    a pin without moving neighbours has an empty tree). member: shape (n,) the tree
-    index of each particle (-1: pinned). The constraints the trees leave out close loops,
-    join two trees or end on a pin; each is a rod carried by a moving particle: closing
-    (c,) the constraint indices, carrier (c,) the moving particle the rod hangs from (of
-    two moving ends, the one whose tree has fewer links so far), tip (c,) the particle at
-    its far end (moving, or pinned), lengths (c,) [m] their rest lengths. Constraints
-    between two pinned particles join nothing that moves and are left out.
+    a pin without moving neighbours has an empty tree); with a link cap, trees cut into
+    pieces whose roots are moving particles. member: shape (n,) the tree index of each
+    particle (-1: pinned). floating: per tree, True when its root is a moving particle.
+    The constraints the trees leave out close loops, join two trees or end on a pin;
+    each is a rod carried by a moving particle: closing (c,) the constraint indices,
+    carrier (c,) the moving particle the rod hangs from (of two moving ends, the one
+    whose tree has fewer links so far), tip (c,) the particle at its far end (moving, or
+    pinned), lengths (c,) [m] their rest lengths. Constraints between two pinned
+    particles join nothing that moves and are left out.
     """
 
     trees: tuple[Tree, ...]
     member: np.ndarray
+    floating: tuple[bool, ...]
     closing: np.ndarray
     carrier: np.ndarray
     tip: np.ndarray
@@ -130,14 +189,22 @@ class Skeleton:
 
     @property
     def moving(self) -> np.ndarray:
-        """Shape (moving,) every tree's particles, tree after tree."""
-        return np.concatenate([t.order for t in self.trees])
+        """Shape (moving,) every tree's moving particles, tree after tree (a floating
+        tree's root first)."""
+        return np.concatenate(
+            [
+                np.r_[[t.root] if f else [], t.order]
+                for t, f in zip(self.trees, self.floating, strict=True)
+            ]
+        ).astype(np.int64)
 
 
-def skeleton_of(model: Model) -> Skeleton | str:
+def skeleton_of(model: Model, max_links: int | None = None) -> Skeleton | str:
     """The model's spanning forest from its pins plus closing rods, or a one-line reason
     why it has none (no pin, compliant constraints, or a moving particle not connected
-    to any pin)."""
+    to any pin). max_links: cut trees deeper than that into pieces of at most that many
+    links (tree links, plus one for each seam below) whose roots are moving particles
+    (floating), joined by closing rods where they were cut."""
     pinned = model.pinned
     pins = np.flatnonzero(pinned)
     if pins.size == 0:
@@ -150,6 +217,12 @@ def skeleton_of(model: Model) -> Skeleton | str:
         return (
             f"needs every moving particle connected to a pin, particle {int(unreached[0])} is not"
         )
+    if max_links is not None:
+        trees = [piece for tree in trees for piece in _cut(tree, max_links)]
+        for t, tree in enumerate(trees):
+            member[tree.order] = t
+            if not pinned[tree.root]:
+                member[tree.root] = t
     in_tree = np.zeros(model.constraint_count, bool)
     for tree in trees:
         in_tree[tree.constraint] = True
@@ -165,6 +238,7 @@ def skeleton_of(model: Model) -> Skeleton | str:
     return Skeleton(
         trees=tuple(trees),
         member=member,
+        floating=tuple(not bool(pinned[t.root]) for t in trees),
         closing=rest.astype(np.int64),
         carrier=np.array(carrier, dtype=np.int64),
         tip=np.array(tip, dtype=np.int64),

@@ -55,6 +55,23 @@ MOVING_TREES = {
 }
 
 
+def star(links: int, dim: int = 2) -> verlet.Model:
+    """``links`` pendulums (0.1 m, 0.01 kg) hanging from one pin at the origin, each
+    tilted its own way: links on the pin that no cut can share out among multibodies."""
+    a = np.linspace(-1.0, 1.0, links)
+    bobs = 0.1 * np.stack([np.sin(a), -np.cos(a)], axis=1)
+    if dim == 3:
+        bobs = np.insert(bobs, 1, 0.05 * np.cos(3 * a), axis=1)
+    return verlet.Model(
+        positions=np.vstack([np.zeros(dim), bobs]),
+        masses=[np.inf] + [0.01] * links,
+        i=np.zeros(links, dtype=int),
+        j=np.arange(1, links + 1),
+        rest=np.linalg.norm(bobs, axis=1),
+        gravity=(0.0, -G) if dim == 2 else (0.0, 0.0, -G),
+    )
+
+
 def with_forces(base: verlet.Model, **forces: Any) -> verlet.Model:
     """``base``'s positions, masses and rods, at rest, under other external ``forces``
     (``wind`` [N], ``gravity`` [m/s^2]) and the model defaults otherwise."""

@@ -14,7 +14,14 @@ from reference.engine import UnsupportedModel
 from reference.pybullet_engine import MAX_LINKS, PybulletEngine, build_multibody
 from reference.registry import get_engine
 from reference.topology import skeleton_of
-from tests.reference.helpers import MOVING_TREES, G, chain10, pendulum, period_from_crossings
+from tests.reference.helpers import (
+    MOVING_TREES,
+    G,
+    chain10,
+    pendulum,
+    period_from_crossings,
+    star,
+)
 
 ENGINE_TYPE = PybulletEngine  # the module's `engine` fixture (conftest)
 
@@ -202,13 +209,13 @@ def test_iterations_have_no_effect(engine):
 
 
 def test_link_cap(engine):
-    ok = verlet.chain([0.1] * MAX_LINKS, 0.01, 0.01)
-    assert engine.supports(ok)
-    for links in (MAX_LINKS + 1, 128):
-        reason = engine.unsupported_reason(verlet.chain([0.1] * links, 0.01, 0.01))
-        assert reason is not None and f"at most {MAX_LINKS} links" in reason
-    with pytest.raises(UnsupportedModel, match="needs 128"):
-        engine.simulate(verlet.chain([0.1] * 128, 0.01, 0.01), 1 / 240, 1)
+    assert engine.supports(star(MAX_LINKS))
+    reason = engine.unsupported_reason(star(MAX_LINKS + 1))
+    assert f"at most {MAX_LINKS} links per multibody" in reason
+    with pytest.raises(UnsupportedModel, match="needs 122"):
+        engine.simulate(star(MAX_LINKS + 1), 1 / 240, 1)
+    # a deeper chain is cut into multibodies of at most MAX_LINKS (test_pybullet_deep)
+    assert engine.supports(verlet.chain([0.1] * 128, 0.01, 0.01))
 
 
 @pytest.mark.parametrize("links", [122, 123, 128], ids=["122", "123", "128"])

@@ -13,7 +13,7 @@ from experiments.scenarios import make_scenario
 from reference.pybullet_engine import MAX_BALL_LINKS, PybulletEngine, build_multibody
 from reference.registry import get_engine
 from reference.topology import skeleton_of
-from tests.reference.helpers import MOVING_TREES, G, pendulum
+from tests.reference.helpers import MOVING_TREES, G, pendulum, star
 
 ENGINE_TYPE = PybulletEngine  # the module's `engine` fixture (conftest)
 
@@ -174,18 +174,9 @@ def test_ball_joints_have_no_damping_and_no_speed_clamp(engine):
 
 
 def test_ball_link_cap(engine):
-    def chain(links: int) -> verlet.Model:
-        return verlet.Model(
-            positions=np.outer(np.arange(links + 1), [0.01, 0.0, -0.01]) / np.sqrt(2),
-            masses=[np.inf] + [0.01] * links,
-            i=np.arange(links),
-            j=np.arange(1, links + 1),
-            gravity=(0.0, 0.0, -G),
-        )
-
-    assert engine.supports(chain(MAX_BALL_LINKS))
-    reason = engine.unsupported_reason(chain(MAX_BALL_LINKS + 1))
-    assert f"at most {MAX_BALL_LINKS} ball-joint links" in reason
+    assert engine.supports(star(MAX_BALL_LINKS, dim=3))
+    reason = engine.unsupported_reason(star(MAX_BALL_LINKS + 1, dim=3))
+    assert f"at most {MAX_BALL_LINKS} ball-joint links per multibody" in reason
 
 
 @pytest.mark.parametrize("links", [32, 41], ids=["32", "41"])
