@@ -210,3 +210,13 @@ def test_ball_joint_state_api_fails_beyond_the_cap(engine, links):
         assert not wrong.any()  # but the link poses still read right
     else:
         assert wrong[0]  # link 0 reads back in the wrong place
+
+
+def test_3d_wind_is_a_constant_force_at_each_bob(engine):
+    base = make_scenario("chain-3d", {"links": 4}).model
+    at_rest = {"positions": base.positions, "masses": base.masses, "i": base.i, "j": base.j}
+    windy = verlet.Model(**at_rest, gravity=(0.0, 0.0, -G), wind=(0.02, 0.01, 0.0))
+    tilted = verlet.Model(**at_rest, gravity=(0.2, 0.1, -G))  # wind / m, m = 0.1 kg
+    a, b = engine.simulate(windy, 1 / 240, 240), engine.simulate(tilted, 1 / 240, 240)
+    # equal masses: wind / m adds to gravity, in every axis (measured: rounding)
+    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)
