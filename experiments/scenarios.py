@@ -18,7 +18,7 @@ import numpy as np
 import verlet
 from verlet import Model
 
-TRUTHS = ("exact", "converged", "hanging-shape", "closed-form")
+TRUTHS = ("exact", "dae", "hanging-shape", "closed-form")
 
 
 class ScenarioError(ValueError):
@@ -67,8 +67,9 @@ class Scenario:
     name: catalog name. params: the parameter values used (defaults filled).
     model: the system at t = 0. dt [s], duration [s]: defaults of a run.
     truth: what it is scored against, one of TRUTHS (``exact``: the exact engine;
-        ``converged``: verlet shake at a much smaller dt; ``hanging-shape``: the static
-        hanging shape for the settled state plus a converged reference for the motion;
+        ``dae``: the DAE engine, cross-checked by verlet shake at a much smaller dt;
+        ``hanging-shape``: the static hanging shape for the settled state plus the DAE
+        truth for the motion;
         ``closed-form``: the ballistic parabola).
     chaotic: True when nearby trajectories diverge (score by predictability_horizon).
     periodic: True for a single pendulum (period_error applies).
@@ -293,7 +294,7 @@ def _net(
         name=name,
         params={**params, "wind": wind, "sag": sag},
         duration=duration,
-        truth="converged",
+        truth="dae",
         chaotic=True,
         size=chain_length(model),
         description=f"{what}, in a side wind",
@@ -340,7 +341,7 @@ def spherical_pendulum(
         name="spherical-pendulum",
         params={"polar": polar, "spin": spin, "length": length, "mass": mass},
         duration=10.0,
-        truth="converged",
+        truth="dae",
         size=length,
         description=f"3-D pendulum released at {polar:g} deg from down spinning at {spin:g} rad/s",
     )
@@ -372,7 +373,7 @@ def chain_3d(
             "mass": mass,
         },
         duration=2.0,
-        truth="converged",
+        truth="dae",
         chaotic=True,
         size=links * link_length,
         description=f"3-D {links}-link chain released as a helix (tilt {angle:g} deg, "
@@ -485,7 +486,7 @@ SCENARIOS: dict[str, ScenarioType] = {
             cloth,
             _CLOTH,
             "planar net pinned at its top corners in a side wind (the tutorial's demo)",
-            "converged",
+            "dae",
             chaotic=True,
         ),
         ScenarioType(
@@ -493,7 +494,7 @@ SCENARIOS: dict[str, ScenarioType] = {
             cloth_3d,
             _CLOTH,
             "3-D sheet pinned at two corners, falling from horizontal (for 3-D engines)",
-            "converged",
+            "dae",
             chaotic=True,
         ),
         ScenarioType(
@@ -506,7 +507,7 @@ SCENARIOS: dict[str, ScenarioType] = {
                 _p("mass", "float", 1.0, "kg", "bob mass", 1e-6, 1e6),
             ),
             "3-D point-mass pendulum released with a spin (for 3-D engines)",
-            "converged",
+            "dae",
         ),
         ScenarioType(
             "chain-3d",
@@ -519,7 +520,7 @@ SCENARIOS: dict[str, ScenarioType] = {
                 _p("mass", "float", 0.1, "kg", "mass of each bob", 1e-6, 1e6),
             ),
             "3-D rigid-link chain released from rest as a helix (for 3-D engines)",
-            "converged",
+            "dae",
             chaotic=True,
         ),
         ScenarioType(

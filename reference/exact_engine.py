@@ -16,7 +16,7 @@ import numpy as np
 import scipy
 
 from reference import npendulum, truth_cache
-from reference.engine import RECORD_EVERY, Setting, TreeEngine
+from reference.engine import Setting, TreeEngine
 from reference.kinematics import link_angles, rigid_reason
 from reference.topology import Tree
 from verlet import Model, Trajectory
@@ -37,20 +37,16 @@ class ExactEngine(TreeEngine):
 
     name = "exact"
     version = scipy.__version__
-    settings_spec = {
-        "rtol": Setting("rtol", "float", 1e-12, "DOP853 relative tolerance", low=2.3e-14, high=0.1),
-        "atol": Setting("atol", "float", 1e-12, "DOP853 absolute tolerance", low=1e-16, high=0.1),
-        "link_inertia": Setting(
+    settings_spec = truth_cache.truth_settings(
+        link_inertia=Setting(
             "link_inertia",
             "float",
             0.0,
             "inertia of each bob about its centre, carried by its link (0 = point masses)",
             low=0.0,
             unit="kg m^2",
-        ),
-        "cache": Setting("cache", "bool", True, "serve and store solutions in the truth cache"),
-        "record_every": RECORD_EVERY,
-    }
+        )
+    )
 
     def _unsupported_reason(self, model: Model) -> str | None:
         if model.gravity[0] != 0.0:
@@ -69,25 +65,16 @@ class ExactEngine(TreeEngine):
     ) -> Trajectory:
         tree = self.tree(model)
         inertia = settings["link_inertia"]
-        every = settings["record_every"]
         system = npendulum.chain_system(model, tree, inertia)
         params = {
-            "dt": dt,
-            "steps": steps,
-            "record_every": every,
-            "rtol": settings["rtol"],
-            "atol": settings["atol"],
+            **truth_cache.run_params(dt, steps, settings),
             "link_inertia": inertia,
             "equations": npendulum.EQUATIONS_VERSION,
         }
         key = truth_cache.truth_key(model, params)
-        data = truth_cache.load(key) if settings["cache"] else None
-        cached = data is not None
-        if data is None:
-            data = self._solve(model, tree, system, dt, steps, settings)
-            if settings["cache"]:
-                truth_cache.store(key, data)
-        failed = float(data["failed_at"])
+        data, cached = truth_cache.solved(
+            key, settings["cache"], lambda: self._solve(model, tree, system, dt, steps, settings)
+        )
         energy = data["energy"]
         e_range = float(energy[0] - data["energy_min"]) if energy.size else 0.0
         drift = float(np.max(np.abs(energy - energy[0]))) if energy.size else 0.0
@@ -103,24 +90,17 @@ class ExactEngine(TreeEngine):
             drag_mapping="exact: generalized force -drag * M(theta) @ omega (translation)",
             damping_mapping="none: the exact chain has no numerical damping",
         )
-        return Trajectory(
-            times=data["times"],
-            positions=data["positions"],
-            velocities=data["velocities"],
-            wall_seconds=float(data["wall_seconds"]),
-            settings=used,
-            blew_up_at=None if np.isnan(failed) else failed,
-            info={
-                "energy": energy,
-                "energy_range": e_range,
-                "energy_drift": drift / e_range if e_range > 0 else float("nan"),
-                "theta": data["theta"],
-                "omega": data["omega"],
-                "nfev": int(data["nfev"]),
-                "message": str(data["message"]),
-                "cache_key": key,
-            },
-        )
+        info = {
+            "energy": energy,
+            "energy_range": e_range,
+            "energy_drift": drift / e_range if e_range > 0 else float("nan"),
+            "theta": data["theta"],
+            "omega": data["omega"],
+            "nfev": int(data["nfev"]),
+            "message": str(data["message"]),
+            "cache_key": key,
+        }
+        return truth_cache.trajectory_of(data, used, info)
 
     @staticmethod
     def _solve(

@@ -13,14 +13,27 @@ import hashlib
 import os
 import tempfile
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from verlet import Model
+from reference.engine import RECORD_EVERY, Setting
+from verlet import Model, Trajectory
 
 CACHE_ENV = "VERLET_BENCH_CACHE"
+
+# the settings every cached DOP853 truth takes (exact, dae)
+RTOL = Setting("rtol", "float", 1e-12, "DOP853 relative tolerance", low=2.3e-14, high=0.1)
+ATOL = Setting("atol", "float", 1e-12, "DOP853 absolute tolerance", low=1e-16, high=0.1)
+CACHE = Setting("cache", "bool", True, "serve and store solutions in the truth cache")
+
+
+def truth_settings(**own: Setting) -> dict[str, Setting]:
+    """A cached DOP853 truth's settings: rtol, atol, the engine's ``own``, cache and
+    record_every, in that order."""
+    return {"rtol": RTOL, "atol": ATOL, **own, "cache": CACHE, "record_every": RECORD_EVERY}
 
 
 def cache_dir() -> Path:
@@ -60,6 +73,13 @@ def truth_key(model: Model, params: Mapping[str, float | int | str | bool]) -> s
     return h.hexdigest()
 
 
+def run_params(dt: float, steps: int, settings: Mapping[str, Any]) -> dict[str, Any]:
+    """The key parameters every DOP853 truth shares: dt [s], steps, record_every, rtol,
+    atol (from the engine's validated ``settings``)."""
+    keys = ("record_every", "rtol", "atol")
+    return {"dt": dt, "steps": steps, **{k: settings[k] for k in keys}}
+
+
 def cache_path(key: str) -> Path:
     return cache_dir() / f"{key}.npz"
 
@@ -90,3 +110,34 @@ def store(key: str, arrays: Mapping[str, np.ndarray]) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def solved(
+    key: str, use_cache: bool, solve: Callable[[], dict[str, np.ndarray]]
+) -> tuple[dict[str, np.ndarray], bool]:
+    """The arrays stored under ``key`` when ``use_cache`` and present, else ``solve()``'s
+    (stored under ``key`` when ``use_cache``); and whether they came from the cache."""
+    data = load(key) if use_cache else None
+    if data is not None:
+        return data, True
+    data = solve()
+    if use_cache:
+        store(key, data)
+    return data, False
+
+
+def trajectory_of(
+    data: Mapping[str, np.ndarray], settings: dict[str, Any], info: dict[str, Any]
+) -> Trajectory:
+    """The Trajectory of a truth's arrays: ``times``, ``positions``, ``velocities``,
+    ``wall_seconds`` and ``failed_at`` (NaN when the run went through)."""
+    failed = float(data["failed_at"])
+    return Trajectory(
+        times=data["times"],
+        positions=data["positions"],
+        velocities=data["velocities"],
+        wall_seconds=float(data["wall_seconds"]),
+        settings=settings,
+        blew_up_at=None if np.isnan(failed) else failed,
+        info=info,
+    )

@@ -14,6 +14,7 @@ import types
 import pytest
 
 from experiments.store import TIMING_METRICS
+from reports.naming import fmt
 from verlet_bench.cli import main
 
 pytestmark = pytest.mark.usefixtures("private_truth_cache")
@@ -37,20 +38,23 @@ def pendulum_run(tmp_path_factory, private_truth_cache):
 
 
 def supporting(scenario: str, **params: float) -> set[str]:
-    """The registered engines whose `supports` accepts the scenario's model: what `run`
-    without --engines must run (read from the engines, so a new engine counts too)."""
+    """The registered engines under test whose `supports` accepts the scenario's model:
+    what `run` without --engines must run (read from the engines, so a new engine counts
+    too; the truths are not among them)."""
     from experiments.scenarios import make_scenario
     from reference import get_engine
-    from reference.registry import engine_names
+    from reference.registry import tested_engine_names
 
     model = make_scenario(scenario, params).model
-    return {name for name in engine_names() if get_engine(name).supports(model)}
+    return {name for name in tested_engine_names() if get_engine(name).supports(model)}
 
 
 # the exact truth unlabelled, verlet once per method, every other engine once
-EXPECTED_ENGINES = {(name, "") for name in supporting("pendulum", amplitude=60) - {"verlet"}} | {
-    ("verlet", method) for method in ("shake", "jakobsen", "xpbd")
-}
+EXPECTED_ENGINES = (
+    {(name, "") for name in supporting("pendulum", amplitude=60) - {"verlet"}}
+    | {("verlet", method) for method in ("shake", "jakobsen", "xpbd")}
+    | {("exact", "")}
+)
 
 
 def test_acceptance_1_a_metrics_row_per_engine_and_metric(pendulum_run):
@@ -61,6 +65,34 @@ def test_acceptance_1_a_metrics_row_per_engine_and_metric(pendulum_run):
     for r in table:
         assert r["dt"] == repr(1 / 240) and r["duration"] == "10.0"
     assert (pendulum_run / "manifest.json").exists() and (pendulum_run / "failures.csv").exists()
+
+
+def test_run_prints_the_headline_table_the_folder_stores(tmp_path, capsys, private_truth_cache):
+    out = tmp_path / "p"
+    argv = ["run", "pendulum", "--engines", "verlet,pymunk", "--duration", "2", "--no-report"]
+    assert main([*argv, "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    lines = text.splitlines()
+    head = next(k for k, line in enumerate(lines) if line.startswith("engine "))
+    col = lines[head].index("max position error")
+    printed = {}
+    for line in lines[head + 2 : head + 6]:
+        label = line[: lines[head].index("status")].strip()
+        printed[label] = line[col:].split()[0]
+    stored = {
+        ("verlet " + r["method"]) if r["engine"] == "verlet" else r["engine"]: float(r["value"])
+        for r in rows(out / "metrics.csv")
+        if r["metric"] == "max_position_error"
+    }
+    assert (
+        set(printed) == set(stored) == {"verlet shake", "verlet jakobsen", "verlet xpbd", "pymunk"}
+    )
+
+    for label, value in stored.items():  # the stored value, as the report formats it
+        assert printed[label].rstrip("*") == fmt(value), label
+    # the best is marked: second-order SHAKE, 150x below pymunk and 600x below the
+    # first-order sweeps at 1/240 s (measured 8.8e-5, 0.014, 0.057 m over 2 s)
+    assert [k for k, v in printed.items() if v.endswith("*")] == ["verlet shake"]
 
 
 # The engines' own numbers at this configuration (once pinned here from the engine notes,
@@ -358,7 +390,8 @@ def test_run_options_go_only_to_engines_that_have_them():
 
 def test_run_defaults_to_the_engines_that_support_the_scenario():
     engines = {c.engine for c in planned(["cloth"])}
-    assert engines == supporting("cloth")  # every engine that takes the model, no other
+    # every engine under test that takes the model, no other (the DAE is the cloth's truth)
+    assert engines == supporting("cloth")
     assert {"verlet", "pymunk"} <= engines and "mujoco" not in engines  # MuJoCo: trees only
     methods = {dict(c.settings)["method"] for c in planned(["cloth"]) if c.engine == "verlet"}
     assert methods == {"shake", "jakobsen", "xpbd"}
