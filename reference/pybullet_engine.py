@@ -17,8 +17,12 @@ those k tips (held together, they are its point mass); a rod ending on a pin car
 carrier's mass there (held still, it moves nothing). The trees' links are exact; the
 point-to-point constraints are solved iteratively (``iterations``, global ``erp``) and
 give way while things move fast (largest strain at 1/240 s: hanging rope 8.3e-3, cloth
-1.0e-3, 3-D cloth 1.8e-2; at rest 1e-10). Drag is the force -m drag v at each bob, from
-the state at the start of each substep.
+1.0e-3, 3-D cloth 1.8e-2; at rest 1e-10). Of the solver's parameters only those two
+matter: contactERP, frictionERP, globalCFM (1e-6), useSplitImpulse and
+solverResidualThreshold (1e-12 vs the default) leave the 3-D cloth's and the rope's
+strain as it is (measured), and numNonContactInnerIterations k acts as k times the
+iterations. Drag is the force -m drag v at each bob, from the state at the start of each
+substep.
 
 Every default that changes the physics is switched off (ENGINE_NOTES 3a): velocity motors
 (they lock revolute joints), linear and angular damping (0.04, F = -m d v (1 + |v|)), the

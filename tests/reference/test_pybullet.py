@@ -317,3 +317,27 @@ def test_non_rigid_initial_velocity_is_reported(engine):
     tr = engine.simulate(model, 1 / 240, 1)
     np.testing.assert_allclose(tr.velocities[0, 1], [1.0, 0.0], atol=1e-12)
     assert tr.info["initial_velocity_error"] == pytest.approx(0.3, abs=1e-12)
+
+
+def test_create_multibody_renumbers_a_branching_tree_depth_first(engine):
+    """Why the adapter passes links depth-first: pybullet renumbers them so."""
+    c = engine.client.reset(1 / 240, 50, np.zeros(3))
+    body = c.createMultiBody(
+        baseMass=0,
+        linkMasses=[1.0] * 3,
+        linkCollisionShapeIndices=[-1] * 3,
+        linkVisualShapeIndices=[-1] * 3,
+        linkPositions=[[0, 0, 0], [0, 0, 0], [0, 0, -1]],
+        linkOrientations=[[0, 0, 0, 1]] * 3,
+        linkInertialFramePositions=[[0, 0, -1]] * 3,
+        linkInertialFrameOrientations=[[0, 0, 0, 1]] * 3,
+        linkParentIndices=[0, 0, 1],  # links 0 and 1 on the base, link 2 under link 0
+        linkJointTypes=[pybullet.JOINT_REVOLUTE] * 3,
+        linkJointAxis=[[0, -1, 0]] * 3,
+    )
+    parents = [c.getJointInfo(body, k)[16] for k in range(3)]
+    # the trap: link 2 comes back as link 1 (under link 0), link 1 as link 2 (on the base)
+    assert parents == [-1, 0, -1]
+    # the adapter's branching models read back in place (the cloth: two trees, branching)
+    cloth = verlet.grid(4, 4, 0.1, 0.1, pinned=[0, 3])
+    assert engine.simulate(cloth, 1 / 240, 0).info["initial_position_error"] < 1e-12
