@@ -77,7 +77,7 @@ FREE_QUATERNION = [0.0, 0.0, 0.0, 1.0]  # a ball motor's target: only its force 
 
 @dataclass(frozen=True)
 class Multibodies:
-    """A skeleton built as multibodies, one per tree with links.
+    """A skeleton built as multibodies, one per tree (a pinned tree without links has none).
 
     bodies: pybullet ids. bobs: the (body, link) of each bob, in the order of
     ``moving`` (shape (moving,), the model particle each bob stands for). rods: the
