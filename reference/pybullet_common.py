@@ -1,9 +1,11 @@
-"""What the pybullet adapters share: a private physics client, the plane mapping, the
+"""What the pybullet adapters share: a private physics client, the axes mapping, the
 world reset, the wind, the step loop's closures, the settings record, and the run of the
-planar-tree adapters (multibody and p2p rope) from their built world.
+adapters that build a world of links (multibody and p2p rope) from their built world.
 
-pybullet is 3-D with gravity along -z. A planar model's (x, y) goes into pybullet's
-(x, z) plane (y = 0), and every readout maps back, so trajectories are in the model's axes.
+pybullet is 3-D with its gravity set freely (setGravity). A planar model's (x, y) goes
+into pybullet's (x, z) plane (y = 0), so the model's gravity along -y is pybullet's -z; a
+3-D model's (x, y, z) is pybullet's (x, y, z) as it is, with gravity the model's vector
+(the 3-D scenarios' -z). Every readout maps back, so trajectories are in the model's axes.
 """
 
 from __future__ import annotations
@@ -36,18 +38,23 @@ VERSION = importlib.metadata.version("pybullet")
 SUBSTEPPING = "k stepSimulation calls of fixedTimeStep = dt / k (numSubSteps = 0)"
 
 
-def to_engine(xy: np.ndarray) -> np.ndarray:
-    """Planar model vectors (..., 2) -> pybullet vectors (..., 3) in the x-z plane."""
-    xy = np.asarray(xy, dtype=float)
-    out = np.zeros((*xy.shape[:-1], 3))
-    out[..., 0] = xy[..., 0]
-    out[..., 2] = xy[..., 1]
+def to_engine(vectors: np.ndarray) -> np.ndarray:
+    """Model vectors -> pybullet vectors (..., 3): planar (..., 2) into the x-z plane,
+    3-D (..., 3) unchanged (a copy)."""
+    v = np.asarray(vectors, dtype=float)
+    if v.shape[-1] == 3:
+        return v.copy()
+    out = np.zeros((*v.shape[:-1], 3))
+    out[..., 0] = v[..., 0]
+    out[..., 2] = v[..., 1]
     return out
 
 
-def from_engine(xyz: np.ndarray) -> np.ndarray:
-    """pybullet vectors (..., 3) -> planar model vectors (..., 2): (x, z) -> (x, y)."""
-    return np.asarray(xyz, dtype=float)[..., ::2]
+def from_engine(xyz: np.ndarray, dim: int = 2) -> np.ndarray:
+    """pybullet vectors (..., 3) -> model vectors of dimension ``dim``: planar (..., 2)
+    from (x, z), 3-D (..., 3) unchanged."""
+    xyz = np.asarray(xyz, dtype=float)
+    return xyz if dim == 3 else xyz[..., ::2]
 
 
 @contextlib.contextmanager
@@ -129,26 +136,44 @@ class Client:
 
 
 def wind_push(
-    client, model: Model, targets: list[tuple[int, int]]
+    client,
+    model: Model,
+    targets: list[tuple[int, int]],
+    drag_masses: np.ndarray | None = None,
 ) -> Callable[[np.ndarray], None] | None:
-    """The ``push`` of `step_loop` for the model's wind, or None when there is none.
+    """The ``push`` of `step_loop` for the model's wind (and, given ``drag_masses``, its
+    drag), or None when there is nothing to push.
 
     targets: one (body, link) per row of the state ``read`` returns (link -1: the base).
     push(state) applies the wind (the model's constant force per particle [N], in engine
     axes) at each row's position (state[:, :3]) in WORLD_FRAME, so it adds no torque.
+    drag_masses: shape (rows,) [kg], the particle mass of each row: the model's linear
+    drag is then the force -m drag v of the row's velocity (state[:, 3:]) at the start of
+    the substep, added to the wind (explicit, first order in the step like pybullet's
+    own integrator).
     """
     wind = to_engine(model.wind)
-    if not np.any(wind != 0):
+    drag = model.drag if drag_masses is not None else 0.0
+    if not np.any(wind != 0) and drag == 0:
         return None
-    force = wind.tolist()
     frame = pybullet.WORLD_FRAME
     apply = client.applyExternalForce
+    if drag == 0:
+        force = wind.tolist()
 
-    def push(state: np.ndarray) -> None:
-        for (body, link), at in zip(targets, state[:, :3].tolist(), strict=True):
-            apply(body, link, force, at, frame)
+        def push(state: np.ndarray) -> None:
+            for (body, link), at in zip(targets, state[:, :3].tolist(), strict=True):
+                apply(body, link, force, at, frame)
 
-    return push
+        return push
+    rate = -drag * np.asarray(drag_masses, float)[:, None]
+
+    def push_with_drag(state: np.ndarray) -> None:
+        forces = (wind + rate * state[:, 3:]).tolist()
+        for (body, link), at, f in zip(targets, state[:, :3].tolist(), forces, strict=True):
+            apply(body, link, f, at, frame)
+
+    return push_with_drag
 
 
 def run_world(
@@ -169,26 +194,32 @@ def run_world(
     order; the others keep their t = 0 position and zero velocity. read() gives the
     engine-axes state, shape (k, 6): position [m] then velocity [m/s]. push(state)
     applies this substep's external forces (pybullet clears them after every
-    stepSimulation), so with a push the state is read after every substep.
+    stepSimulation), so with a push the state is read after every substep, inside the
+    stepping (the forces need it); without one, advance only steps and the readout after
+    each step is `step_loop`'s, timed apart (``step_seconds``, ``readout_seconds``).
     """
     step, substeps = client.stepSimulation, settings["substeps"]
-    state = read()
+    if push is None:
 
-    def advance(_s: int) -> None:
-        nonlocal state
-        for _ in range(substeps):
-            if push is not None:
+        def advance(_s: int) -> None:
+            for _ in range(substeps):
+                step()
+
+        samples = step_loop(advance, read, dt, steps, settings["record_every"])
+    else:
+        state = read()
+
+        def advance(_s: int) -> None:
+            nonlocal state
+            for _ in range(substeps):
                 push(state)
                 step()
                 state = read()
-            else:
-                step()
-        if push is None:
-            state = read()
 
-    samples = step_loop(advance, lambda: state, dt, steps, settings["record_every"])
+        samples = step_loop(advance, lambda: state, dt, steps, settings["record_every"])
     raw = samples.states
-    pos, vel = full_state(model, moving, from_engine(raw[..., :3]), from_engine(raw[..., 3:]))
+    d = model.dim
+    pos, vel = full_state(model, moving, from_engine(raw[..., :3], d), from_engine(raw[..., 3:], d))
     return samples, pos, vel
 
 
@@ -237,13 +268,15 @@ class PybulletBase(EngineBase):
 
 @dataclass(frozen=True)
 class BuiltWorld:
-    """What a planar-tree adapter built in its client for one run.
+    """What a links adapter (`LinksBase`) built in its client for one run.
 
     moving: shape (k,) the model particles ``read`` returns, in its order. read() gives
     their engine-axes state, shape (k, 6): position [m] then velocity [m/s]. targets:
     the (body, link) of each row, where the wind acts; wind_at: what a row is, for the
     record. mapping: how the model was mapped (settings record entries, before ``wind``);
-    drag: how drag was mapped; info: the Trajectory's info.
+    drag: how drag was mapped; info: the Trajectory's info. drag_masses: shape (k,) [kg]
+    the particle mass of each row when the model's drag is applied as a force
+    (`wind_push`), None when the adapter maps drag itself.
     """
 
     moving: np.ndarray
@@ -253,34 +286,46 @@ class BuiltWorld:
     mapping: dict[str, Any]
     drag: str
     info: dict[str, Any]
+    drag_masses: np.ndarray | None = None
 
 
-class PlanarTreeBase(PybulletBase, TreeEngine):
-    """A pybullet adapter of planar trees hanging from one pinned particle: its run is
-    the reset world (gravity in engine axes), the subclass's ``_build``, then `run_world`
-    with the wind at each row of the state, and the settings record.
+class LinksBase(PybulletBase):
+    """A pybullet adapter that builds the model's links as bodies: its run is the reset
+    world (gravity in engine axes), the subclass's ``_build``, then `run_world` with the
+    wind at each row of the state, and the settings record.
     """
 
-    def _build(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
-        """Create the model's tree in the emptied client ``c`` with its t = 0 state."""
+    def _build(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:
+        """Create the model in the emptied client ``c`` with its t = 0 state."""
         raise NotImplementedError
 
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
     ) -> Trajectory:
-        tree = self.tree(model)
         c = self.reset(dt, settings, to_engine(model.gravity))
-        world = self._build(c, model, tree, settings)
-        push = wind_push(c, model, world.targets)
+        world = self._build(c, model, settings)
+        push = wind_push(c, model, world.targets, world.drag_masses)
         samples, pos, vel = run_world(c, model, world.moving, world.read, dt, steps, settings, push)
         out = {
             **stepping_settings(self, dt, steps, settings),
             **world.mapping,
             "wind": (
                 f"applyExternalForce at {world.wind_at} (WORLD_FRAME) every substep"
-                if push is not None
+                if np.any(model.wind != 0)
                 else "none"
             ),
             "drag": world.drag,
         }
         return trajectory(model, samples, pos, vel, out, world.info)
+
+
+class PlanarTreeBase(LinksBase, TreeEngine):
+    """A `LinksBase` adapter of planar trees hanging from one pinned particle: the
+    subclass's ``_build_tree`` gets the model's `Tree`."""
+
+    def _build_tree(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
+        """Create the model's tree in the emptied client ``c`` with its t = 0 state."""
+        raise NotImplementedError
+
+    def _build(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:
+        return self._build_tree(c, model, self.tree(model), settings)

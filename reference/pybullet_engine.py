@@ -1,12 +1,51 @@
 """pybullet's Featherstone multibody (reduced coordinates) behind the engine protocol.
 
-A planar tree hanging from one pinned particle becomes one multibody: a fixed base at
-the root, one revolute link per rod (axis (0, -1, 0), so +q swings toward +x), the link's
-centre of mass at its bob, joint angles relative to the parent link. Every default that
-changes the physics is switched off (ENGINE_NOTES 3a): velocity motors (they lock the
-joints), linear and angular damping (0.04, F = -m d v (1 + |v|)), the 100 rad/s joint
-speed clamp, and the shape-derived link inertia (set explicitly, in a changeDynamics call
-of its own: combined with other parameters it is silently ignored).
+A model becomes one multibody per pin, each with its fixed base at the pin (and more
+where a tree exceeds pybullet's link cap, below): a spanning forest of link trees grown
+together from the pins through the moving particles
+(`reference.topology.skeleton_of`), each link's centre of mass at its bob, joints relative
+to the parent link: revolute about (0, -1, 0) in a planar model (x-z plane, so +q swings
+toward +x), ball joints (JOINT_SPHERICAL) in 3-D, where the model's axes are pybullet's
+and gravity is the model's vector. Every other constraint (a loop of the cloth, where the
+hanging rope's two trees meet, a rod onto a pin) is a closing rod: one more link, hanging
+from one end's bob with its centre of mass at the rod's far end, which a point-to-point
+constraint (JOINT_POINT2POINT) joins to the far particle's bob (in any multibody), or to
+the world at a pin. A point-to-point joins two points; a distance between two bobs needs
+the rod between them, so the rod is a rigid link and only its end is left to the
+constraint. A particle at the tip of k rods shares its mass equally among its bob and
+those k tips (held together, they are its point mass); a rod ending on a pin carries its
+carrier's mass there (held still, it moves nothing). The trees' links are exact; the
+point-to-point constraints are solved iteratively (``iterations``, global ``erp``) and
+give way while things move fast (largest strain at 1/240 s: hanging rope 8.3e-3, cloth
+1.0e-3, 3-D cloth 1.8e-2; at rest 1e-10). Of the solver's parameters only those two
+matter: contactERP, frictionERP, globalCFM (1e-6), useSplitImpulse and
+solverResidualThreshold (1e-12 vs the default) leave the 3-D cloth's and the rope's
+strain as it is (measured), and numNonContactInnerIterations k acts as k times the
+iterations. Drag is the force -m drag v at each bob, from the state at the start of each
+substep.
+
+Every default that changes the physics is switched off (ENGINE_NOTES 3a): velocity motors
+(they lock revolute joints), linear and angular damping (0.04, F = -m d v (1 + |v|)), the
+100 rad/s joint speed clamp, and the shape-derived link inertia (set explicitly, in a
+changeDynamics call of its own: combined with other parameters it is silently ignored).
+Traps of this adapter's own, each handled and tested:
+- a ball joint's default motor is a position motor that pulls the joint back to its rest
+  orientation (a released 3-D pendulum hangs straight within 1 s); VELOCITY_CONTROL is an
+  illegal mode for it and TORQUE_CONTROL with force 0 leaves the motor on: only
+  setJointMotorControlMultiDof(POSITION_CONTROL, force=[0]) frees it;
+- ball-joint rates (resetJointStateMultiDof) are the angular velocity relative to the
+  parent, in the child link's frame (`reference.link_frames`);
+- createMultiBody numbers the links depth-first whatever order they are given in (a
+  branching tree's links come back under other numbers): they are passed in that order;
+- the state API holds 121 revolute links, and 40 ball-joint links (getLinkStates reads
+  link 0 wrong from 41; getJointStatesMultiDof returns nothing from 32), per multibody:
+  a tree per pin keeps the 3-D cloth (60 links) at 29 and 31 per multibody, and a
+  deeper tree is cut into pieces under the cap, each a multibody whose floating base is
+  a particle (its mass share, no turning: every force on it acts at its centre), joined
+  by closing rods where it was cut. Only more than the cap of links on one particle is
+  refused. A 1000-link chain runs as 9 multibodies (at 1/3840 s: strain 2.7e-4, energy
+  drift 4e-5 J in 1 s, 136 s of stepping per simulated second on this machine);
+- a point-to-point constraint's maxForce defaults to 500 N (ENGINE_NOTES 3b): 1e9.
 """
 
 from __future__ import annotations
@@ -19,54 +58,126 @@ import pybullet
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, Setting
 from reference.kinematics import link_angles, relative_to_parent
-from reference.pybullet_common import BuiltWorld, PlanarTreeBase, to_engine
-from reference.topology import Tree
+from reference.link_frames import ball_joint_state, link_motion
+from reference.pybullet_common import BuiltWorld, LinksBase, to_engine
+from reference.topology import Skeleton, skeleton_of
 from verlet import Model
 
 # createMultiBody silently truncates beyond 127 links, and the state API holds 128
-# coordinates (7 of the base + one per joint): beyond 121 links resetJointState,
+# coordinates (7 of the base + one per joint): beyond 121 revolute links resetJointState,
 # getJointStates and getLinkStates silently read or write wrong values.
 MAX_LINKS = 121
+# Ball joints (3 rates each): getJointStatesMultiDof returns nothing beyond 31 links, and
+# from 41 links getLinkStates reads link 0 (then more) in the wrong place; the adapter
+# reads links only, so 40 holds (tests: test_ball_joint_state_api_fails_beyond_the_cap).
+MAX_BALL_LINKS = 40
+MAX_FORCE = 1e9  # [N] of a closing rod's point-to-point; pybullet's default 500 N gives way
+FREE_QUATERNION = [0.0, 0.0, 0.0, 1.0]  # a ball motor's target: only its force (0) matters
 
 
 @dataclass(frozen=True)
-class Multibody:
-    """A built multibody. body: pybullet id; links: shape (links,) link indices, in the
-    order of ``moving`` (the model particle each link's bob stands for)."""
+class Multibodies:
+    """A skeleton built as multibodies, one per tree (a pinned tree without links has none).
 
-    body: int
-    links: list[int]
+    bodies: pybullet ids. bobs: the (body, link) of each bob, in the order of
+    ``moving`` (shape (moving,), the model particle each bob stands for). rods: the
+    (body, link) of each closing rod (`Skeleton` order); constraints: the
+    point-to-point constraint id that closes each rod. masses: per body, shape (links,)
+    [kg] of its links in pybullet's numbering (the bobs' and rods' shares of the
+    particle masses).
+    """
+
+    bodies: list[int]
+    bobs: list[tuple[int, int]]
     moving: np.ndarray
+    rods: list[tuple[int, int]]
+    constraints: list[int]
+    masses: list[np.ndarray]
 
 
-def build_multibody(
+def mass_shares(model: Model, skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """Mass [kg] of each bob, shape (moving,) in `Skeleton.moving` order, and of each
+    closing rod's tip, shape (c,): a particle at the tip of k closing rods shares its mass
+    equally among its bob and those k rod tips (held together, they are the particle's
+    point mass); a rod ending on a pin has its carrier's mass there (held still, it moves
+    nothing; a mass of the bobs' scale keeps the solve well conditioned)."""
+    moving_tips = skeleton.tip[~model.pinned[skeleton.tip]]
+    shares = 1 + np.bincount(moving_tips, minlength=model.particle_count)
+    moving = skeleton.moving
+    bob = model.masses[moving] / shares[moving]
+    rod = np.where(
+        model.pinned[skeleton.tip],
+        model.masses[skeleton.carrier],
+        model.masses[skeleton.tip] / shares[skeleton.tip],
+    )
+    return bob, rod
+
+
+def depth_first(parent_link: np.ndarray) -> np.ndarray:
+    """Link indices in depth-first preorder, children in index order, shape (links,).
+    parent_link: shape (links,), each link's parent link, -1 on the base."""
+    children: list[list[int]] = [[] for _ in range(len(parent_link) + 1)]
+    for k, p in enumerate(parent_link.tolist()):
+        children[p + 1].append(k)
+    out: list[int] = []
+    stack = children[0][::-1]
+    while stack:
+        k = stack.pop()
+        out.append(k)
+        stack.extend(children[k + 1][::-1])
+    return np.array(out, dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """The links of one multibody, in any order a parent comes before its child: up
+    (links,) parent link (-1: the base), parent and child (links,) the particles each
+    link joins (the child is its centre of mass), lengths (links,) [m], masses (links,)
+    [kg]; root: the particle of the base, fixed (base_mass 0: a pin) or floating (its
+    mass share base_mass [kg], its centre of mass at the particle, moving with it)."""
+
+    root: int
+    up: np.ndarray
+    parent: np.ndarray
+    child: np.ndarray
+    lengths: np.ndarray
+    masses: np.ndarray
+    base_mass: float = 0.0
+
+
+def create_links(
     c,
     model: Model,
-    tree: Tree,
+    spec: LinkSpec,
     *,
     inertia: float,
     damping: float,
     max_joint_velocity: float,
-    motors_off: bool = True,
-) -> Multibody:
-    """Create the tree as one multibody in client ``c`` and set its t = 0 state.
-
-    inertia: localInertiaDiagonal entry of every link [kg m^2]. damping: linear and
-    angular damping of base and links (pybullet's default is 0.04). max_joint_velocity:
-    joint speed clamp [rad/s] (pybullet's default is 100). motors_off: give the default
-    velocity motors force 0 (left on, they hold the joints still).
-    """
-    nl = len(tree.order)
-    lengths = tree.lengths
-    parent_link = tree.parent_link
+    motors_off: bool,
+) -> tuple[int, np.ndarray]:
+    """Create one multibody of ``spec``'s links in client ``c`` with its t = 0 state;
+    returns its id and the pybullet link number of each of ``spec``'s links, shape
+    (links,). Settings as `build_multibody`."""
+    nl = len(spec.up)
+    # pybullet numbers the links of createMultiBody depth-first whatever the order given:
+    # pass them in that order, so that the numbers are ours
+    order = depth_first(spec.up)
+    index = np.empty(nl, dtype=np.int64)
+    index[order] = np.arange(nl)
+    up = spec.up[order]
+    parent_link = np.where(up >= 0, index[np.maximum(up, 0)], -1)
+    parent, child = spec.parent[order], spec.child[order]
+    lengths = spec.lengths[order]
+    planar = model.dim == 2
+    pos = to_engine(model.positions)
     link_pos = [[0.0, 0.0, 0.0] if p < 0 else [0.0, 0.0, -float(lengths[p])] for p in parent_link]
-    root = to_engine(model.positions[tree.root])
+    joint = pybullet.JOINT_REVOLUTE if planar else pybullet.JOINT_SPHERICAL
     body = c.createMultiBody(
-        baseMass=0,
+        baseMass=spec.base_mass,
         baseCollisionShapeIndex=-1,
         baseVisualShapeIndex=-1,
-        basePosition=root.tolist(),
-        linkMasses=[float(m) for m in model.masses[tree.order]],
+        basePosition=pos[spec.root].tolist(),
+        linkMasses=spec.masses[order].tolist(),
         linkCollisionShapeIndices=[-1] * nl,
         linkVisualShapeIndices=[-1] * nl,
         linkPositions=link_pos,
@@ -74,15 +185,28 @@ def build_multibody(
         linkInertialFramePositions=[[0.0, 0.0, -float(length)] for length in lengths],
         linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * nl,
         linkParentIndices=[int(p) + 1 for p in parent_link],
-        linkJointTypes=[pybullet.JOINT_REVOLUTE] * nl,
-        linkJointAxis=[[0.0, -1.0, 0.0]] * nl,
+        linkJointTypes=[joint] * nl,
+        linkJointAxis=[[0.0, -1.0, 0.0] if planar else [0.0, 0.0, 1.0]] * nl,
     )
-    theta, omega = link_angles(model, tree.parent, tree.order)
-    q, qdot = relative_to_parent(theta, parent_link), relative_to_parent(omega, parent_link)
     links = list(range(nl))
+    parents = [c.getJointInfo(body, k)[16] for k in links]
+    if parents != parent_link.tolist():  # the depth-first numbering did not hold
+        raise RuntimeError(f"pybullet numbered the links' parents {parents}")
     c.changeDynamics(body, -1, linearDamping=damping, angularDamping=damping)
+    if spec.base_mass > 0:  # a floating base: a particle, not turning (no torque on it)
+        c.changeDynamics(body, -1, localInertiaDiagonal=[inertia] * 3)
+        c.resetBaseVelocity(body, to_engine(model.velocities[spec.root]).tolist(), [0.0] * 3)
+    if planar:
+        theta, omega = link_angles(model, parent, child)
+        q, qdot = relative_to_parent(theta, parent_link), relative_to_parent(omega, parent_link)
+        for k in links:
+            c.resetJointState(body, k, float(q[k]), float(qdot[k]))
+    else:
+        rotations, omega = link_motion(model, parent, child)
+        quat, rate = ball_joint_state(rotations, omega, parent_link)
+        for k in links:
+            c.resetJointStateMultiDof(body, k, quat[k].tolist(), rate[k].tolist())
     for k in links:
-        c.resetJointState(body, k, float(q[k]), float(qdot[k]))
         # a call of its own: with maxJointVelocity or linear/angularDamping in the same
         # changeDynamics call, pybullet silently ignores localInertiaDiagonal
         c.changeDynamics(body, k, localInertiaDiagonal=[inertia] * 3)
@@ -94,23 +218,154 @@ def build_multibody(
             angularDamping=damping,
             jointDamping=0.0,
         )
-    if motors_off:
+    if motors_off and planar:
         c.setJointMotorControlArray(body, links, pybullet.VELOCITY_CONTROL, forces=[0.0] * nl)
-    return Multibody(body=body, links=links, moving=tree.order)
+    elif motors_off:
+        # a ball joint has no velocity motor (VELOCITY_CONTROL is an illegal mode) and
+        # TORQUE_CONTROL leaves its position motor on: only a position motor of force 0
+        # frees it (its first force entry is the limit of all three axes)
+        for k in links:
+            c.setJointMotorControlMultiDof(
+                body, k, pybullet.POSITION_CONTROL, targetPosition=FREE_QUATERNION, force=[0.0]
+            )
+    return body, index
 
 
-class PybulletEngine(PlanarTreeBase):
-    """pybullet multibody: planar trees of rigid links hanging from one pinned particle."""
+def link_cap(model: Model) -> int:
+    """The most links one multibody of ``model`` holds: MAX_LINKS revolute (planar),
+    MAX_BALL_LINKS ball joints (3-D)."""
+    return MAX_LINKS if model.dim == 2 else MAX_BALL_LINKS
+
+
+def tree_links(skeleton: Skeleton) -> list[int]:
+    """Links of each tree's multibody, its tree links plus the closing rods its
+    particles carry (a pinned tree without links builds no multibody)."""
+    carried = np.bincount(skeleton.member[skeleton.carrier], minlength=len(skeleton.trees))
+    return [len(t.order) + int(k) for t, k in zip(skeleton.trees, carried, strict=True)]
+
+
+def build_multibody(
+    c,
+    model: Model,
+    skeleton: Skeleton,
+    *,
+    inertia: float = 1e-9,
+    damping: float = 0.0,
+    max_joint_velocity: float = 1e4,
+    motors_off: bool = True,
+) -> Multibodies:
+    """Create the skeleton as multibodies in client ``c`` (one per tree, its fixed base
+    at the tree's pin) and set their t = 0 state.
+
+    Links: the tree's (joint at the parent's bob, centre of mass at the link's own bob),
+    then one per closing rod its particles carry, hanging from the carrier's bob with its
+    centre of mass at the rod's tip, which a point-to-point constraint joins to the tip
+    particle's bob (in any multibody) or to the world at a pin. Joints: revolute about
+    (0, -1, 0) in a planar model (x-z plane), ball joints in 3-D. inertia:
+    localInertiaDiagonal entry of every link [kg m^2]. damping: linear and angular damping
+    of base and links (pybullet's default is 0.04). max_joint_velocity: joint speed clamp
+    [rad/s] (pybullet's default is 100). The defaults are the engine's settings'
+    defaults. motors_off: give the default motors force 0 (left on, a revolute joint's
+    velocity motor holds it still and a ball joint's position motor pulls it back to
+    rest).
+    """
+    bob_mass, rod_mass = mass_shares(model, skeleton)
+    n = model.particle_count
+    bob_at: list[tuple[int, int]] = [(-1, -1)] * n
+    rod_at: list[tuple[int, int]] = [(-1, -1)] * len(skeleton.closing)
+    bodies, masses, start = [], [], 0
+    options = {
+        "inertia": inertia,
+        "damping": damping,
+        "max_joint_velocity": max_joint_velocity,
+        "motors_off": motors_off,
+    }
+    for t, (tree, floating) in enumerate(zip(skeleton.trees, skeleton.floating, strict=True)):
+        nt = len(tree.order)
+        if nt == 0 and not floating:
+            continue
+        base = 1 if floating else 0
+        rods = np.flatnonzero(skeleton.member[skeleton.carrier] == t)
+        link_of = np.full(n, -1)
+        link_of[tree.order] = np.arange(nt)
+        spec = LinkSpec(
+            root=tree.root,
+            up=np.concatenate([tree.parent_link, link_of[skeleton.carrier[rods]]]),
+            parent=np.concatenate([tree.parent, skeleton.carrier[rods]]),
+            child=np.concatenate([tree.order, skeleton.tip[rods]]),
+            lengths=np.concatenate([tree.lengths, skeleton.lengths[rods]]),
+            masses=np.concatenate([bob_mass[start + base : start + base + nt], rod_mass[rods]]),
+            base_mass=float(bob_mass[start]) if floating else 0.0,
+        )
+        start += base + nt
+        body, index = create_links(c, model, spec, **options)
+        if floating:
+            bob_at[tree.root] = (body, -1)
+        for q, k in zip(tree.order.tolist(), index[:nt].tolist(), strict=True):
+            bob_at[q] = (body, k)
+        for r, k in zip(rods.tolist(), index[nt:].tolist(), strict=True):
+            rod_at[r] = (body, k)
+        bodies.append(body)
+        order = np.empty(len(index), dtype=np.int64)
+        order[index] = np.arange(len(index))
+        masses.append(spec.masses[order])
+    pos = to_engine(model.positions)
+    constraints = []
+    for r, tip in enumerate(skeleton.tip.tolist()):
+        at_pin = bool(model.pinned[tip])
+        body, link = rod_at[r]
+        other = (-1, -1) if at_pin else bob_at[tip]
+        con = c.createConstraint(
+            body,
+            link,
+            other[0],
+            other[1],
+            pybullet.JOINT_POINT2POINT,
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0],  # the rod link's centre of mass: its tip
+            pos[tip].tolist() if at_pin else [0.0, 0.0, 0.0],
+        )
+        c.changeConstraint(con, maxForce=MAX_FORCE)
+        constraints.append(con)
+    moving = skeleton.moving
+    return Multibodies(
+        bodies=bodies,
+        bobs=[bob_at[q] for q in moving.tolist()],
+        moving=moving,
+        rods=rod_at,
+        constraints=constraints,
+        masses=masses,
+    )
+
+
+class PybulletEngine(LinksBase):
+    """pybullet multibody: a tree of rigid links from each pin (revolute joints in a
+    planar model, ball joints in 3-D), loops and meeting trees closed by point-to-point
+    rods."""
 
     name = "pybullet"
+    dims = (2, 3)
     settings_spec = {
         "substeps": SUBSTEPS,
         "iterations": Setting(
             "iterations",
             "int",
-            50,
-            "numSolverIterations (no effect on a contact-free multibody)",
+            200,
+            "numSolverIterations of the closing rods' point-to-point constraints (no "
+            "effect on a tree). The 3-D cloth at 1/240 s strains 866 % at 50, 7.4 % at "
+            "100, 1.8 % at 200 and no less beyond",
             low=1,
+        ),
+        "erp": Setting(
+            "erp",
+            "float",
+            0.8,
+            "global error reduction of the closing rods (no effect on a tree). Measured on "
+            "the hanging rope: largest strain 2.9e-2 at pybullet's default 0.2, 8.3e-3 at "
+            "0.8, 6.8e-3 at 1; undamped, it loses the least energy at 0.8 (0.079 J in 10 s; "
+            "0.088 at 1, 0.122 at 0.2)",
+            low=0,
+            high=1,
         ),
         "inertia": Setting(
             "inertia", "float", 1e-9, "localInertiaDiagonal of every link", low=0, unit="kg m^2"
@@ -134,48 +389,102 @@ class PybulletEngine(PlanarTreeBase):
         "record_every": RECORD_EVERY,
     }
 
-    def _tree_reason(self, model: Model, tree: Tree) -> str | None:
-        if len(tree.order) > MAX_LINKS:
+    def _unsupported_reason(self, model: Model) -> str | None:
+        skeleton = skeleton_of(model, link_cap(model))
+        if isinstance(skeleton, str):
+            return skeleton
+        if len(skeleton.moving) == 0:
+            return "needs a moving particle on a link, the model has none"
+        links = max(tree_links(skeleton))
+        if model.dim == 2 and links > MAX_LINKS:
             return (
-                f"at most {MAX_LINKS} links, the model has {len(tree.order)} (createMultiBody "
-                "truncates beyond 127 and the state API corrupts beyond 121)"
+                f"at most {MAX_LINKS} links per multibody (tree links + closing rods), the "
+                f"model's largest tree needs {links} (createMultiBody truncates beyond 127 "
+                "and the state API corrupts beyond 121)"
+            )
+        if model.dim == 3 and links > MAX_BALL_LINKS:
+            return (
+                f"at most {MAX_BALL_LINKS} ball-joint links per multibody (tree links + "
+                f"closing rods), the model's largest tree needs {links} (getLinkStates "
+                "reads link 0 wrong from 41)"
             )
         return None
 
-    def _build(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
+    def _build(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:
+        skeleton = skeleton_of(model, link_cap(model))
+        assert not isinstance(skeleton, str)  # simulate checked _unsupported_reason
         mb = build_multibody(
             c,
             model,
-            tree,
+            skeleton,
             inertia=settings["inertia"],
             damping=settings["link_damping"],
             max_joint_velocity=settings["max_joint_velocity"],
         )
-        body, links = mb.body, mb.links
-        get_states = c.getLinkStates  # bound once: BulletClient builds it on each lookup
+        # bound once: BulletClient builds them on each lookup
+        get_states, get_base, get_base_velocity = (
+            c.getLinkStates,
+            c.getBasePositionAndOrientation,
+            c.getBaseVelocity,
+        )
+        # one batch read per multibody (its floating base first, then its links): its
+        # bobs are contiguous in ``moving`` order
+        batches = [
+            (b, (b, -1) in mb.bobs, [k for body, k in mb.bobs if body == b and k >= 0])
+            for b in mb.bodies
+        ]
 
         def read() -> np.ndarray:
-            # without computeForwardKinematics the link poses are those of the step
-            # before, and every sample would lag one step behind the state
-            states = get_states(body, links, computeLinkVelocity=1, computeForwardKinematics=1)
-            return np.array([s[0] + s[6] for s in states])
+            rows = []
+            for body, floating, links in batches:
+                if floating:
+                    rows.append(get_base(body)[0] + get_base_velocity(body)[0])
+                # without computeForwardKinematics the link poses are those of the step
+                # before, and every sample would lag one step behind the state
+                rows.extend(
+                    s[0] + s[6]
+                    for s in get_states(
+                        body, links, computeLinkVelocity=1, computeForwardKinematics=1
+                    )
+                )
+            return np.array(rows)
 
-        nominal = np.linalg.norm(model.positions[tree.order] - model.positions[tree.parent], axis=1)
+        parent = np.concatenate([*(t.parent for t in skeleton.trees), skeleton.carrier])
+        child = np.concatenate([*(t.order for t in skeleton.trees), skeleton.tip])
+        lengths = np.concatenate([*(t.lengths for t in skeleton.trees), skeleton.lengths])
+        nominal = np.linalg.norm(model.positions[child] - model.positions[parent], axis=1)
+        closing = len(mb.rods)
         return BuiltWorld(
             moving=mb.moving,
             read=read,
-            targets=[(body, link) for link in links],
+            targets=list(mb.bobs),
             wind_at="each bob",
-            mapping={"motors": "velocity motors force 0", "jointDamping": 0.0},
+            mapping={
+                "joints": "revolute about (0, -1, 0)" if model.dim == 2 else "spherical",
+                "motors": (
+                    "velocity motors force 0"
+                    if model.dim == 2
+                    else "ball position motors force 0 (setJointMotorControlMultiDof)"
+                ),
+                "jointDamping": 0.0,
+                "multibodies": len(mb.bodies),
+                "closing_rods": closing,
+                **({"maxForce": MAX_FORCE} if closing else {}),
+            },
             drag=(
-                "not expressible: linearDamping is -m d v (1 + |v|) and jointDamping acts on "
-                "relative joint rates; run without drag"
+                "applyExternalForce -m drag v at each bob every substep (explicit; "
+                "linearDamping is -m d v (1 + |v|) and jointDamping acts on joint rates)"
                 if model.drag > 0
                 else "none"
             ),
+            drag_masses=model.masses[mb.moving],
             info={
-                "body": body,
-                "links": len(links),
-                "length_mismatch": float(np.max(np.abs(nominal - tree.lengths))),
+                "body": mb.bodies[0],
+                "bodies": list(mb.bodies),
+                "links": len(mb.bobs) + closing,
+                "bobs": list(mb.bobs),
+                "rods": list(mb.rods),
+                "constraints": list(mb.constraints),
+                "length_mismatch": float(np.max(np.abs(nominal - lengths))),
             },
         )

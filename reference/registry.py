@@ -10,6 +10,7 @@ from reference.engine import Engine, EngineError
 ENGINES: dict[str, str] = {
     "verlet": "reference.verlet_engine:VerletEngine",
     "exact": "reference.exact_engine:ExactEngine",
+    "dae": "reference.dae_engine:DaeEngine",
     "pymunk": "reference.pymunk_engine:PymunkEngine",
     "pybullet": "reference.pybullet_engine:PybulletEngine",
     "pybullet-p2p": "reference.pybullet_p2p_engine:PybulletP2PEngine",
@@ -17,6 +18,11 @@ ENGINES: dict[str, str] = {
     "mujoco-flex": "reference.mujoco_flex_engine:MujocoFlexEngine",
     "pybullet-cloth": "reference.pybullet_cloth_engine:PybulletClothEngine",
 }
+
+# The truths judge the engines and are not among them: `engine = "*"` in a spec and `run`
+# without --engines leave them out (each scored cell gets its truth cell on its own, and a
+# truth named explicitly still runs as an engine).
+TRUTH_ENGINES: tuple[str, ...] = ("exact", "dae")
 
 _cache: dict[str, Engine] = {}
 
@@ -27,6 +33,11 @@ class UnknownEngine(EngineError):
 
 def engine_names() -> list[str]:
     return list(ENGINES)
+
+
+def tested_engine_names() -> list[str]:
+    """The registered engines under test: every engine but the truths."""
+    return [name for name in ENGINES if name not in TRUTH_ENGINES]
 
 
 def get_engine(name: str) -> Engine:

@@ -19,6 +19,7 @@ ENGINE_ORDER = (
     "pybullet-cloth",
     "mujoco",
     "mujoco-flex",
+    "dae",
     "exact",
 )
 

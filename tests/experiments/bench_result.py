@@ -7,6 +7,7 @@ so that each verdict sits on the side of its limit the tests name. Nothing is me
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -14,25 +15,49 @@ import numpy as np
 
 import verlet
 from experiments import bench
-from experiments.bench_text import goals
+from experiments.bench_config import QUICK, BenchConfig
+from experiments.bench_search import SEARCHES, Simulate, search_one
+from experiments.bench_stats import spread
 
-CFG = replace(bench.QUICK, speed_sizes=(10,), accuracy_sizes=(100, 1000))
+# the searches go up to 1/1920 s: a rule that never qualifies is tried at 240 .. 1920
+CFG = replace(
+    QUICK,
+    repeats=5,
+    kernel_repeats=5,
+    speed_sizes=(10,),
+    accuracy_sizes=(100, 1000),
+    max_hz=1920,
+)
 STEPS = CFG.steps
 MODEL = bench.rope(1, CFG.tilt)  # one 1 m link: pin at the origin, tip 1 m away
 REST = MODEL.positions  # shape (2, 2) [m]
 
-# ns per constraint-iteration, per repeat; the sequential jakobsen sweep is the reference
-KERNEL_REF = [20.0, 40.0, 20.0, 40.0, 30.0]  # median 30
-# ratios to KERNEL_REF [1.5, 3, 2.5, 1, 2]: median 2, while the ratio of medians is 50/30
+# Spreads are numpy's 10th and 90th percentiles of 5 per-repeat values: with the values
+# sorted s0 <= ... <= s4, low = s0 + 0.4 (s1 - s0) and high = s3 + 0.6 (s4 - s3).
+
+# ns per constraint-iteration, per repeat: the floor sample taken before each kernel sample
+FLOOR = [20.0, 40.0, 20.0, 40.0, 25.0]
+# the sequential jakobsen sweep, the reference of "x seq": to FLOOR [1, 1, 1, 1, 1.2]:
+# median 1, spread 1 to 1.12, so "within 1.1x" is inside the noise
+KERNEL_REF = [20.0, 40.0, 20.0, 40.0, 30.0]
+# the other sequential kernels: to KERNEL_REF [1.5, 3, 2.5, 1, 2] (median 2, while the
+# ratio of medians is 50 / 30); to FLOOR [1.5, 3, 2.5, 1, 2.4]: median 2.4, spread 1.2 to
+# 2.8, wholly above 1.1: not met
 KERNEL_OTHER = [30.0, 120.0, 50.0, 40.0, 60.0]
-# median 47 = 2 x 23.5 (the floor: met, <= 2); ratios to KERNEL_REF
-# [2.35, 2.5, 2.35, 2.5, 1.33]: median 2.35 (not met)
+# the coloured kernels: to FLOOR [0.5, 0.5, 0.5, 0.5, 0.6]: spread 0.5 to 0.56: goal met
+KERNEL_FAST = [10.0, 20.0, 10.0, 20.0, 15.0]
+# direct SHAKE: to FLOOR [2.35, 2.5, 2.35, 2.5, 1.6]: median 2.35, spread 1.9 to 2.5; to
+# KERNEL_REF [2.35, 2.5, 2.35, 2.5, 1.33]: median 2.35
 KERNEL_DIRECT = [47.0, 100.0, 47.0, 100.0, 40.0]
 DIRECT_NEWTON = 3.0  # Newton iterations per direct projection
 
-# wall seconds per simulated second, per repeat; verlet jakobsen is the reference
+# wall seconds per simulated second of the stepping, per repeat; verlet jakobsen is the
+# reference; readout [s per simulated second] and setup [s per run] beside it
 SPEED_REF = [0.1, 0.2, 0.1, 0.2, 0.15]
-SPEED_OTHER = [0.3, 0.4, 0.5, 0.2, 0.6]  # ratios [3, 2, 5, 1, 4]: median 3; median 0.4
+# ratios to SPEED_REF [3, 2, 5, 1, 4]: median 3, spread 1.4 to 4.6; median 0.4
+SPEED_OTHER = [0.3, 0.4, 0.5, 0.2, 0.6]
+SPEED_READOUT = [0.05, 0.07, 0.06, 0.05, 0.05]  # median 0.05
+SPEED_SETUP = [0.01, 0.03, 0.02, 0.02, 0.02]  # median 0.02
 # (label, strain, blew_up_at) of the rows with a state other than ok
 SPEED_STATES = {
     "verlet xpbd": (0.02, None),  # stretched (limit 1 %)
@@ -66,16 +91,24 @@ def displaced(strain: float, error: float) -> np.ndarray:
     return REST + np.array([-strain / 2 * along + w, strain / 2 * along + w])
 
 
-TRUTH = {"positions": np.repeat(REST[None], STEPS + 1, axis=0), "source": "exact"}
+def _constant_truth(times: np.ndarray) -> np.ndarray:
+    """The resting link at every time (j,) asked: shape (j, 2, 2) [m]."""
+    return np.repeat(REST[None], len(times), axis=0)
 
 
-def stand_in(outcomes: dict[str, Outcome], calls: list[str]) -> bench.Simulate:
-    """A `bench.simulate` stand-in: the run labelled L gives ``outcomes[L]`` (a stretched
-    miss, strain 0.5 and error 0.5 m, for labels not listed); ``calls`` records the labels."""
+TRUTH = {"at": _constant_truth, "source": "exact"}
+
+# A stand-in run's outcome from its step rate hz [steps per simulated second] and settings.
+Rule = Callable[[int, dict[str, Any]], Outcome]
+
+
+def stand_in(rule: Rule, calls: list[str]) -> Simulate:
+    """A `bench_runs.simulate` stand-in: a run gives ``rule(hz, settings)`` (hz: its rate,
+    outer steps times substeps); ``calls`` records the labels run."""
 
     def run(run: bench.Run, model: verlet.Model, dt: float, steps: int) -> verlet.Trajectory:
         calls.append(run.label)
-        o = outcomes.get(run.label, Outcome(0.5, 0.5))
+        o = rule(run.hz * run.kwargs["substeps"], run.kwargs)
         k = steps + 1 if o.blew_up_at is None else round(o.blew_up_at / dt)
         positions = np.repeat(displaced(o.strain, o.error)[None], k, axis=0)
         times = np.arange(k) * dt
@@ -84,63 +117,111 @@ def stand_in(outcomes: dict[str, Outcome], calls: list[str]) -> bench.Simulate:
     return run
 
 
-def search(name: str, outcomes: dict[str, Outcome], cfg: bench.BenchConfig = CFG) -> dict:
-    """`bench.search_one` of the search ``name`` on stand-in runs."""
-    s = next(s for s in bench.SEARCHES if s.name == name)
-    return bench.search_one(s, cfg, MODEL, TRUTH, stand_in(outcomes, []))
+def search(name: str, rule: Rule, cfg: BenchConfig = CFG, calls: list[str] | None = None) -> dict:
+    """`bench_search.search_one` of the search ``name`` on stand-in runs."""
+    s = next(s for s in SEARCHES if s.name == name)
+    return search_one(s, cfg, MODEL, TRUTH, stand_in(rule, [] if calls is None else calls))
 
 
-# accuracy at "100 links": pymunk qualifies at its third candidate (cost 1 x 60)
-PYMUNK = {
-    "pymunk dt=1/240 it=10": Outcome(0.02, 0.011),
-    "pymunk dt=1/480 it=10": Outcome(0.001, 0.02, wall=0.9),
-    "pymunk dt=1/240 it=50": Outcome(0.001, 0.005),
+def from_rate(threshold: int, ok: Outcome, miss: Outcome = Outcome(0.5, 0.5)) -> Rule:
+    """Qualifies (``ok``) from ``threshold`` steps per simulated second on, else ``miss``;
+    the stepping costs 1 ms per 1000 steps either way (wall = hz * 1e-6 s)."""
+
+    def rule(hz: int, _settings: dict[str, Any]) -> Outcome:
+        o = ok if hz >= threshold else miss
+        return replace(o, wall=hz * 1e-6)
+
+    return rule
+
+
+# the verlet searches qualify from 1/240 s on, at every tolerance and iteration count
+VERLET_DIRECT = from_rate(240, Outcome(0.0, 0.002))
+VERLET_JAKOBSEN = from_rate(240, Outcome(0.005, 0.004))
+
+
+def pymunk_rule(hz: int, settings: dict[str, Any]) -> Outcome:
+    """pymunk at "100 links": 1 iteration qualifies from 1/480 s, 10 from 1/240 s; a step
+    costs (iterations + 10) us, so 10 iterations at 1/240 (4.8 ms) beat 1 at 1/480 (5.28)."""
+    needs = 480 if settings["iterations"] == 1 else 240
+    o = Outcome(0.001, 0.005) if hz >= needs else Outcome(0.02, 0.011)
+    return replace(o, wall=hz * (settings["iterations"] + 10) * 1e-6)
+
+
+# mujoco qualifies from 1/240 s on with every integrator
+MUJOCO = from_rate(240, Outcome(0.0, 0.001))
+
+# pybullet multibody never qualifies (CFG searches up to 1/1920 s); worst ratio to a limit
+# per rate: 5, 3, 1.5, 1.55 (the nearest miss, 1/960, has neither the least strain nor the
+# least error); its finest run is the dearest peer run of all (2 s)
+PYBULLET_MISSES = {
+    240: Outcome(0.05, 0.03),
+    480: Outcome(0.005, 0.03),
+    960: Outcome(0.015, 0.008),
+    1920: Outcome(0.0155, 0.0078, wall=2.0),
 }
-# the verlet searches qualify at their first candidate
-VERLET_OK = {
-    "verlet shake direct dt=1/240": Outcome(0.0, 0.002),
-    "verlet jakobsen coloured dt=1/240 it=10": Outcome(0.005, 0.004),
-}
-# mujoco rk4 never qualifies; worst ratio to a limit per candidate: 5, 3, 1.5, 1.55, 4
-# (the nearest miss, dt=1/960, has neither the least strain nor the least error)
-RK4_MISSES = {
-    "mujoco rk4 dt=1/240": Outcome(0.05, 0.03),
-    "mujoco rk4 dt=1/480": Outcome(0.005, 0.03),
-    "mujoco rk4 dt=1/960": Outcome(0.015, 0.008),
-    "mujoco rk4 dt=1/1920": Outcome(0.0155, 0.0078),
-    "mujoco rk4 dt=1/3840": Outcome(0.04, 0.025, wall=2.0),
-}
-# timed walls by search name: best verlet = shake direct (median 0.03 against 0.045)
+
+
+def pybullet_rule(hz: int, _settings: dict[str, Any]) -> Outcome:
+    """PYBULLET_MISSES at its rates; the bisection never starts (nothing qualifies)."""
+    return PYBULLET_MISSES[hz]
+
+
+def never(hz: int, _settings: dict[str, Any]) -> Outcome:
+    """A stretched miss at every rate, 1 ms per 1000 steps (at most 1.92 ms in CFG)."""
+    return Outcome(0.5, 0.5, wall=hz * 1e-6)
+
+
+# timed stepping [s per simulated second] by search name: best verlet = shake direct
+# (median 0.03 against 0.045)
 ACCURACY_WALLS = {
     "verlet shake direct": [0.02, 0.04, 0.02, 0.04, 0.03],
     "verlet jakobsen coloured": [0.01, 0.06, 0.04, 0.05, 0.045],
-    # ratios to shake direct [15, 10, 20, 12.5, 10]: median 12.5 (>= 10: met)
-    "pymunk": [0.3, 0.4, 0.4, 0.5, 0.3],
+    # ratios to shake direct [15, 9, 20, 12.5, 10]: median 12.5
+    "pymunk": [0.3, 0.36, 0.4, 0.5, 0.3],
+    # ratios [25, 15, 15, 11.25, 20]: median 15
+    "mujoco": [0.5, 0.6, 0.3, 0.45, 0.6],
 }
+# the cheaper peer repeat by repeat: [15, 9, 15, 11.25, 10], median 11.25 (not 12.5, the
+# least of the peers' medians); spread 9.4 to 15 holds the goal 10: inside the noise
+CHEAPEST_PEER = [15.0, 9.0, 15.0, 11.25, 10.0]
+ACCURACY_READOUT = 0.004  # every repeat, peers; verlet has none
+ACCURACY_SETUP = 0.2  # every repeat
 
 
-def kernels() -> list[dict[str, Any]]:
-    """The kernel rows: sequential jakobsen is KERNEL_REF, direct SHAKE KERNEL_DIRECT with
-    DIRECT_NEWTON iterations, the others KERNEL_OTHER with CFG.kernel_sweeps sweeps."""
+def kernels() -> dict[str, Any]:
+    """The kernel table: floor FLOOR; sequential jakobsen KERNEL_REF, the other sequential
+    kernels KERNEL_OTHER and the coloured ones KERNEL_FAST, CFG.kernel_sweeps sweeps each;
+    direct SHAKE KERNEL_DIRECT with DIRECT_NEWTON iterations."""
     rows = []
     for label, kernel, order, iters, _ in bench.kernel_rows(CFG.kernel_sweeps):
+        per = float(iters)
         if kernel == "shake-direct":
             ns, per = KERNEL_DIRECT, DIRECT_NEWTON
+        elif label == "jakobsen sequential":
+            ns = KERNEL_REF
         else:
-            ns = KERNEL_REF if label == "jakobsen sequential" else KERNEL_OTHER
-            per = float(iters)
-        rows.append(kernel_row(label, kernel, order, ns, per))
-    return rows
+            ns = KERNEL_FAST if order == "colored" else KERNEL_OTHER
+        rows.append(
+            bench.kernel_row(label, kernel, order, 1, per, ns, FLOOR, KERNEL_REF, CFG.kernel_sweeps)
+        )
+    floor = {
+        "kernel": "synthetic floor",
+        "constraints": 1,
+        "sweeps": CFG.kernel_sweeps,
+        "ns_per_constraint_iteration": spread(FLOOR * len(rows)),
+    }
+    return {"floor": floor, "rows": rows}
 
 
-def kernel_row(label: str, kernel: str, order: str, ns: list[float], per: float) -> dict:
-    return bench.kernel_row(
-        label, kernel, order, 1, per, np.array(ns), np.array(KERNEL_REF), CFG.kernel_sweeps
-    )
+def timings(step: list[float], readout: float, setup: float) -> bench.Timings:
+    n = len(step)
+    return {"step": list(step), "readout": [readout] * n, "setup": [setup] * n}
 
 
 def speed() -> list[dict[str, Any]]:
     """The 10-link timing rows: verlet jakobsen SPEED_REF, the others SPEED_OTHER."""
+    ref: bench.Timings = {"step": SPEED_REF, "readout": [0.0] * 5, "setup": SPEED_SETUP}
+    other: bench.Timings = {"step": SPEED_OTHER, "readout": SPEED_READOUT, "setup": SPEED_SETUP}
     rows = []
     for run in bench.speed_runs():
         row: dict[str, Any] = {"links": 10, "label": run.label, "engine": run.engine}
@@ -148,25 +229,34 @@ def speed() -> list[dict[str, Any]]:
         if run.label == UNSUPPORTED:
             row["unsupported"] = "synthetic: not representable"
         else:
-            walls = SPEED_REF if run.label == "verlet jakobsen" else SPEED_OTHER
+            times = ref if run.label == "verlet jakobsen" else other
             strain, blew = SPEED_STATES.get(run.label, (0.001, None))
-            row |= bench.speed_figures(walls, SPEED_REF, strain, blew, CFG.strain_limit)
+            row |= bench.speed_figures(times, ref, strain, blew, CFG.strain_limit)
         rows.append(row)
     return rows
 
 
 def accuracy(links: int, peers_qualify: bool) -> dict[str, Any]:
-    """One accuracy entry from stand-in searches: the two verlet searches qualify, mujoco
-    rk4 misses, pymunk qualifies only when ``peers_qualify``."""
+    """One accuracy entry from stand-in searches: the two verlet searches qualify,
+    pybullet multibody misses, pymunk and mujoco qualify only when ``peers_qualify``."""
     results = [
-        search("verlet shake direct", VERLET_OK),
-        search("verlet jakobsen coloured", VERLET_OK),
-        search("pymunk", PYMUNK if peers_qualify else {}),
-        search("mujoco rk4", RK4_MISSES),
+        search("verlet shake direct", VERLET_DIRECT),
+        search("verlet jakobsen coloured", VERLET_JAKOBSEN),
+        search("pymunk", pymunk_rule if peers_qualify else never),
+        search("pybullet multibody", pybullet_rule),
+        search("mujoco", MUJOCO if peers_qualify else never),
     ]
-    walls = {r["name"]: ACCURACY_WALLS[r["name"]] for r in results if "run" in r}
+    times = {
+        r["name"]: timings(
+            ACCURACY_WALLS[r["name"]],
+            0.0 if r["engine"] == "verlet" else ACCURACY_READOUT,
+            ACCURACY_SETUP,
+        )
+        for r in results
+        if "run" in r
+    }
     truths = {"point": dict(TRUTH)}
-    return bench.accuracy_entry(links, truths, results, walls)
+    return bench.accuracy_entry(links, truths, results, times)
 
 
 def result() -> dict[str, Any]:
@@ -184,8 +274,9 @@ def result() -> dict[str, Any]:
         "kernels": kernels(),
         "speed": speed(),
         "accuracy": [accuracy(100, True), accuracy(1000, False)],
+        "verlet_first_call_seconds": 0.5,
         "wall_seconds": 12.0,
     }
-    out["goals"] = goals(out)
+    out["goals"] = bench.goals(out)
     out["command"] = "verlet-bench bench --quick"
     return out

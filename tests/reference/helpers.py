@@ -5,10 +5,21 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from scipy.interpolate import CubicHermiteSpline
 
 import verlet
 
 G = 9.81  # [m/s^2] standard gravity, the default of verlet.Model and its builders
+
+
+def hermite_period(times: np.ndarray, x: np.ndarray, v: np.ndarray) -> float:
+    """Mean period [s] between upward zero crossings of x, located on the cubic Hermite
+    interpolant of the samples x and their exact derivatives v (error O(h^4))."""
+    spline = CubicHermiteSpline(times, x, v)
+    roots = np.unique(np.round(spline.roots(extrapolate=False), 13))
+    up = roots[spline(roots, 1) > 0]
+    assert up.size >= 2, "fewer than two upward crossings"
+    return float((up[-1] - up[0]) / (up.size - 1))
 
 
 def pendulum(amplitude_deg: float, length: float = 1.0, mass: float = 1.0) -> verlet.Model:
@@ -53,6 +64,23 @@ MOVING_TREES = {
     "chain10": chain10,
     "tree": tree_y,
 }
+
+
+def star(links: int, dim: int = 2) -> verlet.Model:
+    """``links`` pendulums (0.1 m, 0.01 kg) hanging from one pin at the origin, each
+    tilted its own way: links on the pin that no cut can share out among multibodies."""
+    a = np.linspace(-1.0, 1.0, links)
+    bobs = 0.1 * np.stack([np.sin(a), -np.cos(a)], axis=1)
+    if dim == 3:
+        bobs = np.insert(bobs, 1, 0.05 * np.cos(3 * a), axis=1)
+    return verlet.Model(
+        positions=np.vstack([np.zeros(dim), bobs]),
+        masses=[np.inf] + [0.01] * links,
+        i=np.zeros(links, dtype=int),
+        j=np.arange(1, links + 1),
+        rest=np.linalg.norm(bobs, axis=1),
+        gravity=(0.0, -G) if dim == 2 else (0.0, 0.0, -G),
+    )
 
 
 def with_forces(base: verlet.Model, **forces: Any) -> verlet.Model:

@@ -13,8 +13,15 @@ from reference.closed_forms import pendulum_period
 from reference.engine import UnsupportedModel
 from reference.pybullet_engine import MAX_LINKS, PybulletEngine, build_multibody
 from reference.registry import get_engine
-from reference.topology import tree_of
-from tests.reference.helpers import MOVING_TREES, G, chain10, pendulum, period_from_crossings
+from reference.topology import skeleton_of
+from tests.reference.helpers import (
+    MOVING_TREES,
+    G,
+    chain10,
+    pendulum,
+    period_from_crossings,
+    star,
+)
 
 ENGINE_TYPE = PybulletEngine  # the module's `engine` fixture (conftest)
 
@@ -86,17 +93,14 @@ def test_default_velocity_motors_lock_the_joints(engine):
     mb = build_multibody(
         c,
         model,
-        tree_of(model),
-        inertia=1e-9,
-        damping=0.0,
-        max_joint_velocity=1e4,
+        skeleton_of(model),
         motors_off=False,
     )
-    start = np.array(c.getLinkState(mb.body, 0)[0])
+    start = np.array(c.getLinkState(mb.bodies[0], 0)[0])
     for _ in range(240):
         c.stepSimulation()
     # a default motor holds the released pendulum still for a whole second
-    assert np.linalg.norm(np.array(c.getLinkState(mb.body, 0)[0]) - start) < 1e-9
+    assert np.linalg.norm(np.array(c.getLinkState(mb.bodies[0], 0)[0]) - start) < 1e-9
     tr = engine.simulate(model, 1 / 240, 240)
     # with the motors at force 0 the bob falls through the bottom (x changes sign)
     assert tr.positions[:, 1, 0].min() < -0.5
@@ -205,13 +209,13 @@ def test_iterations_have_no_effect(engine):
 
 
 def test_link_cap(engine):
-    ok = verlet.chain([0.1] * MAX_LINKS, 0.01, 0.01)
-    assert engine.supports(ok)
-    for links in (MAX_LINKS + 1, 128):
-        reason = engine.unsupported_reason(verlet.chain([0.1] * links, 0.01, 0.01))
-        assert reason is not None and f"at most {MAX_LINKS} links" in reason
-    with pytest.raises(UnsupportedModel, match="has 128"):
-        engine.simulate(verlet.chain([0.1] * 128, 0.01, 0.01), 1 / 240, 1)
+    assert engine.supports(star(MAX_LINKS))
+    reason = engine.unsupported_reason(star(MAX_LINKS + 1))
+    assert f"at most {MAX_LINKS} links per multibody" in reason
+    with pytest.raises(UnsupportedModel, match="needs 122"):
+        engine.simulate(star(MAX_LINKS + 1), 1 / 240, 1)
+    # a deeper chain is cut into multibodies of at most MAX_LINKS (test_pybullet_deep)
+    assert engine.supports(verlet.chain([0.1] * 128, 0.01, 0.01))
 
 
 @pytest.mark.parametrize("links", [122, 123, 128], ids=["122", "123", "128"])
@@ -219,12 +223,13 @@ def test_pybullet_state_api_fails_beyond_the_cap(engine, links):
     """Why the cap: beyond 121 links pybullet reads back wrong joint or link states."""
     model = verlet.chain([0.0] * links, 0.01, 0.01)
     c = engine.client.reset(1 / 240, 50, np.zeros(3))
-    tree = tree_of(model)
+    tree = skeleton_of(model)
     if links == 128:
-        with pytest.raises(pybullet.error, match="out-of-range"):
-            build_multibody(c, model, tree, inertia=1e-9, damping=0.0, max_joint_velocity=1e4)
+        # createMultiBody kept 127 links: asking for the 128th fails
+        with pytest.raises(pybullet.error, match="GetJointInfo failed"):
+            build_multibody(c, model, tree)
         return
-    b = build_multibody(c, model, tree, inertia=1e-9, damping=0.0, max_joint_velocity=1e4).body
+    b = build_multibody(c, model, tree).bodies[0]
     q = np.linspace(0.1, 0.2, links)
     for j in range(links):
         c.resetJointState(b, j, float(q[j]), 0.0)
@@ -237,12 +242,17 @@ def test_pybullet_state_api_fails_beyond_the_cap(engine, links):
         assert np.abs(got - bob0).max() > 1e-4  # and link 0 reads back in the wrong place
 
 
-def test_drag_is_recorded_as_not_expressible(engine):
-    plain = pendulum(30)
-    dragged = verlet.chain([np.radians(30)], 1.0, 1.0, drag=0.5)
-    a = engine.simulate(dragged, 1 / 240, 100)
-    assert a.settings["drag"].startswith("not expressible")
-    np.testing.assert_array_equal(a.positions, engine.simulate(plain, 1 / 240, 100).positions)
+def test_drag_is_linear_drag_applied_each_substep(engine):
+    drag, h = 0.5, 1 / 240
+    model = verlet.chain([0.0], 1.0, 1.0, angular_velocities=[2.0], gravity=0.0, drag=drag)
+    tr = engine.simulate(model, h, 480)
+    omega = np.linalg.norm(tr.velocities[:, 1], axis=1)
+    # the force -m drag v at the start of each step: v *= (1 - drag h) per step, whose
+    # gap to exp(-drag t) is t drag^2 h / 2 = 1.0e-3 at 2 s (first order, as pybullet's
+    # integrator); margin 1.5x
+    np.testing.assert_allclose(omega, 2.0 * np.exp(-drag * tr.times), rtol=1.5e-3)
+    assert abs(omega[-1] / (2.0 * (1 - drag * h) ** 480) - 1) < 1e-6  # the explicit form
+    assert tr.settings["drag"].startswith("applyExternalForce")
 
 
 def test_blow_up_keeps_the_good_samples(engine):
@@ -260,10 +270,26 @@ def test_settings_are_recorded(engine):
     assert s["numSubSteps"] == 0 and s["drag"] == "none"
 
 
-def test_cloth_is_not_a_tree(engine):
+@pytest.mark.parametrize(
+    ("model", "reason"),
+    [
+        (verlet.grid(3, 3, 0.1, 0.1, pinned=[]), "needs a pinned particle"),
+        (
+            verlet.Model(positions=[[0, 0], [0, -1], [3, 0]], masses=[np.inf, 1, 1], i=[0], j=[1]),
+            "particle 2 is not",
+        ),
+        (
+            verlet.Model(
+                positions=[[0, 0], [0, -1]], masses=[np.inf, 1], i=[0], j=[1], compliance=[1e-3]
+            ),
+            "needs rigid links",
+        ),
+    ],
+    ids=["no-pin", "unreachable", "compliant"],
+)
+def test_what_cannot_be_built_is_refused(engine, model, reason):
     # the engine-specific reasons; that every refusal has one is test_contract's
-    cloth = verlet.grid(3, 3, 0.1, 0.1, pinned=[0])
-    assert "needs a tree" in engine.unsupported_reason(cloth)
+    assert reason in engine.unsupported_reason(model)
 
 
 def test_inertia_with_other_parameters_is_dropped(engine):
@@ -271,8 +297,8 @@ def test_inertia_with_other_parameters_is_dropped(engine):
     model = pendulum(10)
     c = engine.client.reset(1 / 240, 50, np.zeros(3))
     b = build_multibody(
-        c, model, tree_of(model), inertia=0.1, damping=0.0, max_joint_velocity=1e4
-    ).body
+        c, model, skeleton_of(model), inertia=0.1, damping=0.0, max_joint_velocity=1e4
+    ).bodies[0]
     assert c.getDynamicsInfo(b, 0)[2] == pytest.approx((0.1,) * 3, rel=1e-12)
     c.changeDynamics(b, 0, localInertiaDiagonal=[0.2] * 3, maxJointVelocity=1e4)
     # pybullet ignored the new inertia silently: still 0.1, not 0.2
@@ -291,3 +317,27 @@ def test_non_rigid_initial_velocity_is_reported(engine):
     tr = engine.simulate(model, 1 / 240, 1)
     np.testing.assert_allclose(tr.velocities[0, 1], [1.0, 0.0], atol=1e-12)
     assert tr.info["initial_velocity_error"] == pytest.approx(0.3, abs=1e-12)
+
+
+def test_create_multibody_renumbers_a_branching_tree_depth_first(engine):
+    """Why the adapter passes links depth-first: pybullet renumbers them so."""
+    c = engine.client.reset(1 / 240, 50, np.zeros(3))
+    body = c.createMultiBody(
+        baseMass=0,
+        linkMasses=[1.0] * 3,
+        linkCollisionShapeIndices=[-1] * 3,
+        linkVisualShapeIndices=[-1] * 3,
+        linkPositions=[[0, 0, 0], [0, 0, 0], [0, 0, -1]],
+        linkOrientations=[[0, 0, 0, 1]] * 3,
+        linkInertialFramePositions=[[0, 0, -1]] * 3,
+        linkInertialFrameOrientations=[[0, 0, 0, 1]] * 3,
+        linkParentIndices=[0, 0, 1],  # links 0 and 1 on the base, link 2 under link 0
+        linkJointTypes=[pybullet.JOINT_REVOLUTE] * 3,
+        linkJointAxis=[[0, -1, 0]] * 3,
+    )
+    parents = [c.getJointInfo(body, k)[16] for k in range(3)]
+    # the trap: link 2 comes back as link 1 (under link 0), link 1 as link 2 (on the base)
+    assert parents == [-1, 0, -1]
+    # the adapter's branching models read back in place (the cloth: two trees, branching)
+    cloth = verlet.grid(4, 4, 0.1, 0.1, pinned=[0, 3])
+    assert engine.simulate(cloth, 1 / 240, 0).info["initial_position_error"] < 1e-12

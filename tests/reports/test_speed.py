@@ -37,7 +37,7 @@ def test_a_bench_json_shows_every_kernel_and_engine_row(fixture_report, tmp_path
     md = (root / "report.md").read_text()
     section = page[page.index('id="speed"') : page.index('id="failures"')]
     assert "written by `verlet-bench bench --quick`" in section
-    for k in tiny_bench["kernels"]:
+    for k in tiny_bench["kernels"]["rows"]:
         assert k["label"] in section and k["label"] in md
         assert f"{k['ns_per_constraint_iteration']:.1f}" in section  # the measured figure
     for row in tiny_bench["speed"]:
@@ -45,7 +45,9 @@ def test_a_bench_json_shows_every_kernel_and_engine_row(fixture_report, tmp_path
     assert "GOALS" in section and "GOALS" in md
     # the markdown holds the bench's printed tables as they are, line by line
     assert report(tiny_bench) in md
-    assert "verlet 10x cheaper at 100 links: 12.5 -&gt; met" in section  # escaped in HTML
+    # a goal's ratio with its spread and its verdict, escaped in HTML
+    goal = "verlet 10x cheaper than every peer at 100 links (ratio &gt;= 10): 11.2 (9.4-15)"
+    assert f"{goal} -&gt; inside the noise" in section
 
 
 def test_without_a_bench_json_the_report_says_how_to_add_one(fixture_report):
@@ -64,3 +66,35 @@ def test_an_unreadable_bench_json_is_a_note_not_a_crash(tmp_path, content):
     speed = load_speed(tmp_path)
     assert speed.text is None
     assert speed.note.startswith("bench.json could not be read (")
+
+
+def test_the_exponent_of_a_power_law_is_its_power():
+    # cost = c n^k on any sizes: the log-log least-squares slope is k exactly (round-off)
+    from reports.speed import exponent
+
+    sizes = (10, 100, 1000, 10000)
+    assert exponent(tuple((n, 3e-7 * n**2) for n in sizes)) == pytest.approx(2.0, abs=1e-12)
+    assert exponent(tuple((n, 5e-5 * n**1.5) for n in sizes[:2])) == pytest.approx(1.5, abs=1e-12)
+    assert exponent(((100, 1.0),)) is None  # one size: no slope
+
+
+def test_the_scaling_figure_draws_each_engine_that_qualified_at_its_sizes(
+    fixture_report, tmp_path, tiny_bench
+):
+    from reports.speed import scaling_points
+
+    points, rule = scaling_points(tiny_bench)
+    # only qualifying runs: the synthetic peers qualify at 100 links only, verlet at both
+    found = {
+        (a["links"], e["name"])
+        for a in tiny_bench["accuracy"]
+        for e in a["engines"]
+        if e.get("found")
+    }
+    assert {(n, name) for name, pts in points.items() for n, _ in pts} == found
+    assert "strain" in rule and "error" in rule
+    root = report_with(fixture_report, tmp_path, json.dumps(tiny_bench))
+    png = root / "figures" / "speed-scaling.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for name in ("index.html", "report.md"):
+        assert "figures/speed-scaling.png" in (root / name).read_text()

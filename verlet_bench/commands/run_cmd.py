@@ -10,7 +10,7 @@ from typing import Any
 
 NAME = "run"
 HELP = (
-    "Run one scenario on every engine that supports it (the exact truth included) and "
+    "Run one scenario on every engine that supports it, scored against its truth, and "
     "write a results folder with metrics, trajectories and the report."
 )
 EXAMPLE = "verlet-bench run pendulum --set amplitude=60 --dt 1/240 --duration 10 --out results/p60"
@@ -138,7 +138,13 @@ def build_spec(args: argparse.Namespace) -> Any:
     """The in-memory spec of a `run` command; UsageError for any bad input."""
     from experiments.scenarios import ScenarioError, make_scenario, scenario_type
     from experiments.spec import SpecError, parse_dt, parse_duration, parse_spec
-    from reference import EngineError, engine_names, get_engine, validate_settings
+    from reference import (
+        EngineError,
+        engine_names,
+        get_engine,
+        tested_engine_names,
+        validate_settings,
+    )
     from verlet_bench.cli import UsageError
     from verlet_bench.preflight import limits
 
@@ -169,7 +175,7 @@ def build_spec(args: argparse.Namespace) -> Any:
                 raise UsageError(f"--engines: {n!r} is unknown; valid engines: {valid}")
     else:
         names = []
-        for n in engine_names():
+        for n in tested_engine_names():  # the truth cell comes with the scored runs
             try:
                 if get_engine(n).supports(scen.model):
                     names.append(n)
@@ -232,16 +238,19 @@ def execute(
     report: bool,
     scheduler: str | None = None,
     strict: bool = False,
+    tables: bool = False,
 ) -> int:
     """Run the spec into ``out`` (locally, or on the Dask ``scheduler``) and write the
-    report; the exit status: 1 when the report fails or, with ``strict``, a cell failed
-    (unsupported pairs aside), else 0."""
+    report (and with ``tables``, print its headline tables); the exit status: 1 when the
+    report fails or, with ``strict``, a cell failed (unsupported pairs aside), else 0."""
     reported = [0]
 
     def then(summary: Any) -> None:  # still holding the folder's lock: one writer at a time
         if not quiet:
             print(f"{out}: {summary.line()}")
         reported[0] = write_report(out, quiet) if report else 0
+        if tables and not quiet and reported[0] == 0:
+            print_tables(out)
 
     summary = run_spec(spec, out, text, command, workers, quiet, scheduler, then)
     status = reported[0]
@@ -318,6 +327,17 @@ def write_report(out: Path, quiet: bool) -> int:
     return 0
 
 
+def print_tables(out: Path) -> None:
+    """The headline tables of the results folder ``out`` as aligned text on stdout."""
+    from reports.load import load_results
+    from reports.tables import headline_tables
+    from reports.terminal import tables_text
+
+    text = tables_text(headline_tables(load_results(out)))
+    if text:
+        print(f"\n{text}")
+
+
 def run(args: argparse.Namespace) -> int:
     import json
 
@@ -333,4 +353,5 @@ def run(args: argparse.Namespace) -> int:
         args.quiet,
         not args.no_report,
         strict=args.strict,
+        tables=True,
     )
