@@ -8,6 +8,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 import verlet
+from reference.engine import validate_settings
 
 G = 9.81  # [m/s^2] standard gravity, the default of verlet.Model and its builders
 
@@ -171,3 +172,8 @@ def assert_free_spring_oscillates(engine: Any) -> None:
     # no net force but gravity: the centre falls as g t^2 / 2, exactly under RK4 but for
     # round-off over the 78 m it falls (measured 4.1e-12 m)
     assert np.abs(centre - (1.0 - G * traj.times**2 / 2)).max() < 1e-10
+
+
+def full_settings(engine: Any, **overrides: Any) -> dict[str, Any]:
+    """``engine``'s complete settings with ``overrides``, as `simulate` fills them."""
+    return validate_settings(engine.name, engine.settings_spec, overrides)

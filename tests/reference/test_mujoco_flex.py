@@ -9,7 +9,7 @@ import pytest
 import verlet
 from experiments.scenarios import cloth, cloth_3d, hanging_rope
 from reference.closed_forms import hanging_shape, pendulum_period
-from reference.engine import UnsupportedModel, validate_settings
+from reference.engine import UnsupportedModel
 from reference.mujoco_engine import eq_timeconst
 from reference.mujoco_flex_engine import MujocoFlexEngine, flex_xml
 from reference.registry import get_engine
@@ -18,6 +18,7 @@ from tests.reference.helpers import (
     G,
     assert_free_spring_oscillates,
     assert_spring_bobs,
+    full_settings,
     pendulum,
     period_from_crossings,
     rope_tensions,
@@ -28,11 +29,6 @@ ENGINE = MujocoFlexEngine()
 DT = 1 / 240
 
 
-def settings(**overrides):
-    """The engine's complete settings with ``overrides`` (as `simulate` fills them)."""
-    return validate_settings(ENGINE.name, ENGINE.settings_spec, overrides)
-
-
 def test_registry_gives_the_flex_engine():
     assert isinstance(get_engine("mujoco-flex"), MujocoFlexEngine)
 
@@ -40,7 +36,7 @@ def test_registry_gives_the_flex_engine():
 @pytest.mark.parametrize("make", [hanging_rope, cloth, cloth_3d], ids=["rope", "cloth", "cloth-3d"])
 def test_the_flex_is_the_model(make):
     model = make().model
-    setup = ENGINE.setup(model, DT, settings())
+    setup = ENGINE.setup(model, DT, full_settings(ENGINE))
     m = setup.mjmodel
     free = np.flatnonzero(~model.pinned)
     # one edge per constraint, at its rest length; one body per free particle (the pins
@@ -62,14 +58,14 @@ def test_flexcomp_spreads_its_mass_over_every_point():
     # flexcomp's default mass 1 over all 36 points, pinned ones included
     np.testing.assert_allclose(raw.body_mass[1:], 1 / 36, rtol=1e-15)
     assert not np.isclose(model.masses[1], 1 / 36)  # 0.36 kg over the 34 free particles
-    fixed = ENGINE.setup(model, DT, settings()).mjmodel
+    fixed = ENGINE.setup(model, DT, full_settings(ENGINE)).mjmodel
     np.testing.assert_allclose(fixed.body_mass[1:], model.masses[1], rtol=1e-15)
 
 
 def test_readout_is_mujocos_own_state():
     model = cloth_3d().model  # 3-D, in a side wind
     traj = ENGINE.simulate(model, DT, 60)
-    setup = ENGINE.setup(model, DT, settings())
+    setup = ENGINE.setup(model, DT, full_settings(ENGINE))
     m, d = setup.mjmodel, setup.mjdata
     d.xfrc_applied[1:, :3] = model.wind
     frame = np.zeros(6)
@@ -109,7 +105,7 @@ def test_every_edge_stretches_by_the_soft_constraint_law(settled):
     """r = (1 - d) tc^2 zeta^2 invweight0 T on each edge, as for the tendon equalities."""
     model, runs = settled
     overrides, traj = runs["adapter-defaults"]
-    full = settings(**overrides)
+    full = full_settings(ENGINE, **overrides)
     end = traj.positions[-1]
     stretch = np.linalg.norm(end[model.j] - end[model.i], axis=1) - model.rest
     m = ENGINE.setup(model, DT, full).mjmodel
@@ -199,7 +195,7 @@ def test_flexcomp_drops_a_point_on_no_element():
     ).compile()
     assert (raw.nbody, raw.nv) == (3, 4)  # point 2 has neither a body nor a dof
     model = verlet.Model(positions=[[0, 0], [1, 0], [2, 0]], masses=[1, 1, 1], i=[0], j=[1])
-    setup = ENGINE.setup(model, DT, settings())
+    setup = ENGINE.setup(model, DT, full_settings(ENGINE))
     assert (setup.mjmodel.nbody, setup.mjmodel.nv) == (4, 6)  # built as a body of its own
     np.testing.assert_array_equal(setup.particles, [0, 1, 2])
 

@@ -11,7 +11,6 @@ import verlet
 from experiments.scenarios import cloth, cloth_3d, hanging_rope
 from reference import mujoco_engine
 from reference.closed_forms import hanging_shape
-from reference.engine import validate_settings
 from reference.mujoco_build import build_spec, hold_loop_lengths, layout_of
 from reference.mujoco_engine import MujocoEngine, eq_timeconst
 from reference.mujoco_state import start_pose
@@ -19,6 +18,7 @@ from tests.reference.helpers import (
     SOFTNESS,
     assert_free_spring_oscillates,
     assert_spring_bobs,
+    full_settings,
     rope_tensions,
 )
 
@@ -26,17 +26,12 @@ ENGINE = MujocoEngine()
 DT = 1 / 240
 
 
-def settings(**overrides):
-    """The engine's complete settings with ``overrides`` (as `simulate` fills them)."""
-    return validate_settings(ENGINE.name, ENGINE.settings_spec, overrides)
-
-
 def test_a_rope_between_two_pins_is_two_chains_and_one_loop():
     model = hanging_rope().model
     forest = ENGINE.forest(model)
     # breadth-first from both pins: chains of 10 and 9 links meet in the middle
     assert len(forest.order) == 19 and forest.loops.tolist() == [10]
-    setup = ENGINE.setup(model, DT, settings())
+    setup = ENGINE.setup(model, DT, full_settings(ENGINE))
     assert (setup.mjmodel.neq, setup.mjmodel.ntendon) == (1, 1)
     assert setup.mjmodel.eq_type[0] == mujoco.mjtEq.mjEQ_TENDON
 
@@ -64,7 +59,7 @@ def test_static_stretch_is_the_soft_constraint_law(settled, run):
     R = (1 - d) / d * invweight0: a stretch r = (1 - d) tc^2 zeta^2 invweight0 T."""
     model, runs = settled
     overrides, traj = runs[run]
-    full = settings(**overrides)
+    full = full_settings(ENGINE, **overrides)
     loop = int(ENGINE.forest(model).loops[0])
     end = traj.positions[-1]
     stretch = np.linalg.norm(end[model.j[loop]] - end[model.i[loop]]) - model.rest[loop]
@@ -191,7 +186,7 @@ def test_tendon_equality_holds_its_length_relative_to_qpos0():
     mujoco.mj_forward(m, d)
     assert d.efc_pos[0] == pytest.approx(m.tendon_length0[0] - model.rest[layout.loops[0]])
     # the adapter builds the bodies in the t = 0 pose: qpos0 is the start, the offset 0
-    setup = ENGINE.setup(model, DT, settings())
+    setup = ENGINE.setup(model, DT, full_settings(ENGINE))
     assert setup.mjmodel.tendon_length0[0] == pytest.approx(model.rest[10], rel=1e-12)
     assert abs(setup.mjmodel.eq_data[0, 0]) < 1e-15
     assert abs(setup.mjdata.efc_pos[0]) < 1e-15
