@@ -62,6 +62,23 @@ def _truth(cell: Cell, scen: Scenario, traj: Any, store: ResultsStore) -> tuple[
     return Truth(times, positions, shape, period), note
 
 
+def _truth_missing(cell: Cell, store: ResultsStore) -> str:
+    """Why ``cell`` cannot be scored yet: its truth cell (a run's, or a reference's) has
+    no trajectory because it failed (error, crash, timeout) or has not run; "" when the
+    truth is there, is not a cell, or cannot run this model at all (``unsupported``: the
+    run is then scored without it, and says so)."""
+    key = cell.truth
+    if cell.role == "truth" or key in (None, CLOSED_FORM, RIGID_LINK):
+        return ""
+    if store.read_trajectory(key) is not None:
+        return ""
+    failure = store.read_failure(key)
+    if failure is not None and failure.get("kind") == "unsupported":
+        return ""
+    kind = failure.get("kind", "failed") if failure else "not run"
+    return f"its truth cell {key} has no trajectory ({kind}): rerun to run both"
+
+
 def _extra(
     cell: Cell, scen: Scenario, engine: Any, traj: Any, store: ResultsStore
 ) -> dict[str, float]:
@@ -122,6 +139,9 @@ def execute(cell: Cell, group: str, root: str | Path) -> tuple[str, str]:
         reason = engine.unsupported_reason(scen.model)
         if reason is not None:
             return "unsupported", f"{cell.engine}: {reason}"
+        waiting = _truth_missing(cell, store)
+        if waiting:  # not scored without it: a resumed run retries both, truth first
+            return "error", waiting
         defaults = {k: s.default for k, s in engine.settings_spec.items()}
         given = {k: v for k, v in cell.settings if k not in defaults or v != defaults[k]}
         walls = []

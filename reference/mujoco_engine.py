@@ -245,6 +245,24 @@ def roll_out(
     return Rolled(np.concatenate(kept), flagged, seconds)
 
 
+PLANAR_INERTIA = 1e-12  # [kg m^2] a hinge's bob: it only adds to m L^2 (shift I / (2 m L^2))
+BALL_INERTIA = 1e-9  # [kg m^2] a ball joint's twist about its rod has only this inertia
+
+
+def bob_inertia(model: Model, settings: dict[str, Any]) -> float:
+    """The bobs' diagonal inertia [kg m^2]: the setting, or where it is 0 the default of
+    the joint kind. A hinge's bob adds I to the link's m L^2, slowing the pendulum by
+    I / (2 m L^2): MuJoCo's 1e-9 floored RK4's error against the point-mass truth at
+    1.5e-8 m on the 10-s pendulum (order 0.2 below dt 1/240); 1e-12 lowers the floor a
+    thousandfold. A ball joint also turns about its rod, where the bob's inertia is all
+    there is: at 1e-12 the mass matrix is too ill-conditioned (a planar release drifts
+    1e-7 m out of its plane with Euler), so 3-D models keep 1e-9."""
+    value = float(settings.get("inertia", 0.0))
+    if value > 0:
+        return value
+    return PLANAR_INERTIA if model.dim == 2 else BALL_INERTIA
+
+
 def eq_timeconst(dt: float, settings: dict[str, Any]) -> float:
     """The loops' solref time constant [s]: the setting, or 2 MuJoCo timesteps if unset."""
     if settings["eq_timeconst"] is not None:
@@ -281,7 +299,13 @@ class MujocoEngine(EngineBase):
         ),
         "record_every": RECORD_EVERY,
         "inertia": Setting(
-            "inertia", "float", 1e-9, "diagonal inertia of each bob", low=1e-12, unit="kg m^2"
+            "inertia",
+            "float",
+            0.0,
+            "diagonal inertia of each bob; 0 = 1e-12 on planar models (hinges), 1e-9 in 3-D "
+            "(ball joints)",
+            low=0.0,
+            unit="kg m^2",
         ),
         "energy": Setting(
             "energy",
@@ -341,7 +365,7 @@ class MujocoEngine(EngineBase):
             layout,
             timestep=dt / settings["substeps"],
             integrator=settings["integrator"],
-            inertia=settings["inertia"],
+            inertia=bob_inertia(model, settings),
             iterations=settings["iterations"],
             energy=settings["energy"],
             pose=pose,
@@ -461,6 +485,7 @@ class MujocoEngine(EngineBase):
             steps,
             settings,
             timestep=float(m.opt.timestep),
+            inertia=bob_inertia(model, settings),
             eq_timeconst=eq_timeconst(dt, settings),
             **self._structure(model, dt, settings, m),
             drag=drag,

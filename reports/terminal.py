@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 from reports.tables import Table
 
-STATUS_WIDTH = 22  # a longer status (an n/a reason) is cut here and given below the table
+STATUS_WIDTH = 28  # a longer status (an n/a reason) is cut here and given below the table
 
 
 def table_text(table: Table) -> str:
@@ -37,4 +37,6 @@ def tables_text(tables: Sequence[Table]) -> str:
     if not tables:
         return ""
     body = "\n\n".join(table_text(t) for t in tables)
+    if not any(any(row.best) for t in tables for row in t.rows):
+        return body
     return f"{body}\n(* best of its column; below 1e-12: round-off, a tie)"

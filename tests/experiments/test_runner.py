@@ -155,3 +155,20 @@ def test_a_converged_reference_cross_checks_the_dae_truth_it_ran_after(tmp_path)
     # on a model without drag its self-convergence estimate is its error to O(h^3)
     # (measured ratio 0.998)
     assert 0.5 < ref["truth_distance"] / ref["reference_error_estimate"] < 2
+
+
+def test_a_run_whose_truth_failed_is_not_scored_without_it_and_resumes(tmp_path):
+    # a crashed truth (here: its cell never written) must not leave its runs scored without
+    # a truth for good: they fail as waiting for it, and a resume runs the truth, then them
+    spec = small_spec()
+    truth = next(e for e in spec.entries if e.cell.role == "truth")
+    runs = [e for e in spec.entries if e.cell.role == "run"]
+    first = run_entries(runs, tmp_path, workers=1, quiet=True)
+    assert first.failed == {"error": len(runs)}
+    assert all("truth cell" in r["reason"] for r in failures(tmp_path))
+    store = ResultsStore(tmp_path)
+    assert not any(store.cell_path(e.cell.key).exists() for e in runs)
+    second = run_entries([truth, *runs], tmp_path, workers=1, quiet=True)
+    assert second.done == len(runs) + 1 and not second.failed
+    for e in runs:
+        assert np.isfinite(store.read_metrics(e.cell.key)["max_position_error"])

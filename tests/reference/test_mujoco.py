@@ -369,7 +369,8 @@ def test_settings_record_engine_version_and_mappings():
     s = traj.settings
     assert (s["engine"], s["version"]) == ("mujoco", mujoco.__version__)
     assert (s["integrator"], s["substeps"], s["record_every"]) == ("euler", 2, 1)
-    assert s["inertia"] == 1e-9 and s["timestep"] == 1 / 480
+    # the inertia actually used: the planar default (a hinge's bob, bob_inertia)
+    assert s["inertia"] == 1e-12 and s["timestep"] == 1 / 480
     assert s["drag"].startswith("none") and s["wind"].startswith("none")
 
 

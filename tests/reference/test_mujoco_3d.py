@@ -91,8 +91,10 @@ PLANAR = {
 @pytest.mark.parametrize("integrator", ["rk4", "euler"], ids=["rk4", "euler"])
 def test_motion_released_in_a_plane_stays_in_it_and_matches_the_planar_run(name, integrator):
     planar, steps = PLANAR[name]
-    flat = ENGINE.simulate(planar, 1 / 240, steps, integrator=integrator)
-    solid = ENGINE.simulate(in_3d(planar), 1 / 240, steps, integrator=integrator)
+    # the same bob inertia for both (the default differs: 1e-12 on hinges, 1e-9 on balls)
+    same = {"integrator": integrator, "inertia": 1e-9}
+    flat = ENGINE.simulate(planar, 1 / 240, steps, **same)
+    solid = ENGINE.simulate(in_3d(planar), 1 / 240, steps, **same)
     assert solid.settings["joints"].startswith("ball joints")
     # The same ODE and the same integrator stages (a rotation about a fixed axis: the ball
     # quaternion's exponential map adds angles as the hinge does): only round-off differs,
@@ -115,8 +117,8 @@ def test_wind_and_drag_act_in_3d_as_in_the_plane():
         wind=(0.6, 0.2),
         drag=0.8,
     )
-    flat = ENGINE.simulate(planar, 1 / 240, 1200)
-    solid = ENGINE.simulate(in_3d(planar), 1 / 240, 1200)
+    flat = ENGINE.simulate(planar, 1 / 240, 1200, inertia=1e-9)  # as the 3-D default
+    solid = ENGINE.simulate(in_3d(planar), 1 / 240, 1200, inertia=1e-9)
     # wind and drag enter through xfrc_applied in MuJoCo's axes in both; the planar run
     # is checked against DOP853 in test_mujoco. Round-off only (damped: no chaotic growth):
     # measured 2.8e-13 m over 5 s, bound ~40x.
