@@ -212,6 +212,7 @@ def page(
             parts.append(
                 f'<section id="scenario-{e(t.slug)}"><h3>{e(t.title)}</h3>'
                 f'<p class="meta">{e(meta)}</p>{headline_table(t)}'
+                + "".join(f'<p class="meta">{e(n)}</p>' for n in t.constraint_notes)
                 + figure(
                     figures.get(f"scenario_{t.slug}"),
                     out_dir,

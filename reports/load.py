@@ -225,6 +225,24 @@ class FormatError(ResultsError):
     """The folder was written in another format; the message says how to re-run it."""
 
 
+def constraint_note(settings_used: Mapping[str, Any]) -> str:
+    """How the run's engine held the constraints its joint trees leave out (loops, a second
+    pin), as its settings record says: MuJoCo's equalities with their softness (``loops``),
+    pybullet's point-to-point closing rods (``closing_rods``); "" for a tree or a solver
+    that holds every constraint alike."""
+    loops = settings_used.get("loops")
+    if isinstance(loops, str) and loops and not loops.startswith("none"):
+        return loops
+    rods = settings_used.get("closing_rods")
+    if isinstance(rods, int) and rods > 0:
+        return (
+            f"{rods} closing rods joined by point-to-point constraints (erp "
+            f"{settings_used.get('erp')}, {settings_used.get('numSolverIterations')} solver "
+            "iterations)"
+        )
+    return ""
+
+
 def _read_cell_file(path: Path) -> dict[str, Any]:
     """Everything of one cell file the report draws (not its full trajectory), in one open.
     Raises OSError / ValueError / KeyError / EOFError / BadZipFile for a broken file,
@@ -240,10 +258,13 @@ def _read_cell_file(path: Path) -> dict[str, Any]:
         masses = np.asarray(z["model_masses"], float)
         series = {n.removeprefix("series_"): z[n] for n in names if n.startswith("series_")}
         frames = {n.removeprefix("frames_"): z[n] for n in names if n.startswith("frames_")}
+        meta = _json(str(z["meta"]))
+        if "settings_used" in names and (note := constraint_note(_json(str(z["settings_used"])))):
+            meta = {**meta, "constraints": note}
         return {
             "config": _json(str(z["config"])),
             "metrics": _json(str(z["metrics"])),
-            "meta": _json(str(z["meta"])),
+            "meta": meta,
             "wall_seconds": float(z["wall_seconds"]),
             "series": {k: np.asarray(v) for k, v in series.items()},
             "frames": {k: np.asarray(v) for k, v in frames.items()},

@@ -64,6 +64,7 @@ def report(
         out += [f"## {group}", ""]
         for t in (t for t in tables if t.group == group):
             out += [f"### {t.title}", "", " · ".join(t.meta()), "", headline_table(t), ""]
+            out += [*(f"- {n}" for n in t.constraint_notes), *([""] if t.constraint_notes else [])]
             fig = figures.get(f"scenario_{t.slug}")
             if fig is not None:
                 out += [f"![{t.title}]({fig.relative_to(out_dir).as_posix()})", ""]

@@ -77,6 +77,21 @@ class Table:
     dts: tuple[float, ...] = ()
     cross_check: CellRecord | None = None  # a converged reference checked by the truth
 
+    @property
+    def constraint_notes(self) -> list[str]:
+        """One line per run whose engine held some constraints by other means than its
+        joints (equalities, point-to-point rods), with the strain they allowed in the run:
+        soft constraints show here, beside the table's max strain column."""
+        notes = []
+        for row in self.rows:
+            c = row.cell
+            note = c.meta.get("constraints") if c is not None else None
+            if note:
+                strain = c.value("max_strain")
+                held = f"; max strain in this run {fmt(strain)}" if strain is not None else ""
+                notes.append(f"{row.label}: {note}{held}")
+        return notes
+
     def meta(self, note_missing_truth: bool = False) -> list[str]:
         """The caption's parts: description, dt, simulated duration, the truth scored
         against (with ``note_missing_truth``, saying so when no truth trajectory is stored)

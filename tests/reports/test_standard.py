@@ -128,3 +128,27 @@ def test_the_dae_truth_and_its_converged_cross_check_agree(standard_report: Path
         if r["metric"] == "max_position_error" and r["role"] == "run"
     )
     assert distance < 0.1 * best
+
+
+def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
+    # MuJoCo holds the hanging rope's second pin by a tendon equality, soft by design (its
+    # solref/solimp), and pybullet by a point-to-point rod: each says so under the table,
+    # with the strain its run allowed, the value of the table's max strain column
+    from reports.load import load_results
+    from reports.naming import fmt
+
+    tables = {
+        t.title: t for t in headline_tables(load_results(standard_report)) if t.group == "headline"
+    }
+    t = tables["hanging-rope"]
+    notes = {n.split(":", 1)[0]: n for n in t.constraint_notes}
+    assert {"mujoco rk4", "mujoco-flex", "pybullet"} <= set(notes)
+    assert "solref" in notes["mujoco rk4"] and "point-to-point" in notes["pybullet"]
+    col = [c.metric for c in t.columns].index("max_strain")
+    for row in t.rows:
+        if row.label in notes:
+            assert notes[row.label].endswith(f"max strain in this run {row.values[col]}")
+            assert row.values[col] == fmt(row.cell.value("max_strain"))
+    # a tree needs no equality on the joint engines; the flex holds every edge by one
+    tree = tables["pendulum (amplitude 60 deg)"].constraint_notes
+    assert [n.split(":", 1)[0] for n in tree] == ["mujoco-flex"]
