@@ -26,9 +26,9 @@ SPEC = {
         },
         {
             "group": "headline",
-            "scenario": "cloth",
+            "scenario": "cloth-3d",
             "params": {"width": 3, "height": 2},
-            "runs": [{"engine": "mujoco"}],
+            "runs": [{"engine": "pymunk"}],
         },
     ]
 }
@@ -90,9 +90,10 @@ def test_unsupported_cells_are_na_rows_with_the_reason(folder):
     root, _ = folder
     rows = read(root / "failures.csv")
     assert tuple(rows[0]) == FAILURE_COLUMNS
-    (row,) = [r for r in rows if r["engine"] == "mujoco"]
-    assert row["kind"] == "unsupported" and row["scenario"] == "cloth"
-    assert "pinned" in row["reason"]  # MuJoCo needs a tree on one pin; the cloth has two
+    (row,) = [r for r in rows if r["scenario"] == "cloth-3d"]
+    assert row["kind"] == "unsupported" and row["engine"] == "pymunk"
+    assert "planar" in row["reason"]  # pymunk is a 2-D engine; the sheet is 3-D
+    assert row["label"] == "pymunk"  # the name it was asked for
 
 
 def test_config_json_names_every_setting(folder):

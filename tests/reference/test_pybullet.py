@@ -62,8 +62,9 @@ def test_samples_are_the_state_after_each_step(engine, make):
     # bit (ENGINE_NOTES 3a trap 8) at every sample, not one sample late (a lag would show
     # as ~4e-4 m per step on the pendulum).
     model = make()
-    mj = get_engine("mujoco").simulate(model, 1 / 240, 120, integrator="euler")
-    pb = engine.simulate(model, 1 / 240, 120)
+    # the same bob inertia on both (pybullet's default; MuJoCo's planar default is 1e-12)
+    mj = get_engine("mujoco").simulate(model, 1 / 240, 120, integrator="euler", inertia=1e-9)
+    pb = engine.simulate(model, 1 / 240, 120, inertia=1e-9)
     np.testing.assert_allclose(pb.positions, mj.positions, rtol=0, atol=1e-12)
     np.testing.assert_allclose(pb.velocities, mj.velocities, rtol=0, atol=1e-10)
 
