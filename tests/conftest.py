@@ -2,15 +2,24 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 
 @pytest.fixture(scope="session")
 def private_truth_cache(tmp_path_factory):
-    """The test session writes exact-engine truths to its own folder (subprocesses too):
-    results do not depend on what an earlier run left in the user's cache."""
+    """The test session writes exact and DAE truths to its own folder (subprocesses too):
+    results do not depend on what an earlier run left in the user's cache. The xdist
+    workers of one session share it (the folder above each worker's base temp), so a truth
+    is solved once per session, not once per worker; the cache writes atomically."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        folder = tmp_path_factory.getbasetemp().parent / "truth-cache"
+        folder.mkdir(exist_ok=True)
+    else:
+        folder = tmp_path_factory.mktemp("truth")
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("VERLET_BENCH_CACHE", str(tmp_path_factory.mktemp("truth")))
+        mp.setenv("VERLET_BENCH_CACHE", str(folder))
         yield
 
 
