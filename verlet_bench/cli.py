@@ -19,8 +19,10 @@ from verlet_bench.errors import UsageError  # re-exported: the commands raise it
 COMMANDS = ("list", "run", "suite", "report", "check", "bench")
 EXIT_USAGE = (
     "2 a user error (one line naming the option or field; nothing written), 130 interrupted "
-    "(Ctrl-C), 143 terminated (SIGTERM): finished cells kept, rerun to resume"
+    "(Ctrl-C), 143 terminated (SIGTERM)"
 )
+RESUMING = ("run", "suite")  # commands whose interrupted run keeps its finished cells
+RESUME_NOTE = ": finished cells kept, rerun to resume"
 
 
 class _Formatter(argparse.RawDescriptionHelpFormatter):
@@ -69,7 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
             description=mod.HELP,
             epilog=f"example: {mod.EXAMPLE}\n\n"
             + textwrap.fill(
-                f"exit status: {getattr(mod, 'EXIT', '0 done')}, {EXIT_USAGE}",
+                f"exit status: {getattr(mod, 'EXIT', '0 done')}, {EXIT_USAGE}"
+                + (RESUME_NOTE if mod.NAME in RESUMING else ""),
                 width=88,
                 subsequent_indent="  ",
             ),
