@@ -27,14 +27,17 @@ from experiments.truth import (
     true_period,
 )
 
+TruthData = tuple[np.ndarray, np.ndarray]  # a truth cell's times (k,) [s], positions (k, n, d) [m]
+
 
 def one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def _truth(cell: Cell, scen: Scenario, traj: Any, store: ResultsStore) -> tuple[Truth, str]:
-    """What the run is scored against, and a note when it has no trajectory to compare."""
+def _truth(cell: Cell, scen: Scenario, traj: Any, data: TruthData | None) -> tuple[Truth, str]:
+    """What the run is scored against, and a note when it has no trajectory to compare.
+    data: the truth cell's (times, positions), read once by `_truth_cell_data`."""
     shape = final_shape(scen)
     period = true_period(scen)
     note = ""
@@ -54,7 +57,6 @@ def _truth(cell: Cell, scen: Scenario, traj: Any, store: ResultsStore) -> tuple[
         else:
             note = f"exact-rigid-link: needs one link inertia, the run used {inertia!r}"
     elif cell.truth is not None:
-        data = store.read_trajectory(cell.truth)
         if data is None:
             note = f"truth cell {cell.truth} has no trajectory (it failed)"
         else:
@@ -62,25 +64,27 @@ def _truth(cell: Cell, scen: Scenario, traj: Any, store: ResultsStore) -> tuple[
     return Truth(times, positions, shape, period), note
 
 
-def _truth_missing(cell: Cell, store: ResultsStore) -> str:
-    """Why ``cell`` cannot be scored yet: its truth cell (a run's, or a reference's) has
-    no trajectory because it failed (error, crash, timeout) or has not run; "" when the
-    truth is there, is not a cell, or cannot run this model at all (``unsupported``: the
-    run is then scored without it, and says so)."""
+def _truth_cell_data(cell: Cell, store: ResultsStore) -> tuple[TruthData | None, str]:
+    """The trajectory (times, positions) of ``cell``'s truth cell (a run's, or a
+    reference's), read once; and why ``cell`` cannot be scored yet when there is none
+    because that cell failed (error, crash, timeout) or has not run. No wait when the truth
+    is not a cell, or cannot run this model at all (``unsupported``: the run is then scored
+    without it, and says so)."""
     key = cell.truth
     if cell.role == "truth" or key in (None, CLOSED_FORM, RIGID_LINK):
-        return ""
-    if store.read_trajectory(key) is not None:
-        return ""
+        return None, ""
+    data = store.read_trajectory(key)
+    if data is not None:
+        return data, ""
     failure = store.read_failure(key)
     if failure is not None and failure.get("kind") == "unsupported":
-        return ""
+        return None, ""
     kind = failure.get("kind", "failed") if failure else "not run"
-    return f"its truth cell {key} has no trajectory ({kind}): rerun to run both"
+    return None, f"its truth cell {key} has no trajectory ({kind}): rerun to run both"
 
 
 def _extra(
-    cell: Cell, scen: Scenario, engine: Any, traj: Any, store: ResultsStore
+    cell: Cell, scen: Scenario, engine: Any, traj: Any, data: TruthData | None
 ) -> dict[str, float]:
     """The metrics that need more runs of the engine: the reversal error of an engine that
     can run backwards (`reverse`), a converged reference's own error estimate; and a
@@ -104,7 +108,6 @@ def _extra(
         out["reference_error_estimate"] = (
             4 / 3 * mt.max_position_error(traj.positions[:k], fine.positions[:k])
         )
-        data = store.read_trajectory(cell.truth) if cell.truth else None
         if data is not None and len(traj.times):
             times, positions = data
             keep = traj.times <= times[-1] + 1e-9
@@ -139,7 +142,7 @@ def execute(cell: Cell, group: str, root: str | Path) -> tuple[str, str]:
         reason = engine.unsupported_reason(scen.model)
         if reason is not None:
             return "unsupported", f"{cell.engine}: {reason}"
-        waiting = _truth_missing(cell, store)
+        data, waiting = _truth_cell_data(cell, store)
         if waiting:  # not scored without it: a resumed run retries both, truth first
             return "error", waiting
         defaults = {k: s.default for k, s in engine.settings_spec.items()}
@@ -148,7 +151,7 @@ def execute(cell: Cell, group: str, root: str | Path) -> tuple[str, str]:
         for _ in range(cell.repeats):
             traj = engine.simulate(scen.model, cell.dt, cell.steps, **given)
             walls.append(traj.wall_seconds)
-        truth, note = _truth(cell, scen, traj, store) if cell.role == "run" else (None, "")
+        truth, note = _truth(cell, scen, traj, data) if cell.role == "run" else (None, "")
         scored = score(
             scen.model,
             traj.times,
@@ -159,7 +162,7 @@ def execute(cell: Cell, group: str, root: str | Path) -> tuple[str, str]:
             duration=cell.duration,
             size=scen.size,
             truth=truth,
-            extra=_extra(cell, scen, engine, traj, store),
+            extra=_extra(cell, scen, engine, traj, data),
         )
         notes = dict(scored.notes)
         if note:
