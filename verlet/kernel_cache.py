@@ -9,11 +9,19 @@ store the cache where numba would (``$NUMBA_CACHE_DIR`` when set, else ``__pycac
 beside the source) and stamp it with a hash of the function's own file and every module
 of the ``verlet`` package, so that an edit of either recompiles. Importing ``verlet``
 registers them before any kernel is decorated.
+
+`compile_lock` makes processes that start together (a suite's workers, a test session's
+workers and the subprocesses they start) compile a kernel once between them: the first
+compiles and writes the cache while the others wait, then load it (about 1.5 s instead of
+a 25 s compile each, which on 2 cores had four processes compiling side by side).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +71,31 @@ class ProjectKernelLocator(_Stamped, caching.InTreeCacheLocator):
 
 class ProjectUserDirLocator(_Stamped, caching.UserProvidedCacheLocator):
     """numba's ``NUMBA_CACHE_DIR`` locator (it applies when that is set), stamped."""
+
+
+@contextlib.contextmanager
+def compile_lock(dispatcher: Any) -> Iterator[None]:
+    """Hold an exclusive lock (a file beside the kernel's cache) around the first call of
+    ``dispatcher`` in this process, so that a compile is done once and the other processes
+    load its cache. No lock once it has a compiled signature, and none where the cache
+    folder is not writable or the platform has no ``fcntl`` (the compile then goes ahead
+    unlocked, as numba's own does)."""
+    try:
+        import fcntl
+
+        if dispatcher.signatures:
+            raise LookupError  # compiled (or loaded) already in this process
+        folder = Path(dispatcher._cache._cache_path)
+        folder.mkdir(parents=True, exist_ok=True)
+        fd = os.open(folder / f"{dispatcher.__name__}.compile-lock", os.O_CREAT | os.O_RDWR)
+    except (ImportError, LookupError, AttributeError, OSError):
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # closing releases the lock
 
 
 def register() -> None:

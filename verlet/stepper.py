@@ -14,6 +14,7 @@ import numpy as np
 from verlet import kernels
 from verlet import ordering as ordering_mod
 from verlet.codes import Integrator, Method, Params, Problem, State, code
+from verlet.kernel_cache import compile_lock
 from verlet.model import Model, ModelError
 from verlet.settings import (
     DEFAULT_ITERATIONS,
@@ -174,10 +175,11 @@ class Stepper:
         n, d = self._state.x.shape
         out_pos, out_vel = np.empty((1, n, d)), np.empty((1, n, d))
         scratch = State(*(a.copy() for a in self._state))
-        kernels.run_trajectory(
-            scratch, self._problem, self._params, 0, 1, self._taylor, True, out_pos, out_vel,
-            np.zeros(1, np.int64),
-        )  # fmt: skip
+        with compile_lock(kernels.run_trajectory):
+            kernels.run_trajectory(
+                scratch, self._problem, self._params, 0, 1, self._taylor, True, out_pos,
+                out_vel, np.zeros(1, np.int64),
+            )  # fmt: skip
         return out_vel[0]
 
     @property
@@ -267,10 +269,11 @@ class Stepper:
         out_iters = np.zeros(max(steps, 1), dtype=np.int64)
         args = (self._state, self._problem, self._params)
         # A zero-step call first, so that compiling (or loading the cache) is not timed.
-        kernels.run_trajectory(
-            *args, 0, record_every, self._taylor, False, out_pos[:1].copy(), out_vel[:1].copy(),
-            out_iters.copy(),
-        )  # fmt: skip
+        with compile_lock(kernels.run_trajectory):
+            kernels.run_trajectory(
+                *args, 0, record_every, self._taylor, False, out_pos[:1].copy(),
+                out_vel[:1].copy(), out_iters.copy(),
+            )  # fmt: skip
         t0 = time.perf_counter()
         written, blown = kernels.run_trajectory(
             *args, steps, record_every, self._taylor, look_ahead, out_pos, out_vel, out_iters

@@ -81,3 +81,47 @@ def test_the_locator_stamps_the_whole_kernel_package(tmp_path):
     other = tmp_path / "x.py"
     other.write_text("x = 1\n")
     assert kernel_cache.sources_digest(other) != kernel_cache.sources_digest(own)
+
+
+RACER = """import sys, time
+import verlet._probe_caller as p
+from verlet.kernel_cache import compile_lock
+
+while time.time() < float(sys.argv[1]):  # start together
+    time.sleep(0.01)
+with compile_lock(p.step):
+    p.step(1.0)
+    time.sleep(0.3)  # hold it: without the lock the others would compile meanwhile
+print(sum(p.step.stats.cache_misses.values()), sum(p.step.stats.cache_hits.values()))
+"""
+
+
+def test_processes_that_start_together_compile_a_kernel_once(tmp_path):
+    """The lock makes one process compile and the others load its cache (numba's own
+    counters: a cache miss is a compile, a hit a load)."""
+    import time
+
+    project = tmp_path / "project"
+    package = project / "verlet"
+    shutil.copytree(
+        Path(verlet.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    (package / "_probe_callee.py").write_text(CALLEE)
+    (package / "_probe_caller.py").write_text(CALLER)
+    (project / "racer.py").write_text(RACER)
+    env = {"PYTHONPATH": str(project), "PATH": "/usr/bin:/bin"}
+    start = str(time.time() + 3.0)  # after every process has imported numba
+    racers = [
+        subprocess.Popen(
+            [sys.executable, "racer.py", start],
+            cwd=project,
+            env=env,
+            stdout=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        for _ in range(3)
+    ]
+    counts = sorted(tuple(map(int, r.communicate()[0].split())) for r in racers)
+    assert [r.returncode for r in racers] == [0, 0, 0]
+    # one compile (miss), two loads of its cache (hits)
+    assert counts == [(0, 1), (0, 1), (1, 0)], counts
