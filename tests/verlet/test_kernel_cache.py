@@ -118,7 +118,7 @@ def test_processes_that_start_together_compile_a_kernel_once(tmp_path):
             env=env,
             stdout=subprocess.PIPE,
             text=True,
-        )  # fmt: skip
+        )
         for _ in range(3)
     ]
     counts = sorted(tuple(map(int, r.communicate()[0].split())) for r in racers)
