@@ -141,7 +141,9 @@ def measure_kernels(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, A
         else:
             perm, ci, cj = np.arange(m), model.i, model.j
         args = [KERNELS.index(kernel), st["x_pred"], st["x_old"], model.inverse_masses]
-        args += [np.ascontiguousarray(ci), np.ascontiguousarray(cj)]
+        # writable copies: a read-only index array (the model's) would compile a second
+        # specialization of the kernel (13 s)
+        args += [np.array(ci, dtype=np.int64), np.array(cj, dtype=np.int64)]
         args += [model.rest[perm].copy(), model.compliance[perm].copy(), st["h"], iters, tol]
         # the direct solve's scratch: 4 rows + the d rows of the previous bonds
         work = (np.empty_like(st["x_pred"]), np.zeros((4 + st["x_pred"].shape[1], m)))

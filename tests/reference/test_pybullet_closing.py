@@ -59,8 +59,10 @@ def test_iterations_hold_the_3d_cloth(engine):
     # at the default 200 it holds them to 1.78e-2 (more change nothing); bound 1.5x
     assert strain[50].max() > 1.0
     assert strain[200].max() < 2.7e-2
-    four = engine.simulate(scen.model, scen.dt, steps, substeps=4).positions
-    assert scen.model.strain(four).max() < 2e-3  # 4 substeps: measured 1.08e-3, 2x
+    # 4 substeps over the first half second, where the 200-iteration run's strain has
+    # reached most of its peak: measured 9.4e-4 (the whole second: the same); bound 2x
+    four = engine.simulate(scen.model, scen.dt, steps // 2, substeps=4).positions
+    assert scen.model.strain(four).max() < 2e-3
 
 
 def test_a_heavy_rope_is_held_only_with_max_force_raised(engine):

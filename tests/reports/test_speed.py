@@ -31,8 +31,14 @@ def report_with(fixture_report: Path, tmp_path: Path, bench_json: str | None) ->
     return root
 
 
-def test_a_bench_json_shows_every_kernel_and_engine_row(fixture_report, tmp_path, tiny_bench):
-    root = report_with(fixture_report, tmp_path, json.dumps(tiny_bench))
+@pytest.fixture(scope="module")
+def speed_report(fixture_report: Path, tmp_path_factory, tiny_bench) -> Path:
+    """The small fixture folder with the synthetic bench.json, its report written once."""
+    return report_with(fixture_report, tmp_path_factory.mktemp("speed"), json.dumps(tiny_bench))
+
+
+def test_a_bench_json_shows_every_kernel_and_engine_row(speed_report, tiny_bench):
+    root = speed_report
     page = (root / "index.html").read_text()
     md = (root / "report.md").read_text()
     section = page[page.index('id="speed"') : page.index('id="failures"')]
@@ -78,9 +84,7 @@ def test_the_exponent_of_a_power_law_is_its_power():
     assert exponent(((100, 1.0),)) is None  # one size: no slope
 
 
-def test_the_scaling_figure_draws_each_engine_that_qualified_at_its_sizes(
-    fixture_report, tmp_path, tiny_bench
-):
+def test_the_scaling_figure_draws_each_engine_that_qualified_at_its_sizes(speed_report, tiny_bench):
     from reports.speed import scaling_points
 
     points, rule = scaling_points(tiny_bench)
@@ -93,7 +97,7 @@ def test_the_scaling_figure_draws_each_engine_that_qualified_at_its_sizes(
     }
     assert {(n, name) for name, pts in points.items() for n, _ in pts} == found
     assert "strain" in rule and "error" in rule
-    root = report_with(fixture_report, tmp_path, json.dumps(tiny_bench))
+    root = speed_report
     png = root / "figures" / "speed-scaling.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     for name in ("index.html", "report.md"):

@@ -83,11 +83,13 @@ def test_the_locator_stamps_the_whole_kernel_package(tmp_path):
     assert kernel_cache.sources_digest(other) != kernel_cache.sources_digest(own)
 
 
-RACER = """import sys, time
+RACER = """import os, sys, time
+from pathlib import Path
 import verlet._probe_caller as p
 from verlet.kernel_cache import compile_lock
 
-while time.time() < float(sys.argv[1]):  # start together
+Path(f"ready-{os.getpid()}").touch()
+while len(list(Path().glob("ready-*"))) < int(sys.argv[1]):  # start together
     time.sleep(0.01)
 with compile_lock(p.step):
     p.step(1.0)
@@ -99,8 +101,6 @@ print(sum(p.step.stats.cache_misses.values()), sum(p.step.stats.cache_hits.value
 def test_processes_that_start_together_compile_a_kernel_once(tmp_path):
     """The lock makes one process compile and the others load its cache (numba's own
     counters: a cache miss is a compile, a hit a load)."""
-    import time
-
     project = tmp_path / "project"
     package = project / "verlet"
     shutil.copytree(
@@ -110,10 +110,9 @@ def test_processes_that_start_together_compile_a_kernel_once(tmp_path):
     (package / "_probe_caller.py").write_text(CALLER)
     (project / "racer.py").write_text(RACER)
     env = {"PYTHONPATH": str(project), "PATH": "/usr/bin:/bin"}
-    start = str(time.time() + 3.0)  # after every process has imported numba
     racers = [
         subprocess.Popen(
-            [sys.executable, "racer.py", start],
+            [sys.executable, "racer.py", "3"],
             cwd=project,
             env=env,
             stdout=subprocess.PIPE,

@@ -52,6 +52,18 @@ def first_run(tmp_path_factory, private_truth_cache):
     return out, done
 
 
+@pytest.fixture
+def today(monkeypatch, first_run):
+    """Checks in this test judge the cells of ``first_run`` (today's solver, run once by
+    the real command) instead of running the spec again: for tests of what check does with
+    an edited baseline, where a fresh run would give the same cells (acceptance 4)."""
+    import verlet_bench.commands.check_cmd as check_cmd
+
+    out, done = first_run
+    assert done.returncode == 0, done.stdout[-2000:]
+    monkeypatch.setattr(check_cmd, "_run", lambda *args: rg.measured_cells(out))
+
+
 def copy_baseline(tmp_path: Path, edit) -> Path:
     """A baselines folder holding regression.json as edited by ``edit(data)``."""
     data = json.loads(BASELINE_BYTES)
@@ -274,7 +286,7 @@ def test_acceptance_4_twice_gives_the_same_verdicts_and_bit_identical_values(fir
 
 
 # --- baselines: missing cells, improvements, --update -----------------------------------
-def test_missing_baseline_for_a_cell_fails_with_the_command_improvement_does_not(tmp_path):
+def test_missing_baseline_for_a_cell_fails_with_the_command_improvement_does_not(tmp_path, today):
     chain = "headline: chain verlet:shake dt=1/240 1s"
     cloth = "headline: cloth verlet:shake dt=1/240 1s"
 
@@ -308,7 +320,7 @@ def test_missing_baseline_for_a_cell_fails_with_the_command_improvement_does_not
     ] == []
 
 
-def test_update_rewrites_on_request_shows_the_diff_and_keeps_set_rules(tmp_path, capsys):
+def test_update_rewrites_on_request_shows_the_diff_and_keeps_set_rules(tmp_path, capsys, today):
     shake = "dt-ladder: pendulum verlet:shake dt=1/240 5s"
     chain = "headline: chain verlet:shake dt=1/240 1s"
 
