@@ -121,6 +121,57 @@ def _calls_for(sample: Callable[[int], object], seconds: float) -> int:
     return max(1, round(seconds / max(per_call, 1e-9)))
 
 
+def _kernel_sample(
+    st: dict[str, Any], kernel: str, order: str, iters: int, tol: float
+) -> Callable[[int], int]:
+    """``sample(calls)``: ``calls`` projections of ``st``'s prediction by ``kernel`` with
+    the constraints in ``order``; returns the sweeps done."""
+    model = st["model"]
+    n, m = model.particle_count, model.constraint_count
+    if order == "colored":
+        perm, _ = color_order(model.i, model.j, n)
+        ci, cj = model.i[perm], model.j[perm]
+    elif order == "chain":
+        ci, cj = chain_order(model.i, model.j, n)
+        perm = np.arange(m)  # the rope's constraints are already in chain order
+    else:
+        perm, ci, cj = np.arange(m), model.i, model.j
+    # writable copies throughout: a read-only array (the model's) would compile another
+    # specialization of the kernel and its projections (13 s)
+    args = [KERNELS.index(kernel), st["x_pred"].copy(), st["x_old"].copy()]
+    args += [model.inverse_masses.copy(), np.array(ci, np.int64), np.array(cj, np.int64)]
+    args += [model.rest[perm].copy(), model.compliance[perm].copy(), st["h"], iters, tol]
+    # the direct solve's scratch: 4 rows + the d rows of the previous bonds
+    work = (np.empty_like(st["x_pred"]), np.zeros((4 + st["x_pred"].shape[1], m)))
+
+    def sample(calls: int) -> int:
+        return _project_repeatedly(*args, calls, *work)
+
+    return sample
+
+
+def _floor_sample(st: dict[str, Any], sweeps: int) -> Callable[[int], int]:
+    """``sample(calls)``: ``calls`` floor projections of ``st``'s prediction."""
+    model = st["model"]
+    args = (st["x_pred"].copy(), model.inverse_masses.copy(), model.rest.copy(), sweeps)
+    x = np.empty_like(st["x_pred"])
+
+    def sample(calls: int) -> int:
+        return floor_repeatedly(*args, calls, x)
+
+    return sample
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the bench's kernels on a 3-link rope at rest,
+    with the argument types `measure_kernels` uses, without running the solver."""
+    model = rope(3, 0.0)
+    x = np.ascontiguousarray(model.positions, dtype=np.float64)
+    st = {"model": model, "h": 1e-3, "x_old": x, "x_pred": x}
+    _kernel_sample(st, "jakobsen", "sequential", 1, 0.0)(0)
+    _floor_sample(st, 1)(0)
+
+
 def measure_kernels(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, Any]:
     """ns per constraint-iteration of this machine's floor (`bench_floor`) and of every
     projection at ``cfg.kernel_links`` links, timed floor, kernel, floor, kernel, ...
@@ -132,32 +183,9 @@ def measure_kernels(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, A
         raise RuntimeError("the floor kernel needs the rope's links in chain order, k to k + 1")
     prepared = []
     for label, kernel, order, iters, tol in kernel_rows(cfg.kernel_sweeps):
-        if order == "colored":
-            perm, _ = color_order(model.i, model.j, n)
-            ci, cj = model.i[perm], model.j[perm]
-        elif order == "chain":
-            ci, cj = chain_order(model.i, model.j, n)
-            perm = np.arange(m)  # the rope's constraints are already in chain order
-        else:
-            perm, ci, cj = np.arange(m), model.i, model.j
-        args = [KERNELS.index(kernel), st["x_pred"], st["x_old"], model.inverse_masses]
-        # writable copies: a read-only index array (the model's) would compile a second
-        # specialization of the kernel (13 s)
-        args += [np.array(ci, dtype=np.int64), np.array(cj, dtype=np.int64)]
-        args += [model.rest[perm].copy(), model.compliance[perm].copy(), st["h"], iters, tol]
-        # the direct solve's scratch: 4 rows + the d rows of the previous bonds
-        work = (np.empty_like(st["x_pred"]), np.zeros((4 + st["x_pred"].shape[1], m)))
-
-        def sample(calls: int, args: list = args, work: tuple = work) -> int:
-            return _project_repeatedly(*args, calls, *work)
-
+        sample = _kernel_sample(st, kernel, order, iters, tol)
         prepared.append((label, kernel, order, sample, _calls_for(sample, cfg.kernel_seconds)))
-    floor_args = (st["x_pred"], model.inverse_masses, model.rest.copy(), cfg.kernel_sweeps)
-    floor_x = np.empty_like(st["x_pred"])
-
-    def floor_sample(calls: int) -> int:
-        return floor_repeatedly(*floor_args, calls, floor_x)
-
+    floor_sample = _floor_sample(st, cfg.kernel_sweeps)
     floor_calls = _calls_for(floor_sample, cfg.kernel_seconds)
 
     def ns_per_constraint_iteration(sample: Callable[[int], int], calls: int) -> tuple[float, int]:

@@ -122,8 +122,10 @@ def test_the_floor_kernel_is_a_sequential_projection_down_the_chain():
     x0 = model.positions + rng.normal(0.0, 0.01, model.positions.shape)
     x0[0] = model.positions[0]  # the pin
     a, b = x0.copy(), x0.copy()
-    assert floor_sweeps(a, model.inverse_masses, model.rest.copy(), 30) == 30
-    project_jakobsen(b, model.inverse_masses, model.i, model.j, model.rest, 30)
+    # writable copies, the kernels' usual argument types (read-only ones compile anew)
+    w, i, j, rest = (a.copy() for a in (model.inverse_masses, model.i, model.j, model.rest))
+    assert floor_sweeps(a, w, rest.copy(), 30) == 30
+    project_jakobsen(b, w, i, j, rest, 30)
     np.testing.assert_array_equal(a, b)
     # Gauss-Seidel sweeps converge on a chain: 30 of them take a 1e-2 m jitter of 5 cm
     # links far below its start (measured 1e-6; a tenth of the start is the bound)

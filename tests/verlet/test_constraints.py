@@ -176,7 +176,8 @@ def test_explicit_euler_constraint_accelerations_keep_every_distance():
     v = np.random.default_rng(1).normal(0.0, 0.5, model.positions.shape) * free
     acc = np.where(free, model.gravity + model.wind * model.inverse_masses[:, None], 0.0)
     out = np.empty_like(acc)
-    w, ci, cj, x = model.inverse_masses, model.i, model.j, model.positions
+    # writable copies, the kernel's usual argument types (read-only ones compile anew)
+    w, ci, cj, x = (a.copy() for a in (model.inverse_masses, model.i, model.j, model.positions))
     assert constraint_accelerations(x, v, acc, w, ci, cj, 1e-12, out)
     residual = np.einsum("cd,cd->c", x[cj] - x[ci], out[cj] - out[ci])
     residual += ((v[cj] - v[ci]) ** 2).sum(-1)
