@@ -9,8 +9,8 @@ Rules (by the scenario's ``truth``):
 - ``dae``: the DAE engine (`reference.dae_engine`: Cartesian point masses, Lagrange
   multipliers, DOP853, projected at every output) at the same dt, duration and
   record_every, a cell of role ``truth``. Beside it runs the cross-check: verlet shake
-  (tolerance 1e-8; the direct solve where the constraints form chains, Gauss-Seidel sweeps
-  otherwise) at dt / REFINE (16; cloths 4), recorded every REFINE steps so its samples fall
+  (tolerance 1e-8, the direct solve: tridiagonal on chains, dense on the cloths) at
+  dt / REFINE (16; cloths 4), recorded every REFINE steps so its samples fall
   on the cell's times: a cell of role ``reference`` scored against the DAE truth. Its
   largest particle distance to that truth is its metric ``truth_distance``; its own error
   estimated by self-convergence (a second run at dt / (2 REFINE)) is
@@ -31,12 +31,10 @@ import numpy as np
 
 from experiments.cells import Cell, engine_settings
 from experiments.scenarios import Scenario
-from verlet.ordering import chain_order
 
 REFINE = {"cloth": 4, "cloth-3d": 4}  # dt / REFINE for the converged reference; 16 when not listed
 REFERENCE_TOLERANCE = 1e-8  # shake's strain bound: ~1e-9 m, far below any engine's error
-REFERENCE_ITERATIONS = 20_000  # sweep cap: shake needs ~1000-2000 sweeps a step on a net
-DIRECT_ITERATIONS = 50  # Newton cap of the direct solve (chains): it converges in 1 to 3
+DIRECT_ITERATIONS = 50  # Newton cap of the direct solve: it converges in 1 to 4
 RIGID_LINK = "exact-rigid-link"
 CLOSED_FORM = "closed-form"
 DAE_TRUTHS = ("dae", "hanging-shape")  # the scenario truths the DAE engine computes
@@ -65,16 +63,14 @@ def cross_check_cell(scen: Scenario, dt: float, duration: float, record_every: i
     truth = truth_cell(scen, dt, duration, record_every)
     assert truth is not None
     refine = REFINE.get(scen.name, 16)
-    model = scen.model
-    chains = chain_order(model.i, model.j, model.particle_count) is not None
     settings = engine_settings(
         "verlet",
-        {  # constraints forming chains get the direct solve (converged, 10x cheaper)
+        {  # the direct solve: converged, 10x (chains) to 20x (the cloths) cheaper than sweeps
             "method": "shake",
             "tolerance": REFERENCE_TOLERANCE,
-            "iterations": DIRECT_ITERATIONS if chains else REFERENCE_ITERATIONS,
+            "iterations": DIRECT_ITERATIONS,
             "record_every": refine * record_every,
-            **({"solver": "direct"} if chains else {}),
+            "solver": "direct",
         },
         "reference",
     )

@@ -14,12 +14,14 @@ import numpy as np
 
 
 class Method(IntEnum):
-    """Constraint projection. SHAKE_DIRECT is SHAKE with ``solver="direct"``."""
+    """Constraint projection. SHAKE_DIRECT is SHAKE with ``solver="direct"`` on chains
+    (a tridiagonal Newton matrix), SHAKE_DENSE the same on any other topology (dense)."""
 
     JAKOBSEN = 0
     SHAKE = 1
     XPBD = 2
     SHAKE_DIRECT = 3
+    SHAKE_DENSE = 4
 
 
 class Integrator(IntEnum):
@@ -40,7 +42,7 @@ class Start(IntEnum):
 
 
 class Solver(IntEnum):
-    """How SHAKE's equations are solved: Gauss-Seidel sweeps or Newton (chains only)."""
+    """How SHAKE's equations are solved: Gauss-Seidel sweeps or Newton (all at once)."""
 
     GAUSS_SEIDEL = 0
     DIRECT = 1

@@ -15,6 +15,7 @@ from verlet.projections import (
     constraint_accelerations,
     project_jakobsen,
     project_shake,
+    project_shake_dense,
     project_shake_direct,
     project_velocities,
     project_xpbd,
@@ -31,6 +32,8 @@ def _project(method, x, x_old, problem, lam, h, iterations, tolerance):
     if method == Method.SHAKE_DIRECT:
         # lam doubles as the (4 + d, m) Newton scratch for the direct solve
         return project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, iterations, lam)
+    if method == Method.SHAKE_DENSE:
+        return project_shake_dense(x, x_old, w, ci, cj, rest, tolerance, iterations, lam)
     lam[0, :] = 0.0
     return project_xpbd(x, w, ci, cj, rest, problem.compliance, lam[0], h, iterations)
 
@@ -166,7 +169,9 @@ def run_trajectory(
             )
             if used > step_iters:
                 step_iters = used
-            if method == Method.SHAKE_DIRECT and used > iterations:
+            if (method == Method.SHAKE_DIRECT or method == Method.SHAKE_DENSE) and (
+                used > iterations
+            ):
                 failed = True
             if integrator == Integrator.SYMPLECTIC_EULER:
                 for p in range(n):

@@ -385,3 +385,116 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
         worst = trial
         rhs, lower = lower, rhs
     return max_iterations + 1
+
+
+@njit(cache=True, error_model="numpy")
+def _dense_solve(a):
+    """Solve the m x m system held as the augmented matrix ``a`` (shape (m, m + 1)) in
+    place: Gaussian elimination with partial pivoting, the solution left in column m.
+    Returns False (``a`` spoilt) when a pivot is exactly zero."""
+    m = a.shape[0]
+    for k in range(m):
+        p = k
+        big = abs(a[k, k])
+        for r in range(k + 1, m):
+            if abs(a[r, k]) > big:
+                big = abs(a[r, k])
+                p = r
+        if big == 0.0:
+            return False
+        if p != k:
+            for c in range(k, m + 1):
+                t = a[k, c]
+                a[k, c] = a[p, c]
+                a[p, c] = t
+        inv = 1.0 / a[k, k]
+        for r in range(k + 1, m):
+            f = a[r, k] * inv
+            if f != 0.0:
+                for c in range(k + 1, m + 1):
+                    a[r, c] -= f * a[k, c]
+    for k in range(m - 1, -1, -1):
+        s = a[k, m]
+        for c in range(k + 1, m):
+            s -= a[k, c] * a[c, m]
+        a[k, m] = s / a[k, k]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def project_shake_dense(x, x_old, w, ci, cj, rest, tolerance, max_iterations, work):
+    """SHAKE solved by Newton's method on all constraints at once, for any topology
+    (nets, trees, loops): `project_shake_direct`'s iteration with the Newton matrix
+    assembled dense (m x m) and solved by Gaussian elimination, O(m^3) per iteration,
+    for models of a few hundred constraints. Row c of the matrix, the derivative of
+    g_c = |x_j - x_i|^2 in the multiplier of constraint e, is 2 s_c . r_e times the signed
+    inverse masses of the particles c and e share. work: shape (4 + d, m) scratch as
+    `project_shake_direct`'s. Returns the Newton iterations used (max_iterations + 1:
+    not converged, or a singular matrix: dependent constraints)."""
+    d = x.shape[1]
+    m = ci.shape[0]
+    if work.shape[0] < 4 + d or work.shape[1] < m:
+        raise ValueError("work: project_shake_dense needs scratch of shape (4 + d, m)")
+    lower = work[2]
+    rhs = work[3]
+    bonds = work[4:]
+    mat = np.empty((m, m + 1))
+    for c in range(m):
+        for k in range(d):
+            bonds[k, c] = x_old[cj[c], k] - x_old[ci[c], k]
+    worst = _bond_residuals(x, w, ci, cj, rest, rhs)
+    for it in range(max_iterations + 1):
+        if worst < tolerance:
+            return it
+        if it == max_iterations:
+            break
+        for c in range(m):
+            a = ci[c]
+            b = cj[c]
+            sr = 0.0
+            for k in range(d):
+                sr += (x[b, k] - x[a, k]) * bonds[k, c]
+            for e in range(m):
+                mat[c, e] = 0.0
+            if w[a] + w[b] == 0.0 or sr == 0.0:
+                mat[c, c] = 1.0  # a constraint nothing can move: its multiplier stays 0
+                mat[c, m] = 0.0
+                continue
+            mat[c, m] = rhs[c]
+            for e in range(m):
+                p = ci[e]
+                q = cj[e]
+                coef = 0.0  # d s_c / d lam_e = coef r_e, s_c = x_b - x_a
+                if b == q:
+                    coef += w[q]
+                elif b == p:
+                    coef -= w[p]
+                if a == q:
+                    coef -= w[q]
+                elif a == p:
+                    coef += w[p]
+                if coef != 0.0:
+                    dot = 0.0
+                    for k in range(d):
+                        dot += (x[b, k] - x[a, k]) * bonds[k, e]
+                    mat[c, e] = 2.0 * coef * dot
+        if not _dense_solve(mat):
+            break
+        for c in range(m):
+            rhs[c] = mat[c, m]
+        # damped Newton as in project_shake_direct
+        alpha = 1.0
+        accepted = False
+        for _ in range(30):
+            _move_along_bonds(x, w, ci, cj, rhs, alpha, bonds)
+            trial = _bond_residuals(x, w, ci, cj, rest, lower)
+            if trial < worst:
+                accepted = True
+                break
+            _move_along_bonds(x, w, ci, cj, rhs, -alpha, bonds)
+            alpha *= 0.5
+        if not accepted:
+            break
+        worst = trial
+        rhs, lower = lower, rhs
+    return max_iterations + 1

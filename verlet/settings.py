@@ -42,8 +42,10 @@ class SolverSettings:
     record_every: keep every k-th step.
     start: ``taylor`` (x1 = x0 + v0 h + a h^2 / 2, projected: second order) or
         ``tutorial`` (previous = position: first order, ignores v0).
-    solver: for shake, ``gauss-seidel`` sweeps or ``direct`` (Newton with a tridiagonal
-        solve per iteration, chains only; ``iterations`` caps the Newton iterations).
+    solver: for shake, ``gauss-seidel`` sweeps or ``direct`` (Newton on all constraints
+        at once: one tridiagonal solve per iteration where the constraints form chains, a
+        dense one otherwise, up to 400 constraints; ``iterations`` caps the Newton
+        iterations).
     ordering: constraint order of the sweeps, ``sequential`` (the model's) or
         ``colored`` (grouped so that no two neighbours share a particle: no sequential
         dependency, a different but equally valid Gauss-Seidel).

@@ -31,26 +31,33 @@ class SolverFailure(RuntimeError):
     or explicit Euler's constraint conditions that no motion meets."""
 
 
-def _constraint_order(model: Model, cfg: SolverSettings) -> tuple[np.ndarray, ...]:
-    """(ci, cj, rest, compliance) in the sweeps' order; for the direct solve oriented
-    along the chains (SolverSettingError when the constraints do not form chains)."""
+DENSE_MAX = 400  # constraints: above it a dense Newton solve costs more than sweeps
+
+
+def _constraint_order(model: Model, cfg: SolverSettings) -> tuple[tuple[np.ndarray, ...], bool]:
+    """((ci, cj, rest, compliance) in the sweeps' order, dense); for the direct solve
+    oriented along the chains where the constraints form chains, else in the model's
+    order with ``dense`` True (SolverSettingError above DENSE_MAX constraints)."""
     ci, cj, rest, comp = model.i, model.j, model.rest, model.compliance
     n = model.particle_count
     if cfg.solver == "direct":
         path = ordering_mod.chain_order(ci, cj, n)
         if path is None:
-            raise SolverSettingError(
-                "solver: 'direct' needs constraints forming chains (no particle with more "
-                "than two constraints, no loops)"
-            )
+            if model.constraint_count > DENSE_MAX:
+                raise SolverSettingError(
+                    f"solver: 'direct' on constraints that do not form chains solves a dense "
+                    f"m x m system per Newton iteration; m = {model.constraint_count} is "
+                    f"above {DENSE_MAX}: use 'gauss-seidel'"
+                )
+            return (ci, cj, rest, comp), True
         key = {(int(a), int(b)): c for c, (a, b) in enumerate(zip(ci, cj, strict=True))}
         key.update({(int(b), int(a)): c for c, (a, b) in enumerate(zip(ci, cj, strict=True))})
         perm = np.array([key[(int(a), int(b))] for a, b in zip(*path, strict=True)], np.int64)
-        return path[0], path[1], rest[perm], comp[perm]
+        return (path[0], path[1], rest[perm], comp[perm]), False
     if cfg.ordering == "colored":
         perm, _ = ordering_mod.color_order(ci, cj, n)
-        return ci[perm], cj[perm], rest[perm], comp[perm]
-    return ci, cj, rest, comp
+        return (ci[perm], cj[perm], rest[perm], comp[perm]), False
+    return (ci, cj, rest, comp), False
 
 
 class Stepper:
@@ -121,7 +128,7 @@ class Stepper:
         self._gravity = model.gravity.copy()
         self._wind = model.wind.copy()
         w = np.array(model.inverse_masses)
-        ci, cj, rest, comp = _constraint_order(model, cfg)
+        (ci, cj, rest, comp), dense = _constraint_order(model, cfg)
         self._problem = Problem(  # writable copies always: the model's arrays are
             w=w,  # read-only and the reordered ones are not, and numba compiles the
             acc=np.empty_like(x0),  # kernel (~30 s) once per flavour of its arguments
@@ -136,7 +143,7 @@ class Stepper:
         integ = code(Integrator, cfg.integrator)
         method_code = code(Method, cfg.method)
         if cfg.solver == "direct":
-            method_code = Method.SHAKE_DIRECT
+            method_code = Method.SHAKE_DENSE if dense else Method.SHAKE_DIRECT
         self._params = Params(
             h=h,
             substeps=cfg.substeps,

@@ -1,4 +1,5 @@
-"""The direct (Newton, tridiagonal) SHAKE solve and the coloured Gauss-Seidel ordering."""
+"""The direct (Newton) SHAKE solve, tridiagonal on chains and dense on other graphs, and
+the coloured Gauss-Seidel ordering."""
 
 from __future__ import annotations
 
@@ -84,9 +85,40 @@ def test_direct_shake_handles_a_rope_pinned_at_both_ends_with_shuffled_constrain
     assert relative_constraint_error(model, traj).max() < 1e-10
 
 
-def test_direct_solve_refuses_graphs_that_are_not_chains():
-    cloth = verlet.grid(3, 3, 0.1, 0.1, pinned=[0])
-    with pytest.raises(verlet.SolverSettingError, match="solver: 'direct' needs constraints"):
+def test_direct_shake_on_a_net_equals_converged_gauss_seidel():
+    # a sheet (nodes of 2 to 4 constraints, a loop round every cell: no chains) hung from
+    # one corner, swinging and folding. While Gauss-Seidel converges (the first 0.15 s),
+    # the dense Newton solve and the sweeps meet the same SHAKE equations to 1e-13, so
+    # the trajectories agree to the accumulated tolerance (1e-9 m)
+    sheet = verlet.grid(4, 4, 0.1, 0.05, pinned=[0])
+    kw = dict(method="shake", tolerance=1e-13)
+    a = verlet.simulate(sheet, 1 / 240, 36, iterations=10**5, **kw)
+    b = verlet.simulate(sheet, 1 / 240, 240, solver="direct", iterations=50, **kw)
+    assert a.info["converged"]
+    np.testing.assert_allclose(a.positions, b.positions[:37], rtol=0, atol=1e-9)
+    # then the fold brings constraints nearly in line: 10^5 sweeps no longer reach 1e-13
+    # (measured at t = 0.196 s), while Newton, quadratic, needs a few iterations a step
+    # all second long (measured at most 4)
+    assert b.blew_up_at is None and b.info["converged"]
+    assert b.info["iterations_used"].max() <= 6
+    assert verlet.simulate(sheet, 1 / 240, 60, iterations=10**5, **kw).blew_up_at is not None
+
+
+def test_direct_shake_holds_a_closed_ring():
+    # a loop of 8 links hung from one particle: one cycle, so no chain order exists
+    k = np.arange(8)
+    x = 0.2 * np.stack([np.sin(2 * np.pi * k / 8), np.cos(2 * np.pi * k / 8)], 1)
+    masses = np.full(8, 0.1)
+    masses[0] = np.inf
+    ring = verlet.Model(positions=x, masses=masses, i=k, j=(k + 1) % 8)
+    traj = verlet.simulate(ring, 1 / 240, 480, method="shake", solver="direct", iterations=50)
+    assert traj.blew_up_at is None and traj.info["converged"]
+    assert relative_constraint_error(ring, traj).max() < 1e-10  # the tolerance, 1e-10
+
+
+def test_direct_solve_refuses_a_net_too_large_for_a_dense_solve():
+    cloth = verlet.grid(16, 16, 0.1, 0.1, pinned=[0])  # 480 constraints, no chains
+    with pytest.raises(verlet.SolverSettingError, match="m = 480 is above 400"):
         verlet.simulate(cloth, 0.01, 1, method="shake", solver="direct")
 
 

@@ -47,8 +47,9 @@ CASES = [
     and not (integ == "yoshida4" and (method != "shake" or start != "taylor"))  # no start rule
 ] + [
     (model, dict(method="shake", integrator=integ, start=start, solver="direct"))
-    for model, integ, start in itertools.product(CHAINS, INTEGRATORS, STARTS)
+    for model, integ, start in itertools.product(MODELS, INTEGRATORS, STARTS)
     if not (integ == "yoshida4" and start != "taylor")
+    and (model in CHAINS or start == "taylor")  # the cloths: tridiagonal and dense both
 ]
 CAPPED = [
     dict(method="shake", integrator=integ, start="taylor", ordering=order)
