@@ -299,6 +299,24 @@ def _bond_residuals(x, w, ci, cj, rest, out):
 
 
 @njit(cache=True, error_model="numpy")
+def _damped_step(x, w, ci, cj, rest, step, residuals, bonds, worst):
+    """Damped Newton: move x along the bonds by the multipliers ``step`` (shape (m,)),
+    halving it until the largest residual falls below ``worst`` (the matrix of a nearly
+    straight chain is ill-conditioned, cond ~ m^2, and a full step can overshoot through
+    the quadratic term). ``residuals`` (shape (m,)) gets the accepted point's. Returns its
+    largest relative residual, or -1.0 (x unchanged) when 30 halvings did not help."""
+    alpha = 1.0
+    for _ in range(30):
+        _move_along_bonds(x, w, ci, cj, step, alpha, bonds)
+        trial = _bond_residuals(x, w, ci, cj, rest, residuals)
+        if trial < worst:
+            return trial
+        _move_along_bonds(x, w, ci, cj, step, -alpha, bonds)  # undo, retry with half
+        alpha *= 0.5
+    return -1.0
+
+
+@njit(cache=True, error_model="numpy")
 def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, work):
     """SHAKE solved by Newton's method on all constraints at once, for chains.
 
@@ -366,23 +384,11 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
         # back substitution: one fused multiply-add per constraint on the chain
         for c in range(m - 2, -1, -1):
             rhs[c] -= upper[c] * rhs[c + 1]
-        # Damped Newton: halve the step until the largest residual shrinks (the matrix
-        # of a nearly straight chain is ill-conditioned, cond ~ m^2, and a full step can
-        # overshoot through the quadratic term). The accepted trial's residuals (written
-        # into the free `lower` row) are the next iteration's right-hand side.
-        alpha = 1.0
-        accepted = False
-        for _ in range(30):
-            _move_along_bonds(x, w, ci, cj, rhs, alpha, bonds)
-            trial = _bond_residuals(x, w, ci, cj, rest, lower)
-            if trial < worst:
-                accepted = True
-                break
-            _move_along_bonds(x, w, ci, cj, rhs, -alpha, bonds)  # undo, retry with half
-            alpha *= 0.5
-        if not accepted:  # no step along this direction helps: the next would be the same
+        # The accepted trial's residuals (written into the free `lower` row) are the
+        # next iteration's right-hand side.
+        worst = _damped_step(x, w, ci, cj, rest, rhs, lower, bonds, worst)
+        if worst < 0.0:  # no step along this direction helps: the next would be the same
             break
-        worst = trial
         rhs, lower = lower, rhs
     return max_iterations + 1
 
@@ -482,19 +488,8 @@ def project_shake_dense(x, x_old, w, ci, cj, rest, tolerance, max_iterations, wo
             break
         for c in range(m):
             rhs[c] = mat[c, m]
-        # damped Newton as in project_shake_direct
-        alpha = 1.0
-        accepted = False
-        for _ in range(30):
-            _move_along_bonds(x, w, ci, cj, rhs, alpha, bonds)
-            trial = _bond_residuals(x, w, ci, cj, rest, lower)
-            if trial < worst:
-                accepted = True
-                break
-            _move_along_bonds(x, w, ci, cj, rhs, -alpha, bonds)
-            alpha *= 0.5
-        if not accepted:
+        worst = _damped_step(x, w, ci, cj, rest, rhs, lower, bonds, worst)
+        if worst < 0.0:
             break
-        worst = trial
         rhs, lower = lower, rhs
     return max_iterations + 1
