@@ -343,10 +343,12 @@ QUICK = ["run", "pendulum", "--duration", "0.5", "--engines", "verlet", "--metho
 
 
 def test_run_writes_the_report_when_reports_has_write_report(tmp_path, monkeypatch, capsys):
+    import reports
+
     calls = []
-    fake = types.ModuleType("reports")
-    fake.write_report = lambda path, **kw: calls.append(path) or path / "index.html"
-    monkeypatch.setitem(sys.modules, "reports", fake)
+    # the real package (run's terminal tables import its modules) with write_report faked
+    fake = lambda path, **kw: calls.append(path) or path / "index.html"  # noqa: E731
+    monkeypatch.setattr(reports, "write_report", fake)
     assert main([*QUICK, "--out", str(tmp_path / "D")]) == 0
     assert calls == [tmp_path / "D"]
     assert main([*QUICK, "--out", str(tmp_path / "E"), "--no-report"]) == 0
