@@ -30,6 +30,7 @@ from scipy.integrate import solve_ivp
 
 from reference.topology import Tree
 from verlet import Model
+from verlet.kernel_cache import compile_lock
 
 # Bump when the equations or their numerical treatment change: it is part of the cache key.
 EQUATIONS_VERSION = 2
@@ -125,9 +126,11 @@ def rhs(
 
 
 def warm_up() -> None:
-    """Compile (or load) the right-hand side kernel outside any timed region."""
+    """Compile (or load) the right-hand side kernel outside any timed region; processes
+    that start together compile it once (`verlet.kernel_cache.compile_lock`)."""
     one = np.ones((1, 1))
-    rhs(0.0, np.zeros(2), one, np.zeros(1), np.zeros(1), -np.ones(1), 0.0)
+    with compile_lock(rhs):
+        rhs(0.0, np.zeros(2), one, np.zeros(1), np.zeros(1), -np.ones(1), 0.0)
 
 
 def cartesian(

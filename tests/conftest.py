@@ -8,25 +8,31 @@ import sys
 
 import pytest
 
-# numba kernels compiled before the xdist workers start, two processes side by side (the
-# trajectory kernel alone takes ~25 s cold): each worker then loads them from the cache
-# (~1.5 s) instead of compiling them again beside the other worker and its subprocesses.
+# numba kernels compiled at the start of an xdist session, two processes side by side (the
+# trajectory kernel alone takes ~28 s cold), while the workers start and collect: the first
+# kernel call of a worker waits on the compile lock (`verlet.kernel_cache.compile_lock`)
+# and then loads the cache (~1.5 s) instead of compiling again beside the other worker.
 WARM_UPS = (
     "import verlet; verlet.simulate(verlet.chain([0.5], 1.0, 1.0), 0.01, 2)",
     "import numpy as np; from reference import npendulum; npendulum.warm_up(); "
     "from experiments import bench; bench.warm_up(); from verlet.ordering import color_order; "
     "color_order(np.arange(2), np.arange(1, 3), 3)",
 )
+_warming: list[subprocess.Popen] = []
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:
-    """The controller of an xdist session compiles (or loads) the kernels once."""
+    """The controller of an xdist session starts the kernels' compile (or cache load)."""
     config = session.config
     if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
         return  # a worker, or a session without workers: kernels compile when first used
-    procs = [subprocess.Popen([sys.executable, "-c", code]) for code in WARM_UPS]
-    for proc in procs:
-        proc.wait()  # a failed warm-up only costs time: the tests compile what is missing
+    # a failed warm-up only costs time: the tests compile what is missing
+    _warming.extend(subprocess.Popen([sys.executable, "-c", code]) for code in WARM_UPS)
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    while _warming:
+        _warming.pop().wait()
 
 
 @pytest.fixture(scope="session")
