@@ -34,6 +34,11 @@ tests/reference/test_pybullet_cloth.py):
   adapter calls stepSimulation k times at dt / k instead, as the other pybullet adapters
   do). No effect on a contact-free cloth: numSolverIterations (bit-identical results).
 
+- Planar models: Bullet's cloth is 3-D; a planar grid (d = 2, gravity in its plane) is
+  run as the z = 0 plane of a 3-D one (gravity and wind get z = 0) and read back in x, y.
+  Every force then has z = 0, so the nodes never leave the plane: z stays exactly 0
+  (tested), nothing is lost by dropping it.
+
 Against the rigid Verlet cloth: given the same constraints (rows, columns and the mesh
 diagonals), stiffer springs (with substeps to stay stable) approach it, the error falling
 ~10x per decade of k; a ``verlet.grid`` without diagonals differs because the mesh
@@ -43,7 +48,7 @@ diagonals resist shear, one with both because pybullet's cells fold along a diag
 from __future__ import annotations
 
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import chain
 from pathlib import Path
 from typing import Any
@@ -118,7 +123,8 @@ def grid_of(model: Model) -> Grid | str:
                 return Grid(width, n // width, diagonals)
     return (
         "needs a grid of particles p = r * width + c joined along rows and columns (and "
-        "no, both or the (r, c)-(r + 1, c + 1) diagonals), as verlet.grid makes"
+        "no, both or the (r, c)-(r + 1, c + 1) diagonals), as verlet.grid makes: "
+        "pybullet's cloth is a triangle mesh, and a chain or tree has no triangles"
     )
 
 
@@ -228,10 +234,11 @@ def write_obj(path: Path, positions: np.ndarray, tris: np.ndarray) -> None:
 
 
 class PybulletClothEngine(PybulletBase):
-    """pybullet deformable mass-spring cloth: 3-D grids of equal free masses."""
+    """pybullet deformable mass-spring cloth: grids of equal free masses, 3-D or planar
+    (run in the z = 0 plane)."""
 
     name = "pybullet-cloth"
-    dims = (3,)
+    dims = (2, 3)
     rigid = False  # every constraint is a spring
     settings_spec = {
         "stiffness": Setting(
@@ -311,6 +318,17 @@ class PybulletClothEngine(PybulletBase):
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
     ) -> Trajectory:
+        if model.dim == 2:  # the z = 0 plane of a 3-D cloth, read back in x, y
+            lifted = self._simulate(in_space(model), dt, steps, settings)
+            out = dict(lifted.settings, planar="run as the z = 0 plane of a 3-D cloth")
+            info = dict(lifted.info, out_of_plane=float(np.abs(lifted.positions[..., 2]).max()))
+            return replace(
+                lifted,
+                positions=np.ascontiguousarray(lifted.positions[..., :2]),
+                velocities=np.ascontiguousarray(lifted.velocities[..., :2]),
+                settings=out,
+                info=info,
+            )
         grid = grid_of(model)
         assert not isinstance(grid, str)
         sub, every = settings["substeps"], settings["record_every"]
@@ -444,6 +462,22 @@ class PybulletClothEngine(PybulletBase):
             ),
             velocities="(x_n - x_(n-1)) / h over the last substep: Bullet's node velocity",
         )
+
+
+def in_space(model: Model) -> Model:
+    """A planar model (d = 2) as the z = 0 plane of a 3-D one: positions, velocities,
+    gravity and wind get a zero z."""
+
+    def lift(a: np.ndarray) -> np.ndarray:
+        return np.concatenate([a, np.zeros((*a.shape[:-1], 1))], axis=-1)
+
+    return replace(
+        model,
+        positions=lift(model.positions),
+        velocities=lift(model.velocities),
+        gravity=lift(model.gravity),
+        wind=lift(model.wind),
+    )
 
 
 def capped(step: np.ndarray, start: np.ndarray) -> bool:

@@ -364,8 +364,7 @@ def test_numSubSteps_makes_k_steps_of_a_kth(k):
 
 
 UNSUPPORTED = {
-    "planar-chain": (lambda: verlet.chain([0.5, 0.2], 0.1, 0.1), "needs a 3-D model"),
-    "planar-grid": (lambda: verlet.grid(3, 3, 0.1, 0.01), "needs a 3-D model"),
+    "planar-chain": (lambda: verlet.chain([0.5, 0.2], 0.1, 0.1), "needs a grid"),
     "3d-chain": (
         lambda: verlet.Model(
             positions=[[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]],
@@ -420,3 +419,21 @@ def test_registered_and_records_its_mapping():
     assert s["version"] == importlib.metadata.version("pybullet")
     assert s["springDampingStiffness"] == 0.0 and s["springBendingStiffness"] == 0.0
     assert s["drag"].startswith("not expressible") and s["wind"].startswith("gravity + wind / m")
+
+
+def test_a_planar_cloth_runs_in_the_z0_plane_of_a_3d_one(engine):
+    # the 2-D sheet (gravity -y in its plane) and the same sheet built in 3-D at z = 0:
+    # the same Bullet arithmetic, so x, y agree bit for bit; every force has z = 0, so the
+    # 3-D nodes never leave the plane (z exactly 0) and dropping z loses nothing
+    from reference.pybullet_cloth_engine import in_space
+
+    flat = verlet.grid(4, 3, 0.1, 0.01, pinned=(0, 3))
+    a = engine.simulate(flat, DT, 60, stiffness=1e3, substeps=4)
+    b = engine.simulate(in_space(flat), DT, 60, stiffness=1e3, substeps=4)
+    assert a.positions.shape == (61, 12, 2)
+    np.testing.assert_array_equal(a.positions, b.positions[..., :2])
+    assert np.all(b.positions[..., 2] == 0.0) and a.info["out_of_plane"] == 0.0
+    assert a.settings["planar"] == "run as the z = 0 plane of a 3-D cloth"
+    # and it moved: the springs give under the hanging rows, nodes bounce (measured a
+    # largest displacement of 1.9e-3 m over the run; bound a tenth of it)
+    assert np.abs(a.positions - flat.positions).max() > 1.9e-4
