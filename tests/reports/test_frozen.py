@@ -56,10 +56,27 @@ def edited_copy(dst: Path) -> Path:
     return dst
 
 
-def test_re_reporting_with_changed_code_draws_the_same(custom_report: Path, tmp_path: Path):
+def test_re_reporting_with_changed_code_draws_the_same(
+    custom_report: Path, tmp_path: Path, monkeypatch
+):
+    """Also: the report opens each cell file once (counted while today's code draws it,
+    every figure in this process)."""
     folder = tmp_path / "results"
     shutil.copytree(custom_report, folder)
-    write_report(folder)  # with today's code, in this folder (the page names its path)
+    opened: list[str] = []
+    real = zipfile.ZipFile.__init__
+
+    def counting(self, file, *args, **kwargs):
+        name = str(getattr(file, "name", file))  # np.load passes an open file
+        if name.endswith(".npz"):
+            opened.append(Path(name).name)
+        real(self, file, *args, **kwargs)
+
+    with monkeypatch.context() as mp:
+        mp.setattr(zipfile.ZipFile, "__init__", counting)
+        mp.setattr(reports.render, "workers_for", lambda jobs: 1)  # all in this process
+        write_report(folder)  # with today's code, in this folder (the page names its path)
+    assert sorted(opened) == sorted(p.name for p in (folder / "cells").glob("*.npz"))
     before = report_texts(folder)
     code = edited_copy(tmp_path / "newer")
     script = (
@@ -81,25 +98,6 @@ def test_re_reporting_with_changed_code_draws_the_same(custom_report: Path, tmp_
     assert after["player"] == before["player"]
     assert after["figures"] == before["figures"]
     assert "a renamed pendulum" not in after["md"]
-
-
-def test_each_cell_file_is_opened_once(custom_report: Path, tmp_path: Path, monkeypatch):
-    folder = tmp_path / "results"
-    shutil.copytree(custom_report, folder)
-    opened: list[str] = []
-    real = zipfile.ZipFile.__init__
-
-    def counting(self, file, *args, **kwargs):
-        name = str(getattr(file, "name", file))  # np.load passes an open file
-        if name.endswith(".npz"):
-            opened.append(Path(name).name)
-        real(self, file, *args, **kwargs)
-
-    monkeypatch.setattr(zipfile.ZipFile, "__init__", counting)
-    monkeypatch.setattr(reports.render, "workers_for", lambda jobs: 1)  # all in this process
-    write_report(folder)
-    cells = sorted(p.name for p in (folder / "cells").glob("*.npz"))
-    assert sorted(opened) == cells
 
 
 @pytest.fixture
