@@ -23,6 +23,7 @@ GROUPS = (
     "damping",
     "iterations",
     "stability-map",
+    "constraint-softness",
 )
 
 
@@ -152,3 +153,32 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
     # a tree needs no equality on the joint engines; the flex holds every edge by one
     tree = tables["pendulum (amplitude 60 deg)"].constraint_notes
     assert [n.split(":", 1)[0] for n in tree] == ["mujoco-flex"]
+
+
+def test_softer_equality_settings_stretch_the_hanging_rope_more(standard_report: Path):
+    # MuJoCo's equality constraints are springs with time constant solref[0]: at a fixed
+    # impedance a longer one holds the rope more loosely (the static stretch grows like
+    # tc^2; the dynamic one with it). MuJoCo's own default (0.02 s) against the adapters'
+    # (2 timesteps, 1/120 s): measured 4.3x (mujoco, either d), 4.1x (mujoco-flex, d = 0.9)
+    # and 3.1x (d = 0.9999); bound 2x
+    import csv
+    import json
+
+    strain: dict[tuple[str, float, float], float] = {}
+    with open(standard_report / "metrics.csv") as fh:
+        for row in csv.DictReader(fh):
+            if (
+                row["group"] == "constraint-softness"
+                and row["metric"] == "max_strain"
+                and row["role"] == "run"  # not the truth and its cross-check
+            ):
+                settings = json.loads(row["settings"])
+                key = (row["engine"], settings["eq_impedance"], settings["eq_timeconst"])
+                strain[key] = float(row["value"])
+    assert len(strain) == 10
+    for engine in ("mujoco", "mujoco-flex"):
+        for d in (0.9, 0.9999):
+            ladder = sorted((tc, s) for (e, dd, tc), s in strain.items() if (e, dd) == (engine, d))
+            values = [s for _, s in ladder]
+            assert values == sorted(values), (engine, d, ladder)  # longer tc, more strain
+            assert ladder[-1][1] > 2 * ladder[-2][1], (engine, d, ladder)
