@@ -53,6 +53,17 @@ def _load(name: str):  # type: ignore[no-untyped-def]
         raise
 
 
+def _version() -> str:
+    """The installed distribution's version (pyproject.toml's), or "unknown" when the
+    package runs from a source tree without being installed."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("verlet-bench")
+    except PackageNotFoundError:
+        return "unknown"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="verlet-bench",
@@ -60,6 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
         "pymunk, pybullet, MuJoCo and exact solutions.",
         epilog="example: verlet-bench run pendulum --set amplitude=60 --dt 1/240",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:
         mod = _load(name)

@@ -398,3 +398,16 @@ def test_run_defaults_to_the_engines_that_support_the_scenario():
     assert {"verlet", "pymunk", "mujoco", "mujoco-flex"} <= engines
     methods = {dict(c.settings)["method"] for c in planned(["cloth"]) if c.engine == "verlet"}
     assert methods == {"shake", "jakobsen", "xpbd"}
+
+
+def test_version_is_the_projects(capsys):
+    import tomllib
+
+    from tests.test_project import ROOT
+
+    with open(ROOT / "pyproject.toml", "rb") as fh:
+        want = tomllib.load(fh)["project"]["version"]
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out.strip() == f"verlet-bench {want}"
