@@ -45,7 +45,7 @@ def headline_table(table: Table) -> str:
     body = []
     for row in table.rows:
         tds = "".join(
-            f'<td class="{"best" if best else ("na" if v == "n/a" else "")}">{e(v)}</td>'
+            f'<td class="num{" best" if best else (" na" if v == "n/a" else "")}">{e(v)}</td>'
             for v, best in zip(row.values, row.best, strict=True)
         )
         sw = f'<span class="swatch" style="background:{colour(row.label)}"></span>'

@@ -24,6 +24,19 @@ for (let i = 0; i < d.length; i += 4) {
 return [ink, sum, c.width, c.height];
 """
 
+# JS: the headline tables' number cells, and how many of them lay out on more than one line
+NUMBER_LINES = """
+const cells = Array.from(document.querySelectorAll('table.headline td.num'));
+let wrapped = 0;
+for (const td of cells) {
+  const r = document.createRange();
+  r.selectNodeContents(td);
+  const tops = new Set(Array.from(r.getClientRects()).map(x => Math.round(x.top)));
+  if (tops.size > 1) wrapped += 1;
+}
+return [cells.length, wrapped];
+"""
+
 SET_SLIDER = """
 const s = document.getElementById('player-slider');
 s.value = arguments[0];
@@ -82,6 +95,12 @@ def test_page_renders_in_chromium(report: str, request: pytest.FixtureRequest):
         assert n_scenes >= 3
         ink2, _, _, _ = driver.execute_script(CANVAS_DIGEST)
         assert ink2 > 100
+
+        # in a narrow window the tables scroll or squeeze, but no number breaks in two
+        # (at the exponent's "-": "1.11e-" / "16")
+        driver.set_window_size(640, 900)
+        cells, wrapped = driver.execute_script(NUMBER_LINES)
+        assert cells > 10 and wrapped == 0, (cells, wrapped)
 
         logs = driver.get_log("browser")
         errors = [entry for entry in logs if entry["level"] in ("SEVERE", "ERROR")]
