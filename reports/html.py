@@ -213,6 +213,11 @@ def page(
                 f'<section id="scenario-{e(t.slug)}"><h3>{e(t.title)}</h3>'
                 f'<p class="meta">{e(meta)}</p>{headline_table(t)}'
                 + "".join(f'<p class="meta">{e(n)}</p>' for n in t.constraint_notes)
+                + (
+                    f'<p class="meta not-run" data-scenario="{e(t.slug)}">{e(t.not_run_line)}</p>'
+                    if t.not_run
+                    else ""
+                )
                 + figure(
                     figures.get(f"scenario_{t.slug}"),
                     out_dir,
@@ -267,7 +272,8 @@ def page(
 <h1>verlet-bench report: {e(name)}</h1>
 <p class="meta">{e(description)}</p>
 <p>{e(summary)} Best value of each column in <span style="background:#d8f5d0">green</span>;
-"n/a" says why an engine cannot run a scenario; values below 1e-12 are round-off and tie.</p>{probs}
+an engine that cannot express a scenario is named under its table ("n/a here"), with why;
+values below 1e-12 are round-off and tie.</p>{probs}
 {claims_html}
 <h2 id="groups">Groups</h2><ul>{"".join(nav)}</ul>
 {"".join(groups) or "<p>No cells in these results.</p>"}

@@ -44,7 +44,8 @@ def report(
     out = [f"# verlet-bench report: {m.get('spec_name') or results.root.name}", ""]
     out += [
         "Best value of each column in **bold** (below 1e-12: round-off, a tie); "
-        "n/a says why an engine cannot run it.",
+        "an engine that cannot express a scenario is named under its table (n/a here), "
+        "with why.",
         "",
     ]
     out += [f"- could not read: {p}" for p in results.all_problems]
@@ -64,7 +65,8 @@ def report(
         out += [f"## {group}", ""]
         for t in (t for t in tables if t.group == group):
             out += [f"### {t.title}", "", " · ".join(t.meta()), "", headline_table(t), ""]
-            out += [*(f"- {n}" for n in t.constraint_notes), *([""] if t.constraint_notes else [])]
+            notes = [*t.constraint_notes, *([t.not_run_line] if t.not_run else [])]
+            out += [*(f"- {n}" for n in notes), *([""] if notes else [])]
             fig = figures.get(f"scenario_{t.slug}")
             if fig is not None:
                 out += [f"![{t.title}]({fig.relative_to(out_dir).as_posix()})", ""]

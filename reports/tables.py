@@ -76,6 +76,16 @@ class Table:
     group: str = HEADLINE
     dts: tuple[float, ...] = ()
     cross_check: CellRecord | None = None  # a converged reference checked by the truth
+    # (label, reason) of each configuration whose engine cannot express the scenario: said
+    # in one line under the table instead of a row of n/a
+    not_run: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def not_run_line(self) -> str:
+        """``n/a here: <label>: <reason>; ...``, or "" when every engine could run it."""
+        if not self.not_run:
+            return ""
+        return "n/a here: " + "; ".join(f"{label}: {why}" for label, why in self.not_run)
 
     @property
     def constraint_notes(self) -> list[str]:
@@ -115,6 +125,17 @@ class Table:
                 f"{fmt(distance)} m from the truth"
             )
         return meta
+
+
+def _unsupported(cell: CellRecord) -> bool:
+    return cell.failure is not None and cell.failure.kind == "unsupported"
+
+
+def _reason(cell: CellRecord) -> str:
+    """An unsupported cell's reason without its repeated ``engine:`` prefix."""
+    reason = (cell.failure.reason if cell.failure else "") or "no reason recorded"
+    prefix = f"{cell.engine}: "
+    return reason[len(prefix) :] if reason.startswith(prefix) else reason
 
 
 def status_text(cell: CellRecord) -> str:
@@ -180,7 +201,9 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
         c = by_name[n]
         return (label_key(c.label), *(_axis_sort(a, c) for a in axes))
 
-    ordered = [(n, by_name[n]) for n in sorted(by_name, key=order)]
+    everything = [(n, by_name[n]) for n in sorted(by_name, key=order)]
+    ordered = [(n, c) for n, c in everything if not _unsupported(c)]
+    not_run = tuple((n, _reason(c)) for n, c in everything if _unsupported(c))
     chaotic = bool(head.scene.get("chaotic", True)) if head.scene else True
     columns = tuple(
         col
@@ -213,6 +236,7 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
         truth=str(scene.get("truth", "")),
         columns=columns,
         rows=tuple(rows),
+        not_run=not_run,
         truth_cell=truths[0] if truths else None,
         group=group,
         dts=tuple(dts),

@@ -29,6 +29,8 @@ def table_text(table: Table) -> str:
         return "  ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True)).rstrip()
 
     title = f"{table.title}: {' · '.join(table.meta())}"
+    if table.not_run:
+        notes.append(f"  {table.not_run_line}")
     return "\n".join([title, line(head), line(units), *map(line, rows), *notes])
 
 

@@ -25,6 +25,8 @@ class ReportParser(HTMLParser):
         super().__init__()
         self.images: list[str] = []
         self.tables: list[PageTable] = []
+        self.not_run: dict[str, str] = {}  # table slug -> its "n/a here: ..." line
+        self._not_run: str | None = None
         self._table: PageTable | None = None
         self._row: list[str] | None = None
         self._best: list[bool] | None = None
@@ -34,6 +36,9 @@ class ReportParser(HTMLParser):
         a = dict(attrs)
         if tag == "img":
             self.images.append(a.get("src") or "")
+        elif tag == "p" and "not-run" in (a.get("class") or ""):
+            self._not_run = a.get("data-scenario") or ""
+            self.not_run[self._not_run] = ""
         elif tag == "table" and "headline" in (a.get("class") or ""):
             self._table = PageTable(a.get("data-scenario") or "")
         elif self._table is not None and tag == "tr":
@@ -43,6 +48,8 @@ class ReportParser(HTMLParser):
             self._best.append("best" in (a.get("class") or ""))  # type: ignore[union-attr]
 
     def handle_endtag(self, tag: str) -> None:
+        if tag == "p":
+            self._not_run = None
         if self._table is None:
             return
         if tag in ("td", "th") and self._cell is not None and self._row is not None:
@@ -62,6 +69,8 @@ class ReportParser(HTMLParser):
     def handle_data(self, data: str) -> None:
         if self._cell is not None:
             self._cell.append(data)
+        if self._not_run is not None:
+            self.not_run[self._not_run] += data
 
 
 def parse_page(index: Path) -> ReportParser:

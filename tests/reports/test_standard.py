@@ -66,18 +66,19 @@ def test_every_table_has_a_row_per_engine_the_scenario_supports(standard_report:
             continue  # the other groups' tables list the engines their grids name
         t = by_slug[table.scenario]
         rows = {r[0]: r for r in table.rows}
+        not_run = page.not_run.get(table.scenario, "")
         # the engines' own judgement of today's model, beside what the cells recorded
         model = make_scenario(t.scenario, __import__("json").loads(t.params_key)).model
-        for name in ("verlet", "pymunk", "pybullet", "pybullet-p2p", "mujoco"):
+        for name in ("verlet", "pymunk", "pybullet", "pybullet-p2p", "mujoco", "pybullet-cloth"):
             engine = get_engine(name)
             mine = [label for label in rows if label.split(" ")[0] == name]
-            assert mine, (t.title, name)  # a row, whether it ran or not
             reason = engine.unsupported_reason(model)
-            for label in mine:
-                if reason is None:
-                    assert not rows[label][1].startswith("n/a"), (t.title, label)
-                else:
-                    assert rows[label][1].startswith("n/a"), (t.title, label)
+            if reason is None:  # a row of numbers
+                assert mine, (t.title, name)
+                assert not any(rows[label][1].startswith("n/a") for label in mine), t.title
+            else:  # no row: named with its reason in the one line under the table
+                assert not mine, (t.title, name)
+                assert f"{name}: {reason}" in not_run, (t.title, name, not_run)
         # SHAKE solves directly where the constraints form chains (the spec's headline)
         chains = chain_order(model.i, model.j, model.particle_count) is not None
         shake = "verlet shake-direct" if chains else "verlet shake"
