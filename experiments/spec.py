@@ -97,6 +97,25 @@ def _recorded_bytes(cell: Cell, particles: int, dims: int) -> int:
     return (cell.steps // every + 1) * particles * dims * 2 * 8
 
 
+def _check_settings(scen: Any, engine: str, settings: Mapping[str, Any], where: str) -> None:
+    """SpecError where ``engine`` would refuse ``settings`` on the scenario's model (a
+    rule across settings or one of the model's size), so a run is refused before anything
+    is written; an engine that cannot be imported or run this model says so in its cell."""
+    from reference import EngineError, get_engine
+    from reference.engine import validate_settings
+
+    try:
+        eng = get_engine(engine)
+    except EngineError:
+        return
+    if not eng.supports(scen.model):
+        return  # an n/a cell, with its reason
+    full = validate_settings(eng.name, eng.settings_spec, dict(settings))
+    reason = eng.settings_reason(scen.model, full)
+    if reason is not None:
+        raise SpecError(f"{where}: {engine} on {scen.name}: {reason}")
+
+
 def _check_cell(cell: Cell, particles: int, dims: int, limits: Limits, where: str) -> None:
     """SpecError if ``cell`` needs more steps or memory than ``limits`` allow."""
     substeps = int(dict(cell.settings).get("substeps", 1) or 1)
@@ -307,6 +326,7 @@ def _group_cells(grid: Mapping[str, Any], where: str, limits: Limits, before: in
             _whole_steps(dt_f, dur_f, f"{where}.duration")
             for engine, combos, _ in runs:
                 for settings in combos:
+                    _check_settings(scen, engine, settings, f"{where}.runs")
                     for cell in run_cell(scen, engine, settings, dt_f, dur_f, repeats):
                         _check_cell(cell, particles, dims, limits, where)
                         entries.append(Entry(group, cell))

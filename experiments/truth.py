@@ -9,12 +9,12 @@ Rules (by the scenario's ``truth``):
 - ``dae``: the DAE engine (`reference.dae_engine`: Cartesian point masses, Lagrange
   multipliers, DOP853, projected at every output) at the same dt, duration and
   record_every, a cell of role ``truth``. Beside it runs the cross-check: verlet shake
-  (tolerance 1e-8, the direct solve: tridiagonal on chains, dense on the cloths) at
-  dt / REFINE (16; cloths 4), recorded every REFINE steps so its samples fall
-  on the cell's times: a cell of role ``reference`` scored against the DAE truth. Its
-  largest particle distance to that truth is its metric ``truth_distance``; its own error
-  estimated by self-convergence (a second run at dt / (2 REFINE)) is
-  ``reference_error_estimate``.
+  (tolerance 1e-8, the direct solve: tridiagonal on chains, dense on nets of up to
+  DENSE_MAX constraints, Gauss-Seidel sweeps beyond) at dt / REFINE (16; cloths 4),
+  recorded every REFINE steps so its samples fall on the cell's times: a cell of role
+  ``reference`` scored against the DAE truth. Its largest particle distance to that
+  truth is its metric ``truth_distance``; its own error estimated by self-convergence (a
+  second run at dt / (2 REFINE)) is ``reference_error_estimate``.
 - ``hanging-shape``: the DAE truth (and its cross-check) for the motion and, for
   final_position_error, the exact static shape `reference.closed_forms.hanging_shape`.
 - ``closed-form``: the ballistic parabola x0 + v0 t + g t^2 / 2 (+ wind / m).
@@ -31,10 +31,13 @@ import numpy as np
 
 from experiments.cells import Cell, engine_settings
 from experiments.scenarios import Scenario
+from verlet.ordering import chain_order
+from verlet.stepper import DENSE_MAX
 
 REFINE = {"cloth": 4, "cloth-3d": 4}  # dt / REFINE for the converged reference; 16 when not listed
 REFERENCE_TOLERANCE = 1e-8  # shake's strain bound: ~1e-9 m, far below any engine's error
 DIRECT_ITERATIONS = 50  # Newton cap of the direct solve: it converges in 1 to 4
+REFERENCE_ITERATIONS = 20_000  # sweep cap (a net beyond DENSE_MAX): ~1000-2000 a step
 RIGID_LINK = "exact-rigid-link"
 CLOSED_FORM = "closed-form"
 DAE_TRUTHS = ("dae", "hanging-shape")  # the scenario truths the DAE engine computes
@@ -63,14 +66,18 @@ def cross_check_cell(scen: Scenario, dt: float, duration: float, record_every: i
     truth = truth_cell(scen, dt, duration, record_every)
     assert truth is not None
     refine = REFINE.get(scen.name, 16)
+    model = scen.model
+    chains = chain_order(model.i, model.j, model.particle_count) is not None
+    direct = chains or model.constraint_count <= DENSE_MAX
     settings = engine_settings(
         "verlet",
-        {  # the direct solve: converged, 10x (chains) to 20x (the cloths) cheaper than sweeps
+        {  # the direct solve: converged, 10x (chains) to 20x (the cloths) cheaper than
+            # sweeps; a net too large for its dense matrix gets the sweeps
             "method": "shake",
             "tolerance": REFERENCE_TOLERANCE,
-            "iterations": DIRECT_ITERATIONS,
+            "iterations": DIRECT_ITERATIONS if direct else REFERENCE_ITERATIONS,
             "record_every": refine * record_every,
-            "solver": "direct",
+            **({"solver": "direct"} if direct else {}),
         },
         "reference",
     )

@@ -181,6 +181,12 @@ class EngineBase:
     def supports(self, model: Model) -> bool:
         return self.unsupported_reason(model) is None
 
+    def settings_reason(self, model: Model, settings: Mapping[str, Any]) -> str | None:
+        """Why ``settings`` (validated, complete) cannot run on this supported ``model``
+        (a rule across settings, or one that depends on the model), or None. Checked when
+        a spec is read, so that the run is refused before anything is written."""
+        return None
+
     def simulate(self, model: Model, dt: float, steps: int, **settings: Any) -> Trajectory:
         dt, steps = check_step(dt, steps)
         full = validate_settings(self.name, self.settings_spec, settings)

@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting, validate_settings
-from verlet import DEFAULT_ITERATIONS, INTEGRATORS, METHODS, Model, Trajectory, simulate
+from verlet import (
+    DEFAULT_ITERATIONS,
+    INTEGRATORS,
+    METHODS,
+    Model,
+    SolverSettingError,
+    Trajectory,
+    check_settings,
+    simulate,
+)
 from verlet.solver import ORDERINGS, SOLVERS, STARTS
 
 
@@ -35,7 +45,11 @@ class VerletEngine(EngineBase):
         ),
         "start": Setting("start", "choice", "taylor", "first step", STARTS),
         "solver": Setting(
-            "solver", "choice", "gauss-seidel", "shake: sweeps or direct (chains)", SOLVERS
+            "solver",
+            "choice",
+            "gauss-seidel",
+            "shake: sweeps or direct (Newton; dense beyond chains, up to 400 constraints)",
+            SOLVERS,
         ),
         "ordering": Setting(
             "ordering", "choice", "sequential", "constraint order of the sweeps", ORDERINGS
@@ -43,6 +57,18 @@ class VerletEngine(EngineBase):
         "substeps": SUBSTEPS,
         "record_every": RECORD_EVERY,
     }
+
+    def settings_reason(self, model: Model, settings: Mapping[str, Any]) -> str | None:
+        """The solver's own refusal of these settings on ``model`` (e.g. solver "direct"
+        with jakobsen, or a dense direct solve over its constraint limit), or None."""
+        s = {k: v for k, v in settings.items() if k != "record_every"}
+        if s.get("iterations") == 0:
+            s["iterations"] = None  # the method's default
+        try:
+            check_settings(model, **s)
+        except SolverSettingError as exc:
+            return str(exc)
+        return None
 
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]

@@ -228,8 +228,9 @@ class FormatError(ResultsError):
 def constraint_note(settings_used: Mapping[str, Any]) -> str:
     """How the run's engine held the constraints its joint trees leave out (loops, a second
     pin), as its settings record says: MuJoCo's equalities with their softness (``loops``),
-    pybullet's point-to-point closing rods (``closing_rods``); "" for a tree or a solver
-    that holds every constraint alike."""
+    pybullet's point-to-point closing rods (``closing_rods``), pybullet's cloth springs
+    (their stiffness, the springs beyond the model's constraints, a planar model run in
+    3-D); "" for a tree or a solver that holds every constraint alike."""
     loops = settings_used.get("loops")
     if isinstance(loops, str) and loops and not loops.startswith("none"):
         return loops
@@ -240,6 +241,20 @@ def constraint_note(settings_used: Mapping[str, Any]) -> str:
             f"{settings_used.get('erp')}, {settings_used.get('numSolverIterations')} solver "
             "iterations)"
         )
+    stiffness = settings_used.get("springElasticStiffness")
+    if isinstance(stiffness, (int, float)):  # pybullet's cloth: every constraint a spring
+        mapping = settings_used.get("mapping")
+        extra = mapping.get("springs_without_constraint") if isinstance(mapping, dict) else None
+        count = sum(extra.values()) if isinstance(extra, dict) else 0
+        parts = [
+            f"every constraint a spring of {stiffness:.4g} N/m "
+            f"({settings_used.get('stiffness_from', 'set')})"
+        ]
+        if count:
+            parts.append(f"{count} springs the model has no constraint for (the mesh diagonals)")
+        if settings_used.get("planar"):
+            parts.append(str(settings_used["planar"]))
+        return "; ".join(parts)
     return ""
 
 

@@ -12,7 +12,7 @@ from verlet.settings import (
     SolverSettings,
 )
 from verlet.solver import simulate
-from verlet.stepper import SolverFailure, Stepper
+from verlet.stepper import SolverFailure, Stepper, check_settings
 from verlet.trajectory import Trajectory
 
 __all__ = [
@@ -27,6 +27,7 @@ __all__ = [
     "Stepper",
     "Trajectory",
     "chain",
+    "check_settings",
     "grid",
     "simulate",
 ]

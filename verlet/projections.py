@@ -397,8 +397,14 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
 def _dense_solve(a):
     """Solve the m x m system held as the augmented matrix ``a`` (shape (m, m + 1)) in
     place: Gaussian elimination with partial pivoting, the solution left in column m.
-    Returns False (``a`` spoilt) when a pivot is exactly zero."""
+    Returns False (``a`` spoilt) when a pivot is below 1e-13 of the matrix's largest
+    entry: singular to rounding (dependent constraints), whichever way rounding fell."""
     m = a.shape[0]
+    scale = 0.0
+    for r in range(m):
+        for c in range(m):
+            scale = max(scale, abs(a[r, c]))
+    floor = 1e-13 * scale
     for k in range(m):
         p = k
         big = abs(a[k, k])
@@ -406,7 +412,7 @@ def _dense_solve(a):
             if abs(a[r, k]) > big:
                 big = abs(a[r, k])
                 p = r
-        if big == 0.0:
+        if big <= floor:
             return False
         if p != k:
             for c in range(k, m + 1):

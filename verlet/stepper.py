@@ -60,6 +60,23 @@ def _constraint_order(model: Model, cfg: SolverSettings) -> tuple[tuple[np.ndarr
     return (ci, cj, rest, comp), False
 
 
+def check_settings(model: Model, **settings: object) -> None:
+    """SolverSettingError if `simulate` would refuse ``settings`` (its keywords, without
+    ``previous_positions``) on ``model``: the cross-field rules of `SolverSettings` and the
+    direct solve's limits on this model's constraints. Builds nothing, runs nothing."""
+    method = str(settings.get("method", "shake"))
+    iterations = settings.get("iterations")
+    cfg = SolverSettings(
+        **{k: v for k, v in settings.items() if k != "iterations"},  # type: ignore[arg-type]
+        iterations=DEFAULT_ITERATIONS.get(method, 10) if iterations is None else iterations,
+    )
+    if (
+        cfg.solver == "direct"
+        and ordering_mod.chain_order(model.i, model.j, model.particle_count) is None
+    ):
+        _constraint_order(model, cfg)  # raises above DENSE_MAX
+
+
 class Stepper:
     """The reference solver's state for ``model``, advanced by steps of ``dt`` [s].
 
@@ -303,9 +320,24 @@ class Stepper:
         steps = check_steps(steps)
         self._advance(steps, max(steps, 1), False)
         if self.blew_up_at is not None:
-            raise SolverFailure(
-                f"the state turned non-finite (or a direct solve failed) at t = {self.blew_up_at} s"
+            raise SolverFailure(f"{self.failure} at t = {self.blew_up_at} s")
+
+    @property
+    def failure(self) -> str:
+        """Why a failed state failed, as far as the solver can tell (the kernel stops at
+        the first failed step, see `run_trajectory`)."""
+        if self.settings.solver == "direct":
+            return (
+                "the direct solve did not converge: dependent constraints (a singular "
+                "Newton matrix: a redundant constraint, or a taut straight row between "
+                "pins) or a step beyond the method's stability"
             )
+        if self.settings.integrator in ("euler", "yoshida4"):
+            return (
+                "the state turned non-finite, or the constraints' linear solve could not "
+                "meet them (dependent constraints)"
+            )
+        return "the state turned non-finite"
 
     def run(self, steps: int) -> Trajectory:
         """Advance ``steps`` steps of ``dt``, recorded every ``record_every`` steps from
@@ -323,6 +355,7 @@ class Stepper:
             settings=settings,
             blew_up_at=self.blew_up_at,
             info={
+                **({"failure": self.failure} if self.blew_up_at is not None else {}),
                 "iterations_used": used,
                 "converged": bool(cfg.method != "shake" or np.all(used <= cfg.iterations)),
             },

@@ -119,6 +119,22 @@ def test_dt_accepts_fractions_and_decimals(text, value):
         ({"grid": [grid()], "nmae": "x"}, "nmae"),
         ({"grid": [grid(params={"amplitude": [[1]]})]}, "amplitude"),
         ({"grid": [grid(duration=1e9)]}, "duration"),
+        (
+            {"grid": [grid(runs=[{"engine": "verlet", "method": "jakobsen", "solver": "direct"}])]},
+            "solver: 'direct' applies to method shake only",
+        ),
+        (  # a 15 x 15 net: 420 constraints, no chains, above the dense solve's 400
+            {
+                "grid": [
+                    grid(
+                        scenario="cloth",
+                        params={"width": 15, "height": 15},
+                        runs=[{"engine": "verlet", "method": "shake", "solver": "direct"}],
+                    )
+                ]
+            },
+            "m = 420 is above 400",
+        ),
     ],
     ids=[
         "unknown-scenario",
@@ -142,6 +158,8 @@ def test_dt_accepts_fractions_and_decimals(text, value):
         "unknown-top-key",
         "nested-list",
         "too-many-steps",
+        "direct-not-shake",
+        "direct-net-too-large",
     ],
 )
 def test_bad_specs_are_one_line_errors_naming_the_key(data, named):

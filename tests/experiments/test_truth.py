@@ -53,3 +53,13 @@ def test_the_projectile_closed_form_is_the_parabola():
     pos = closed_form_positions(scen, times)[:, 0]
     assert np.allclose(pos[:, 1], 10.0 * times - 0.5 * 9.81 * times**2, atol=1e-12)
     assert np.allclose(pos[:, 0], 0.0, atol=1e-12)  # cos(90 deg) = 6e-17
+
+
+def test_a_net_too_large_for_the_dense_solve_is_cross_checked_by_sweeps():
+    # 6 x 6 cloth: 60 constraints, the dense direct solve; 15 x 15: 420 > DENSE_MAX (400)
+    from experiments.truth import cross_check_cell
+
+    for size, solver in ((6, "direct"), (15, "gauss-seidel")):
+        scen = make_scenario("cloth", {"width": size, "height": size})
+        cell = cross_check_cell(scen, scen.dt, scen.duration, 1)
+        assert dict(cell.settings)["solver"] == solver, size

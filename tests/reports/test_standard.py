@@ -13,7 +13,6 @@ from reports.load import load_results
 from reports.tables import headline_tables
 from reports.views import all_views
 from tests.reports.pages import PNG_SIGNATURE, parse_page
-from verlet.ordering import chain_order
 
 GROUPS = (
     "headline",
@@ -79,10 +78,8 @@ def test_every_table_has_a_row_per_engine_the_scenario_supports(standard_report:
             else:  # no row: named with its reason in the one line under the table
                 assert not mine, (t.title, name)
                 assert f"{name}: {reason}" in not_run, (t.title, name, not_run)
-        # SHAKE solves directly where the constraints form chains (the spec's headline)
-        chains = chain_order(model.i, model.j, model.particle_count) is not None
-        shake = "verlet shake-direct" if chains else "verlet shake"
-        assert {shake, "verlet jakobsen", "verlet xpbd"} <= set(rows), t.title
+        # SHAKE solves directly, on chains and nets alike (the spec's headline)
+        assert {"verlet shake-direct", "verlet jakobsen", "verlet xpbd"} <= set(rows), t.title
 
 
 def test_every_tutorial_claim_is_measured(standard_report: Path):
@@ -154,6 +151,12 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
     # a tree needs no equality on the joint engines; the flex holds every edge by one
     tree = tables["pendulum (amplitude 60 deg)"].constraint_notes
     assert [n.split(":", 1)[0] for n in tree] == ["mujoco-flex"]
+    # pybullet's cloth holds every constraint by a spring, has springs the model does not
+    # (the mesh's diagonals), and runs the planar cloth in 3-D: said under the table
+    cloth = {n.split(":", 1)[0]: n for n in tables["cloth"].constraint_notes}
+    note = cloth["pybullet-cloth"]
+    assert "every constraint a spring of" in note and "the mesh diagonals" in note
+    assert "z = 0 plane of a 3-D cloth" in note
 
 
 def test_softer_equality_settings_stretch_the_hanging_rope_more(standard_report: Path):

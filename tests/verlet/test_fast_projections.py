@@ -184,3 +184,21 @@ def test_colored_jakobsen_converges_to_the_same_projection():
     for traj in (a, b):
         assert cloth.strain(traj.positions[-1]).max() < 1e-12
     np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-10)
+
+
+def test_dependent_constraints_fail_the_direct_solve_and_say_so():
+    # a square with both diagonals: 6 constraints on 4 particles, one more than a rigid
+    # planar square needs, so J W J^T is singular (rank 5): the step fails at once, and
+    # the run says why; Gauss-Seidel sweeps, which need no inverse, hold it
+    x = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, -0.1], [0.0, -0.1]])
+    square = verlet.Model(
+        positions=x, masses=[np.inf, 1, 1, 1], i=[0, 1, 2, 3, 0, 1], j=[1, 2, 3, 0, 2, 3]
+    )
+    traj = verlet.simulate(square, 1 / 240, 20, method="shake", solver="direct", iterations=50)
+    assert traj.blew_up_at == pytest.approx(1 / 240)
+    assert "dependent constraints" in traj.info["failure"]
+    stepper = verlet.Stepper(square, 1 / 240, method="shake", solver="direct", iterations=50)
+    with pytest.raises(verlet.SolverFailure, match="dependent constraints"):
+        stepper.step(5)
+    swept = verlet.simulate(square, 1 / 240, 20, method="shake", iterations=1000)
+    assert swept.blew_up_at is None and swept.info["converged"]
