@@ -411,3 +411,15 @@ def test_version_is_the_projects(capsys):
         main(["--version"])
     assert done.value.code == 0
     assert capsys.readouterr().out.strip() == f"verlet-bench {want}"
+
+
+def test_run_solver_option_picks_shake_and_refuses_other_methods(capsys):
+    # the solver is SHAKE's: with --solver alone verlet runs shake only, with it
+    cells = [c for c in planned(["cloth", "--solver", "direct"]) if c.engine == "verlet"]
+    assert [(dict(c.settings)["method"], dict(c.settings)["solver"]) for c in cells] == [
+        ("shake", "direct")
+    ]
+    # jakobsen has no solver: the spec's own check refuses it, one line, exit 2
+    assert main(["run", "pendulum", "--solver", "direct", "--method", "jakobsen"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "solver: 'direct' applies to method shake only" in err and "\n" not in err

@@ -35,6 +35,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", help="time step [s]: 1/240 or 0.004 (default: the scenario's)")
     parser.add_argument("--duration", help="simulated seconds (default: the scenario's)")
     parser.add_argument("--method", help="verlet projection: shake, jakobsen, xpbd (default: all)")
+    parser.add_argument(
+        "--solver",
+        help="verlet shake's solver: gauss-seidel or direct (Newton; with it --method "
+        "defaults to shake)",
+    )
     parser.add_argument("--iterations", help="solver iterations, for engines that have them")
     parser.add_argument("--substeps", help="substeps per step, for engines that have them")
     add_common(parser, "results/<scenario>")
@@ -129,7 +134,7 @@ def _sets(items: list[str], scenario: str) -> dict[str, Any]:
 def _option_settings(args: argparse.Namespace) -> dict[str, Any]:
     return {
         name: getattr(args, name)
-        for name in ("iterations", "substeps", "method")
+        for name in ("iterations", "substeps", "method", "solver")
         if getattr(args, name) is not None
     }
 
@@ -197,8 +202,8 @@ def build_spec(args: argparse.Namespace) -> Any:
                 raise UsageError(f"--{key}: {exc}") from None
             except Exception:
                 raise UsageError(f"--{key}: {value!r} is not a valid value for {n}") from None
-        if n == "verlet" and "method" not in run:
-            run["method"] = list(VERLET_METHODS)
+        if n == "verlet" and "method" not in run:  # a solver is shake's alone
+            run["method"] = ["shake"] if "solver" in run else list(VERLET_METHODS)
         runs.append({"engine": n, **run})
     for option in options:
         if not any(option in r for r in runs):
@@ -222,7 +227,7 @@ def command_line(args: argparse.Namespace) -> str:
     parts = ["verlet-bench", "run", args.scenario]
     for item in args.sets:
         parts += ["--set", item]
-    for name in ("engines", "dt", "duration", "method", "iterations", "substeps", "out"):
+    for name in ("engines", "dt", "duration", "method", "solver", "iterations", "substeps", "out"):
         if getattr(args, name) is not None:
             parts += [f"--{name}", str(getattr(args, name))]
     return " ".join(shlex.quote(p) for p in parts)
