@@ -100,7 +100,7 @@ def _recorded_bytes(cell: Cell, particles: int, dims: int) -> int:
 def _check_settings(scen: Any, engine: str, settings: Mapping[str, Any], where: str) -> None:
     """SpecError where ``engine`` would refuse ``settings`` on the scenario's model (a
     rule across settings or one of the model's size), so a run is refused before anything
-    is written; an engine that cannot be imported or run this model says so in its cell."""
+    is written; an engine that cannot be imported says so in its cell."""
     from reference import EngineError, get_engine
     from reference.engine import validate_settings
 
@@ -108,8 +108,6 @@ def _check_settings(scen: Any, engine: str, settings: Mapping[str, Any], where: 
         eng = get_engine(engine)
     except EngineError:
         return
-    if not eng.supports(scen.model):
-        return  # an n/a cell, with its reason
     full = validate_settings(eng.name, eng.settings_spec, dict(settings))
     reason = eng.settings_reason(scen.model, full)
     if reason is not None:
@@ -320,13 +318,15 @@ def _group_cells(grid: Mapping[str, Any], where: str, limits: Limits, before: in
         except ScenarioError as exc:
             raise SpecError(f"{where}.params: {exc}") from None
         particles, dims = scen.model.positions.shape
+        for engine, combos, _ in runs:  # settings the engine refuses on this model
+            for settings in combos:
+                _check_settings(scen, engine, settings, f"{where}.runs")
         for dt, duration in itertools.product(dt_values, dur_values):
             dt_f = scen.dt if dt is None else dt
             dur_f = scen.duration if duration is None else duration
             _whole_steps(dt_f, dur_f, f"{where}.duration")
             for engine, combos, _ in runs:
                 for settings in combos:
-                    _check_settings(scen, engine, settings, f"{where}.runs")
                     for cell in run_cell(scen, engine, settings, dt_f, dur_f, repeats):
                         _check_cell(cell, particles, dims, limits, where)
                         entries.append(Entry(group, cell))

@@ -299,6 +299,18 @@ def _bond_residuals(x, w, ci, cj, rest, out):
 
 
 @njit(cache=True, error_model="numpy")
+def _newton_start(x, x_old, w, ci, cj, rest, bonds, residuals):
+    """The direct solves' start: ``bonds`` (shape (d, m)) gets the previous step's bond
+    vectors x_old[j] - x_old[i], ``residuals`` (shape (m,)) the prediction's L^2 - r^2;
+    returns the largest relative residual (`_bond_residuals`)."""
+    d = x.shape[1]
+    for c in range(ci.shape[0]):
+        for k in range(d):
+            bonds[k, c] = x_old[cj[c], k] - x_old[ci[c], k]
+    return _bond_residuals(x, w, ci, cj, rest, residuals)
+
+
+@njit(cache=True, error_model="numpy")
 def _damped_step(x, w, ci, cj, rest, step, residuals, bonds, worst):
     """Damped Newton: move x along the bonds by the multipliers ``step`` (shape (m,)),
     halving it until the largest residual falls below ``worst`` (the matrix of a nearly
@@ -337,10 +349,7 @@ def project_shake_direct(x, x_old, w, ci, cj, rest, tolerance, max_iterations, w
     lower = work[2]
     rhs = work[3]
     bonds = work[4:]
-    for c in range(m):
-        for k in range(d):
-            bonds[k, c] = x_old[cj[c], k] - x_old[ci[c], k]
-    worst = _bond_residuals(x, w, ci, cj, rest, rhs)
+    worst = _newton_start(x, x_old, w, ci, cj, rest, bonds, rhs)
     for it in range(max_iterations + 1):
         if worst < tolerance:
             return it
@@ -451,10 +460,7 @@ def project_shake_dense(x, x_old, w, ci, cj, rest, tolerance, max_iterations, wo
     rhs = work[3]
     bonds = work[4:]
     mat = np.empty((m, m + 1))
-    for c in range(m):
-        for k in range(d):
-            bonds[k, c] = x_old[cj[c], k] - x_old[ci[c], k]
-    worst = _bond_residuals(x, w, ci, cj, rest, rhs)
+    worst = _newton_start(x, x_old, w, ci, cj, rest, bonds, rhs)
     for it in range(max_iterations + 1):
         if worst < tolerance:
             return it

@@ -60,20 +60,20 @@ def _constraint_order(model: Model, cfg: SolverSettings) -> tuple[tuple[np.ndarr
     return (ci, cj, rest, comp), False
 
 
+def _solver_settings(
+    method: str = "shake", iterations: int | None = None, **settings: object
+) -> SolverSettings:
+    """`SolverSettings` from `simulate`'s keywords; ``iterations`` None: the method's default."""
+    default = DEFAULT_ITERATIONS.get(method, 10) if iterations is None else iterations
+    return SolverSettings(method=method, iterations=default, **settings)  # type: ignore[arg-type]
+
+
 def check_settings(model: Model, **settings: object) -> None:
     """SolverSettingError if `simulate` would refuse ``settings`` (its keywords, without
     ``previous_positions``) on ``model``: the cross-field rules of `SolverSettings` and the
-    direct solve's limits on this model's constraints. Builds nothing, runs nothing."""
-    method = str(settings.get("method", "shake"))
-    iterations = settings.get("iterations")
-    cfg = SolverSettings(
-        **{k: v for k, v in settings.items() if k != "iterations"},  # type: ignore[arg-type]
-        iterations=DEFAULT_ITERATIONS.get(method, 10) if iterations is None else iterations,
-    )
-    if (
-        cfg.solver == "direct"
-        and ordering_mod.chain_order(model.i, model.j, model.particle_count) is None
-    ):
+    direct solve's limits on this model's constraints. Runs nothing."""
+    cfg = _solver_settings(**settings)  # type: ignore[arg-type]
+    if cfg.solver == "direct":
         _constraint_order(model, cfg)  # raises above DENSE_MAX
 
 
@@ -107,10 +107,10 @@ class Stepper:
     ) -> None:
         if not isinstance(model, Model):
             raise SolverSettingError(f"model: {type(model).__name__} is not a verlet.Model")
-        self.settings = SolverSettings(
+        self.settings = _solver_settings(
             method=method,
             integrator=integrator,
-            iterations=DEFAULT_ITERATIONS.get(method, 10) if iterations is None else iterations,
+            iterations=iterations,
             tolerance=tolerance,
             substeps=substeps,
             damping=damping,
