@@ -165,7 +165,6 @@ def test_softer_equality_settings_stretch_the_hanging_rope_more(standard_report:
     # tc^2; the dynamic one with it). MuJoCo's own default (0.02 s) against the adapters'
     # (2 timesteps, 1/120 s): measured 4.3x (mujoco, either d), 4.1x (mujoco-flex, d = 0.9)
     # and 3.1x (d = 0.9999); bound 2x
-    import csv
     import json
 
     strain: dict[tuple[str, float, float], float] = {}
