@@ -101,7 +101,7 @@ def run_cell(
     if engine == "exact" or (engine == "dae" and scen.truth in DAE_TRUTHS):
         return [Cell(scen.name, params, engine, frozen, dt, duration, role="truth")]
     every = int(settings.get("record_every", 1))
-    if scen.truth == "exact" and engine == "pybullet-p2p":
+    if scen.truth == "exact" and engine == "pybullet-p2p" and settings.get("rods") != "body":
         return [Cell(scen.name, params, engine, frozen, dt, duration, "run", RIGID_LINK, repeats)]
     if scen.truth == CLOSED_FORM:
         return [Cell(scen.name, params, engine, frozen, dt, duration, "run", CLOSED_FORM, repeats)]

@@ -14,12 +14,26 @@ Limits, measured: maximal coordinates have no coordinate cap (the multibody's is
 links): 5000 links build (about 10 s) and step. But the iterative solve does not hold a
 deep chain: hanging straight down at rest, 122 links stretch 21 % within 1 s at 1/240 s
 and 50 iterations, 300 links 37 % within 0.1 s (2 % with 8 substeps), 1000 links 1290 %.
-Several pins and loops are refused: a second rod on a sphere is rigid in it and freezes
-the angle at that particle, so a closing rod would need a body of its own, another
-system; the multibody adapter (`reference.pybullet_engine`) closes them with
-point-to-point rods on the exact point masses. 3-D trees are refused too: the spheres'
-truth is the rigid-link chain of their inertia, which the exact engine has in the plane
-only.
+
+That construction (``rods = "sphere"``) builds planar trees from one pin only: a second
+rod on a sphere is rigid in it and freezes the angle at that particle, and the spheres'
+truth, rigid links of their inertia, exists in the plane only. Every other model (loops,
+several pins, 3-D, free particles) is built with ``rods = "body"``: every rod is a body of
+its own, a thin rod of mass m_r along its axis with the inertia m_r l^2 / 4 about its
+centre (and none about its axis), so it is exactly two point masses m_r / 2 held at its
+ends; a point-to-point constraint at each end joins it to the centre of a particle's
+sphere (or to a static anchor at a pin). A sphere held at its centre only is a point
+mass (no force turns it), so the system is the model's point masses on massless rods
+when each sphere keeps its particle's mass less the halves of its rods; its truth is the
+model's own (the DAE), energy included. m_r = rod_share x min(m_i / degree_i) over the
+rod's free ends (rod_share 1 by default: every sphere keeps at least half its mass);
+lighter rods converge worse in Bullet's iterative solve (measured max error over 1 s at
+1/240 s, rod_share 0.1 / 0.5 / 1 / 1.9: cloth 0.044 / 0.016 / 0.014 / 0.018, hanging
+rope 0.053 / 0.019 / 0.015 / 0.044). Drag is linearDamping 1 - exp(-drag) on spheres
+and rods and the same angularDamping on the rods, which scales both end velocities of a
+rod by exp(-drag h) as the model's drag does. ``rods = "auto"`` (the default) takes the
+sphere construction where it builds, the body construction elsewhere. Compliant
+constraints are refused: a point-to-point is rigid.
 """
 
 from __future__ import annotations
@@ -30,10 +44,10 @@ from typing import Any
 import numpy as np
 import pybullet
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, Setting
+from reference.engine import RECORD_EVERY, SUBSTEPS, Setting, SettingError, dimension_reason
 from reference.kinematics import link_angles
-from reference.pybullet_common import BuiltWorld, PlanarTreeBase, to_engine
-from reference.topology import Tree
+from reference.pybullet_common import BuiltWorld, LinksBase, to_engine
+from reference.topology import Tree, tree_of
 from verlet import Model
 
 MAX_FORCE = 1e9  # [N]; pybullet's default of 500 N lets a heavy bob fall through
@@ -134,21 +148,186 @@ def build_spheres(
     return Spheres(anchor, bodies, constraints, tree.order, np.asarray(inertia, float))
 
 
-class PybulletP2PEngine(PlanarTreeBase):
-    """pybullet spheres + point-to-point rods: planar trees pinned at one particle."""
+@dataclass(frozen=True)
+class RodBodies:
+    """A built rod-body world. spheres: {particle: body id} of the free particles, in
+    particle order; anchors: {particle: static body id} of the pins; rods: shape (m,) rod
+    body ids, one per model constraint; constraints: shape (m, 2) the point-to-point ids
+    at each rod's (i, j) end; sphere_mass: shape (n,) [kg] (0 at pins); rod_mass: shape
+    (m,) [kg]."""
+
+    spheres: dict[int, int]
+    anchors: dict[int, int]
+    rods: list[int]
+    constraints: list[tuple[int, int]]
+    sphere_mass: np.ndarray
+    rod_mass: np.ndarray
+
+
+def rod_masses(model: Model, share: float) -> tuple[np.ndarray, np.ndarray]:
+    """(sphere masses (n,), rod masses (m,)) [kg]: each rod m_r = share x the smallest
+    m_i / degree_i of its free ends, and each free sphere its particle's mass less half of
+    every rod on it (so sphere + the rods' end halves = the model's mass). Pins get 0."""
+    n = model.particle_count
+    degree = np.bincount(np.concatenate([model.i, model.j]), minlength=n).astype(float)
+    free = ~model.pinned
+    per_end = np.where(free, model.masses / np.maximum(degree, 1), np.inf)
+    rod = share * np.minimum(per_end[model.i], per_end[model.j])
+    sphere = np.where(free, model.masses, 0.0)
+    for end in (model.i, model.j):
+        np.subtract.at(sphere, end, np.where(free[end], rod / 2, 0.0))
+    return sphere, rod
+
+
+def z_onto(u: np.ndarray) -> list[float]:
+    """The quaternion (x, y, z, w) that turns +z onto the direction of u (3,)."""
+    u = np.asarray(u, float) / np.linalg.norm(u)
+    c = float(u[2])
+    if c < -1 + 1e-12:
+        return [1.0, 0.0, 0.0, 0.0]  # half a turn about x
+    axis = np.cross([0.0, 0.0, 1.0], u)
+    s = np.sqrt(2 * (1 + c))
+    return [*(axis / s).tolist(), s / 2]
+
+
+def build_rod_bodies(c, model: Model, *, share: float, damping: float) -> RodBodies:
+    """Create, in client ``c``, a sphere per free particle (its share of the mass,
+    `rod_masses`; no shape), a static anchor per pin and a rod body per constraint with
+    a point-to-point at each end onto the particle's body centre, all in the t = 0 state:
+    each rod at the midpoint of its ends, its axis (body z) along them, moving with the
+    mean of their velocities and turning at the rate their difference gives. damping:
+    Bullet's linearDamping d of every body (and angularDamping of the rods), which scales
+    a velocity by (1 - d)^h per step of h [s]."""
+    pos, vel = to_engine(model.positions), to_engine(model.velocities)
+    sphere_mass, rod_mass = rod_masses(model, share)
+    body_of, spheres, anchors = {}, {}, {}
+    no_sleep = pybullet.ACTIVATION_STATE_DISABLE_SLEEPING
+    for k in range(model.particle_count):
+        if model.pinned[k]:
+            b = c.createMultiBody(
+                baseMass=0, basePosition=pos[k].tolist(), useMaximalCoordinates=True
+            )
+            anchors[k] = b
+        else:
+            m = float(sphere_mass[k])
+            b = c.createMultiBody(
+                baseMass=m, basePosition=pos[k].tolist(), useMaximalCoordinates=True
+            )
+            # held at its centre only: its inertia never acts (nothing turns it)
+            c.changeDynamics(
+                b,
+                -1,
+                mass=m,
+                localInertiaDiagonal=[m * 1e-3] * 3,
+                linearDamping=damping,
+                angularDamping=0.0,
+                activationState=no_sleep,
+            )
+            c.resetBaseVelocity(b, vel[k].tolist(), [0.0, 0.0, 0.0])
+            spheres[k] = b
+        body_of[k] = b
+    rest = np.asarray(model.rest, float)
+    rods, constraints = [], []
+    for e, (a, b) in enumerate(zip(model.i.tolist(), model.j.tolist(), strict=True)):
+        r = pos[b] - pos[a]
+        length, m = float(rest[e]), float(rod_mass[e])
+        rod = c.createMultiBody(
+            baseMass=m,
+            basePosition=((pos[a] + pos[b]) / 2).tolist(),
+            baseOrientation=z_onto(r),
+            useMaximalCoordinates=True,
+        )
+        across = m * length**2 / 4  # two point masses m / 2 at +-l / 2
+        c.changeDynamics(
+            rod,
+            -1,
+            mass=m,
+            localInertiaDiagonal=[across, across, 0.0],  # 0: it never spins about its axis
+            linearDamping=damping,
+            angularDamping=damping,
+            activationState=no_sleep,
+        )
+        dv = vel[b] - vel[a]
+        c.resetBaseVelocity(
+            rod, ((vel[a] + vel[b]) / 2).tolist(), (np.cross(r, dv) / (r @ r)).tolist()
+        )
+        ends = []
+        for end, side in ((a, -1.0), (b, 1.0)):
+            con = c.createConstraint(
+                rod,
+                -1,
+                body_of[end],
+                -1,
+                pybullet.JOINT_POINT2POINT,
+                [0.0, 0.0, 0.0],
+                [0.0, 0.0, side * length / 2],
+                [0.0, 0.0, 0.0],
+            )
+            c.changeConstraint(con, maxForce=MAX_FORCE)
+            ends.append(con)
+        rods.append(rod)
+        constraints.append((ends[0], ends[1]))
+    return RodBodies(spheres, anchors, rods, constraints, sphere_mass, rod_mass)
+
+
+def sphere_reason(model: Model) -> str | None:
+    """Why ``rods = "sphere"`` cannot build ``model`` (a planar tree from one pin), or None."""
+    reason = dimension_reason((2,), model)
+    if reason is None:
+        tree = tree_of(model)
+        reason = tree if isinstance(tree, str) else None
+    if reason is None:
+        return None
+    if model.constraint_count >= model.particle_count:
+        reason += "; a loop would be a second offset point-to-point rod on one sphere"
+    elif np.count_nonzero(model.pinned) > 1:
+        reason += "; a rod onto a second pin would be a second offset rod on one sphere"
+    return reason
+
+
+def construction(model: Model, rods: str) -> str:
+    """The construction ``rods`` (auto, sphere, body) builds ``model`` with."""
+    if rods == "auto":
+        return "sphere" if sphere_reason(model) is None else "body"
+    return rods
+
+
+class PybulletP2PEngine(LinksBase):
+    """pybullet bodies joined by point-to-point constraints: rods carried by spheres
+    (planar trees from one pin) or rods as bodies of their own (any model)."""
 
     name = "pybullet-p2p"
+    dims = (2, 3)
     settings_spec = {
         "substeps": SUBSTEPS,
         "iterations": Setting("iterations", "int", 50, "numSolverIterations", low=1),
         "erp": Setting(
             "erp", "float", 0.8, "global error reduction (pybullet's default 0.2)", low=0, high=1
         ),
+        "rods": Setting(
+            "rods",
+            "choice",
+            "auto",
+            "sphere: each rod fixed in its child's sphere (planar trees from one pin; truth "
+            "the rigid links of the sphere inertia); body: each rod a body of its own between "
+            "point-mass spheres (any model; truth the model's own); auto: sphere where it "
+            "builds, else body",
+            choices=("auto", "sphere", "body"),
+        ),
+        "rod_share": Setting(
+            "rod_share",
+            "float",
+            1.0,
+            "rods = body: each rod's mass as a share of the smallest m_i / degree_i of its "
+            "free ends (the spheres keep the rest)",
+            low=0.01,
+            high=1.9,
+        ),
         "inertia": Setting(
             "inertia",
             "float",
             0.0,
-            "sphere moment of inertia; 0 = 1e-2 m l^2 of each link",
+            "rods = sphere: sphere moment of inertia; 0 = 1e-2 m l^2 of each link",
             low=0,
             unit="kg m^2",
         ),
@@ -156,9 +335,10 @@ class PybulletP2PEngine(PlanarTreeBase):
             "radius",
             "float",
             0.0,
-            "sphere radius; 0 = the solid sphere of the inertia used, sqrt(5 I / (2 m)). "
-            "Collisions are off and the inertia is set, yet Bullet's solve shifts slightly "
-            "with the shape (60-degree pendulum error 6.5e-3 at 0.001 m, 5.3e-3 at 0.5 m)",
+            "rods = sphere: sphere radius; 0 = the solid sphere of the inertia used, "
+            "sqrt(5 I / (2 m)). Collisions are off and the inertia is set, yet Bullet's solve "
+            "shifts slightly with the shape (60-degree pendulum error 6.5e-3 at 0.001 m, "
+            "5.3e-3 at 0.5 m)",
             low=0,
             unit="m",
         ),
@@ -166,18 +346,78 @@ class PybulletP2PEngine(PlanarTreeBase):
     }
 
     def _unsupported_reason(self, model: Model) -> str | None:
-        reason = super()._unsupported_reason(model)  # every tree is built: a tree's reason
-        if reason is not None and model.constraint_count >= model.particle_count:
+        soft = np.flatnonzero(model.compliance > 0)
+        if soft.size:
+            k = int(soft[0])
             return (
-                f"{reason}; graphs with loops (cloth) cannot be built: two offset "
-                "point-to-point rods on one sphere make it rigid"
+                f"point-to-point constraints are rigid; constraint {k} has compliance "
+                f"{model.compliance[k]} m/N (compliant constraints are not mapped)"
             )
-        if reason is not None and np.count_nonzero(model.pinned) > 1:
-            return (
-                f"{reason}; a rod onto a second pin would be a second offset "
-                "point-to-point rod on one sphere, which makes it rigid"
-            )
-        return reason
+        return None
+
+    def settings_reason(self, model: Model, settings) -> str | None:
+        rods = settings["rods"]
+        if rods == "sphere":
+            reason = sphere_reason(model)
+            if reason is not None:
+                return f"rods = sphere builds planar trees from one pin: {reason}"
+        if construction(model, rods) == "body":
+            used = [k for k in ("inertia", "radius") if settings[k] != 0]
+            if used:
+                return (
+                    f"{used[0]} = {settings[used[0]]!r} sets the spheres of rods = sphere; "
+                    "this model is built with rods = body, whose spheres are point masses"
+                )
+        return None
+
+    def _build(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:
+        reason = self.settings_reason(model, settings)
+        if reason is not None:
+            raise SettingError(f"{self.name}: {reason}")
+        if construction(model, settings["rods"]) == "sphere":
+            tree = tree_of(model)
+            assert isinstance(tree, Tree)
+            return self._build_tree(c, model, tree, settings)
+        return self._build_bodies(c, model, settings)
+
+    def _build_bodies(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:
+        damping = -float(np.expm1(-model.drag))  # (1 - d)^h = exp(-drag h)
+        world = build_rod_bodies(c, model, share=settings["rod_share"], damping=damping)
+        moving = np.fromiter(world.spheres, int, len(world.spheres))
+        bodies = list(world.spheres.values())
+        get_pos, get_vel = c.getBasePositionAndOrientation, c.getBaseVelocity
+
+        def read() -> np.ndarray:
+            return np.array([get_pos(b)[0] + get_vel(b)[0] for b in bodies]).reshape(-1, 6)
+
+        return BuiltWorld(
+            moving=moving,
+            read=read,
+            targets=[(b, -1) for b in bodies],
+            wind_at="each sphere centre",
+            mapping={
+                "rods": "body",
+                "rod_mass": world.rod_mass.tolist(),
+                "sphere_mass": world.sphere_mass.tolist(),
+                "rod_inertia": "m_r l^2 / 4 across, 0 about the axis (point masses at its ends)",
+                "maxForce": MAX_FORCE,
+                "linearDamping": damping,
+                "angularDamping": f"{damping!r} on the rods, 0 on the spheres",
+            },
+            drag=(
+                f"linearDamping = 1 - exp(-drag) = {damping!r} on spheres and rods and the "
+                "same angularDamping on the rods: v *= exp(-drag h) per step at every rod end"
+                if model.drag > 0
+                else "none"
+            ),
+            info={
+                "spheres": len(bodies),
+                "anchors": list(world.anchors.values()),
+                "bodies": bodies,
+                "rods": list(world.rods),
+                "constraints": [list(pair) for pair in world.constraints],
+            },
+        )
 
     def _build_tree(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
         inertia = sphere_inertia(model, tree, settings["inertia"])
@@ -208,6 +448,7 @@ class PybulletP2PEngine(PlanarTreeBase):
             targets=[(b, -1) for b in bodies],
             wind_at="each sphere centre",
             mapping={
+                "rods": "sphere",
                 "inertia": per_sphere(inertia),
                 "radius": per_sphere(radius),
                 "maxForce": MAX_FORCE,

@@ -228,7 +228,8 @@ class FormatError(ResultsError):
 def constraint_note(settings_used: Mapping[str, Any]) -> str:
     """How the run's engine held the constraints its joint trees leave out (loops, a second
     pin), as its settings record says: MuJoCo's equalities with their softness (``loops``),
-    pybullet's point-to-point closing rods (``closing_rods``), pybullet's cloth springs
+    pybullet's point-to-point closing rods (``closing_rods``), pybullet-p2p's rod bodies
+    (``rods`` = body), pybullet's cloth springs
     (their stiffness, the springs beyond the model's constraints, a planar model run in
     3-D); "" for a tree or a solver that holds every constraint alike."""
     loops = settings_used.get("loops")
@@ -240,6 +241,15 @@ def constraint_note(settings_used: Mapping[str, Any]) -> str:
             f"{rods} closing rods joined by point-to-point constraints (erp "
             f"{settings_used.get('erp')}, {settings_used.get('numSolverIterations')} solver "
             "iterations)"
+        )
+    if settings_used.get("rods") == "body":  # pybullet-p2p: every constraint a rod body
+        masses = settings_used.get("rod_mass")
+        count = f" ({len(masses)})" if isinstance(masses, list) else ""
+        return (
+            f"every constraint a rod body{count}, two point masses at its ends (rod_share "
+            f"{settings_used.get('rod_share')}), between point-mass spheres, "
+            f"point-to-point at both ends (erp {settings_used.get('erp')}, "
+            f"{settings_used.get('numSolverIterations')} solver iterations)"
         )
     stiffness = settings_used.get("springElasticStiffness")
     if isinstance(stiffness, (int, float)):  # pybullet's cloth: every constraint a spring

@@ -1,16 +1,23 @@
-"""pybullet p2p rope adapter: matched initial state, its truth is the rigid-link chain with
-sphere inertia, and every trap of ENGINE_NOTES 3b shown to matter and fixed."""
+"""pybullet p2p adapter: with its rods in the spheres, matched initial state, its truth is
+the rigid-link chain with sphere inertia, and every trap of ENGINE_NOTES 3b shown to matter
+and fixed; with its rods as bodies, point masses that follow the DAE truth on 3-D trees,
+loops and second pins."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pybullet
 import pytest
 
 import verlet
+from experiments.scenarios import make_scenario
 from reference.closed_forms import pendulum_period
+from reference.dae_engine import DaeEngine
+from reference.engine import SettingError, validate_settings
 from reference.exact_engine import ExactEngine
-from reference.pybullet_p2p_engine import MAX_FORCE, PybulletP2PEngine
+from reference.pybullet_p2p_engine import MAX_FORCE, PybulletP2PEngine, rod_masses
 from tests.reference.helpers import G, chain10, pendulum, period_from_crossings, with_forces
 
 ENGINE_TYPE = PybulletP2PEngine  # the module's `engine` fixture (conftest)
@@ -242,12 +249,6 @@ def test_settings_are_recorded(engine):
     assert s["maxForce"] == MAX_FORCE and s["drag"] == "none"
 
 
-def test_loops_cannot_be_built(engine):
-    # two offset point-to-point rods on one sphere make it rigid (ENGINE_NOTES 3b)
-    reason = engine.unsupported_reason(verlet.grid(3, 3, 0.1, 0.1, pinned=[0]))
-    assert "graphs with loops (cloth) cannot be built" in reason
-
-
 def test_a_chain_deeper_than_the_multibody_cap_is_built_but_sags(engine):
     # maximal coordinates have no coordinate cap: 300 links (the multibody holds 121;
     # 5000 were measured to build and step). Hanging straight down at rest it should stay
@@ -262,8 +263,92 @@ def test_a_chain_deeper_than_the_multibody_cap_is_built_but_sags(engine):
     assert fine < sag / 10
 
 
-def test_a_second_pin_cannot_be_built(engine):
-    rope = verlet.Model(
-        positions=[[0, 0], [0.3, -0.4], [0.6, 0]], masses=[np.inf, 1, np.inf], i=[0, 1], j=[1, 2]
-    )
-    assert "second offset point-to-point rod on one sphere" in engine.unsupported_reason(rope)
+def test_auto_puts_rods_in_spheres_only_where_they_build(engine):
+    assert engine.simulate(pendulum(60), 1 / 240, 1).settings["rods"] == "sphere"
+    for name in ("spherical-pendulum", "hanging-rope", "cloth"):
+        assert engine.simulate(make_scenario(name).model, 1 / 240, 1).settings["rods"] == "body"
+    assert engine.simulate(pendulum(60), 1 / 240, 1, rods="body").settings["rods"] == "body"
+
+
+@pytest.mark.parametrize(
+    ("name", "why"),
+    [("cloth", "a loop would be a second offset"), ("hanging-rope", "onto a second pin")],
+    ids=["loops", "second-pin"],
+)
+def test_spheres_cannot_carry_loops_or_second_pins(engine, name, why):
+    # two offset point-to-point rods on one sphere make it rigid (ENGINE_NOTES 3b)
+    model = make_scenario(name).model
+    full = validate_settings(engine.name, engine.settings_spec, {"rods": "sphere"})
+    reason = engine.settings_reason(model, full)
+    assert reason.startswith("rods = sphere builds planar trees from one pin") and why in reason
+    with pytest.raises(SettingError, match="rods = sphere"):
+        engine.simulate(model, 1 / 240, 1, rods="sphere")
+
+
+def test_sphere_settings_are_refused_on_rod_bodies(engine):
+    with pytest.raises(SettingError, match=r"inertia = 0.1 sets the spheres"):
+        engine.simulate(make_scenario("cloth").model, 1 / 240, 1, inertia=0.1)
+
+
+def test_compliant_rods_are_refused(engine):
+    model = dataclasses.replace(pendulum(10.0), compliance=[1e-4])
+    assert "constraint 0 has compliance 0.0001" in engine.unsupported_reason(model)
+
+
+def test_rod_bodies_hold_the_model_masses(engine):
+    model = make_scenario("cloth").model
+    tr = engine.simulate(model, 1 / 240, 0)
+    sphere, rod = np.array(tr.settings["sphere_mass"]), np.array(tr.settings["rod_mass"])
+    # each sphere plus half of each rod on it is its particle's mass (pins hold nothing)
+    held = sphere.copy()
+    for end in (model.i, model.j):
+        np.add.at(held, end, np.where(model.pinned[end], 0.0, rod / 2))
+    np.testing.assert_allclose(held[~model.pinned], model.masses[~model.pinned], rtol=1e-12)
+    # rod_share 1: a rod takes at most m_i / degree_i, so a sphere keeps at least half
+    free = ~model.pinned
+    assert np.all(sphere[free] >= 0.5 * model.masses[free] * (1 - 1e-12))
+    c = engine.client.api
+    for b, m, length in zip(tr.info["rods"], rod, model.rest, strict=True):
+        info = c.getDynamicsInfo(b, -1)
+        # two point masses m / 2 at +-l / 2 about the centre; none about the axis
+        assert info[0] == pytest.approx(m, rel=1e-12)
+        assert info[2] == pytest.approx((m * length**2 / 4, m * length**2 / 4, 0.0), rel=1e-12)
+    assert rod_masses(model, 0.5)[1] == pytest.approx(0.5 * rod)
+
+
+def test_rod_body_pendulum_is_the_point_mass_pendulum(engine):
+    # the rod holds the whole bob's mass share m / 2 (degree 1): as a uniform rod (inertia
+    # m l^2 / 12 across) the period would be sqrt(5/6) = 0.913 of the point mass's
+    a = np.radians(10)
+    tr = engine.simulate(pendulum(10), 1 / 1000, 10_000, rods="body")
+    measured = period_from_crossings(tr.times, tr.positions[:, 1, 0])
+    # measured 2.7e-7 off the point mass (the sphere construction's is the physical
+    # pendulum's, 1 % longer); 1e-4 tells them apart
+    assert measured / pendulum_period(1.0, G, a) == pytest.approx(1, abs=1e-4)
+
+
+def test_rod_body_drag_is_the_point_mass_drag(engine):
+    model = verlet.chain([0.0], 1.0, 1.0, angular_velocities=[2.0], gravity=0.0, drag=0.5)
+    tr = engine.simulate(model, 1 / 240, 480, rods="body")
+    omega = np.linalg.norm(tr.velocities[:, 1], axis=1)
+    # linear and angular damping on the rod scale both its ends: w = w0 exp(-drag t), no
+    # inertia factor (the sphere construction's is 1 / (1 + I)); measured 1.6e-5, margin ~6x
+    np.testing.assert_allclose(omega, 2.0 * np.exp(-0.5 * tr.times), rtol=1e-4)
+
+
+@pytest.mark.parametrize(
+    ("name", "bound"),
+    [("spherical-pendulum", 1.2e-2), ("hanging-rope", 2e-2), ("cloth-3d", 6e-2)],
+    ids=["3-D-tree", "second-pin", "3-D-loops"],
+)
+def test_rod_bodies_follow_the_dae_truth_at_first_order(engine, name, bound):
+    model = make_scenario(name).model
+    errors = []
+    for k in (1, 4):  # dt = 1/240 s and 1/960 s, sampled on the same 1/240 s grid
+        tr = engine.simulate(model, 1 / (240 * k), 120 * k, record_every=k)
+        ref = DaeEngine().simulate(model, 1 / (240 * k), 120 * k, record_every=k)
+        errors.append(float(np.abs(tr.positions - ref.positions).max()))
+    # measured over 0.5 s at 1/240 s: 5.8e-3, 9.3e-3, 2.9e-2 (margin 2x); Bullet's
+    # semi-implicit Euler is first order: 4x finer cut them 4.1x, 16x, 5.2x (bound 3x)
+    assert errors[0] < bound
+    assert errors[1] < errors[0] / 3

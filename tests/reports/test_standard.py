@@ -141,8 +141,9 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
     }
     t = tables["hanging-rope"]
     notes = {n.split(":", 1)[0]: n for n in t.constraint_notes}
-    assert {"mujoco rk4", "mujoco-flex", "pybullet"} <= set(notes)
+    assert {"mujoco rk4", "mujoco-flex", "pybullet", "pybullet-p2p"} <= set(notes)
     assert "solref" in notes["mujoco rk4"] and "point-to-point" in notes["pybullet"]
+    assert "every constraint a rod body" in notes["pybullet-p2p"]
     col = [c.metric for c in t.columns].index("max_strain")
     for row in t.rows:
         if row.label in notes:
