@@ -368,6 +368,11 @@ class PybulletP2PEngine(LinksBase):
                     f"{used[0]} = {settings[used[0]]!r} sets the spheres of rods = sphere; "
                     "this model is built with rods = body, whose spheres are point masses"
                 )
+        elif settings["rod_share"] != 1.0:
+            return (
+                f"rod_share = {settings['rod_share']!r} sets the rod bodies of rods = body; "
+                "this model is built with rods = sphere (set rods = body to use it)"
+            )
         return None
 
     def _build(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:

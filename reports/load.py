@@ -251,6 +251,14 @@ def constraint_note(settings_used: Mapping[str, Any]) -> str:
             f"point-to-point at both ends (erp {settings_used.get('erp')}, "
             f"{settings_used.get('numSolverIterations')} solver iterations)"
         )
+    if settings_used.get("rods") == "sphere":  # pybullet-p2p: rods carried by the spheres
+        inertia = settings_used.get("inertia")
+        each = f"{inertia:.3g} kg m^2" if isinstance(inertia, (int, float)) else "per link"
+        return (
+            f"each rod fixed in its sphere (inertia {each}): scored against the exact "
+            "rigid-link chain of that inertia; energy of the point masses (the spheres' spin "
+            "left out)"
+        )
     stiffness = settings_used.get("springElasticStiffness")
     if isinstance(stiffness, (int, float)):  # pybullet's cloth: every constraint a spring
         mapping = settings_used.get("mapping")

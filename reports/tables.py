@@ -18,7 +18,7 @@ from reports.naming import (
     scenario_title,
     slug,
 )
-from reports.views import axis_text, axis_value, run_axes
+from reports.views import axis_value, line_name, run_axes
 
 HEADLINE = "headline"
 ROUND_OFF = 1e-12  # errors below this are round-off: they tie for best
@@ -189,13 +189,9 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
     )
     axes = run_axes(runs)
 
-    def name(c: CellRecord) -> str:
-        extra = ", ".join(axis_text(a, c) for a in axes)
-        return f"{c.label}, {extra}" if extra else c.label
-
     by_name: dict[str, CellRecord] = {}
     for c in sorted(runs, key=lambda c: (c.failure is not None, c.dt)):
-        by_name.setdefault(name(c), c)
+        by_name.setdefault(line_name(c, axes), c)
 
     def order(n: str) -> tuple[Any, ...]:
         c = by_name[n]

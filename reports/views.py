@@ -90,8 +90,9 @@ def run_axes(runs: Sequence[CellRecord], params: bool = False) -> list[str]:
 
 
 def line_name(cell: CellRecord, axes: Sequence[str]) -> str:
-    """The run's label plus its values of ``axes``: one line of a view."""
-    extra = ", ".join(axis_text(a, cell) for a in axes)
+    """The run's label plus its values of ``axes``: one line of a view. An axis the run's
+    engine has no value for (a setting of another engine) is left out."""
+    extra = ", ".join(axis_text(a, cell) for a in axes if axis_value(a, cell) is not None)
     return f"{cell.label}, {extra}" if extra else cell.label
 
 

@@ -285,9 +285,12 @@ def test_spheres_cannot_carry_loops_or_second_pins(engine, name, why):
         engine.simulate(model, 1 / 240, 1, rods="sphere")
 
 
-def test_sphere_settings_are_refused_on_rod_bodies(engine):
+def test_each_construction_refuses_the_others_settings(engine):
     with pytest.raises(SettingError, match=r"inertia = 0.1 sets the spheres"):
         engine.simulate(make_scenario("cloth").model, 1 / 240, 1, inertia=0.1)
+    with pytest.raises(SettingError, match=r"rod_share = 0.5 sets the rod bodies"):
+        engine.simulate(pendulum(60), 1 / 240, 1, rod_share=0.5)
+    assert engine.simulate(pendulum(60), 1 / 240, 1, rods="body", rod_share=0.5)
 
 
 def test_compliant_rods_are_refused(engine):

@@ -151,7 +151,8 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
             assert row.values[col] == fmt(row.cell.value("max_strain"))
     # a tree needs no equality on the joint engines; the flex holds every edge by one
     tree = tables["pendulum (amplitude 60 deg)"].constraint_notes
-    assert [n.split(":", 1)[0] for n in tree] == ["mujoco-flex"]
+    assert [n.split(":", 1)[0] for n in tree] == ["pybullet-p2p", "mujoco-flex"]
+    assert "scored against the exact rigid-link chain" in tree[0]
     # pybullet's cloth holds every constraint by a spring, has springs the model does not
     # (the mesh's diagonals), and runs the planar cloth in 3-D: said under the table
     cloth = {n.split(":", 1)[0]: n for n in tables["cloth"].constraint_notes}
