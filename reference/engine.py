@@ -160,6 +160,7 @@ class EngineBase:
     Subclasses set ``name``, ``settings_spec``, ``version``, ``dims`` (the model
     dimensions d the engine takes) and ``rigid`` (False when the engine's constraints are
     compliant: a spring sags by m g / k where a rigid link holds to rounding), and
+    ``precision`` (the float type it holds its state in, "float64" unless it says), and
     implement ``_unsupported_reason`` (called only for a model of one of ``dims``) and
     ``_simulate(model, dt, steps, settings)`` (settings already validated and complete,
     the model supported). docs/ENGINES.md walks through a new adapter.
@@ -170,6 +171,7 @@ class EngineBase:
     settings_spec: Mapping[str, Setting] = {}
     dims: tuple[int, ...] = (2, 3)
     rigid: bool = True
+    precision: str = "float64"  # the float type of the engine's state (numpy's name)
 
     def unsupported_reason(self, model: Model) -> str | None:
         """Why the engine cannot run ``model`` (its dimension first), or None."""

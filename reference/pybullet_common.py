@@ -11,12 +11,8 @@ into pybullet's (x, z) plane (y = 0), so the model's gravity along -y is pybulle
 from __future__ import annotations
 
 import atexit
-import contextlib
-import ctypes
 import importlib.metadata
-import os
-import sys
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,6 +20,7 @@ import numpy as np
 import pybullet
 from pybullet_utils import bullet_client
 
+from reference.c_output import c_output_muted
 from reference.engine import EngineBase, TreeEngine
 from reference.stepping import Samples, full_state, step_loop, trajectory
 from reference.topology import Tree
@@ -57,22 +54,6 @@ def from_engine(xyz: np.ndarray, dim: int = 2) -> np.ndarray:
     return xyz if dim == 3 else xyz[..., ::2]
 
 
-@contextlib.contextmanager
-def _c_stdout_muted() -> Iterator[None]:
-    """Send the process's C-level stdout (file descriptor 1) to /dev/null meanwhile."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield
-    finally:
-        ctypes.CDLL(None).fflush(None)  # drop what C stdio buffered while muted
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
-
-
 class Client:
     """A private pybullet physics server (DIRECT mode), created on first use.
 
@@ -89,7 +70,7 @@ class Client:
     def api(self) -> bullet_client.BulletClient:
         """The pybullet module bound to this client's server."""
         if self._client is None:
-            with _c_stdout_muted():  # the server prints "argv[0]=" on connect
+            with c_output_muted(1):  # the server prints "argv[0]=" on connect
                 self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
             # BulletClient.__del__ fails at interpreter exit (pybullet is torn down
             # first); disconnecting while the module still exists avoids that noise.

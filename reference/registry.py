@@ -17,6 +17,8 @@ ENGINES: dict[str, str] = {
     "mujoco": "reference.mujoco_engine:MujocoEngine",
     "mujoco-flex": "reference.mujoco_flex_engine:MujocoFlexEngine",
     "pybullet-cloth": "reference.pybullet_cloth_engine:PybulletClothEngine",
+    "newton-xpbd": "reference.newton_xpbd_engine:NewtonXpbdEngine",
+    "newton-vbd": "reference.newton_vbd_engine:NewtonVbdEngine",
 }
 
 # The truths judge the engines and are not among them: `engine = "*"` in a spec and `run`

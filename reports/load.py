@@ -48,6 +48,10 @@ class Failure:
     reason: str
 
 
+FLOOR_MARK = "†"  # a float32 run's position error within FLOOR_FACTOR x its rounding floor
+FLOOR_FACTOR = 3.0
+
+
 def _number(text: str) -> float | str:
     try:
         return float(text)
@@ -276,6 +280,28 @@ def constraint_note(settings_used: Mapping[str, Any]) -> str:
     return ""
 
 
+def float32_floor(settings_used: Mapping[str, Any]) -> float | None:
+    """The float32 floor [m] a float32 engine's run measured (its rounding twin), or None
+    (a float64 engine, or a run without the twin)."""
+    if settings_used.get("precision") != "float32":
+        return None
+    floor = settings_used.get("float32_floor")
+    if isinstance(floor, (int, float)) and math.isfinite(floor):
+        return float(floor)
+    return None
+
+
+def precision_note(settings_used: Mapping[str, Any]) -> str:
+    """What a float32 run's rounding is worth, for the line under its table."""
+    floor = float32_floor(settings_used)
+    device = settings_used.get("device", "?")
+    return (
+        f"float32 on {device}: rounding alone moves this run by {floor:.2g} m (its twin "
+        f"translated by 0.123 x the model's size); {FLOOR_MARK} marks a position error within "
+        f"{FLOOR_FACTOR:g}x of that, rounding rather than the solver"
+    )
+
+
 def _read_cell_file(path: Path) -> dict[str, Any]:
     """Everything of one cell file the report draws (not its full trajectory), in one open.
     Raises OSError / ValueError / KeyError / EOFError / BadZipFile for a broken file,
@@ -292,8 +318,12 @@ def _read_cell_file(path: Path) -> dict[str, Any]:
         series = {n.removeprefix("series_"): z[n] for n in names if n.startswith("series_")}
         frames = {n.removeprefix("frames_"): z[n] for n in names if n.startswith("frames_")}
         meta = _json(str(z["meta"]))
-        if "settings_used" in names and (note := constraint_note(_json(str(z["settings_used"])))):
-            meta = {**meta, "constraints": note}
+        if "settings_used" in names:
+            used = _json(str(z["settings_used"]))
+            if note := constraint_note(used):
+                meta = {**meta, "constraints": note}
+            if (floor := float32_floor(used)) is not None:
+                meta = {**meta, "float32_floor": floor, "precision": precision_note(used)}
         return {
             "config": _json(str(z["config"])),
             "metrics": _json(str(z["metrics"])),

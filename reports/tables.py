@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from reports.load import CellRecord, Results
+from reports.load import FLOOR_FACTOR, FLOOR_MARK, CellRecord, Results
 from reports.naming import (
     fmt,
     fmt_dt,
@@ -91,7 +91,8 @@ class Table:
     def constraint_notes(self) -> list[str]:
         """One line per run whose engine held some constraints by other means than its
         joints (equalities, point-to-point rods), with the strain they allowed in the run:
-        soft constraints show here, beside the table's max strain column."""
+        soft constraints show here, beside the table's max strain column; and one per
+        float32 run, with the rounding floor it measured (`reports.load.precision_note`)."""
         notes = []
         for row in self.rows:
             c = row.cell
@@ -100,6 +101,9 @@ class Table:
                 strain = c.value("max_strain")
                 held = f"; max strain in this run {fmt(strain)}" if strain is not None else ""
                 notes.append(f"{row.label}: {note}{held}")
+            precision = c.meta.get("precision") if c is not None else None
+            if precision:
+                notes.append(f"{row.label}: {precision}")
         return notes
 
     def meta(self, note_missing_truth: bool = False) -> list[str]:
@@ -214,9 +218,13 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
     rows = []
     for r, (n, c) in enumerate(ordered):
         texts = []
+        floor = c.meta.get("float32_floor")
         for col in columns:
             v = c.value(col.metric)
-            texts.append(fmt(v) if v is not None else "n/a" if c.failure else "-")
+            text = fmt(v) if v is not None else "n/a" if c.failure else "-"
+            if col.metric in FLOOR_METRICS and _near_floor(v, floor):
+                text += FLOOR_MARK
+            texts.append(text)
         rows.append(Row(n, status_text(c), tuple(texts), tuple(b[r] for b in best_cols), c))
     title = scenario_title(head, firsts)
     scene = next((c.scene for c in cells if c.scene), {})
@@ -237,6 +245,18 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
         group=group,
         dts=tuple(dts),
         cross_check=next((c for c in truths if c.role == "reference"), None),
+    )
+
+
+FLOOR_METRICS = ("max_position_error", "final_position_error")  # [m], like the floor
+
+
+def _near_floor(value: float | None, floor: Any) -> bool:
+    """A position error [m] within FLOOR_FACTOR x a float32 run's rounding floor [m]."""
+    return (
+        isinstance(value, (int, float))
+        and isinstance(floor, (int, float))
+        and value <= FLOOR_FACTOR * floor
     )
 
 

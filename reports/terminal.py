@@ -12,7 +12,8 @@ STATUS_WIDTH = 28  # a longer status (an n/a reason) is cut here and given below
 def table_text(table: Table) -> str:
     """One table: a title line, a header of metric names and units, one row per run
     configuration, the best value of each column marked ``*``; the n/a and failure
-    reasons that do not fit the status column follow as lines of their own."""
+    reasons that do not fit the status column, the constraint and precision notes, follow
+    as lines of their own."""
     head = ["engine", "status", *(c.label for c in table.columns)]
     units = ["", "", *(f"[{c.unit}]" for c in table.columns)]
     rows, notes = [], []
@@ -29,6 +30,7 @@ def table_text(table: Table) -> str:
         return "  ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True)).rstrip()
 
     title = f"{table.title}: {' · '.join(table.meta())}"
+    notes.extend(f"  {n}" for n in table.constraint_notes)
     if table.not_run:
         notes.append(f"  {table.not_run_line}")
     return "\n".join([title, line(head), line(units), *map(line, rows), *notes])

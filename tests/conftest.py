@@ -8,15 +8,19 @@ import sys
 
 import pytest
 
-# numba kernels compiled at the start of an xdist session, two processes side by side (the
-# trajectory kernel alone takes ~28 s cold), while the workers start and collect: the first
-# kernel call of a worker waits on the compile lock (`verlet.kernel_cache.compile_lock`)
-# and then loads the cache (~1.5 s) instead of compiling again beside the other worker.
+# numba kernels (and Warp's) compiled at the start of an xdist session, in processes side
+# by side (the trajectory kernel alone takes ~28 s cold), while the workers start and
+# collect: the first kernel call of a worker waits on the compile lock
+# (`verlet.kernel_cache.compile_lock`) and then loads the cache (~1.5 s) instead of
+# compiling again beside the other worker.
 WARM_UPS = (
     "import verlet; verlet.simulate(verlet.chain([0.5], 1.0, 1.0), 0.01, 2)",
     "import numpy as np; from reference import npendulum; npendulum.warm_up(); "
     "from experiments import bench; bench.warm_up(); from verlet.ordering import color_order; "
     "color_order(np.arange(2), np.arange(1, 3), 3)",
+    # Warp's kernels of Newton's XPBD and VBD (~26 s and ~20 s cold), under the lock of
+    # `reference.newton_common.compile_lock`: the workers' first Newton runs load them
+    "from reference.newton_common import warm_up; warm_up()",
 )
 _warming: list[subprocess.Popen] = []
 

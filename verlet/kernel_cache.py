@@ -81,14 +81,27 @@ def compile_lock(dispatcher: Any) -> Iterator[None]:
     folder is not writable or the platform has no ``fcntl`` (the compile then goes ahead
     unlocked, as numba's own does)."""
     try:
-        import fcntl
-
         if dispatcher.signatures:
             raise LookupError  # compiled (or loaded) already in this process
         folder = Path(dispatcher._cache._cache_path)
-        folder.mkdir(parents=True, exist_ok=True)
-        fd = os.open(folder / f"{dispatcher.__name__}.compile-lock", os.O_CREAT | os.O_RDWR)
-    except (ImportError, LookupError, AttributeError, OSError):
+    except (LookupError, AttributeError):
+        yield
+        return
+    with file_lock(folder / f"{dispatcher.__name__}.compile-lock"):
+        yield
+
+
+@contextlib.contextmanager
+def file_lock(path: Path) -> Iterator[None]:
+    """Hold an exclusive ``fcntl`` lock on the file ``path`` (created, with its folder),
+    for a compile done once across processes; no lock where the folder is not writable or
+    the platform has no ``fcntl``."""
+    try:
+        import fcntl
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_CREAT | os.O_RDWR)
+    except (ImportError, OSError):
         yield
         return
     try:

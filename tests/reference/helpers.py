@@ -90,11 +90,24 @@ def with_forces(base: verlet.Model, **forces: Any) -> verlet.Model:
     return verlet.Model(positions=base.positions, masses=base.masses, i=base.i, j=base.j, **forces)
 
 
+def rounding(tr: verlet.Trajectory) -> float:
+    """The relative rounding of the engine's state: float32's eps (1.2e-7) for a run
+    that recorded ``precision`` float32, else 1e-12 (float64 with room for the axes'
+    mapping)."""
+    if tr.settings.get("precision") == "float32":
+        return float(np.finfo(np.float32).eps)
+    return 1e-12
+
+
 def assert_first_sample_is_the_model(tr: verlet.Trajectory, model: verlet.Model) -> None:
     """The t = 0 sample of ``tr`` is ``model``'s state."""
-    # the model mapped into the engine's axes and back: only rounding differs
-    np.testing.assert_allclose(tr.positions[0], model.positions, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(tr.velocities[0], model.velocities, rtol=0, atol=1e-12)
+    # the model mapped into the engine's axes and back: only rounding differs, one
+    # rounding of each coordinate to the engine's precision
+    eps = rounding(tr)
+    size = max(1.0, float(np.abs(model.positions).max()))
+    speed = max(1.0, float(np.abs(model.velocities).max()))
+    np.testing.assert_allclose(tr.positions[0], model.positions, rtol=0, atol=eps * size)
+    np.testing.assert_allclose(tr.velocities[0], model.velocities, rtol=0, atol=eps * speed)
 
 
 def rope_tensions(model: verlet.Model, shape: np.ndarray) -> np.ndarray:

@@ -17,7 +17,13 @@ from experiments.metrics import STRETCHED_STRAIN
 from reference import registry
 from reference.engine import RECORD_EVERY, EngineBase, SettingError, UnsupportedModel
 from reference.stepping import full_state, step_loop, trajectory
-from tests.reference.helpers import MOVING_TREES, G, assert_first_sample_is_the_model, pendulum
+from tests.reference.helpers import (
+    MOVING_TREES,
+    G,
+    assert_first_sample_is_the_model,
+    pendulum,
+    rounding,
+)
 
 
 class BallisticEngine(EngineBase):
@@ -167,26 +173,44 @@ def test_free_body_falls_half_g_t_squared(name):
     t = tr.times[:, None, None]
     exact = model.positions + model.velocities * t + 0.5 * model.gravity * t**2
     # first-order engines (either Euler) are off by |g| t dt / 2 exactly under constant
-    # gravity (x_k = x0 + v0 t + g t^2 / 2 -+ g t dt / 2); Verlet and closed forms: rounding
-    bound = 0.5 * np.linalg.norm(model.gravity) * t * dt + 1e-12
-    assert np.all(np.linalg.norm(tr.positions - exact, axis=-1) <= bound[..., 0])
+    # gravity (x_k = x0 + v0 t + g t^2 / 2 -+ g t dt / 2); Verlet and closed forms: rounding.
+    # A float32 engine whose velocity is (x_k - x_(k-1)) / dt carries each step's rounding
+    # r <= eps |x| in every later velocity: after k steps the velocity is off by at most
+    # k eps |x| / dt and the position by (k (k + 1) / 2 + 1) eps |x| (its start rounded too)
+    k = np.arange(len(tr.times))
+    size = 2 * max(1.0, float(np.abs(exact).max()))  # |x| and a rounding of each of x, v dt
+    eps = rounding(tr) if rounding(tr) > 1e-12 else 0.0
+    g = float(np.linalg.norm(model.gravity))
+    bound = 0.5 * g * tr.times * dt + 1e-12 + eps * size * (k * (k + 1) / 2 + 1)
+    assert np.all(np.linalg.norm(tr.positions - exact, axis=-1) <= bound[:, None])
     np.testing.assert_allclose(
-        tr.velocities[-1], model.velocities + model.gravity * t[-1], atol=1e-9
+        tr.velocities[-1],
+        model.velocities + model.gravity * t[-1],
+        atol=1e-9 + eps * size * k[-1] / dt,
     )
 
 
 SWINGING = _engines_supporting(lambda _n: pendulum(60))
+# rods as stiff springs where an engine has no rigid ones: a spring's radial bob at release,
+# m g / k = 1e-5 m at 1e6 N/m, is 0.3 % of the tangent move (at VBD's default 1e4 N/m, 13 %)
+STIFF: dict[str, dict[str, Any]] = {"newton-vbd": {"rigid_compliance": 1e-6}}
 
 
 @pytest.mark.parametrize("name", SWINGING)
 def test_released_pendulum_starts_along_gravity_tangent(name):
     a, dt, steps = np.radians(60), 1e-4, 100
-    tr = engine_of(name).simulate(pendulum(60), dt, steps, **FRESH.get(name, {}))
+    engine = engine_of(name)
+    if engine.precision == "float32":
+        # a float32 engine cannot resolve 1e-4 s steps: the first moves, g dt^2 = 1e-7 m,
+        # are one ulp of a 1 m coordinate (measured 37 % off); at 5e-4 s they are 20 ulps
+        dt, steps = 5e-4, 60
+    tr = engine.simulate(pendulum(60), dt, steps, **FRESH.get(name, {}), **STIFF.get(name, {}))
     t = tr.times[-1]
     accel = (tr.positions[-1, 1] - tr.positions[0, 1]) / (0.5 * t**2)
     # from rest the bob accelerates at g sin a along the tangent, toward -x and down;
-    # 5 %: a first-order start is dt / t = 1 % off, p2p's sphere inertia I = 1e-2 m l^2
-    # another 1 %, the swing's own curvature (w t)^2 ~ 1e-3
+    # 5 %: a first-order start is dt / t = 1 % off (float32 engines 1.7 %), p2p's sphere
+    # inertia I = 1e-2 m l^2 another 1 %, the swing's own curvature (w t)^2 ~ 1e-3 (float32
+    # engines 9e-3)
     expected = -G * np.sin(a) * np.array([np.cos(a), np.sin(a)])
     np.testing.assert_allclose(accel, expected, rtol=0.05)
 

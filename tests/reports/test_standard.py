@@ -68,7 +68,16 @@ def test_every_table_has_a_row_per_engine_the_scenario_supports(standard_report:
         not_run = page.not_run.get(table.scenario, "")
         # the engines' own judgement of today's model, beside what the cells recorded
         model = make_scenario(t.scenario, __import__("json").loads(t.params_key)).model
-        for name in ("verlet", "pymunk", "pybullet", "pybullet-p2p", "mujoco", "pybullet-cloth"):
+        for name in (
+            "verlet",
+            "pymunk",
+            "pybullet",
+            "pybullet-p2p",
+            "mujoco",
+            "pybullet-cloth",
+            "newton-xpbd",
+            "newton-vbd",
+        ):
             engine = get_engine(name)
             mine = [label for label in rows if label.split(" ")[0] == name]
             reason = engine.unsupported_reason(model)
@@ -140,7 +149,7 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
         t.title: t for t in headline_tables(load_results(standard_report)) if t.group == "headline"
     }
     t = tables["hanging-rope"]
-    notes = {n.split(":", 1)[0]: n for n in t.constraint_notes}
+    notes = {n.split(":", 1)[0]: n for n in t.constraint_notes if "float32 on" not in n}
     assert {"mujoco rk4", "mujoco-flex", "pybullet", "pybullet-p2p"} <= set(notes)
     assert "solref" in notes["mujoco rk4"] and "point-to-point" in notes["pybullet"]
     assert "every constraint a rod body" in notes["pybullet-p2p"]
@@ -151,11 +160,24 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
             assert row.values[col] == fmt(row.cell.value("max_strain"))
     # a tree needs no equality on the joint engines; the flex holds every edge by one
     tree = tables["pendulum (amplitude 60 deg)"].constraint_notes
-    assert [n.split(":", 1)[0] for n in tree] == ["pybullet-p2p", "mujoco-flex"]
+    assert [n.split(":", 1)[0] for n in tree if "float32 on" not in n] == [
+        "pybullet-p2p",
+        "mujoco-flex",
+    ]
     assert "scored against the exact rigid-link chain" in tree[0]
     # pybullet's cloth holds every constraint by a spring, has springs the model does not
     # (the mesh's diagonals), and runs the planar cloth in 3-D: said under the table
-    cloth = {n.split(":", 1)[0]: n for n in tables["cloth"].constraint_notes}
+    cloth = {
+        n.split(":", 1)[0]: n for n in tables["cloth"].constraint_notes if "float32 on" not in n
+    }
+    # Newton's float32: each row says the floor its rounding twin measured, and marks the
+    # position errors within 3x of it (none on the cloth: its errors are the solver's)
+    for label in ("newton-xpbd", "newton-vbd"):
+        precision = [n for n in tables["cloth"].constraint_notes if n.startswith(label + ":")]
+        assert (
+            len(precision) == 1
+            and "float32 on cpu: rounding alone moves this run by" in (precision[0])
+        )
     note = cloth["pybullet-cloth"]
     assert "every constraint a spring of" in note and "the mesh diagonals" in note
     assert "z = 0 plane of a 3-D cloth" in note
