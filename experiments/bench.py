@@ -282,6 +282,8 @@ def speed_runs(iterations: int = 10) -> list[Run]:
         make_run("pybullet-p2p", "pybullet-p2p", **it),
         make_run("mujoco", "mujoco euler", integrator="euler"),
         make_run("mujoco", "mujoco rk4", integrator="rk4"),
+        make_run("newton-xpbd", "newton xpbd", rounding_twin=False, **it),
+        make_run("newton-vbd", "newton vbd", rounding_twin=False, **it),
     ]
 
 
@@ -460,8 +462,8 @@ def goals(result: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def machine() -> dict[str, Any]:
-    """CPU (name, clock [MHz] where /proc/cpuinfo tells), package versions and the load
-    average when the bench started."""
+    """CPU (name, clock [MHz] where /proc/cpuinfo tells), package versions, the load
+    average when the bench started and the device of the Newton engines."""
     import platform
 
     from experiments.store import cpu_name, versions
@@ -478,7 +480,16 @@ def machine() -> dict[str, Any]:
         "platform": platform.platform(),
         "versions": versions(),
         "load_average": list(os.getloadavg()),
+        "newton_device": newton_device(),
     }
+
+
+def newton_device() -> str:
+    """The Warp device the Newton engines ran on (``cpu``, or ``cuda:0`` where Warp finds
+    a GPU): a GPU figure is not comparable with the other engines' CPU figures."""
+    from reference.newton_common import device_name
+
+    return device_name()
 
 
 def first_call_seconds() -> float:

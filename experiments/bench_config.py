@@ -43,6 +43,7 @@ class BenchConfig:
     tolerances: tuple[float, ...] = (1e-3, 1e-4, 1e-6, 1e-10)
     erps: tuple[float, ...] = (0.8, 1.0, 0.2)
     integrators: tuple[str, ...] = ("euler", "implicitfast", "rk4")
+    compliances: tuple[float, ...] = (1e-4, 1e-6, 1e-8)  # [m/N] newton-vbd's springs
     min_hz: int = 15
     max_hz: int = 240 * 2**12
     resolution: float = 1.03
@@ -70,6 +71,7 @@ QUICK = BenchConfig(
     iterations_grid=(1, 10),
     tolerances=(1e-4, 1e-10),
     erps=(0.8,),
+    compliances=(1e-4,),
     resolution=1.1,
     search_budget=10.0,
 )

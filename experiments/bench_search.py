@@ -54,6 +54,7 @@ _LABELS: dict[str, Callable[[Any], str]] = {
     "iterations": lambda v: f" it={v}",
     "erp": lambda v: f" erp={v:g}",
     "integrator": lambda v: f" {v}",
+    "rigid_compliance": lambda v: f" c={v:g}",
 }
 
 
@@ -64,6 +65,7 @@ def _axis(cfg: BenchConfig, name: str) -> tuple[Any, ...]:
         "iterations": cfg.iterations_grid,
         "erp": cfg.erps,
         "integrator": cfg.integrators,
+        "rigid_compliance": cfg.compliances,
     }[name]
 
 
@@ -106,6 +108,12 @@ SEARCHES = (
     Search("pybullet multibody", "pybullet", ()),  # iterations are a no-op without contacts
     Search("pybullet-p2p", "pybullet-p2p", (), ("erp", "iterations"), truth="rigid"),
     Search("mujoco", "mujoco", (), ("integrator",)),
+    # Newton on Warp: float32, each step a replayed Warp graph (the rounding twin is the
+    # report's, not the bench's); VBD's springs also searched for their stiffness
+    Search("newton xpbd", "newton-xpbd", (("rounding_twin", False),), ("iterations",)),
+    Search(
+        "newton vbd", "newton-vbd", (("rounding_twin", False),), ("rigid_compliance", "iterations")
+    ),
 )
 
 

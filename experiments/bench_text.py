@@ -263,7 +263,21 @@ def machine_lines(result: dict[str, Any]) -> list[str]:
         + f", {result['wall_seconds']:.0f} s in all;",
         f"load average {load} at the start, {end} at the end; verlet's first call in the "
         f"process (numba compile or cache load): {result['verlet_first_call_seconds']:.2g} s",
+        newton_device_line(m.get("newton_device")),
     ]
+
+
+def newton_device_line(device: str | None) -> str:
+    """Where the Newton rows ran, said beside every figure of theirs: on a GPU they are not
+    comparable with the CPU engines' rows."""
+    if device is None:
+        return "Newton engines: no device recorded (a bench result from before Newton)"
+    if device == "cpu":
+        return "Newton engines (Warp) ran on the CPU, like every other engine here"
+    return (
+        f"Newton engines (Warp) ran on {device}: their rows are GPU figures, every other "
+        "engine's is a CPU figure; their ratios compare two devices"
+    )
 
 
 def report(result: dict[str, Any]) -> str:

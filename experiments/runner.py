@@ -100,7 +100,6 @@ def _warm(engines: set[str]) -> None:
             from reference import get_engine
 
             get_engine("exact").simulate(model, 0.01, 2, cache=False)
-
     except Exception:  # a broken engine fails its own cells, not the warm-up
         pass
 

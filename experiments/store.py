@@ -568,7 +568,17 @@ def versions() -> dict[str, str | None]:
     from importlib import metadata
 
     out: dict[str, str | None] = {"python": platform.python_version()}
-    for name in ("numpy", "scipy", "numba", "pymunk", "pybullet", "mujoco", "verlet-bench"):
+    for name in (
+        "numpy",
+        "scipy",
+        "numba",
+        "pymunk",
+        "pybullet",
+        "mujoco",
+        "newton",
+        "warp-lang",
+        "verlet-bench",
+    ):
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:

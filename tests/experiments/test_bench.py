@@ -204,7 +204,9 @@ def test_the_timed_region_is_the_adapters_stepping_alone():
     assert bench_runs.split_seconds(plain) == (0.2, 0.0)
 
 
-@pytest.mark.parametrize("label", ["pymunk", "pybullet multibody", "pybullet-p2p", "mujoco euler"])
+@pytest.mark.parametrize(
+    "label", ["pymunk", "pybullet multibody", "pybullet-p2p", "mujoco euler", "newton xpbd"]
+)
 def test_the_peers_time_their_readout_apart(label):
     run = next(r for r in bench.speed_runs() if r.label == label)
     into = bench.new_timings()
@@ -217,6 +219,17 @@ def test_the_peers_time_their_readout_apart(label):
 
 
 # ---------------------------------------------------------------- cost at equal accuracy
+
+
+def test_newton_is_searched_like_every_peer():
+    # iterations from 1 (and VBD's spring stiffness), the step bisected like the others;
+    # the rounding twin is the report's evidence, not part of a timed run
+    by_name = {s.name: s for s in bench_search.SEARCHES}
+    assert by_name["newton xpbd"].axes == ("iterations",)
+    assert by_name["newton vbd"].axes == ("rigid_compliance", "iterations")
+    for name in ("newton xpbd", "newton vbd"):
+        assert ("rounding_twin", False) in by_name[name].base
+    assert bench.machine()["newton_device"] in ("cpu", "cuda:0")
 
 
 def pybullet_search() -> bench_search.Search:
