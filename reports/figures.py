@@ -46,6 +46,8 @@ PALETTE: dict[str, str] = {
     "mujoco implicit": "#aec7e8",
     "mujoco implicitfast": "#98df8a",
     "mujoco-flex": "#6b6ecf",
+    "newton-xpbd": "#00a087",
+    "newton-vbd": "#b8860b",
 }
 _EXTRA = ("#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173", "#3182bd", "#e6550d")
 STABILITY_COLOURS = {
