@@ -282,8 +282,8 @@ def speed_runs(iterations: int = 10) -> list[Run]:
         make_run("pybullet-p2p", "pybullet-p2p", **it),
         make_run("mujoco", "mujoco euler", integrator="euler"),
         make_run("mujoco", "mujoco rk4", integrator="rk4"),
-        make_run("newton-xpbd", "newton xpbd", rounding_twin=False, **it),
-        make_run("newton-vbd", "newton vbd", rounding_twin=False, **it),
+        make_run("newton-xpbd", "newton-xpbd", rounding_twin=False, **it),
+        make_run("newton-vbd", "newton-vbd", rounding_twin=False, **it),
     ]
 
 

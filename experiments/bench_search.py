@@ -110,9 +110,9 @@ SEARCHES = (
     Search("mujoco", "mujoco", (), ("integrator",)),
     # Newton on Warp: float32, each step a replayed Warp graph (the rounding twin is the
     # report's, not the bench's); VBD's springs also searched for their stiffness
-    Search("newton xpbd", "newton-xpbd", (("rounding_twin", False),), ("iterations",)),
+    Search("newton-xpbd", "newton-xpbd", (("rounding_twin", False),), ("iterations",)),
     Search(
-        "newton vbd", "newton-vbd", (("rounding_twin", False),), ("rigid_compliance", "iterations")
+        "newton-vbd", "newton-vbd", (("rounding_twin", False),), ("rigid_compliance", "iterations")
     ),
 )
 

@@ -289,7 +289,8 @@ def newton_settings(
             "bool",
             True,
             "capture each step's kernel launches as a Warp graph and replay it (Newton's "
-            "examples do): on this CPU 57x faster than launching from Python, same result",
+            "examples do): the same result without Python's launch cost (57x faster per "
+            "step on a 2-core EPYC)",
         ),
         "rounding_twin": Setting(
             "rounding_twin",

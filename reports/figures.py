@@ -57,6 +57,7 @@ STABILITY_COLOURS = {
     "failed": "#bdbdbd",
 }
 DPI = 110
+MIN_PANEL = 1.6  # [in] the least height of a row of panels, whatever the legend below takes
 STRAIN_CAP = 10.0  # strains of exploded runs (up to 1e150) are drawn at this value
 MIN_LADDER = 3  # dt values an order fit needs (as experiments.store's observed_order rows)
 STYLE = {
@@ -152,6 +153,13 @@ def layout(fig: Figure, legend_rows: int = 0, title: bool = False) -> None:
     width, height = fig.get_size_inches()
     bottom = 0.55 + 0.24 * legend_rows
     top = 0.55 if title else 0.35
+    # a long legend grows the figure: every row of panels keeps MIN_PANEL inches
+    spec = fig.axes[0].get_subplotspec() if fig.axes else None
+    rows = spec.get_gridspec().nrows if spec is not None else 1
+    needed = bottom + top + rows * MIN_PANEL + (rows - 1) * 0.6
+    if needed > height:
+        height = needed
+        fig.set_size_inches(width, height)
     fig.subplots_adjust(
         left=0.8 / width,
         right=1 - 0.2 / width,

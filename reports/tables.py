@@ -102,6 +102,14 @@ class Table:
                 held = f"; max strain in this run {fmt(strain)}" if strain is not None else ""
                 notes.append(f"{row.label}: {note}{held}")
             precision = c.meta.get("precision") if c is not None else None
+            if precision and row.status != "stable":
+                floor = c.meta.get("float32_floor")
+                precision = (
+                    f"{precision.split(':', 1)[0]}: its rounding twin ends {fmt(floor)} m "
+                    "away, but the run is "
+                    f"{row.status.split(' ', 1)[0]}: that is its own divergence, not a "
+                    "rounding floor"
+                )
             if precision:
                 notes.append(f"{row.label}: {precision}")
         return notes
@@ -218,7 +226,9 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
     rows = []
     for r, (n, c) in enumerate(ordered):
         texts = []
-        floor = c.meta.get("float32_floor")
+        # a floor says what rounding is worth only where the run held together: an
+        # exploded or stretched run's twin diverges with it
+        floor = c.meta.get("float32_floor") if status_text(c) == "stable" else None
         for col in columns:
             v = c.value(col.metric)
             text = fmt(v) if v is not None else "n/a" if c.failure else "-"

@@ -205,7 +205,7 @@ def test_the_timed_region_is_the_adapters_stepping_alone():
 
 
 @pytest.mark.parametrize(
-    "label", ["pymunk", "pybullet multibody", "pybullet-p2p", "mujoco euler", "newton xpbd"]
+    "label", ["pymunk", "pybullet multibody", "pybullet-p2p", "mujoco euler", "newton-xpbd"]
 )
 def test_the_peers_time_their_readout_apart(label):
     run = next(r for r in bench.speed_runs() if r.label == label)
@@ -225,9 +225,9 @@ def test_newton_is_searched_like_every_peer():
     # iterations from 1 (and VBD's spring stiffness), the step bisected like the others;
     # the rounding twin is the report's evidence, not part of a timed run
     by_name = {s.name: s for s in bench_search.SEARCHES}
-    assert by_name["newton xpbd"].axes == ("iterations",)
-    assert by_name["newton vbd"].axes == ("rigid_compliance", "iterations")
-    for name in ("newton xpbd", "newton vbd"):
+    assert by_name["newton-xpbd"].axes == ("iterations",)
+    assert by_name["newton-vbd"].axes == ("rigid_compliance", "iterations")
+    for name in ("newton-xpbd", "newton-vbd"):
         assert ("rounding_twin", False) in by_name[name].base
     assert bench.machine()["newton_device"] in ("cpu", "cuda:0")
 

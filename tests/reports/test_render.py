@@ -39,3 +39,25 @@ def test_a_failing_job_raises_in_the_caller(tmp_path):
 def test_no_more_workers_than_jobs():
     assert workers_for(1) == 1
     assert 1 <= workers_for(100) <= (os.cpu_count() or 1)
+
+
+@pytest.mark.parametrize("legend_rows", [0, 30], ids=["no-legend", "legend-of-30-rows"])
+def test_a_long_legend_grows_the_figure_instead_of_failing(legend_rows):
+    # 30 legend rows need 7.7 in below the panels: matplotlib refuses margins that meet
+    # ("bottom cannot be >= top"), so the figure grows to keep each row of panels 1.6 in
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from reports.figures import MIN_PANEL, layout
+
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6))
+    layout(fig, legend_rows=legend_rows, title=True)
+    height = fig.get_size_inches()[1]
+    panel = axes[1][0].get_position().height * height  # the lower row [in]
+    if legend_rows == 0:
+        assert height == 6  # room enough: the figure keeps its size
+    else:  # grown past 6 in; a panel loses only the row gap's share of MIN_PANEL
+        assert height > 0.24 * 30 + 2 * MIN_PANEL and panel > 0.9 * MIN_PANEL
+    plt.close(fig)

@@ -142,7 +142,7 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
     # MuJoCo holds the hanging rope's second pin by a tendon equality, soft by design (its
     # solref/solimp), and pybullet by a point-to-point rod: each says so under the table,
     # with the strain its run allowed, the value of the table's max strain column
-    from reports.load import load_results
+    from reports.load import FLOOR_MARK, load_results
     from reports.naming import fmt
 
     tables = {
@@ -172,12 +172,16 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
     }
     # Newton's float32: each row says the floor its rounding twin measured, and marks the
     # position errors within 3x of it (none on the cloth: its errors are the solver's)
-    for label in ("newton-xpbd", "newton-vbd"):
-        precision = [n for n in tables["cloth"].constraint_notes if n.startswith(label + ":")]
-        assert (
-            len(precision) == 1
-            and "float32 on cpu: rounding alone moves this run by" in (precision[0])
-        )
+    for table in (tables["cloth"], tables["pendulum (amplitude 60 deg)"]):
+        for row in table.rows:
+            if not row.label.startswith("newton-"):
+                continue
+            (precision,) = [n for n in table.constraint_notes if n.startswith(row.label + ":")]
+            if row.status == "stable":
+                assert "float32 on cpu: rounding alone moves this run by" in precision
+            else:  # an exploded or stretched run's twin diverges with it: no floor, no mark
+                assert "that is its own divergence, not a rounding floor" in precision
+                assert not any(v.endswith(FLOOR_MARK) for v in row.values)
     note = cloth["pybullet-cloth"]
     assert "every constraint a spring of" in note and "the mesh diagonals" in note
     assert "z = 0 plane of a 3-D cloth" in note
