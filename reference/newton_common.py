@@ -395,14 +395,13 @@ class NewtonBase(EngineBase):
             ),
             launches="one Warp graph per step" if settings["graph"] else "each from Python",
         )
-        info = {
-            "device": device,
-            "float32_floor": floor,
-            "scoring_notes": {
-                "precision": f"float32: rounding alone moves this run by {floor:.2g} m (a twin "
-                f"translated by {TWIN_SHIFT} x its size)"
-            },
-        }
+        precision = (
+            f"float32 on {device}: rounding alone moves this run by {floor:.2g} m (a twin "
+            f"translated by {TWIN_SHIFT} x its size)"
+            if np.isfinite(floor)
+            else f"float32 on {device}: no rounding twin, the floor not measured"
+        )
+        info = {"device": device, "float32_floor": floor, "scoring_notes": {"precision": precision}}
         return trajectory(model, samples, pos, vel, record, info)
 
 
