@@ -126,6 +126,19 @@ def dimension_reason(dims: tuple[int, ...], model: Model) -> str | None:
     return f"needs a {kinds}, the model has d = {model.dim}"
 
 
+def compliance_reason(model: Model, what: str) -> str | None:
+    """Why an engine whose constraints are rigid ``what`` (e.g. "pymunk PinJoints")
+    cannot map ``model``: its first compliant constraint; None when every one is rigid."""
+    soft = np.flatnonzero(model.compliance > 0)
+    if soft.size == 0:
+        return None
+    k = int(soft[0])
+    return (
+        f"{what} are rigid; constraint {k} has compliance {model.compliance[k]} m/N "
+        "(compliant constraints are not mapped)"
+    )
+
+
 def check_step(dt: float, steps: int) -> tuple[float, int]:
     """Validate a time step [s] and a step count, returning them as float and int."""
     try:

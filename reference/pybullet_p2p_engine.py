@@ -38,13 +38,21 @@ constraints are refused: a point-to-point is rigid.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pybullet
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, Setting, SettingError, dimension_reason
+from reference.engine import (
+    RECORD_EVERY,
+    SUBSTEPS,
+    Setting,
+    SettingError,
+    compliance_reason,
+    dimension_reason,
+)
 from reference.kinematics import link_angles
 from reference.pybullet_common import BuiltWorld, LinksBase, to_engine
 from reference.topology import Tree, tree_of
@@ -270,6 +278,18 @@ def build_rod_bodies(c, model: Model, *, share: float, damping: float) -> RodBod
     return RodBodies(spheres, anchors, rods, constraints, sphere_mass, rod_mass)
 
 
+def base_states(c, bodies: list[int]) -> Callable[[], np.ndarray]:
+    """The ``read`` of a world of maximal-coordinate bodies: their base position and
+    linear velocity, shape (len(bodies), 6) [m, m/s], in engine axes."""
+    # bound once: BulletClient builds them on each lookup
+    get_pos, get_vel = c.getBasePositionAndOrientation, c.getBaseVelocity
+
+    def read() -> np.ndarray:
+        return np.array([get_pos(b)[0] + get_vel(b)[0] for b in bodies]).reshape(-1, 6)
+
+    return read
+
+
 def sphere_reason(model: Model) -> str | None:
     """Why ``rods = "sphere"`` cannot build ``model`` (a planar tree from one pin), or None."""
     reason = dimension_reason((2,), model)
@@ -346,14 +366,7 @@ class PybulletP2PEngine(LinksBase):
     }
 
     def _unsupported_reason(self, model: Model) -> str | None:
-        soft = np.flatnonzero(model.compliance > 0)
-        if soft.size:
-            k = int(soft[0])
-            return (
-                f"point-to-point constraints are rigid; constraint {k} has compliance "
-                f"{model.compliance[k]} m/N (compliant constraints are not mapped)"
-            )
-        return None
+        return compliance_reason(model, "point-to-point constraints")
 
     def settings_reason(self, model: Model, settings) -> str | None:
         rods = settings["rods"]
@@ -390,14 +403,9 @@ class PybulletP2PEngine(LinksBase):
         world = build_rod_bodies(c, model, share=settings["rod_share"], damping=damping)
         moving = np.fromiter(world.spheres, int, len(world.spheres))
         bodies = list(world.spheres.values())
-        get_pos, get_vel = c.getBasePositionAndOrientation, c.getBaseVelocity
-
-        def read() -> np.ndarray:
-            return np.array([get_pos(b)[0] + get_vel(b)[0] for b in bodies]).reshape(-1, 6)
-
         return BuiltWorld(
             moving=moving,
-            read=read,
+            read=base_states(c, bodies),
             targets=[(b, -1) for b in bodies],
             wind_at="each sphere centre",
             mapping={
@@ -434,10 +442,6 @@ class PybulletP2PEngine(LinksBase):
             c, model, tree, inertia=inertia, radius=radius, linear_damping=damping
         )
         bodies = world.bodies
-        get_pos, get_vel = c.getBasePositionAndOrientation, c.getBaseVelocity
-
-        def read() -> np.ndarray:
-            return np.array([get_pos(b)[0] + get_vel(b)[0] for b in bodies])
 
         def per_sphere(values: np.ndarray) -> float | list[float]:
             """One number if every sphere shares it, else one per particle (root 0)."""
@@ -449,7 +453,7 @@ class PybulletP2PEngine(LinksBase):
 
         return BuiltWorld(
             moving=world.moving,
-            read=read,
+            read=base_states(c, bodies),
             targets=[(b, -1) for b in bodies],
             wind_at="each sphere centre",
             mapping={

@@ -29,7 +29,7 @@ import numpy as np
 import pymunk
 from pymunk.batch import BodyFields, Buffer, get_space_bodies, set_space_bodies
 
-from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting, compliance_reason
 from reference.stepping import full_state, step_loop, trajectory
 from verlet import Model, Trajectory
 
@@ -186,14 +186,7 @@ class PymunkEngine(EngineBase):
     }
 
     def _unsupported_reason(self, model: Model) -> str | None:
-        soft = np.flatnonzero(model.compliance > 0)
-        if soft.size:
-            k = int(soft[0])
-            return (
-                f"pymunk PinJoints are rigid; constraint {k} has compliance "
-                f"{model.compliance[k]} m/N (compliant constraints are not mapped)"
-            )
-        return None
+        return compliance_reason(model, "pymunk PinJoints")
 
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
