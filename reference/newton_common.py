@@ -42,6 +42,7 @@ Traps handled here, each tested (tests/reference/test_newton.py):
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib.metadata
 from collections.abc import Callable, Mapping
@@ -65,9 +66,6 @@ VERSION = (
 TWIN_SHIFT = 0.123
 
 
-_WARP_READY: list[bool] = []  # non-empty once wp.init() ran in this process
-
-
 def _configure_warp():
     """Warp, with its module-load messages off (log level WARNING) and without the adjoint
     (backward) kernels, which nothing here differentiates: generating them more than
@@ -80,13 +78,12 @@ def _configure_warp():
     return wp
 
 
+@functools.cache
 def _quiet_warp():
     """`_configure_warp`'s Warp, initialised once (its missing-driver warning muted)."""
     wp = _configure_warp()
-    if not _WARP_READY:
-        with c_output_muted(2):  # "Could not find or load the NVIDIA CUDA driver" on a CPU
-            wp.init()
-        _WARP_READY.append(True)
+    with c_output_muted(2):  # "Could not find or load the NVIDIA CUDA driver" on a CPU
+        wp.init()
     return wp
 
 
@@ -351,24 +348,24 @@ class NewtonBase(EngineBase):
     def _simulate(
         self, model: Model, dt: float, steps: int, settings: dict[str, Any]
     ) -> Trajectory:
-        if self.name in _COMPILED:
+        # the first run of this process compiles or loads the kernels, once across processes
+        first = self.name not in _COMPILED
+        with compile_lock(self.name) if first else contextlib.nullcontext():
             samples, pos, vel, springs, device = self._run(model, dt, steps, settings, 0.0)
-        else:  # the first run of this process compiles or loads the kernels
-            with compile_lock(self.name):
-                samples, pos, vel, springs, device = self._run(model, dt, steps, settings, 0.0)
-            _COMPILED.add(self.name)
+        _COMPILED.add(self.name)
         floor = float("nan")
         if settings["rounding_twin"]:
             # a repeat of the last run (the harness's timing repeats) has the same floor:
             # the runs are deterministic
-            key = (id(model), dt, steps, tuple(sorted(settings.items())))
-            if self._last_floor[0] == key and self._last_floor[1] is model:
-                floor = self._last_floor[2]
+            run = (dt, steps, tuple(sorted(settings.items())))
+            last_model, last_run, last_floor = self._last_floor
+            if last_model is model and last_run == run:
+                floor = last_floor
             else:
                 shift = TWIN_SHIFT * model_size(model)
                 twin = self._run(model, dt, steps, settings, shift)[1]
                 floor = rounding_floor(pos, twin)
-                self._last_floor = (key, model, floor)
+                self._last_floor = (model, run, floor)
         rigid_ke = float(springs.ke[springs.rigid][0]) if springs.rigid.any() else None
         record = self.record(
             dt,
@@ -395,13 +392,8 @@ class NewtonBase(EngineBase):
             ),
             launches="one Warp graph per step" if settings["graph"] else "each from Python",
         )
-        precision = (
-            f"float32 on {device}: rounding alone moves this run by {floor:.2g} m (a twin "
-            f"translated by {TWIN_SHIFT} x its size)"
-            if np.isfinite(floor)
-            else f"float32 on {device}: no rounding twin, the floor not measured"
-        )
-        info = {"device": device, "float32_floor": floor, "scoring_notes": {"precision": precision}}
+        # the record's precision, device and float32_floor are what the report reads
+        info = {"device": device, "float32_floor": floor}
         return trajectory(model, samples, pos, vel, record, info)
 
 

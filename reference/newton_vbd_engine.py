@@ -7,8 +7,9 @@ particles colour by colour (`ModelBuilder.color`), each a 3x3 Newton step on its
 position, ``iterations`` sweeps per substep. Every model maps, with springs of ke =
 1 / compliance; VBD has no hard constraint, so a rigid constraint is a spring of
 ``rigid_compliance`` (default 1e-4 m/N, ke = 1e4 N/m, the top of the range of Newton's
-own cloth examples: a bob of 1 kg hangs 9.8e-4 m low). Measured against the DAE truth
-over 1 s at 1/240 s and 10 sweeps (tests/reference/test_newton.py):
+own cloth examples: a bob of 1 kg hangs 9.8e-4 m low). Measured with this adapter over
+1 s at 1/240 s and 10 sweeps (the cloth's pair and the sag are tests in
+tests/reference/test_newton.py):
 - stiffer is not better: the block descent's 3x3 steps overshoot where a spring is stiff
   against the particle's inertia (ke h^2 / m >> 1): the rope stays together at 1e-4 m/N
   (strain 19 %) and explodes at 1e-8; the 6x6 cloth holds at 1e-4 (2 %) and explodes at

@@ -11,8 +11,9 @@ velocity, then ``iterations`` passes of each constraint's multiplier update, the
   ``soft_body_relaxation`` acts on tetrahedra only). On a chain a pass moves the error less
   than a sweep does (the rope at 1/240 s, 1 s: 0.082 m from the verlet solver's xpbd at
   10 iterations, 0.0056 m at 100); on a net of rigid springs the sum overshoots: the 6x6
-  cloth at 1/240 s explodes at 2 iterations and is still 35-45 % stretched at 10 and 50,
-  where Gauss-Seidel holds it within 1 %;
+  cloth at 1/240 s explodes at 2 iterations (tested); without its side wind it is still
+  35-45 % stretched at 10 and 50, with it it explodes at 10 (at 0.33 s), where
+  Gauss-Seidel holds it within 1 %;
 - converged, the two still differ where the compliance is large: XPBD's positions are the
   sum of corrections along the gradients of the moment they were made, so the order of
   the passes moves the fixed point (rope, compliance 1e-3 m/N, 100 and 1000 iterations:

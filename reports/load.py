@@ -48,10 +48,6 @@ class Failure:
     reason: str
 
 
-FLOOR_MARK = "†"  # a float32 run's position error within FLOOR_FACTOR x its rounding floor
-FLOOR_FACTOR = 3.0
-
-
 def _number(text: str) -> float | str:
     try:
         return float(text)
@@ -291,17 +287,6 @@ def float32_floor(settings_used: Mapping[str, Any]) -> float | None:
     return None
 
 
-def precision_note(settings_used: Mapping[str, Any]) -> str:
-    """What a float32 run's rounding is worth, for the line under its table."""
-    floor = float32_floor(settings_used)
-    device = settings_used.get("device", "?")
-    return (
-        f"float32 on {device}: rounding alone moves this run by {floor:.2g} m (its twin "
-        f"translated by 0.123 x the model's size); {FLOOR_MARK} marks a position error within "
-        f"{FLOOR_FACTOR:g}x of that, rounding rather than the solver"
-    )
-
-
 def _read_cell_file(path: Path) -> dict[str, Any]:
     """Everything of one cell file the report draws (not its full trajectory), in one open.
     Raises OSError / ValueError / KeyError / EOFError / BadZipFile for a broken file,
@@ -323,7 +308,7 @@ def _read_cell_file(path: Path) -> dict[str, Any]:
             if note := constraint_note(used):
                 meta = {**meta, "constraints": note}
             if (floor := float32_floor(used)) is not None:
-                meta = {**meta, "float32_floor": floor, "precision": precision_note(used)}
+                meta = {**meta, "float32_floor": floor, "device": str(used.get("device", "?"))}
         return {
             "config": _json(str(z["config"])),
             "metrics": _json(str(z["metrics"])),

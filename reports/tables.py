@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from reports.load import FLOOR_FACTOR, FLOOR_MARK, CellRecord, Results
+from reports.load import CellRecord, Results
 from reports.naming import (
     fmt,
     fmt_dt,
@@ -92,7 +92,7 @@ class Table:
         """One line per run whose engine held some constraints by other means than its
         joints (equalities, point-to-point rods), with the strain they allowed in the run:
         soft constraints show here, beside the table's max strain column; and one per
-        float32 run, with the rounding floor it measured (`reports.load.precision_note`)."""
+        float32 run, with the rounding floor it measured (`precision_note`)."""
         notes = []
         for row in self.rows:
             c = row.cell
@@ -101,17 +101,9 @@ class Table:
                 strain = c.value("max_strain")
                 held = f"; max strain in this run {fmt(strain)}" if strain is not None else ""
                 notes.append(f"{row.label}: {note}{held}")
-            precision = c.meta.get("precision") if c is not None else None
-            if precision and row.status != "stable":
-                floor = c.meta.get("float32_floor")
-                precision = (
-                    f"{precision.split(':', 1)[0]}: its rounding twin ends {fmt(floor)} m "
-                    "away, but the run is "
-                    f"{row.status.split(' ', 1)[0]}: that is its own divergence, not a "
-                    "rounding floor"
-                )
-            if precision:
-                notes.append(f"{row.label}: {precision}")
+            floor = c.meta.get("float32_floor") if c is not None else None
+            if floor is not None:
+                notes.append(f"{row.label}: {precision_note(c, row.status)}")
         return notes
 
     def meta(self, note_missing_truth: bool = False) -> list[str]:
@@ -258,7 +250,26 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
     )
 
 
+FLOOR_MARK = "†"  # a float32 run's position error within FLOOR_FACTOR x its rounding floor
+FLOOR_FACTOR = 3.0
 FLOOR_METRICS = ("max_position_error", "final_position_error")  # [m], like the floor
+
+
+def precision_note(cell: CellRecord, status: str) -> str:
+    """What a float32 run's rounding is worth, for the line under its table: its floor
+    (the rounding twin's distance) where the run is stable; an unstable run's twin
+    diverges with it, and that is said instead."""
+    floor, device = cell.meta["float32_floor"], cell.meta.get("device", "?")
+    if status != "stable":
+        return (
+            f"float32 on {device}: its rounding twin ends {fmt(floor)} m away, but the run "
+            f"is {status.split(' ', 1)[0]}: that is its own divergence, not a rounding floor"
+        )
+    return (
+        f"float32 on {device}: rounding alone moves this run by {floor:.2g} m (its twin "
+        f"translated by 0.123 x the model's size); {FLOOR_MARK} marks a position error within "
+        f"{FLOOR_FACTOR:g}x of that, rounding rather than the solver"
+    )
 
 
 def _near_floor(value: float | None, floor: Any) -> bool:

@@ -142,8 +142,9 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
     # MuJoCo holds the hanging rope's second pin by a tendon equality, soft by design (its
     # solref/solimp), and pybullet by a point-to-point rod: each says so under the table,
     # with the strain its run allowed, the value of the table's max strain column
-    from reports.load import FLOOR_MARK, load_results
+    from reports.load import load_results
     from reports.naming import fmt
+    from reports.tables import FLOOR_MARK
 
     tables = {
         t.title: t for t in headline_tables(load_results(standard_report)) if t.group == "headline"
