@@ -467,6 +467,7 @@ def machine() -> dict[str, Any]:
     import platform
 
     from experiments.store import cpu_name, versions
+    from reference.newton_common import device_name
 
     mhz = None
     with contextlib.suppress(OSError):
@@ -480,16 +481,9 @@ def machine() -> dict[str, Any]:
         "platform": platform.platform(),
         "versions": versions(),
         "load_average": list(os.getloadavg()),
-        "newton_device": newton_device(),
+        # cpu, or cuda:0 where Warp finds a GPU: then not comparable with the CPU rows
+        "newton_device": device_name(),
     }
-
-
-def newton_device() -> str:
-    """The Warp device the Newton engines ran on (``cpu``, or ``cuda:0`` where Warp finds
-    a GPU): a GPU figure is not comparable with the other engines' CPU figures."""
-    from reference.newton_common import device_name
-
-    return device_name()
 
 
 def first_call_seconds() -> float:
