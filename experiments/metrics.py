@@ -30,7 +30,8 @@ EXPLODED_ENERGY_GAIN = 0.5
 EXPLODED_STRAIN = 9.0
 HORIZON_FRACTION = 0.01
 
-# name -> (unit, description). Units: "m", "s", "1" (dimensionless), "1/s", "s/s".
+# name -> (unit, description). Units: "m", "s", "1" (dimensionless), "1/s", "s/s", and
+# "category" for a metric whose value is a word (metrics.csv puts it in its own column).
 METRICS: dict[str, tuple[str, str]] = {
     "max_position_error": ("m", "largest particle distance from the truth over all samples"),
     "rms_position_error": ("m", "root mean square particle distance from the truth"),
@@ -45,7 +46,7 @@ METRICS: dict[str, tuple[str, str]] = {
         "first time the position error exceeds 1 % of the system size (the end if never)",
     ),
     "reversal_error": ("m", "run T forward, reverse, run T back: largest distance from start"),
-    "stability": ("", "stable / stretched (max_strain > 1 %) / exploded (see the rule)"),
+    "stability": ("category", "stable / stretched (max_strain > 1 %) / exploded (see the rule)"),
     "wall_per_sim_second": ("s/s", "wall time of stepping per simulated second (median)"),
     "realtime_factor": ("1", "simulated seconds per wall second of stepping (median)"),
     "blew_up_at": ("s", "time of the first non-finite or engine-flagged state (NaN if none)"),

@@ -247,6 +247,17 @@ def cell_label(row: Mapping[str, str], defaults: Callable[[str], Mapping[str, An
     return " ".join([f"{row['group']}:", scen, engine, *extra, _dt_text(row["dt"]), duration])
 
 
+def row_value(row: Mapping[str, str]) -> float | str:
+    """A metrics.csv row's value: the ``category`` word of a categorical metric, else the
+    number in ``value`` (a word there: a folder written before the ``category`` column)."""
+    if row.get("category"):
+        return row["category"]
+    try:
+        return float(row["value"])
+    except ValueError:
+        return row["value"]
+
+
 def measured_cells(root: Path) -> tuple[dict[str, Any], dict[str, str]]:
     """(cells by ``group/key`` as `BaselineCell`s without rules, failed cells' reasons) of
     a results folder: runs and references, every compared metric."""
@@ -275,8 +286,7 @@ def measured_cells(root: Path) -> tuple[dict[str, Any], dict[str, str]]:
                 config["settings"] = json.loads(row["settings"])
                 heads[ident] = (cell_label(row, defaults), row["engine"] != "verlet", config)
                 values[ident] = {}
-            text = row["value"]
-            value = text if row["metric"] == "stability" else float(text)
+            value = row_value(row)
             values[ident][row["metric"]] = Stored(value, placeholder)
     cells = {i: BaselineCell(lab, info, values[i], cfg) for i, (lab, info, cfg) in heads.items()}
     failed = {}

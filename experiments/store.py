@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from experiments.cells import Cell, Entry
-from experiments.labels import label_of
+from experiments.labels import label_of, variant_of
 from experiments.metrics import METRICS, observed_order
 from experiments.scenarios import scenario_type
 from experiments.scoring import Scored
@@ -46,6 +46,7 @@ METRIC_COLUMNS = (
     "scenario",
     "params",
     "engine",
+    "variant",
     "method",
     "dt",
     "substeps",
@@ -54,6 +55,7 @@ METRIC_COLUMNS = (
     "group",
     "metric",
     "value",
+    "category",
     "unit",
     "role",
     "truth",
@@ -179,10 +181,18 @@ class ResultsStore:
                 raise
             self.remove_temporaries()
             self.prepare()
-            self.write_manifest(manifest)
+            self.write_manifest(with_history(manifest, self._old_manifest()))
             yield self  # a file-system fault during the run propagates as the OSError
         finally:
             os.close(fd)  # releases the lock
+
+    def _old_manifest(self) -> dict[str, Any] | None:
+        """The folder's manifest.json before this run, or None (none, unreadable)."""
+        try:
+            old = json.loads((self.root / "manifest.json").read_text())
+        except (OSError, ValueError):
+            return None
+        return old if isinstance(old, dict) else None
 
     def busy(self) -> bool:
         """True when a run holds the folder's lock (it is being written right now)."""
@@ -472,6 +482,7 @@ def _row_base(cell: Cell, group: str) -> dict[str, str]:
         "scenario": cell.scenario,
         "params": compact(dict(cell.params)),
         "engine": cell.engine,
+        "variant": variant_of(cell.engine, settings),
         "method": pick("method"),
         "dt": repr(cell.dt),
         "substeps": pick("substeps"),
@@ -486,10 +497,11 @@ def _row_base(cell: Cell, group: str) -> dict[str, str]:
 
 
 def _value(name: str, value: Any) -> dict[str, str]:
+    """The ``value`` (numbers only), ``category`` (words only) and ``unit`` columns."""
     unit = METRICS.get(name, ("", ""))[0]
     if isinstance(value, str):
-        return {"value": value, "unit": unit}
-    return {"value": repr(float(value)), "unit": unit}
+        return {"value": "", "category": value, "unit": unit}
+    return {"value": repr(float(value)), "category": "", "unit": unit}
 
 
 def _sort_key(row: Mapping[str, str]) -> tuple[Any, ...]:
@@ -509,7 +521,9 @@ def _sort_key(row: Mapping[str, str]) -> tuple[Any, ...]:
 def _order_rows(rows: list[dict[str, str]]) -> list[dict[str, str]]:
     """observed_order per (group, scenario, params, engine, settings, duration) over >= 3 dt
     values of max_position_error, exploded cells left out."""
-    exploded = {r["cell"] for r in rows if r["metric"] == "stability" and r["value"] == "exploded"}
+    exploded = {
+        r["cell"] for r in rows if r["metric"] == "stability" and r["category"] == "exploded"
+    }
     ladders: dict[tuple[str, ...], list[dict[str, str]]] = defaultdict(list)
     for r in rows:
         if r["metric"] == "max_position_error" and r["role"] == "run" and r["cell"] not in exploded:
@@ -623,9 +637,32 @@ def git_dirty() -> bool | None:
     return None if out is None else bool(out.strip())
 
 
+# Environment variables that change what a run computes or how fast (numba's JIT, threads
+# and bounds checks, Warp's device and cache, BLAS threads): recorded in the manifest.
+ENVIRONMENT_PREFIXES = ("NUMBA_", "WARP_", "CUDA_VISIBLE_DEVICES", "VERLET_BENCH_")
+ENVIRONMENT_NAMES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def environment() -> dict[str, str]:
+    """The set environment variables of ENVIRONMENT_PREFIXES / ENVIRONMENT_NAMES, sorted."""
+    return {
+        k: v
+        for k, v in sorted(os.environ.items())
+        if k in ENVIRONMENT_NAMES or k.startswith(ENVIRONMENT_PREFIXES)
+    }
+
+
 def manifest(
-    spec_data: Mapping[str, Any], spec_name: str, spec_text: str, command: str, cells: int
+    spec_data: Mapping[str, Any],
+    spec_name: str,
+    spec_text: str,
+    command: str,
+    cells: int,
+    options: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
+    """manifest.json of one run (docs/RESULTS.md). ``options``: every command-line choice
+    that changes results or timings and is not in the spec (the worker count, the Dask
+    scheduler)."""
     return {
         "format": FORMAT,
         "spec": spec_data,
@@ -638,4 +675,21 @@ def manifest(
         "git_commit": git_commit(),
         "git_dirty": git_dirty(),
         "cells": cells,
+        "options": dict(options or {}),
+        "environment": environment(),
     }
+
+
+HISTORY_FIELDS = ("created", "command", "git_commit", "git_dirty", "options", "environment")
+
+
+def with_history(new: Mapping[str, Any], old: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``new`` with ``history``: the earlier runs into the same folder (a resumed or
+    extended run), oldest first, each with HISTORY_FIELDS of its manifest, so cells made
+    under another commit or worker count are not passed off as this run's."""
+    history: list[Any] = []
+    if isinstance(old, Mapping):
+        earlier = old.get("history")
+        history = list(earlier) if isinstance(earlier, list) else []
+        history.append({k: old.get(k) for k in HISTORY_FIELDS})
+    return {**new, "history": history}

@@ -125,6 +125,8 @@ def unreadable_cells(results: Results) -> str:
 def footer(results: Results, command: str) -> str:
     import datetime
 
+    from reports.provenance import provenance
+
     m = results.manifest
     written = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     versions = m.get("versions", {}) or {}
@@ -140,9 +142,10 @@ def footer(results: Results, command: str) -> str:
         "<footer>"
         f"<p><b>versions:</b> {e(vtext)}</p>"
         f"<p><b>CPU:</b> {e(m.get('cpu', 'not recorded'))} &middot; "
-        f"<b>git commit:</b> {e(m.get('git_commit') or 'not recorded')} &middot; "
         f"<b>results created:</b> {e(m.get('created', 'not recorded'))} &middot; "
         f"<b>report written:</b> {e(written)}</p>"
+        + "".join(f'<p class="provenance"><b>{e(k)}:</b> {e(v)}</p>' for k, v in provenance(m))
+        + ""
         f"<p><b>results made by:</b> <code>{e(m.get('command', 'not recorded'))}</code><br>"
         f"<b>this report:</b> <code>{e(command)}</code></p>{spec}</footer>"
     )

@@ -94,14 +94,17 @@ def report(
         out.append(unreadable_cells(results) or "Every cell produced a trajectory.")
     import datetime
 
+    from reports.provenance import provenance
+
     written = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     versions = ", ".join(f"{k} {v}" for k, v in (m.get("versions") or {}).items())
     out += [
         "",
         "---",
         f"versions: {versions or 'not recorded'}  ",
-        f"CPU: {m.get('cpu', 'not recorded')} · git commit: {m.get('git_commit') or 'not recorded'}"
-        f" · results created: {m.get('created', 'not recorded')} · report written: {written}  ",
+        f"CPU: {m.get('cpu', 'not recorded')} · results created: "
+        f"{m.get('created', 'not recorded')} · report written: {written}  ",
+        *(f"{k}: {v}  " for k, v in provenance(m)),
         f"spec: {m.get('spec_name', 'not recorded')} · results made by: "
         f"`{m.get('command', 'not recorded')}` · this report: `{command}`",
         "",

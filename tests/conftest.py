@@ -59,6 +59,7 @@ SHARED_RESULTS = {  # session fixture -> the xdist group of every test that uses
     "standard_report": "standard-suite",
     "fixture_report": "small-reports",
     "custom_report": "small-reports",
+    "pendulum_run": "pendulum-run",
 }
 
 

@@ -115,6 +115,10 @@ def main(argv: list[str] | None = None) -> int:
         return int(args._run(args) or 0)
     except UsageError as exc:
         print(f"verlet-bench: error: {exc}", file=sys.stderr)
+        from verlet_bench.json_output import document, emit, wants_json
+
+        if wants_json(args):
+            emit(document(args.command, 2, error=str(exc)))
         return 2
     except BrokenPipeError:  # e.g. `verlet-bench list | head`
         sys.stderr.close()

@@ -285,6 +285,32 @@ def test_acceptance_4_twice_gives_the_same_verdicts_and_bit_identical_values(fir
     assert len(a) > 400 and a == b  # repr of each float: equal text is equal bits
 
 
+# --- check --json (docs/JSON.md) -----------------------------------------------------------
+def test_check_json_lists_the_regression_and_its_exit_status(tmp_path, today, capsys):
+    cloth = "headline: cloth verlet:shake dt=1/240 1s"
+
+    def edit(data):  # the baseline was 4x better: today's run regressed
+        data["cells"][ident_of(data, cloth)]["metrics"]["max_position_error"]["value"] /= 4
+
+    folder = copy_baseline(tmp_path, edit)
+    assert main(["check", "--baselines", str(folder), "--quiet", "--json"]) == 1
+    doc = json.loads(capsys.readouterr().out)  # emit writes strict JSON (allow_nan=False)
+    assert doc["exit_status"] == 1
+    bad = [r for r in doc["rows"] if r["fails"]]
+    assert [(r["label"], r["metric"], r["verdict"]) for r in bad] == [
+        (cloth, "max_position_error", rg.REGRESSED)
+    ]
+    assert math.isclose(bad[0]["now"], 4 * bad[0]["baseline"], rel_tol=1e-12)
+    assert doc["lines"][-1].startswith("check FAILED")
+
+
+def test_check_document_of_an_update_has_no_rows():
+    from verlet_bench.commands.check_cmd import Outcome, check_document
+
+    doc = check_document(Outcome(0, None, ("baseline written",), None))
+    assert doc["updated"] is True and doc["rows"] == [] and doc["exit_status"] == 0
+
+
 # --- baselines: missing cells, improvements, --update -----------------------------------
 def test_missing_baseline_for_a_cell_fails_with_the_command_improvement_does_not(tmp_path, today):
     chain = "headline: chain verlet:shake dt=1/240 1s"

@@ -27,16 +27,7 @@ def rows(path):
         return list(csv.DictReader(fh))
 
 
-# --- acceptance 1 -----------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def pendulum_run(tmp_path_factory, private_truth_cache):
-    out = tmp_path_factory.mktemp("p60") / "D"
-    cmd = "run pendulum --set amplitude=60 --dt 1/240 --duration 10 --no-report --quiet"
-    done = subprocess.run([*EXE, *cmd.split(), "--out", str(out)], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    return out
-
-
+# --- acceptance 1 (pendulum_run: tests/verlet_bench/conftest.py) ------------------------
 def supporting(scenario: str, **params: float) -> set[str]:
     """The registered engines under test whose `supports` accepts the scenario's model:
     what `run` without --engines must run (read from the engines, so a new engine counts

@@ -26,7 +26,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="10 and 100 links only, a coarse search grid and a small search budget",
     )
-    parser.add_argument("--json", help="JSON output file (default: bench.json in --out or cwd)")
+    parser.add_argument(
+        "--json",
+        metavar="FILE",
+        help="JSON output file (default: bench.json in --out or cwd); '-' prints it on stdout "
+        "(the text then goes to stderr; docs/JSON.md)",
+    )
     parser.add_argument("--out", help="folder for bench.json (default: the current folder)")
     parser.add_argument(
         "--repeats",
@@ -59,6 +64,8 @@ def json_path(args: argparse.Namespace) -> Path:
     """Where the JSON goes; UsageError for a folder that is a file."""
     from verlet_bench.cli import UsageError
 
+    if args.json == "-":
+        return Path("-")
     if args.json is not None:
         path = Path(args.json)
         if path.is_dir():
@@ -99,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
     from experiments import bench
     from experiments.bench_config import QUICK, BenchConfig
     from experiments.bench_text import report
+    from experiments.store import atomic_write
 
     if args.markdown is not None:
         from experiments.bench_doc import markdown
@@ -117,8 +125,16 @@ def run(args: argparse.Namespace) -> int:
 
     result = bench.run_bench(cfg, log)
     result["command"] = "verlet-bench bench" + " --quick" * args.quick
+    if path == Path("-"):
+        from verlet_bench.json_output import document, emit
+
+        print(report(result), file=sys.stderr)
+        fields = {k: v for k, v in result.items() if k != "command"}
+        emit(document(NAME, 0, argv=result["command"], **fields))
+        return 0
     print(report(result))
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(result, indent=2, default=float) + "\n")
+    data = (json.dumps(result, indent=2, default=float) + "\n").encode()
+    atomic_write(path, lambda fh: fh.write(data), ".json")  # a kill leaves no half file
     print(f"json: {path}")
     return 0

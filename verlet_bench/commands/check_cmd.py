@@ -61,6 +61,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", help="keep the results here (a new folder)")
     parser.add_argument("--workers", help="worker processes (default: the core count)")
     parser.add_argument("--quiet", action="store_true", help="only the rows that are not ok")
+    from verlet_bench.json_output import add_json_flag
+
+    add_json_flag(parser)
 
 
 def resolve_spec(spec: str | Path | None) -> Path:
@@ -333,13 +336,52 @@ def _now() -> str:
     return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
 
 
+def check_document(outcome: Outcome) -> dict[str, Any]:
+    """The ``--json`` document of `check` (docs/JSON.md): one object per compared (cell,
+    metric) with the baseline and measured values, the rule and the verdict; the cells
+    without a baseline; the printed lines (the summary last)."""
+    from verlet_bench.json_output import document
+
+    rows = []
+    if outcome.comparison is not None:
+        for r in outcome.comparison.rows:
+            rows.append(
+                {
+                    "cell": r.cell,
+                    "label": r.label,
+                    "metric": r.metric,
+                    "baseline": r.base,
+                    "now": r.now,
+                    "change": change(r.base, r.now),
+                    "rule": r.rule,
+                    "verdict": r.verdict,
+                    "informational": r.informational,
+                    "fails": r.fails,
+                }
+            )
+    new_cells = outcome.comparison.new_cells if outcome.comparison is not None else ()
+    return document(
+        NAME,
+        outcome.status,
+        updated=outcome.comparison is None,
+        rows=rows,
+        new_cells=new_cells,
+        results=outcome.results,
+        lines=outcome.lines,
+    )
+
+
 def run(args: argparse.Namespace) -> int:
+    import sys
+
     from experiments.regression import BaselineError
     from experiments.spec import SpecError
     from verlet_bench.cli import UsageError
     from verlet_bench.commands.run_cmd import parse_workers
+    from verlet_bench.json_output import emit, wants_json
 
     workers = parse_workers(args.workers)
+    as_json = wants_json(args)
     try:
         outcome = check(
             args.spec,
@@ -349,7 +391,10 @@ def run(args: argparse.Namespace) -> int:
             out=args.out,
             workers=workers,
             quiet=args.quiet,
+            echo=(lambda line: print(line, file=sys.stderr)) if as_json else print,
         )
     except (CheckError, SpecError, BaselineError) as exc:
         raise UsageError(str(exc)) from None
+    if as_json:
+        emit(check_document(outcome))
     return outcome.status

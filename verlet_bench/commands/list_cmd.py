@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+from typing import Any
 
 NAME = "list"
 HELP = "List the scenarios (parameters, defaults), engines (settings) and metrics (units)."
@@ -10,7 +12,9 @@ EXAMPLE = "verlet-bench list"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    del parser  # no options
+    from verlet_bench.json_output import add_json_flag
+
+    add_json_flag(parser)
 
 
 def _number(value: object) -> str:
@@ -67,10 +71,63 @@ def lines() -> list[str]:
     return out
 
 
+def catalog() -> dict[str, Any]:
+    """What `verlet-bench list --json` prints besides the header: ``scenarios`` (name,
+    description, default dt [s] and duration [s], truth, chaotic, params with kind, default,
+    unit, bounds, help), ``engines`` (name, version or the reason it is unavailable,
+    settings with kind, default, unit, choices, bounds, help), ``metrics`` (name, unit,
+    description) and the stability and energy-range rules' thresholds."""
+    from experiments import metrics
+    from experiments.scenarios import SCENARIOS, make_scenario
+    from reference import EngineError, engine_names, get_engine
+
+    scenarios = []
+    for kind in SCENARIOS.values():
+        scen = make_scenario(kind.name)
+        scenarios.append(
+            {
+                "name": kind.name,
+                "description": kind.description,
+                "dt": scen.dt,
+                "duration": scen.duration,
+                "truth": scen.truth,
+                "chaotic": scen.chaotic,
+                "params": [dataclasses.asdict(p) for p in kind.params],
+            }
+        )
+    engines = []
+    for name in engine_names():
+        try:
+            engine = get_engine(name)
+        except EngineError as exc:
+            engines.append({"name": name, "available": False, "error": str(exc)})
+            continue
+        settings = [dataclasses.asdict(s) for s in engine.settings_spec.values()]
+        engines.append(
+            {"name": name, "available": True, "version": engine.version, "settings": settings}
+        )
+    return {
+        "scenarios": scenarios,
+        "engines": engines,
+        "metrics": [
+            {"name": name, "unit": unit, "description": text}
+            for name, (unit, text) in metrics.METRICS.items()
+        ],
+        "stability_rule": {
+            "stretched_strain": metrics.STRETCHED_STRAIN,
+            "exploded_energy_gain": metrics.EXPLODED_ENERGY_GAIN,
+            "exploded_length_factor": metrics.EXPLODED_STRAIN + 1,
+        },
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     from verlet_bench.commands.run_cmd import load_engines
+    from verlet_bench.json_output import document, emit, wants_json
 
-    del args
     load_engines()
-    print("\n".join(lines()))
+    if wants_json(args):
+        emit(document(NAME, 0, **catalog()))
+    else:
+        print("\n".join(lines()))
     return 0

@@ -46,8 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_common(parser: argparse.ArgumentParser, default_out: str) -> None:
-    """--out, --workers, --quiet, --no-report, --strict and the limits (shared with
+    """--out, --workers, --quiet, --no-report, --strict, --json and the limits (shared with
     `suite`)."""
+    from verlet_bench.json_output import add_json_flag
     from verlet_bench.preflight import add_limit_arguments
 
     parser.add_argument("--out", help=f"results folder (default: {default_out})")
@@ -60,6 +61,7 @@ def add_common(parser: argparse.ArgumentParser, default_out: str) -> None:
         help="exit 1 when a cell fails (error, crash, timeout, blow-up; not an unsupported "
         "engine-scenario pair), e.g. in CI",
     )
+    add_json_flag(parser)
     add_limit_arguments(parser)
 
 
@@ -227,7 +229,8 @@ def command_line(args: argparse.Namespace) -> str:
     parts = ["verlet-bench", "run", args.scenario]
     for item in args.sets:
         parts += ["--set", item]
-    for name in ("engines", "dt", "duration", "method", "solver", "iterations", "substeps", "out"):
+    names = ("engines", "dt", "duration", "method", "solver", "iterations", "substeps", "out")
+    for name in (*names, "workers"):
         if getattr(args, name) is not None:
             parts += [f"--{name}", str(getattr(args, name))]
     return " ".join(shlex.quote(p) for p in parts)
@@ -244,10 +247,15 @@ def execute(
     scheduler: str | None = None,
     strict: bool = False,
     tables: bool = False,
+    json_name: str | None = None,
 ) -> int:
     """Run the spec into ``out`` (locally, or on the Dask ``scheduler``) and write the
     report (and with ``tables``, print its headline tables); the exit status: 1 when the
-    report fails or, with ``strict``, a cell failed (unsupported pairs aside), else 0."""
+    report fails or, with ``strict``, a cell failed (unsupported pairs aside), else 0.
+    With ``json_name`` (the command's name) the text goes to stderr and stdout gets the
+    `run_document`."""
+    from verlet_bench.json_output import emit, text_to_stderr
+
     reported = [0]
 
     def then(summary: Any) -> None:  # still holding the folder's lock: one writer at a time
@@ -257,16 +265,61 @@ def execute(
         if tables and not quiet and reported[0] == 0:
             print_tables(out)
 
-    summary = run_spec(spec, out, text, command, workers, quiet, scheduler, then)
-    status = reported[0]
-    failed = sum(n for kind, n in summary.failed.items() if kind != "unsupported")
-    if strict and failed:
-        print(
-            f"verlet-bench: --strict: {failed} cells failed; see {out / 'failures.csv'}",
-            file=sys.stderr,
-        )
-        return 1
+    with text_to_stderr(json_name is not None) as stdout:
+        summary = run_spec(spec, out, text, command, workers, quiet, scheduler, then)
+        status = reported[0]
+        failed = sum(n for kind, n in summary.failed.items() if kind != "unsupported")
+        if strict and failed:
+            print(
+                f"verlet-bench: --strict: {failed} cells failed; see {out / 'failures.csv'}",
+                file=sys.stderr,
+            )
+            status = 1
+        if json_name is not None:
+            written = report and reported[0] == 0
+            emit(run_document(json_name, status, out, command, summary, written), stdout)
     return status
+
+
+def run_document(
+    name: str, status: int, out: Path, command: str, summary: Any, reported: bool
+) -> dict[str, Any]:
+    """The ``--json`` document of `run` and `suite` (docs/JSON.md): the folder and its files,
+    the cells' counts, every failed cell, and (for `run`) the metric records of the runs."""
+    from verlet_bench.json_output import document
+    from verlet_bench.results import ResultsFolderError, open_results
+
+    try:
+        folder = open_results(out)
+        failures, problems = folder.failures, folder.problems
+        records = [r for r in folder.metrics if r.role == "run"] if name == "run" else None
+    except ResultsFolderError as exc:
+        failures, problems, records = (), (str(exc),), None
+    files = {
+        "manifest": out / "manifest.json",
+        "metrics": out / "metrics.csv",
+        "failures": out / "failures.csv",
+        "report_html": out / "index.html" if reported else None,
+        "report_markdown": out / "report.md" if reported else None,
+    }
+    extra = {} if records is None else {"records": records}
+    return document(
+        name,
+        status,
+        out=out,
+        argv=command,
+        cells={
+            "total": summary.total,
+            "done": summary.done,
+            "skipped": summary.skipped,
+            "failed": dict(summary.failed),
+        },
+        seconds=summary.seconds,
+        files=files,
+        failures=failures,
+        problems=problems,
+        **extra,
+    )
 
 
 def run_spec(
@@ -282,12 +335,15 @@ def run_spec(
     """Prepare the results folder ``out``, write its manifest and run every cell of
     ``spec`` (locally, or on the Dask ``scheduler``); the runner's `Summary`. ``then``
     (summary) runs after the cells, while the folder's lock is still held (the report)."""
+    import os
+
     from experiments.runner import run_entries
     from experiments.store import ResultsStore, StoreError, manifest
     from verlet_bench.cli import UsageError
 
     store = ResultsStore(out)
-    record = manifest(spec.data, spec.name, text, command, len(spec.cells))
+    options = {"workers": None if scheduler else workers or os.cpu_count(), "scheduler": scheduler}
+    record = manifest(spec.data, spec.name, text, command, len(spec.cells), options)
     try:
         with store.writing(record):
             summary = run_entries(
@@ -346,6 +402,8 @@ def print_tables(out: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from verlet_bench.json_output import wants_json
+
     spec = build_spec(args)
     out, workers = check_common(args, f"results/{args.scenario}")
     text = json.dumps(spec.data, indent=2, sort_keys=True)
@@ -359,4 +417,5 @@ def run(args: argparse.Namespace) -> int:
         not args.no_report,
         strict=args.strict,
         tables=True,
+        json_name=NAME if wants_json(args) else None,
     )

@@ -40,6 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from experiments.spec import STANDARD, SpecError, read_spec
     from verlet_bench.cli import UsageError
     from verlet_bench.commands.run_cmd import check_common, execute, load_engines
+    from verlet_bench.json_output import wants_json
     from verlet_bench.preflight import check_scheduler, limits
 
     load_engines()
@@ -54,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
     parts += ["--out", str(out)]
     if args.scheduler:
         parts += ["--scheduler", args.scheduler]
+    if args.workers is not None:
+        parts += ["--workers", args.workers]
     command = " ".join(shlex.quote(p) for p in parts)
     try:
         return execute(
@@ -66,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
             not args.no_report,
             args.scheduler,
             args.strict,
+            json_name=NAME if wants_json(args) else None,
         )
     except ClusterError as exc:
         raise UsageError(str(exc)) from None
