@@ -9,7 +9,8 @@ beyond the tolerance in the good direction is ``improved``, not a failure.
 Which way is worse: errors, strain, drift and energy error when larger in magnitude;
 predictability_horizon, observed_order and blew_up_at (NaN = never) when smaller;
 energy_left_1s either way; a NaN where the baseline had a number is worse. Timing metrics
-(wall_per_sim_second, realtime_factor) are never compared.
+(wall_per_sim_second, realtime_factor) are never in a baseline nor compared by the check;
+`verlet-bench compare` (experiments.comparison) judges wall_per_sim_second on its spread.
 
 Defaults: verlet cells ``rel=1e-9`` (their metrics are bit-identical across runs on one
 machine), plus an absolute floor for the errors scored against a truth (DEFAULTS: the
@@ -59,6 +60,8 @@ DIRECTIONS = {
     "reference_error_estimate": LOWER,
     "converged_ratio": LOWER,
     "truth_distance": LOWER,
+    "wall_per_sim_second": LOWER,  # timings: judged only by `verlet-bench compare`
+    "realtime_factor": HIGHER,
 }
 OK, IMPROVED, REGRESSED, MISSING, NEW = "ok", "improved", "REGRESSED", "missing", "new"
 

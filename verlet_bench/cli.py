@@ -16,7 +16,7 @@ import textwrap
 
 from verlet_bench.errors import UsageError  # re-exported: the commands raise it
 
-COMMANDS = ("list", "run", "suite", "report", "check", "bench")
+COMMANDS = ("list", "run", "suite", "report", "check", "compare", "bench")
 EXIT_USAGE = (
     "2 a user error (one line naming the option or field; nothing written), 130 interrupted "
     "(Ctrl-C), 143 terminated (SIGTERM)"

@@ -1,0 +1,119 @@
+"""`verlet-bench compare A B`: two results folders side by side, cell by cell.
+
+Prints the regressions first, then timings beyond the noise, improvements, what is unchanged,
+cells only in one folder and the two manifests' provenance; ``--out DIR`` also writes
+compare.md and compare.html there (nothing is written without it); ``--json`` prints the
+result as JSON instead (docs/COMPARE.md). The comparison is `experiments.comparison`; the
+rules are the regression check's (`experiments.regression_rules`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from experiments.comparison import Result
+
+NAME = "compare"
+HELP = (
+    "Compare two results folders (A, then B) cell by cell: each metric's two values, B/A and "
+    "a verdict by the regression rules; timings against the spread of their repeats; exit 1 "
+    "when B regressed."
+)
+EXAMPLE = "verlet-bench compare results/main results/branch --out results/compare"
+EXIT = (
+    "0 no regression, 1 a value worse than its rule or a cell that failed in B (timings only "
+    "with --fail-on wall_per_sim_second:RULE)"
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("a", metavar="A", help="the results folder to compare against (before)")
+    parser.add_argument("b", metavar="B", help="the results folder judged (after)")
+    parser.add_argument(
+        "--fail-on",
+        dest="fail_on",
+        action="append",
+        default=[],
+        metavar="METRIC:RULE",
+        help="override a metric's rule: 5%%, rel=1e-9, abs=1e-12 or rank (repeatable); "
+        "wall_per_sim_second:RULE makes a slower timing fail",
+    )
+    parser.add_argument(
+        "--out", metavar="DIR", help="write compare.md and compare.html here (default: print only)"
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print the result as JSON (docs/COMPARE.md)"
+    )
+    parser.add_argument(
+        "--all", action="store_true", help="also list the values and timings that are the same"
+    )
+
+
+def terminal_lines(result: Result, everything: bool = False) -> list[str]:
+    """What the terminal shows: the regressions first, the summary line last; with
+    ``everything``, also every unchanged value and every timing."""
+    from experiments.comparison import TIMED
+    from experiments.regression_rules import OK
+    from reports import compare_sections as cs
+
+    lines: list[str] = []
+    for section in cs.all_sections(result):
+        if section.key == "provenance":
+            rows = [r[:3] for r in section.rows if r[3] or not r[0].startswith("versions.")]
+            lines += ["", f"{section.title}, versions where they differ:"]
+            lines += cs.text_table(section.columns[:3], rows)
+            continue
+        lines += ["", f"{section.title}:"]
+        lines += cs.text_table(section.columns, section.rows) if section.rows else [section.empty]
+        if section.key == "improvements":
+            lines += ["", cs.unchanged_line(result)]
+    if everything:
+        same = [cs.metric_row(r) for r in result.rows if r.verdict == OK]
+        lines += ["", "Values the same within their rule:"]
+        lines += cs.text_table(cs.METRIC_COLUMNS, same)
+        lines += ["", f"Every timing ({TIMED}):"]
+        lines += cs.text_table(cs.TIMING_COLUMNS, [cs.timing_row(t) for t in result.timings])
+    lines += [""] + [f"warning: {w}" for w in result.warnings]
+    lines.append(result.summary())
+    return lines[1:]
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The command as a user would type it (the pages' footer)."""
+    parts = ["verlet-bench", "compare", args.a, args.b]
+    parts += [f"--fail-on={item}" for item in args.fail_on]
+    parts += ["--out", args.out] if args.out else []
+    return " ".join(shlex.quote(str(p)) for p in parts)
+
+
+def run(args: argparse.Namespace) -> int:
+    from experiments.comparison import CompareError, compare_folders, open_folder, to_json
+    from reports.compare_pages import check_out, write_pages
+    from reports.load import ReportError
+    from verlet_bench.cli import UsageError
+    from verlet_bench.preflight import check_writable
+
+    out = Path(args.out) if args.out else None
+    try:
+        a, b = open_folder(args.a, "A"), open_folder(args.b, "B")
+        if out is not None:
+            check_writable(out, "--out")
+            check_out(out)
+        result = compare_folders(a, b, args.fail_on)
+    except (CompareError, ReportError) as exc:
+        raise UsageError(str(exc)) from None
+    command = command_line(args)
+    if args.json:
+        print(json.dumps(to_json(result), indent=1, allow_nan=False))
+    else:
+        print("\n".join(terminal_lines(result, args.all)))
+    if out is not None:
+        md, page = write_pages(result, out, command)
+        print(f"wrote {md} and {page}", file=sys.stderr if args.json else sys.stdout)
+    return result.status
