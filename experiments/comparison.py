@@ -127,13 +127,11 @@ def _table(side: str, root: Path, name: str, columns: Iterable[str]) -> list[dic
 
 def _walls(side: str, root: Path, key: str) -> list[float]:
     """The wall time [s] of each timing repeat of cells/<key>.npz (``info["walls"]``; []
-    when the file records none); CompareError when the file is missing or unreadable."""
+    when the file records none); CompareError when the file cannot be read."""
     path = root / "cells" / f"{key}.npz"
     try:
         with np.load(path, allow_pickle=False) as z:
             info = json.loads(str(z["info"]))
-    except FileNotFoundError:
-        raise _fail(side, root, f"cells/{key}.npz is missing (metrics.csv lists it)") from None
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         why = f"{type(exc).__name__}: {exc}"
         raise _fail(side, root, f"cells/{key}.npz cannot be read ({why})") from None
@@ -190,11 +188,14 @@ def open_folder(path: str | Path, side: str) -> Folder:
         cells, failed = rg.measured_cells(root)
     except (KeyError, TypeError, ValueError) as exc:
         raise _fail(side, root, f"metrics.csv cannot be read ({exc!r})") from None
+    walls = {key: _walls(side, root, key) for key in sorted(files)}  # every file read
     timings = {}
     for r in rows:
         if r["metric"] == TIMED and r["role"] in ROLES:
             value = float(r["value"]) if r["value"] else math.nan
-            timings[f"{r['group']}/{r['cell']}"] = timing_of(value, _walls(side, root, r["cell"]))
+            if r["cell"] not in walls:
+                raise _fail(side, root, f"cells/{r['cell']}.npz is missing (metrics.csv lists it)")
+            timings[f"{r['group']}/{r['cell']}"] = timing_of(value, walls[r["cell"]])
     return Folder(root, manifest, cells, failed, timings)
 
 

@@ -79,11 +79,12 @@ def markdown(result: Result, command: str) -> str:
 def _html_table(section: Section) -> str:
     if not section.rows:
         return f'<p class="empty" data-section="{e(section.key)}">{e(section.empty)}</p>'
-    head = "".join(f"<th>{e(c)}</th>" for c in section.columns)
+    kinds = ["num" if k in section.numeric else "label" for k in range(len(section.columns))]
+    columns = zip(kinds, section.columns, strict=True)
+    head = "".join(f'<th class="{k}">{e(c)}</th>' for k, c in columns)
     body = []
     for row, mark in zip(section.rows, section.marks, strict=True):
         cls = f' class="{mark}"' if mark in (FAILS, INFO) else ""
-        kinds = ["label"] + ["num"] * (len(row) - 1)
         tds = "".join(f'<td class="{k}">{e(c)}</td>' for k, c in zip(kinds, row, strict=True))
         body.append(f"<tr{cls}>{tds}</tr>")
     return (

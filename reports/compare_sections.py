@@ -37,13 +37,15 @@ TIMING_COLUMNS = (
     "B/A",
     "verdict",
 )
+METRIC_NUMBERS = (2, 3, 4)  # A, B, B/A
 FAILS, INFO = "fails", "info"  # a row's mark: it fails the exit status / it is informational
 
 
 @dataclass(frozen=True)
 class Section:
     """One table: ``key`` (its HTML id), ``title``, ``columns``, ``rows`` (strings, one per
-    column), ``marks`` (per row: FAILS, INFO or ""), ``empty``: what to say without rows."""
+    column), ``marks`` (per row: FAILS, INFO or ""), ``empty``: what to say without rows,
+    ``numeric``: the indices of the columns that hold numbers."""
 
     key: str
     title: str
@@ -51,6 +53,7 @@ class Section:
     rows: tuple[tuple[str, ...], ...]
     marks: tuple[str, ...]
     empty: str
+    numeric: tuple[int, ...] = ()  # the columns that hold numbers (aligned right)
 
 
 def value_text(value: float | str | None, other: float | str | None = None) -> str:
@@ -134,6 +137,7 @@ def regressions(result: Result) -> Section:
         tuple(rows[k] for k in order),
         tuple(marks[k] for k in order),
         "No value is worse in B than the rule allows.",
+        METRIC_NUMBERS,
     )
 
 
@@ -148,6 +152,7 @@ def timings(result: Result) -> Section:
         tuple(timing_row(t) for t in shown),
         tuple(FAILS if t.fails else "" for t in shown),
         "No timing differs beyond the spread of its repeats.",
+        (1, 2, 3, 4, 5),
     )
 
 
@@ -167,17 +172,21 @@ def improvements(result: Result) -> Section:
         tuple(rows),
         tuple(marks),
         "No value is better in B beyond its rule.",
+        METRIC_NUMBERS,
     )
 
 
 def unchanged_line(result: Result) -> str:
     """How much is the same: values within their rule, timings inside the noise."""
-    same = len(result.verdict_rows(OK))
+    counted = [r for r in result.rows if not r.informational]
+    info = [r for r in result.rows if r.informational]
     noise, unknown = len(result.timing_rows(NOISE)), len(result.timing_rows(UNKNOWN))
     cells = len({r.cell for r in result.rows})
     return (
-        f"{same} of {len(result.rows)} values of the {cells} cells both folders measured are "
-        f"the same within their rule; timings: {noise} inside the noise, {unknown} with an "
+        f"Of the {cells} cells both folders measured, "
+        f"{sum(r.verdict == OK for r in counted)} of {len(counted)} values are the same "
+        f"within their rule (and {sum(r.verdict == OK for r in info)} of {len(info)} "
+        f"informational values); timings: {noise} inside the noise, {unknown} with an "
         "unknown spread (one repeat)."
     )
 

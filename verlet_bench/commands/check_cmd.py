@@ -47,20 +47,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--baselines", metavar="DIR", help="baseline folder (default: experiments/baselines)"
     )
-    parser.add_argument(
-        "--fail-on",
-        dest="fail_on",
-        action="append",
-        default=[],
-        metavar="METRIC:RULE",
-        help="override a metric's rule: 5%%, rel=1e-9, abs=1e-12 or rank (repeatable)",
-    )
+    add_fail_on(parser)
     parser.add_argument(
         "--update", action="store_true", help="rewrite the baseline from this run, show the diff"
     )
     parser.add_argument("--out", metavar="DIR", help="keep the results here (a new folder)")
     parser.add_argument("--workers", help="worker processes (default: the core count)")
     parser.add_argument("--quiet", action="store_true", help="only the rows that are not ok")
+
+
+def add_fail_on(parser: argparse.ArgumentParser, more: str = "") -> None:
+    """``--fail-on METRIC:RULE`` (repeatable, into ``args.fail_on``); ``more``: what else
+    the command's rules take, appended to the help."""
+    parser.add_argument(
+        "--fail-on",
+        dest="fail_on",
+        action="append",
+        default=[],
+        metavar="METRIC:RULE",
+        help="override a metric's rule: 5%%, rel=1e-9, abs=1e-12 or rank (repeatable)" + more,
+    )
 
 
 def resolve_spec(spec: str | Path | None) -> Path:

@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from verlet_bench.commands.check_cmd import add_fail_on
+
 if TYPE_CHECKING:
     from experiments.comparison import Result
 
@@ -35,15 +37,7 @@ EXIT = (
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("a", metavar="A", help="the results folder to compare against (before)")
     parser.add_argument("b", metavar="B", help="the results folder judged (after)")
-    parser.add_argument(
-        "--fail-on",
-        dest="fail_on",
-        action="append",
-        default=[],
-        metavar="METRIC:RULE",
-        help="override a metric's rule: 5%%, rel=1e-9, abs=1e-12 or rank (repeatable); "
-        "wall_per_sim_second:RULE makes a slower timing fail",
-    )
+    add_fail_on(parser, "; wall_per_sim_second:RULE makes a slower timing fail")
     parser.add_argument(
         "--out", metavar="DIR", help="write compare.md and compare.html here (default: print only)"
     )
