@@ -9,7 +9,8 @@ Modules: `load` (the results folder as tidy records, each cell file read once), 
 series), `figures` and `sweep_figures`, `claims` (the tutorial's claims, for the standard
 groups), `player` and `animation` (motion), `render` (figures drawn on every core),
 `speed` (a bench.json's tables), `html`, `markdown`. The report only reads and draws what
-the runs stored.
+the runs stored. `compare_sections` and `compare_pages`: the pages of `verlet-bench compare`
+(two folders side by side, `experiments.comparison`).
 """
 
 from __future__ import annotations

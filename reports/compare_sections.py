@@ -182,12 +182,18 @@ def unchanged_line(result: Result) -> str:
     info = [r for r in result.rows if r.informational]
     noise, unknown = len(result.timing_rows(NOISE)), len(result.timing_rows(UNKNOWN))
     cells = len({r.cell for r in result.rows})
+    ratios = [t.ratio for t in result.timings if t.ratio is not None and t.ratio > 0]
+    mean = ""
+    if ratios:
+        from scipy.stats import gmean
+
+        mean = f", B/A {gmean(ratios):.3g} in the geometric mean over {len(ratios)} cells"
     return (
         f"Of the {cells} cells both folders measured, "
         f"{sum(r.verdict == OK for r in counted)} of {len(counted)} values are the same "
         f"within their rule (and {sum(r.verdict == OK for r in info)} of {len(info)} "
         f"informational values); timings: {noise} inside the noise, {unknown} with an "
-        "unknown spread (one repeat)."
+        f"unknown spread (one repeat){mean}."
     )
 
 

@@ -6,7 +6,9 @@ headless Chromium."""
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
+import os
 import re
 import shutil
 from pathlib import Path
@@ -214,6 +216,8 @@ def test_a_2x_slower_cell_is_slower_and_fails_only_when_asked(slower_b, capsys):
     assert main(["compare", str(a), str(b), "--fail-on", "wall_per_sim_second:10%"]) == 1
     out = capsys.readouterr().out
     assert f"{cmp.SLOWER}, beyond 10%" in out and "compare: REGRESSED" in out
+    # the two other cells' walls are copies (B/A = 1): (2.0 x 1 x 1)^(1/3) ~ 1.26
+    assert "B/A 1.26 in the geometric mean over 3 cells" in out
     assert main(["compare", str(a), str(b), "--fail-on", "wall_per_sim_second:150%"]) == 0
 
 
@@ -363,6 +367,27 @@ def test_usage_errors_are_one_line_exit_2(extra, message, folders, tmp_path, cap
         assert (tmp_path / "out" / "compare.html").read_text() == "<p>my notes</p>"
 
 
+def test_a_folder_being_written_is_refused(folders, capsys):
+    """A run holds the folder's lock while it writes (experiments.store): its tables may be
+    half done, so compare waits for it instead of listing half its cells as missing."""
+    fd = os.open(folders[1] / ".lock", os.O_RDWR)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        assert main(["compare", *map(str, folders)]) == 2
+    finally:
+        os.close(fd)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "a run is writing it right now" in err
+
+
+def test_help_gives_an_example_and_the_exit_statuses(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["compare", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert stop.value.code == 0 and "example: verlet-bench compare results/main" in text
+    assert "exit status: 0 no regression, 1 a value worse than its rule" in text
+
+
 # --- the pages ----------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def pages(folders, tmp_path_factory) -> Path:
@@ -389,6 +414,12 @@ def test_pages_are_rewritten_by_a_second_compare(pages, folders):
     assert main(["compare", str(folders[0]), str(folders[0]), "--out", str(pages)]) == 0
     assert "no regression" in (pages / "compare.md").read_text()
     assert main(["compare", *map(str, folders), "--out", str(pages)]) == 1  # as it was
+
+
+def test_json_with_out_prints_only_json_on_stdout(folders, tmp_path, capsys):
+    status, data = run_json(capsys, *map(str, folders), "--out", str(tmp_path / "cmp"))
+    assert status == data["status"] == 1
+    assert (tmp_path / "cmp" / "compare.html").exists()
 
 
 REGRESSION_ROWS = """
