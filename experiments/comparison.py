@@ -12,7 +12,8 @@ timing repeats (``info["walls"]`` of its cell file): ``slower`` only when B's fa
 is slower than A's slowest, ``faster`` only when B's slowest beats A's fastest, otherwise
 ``inside the noise``; with one repeat on a side the spread is unknown. A timing fails only
 under ``--fail-on wall_per_sim_second:RULE``: beyond the rule on the medians and not inside
-the noise (the rule alone where the spread is unknown).
+the noise (the rule alone where the spread is unknown), and never on another engine's
+(informational) cell.
 
 A bad folder (missing, not a results folder, another format, being written, a missing,
 truncated or unreadable table or cell file) is a `CompareError` whose one line names it.
@@ -251,7 +252,8 @@ def timing_verdict(a: Timing, b: Timing) -> str:
 @dataclass(frozen=True)
 class TimingRow:
     """One cell's timings: A's and B's, B/A of the medians, the verdict; ``fails``: a
-    ``--fail-on`` timing rule (``rule``, or "" for none) makes it exit 1."""
+    ``--fail-on`` timing rule (``rule``, or "" for none) makes it exit 1 (never on an
+    ``informational`` cell: another engine's)."""
 
     cell: str
     label: str
@@ -260,6 +262,7 @@ class TimingRow:
     ratio: float | None
     verdict: str
     rule: str
+    informational: bool
     fails: bool
 
 
@@ -374,13 +377,18 @@ def _warnings(a: Folder, b: Folder, timings: list[TimingRow]) -> list[str]:
     return out
 
 
-def _timing_row(ident: str, label: str, a: Timing, b: Timing, rule: RegressionRule | None):
+def _timing_row(
+    ident: str, cell: rg.BaselineCell, a: Timing, b: Timing, rule: RegressionRule | None
+) -> TimingRow:
+    """The timing verdict of one cell; it fails only under a rule, on a cell that is not
+    informational, beyond the rule on the medians and not inside the noise."""
     verdict = timing_verdict(a, b)
     fails = False
-    if rule is not None and verdict in (SLOWER, UNKNOWN):
+    if rule is not None and verdict in (SLOWER, UNKNOWN) and not cell.informational:
         fails = rule.judge(TIMED, a.value, b.value) == REGRESSED
     text = rule.text if rule is not None else ""
-    return TimingRow(ident, label, a, b, ratio(a.value, b.value), verdict, text, fails)
+    r = ratio(a.value, b.value)
+    return TimingRow(ident, cell.label, a, b, r, verdict, text, cell.informational, fails)
 
 
 def compare_folders(a: Folder, b: Folder, fail_on: Iterable[str] = ()) -> Result:
@@ -415,7 +423,7 @@ def compare_folders(a: Folder, b: Folder, fail_on: Iterable[str] = ()) -> Result
         elif ident not in a.cells:
             changes.append(CellChange(ident, cell.label, ONLY_B, "", cell.informational, False))
     timings = [
-        _timing_row(i, a.cells[i].label, a.timings[i], b.timings[i], timing_rule)
+        _timing_row(i, a.cells[i], a.timings[i], b.timings[i], timing_rule)
         for i in both
         if i in a.timings and i in b.timings
     ]
@@ -480,6 +488,7 @@ def to_json(result: Result) -> dict[str, Any]:
                 "ratio": _value(t.ratio),
                 "verdict": t.verdict,
                 "rule": t.rule or None,
+                "informational": t.informational,
                 "fails": t.fails,
             }
             for t in result.timings

@@ -99,8 +99,11 @@ def _spread(t: Timing) -> str:
 
 
 def timing_word(t: TimingRow) -> str:
-    """The timing verdict, with the rule that made it fail."""
-    return f"{t.verdict}, beyond {t.rule}" if t.fails else t.verdict
+    """The timing verdict, with the rule that made it fail; ``(info)`` on another engine's
+    cell beyond the noise."""
+    if t.fails:
+        return f"{t.verdict}, beyond {t.rule}"
+    return f"{t.verdict} (info)" if t.informational and t.verdict in (SLOWER, FASTER) else t.verdict
 
 
 def timing_row(t: TimingRow) -> tuple[str, ...]:
@@ -150,7 +153,7 @@ def timings(result: Result) -> Section:
         "Timings beyond the noise (wall_per_sim_second)",
         TIMING_COLUMNS,
         tuple(timing_row(t) for t in shown),
-        tuple(FAILS if t.fails else "" for t in shown),
+        tuple(_mark(t.fails, t.informational) for t in shown),
         "No timing differs beyond the spread of its repeats.",
         (1, 2, 3, 4, 5),
     )

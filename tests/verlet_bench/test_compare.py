@@ -168,16 +168,18 @@ def write_metrics(folder: Path, fields: list[str], rows: list[dict[str, str]]) -
         writer.writerows(rows)
 
 
-def verlet_rows(rows: list[dict[str, str]], method: str) -> list[dict[str, str]]:
-    return [r for r in rows if r["engine"] == "verlet" and r["method"] == method]
+def rows_of(rows: list[dict[str, str]], run: str) -> list[dict[str, str]]:
+    """The rows of one run: ``engine`` or ``engine:method``."""
+    engine, _, method = run.partition(":")
+    return [r for r in rows if r["engine"] == engine and r["method"] == method]
 
 
-def set_walls(folder: Path, method: str, walls: list[float]) -> None:
-    """Rewrite the repeats of the verlet ``method`` cell (its npz info["walls"], and
-    wall_per_sim_second and realtime_factor in metrics.csv) as a run whose repeats took
-    ``walls`` [s] would store them."""
+def set_walls(folder: Path, run: str, walls: list[float]) -> None:
+    """Rewrite the repeats of ``run``'s cell (``engine`` or ``engine:method``: its npz
+    info["walls"], and wall_per_sim_second and realtime_factor in metrics.csv) as a run
+    whose repeats took ``walls`` [s] would store them."""
     fields, rows = read_metrics(folder)
-    key = verlet_rows(rows, method)[0]["cell"]
+    key = rows_of(rows, run)[0]["cell"]
     path = folder / "cells" / f"{key}.npz"
     with np.load(path) as z:
         arrays = {name: z[name] for name in z.files}
@@ -200,8 +202,8 @@ def slower_b(folders, tmp_path) -> tuple[Path, Path]:
     a, b = tmp_path / "A", tmp_path / "B"
     shutil.copytree(folders[0], a)
     shutil.copytree(folders[0], b)
-    set_walls(a, "shake", [0.010, 0.0102, 0.0101])
-    set_walls(b, "shake", [0.020, 0.0203, 0.0201])
+    set_walls(a, "verlet:shake", [0.010, 0.0102, 0.0101])
+    set_walls(b, "verlet:shake", [0.020, 0.0203, 0.0201])
     return a, b
 
 
@@ -221,9 +223,19 @@ def test_a_2x_slower_cell_is_slower_and_fails_only_when_asked(slower_b, capsys):
     assert main(["compare", str(a), str(b), "--fail-on", "wall_per_sim_second:150%"]) == 0
 
 
+def test_another_engines_slower_timing_never_fails(slower_b, capsys):
+    a, b = slower_b
+    set_walls(a, "pymunk", [0.010, 0.0102, 0.0101])
+    set_walls(b, "pymunk", [0.030, 0.0303, 0.0301])
+    argv = [str(a), str(b), "--fail-on", "wall_per_sim_second:150%"]  # shake: +99 %, pymunk +198 %
+    status, data = run_json(capsys, *argv)
+    verdicts = {t["label"]: (t["verdict"], t["informational"], t["fails"]) for t in data["timings"]}
+    assert status == 0 and verdicts[PYMUNK] == (cmp.SLOWER, True, False)
+
+
 def test_one_repeat_says_the_spread_is_unknown(slower_b, capsys):
     a, b = slower_b
-    set_walls(b, "shake", [0.0201])
+    set_walls(b, "verlet:shake", [0.0201])
     status, data = run_json(capsys, str(a), str(b))
     (row,) = [t for t in data["timings"] if t["label"] == SHAKE]
     assert status == 0 and row["verdict"] == cmp.UNKNOWN and row["b"]["repeats"] == 1
@@ -235,7 +247,7 @@ def drop_cell(folder: Path, method: str, failure: str | None = None) -> None:
     """Remove the verlet ``method`` cell from ``folder`` (file and rows); with ``failure``,
     record it in failures.csv as an ``error`` with that reason instead."""
     fields, rows = read_metrics(folder)
-    r = verlet_rows(rows, method)[0]
+    r = rows_of(rows, f"verlet:{method}")[0]
     key = r["cell"]
     (folder / "cells" / f"{key}.npz").unlink()
     write_metrics(folder, fields, [x for x in rows if x["cell"] != key])
