@@ -46,15 +46,7 @@ from experiments.regression_rules import (
     parse_fail_on,
     parse_rule,
 )
-from experiments.store import (
-    CELL_FILE,
-    FAILURE_COLUMNS,
-    FORMAT,
-    METRIC_COLUMNS,
-    ResultsStore,
-    compact,
-    upgrade_message,
-)
+from experiments.store import CELL_FILE, FORMAT, ResultsStore, compact, upgrade_message
 
 FORMAT_VERSION = 1  # of the --json output (docs/COMPARE.md)
 TIMED = "wall_per_sim_second"  # the timing compared (realtime_factor is its reciprocal)
@@ -62,6 +54,10 @@ WORDS = {OK: "same", IMPROVED: "better", REGRESSED: "worse", MISSING: "only in A
 SLOWER, FASTER, NOISE, UNKNOWN = "slower", "faster", "inside the noise", "spread unknown"
 FAILED_IN_B, FIXED_IN_B, ONLY_A, ONLY_B = "failed in B", "fixed in B", "only in A", "only in B"
 PROVENANCE = ("spec_name", "created", "git_commit", "git_dirty", "cpu", "cells", "command")
+# the columns compare reads (by name: a folder may have more), of metrics.csv, failures.csv
+METRIC_FIELDS = ("cell", "scenario", "params", "engine", "method", "dt", "settings", "group")
+METRIC_FIELDS += ("metric", "value", "role", "duration")
+FAILURE_FIELDS = ("cell", "group", "kind", "reason")
 ROLES = ("run", "reference")  # the cells compared (truths are inputs, as in the check)
 
 
@@ -172,8 +168,8 @@ def open_folder(path: str | Path, side: str) -> Folder:
         raise CompareError(f"{side}: {upgrade_message(root, manifest.get('format', 1))}")
     if ResultsStore(root).busy():
         raise _fail(side, root, "a run is writing it right now (its .lock is held); wait for it")
-    rows = _table(side, root, "metrics.csv", METRIC_COLUMNS)
-    _table(side, root, "failures.csv", FAILURE_COLUMNS)
+    rows = _table(side, root, "metrics.csv", METRIC_FIELDS)
+    _table(side, root, "failures.csv", FAILURE_FIELDS)
     cells_dir = root / "cells"
     names = [p.name for p in cells_dir.iterdir()] if cells_dir.is_dir() else []
     files = {name[:16] for name in names if CELL_FILE.match(name)}
@@ -193,7 +189,11 @@ def open_folder(path: str | Path, side: str) -> Folder:
     timings = {}
     for r in rows:
         if r["metric"] == TIMED and r["role"] in ROLES:
-            value = float(r["value"]) if r["value"] else math.nan
+            try:
+                value = float(r["value"])
+            except ValueError:
+                what = f"metrics.csv: {TIMED} of cell {r['cell']}: {r['value']!r} is not a number"
+                raise _fail(side, root, what) from None
             if r["cell"] not in walls:
                 raise _fail(side, root, f"cells/{r['cell']}.npz is missing (metrics.csv lists it)")
             timings[f"{r['group']}/{r['cell']}"] = timing_of(value, walls[r["cell"]])

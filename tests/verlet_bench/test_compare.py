@@ -312,6 +312,13 @@ def _drop_last_rows(folder: Path) -> None:
     (folder / "metrics.csv").write_text("".join(x for x in lines if not x.startswith(key)))
 
 
+def _spoil_timings(folder: Path) -> None:
+    text = (folder / "metrics.csv").read_text()
+    spoilt = text.replace(",wall_per_sim_second,0", ",wall_per_sim_second,x0")
+    assert spoilt != text
+    (folder / "metrics.csv").write_text(spoilt)
+
+
 BROKEN = {  # what is done to a copy of A -> what the one line names
     "no-manifest": (lambda f: (f / "manifest.json").unlink(), "is not a results folder"),
     "format-1": (
@@ -330,6 +337,11 @@ BROKEN = {  # what is done to a copy of A -> what the one line names
     "metrics-cut-at-a-line": (_drop_last_rows, "metrics.csv lists 3 of its 4 cell files"),
     "cell-file-cut": (lambda f: _cut(_first_cell(f), 0.5), "cannot be read (BadZipFile"),
     "no-failures": (lambda f: (f / "failures.csv").unlink(), "failures.csv is missing"),
+    "no-value-column": (
+        lambda f: (f / "metrics.csv").write_text("cell,metric\nabc,max_strain\n"),
+        "metrics.csv has no column 'scenario'",
+    ),
+    "timing-not-a-number": (_spoil_timings, "wall_per_sim_second of cell "),
 }
 
 
