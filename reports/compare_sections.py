@@ -31,9 +31,9 @@ METRIC_COLUMNS = ("cell", "metric", "A", "B", "B/A", "rule", "verdict")
 TIMING_COLUMNS = (
     "cell",
     "A [s/s]",
-    "A fastest-slowest",
+    "A fastest to slowest",
     "B [s/s]",
-    "B fastest-slowest",
+    "B fastest to slowest",
     "B/A",
     "verdict",
 )
@@ -95,7 +95,7 @@ def metric_row(r: Row) -> tuple[str, ...]:
 def _spread(t: Timing) -> str:
     if t.repeats < 2:
         return f"{t.repeats} repeat"
-    return f"{t.fastest:.3g}-{t.slowest:.3g} ({t.repeats})"
+    return f"{t.fastest:.3g} to {t.slowest:.3g} ({t.repeats})"
 
 
 def timing_word(t: TimingRow) -> str:
