@@ -70,12 +70,13 @@ def value_text(value: float | str | None, other: float | str | None = None) -> s
 
 
 def ratio_text(r: float | None) -> str:
-    """B / A: ``1`` when equal, ``1+2.3e-10`` when within 1e-4 of 1, else 4 digits."""
+    """B / A: ``1`` when equal, ``1+2.3e-10`` when within 1 % of 1 (where 4 digits would
+    round it to 1), else 4 digits."""
     if r is None or math.isnan(r):
         return "-"
     if r == 1:
         return "1"
-    if abs(r - 1) < 1e-4:
+    if abs(r - 1) < 1e-2:
         return f"1{r - 1:+.2g}"
     return f"{r:.4g}"
 

@@ -19,6 +19,7 @@ import pytest
 import reference.verlet_engine
 from experiments import comparison as cmp
 from experiments.spec import read_spec
+from reports.compare_sections import ratio_text
 from tests.reports.browser import chromium
 from verlet_bench.cli import main
 from verlet_bench.commands.run_cmd import run_spec
@@ -127,6 +128,20 @@ def test_a_folder_against_itself_exits_0_with_nothing_worse(folders, capsys):
     # the same two repeats on both sides: the ranges coincide, so they overlap
     assert {t["verdict"] for t in data["timings"]} == {cmp.NOISE}
     assert listing(a) == before  # nothing written without --out
+
+
+RATIOS = {  # B/A -> as shown: a changed value never reads as 1
+    "equal": (1.0, "1"),
+    "last-bits": (1 + 2.3e-10, "1+2.3e-10"),
+    "within-1%": (1 - 0.0038, "1-0.0038"),
+    "seven-fold": (7.0699, "7.07"),
+    "undefined": (None, "-"),
+}
+
+
+@pytest.mark.parametrize(("ratio", "shown"), RATIOS.values(), ids=RATIOS)
+def test_ratio_text(ratio, shown):
+    assert ratio_text(ratio) == shown
 
 
 # --- timings ----------------------------------------------------------------------------------
@@ -240,6 +255,9 @@ def test_one_repeat_says_the_spread_is_unknown(slower_b, capsys):
     (row,) = [t for t in data["timings"] if t["label"] == SHAKE]
     assert status == 0 and row["verdict"] == cmp.UNKNOWN and row["b"]["repeats"] == 1
     assert any("1 timings have one repeat" in w for w in data["warnings"])
+    # nothing tells the 2x from noise, so a timing rule asked for decides alone
+    assert main(["compare", str(a), str(b), "--fail-on", "wall_per_sim_second:10%"]) == 1
+    assert f"{cmp.UNKNOWN}, beyond 10%" in capsys.readouterr().out
 
 
 # --- cells on one side, failed cells, provenance -------------------------------------------
