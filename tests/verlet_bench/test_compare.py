@@ -464,6 +464,18 @@ def test_json_with_out_prints_only_json_on_stdout(folders, tmp_path, capsys):
     assert (tmp_path / "cmp" / "compare.html").exists()
 
 
+# JS: how many cells of the tables' value, rule and verdict columns lay out on two lines
+WRAPPED = """
+let wrapped = 0, cells = 0;
+for (const td of document.querySelectorAll('td:not(:first-child)')) {
+  const r = document.createRange();
+  r.selectNodeContents(td);
+  cells += 1;
+  if (new Set(Array.from(r.getClientRects()).map(x => Math.round(x.top))).size > 1) wrapped += 1;
+}
+return [cells, wrapped];
+"""
+
 REGRESSION_ROWS = """
 return Array.from(document.querySelectorAll('#table-regressions tbody tr')).map(
   tr => [tr.className, Array.from(tr.cells).map(td => td.textContent)]);
@@ -483,5 +495,9 @@ def test_compare_page_loads_in_chromium_and_shows_the_regression_rows(pages):
             "return Array.from(document.querySelectorAll('section')).map(s => s.id);"
         )
         assert sections[:2] == ["regressions", "timings"] and "provenance" in sections
+        # in a narrow window no value breaks in two ("rel=1e-9,abs=1e-" / "9")
+        driver.set_window_size(640, 900)
+        cells, wrapped = driver.execute_script(WRAPPED)
+        assert cells > 50 and wrapped == 0, (cells, wrapped)
         errors = [x for x in driver.get_log("browser") if x["level"] in ("SEVERE", "ERROR")]
         assert not errors, errors
