@@ -47,14 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--baselines", metavar="DIR", help="baseline folder (default: experiments/baselines)"
     )
-    parser.add_argument(
-        "--fail-on",
-        dest="fail_on",
-        action="append",
-        default=[],
-        metavar="METRIC:RULE",
-        help="override a metric's rule: 5%%, rel=1e-9, abs=1e-12 or rank (repeatable)",
-    )
+    add_fail_on(parser)
     parser.add_argument(
         "--update", action="store_true", help="rewrite the baseline from this run, show the diff"
     )
@@ -64,6 +57,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from verlet_bench.json_output import add_json_flag
 
     add_json_flag(parser)
+
+
+def add_fail_on(parser: argparse.ArgumentParser, more: str = "") -> None:
+    """``--fail-on METRIC:RULE`` (repeatable, into ``args.fail_on``); ``more``: what else
+    the command's rules take, appended to the help."""
+    parser.add_argument(
+        "--fail-on",
+        dest="fail_on",
+        action="append",
+        default=[],
+        metavar="METRIC:RULE",
+        help="override a metric's rule: 5%%, rel=1e-9, abs=1e-12 or rank (repeatable)" + more,
+    )
 
 
 def resolve_spec(spec: str | Path | None) -> Path:
