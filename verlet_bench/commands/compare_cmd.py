@@ -10,7 +10,6 @@ rules are the regression check's (`experiments.regression_rules`).
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 from pathlib import Path
@@ -42,7 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", metavar="DIR", help="write compare.md and compare.html here (default: print only)"
     )
     parser.add_argument(
-        "--json", action="store_true", help="print the result as JSON (docs/COMPARE.md)"
+        "--json",
+        action="store_true",
+        help="print the result as JSON (docs/COMPARE.md, docs/JSON.md); the text goes to stderr",
     )
     parser.add_argument(
         "--all", action="store_true", help="also list the values and timings that are the same"
@@ -104,7 +105,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     command = command_line(args)
     if args.json:
-        print(json.dumps(to_json(result), indent=1, allow_nan=False))
+        from verlet_bench.json_output import document, emit
+
+        fields = {k: v for k, v in to_json(result).items() if k != "format"}
+        emit(document(NAME, result.status, **fields))
     else:
         print("\n".join(terminal_lines(result, args.all)))
     if out is not None:
