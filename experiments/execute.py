@@ -26,13 +26,9 @@ from experiments.truth import (
     final_shape,
     true_period,
 )
+from reference.plugins import one_line
 
 TruthData = tuple[np.ndarray, np.ndarray]  # a truth cell's times (k,) [s], positions (k, n, d) [m]
-
-
-def one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def _truth(cell: Cell, scen: Scenario, traj: Any, data: TruthData | None) -> tuple[Truth, str]:

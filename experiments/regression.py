@@ -171,7 +171,8 @@ def check_config(config: Mapping[str, Any], where: str) -> None:
     """BaselineError unless ``config`` (a baseline cell's, possibly empty) names a known
     scenario with valid parameters, a registered engine and settings that engine has."""
     from experiments.scenarios import ScenarioError, check_params
-    from reference import EngineError, engine_names, get_engine, validate_settings
+    from reference import EngineError, get_engine, validate_settings
+    from reference.registry import engine_problem
 
     if not config:
         return
@@ -180,9 +181,9 @@ def check_config(config: Mapping[str, Any], where: str) -> None:
         check_params(str(scenario), dict(config.get("params") or {}))
     except ScenarioError as exc:
         raise BaselineError(f"{where}.scenario: {exc}") from None
-    if engine not in engine_names():
-        valid = ", ".join(engine_names())
-        raise BaselineError(f"{where}.engine: {engine!r} is unknown; valid engines: {valid}")
+    problem = engine_problem(engine) if isinstance(engine, str) else f"{engine!r} is unknown"
+    if problem is not None:
+        raise BaselineError(f"{where}.engine: {problem}")
     try:
         spec = get_engine(engine).settings_spec
     except EngineError:

@@ -2,7 +2,10 @@
 
 A scenario function takes keyword parameters (declared as `Param`s, so `--set` values and
 spec files are validated before anything runs) and returns a frozen `Scenario`.
-`make_scenario(name, params)` is the validating entry point; `SCENARIOS` lists them all.
+`make_scenario(name, params)` is the validating entry point; `SCENARIOS` lists the built-in
+ones. A user's own scenarios are `ScenarioType`s, declared as the built-in ones are, named by
+an entry point of the group `SCENARIO_GROUP` or by ``module:Name`` (`reference.plugins`;
+docs/ENGINES.md); `scenario_names` lists the built-ins and the installed plug-ins.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from typing import Any
 import numpy as np
 
 import verlet
+from reference.plugins import Catalog, PluginError, one_line
 from verlet import Model
 
 TRUTHS = ("exact", "dae", "hanging-shape", "closed-form")
@@ -538,12 +542,39 @@ SCENARIOS: dict[str, ScenarioType] = {
 }
 
 
+SCENARIO_GROUP = "verlet_bench.scenarios"  # entry points: name = "module:ENTRY" (a ScenarioType)
+CATALOG = Catalog("scenario", SCENARIO_GROUP, lambda: SCENARIOS)
+_plugins: dict[str, ScenarioType] = {}  # the plug-ins loaded, by the name asked for
+
+
+def scenario_names() -> list[str]:
+    """The built-in scenarios, then the installed plug-ins (not the ``module:Name`` ones)."""
+    return CATALOG.names()
+
+
+def _type_reason(obj: Any) -> str | None:
+    """Why a plug-in's object is no usable catalog entry, or None."""
+    if not isinstance(obj, ScenarioType):
+        return "not an experiments.scenarios.ScenarioType"
+    if obj.truth not in TRUTHS:
+        return f"whose truth {obj.truth!r} is not one of {', '.join(TRUTHS)}"
+    if not all(isinstance(p, Param) for p in obj.params) or not callable(obj.build):
+        return "whose params are not all experiments.scenarios.Param or whose build is no function"
+    return None
+
+
 def scenario_type(name: str) -> ScenarioType:
-    """The catalog entry ``name``; ScenarioError listing the valid names if unknown."""
-    if name not in SCENARIOS:
-        valid = ", ".join(SCENARIOS)
-        raise ScenarioError(f"scenario: {name!r} is unknown; valid scenarios: {valid}")
-    return SCENARIOS[name]
+    """The catalog entry ``name`` (a plug-in's under the name asked for); ScenarioError
+    listing the valid names if unknown, or naming the plug-in and its entry point."""
+    try:
+        entry = CATALOG.find(name)
+        if entry is None:
+            return SCENARIOS[name]
+        if name not in _plugins:
+            _plugins[name] = dataclasses.replace(CATALOG.load(entry, _type_reason), name=name)
+    except PluginError as exc:
+        raise ScenarioError(f"scenario: {exc}") from None
+    return _plugins[name]
 
 
 def check_params(name: str, params: Mapping[str, Any]) -> dict[str, float | int]:
@@ -558,9 +589,21 @@ def check_params(name: str, params: Mapping[str, Any]) -> dict[str, float | int]
 
 
 def make_scenario(name: str, params: Mapping[str, Any] | None = None) -> Scenario:
-    """The scenario ``name`` built with ``params`` (validated, defaults filled)."""
+    """The scenario ``name`` built with ``params`` (validated, defaults filled). A plug-in's
+    scenario carries the name it was asked for, so its cells are keyed by that name."""
     full = check_params(name, params or {})
+    kind = scenario_type(name)
     try:
-        return scenario_type(name).build(**full)
+        scen = kind.build(**full)
     except verlet.ModelError as exc:
         raise ScenarioError(f"{name}: {exc}") from None
+    except Exception as exc:
+        if kind is SCENARIOS.get(name):
+            raise
+        raise ScenarioError(f"scenario {name}: its build failed ({one_line(exc)})") from None
+    if kind is SCENARIOS.get(name):
+        return scen
+    if not isinstance(scen, Scenario):
+        what = type(scen).__name__
+        raise ScenarioError(f"scenario {name}: its build returned {what}, not a Scenario")
+    return dataclasses.replace(scen, name=name)

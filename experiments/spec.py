@@ -4,14 +4,15 @@ A spec is a table with ``name`` (optional, default the file's stem), ``descripti
 ``timeout`` (seconds per cell, default 600) and a list ``grid`` of tables, each with
 
     group = "headline"             # the spec block's name, recorded with each cell
-    scenario = "pendulum"          # a catalog name (experiments.scenarios)
+    scenario = "pendulum"          # a catalog name (experiments.scenarios) or module:Name
     params = { amplitude = [10, 60] }   # scenario parameters: a value or a list (an axis)
     dt = "default"                 # or a time step: 0.004, "1/240", or a list of them
     duration = "default"           # or seconds, or a list
     repeats = 1                    # timing repeats (wall time = median)
     runs = [{ engine = "verlet", method = ["shake", "xpbd"] }, { engine = "*" }]
 
-Each ``runs`` entry names an engine and its settings (a value or a list: an axis).
+Each ``runs`` entry names an engine (a registered name, a plug-in's, or ``module:Name``
+of an engine class: docs/ENGINES.md) and its settings (a value or a list: an axis).
 ``engine = "*"`` stands for every registered engine under test not named in another entry
 of the grid (the truths, `reference.TRUTH_ENGINES`, are left out: every scored cell gets
 its truth cell anyway); its settings go only to the engines that accept them. The cells
@@ -239,7 +240,8 @@ def _check_wildcard(combos: list[dict[str, Any]], engines: list[str], where: str
 
 def _runs(runs: Any, where: str) -> list[tuple[str, list[dict[str, Any]], bool]]:
     """(engine, settings combos, is_wildcard) per runs entry, wildcards expanded."""
-    from reference import engine_names, tested_engine_names
+    from reference import tested_engine_names
+    from reference.registry import engine_problem
 
     if not isinstance(runs, list) or not runs:
         raise SpecError(f"{where}: must be a non-empty list of {{ engine = ... }} tables")
@@ -252,9 +254,11 @@ def _runs(runs: Any, where: str) -> list[tuple[str, list[dict[str, Any]], bool]]
         if "engine" not in run:
             raise SpecError(f'{w}.engine: missing (an engine name or "*")')
         name = run["engine"]
-        valid = engine_names()
-        if name != "*" and name not in valid:
-            raise SpecError(f"{w}.engine: {name!r} is unknown; valid engines: {', '.join(valid)}")
+        if not isinstance(name, str):
+            raise SpecError(f'{w}.engine: {name!r} is not an engine name (or "*")')
+        problem = None if name == "*" else engine_problem(name)
+        if problem is not None:
+            raise SpecError(f"{w}.engine: {problem}")
         settings = {k: v for k, v in run.items() if k != "engine"}
         combos = _grid(settings, w)
         parsed.append((name, combos, w))

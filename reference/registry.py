@@ -1,10 +1,14 @@
-"""Engines by name, each imported only when first asked for."""
+"""Engines by name, each imported only when first asked for: the built-ins (`ENGINES`),
+the plug-ins of the entry-point group `ENGINE_GROUP`, and any ``module:Name`` of an
+`EngineBase` subclass (`reference.plugins`; docs/ENGINES.md)."""
 
 from __future__ import annotations
 
 import importlib
+from typing import Any
 
-from reference.engine import Engine, EngineError
+from reference.engine import Engine, EngineBase, EngineError
+from reference.plugins import Catalog, PluginError, one_line
 
 # name -> "module:class"; the module is imported on first use.
 ENGINES: dict[str, str] = {
@@ -26,32 +30,82 @@ ENGINES: dict[str, str] = {
 # truth named explicitly still runs as an engine).
 TRUTH_ENGINES: tuple[str, ...] = ("exact", "dae")
 
+ENGINE_GROUP = "verlet_bench.engines"  # entry points: name = "module:Class"
+CATALOG = Catalog("engine", ENGINE_GROUP, lambda: ENGINES)
+
 _cache: dict[str, Engine] = {}
 
 
 class UnknownEngine(EngineError):
-    """No engine of that name."""
+    """No usable engine of that name: unknown, a bad ``module:Name``, a plug-in that cannot
+    be loaded or whose name is claimed twice. A user error; ``why`` is the line without
+    the field."""
+
+    def __init__(self, why: str) -> None:
+        super().__init__(f"engine: {why}")
+        self.why = why
 
 
 def engine_names() -> list[str]:
-    return list(ENGINES)
+    """The built-in engines, then the installed plug-ins (not the ``module:Name`` ones)."""
+    return CATALOG.names()
 
 
 def tested_engine_names() -> list[str]:
     """The registered engines under test: every engine but the truths."""
-    return [name for name in ENGINES if name not in TRUTH_ENGINES]
+    return [name for name in engine_names() if name not in TRUTH_ENGINES]
 
 
-def get_engine(name: str) -> Engine:
-    """The engine called ``name``. Raises UnknownEngine (listing the valid names) or
-    EngineError with one line when the engine's package cannot be imported."""
-    if name not in ENGINES:
-        raise UnknownEngine(f"engine: {name!r} is unknown; valid engines: {', '.join(ENGINES)}")
-    if name not in _cache:
+def _engine_class(obj: Any) -> str | None:
+    if isinstance(obj, type) and issubclass(obj, EngineBase):
+        return None
+    return "not a subclass of reference.engine.EngineBase"
+
+
+def _load(name: str) -> Engine:
+    """A new instance of the engine ``name``; UnknownEngine or EngineError if none."""
+    try:
+        entry = CATALOG.find(name)
+    except PluginError as exc:
+        raise UnknownEngine(str(exc)) from None
+    if entry is None:
         module, cls = ENGINES[name].split(":")
         try:
             mod = importlib.import_module(module)
         except ImportError as exc:
             raise EngineError(f"engine {name}: cannot be imported ({exc})") from None
-        _cache[name] = getattr(mod, cls)()
+        return getattr(mod, cls)()
+    try:
+        cls = CATALOG.load(entry, _engine_class)
+    except PluginError as exc:
+        raise UnknownEngine(str(exc)) from None
+    try:
+        engine = cls()
+        engine.name = name  # records, messages and cells name it as it was asked for
+    except Exception as exc:  # the plug-in's own constructor may raise anything
+        raise UnknownEngine(f"{entry.where()} cannot be created ({one_line(exc)})") from None
+    return engine
+
+
+def get_engine(name: str) -> Engine:
+    """The engine called ``name``: a built-in, a plug-in or ``module:Name``. Raises
+    UnknownEngine (one line: listing the valid names, or naming the plug-in and its entry
+    point) or EngineError with one line when a built-in's package cannot be imported."""
+    problem = CATALOG.problems().get(name)  # a name claimed since it was cached
+    if problem is not None:
+        raise UnknownEngine(problem)
+    if name not in _cache:
+        _cache[name] = _load(name)
     return _cache[name]
+
+
+def engine_problem(name: str) -> str | None:
+    """Why ``name`` names no usable engine (UnknownEngine's line, without the field), or
+    None: a built-in whose package is missing is usable (its cells fail and say why)."""
+    try:
+        get_engine(name)
+    except UnknownEngine as exc:
+        return exc.why
+    except EngineError:
+        return None
+    return None

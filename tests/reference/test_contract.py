@@ -2,7 +2,9 @@
 units and axes, the trajectory's shapes and times, determinism.
 
 A minimal adapter, ``BallisticEngine`` (free particles in closed form), is registered for
-these tests only: it shows what a new engine needs beyond the shared plumbing.
+these tests only: it shows what a new engine needs beyond the shared plumbing. Every
+installed plug-in engine is held to the contract too, the example package's (`pbd`,
+examples/plugin, installed into a temporary folder by tests/plugin_env.py) among them.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from experiments.metrics import STRETCHED_STRAIN
 from reference import registry
 from reference.engine import RECORD_EVERY, EngineBase, SettingError, UnsupportedModel
 from reference.stepping import full_state, step_loop, trajectory
+from tests import plugin_env
 from tests.reference.helpers import (
     MOVING_TREES,
     G,
@@ -53,16 +56,28 @@ class BallisticEngine(EngineBase):
         return trajectory(model, run, pos, vel, self.record(dt, steps, settings), {})
 
 
-NAMES = [*registry.engine_names(), "ballistic"]
+PLUGINS = plugin_env.example()
+
+
+def collected(make):
+    """``make()`` with the installed plug-ins visible: what the tests are parametrized by."""
+    with plugin_env.visible(PLUGINS):
+        return make()
+
+
+NAMES = collected(lambda: [*registry.engine_names(), "ballistic"])
 # settings that make two runs of an engine independent of anything stored between them
 FRESH: dict[str, dict[str, Any]] = {"exact": {"cache": False}, "dae": {"cache": False}}
 
 
 @pytest.fixture(autouse=True)
 def ballistic_registered(monkeypatch):
-    """Register the test engine for one test, with a registry cache of its own."""
+    """Register the test engine for one test, with a registry cache of its own, and the
+    installed plug-ins visible."""
     monkeypatch.setitem(registry.ENGINES, "ballistic", f"{__name__}:BallisticEngine")
     monkeypatch.setattr(registry, "_cache", dict(registry._cache))
+    with plugin_env.visible(PLUGINS):
+        yield
 
 
 def engine_of(name: str) -> Any:
@@ -117,6 +132,13 @@ def _settings() -> list[tuple[str, str]]:
     return [*out, ("ballistic", "record_every")]
 
 
+SETTINGS = collected(_settings)
+
+
+def test_the_example_plugin_engine_is_held_to_the_contract():
+    assert "pbd" in NAMES  # found through its entry point in the installed package
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_unknown_setting_is_named_in_one_line(name):
     with pytest.raises(SettingError) as err:
@@ -126,7 +148,7 @@ def test_unknown_setting_is_named_in_one_line(name):
     assert "\n" not in text and "record_every" in text
 
 
-@pytest.mark.parametrize(("name", "setting"), _settings(), ids=[f"{n}-{s}" for n, s in _settings()])
+@pytest.mark.parametrize(("name", "setting"), SETTINGS, ids=[f"{n}-{s}" for n, s in SETTINGS])
 def test_bad_value_is_named_in_one_line(name, setting):
     engine = engine_of(name)
     value = BAD_VALUES[engine.settings_spec[setting].kind]
@@ -157,7 +179,7 @@ def test_the_reference_solver_simulates_every_model_and_others_refuse_some():
     assert not engine_of("ballistic").supports(pendulum(30))  # free particles only
 
 
-FALLING = [*_engines_supporting(free_body), "ballistic"]
+FALLING = collected(lambda: [*_engines_supporting(free_body), "ballistic"])
 
 
 def test_free_fall_is_checked_on_the_engines_that_have_free_bodies():
@@ -190,7 +212,7 @@ def test_free_body_falls_half_g_t_squared(name):
     )
 
 
-SWINGING = _engines_supporting(lambda _n: pendulum(60))
+SWINGING = collected(lambda: _engines_supporting(lambda _n: pendulum(60)))
 # rods as stiff springs where an engine has no rigid ones: a spring's radial bob at release,
 # m g / k = 1e-5 m at 1e6 N/m, is 0.3 % of the tangent move (at VBD's default 1e4 N/m, 13 %)
 STIFF: dict[str, dict[str, Any]] = {"newton-vbd": {"rigid_compliance": 1e-6}}
@@ -244,7 +266,7 @@ def test_trajectory_shapes_times_and_record(name):
     assert set(engine.settings_spec) <= set(s) and s["record_every"] == 3
 
 
-TREES = _engines_supporting(lambda _n: MOVING_TREES["tree"]())
+TREES = collected(lambda: _engines_supporting(lambda _n: MOVING_TREES["tree"]()))
 
 
 @pytest.mark.parametrize(

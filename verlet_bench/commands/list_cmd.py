@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 
 NAME = "list"
-HELP = "List the scenarios (parameters, defaults), engines (settings) and metrics (units)."
+HELP = (
+    "List the scenarios (parameters, defaults), engines (settings) and metrics (units), "
+    "plug-ins marked with the distribution they come from."
+)
 EXAMPLE = "verlet-bench list"
 
 
@@ -19,17 +22,23 @@ def _number(value: object) -> str:
 
 def lines() -> list[str]:
     """The text of `verlet-bench list`, one string per line."""
-    from experiments import metrics
-    from experiments.scenarios import SCENARIOS, make_scenario
-    from reference import EngineError, engine_names, get_engine
+    from experiments import metrics, scenarios
+    from reference import EngineError, get_engine, registry
 
     out = ["SCENARIOS  (set parameters with: verlet-bench run SCENARIO --set KEY=VALUE)"]
-    for kind in SCENARIOS.values():
-        scen = make_scenario(kind.name)
+    for name in scenarios.scenario_names():
+        origin = scenarios.CATALOG.origin(name)
+        try:
+            kind = scenarios.scenario_type(name)
+            scen = scenarios.make_scenario(name)
+        except scenarios.ScenarioError as exc:
+            out.append(f"  {name}: unavailable ({exc})")
+            continue
         flags = ", chaotic" if scen.chaotic else ""
         out.append(
-            f"  {kind.name}: {kind.description}; default dt {scen.dt:.6g} s, "
+            f"  {name}: {kind.description}; default dt {scen.dt:.6g} s, "
             f"duration {scen.duration:g} s, truth {scen.truth}{flags}"
+            + (f"  [{origin}]" if origin else "")
         )
         for p in kind.params:
             unit = f" [{p.unit}]" if p.unit else ""
@@ -37,13 +46,14 @@ def lines() -> list[str]:
             out.append(f"      {p.name} = {_number(p.default)}{unit}  {p.help}{bounds}")
     out.append("")
     out.append("ENGINES  (settings apply only to the engines that have them)")
-    for name in engine_names():
+    for name in registry.engine_names():
+        origin = registry.CATALOG.origin(name)
         try:
             engine = get_engine(name)
         except EngineError as exc:
             out.append(f"  {name}: unavailable ({exc})")
             continue
-        out.append(f"  {name}  (version {engine.version})")
+        out.append(f"  {name}  (version {engine.version}" + (f"; {origin})" if origin else ")"))
         for s in engine.settings_spec.values():
             unit = f" [{s.unit}]" if s.unit else ""
             choices = f" one of {', '.join(map(str, s.choices))};" if s.choices else ""

@@ -22,7 +22,9 @@ EXIT = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", help="a scenario name (see `verlet-bench list`)")
+    parser.add_argument(
+        "scenario", help="a scenario name (see `verlet-bench list`) or module:Name of your own"
+    )
     parser.add_argument(
         "--set",
         dest="sets",
@@ -31,7 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="a scenario parameter, e.g. amplitude=60 (repeatable)",
     )
-    parser.add_argument("--engines", help="comma-separated engines (default: all that support it)")
+    parser.add_argument(
+        "--engines",
+        help="comma-separated engines, names or module:Name (default: all that support it)",
+    )
     parser.add_argument("--dt", help="time step [s]: 1/240 or 0.004 (default: the scenario's)")
     parser.add_argument("--duration", help="simulated seconds (default: the scenario's)")
     parser.add_argument("--method", help="verlet projection: shake, jakobsen, xpbd (default: all)")
@@ -111,6 +116,30 @@ def load_engines() -> None:
         os.close(devnull)
 
 
+def warn_plugins() -> None:
+    """A warning line on stderr for each plug-in that cannot be used (`plugin_warnings`),
+    once the spec is read: a spec naming one has already failed with that line."""
+    for line in plugin_warnings():
+        print(f"verlet-bench: warning: {line}", file=sys.stderr)
+
+
+def plugin_warnings() -> list[str]:
+    """A line for each plug-in that cannot be used: refused for its name (a built-in's, or
+    claimed twice), or failing to load (import, type, construction). Naming one is a user
+    error; `engine = "*"` leaves the refused ones out and fails the cells of the others."""
+    from experiments import scenarios
+    from reference import registry
+
+    out = [*registry.CATALOG.problems().values(), *scenarios.CATALOG.problems().values()]
+    out += [p for n in registry.CATALOG.plugins() if (p := registry.engine_problem(n))]
+    for name in scenarios.CATALOG.plugins():
+        try:
+            scenarios.scenario_type(name)
+        except scenarios.ScenarioError as exc:
+            out.append(str(exc))
+    return out
+
+
 def _sets(items: list[str], scenario: str) -> dict[str, Any]:
     from experiments.scenarios import ScenarioError, check_params
     from verlet_bench.cli import UsageError
@@ -143,13 +172,8 @@ def build_spec(args: argparse.Namespace) -> Any:
     """The in-memory spec of a `run` command; UsageError for any bad input."""
     from experiments.scenarios import ScenarioError, make_scenario, scenario_type
     from experiments.spec import SpecError, parse_dt, parse_duration, parse_spec
-    from reference import (
-        EngineError,
-        engine_names,
-        get_engine,
-        tested_engine_names,
-        validate_settings,
-    )
+    from reference import EngineError, get_engine, tested_engine_names, validate_settings
+    from reference.registry import engine_problem
     from verlet_bench.cli import UsageError
     from verlet_bench.preflight import limits
 
@@ -175,9 +199,9 @@ def build_spec(args: argparse.Namespace) -> Any:
         if not names:
             raise UsageError(f"--engines: {args.engines!r} names no engine")
         for n in names:
-            if n not in engine_names():
-                valid = ", ".join(engine_names())
-                raise UsageError(f"--engines: {n!r} is unknown; valid engines: {valid}")
+            problem = engine_problem(n)
+            if problem is not None:
+                raise UsageError(f"--engines: {problem}")
     else:
         names = []
         for n in tested_engine_names():  # the truth cell comes with the scored runs
@@ -348,6 +372,7 @@ def run(args: argparse.Namespace) -> int:
 
     spec = build_spec(args)
     out, workers = check_common(args, f"results/{args.scenario}")
+    warn_plugins()
     text = json.dumps(spec.data, indent=2, sort_keys=True)
     return execute(
         spec,

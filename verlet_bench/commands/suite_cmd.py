@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     from experiments.cluster import ClusterError
     from experiments.spec import STANDARD, SpecError, read_spec
     from verlet_bench.cli import UsageError
-    from verlet_bench.commands.run_cmd import check_common, execute, load_engines
+    from verlet_bench.commands.run_cmd import check_common, execute, load_engines, warn_plugins
     from verlet_bench.preflight import check_scheduler, limits
 
     load_engines()
@@ -48,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
     except SpecError as exc:
         raise UsageError(str(exc)) from None
     out, workers = check_common(args, f"results/{spec.name}")
+    warn_plugins()
     if args.scheduler is not None:
         check_scheduler(args.scheduler)  # before the results folder is made
     parts = ["verlet-bench", "suite"] + ([args.spec] if args.spec else [])
