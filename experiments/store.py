@@ -25,7 +25,7 @@ import numpy as np
 from experiments.cells import Cell, Entry
 from experiments.labels import label_of
 from experiments.metrics import METRICS, observed_order
-from experiments.scenarios import scenario_type
+from experiments.scenarios import SCENARIO_GROUP, scenario_type
 from experiments.scoring import Scored
 from verlet import Model, Trajectory
 
@@ -583,7 +583,16 @@ def versions() -> dict[str, str | None]:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             out[name] = None
-    return out
+    return {**out, **installed_plugins()}
+
+
+def installed_plugins() -> dict[str, str]:
+    """The versions of the installed distributions that provide engine or scenario
+    plug-ins (entry points), by distribution name."""
+    from reference.plugins import distributions
+    from reference.registry import ENGINE_GROUP
+
+    return distributions((ENGINE_GROUP, "engine"), (SCENARIO_GROUP, "scenario"))
 
 
 def cpu_name() -> str:

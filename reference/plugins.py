@@ -30,15 +30,16 @@ class PluginError(ValueError):
 class PluginEntry:
     """Where a name's object comes from.
 
-    name: the name it is asked for by. target: ``module:attribute``. distribution: the
-    installed distribution (name and version) of an entry point; empty for a
-    ``module:Name`` text, which is its own target.
+    name: the name it is asked for by. target: ``module:attribute``. kind: ``engine`` or
+    ``scenario``. distribution, version: the installed distribution of an entry point;
+    empty for a ``module:Name`` text, which is its own target.
     """
 
     name: str
     target: str
     kind: str
     distribution: str = ""
+    version: str = ""
 
     def where(self) -> str:
         """The plug-in as a message names it."""
@@ -46,14 +47,14 @@ class PluginEntry:
             return repr(self.target)
         return (
             f"plug-in {self.kind} {self.name!r} (entry point {self.name} = {self.target} "
-            f"of {self.distribution})"
+            f"of {self.distribution} {self.version})"
         )
 
     def origin(self) -> str:
         """Where it comes from, for `verlet-bench list`."""
         if not self.distribution:
             return f"imported from {self.target}"
-        return f"plug-in from {self.distribution}"
+        return f"plug-in from {self.distribution} {self.version}"
 
 
 def one_line(exc: BaseException) -> str:
@@ -91,7 +92,7 @@ def load_target(entry: PluginEntry) -> Any:
 
 
 def describe(obj: Any) -> str:
-    """What ``obj`` is, for a wrong-type message: ``the module os.path``, ``an int``."""
+    """What ``obj`` is, for a wrong-type message: ``the module posixpath``, ``an int``."""
     if isinstance(obj, type):
         return f"the class {obj.__module__}.{obj.__qualname__}"
     kind = type(obj).__name__
@@ -106,14 +107,20 @@ def describe(obj: Any) -> str:
 _found: dict[str, tuple[PluginEntry, ...]] = {}
 
 
+def distributions(*groups: tuple[str, str]) -> dict[str, str]:
+    """The versions of the distributions that provide entry points of ``groups`` ((group,
+    kind) pairs), by distribution name: what a results folder records of its plug-ins."""
+    return {e.distribution: e.version for group in groups for e in entry_points_of(*group)}
+
+
 def entry_points_of(group: str, kind: str) -> tuple[PluginEntry, ...]:
     """The entry points of ``group`` installed in this process's path, read once."""
     if group not in _found:
         found = []
         for ep in entry_points(group=group):
             dist = getattr(ep, "dist", None)
-            where = f"{dist.name} {dist.version}" if dist is not None else "no distribution"
-            found.append(PluginEntry(ep.name, ep.value, kind, where))
+            name, version = (dist.name, dist.version) if dist is not None else ("unnamed", "?")
+            found.append(PluginEntry(ep.name, ep.value, kind, name, version))
         _found[group] = tuple(found)
     return _found[group]
 
@@ -156,7 +163,7 @@ class Catalog:
                     f"the entry point, or name the object as {found[0].target})"
                 )
             elif len(found) > 1:
-                others = ", ".join(e.distribution for e in found[1:])
+                others = ", ".join(f"{e.distribution} {e.version}" for e in found[1:])
                 out[name] = (
                     f"{found[0].where()} is also claimed by {others}: refused (name one of "
                     f"them as module:Name)"

@@ -65,7 +65,7 @@ def _engine_class(obj: Any) -> str | None:
 def _load(name: str) -> Engine:
     """A new instance of the engine ``name``; UnknownEngine or EngineError if none."""
     try:
-        entry = CATALOG.find(name)
+        entry = None if name in ENGINES else CATALOG.find(name)
     except PluginError as exc:
         raise UnknownEngine(str(exc)) from None
     if entry is None:
@@ -88,20 +88,24 @@ def _load(name: str) -> Engine:
 
 
 def get_engine(name: str) -> Engine:
-    """The engine called ``name``: a built-in, a plug-in or ``module:Name``. Raises
-    UnknownEngine (one line: listing the valid names, or naming the plug-in and its entry
-    point) or EngineError with one line when a built-in's package cannot be imported."""
-    problem = CATALOG.problems().get(name)  # a name claimed since it was cached
-    if problem is not None:
-        raise UnknownEngine(problem)
+    """The engine called ``name``: a built-in (always, even where a plug-in claims its
+    name: the truths and cross-checks name built-ins), a plug-in or ``module:Name``.
+    Raises UnknownEngine (one line: listing the valid names, or naming the plug-in and its
+    entry point) or EngineError with one line when a built-in's package cannot be
+    imported."""
     if name not in _cache:
         _cache[name] = _load(name)
     return _cache[name]
 
 
 def engine_problem(name: str) -> str | None:
-    """Why ``name`` names no usable engine (UnknownEngine's line, without the field), or
-    None: a built-in whose package is missing is usable (its cells fail and say why)."""
+    """Why ``name``, as a user gave it, names no usable engine (one line, without the
+    field), or None. A name claimed twice (a plug-in named like a built-in) is refused
+    here, so that a spec never runs one of them by a guess; a built-in whose package is
+    missing is usable (its cells fail and say why)."""
+    problem = CATALOG.problems().get(name)
+    if problem is not None:
+        return problem
     try:
         get_engine(name)
     except UnknownEngine as exc:

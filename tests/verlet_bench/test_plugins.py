@@ -20,14 +20,12 @@ import numpy as np
 import pytest
 
 from experiments import scenarios
-from experiments.spec import parse_spec
 from reference import plugins, registry
 from reports.naming import fmt
 from tests import plugin_env
 from tests.reports.pages import parse_page
 from verlet_bench.cli import main
 from verlet_bench.commands import list_cmd
-from verlet_bench.commands.run_cmd import plugin_warnings
 
 pytestmark = pytest.mark.usefixtures("private_truth_cache")
 
@@ -106,6 +104,8 @@ def test_acceptance_an_installed_plugin_runs_through_suite_and_report(example, t
     done = subprocess.run([*cli, "report", str(out)], env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert rows(out / "failures.csv") == []
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["versions"]["verlet-bench-example"] == "0.1.0"  # the plug-in's provenance
     table = [r for r in rows(out / "metrics.csv") if r["engine"] == "pbd"]
     errors = {
         float(r["dt"]): float(r["value"]) for r in table if r["metric"] == "max_position_error"
@@ -252,28 +252,32 @@ def test_a_spec_naming_a_bad_plugin_is_one_line_exit_2(example, bad, tmp_path, c
     assert lines[0].startswith(start)
 
 
-def test_bad_plugins_leave_the_other_engines_usable_and_are_listed(example, bad):
+def test_bad_plugins_leave_the_others_usable_and_are_listed(example, bad, tmp_path, capsys):
+    spec, out = tmp_path / "ok.toml", tmp_path / "ok"
+    grid = 'group = "g"\nscenario = "dumbbell"\nduration = 0.25\nruns = [{ engine = "pbd" }]'
+    spec.write_text(f"[[grid]]\n{grid}\n")
     with plugin_env.visible(example, bad):
         text = list_cmd.lines()
-        warnings = plugin_warnings()
-        spec = parse_spec(
-            {
-                "grid": [
-                    {
-                        "group": "g",
-                        "scenario": "dumbbell",
-                        "runs": [{"engine": "pbd"}, {"engine": "pymunk"}],
-                    }
-                ]
-            }
-        )
-    assert {c.engine for c in spec.cells.values()} == {"dae", "verlet", "pbd", "pymunk"}
+        assert main(["suite", str(spec), "--out", str(out), "--no-report", "--quiet"]) == 0
+    warnings = capsys.readouterr().err.splitlines()
+    # the seven bad plug-ins, each once, as a warning; the run goes on
+    assert len(warnings) == 7 and all(w.startswith("verlet-bench: warning: ") for w in warnings)
+    table = rows(out / "metrics.csv")
+    assert rows(out / "failures.csv") == []
+    # the DAE truth and the verlet cross-check, which the harness names, run as built-ins
+    # although a plug-in claims the name verlet
+    assert {(r["engine"], r["role"]) for r in table} == {
+        ("dae", "truth"),
+        ("verlet", "reference"),
+        ("pbd", "run"),
+    }
     assert f"  pbd  (version 0.1.0; {FROM})" in text
     assert any(t.startswith("  pymunk  (version ") for t in text)
+    assert any(t.startswith("  verlet  (version ") for t in text)
+    refused = [t for t in text if t.startswith("  refused: ")]
+    assert [t.split("'")[1] for t in refused] == ["verlet"]
     unavailable = [t.split(":")[0].strip() for t in text if ": unavailable (" in t]
-    # a contested name is unusable until one of its claims goes: the built-in's line says so
+    # a scenario's name claimed twice is unusable until one claim goes: the line says why
     assert sorted(unavailable) == sorted(
-        ["projectile", "ghost-scenario", "notscenario", "verlet", "ghost", "notengine", "licensed"]
+        ["projectile", "ghost-scenario", "notscenario", "ghost", "notengine", "licensed"]
     )
-    # the same seven, each once, as the warnings `run` and `suite` print
-    assert len(warnings) == 7 and all("\n" not in w for w in warnings)

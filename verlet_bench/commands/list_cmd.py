@@ -58,6 +58,8 @@ def lines() -> list[str]:
             unit = f" [{s.unit}]" if s.unit else ""
             choices = f" one of {', '.join(map(str, s.choices))};" if s.choices else ""
             out.append(f"      {s.name} = {_number(s.default)}{unit} ({s.kind}){choices} {s.help}")
+    # a plug-in named like a built-in: the built-in runs the truths, naming it is refused
+    out += [f"  refused: {line}" for line in registry.CATALOG.problems().values()]
     out.append("")
     out.append("METRICS")
     for name, (unit, text) in metrics.METRICS.items():
