@@ -147,9 +147,10 @@ def test_module_name_forms_need_no_entry_point_and_key_cells_by_that_name(
         # the package importable, its entry points unread: only module:Name reaches it
         plugins._found.update({registry.ENGINE_GROUP: (), scenarios.SCENARIO_GROUP: ()})
         assert "pbd" not in registry.engine_names()
-        assert main([*argv, "--out", str(out)]) == 0
-        capsys.readouterr()
         assert main([*argv, "--out", str(out), "--quiet"]) == 0
+        assert main([*argv, "--out", str(out)]) == 0
+    # the rerun finds every cell under the key of the names used
+    assert f"{out}: 3 cells: 0 run, 3 already done, none failed" in capsys.readouterr().out
     table = rows(out / "metrics.csv")
     assert {r["scenario"] for r in table} == {SCENARIO}
     assert {r["engine"] for r in table} == {"dae", "verlet", ENGINE}  # truth, cross-check, run
@@ -159,7 +160,6 @@ def test_module_name_forms_need_no_entry_point_and_key_cells_by_that_name(
         if r["engine"] == ENGINE and r["metric"] == "max_position_error"
     ]
     assert error == pytest.approx(pbd_dumbbell_error(1 / 240, 0.5), rel=LAW)
-    assert len({r["cell"] for r in table}) == 3  # the rerun found the same keys: no new cell
 
 
 NAMED = "(entry point {} of bad-plugins 0.1.0)"
