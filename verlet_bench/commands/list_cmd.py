@@ -7,7 +7,10 @@ import dataclasses
 from typing import Any
 
 NAME = "list"
-HELP = "List the scenarios (parameters, defaults), engines (settings) and metrics (units)."
+HELP = (
+    "List the scenarios (parameters, defaults), engines (settings) and metrics (units), "
+    "plug-ins marked with the distribution they come from."
+)
 EXAMPLE = "verlet-bench list"
 
 
@@ -23,17 +26,23 @@ def _number(value: object) -> str:
 
 def lines() -> list[str]:
     """The text of `verlet-bench list`, one string per line."""
-    from experiments import metrics
-    from experiments.scenarios import SCENARIOS, make_scenario
-    from reference import EngineError, engine_names, get_engine
+    from experiments import metrics, scenarios
+    from reference import EngineError, get_engine, registry
 
     out = ["SCENARIOS  (set parameters with: verlet-bench run SCENARIO --set KEY=VALUE)"]
-    for kind in SCENARIOS.values():
-        scen = make_scenario(kind.name)
+    for name in scenarios.scenario_names():
+        origin = scenarios.CATALOG.origin(name)
+        try:
+            kind = scenarios.scenario_type(name)
+            scen = scenarios.make_scenario(name)
+        except scenarios.ScenarioError as exc:
+            out.append(f"  {name}: unavailable ({exc})")
+            continue
         flags = ", chaotic" if scen.chaotic else ""
         out.append(
-            f"  {kind.name}: {kind.description}; default dt {scen.dt:.6g} s, "
+            f"  {name}: {kind.description}; default dt {scen.dt:.6g} s, "
             f"duration {scen.duration:g} s, truth {scen.truth}{flags}"
+            + (f"  [{origin}]" if origin else "")
         )
         for p in kind.params:
             unit = f" [{p.unit}]" if p.unit else ""
@@ -41,17 +50,20 @@ def lines() -> list[str]:
             out.append(f"      {p.name} = {_number(p.default)}{unit}  {p.help}{bounds}")
     out.append("")
     out.append("ENGINES  (settings apply only to the engines that have them)")
-    for name in engine_names():
+    for name in registry.engine_names():
+        origin = registry.CATALOG.origin(name)
         try:
             engine = get_engine(name)
         except EngineError as exc:
             out.append(f"  {name}: unavailable ({exc})")
             continue
-        out.append(f"  {name}  (version {engine.version})")
+        out.append(f"  {name}  (version {engine.version}" + (f"; {origin})" if origin else ")"))
         for s in engine.settings_spec.values():
             unit = f" [{s.unit}]" if s.unit else ""
             choices = f" one of {', '.join(map(str, s.choices))};" if s.choices else ""
             out.append(f"      {s.name} = {_number(s.default)}{unit} ({s.kind}){choices} {s.help}")
+    # a plug-in named like a built-in: the built-in runs the truths, naming it is refused
+    out += [f"  refused: {line}" for line in registry.CATALOG.problems().values()]
     out.append("")
     out.append("METRICS")
     for name, (unit, text) in metrics.METRICS.items():
@@ -75,18 +87,28 @@ def catalog() -> dict[str, Any]:
     """What `verlet-bench list --json` prints besides the header: ``scenarios`` (name,
     description, default dt [s] and duration [s], truth, chaotic, params with kind, default,
     unit, bounds, help), ``engines`` (name, version or the reason it is unavailable,
-    settings with kind, default, unit, choices, bounds, help), ``metrics`` (name, unit,
-    description) and the stability and energy-range rules' thresholds."""
+    settings with kind, default, unit, choices, bounds, help), each with ``plugin`` (the
+    distribution a plug-in comes from, null for a built-in), ``refused`` (plug-ins refused
+    for their name, one line each), ``metrics`` (name, unit, description) and the stability
+    and energy-range rules' thresholds."""
     from experiments import metrics
-    from experiments.scenarios import SCENARIOS, make_scenario
-    from reference import EngineError, engine_names, get_engine
+    from experiments import scenarios as catalogue
+    from reference import EngineError, get_engine, registry
 
     scenarios = []
-    for kind in SCENARIOS.values():
-        scen = make_scenario(kind.name)
+    for name in catalogue.scenario_names():
+        origin = catalogue.CATALOG.origin(name) or None
+        try:
+            kind = catalogue.scenario_type(name)
+            scen = catalogue.make_scenario(name)
+        except catalogue.ScenarioError as exc:
+            scenarios.append({"name": name, "available": False, "error": str(exc)})
+            continue
         scenarios.append(
             {
-                "name": kind.name,
+                "name": name,
+                "available": True,
+                "plugin": origin,
                 "description": kind.description,
                 "dt": scen.dt,
                 "duration": scen.duration,
@@ -96,19 +118,27 @@ def catalog() -> dict[str, Any]:
             }
         )
     engines = []
-    for name in engine_names():
+    for name in registry.engine_names():
+        origin = registry.CATALOG.origin(name) or None
         try:
             engine = get_engine(name)
         except EngineError as exc:
-            engines.append({"name": name, "available": False, "error": str(exc)})
+            engines.append({"name": name, "available": False, "plugin": origin, "error": str(exc)})
             continue
         settings = [dataclasses.asdict(s) for s in engine.settings_spec.values()]
         engines.append(
-            {"name": name, "available": True, "version": engine.version, "settings": settings}
+            {
+                "name": name,
+                "available": True,
+                "plugin": origin,
+                "version": engine.version,
+                "settings": settings,
+            }
         )
     return {
         "scenarios": scenarios,
         "engines": engines,
+        "refused": list(registry.CATALOG.problems().values()),
         "metrics": [
             {"name": name, "unit": unit, "description": text}
             for name, (unit, text) in metrics.METRICS.items()
