@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import shutil
 import signal
@@ -198,7 +199,12 @@ def test_acceptance_2_an_interrupted_suite_resumes_to_the_same_metrics(
         data = done.read_bytes()
         (out / "cells" / ".tmp-partial.npz").write_bytes(data[: len(data) // 2])
         done.write_bytes(data[: len(data) // 3])  # a truncated cell: not finished
-    subprocess.run(cmd, check=True, capture_output=True)
+    rerun = subprocess.run([*cmd, "--json"], check=True, capture_output=True, text=True)
+    doc = json.loads(rerun.stdout)  # suite --json (docs/JSON.md): the resume in numbers
+    kept = finished - (sig == signal.SIGKILL)  # the truncated cell runs again
+    total = len(list(whole.glob("cells/[0-9a-f]*.npz")))  # 14 runs and their 2 truths
+    assert (doc["command"], doc["exit_status"], doc["cells"]["total"]) == ("suite", 0, total)
+    assert (doc["cells"]["skipped"], doc["cells"]["done"]) == (kept, total - kept)
     assert comparable(out / "metrics.csv") == comparable(whole / "metrics.csv")
     assert not list(out.glob("cells/.tmp-*"))  # the leftover was removed, never read
 
