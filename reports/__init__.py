@@ -15,7 +15,7 @@ the runs stored.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from experiments.store import atomic_write
@@ -28,9 +28,12 @@ def write_report(
     results_dir: str | Path,
     out_dir: str | Path | None = None,
     warn: Callable[[str], None] | None = None,
+    formats: Sequence[str] = ("png",),
 ) -> Path:
     """Write index.html, report.md and figures/*.png (+ GIFs) for ``results_dir`` into
     ``out_dir`` (default: the results folder itself). Returns the index.html path.
+    ``formats``: of `reports.figures.FORMATS`; each figure is also written as SVG / PDF
+    when asked (the PNG always: the page shows it and links the others).
 
     Raises reports.load.ResultsError when ``results_dir`` is not a results folder (a
     FormatError, its subclass, when it has another format; a ReportError when ``out_dir``
@@ -41,11 +44,14 @@ def write_report(
     from reports.claims import tutorial_claims
     from reports.load import load_results
     from reports.render import Job, render
-    from reports.speed import SCALING, load_speed, scaling_figure
+    from reports.speed import COSTS, SCALING, costs_figure, load_speed, scaling_figure
     from reports.tables import headline_tables
     from reports.views import all_views
 
-    figures.use_style()
+    bad = [f for f in formats if f not in figures.FORMATS]
+    if bad:
+        raise ValueError(f"formats: {bad[0]!r} is not one of {', '.join(figures.FORMATS)}")
+    figures.use_style(formats)
     results = load_results(results_dir)
     for problem in results.all_problems if warn is not None else ():
         warn(problem)
@@ -78,11 +84,14 @@ def write_report(
             png = figs_dir / f"{name}.png"
             jobs.append((name, getattr(sweep_figures, name), (results, png)))
     speed = load_speed(results.root)
+    if speed.costs:
+        jobs.append((COSTS, costs_figure, (speed, figs_dir / f"{COSTS}.png")))
     if speed.scaling:
         jobs.append((SCALING, scaling_figure, (speed, figs_dir / f"{SCALING}.png")))
     planned = {"index.html", "report.md"} | {
-        args[-1].relative_to(out).as_posix()
-        for _, _, args in jobs  # each job's file
+        p.relative_to(out).as_posix()
+        for _, _, args in jobs  # each job's file and its other formats
+        for p in siblings(args[-1])
     }
     intent = json.dumps(sorted(before | planned), indent=0).encode()  # a kill mid-report
     atomic_write(out / OWNED_LIST, lambda fh: fh.write(intent), ".json")  # leaves only these
@@ -90,6 +99,7 @@ def write_report(
     gifs = {scene["title"]: drawn.pop(f"gif {scene['slug']}") for scene in animated}
     made = {k: v for k, v in drawn.items() if v is not None}
     command = f"verlet-bench report {results_dir}" + (f" --out {out_dir}" if out_dir else "")
+    command += f" --format {','.join(formats)}" if tuple(formats) != ("png",) else ""
     index = out / "index.html"
     page = html.page(
         results, tables, views, claims, unmeasured, made, gifs, motion, out, command, speed
@@ -98,13 +108,26 @@ def write_report(
     atomic_write(index, lambda fh: fh.write(page.encode()), ".html")
     atomic_write(out / "report.md", lambda fh: fh.write(md.encode()), ".md")
     written = {"index.html", "report.md"} | {
-        p.relative_to(out).as_posix() for p in [*made.values(), *gifs.values()] if p is not None
+        s.relative_to(out).as_posix()
+        for p in [*made.values(), *gifs.values()]
+        if p is not None
+        for s in siblings(p)
+        if s.exists()
     }
     for name in before - written:  # last report's figures that this one did not draw
         (out / name).unlink(missing_ok=True)
     listing = json.dumps(sorted(written), indent=0).encode()
     atomic_write(out / OWNED_LIST, lambda fh: fh.write(listing), ".json")
     return index
+
+
+def siblings(path: Path) -> list[Path]:
+    """A figure's file and, for a PNG, the files of the other formats asked for."""
+    from reports.figures import extra_formats
+
+    if path.suffix != ".png":
+        return [path]
+    return [path, *(path.with_suffix(f".{f}") for f in extra_formats())]
 
 
 OWNED_LIST = ".report-files.json"  # what the last report wrote (it removes only those)

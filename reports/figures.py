@@ -9,7 +9,7 @@ with units, and uses log scales where the values span decades.
 from __future__ import annotations
 
 import zlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -71,15 +71,31 @@ STYLE = {
 }
 
 
-def use_style() -> None:
-    """The report's matplotlib settings: the Agg backend and STYLE. Called where a report
-    is drawn (`reports.write_report`), never at import."""
+FORMATS = ("png", "svg", "pdf")  # what `--format` accepts; the page shows the PNG
+# file metadata left out of SVG and PDF files, so the same figure gives the same bytes
+_METADATA = {"svg": {"Date": None}, "pdf": {"CreationDate": None, "ModDate": None}}
+_extra_formats: tuple[str, ...] = ()  # set by use_style, read by save_png (forked workers too)
+
+
+def use_style(formats: Sequence[str] = ("png",)) -> None:
+    """The report's matplotlib settings: the Agg backend and STYLE, and the file formats
+    every figure is written in (``formats``, of FORMATS; the PNG always, the page shows
+    it). Called where a report is drawn (`reports.write_report`), never at import."""
+    global _extra_formats
     matplotlib.use("Agg")
     plt.rcParams.update(STYLE)
+    plt.rcParams["svg.hashsalt"] = "verlet-bench"  # fixed SVG ids: deterministic files
+    _extra_formats = tuple(f for f in FORMATS if f in formats and f != "png")
 
 
-# Dashed where a variant often coincides with another (rigid XPBD is Jakobsen exactly).
+def extra_formats() -> tuple[str, ...]:
+    """The formats besides PNG that `save_png` writes (`use_style`), e.g. ("svg", "pdf")."""
+    return _extra_formats
+
+
+# The sweep figures' dashes (marked lines); the scenario figure's come from its data.
 DASHED = {"verlet xpbd": (0, (5, 3)), "mujoco rk4": (0, (5, 3))}
+OVER = (0, (4, 3))  # a line drawn over one it coincides with: dashed, the other shows between
 
 
 def dash(label: str) -> object:
@@ -109,7 +125,8 @@ def save_png(fig: Figure, path: Path) -> Path:
     """Write ``fig`` to ``path`` and close it. Log axes get minor ticks at 2 and 5 of each
     decade when they span three decades at most, none when they span more (matplotlib's
     eight a decade were a sixth of a figure's drawing time), and plain-text labels.
-    Compression level 3 of 9: a twentieth of the drawing time, files a tenth larger."""
+    Compression level 3 of 9: a twentieth of the drawing time, files a tenth larger.
+    The formats of `extra_formats` are written beside it (``path`` with their suffix)."""
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):
             if axis.get_scale() != "log" or not isinstance(
@@ -127,14 +144,26 @@ def save_png(fig: Figure, path: Path) -> Path:
                 axis.set_major_formatter(matplotlib.ticker.FuncFormatter(power_label))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, format="png", pil_kwargs={"compress_level": 3})
+    for fmt in _extra_formats:
+        fig.savefig(path.with_suffix(f".{fmt}"), format=fmt, metadata=_METADATA[fmt])
     plt.close(fig)
     return path
 
 
-def legend_below(fig: Figure, labels: Sequence[str], truth: bool = False) -> int:
-    """A legend under the panels, as many columns as the figure's width holds; returns
-    its number of rows (for `layout`)."""
-    handles = [Line2D([], [], color=colour(lab), ls=dash(lab), lw=2, label=lab) for lab in labels]
+def legend_below(
+    fig: Figure,
+    labels: Sequence[str],
+    truth: bool = False,
+    styles: Mapping[str, object] | None = None,
+    handles: Sequence[Line2D] = (),
+) -> int:
+    """A legend under the panels (never over the data), as many columns as the figure's
+    width holds; returns its number of rows (for `layout`). ``styles``: label -> line
+    style (default `dash`); ``handles``: ready-made entries after the labels'."""
+    handles = [
+        Line2D([], [], color=colour(lab), ls=(styles or {}).get(lab, dash(lab)), lw=2, label=lab)
+        for lab in labels
+    ] + list(handles)
     if truth:
         handles.insert(0, Line2D([], [], color="k", lw=1.5, ls="--", label="truth"))
     if not handles:
@@ -184,22 +213,110 @@ def _until(s: Series, t_end: float | None) -> np.ndarray:
     return s.tip[keep]
 
 
+def _tip_window(
+    series: Sequence[Series], truth: Series | None, t_end: float | None
+) -> tuple[np.ndarray, float] | None:
+    """The tip panel's square window: its centre (2,) [m] and half width [m], around the
+    truth's path (the calm runs' paths without a truth); None when there is no path."""
+    ref = [truth] if truth is not None else [s for s in series if s.blew_up_at is None]
+    pts = np.concatenate([_until(r, t_end) for r in ref]) if ref else np.zeros((0, 2))
+    if not len(pts):
+        return None
+    lo, hi = pts.min(0), pts.max(0)
+    return (lo + hi) / 2, 0.54 * max(float(np.max(hi - lo)), 1e-3)
+
+
 def _panel_tip(
-    ax: Axes, series: list[Series], truth: Series | None, t_end: float | None = None
+    ax: Axes,
+    series: list[Series],
+    truth: Series | None,
+    t_end: float | None = None,
+    styles: Mapping[str, object] | None = None,
 ) -> None:
     """Tip paths (up to t_end [s] for chaotic scenarios, where later paths diverge)."""
     for rank, s in enumerate(series):
         tip = _until(s, t_end)
-        ax.plot(tip[:, 0], tip[:, 1], color=colour(s.label), lw=_width(rank), ls=dash(s.label))
+        ls = (styles or {}).get(s.label, "-")
+        ax.plot(
+            tip[:, 0], tip[:, 1], color=colour(s.label), lw=_width(rank), ls=ls, zorder=2 + rank
+        )
         if s.blew_up_at is not None and len(tip) and (t_end is None or s.blew_up_at <= t_end):
             ax.plot(*tip[-1], marker="x", color=colour(s.label), ms=7, mew=2)
-    ref = [truth] if truth is not None else [s for s in series if s.blew_up_at is None]
-    pts = np.concatenate([_until(r, t_end) for r in ref]) if ref else np.zeros((0, 2))
     if truth is not None:
         tip = _until(truth, t_end)
-        ax.plot(tip[:, 0], tip[:, 1], "k--", lw=1.2)
-    if len(pts):  # a square window around the reference path: equal scales, no sliver
-        lo, hi = pts.min(0), pts.max(0)
+        ax.plot(tip[:, 0], tip[:, 1], "k--", lw=1.2, zorder=50)
+    window = _tip_window(series, truth, t_end)
+    if window is not None:  # a square window around the reference path: equal scales, no sliver
+        mid, half = window
+        ax.set_xlim(mid[0] - half, mid[0] + half)
+        ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("height [m]")
+    ax.set_title("tip path" if t_end is None else f"tip path, first {t_end:.2g} s (chaotic)")
+
+
+STILL_TIP = 0.25  # a tip path shorter than this share of the body's size says little
+
+
+def final_shape(cell: CellRecord) -> np.ndarray | None:
+    """The last stored frame of ``cell``, shape (n, 2) [m], or None (no frames, or a last
+    frame that is not finite)."""
+    frames = cell.frames.get("positions")
+    if frames is None or not len(frames) or not np.all(np.isfinite(frames[-1])):
+        return None
+    return np.asarray(frames[-1], float)
+
+
+def tip_is_still(cells: Sequence[CellRecord], truth: CellRecord | None) -> bool:
+    """Whether the tip barely moves (a hanging or settling shape): every run's tip path
+    spans less than STILL_TIP of the final shape's extent (the truth's, else the first
+    run's). Decided from the stored series and frames alone."""
+    ref = final_shape(truth) if truth is not None else None
+    if ref is None:
+        ref = next((f for c in cells if (f := final_shape(c)) is not None), None)
+    if ref is None or len(ref) < 3:
+        return False
+    size = float(np.linalg.norm(ref.max(0) - ref.min(0)))
+    spans = []
+    for c in [*cells, *([truth] if truth is not None else [])]:
+        tip = c.series.get("tip")
+        if tip is None or not len(tip):
+            continue
+        tip = tip[np.all(np.isfinite(tip), axis=1)]
+        if len(tip):
+            spans.append(float(np.linalg.norm(tip.max(0) - tip.min(0))))
+    return bool(spans) and max(spans) < STILL_TIP * size
+
+
+def _panel_shape(
+    ax: Axes,
+    cells: Sequence[CellRecord],
+    truth: CellRecord | None,
+    styles: Mapping[str, object] | None = None,
+) -> None:
+    """Each run's final shape (every particle, its bonds) against the truth's final shape
+    (black dashed), from the frames the runs stored."""
+    pts = []
+    for rank, c in enumerate(cells):
+        shape = final_shape(c)
+        if shape is None:
+            continue
+        seg = np.full((len(c.bonds) * 3, 2), np.nan)
+        seg[0::3], seg[1::3] = shape[c.bonds[:, 0]], shape[c.bonds[:, 1]]
+        ls = (styles or {}).get(c.label, "-")
+        ax.plot(*seg.T, color=colour(c.label), lw=_width(rank), ls=ls, zorder=2 + rank)
+        ax.plot(*shape.T, "o", color=colour(c.label), ms=2.5, zorder=2 + rank)
+        pts.append(shape)
+    ref = final_shape(truth) if truth is not None else None
+    if ref is not None:
+        seg = np.full((len(truth.bonds) * 3, 2), np.nan)
+        seg[0::3], seg[1::3] = ref[truth.bonds[:, 0]], ref[truth.bonds[:, 1]]
+        ax.plot(*seg.T, "k--", lw=1.2, zorder=50)
+        pts = [ref]
+    if pts:
+        allp = np.concatenate(pts)
+        lo, hi = allp.min(0), allp.max(0)
         half = 0.54 * max(float(np.max(hi - lo)), 1e-3)
         mid = (lo + hi) / 2
         ax.set_xlim(mid[0] - half, mid[0] + half)
@@ -207,7 +324,85 @@ def _panel_tip(
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("height [m]")
-    ax.set_title("tip path" if t_end is None else f"tip path, first {t_end:.2g} s (chaotic)")
+    end = max((c.duration or 0.0) for c in cells) if cells else 0.0
+    ax.set_title(f"final shape (t = {end:.3g} s)" + (" vs the truth" if ref is not None else ""))
+
+
+# Two curves coincide when they stay closer than the line width over the whole panel: a
+# 2 px line on an axis about 300 px tall (a 3.5 in panel at 110 dpi) is 1/150 of its span.
+COINCIDE = 1 / 150
+
+
+def _panel_values(s: Series, attr: str, lim: tuple[float, float] | None) -> np.ndarray | None:
+    """What a time panel draws of ``s`` as a share of the panel's span (log axes: in
+    decades over the panel's decades), shape (k,); None when it draws nothing."""
+    y = getattr(s, attr)
+    if y is None or lim is None or len(y) < 2:
+        return None
+    y = np.asarray(y[1:], float)
+    y = np.clip(np.where(np.isfinite(y), y, lim[1]), lim[0], lim[1])
+    return np.log10(y) / np.log10(lim[1] / lim[0])
+
+
+def coincidences(
+    series: Sequence[Series], truth: Series | None, t_end: float | None = None
+) -> dict[str, str]:
+    """later label -> the earlier label whose curves it covers: in every panel of the
+    scenario figure the two both appear in (tip path, error, energy, strain), they differ
+    by less than COINCIDE of the panel's span at every sample. Runs that blew up, or
+    stored on other time grids, are never matched. Decided from the plotted data only."""
+    window = _tip_window(series, truth, t_end)
+    limits = {a: _limits(list(series), a) for a in ("error", "energy", "strain")}
+
+    def panels(s: Series) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {}
+        tip = _until(s, t_end)
+        if window is not None and len(tip):
+            out["tip"] = tip / (2 * window[1])
+        for attr, lim in limits.items():
+            v = _panel_values(s, attr, lim)
+            if v is not None:
+                out[attr] = v
+        return out
+
+    drawn = [(s, panels(s)) for s in series]
+    found: dict[str, str] = {}
+    for j, (b, pb) in enumerate(drawn):
+        if b.blew_up_at is not None:
+            continue
+        for a, pa in drawn[:j]:
+            if a.blew_up_at is not None or a.label in found or a.times.shape != b.times.shape:
+                continue
+            shared = [k for k in pa if k in pb and pa[k].shape == pb[k].shape]
+            if shared and all(np.max(np.abs(pa[k] - pb[k])) < COINCIDE for k in shared):
+                found[b.label] = a.label
+                break
+    return found
+
+
+def table_series(table: Table) -> tuple[list[CellRecord], list[Series], Series | None]:
+    """The runs a scenario figure draws (`representatives`), their series, the truth's."""
+    cells = [c for c in representatives(table) if series_of(c) is not None]
+    truth = series_of(table.truth_cell, "truth") if table.truth_cell is not None else None
+    return cells, [s for c in cells if (s := series_of(c)) is not None], truth
+
+
+def table_coincidences(table: Table) -> dict[str, str]:
+    """`coincidences` of the runs the table's scenario figure draws."""
+    cells, series, truth = table_series(table)
+    return coincidences(series, truth, _chaotic_window(cells))
+
+
+def coincide_line(table: Table) -> str:
+    """One sentence naming the runs whose curves coincide in the scenario figure, or ''."""
+    pairs = table_coincidences(table)
+    if not pairs:
+        return ""
+    said = "; ".join(f"{b} coincides with {a}" for b, a in pairs.items())
+    return (
+        f"In the figure, {said} (closer than the line width in every panel); "
+        "the later one is drawn dashed over the earlier."
+    )
 
 
 def _width(rank: int) -> float:
@@ -245,7 +440,14 @@ def _limits(series: list[Series], attr: str) -> tuple[float, float] | None:
     return lo, hi
 
 
-def _panel_time(ax: Axes, series: list[Series], attr: str, ylabel: str, title: str) -> None:
+def _panel_time(
+    ax: Axes,
+    series: list[Series],
+    attr: str,
+    ylabel: str,
+    title: str,
+    styles: Mapping[str, object] | None = None,
+) -> None:
     """attr vs time on a log axis; the t = 0 sample (zero by construction) is left out and
     a run that blew up is clipped at the top of the axis and marked x where it ends."""
     lim = _limits(series, attr)
@@ -257,7 +459,12 @@ def _panel_time(ax: Axes, series: list[Series], attr: str, ylabel: str, title: s
         t = s.times[1:]
         y = np.where(np.isfinite(y), y, lim[1])
         ax.plot(
-            t, np.clip(y, lim[0], lim[1]), color=colour(s.label), lw=_width(rank), ls=dash(s.label)
+            t,
+            np.clip(y, lim[0], lim[1]),
+            color=colour(s.label),
+            lw=_width(rank),
+            ls=(styles or {}).get(s.label, "-"),
+            zorder=2 + rank,
         )
         if s.blew_up_at is not None:
             ax.plot(t[-1], min(y[-1], lim[1]), "x", color=colour(s.label), ms=8, mew=2)
@@ -298,14 +505,17 @@ def representatives(table: Table) -> list[CellRecord]:
 
 
 def scenario_figure(table: Table, path: Path) -> Path | None:
-    """Tip path, position error, energy error and strain vs time for one table's scenario
-    (panels without data are left out): one line per engine + variant."""
-    cells = representatives(table)
-    truth = series_of(table.truth_cell, "truth") if table.truth_cell is not None else None
-    series = [s for c in cells if (s := series_of(c)) is not None]
+    """Tip path (or, where the tip barely moves, the final shape against the truth's),
+    position error, energy error and strain vs time for one table's scenario (panels
+    without data are left out): one line per engine + variant; a line that coincides
+    with an earlier one (`coincidences`) is drawn dashed over it."""
+    cells, series, truth = table_series(table)
     if not series:
         return None
-    panels = ["tip"]
+    window = _chaotic_window(cells)
+    styles = {b: OVER for b in coincidences(series, truth, window)}
+    still = tip_is_still(cells, table.truth_cell)
+    panels = ["shape" if still else "tip"]
     if any(s.error is not None for s in series):
         panels.append("error")
     if any(s.energy is not None for s in series):
@@ -317,18 +527,26 @@ def scenario_figure(table: Table, path: Path) -> Path | None:
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.5 * rows + 0.6), squeeze=False)
     for ax, name in zip(axes.flat, panels, strict=False):
         if name == "tip":
-            _panel_tip(ax, series, truth, _chaotic_window(cells))
+            _panel_tip(ax, series, truth, window, styles)
+        elif name == "shape":
+            _panel_shape(ax, cells, table.truth_cell, styles)
         elif name == "error":
-            _panel_time(ax, series, "error", "position error [m]", "distance from the truth")
+            _panel_time(
+                ax, series, "error", "position error [m]", "distance from the truth", styles
+            )
         elif name == "energy":
             damped = any(float(c.scene.get("drag", 0.0) or 0.0) > 0 for c in cells[:1])
             title = "energy change (drag removes energy)" if damped else "energy error"
-            _panel_time(ax, series, "energy", "|E − E₀| / (E₀ − V_min)", title)
+            _panel_time(ax, series, "energy", "|E − E₀| / (E₀ − V_min)", title, styles)
         else:
-            _panel_time(ax, series, "strain", "max |l − l₀| / l₀", "constraint strain")
+            _panel_time(ax, series, "strain", "max |l − l₀| / l₀", "constraint strain", styles)
     for ax in list(axes.flat)[len(panels) :]:
         ax.remove()
     fig.suptitle(f"{table.group}: {table.title}")
     labels = [s.label for s in series]
-    layout(fig, legend_below(fig, labels, truth is not None), title=True)
+    layout(
+        fig,
+        legend_below(fig, labels, truth is not None, {k: "-" for k in labels} | styles),
+        title=True,
+    )
     return save_png(fig, path)

@@ -10,11 +10,12 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from experiments.bench_text import Table as BenchTable
 from reports.claims import Claim
-from reports.figures import colour
+from reports.figures import coincide_line, colour, extra_formats
 from reports.load import Results
 from reports.naming import fmt_dt, slug
-from reports.speed import SCALING, Speed
+from reports.speed import COSTS, SCALING, Speed
 from reports.tables import Row, Table, failure_lines
 from reports.views import View, axis_name
 
@@ -60,14 +61,75 @@ def headline_table(table: Table) -> str:
     )
 
 
+def other_formats(path: Path) -> list[Path]:
+    """The SVG / PDF files written beside the PNG ``path`` (`reports.figures.save_png`)."""
+    return [p for f in extra_formats() if (p := path.with_suffix(f".{f}")).exists()]
+
+
 def figure(path: Path | None, out_dir: Path, caption: str) -> str:
+    """A figure's PNG with its caption, and links to its SVG / PDF files when written."""
     if path is None:
         return ""
     rel = path.relative_to(out_dir).as_posix()
+    links = "".join(
+        f' <a class="format" href="{e(p.relative_to(out_dir).as_posix())}">{e(p.suffix[1:])}</a>'
+        for p in other_formats(path)
+    )
     return (
         f'<figure><a href="{e(rel)}"><img src="{e(rel)}" alt="{e(caption)}" loading="eager">'
-        f"</a><figcaption>{e(caption)}</figcaption></figure>"
+        f"</a><figcaption>{e(caption)}{links}</figcaption></figure>"
     )
+
+
+def bench_table(table: BenchTable) -> str:
+    """One table of the bench (`experiments.bench_text.Table`) as HTML: its title, its
+    notes above, figures right-aligned, its ``after`` lines below."""
+    last = len(table.header) - 1 if table.last_is_note else 0
+
+    def cls(c: int) -> str:
+        return "label" if c in (0, last) else "num"
+
+    head = "".join(f'<th class="{cls(c)}">{e(h)}</th>' for c, h in enumerate(table.header))
+    body = "".join(
+        "<tr>" + "".join(f'<td class="{cls(c)}">{e(v)}</td>' for c, v in enumerate(r)) + "</tr>"
+        for r in table.rows
+    )
+    notes = "".join(f'<p class="meta">{e(n)}</p>' for n in table.notes)
+    after = "".join(f'<p class="meta">{e(a)}</p>' for a in table.after)
+    return (
+        f"<h3>{e(table.title)}</h3>{notes}"
+        f'<table class="bench"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{after}'
+    )
+
+
+def speed_section(speed: Speed, figures: Mapping[str, Path], out_dir: Path) -> str:
+    """The speed section's body: where it comes from, the machine, the figures, the
+    bench's tables and its goals."""
+    parts = [f"<p>{e(speed.note)}</p>"]
+    if speed.machine:
+        parts.append(f'<p class="meta">{"<br>".join(e(m) for m in speed.machine)}</p>')
+    parts.append(
+        figure(
+            figures.get(COSTS),
+            out_dir,
+            "Stepping wall time per simulated second against the rope's links, log-log, one "
+            "line per engine of table 2 (coloured kernels dashed); the dotted grey line is "
+            "verlet's floor kernel at the same iterations and dt.",
+        )
+    )
+    parts.append(
+        figure(
+            figures.get(SCALING),
+            out_dir,
+            "Cost at equal accuracy against the rope's links, log-log: each engine's cheapest "
+            "qualifying configuration at each size, with the fitted exponent (n^k).",
+        )
+    )
+    parts += [bench_table(t) for t in speed.tables]
+    if speed.goals:
+        goals = "".join(f"<li>{e(g)}</li>" for g in speed.goals)
+        parts.append(f'<h3>Goals</h3><p class="meta">{e(speed.goal_rule)}</p><ul>{goals}</ul>')
+    return "".join(parts)
 
 
 def claims_table(claims: Sequence[Claim], figures: Mapping[str, Path], out: Path) -> str:
@@ -154,7 +216,9 @@ VIEW_CAPTIONS = {
     "work": "Work-precision: max position error vs wall time per simulated second, one "
     "point per dt (down-left is better).",
     "ladder": "Strain and error against the solver's work per step (× = exploded).",
-    "map": "Stability map: stable / stretched (strain > 1 %) / exploded, with the max strain.",
+    "map": "Stability map: each cell's colour is its stability verdict (stable / stretched: "
+    "max strain above 1 % / exploded); the number in it is the run's max strain "
+    "|l − l₀| / l₀ (dimensionless: 1e-02 = 1 %).",
     "param": "The metrics against a scenario parameter.",
 }
 CLAIM_CAPTIONS = {
@@ -168,6 +232,17 @@ CLAIM_CAPTIONS = {
 def view_caption(view: View) -> str:
     axes = " × ".join(axis_name(a) for a in view.axes)
     return f"{view.group}, {axes}: {VIEW_CAPTIONS[view.kind]}"
+
+
+PLAYBACK_SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0)  # simulated seconds per wall second
+
+
+def speed_options() -> str:
+    """The player's speed choices, 1x (real time) selected."""
+    return "".join(
+        f'<option value="{v:g}"{" selected" if v == 1.0 else ""}>{v:g}x</option>'
+        for v in PLAYBACK_SPEEDS
+    )
 
 
 def page(
@@ -214,6 +289,11 @@ def page(
                 f'<p class="meta">{e(meta)}</p>{headline_table(t)}'
                 + "".join(f'<p class="meta">{e(n)}</p>' for n in t.constraint_notes)
                 + (
+                    f'<p class="meta coincide" data-scenario="{e(t.slug)}">{e(line)}</p>'
+                    if (line := coincide_line(t))
+                    else ""
+                )
+                + (
                     f'<p class="meta not-run" data-scenario="{e(t.slug)}">{e(t.not_run_line)}</p>'
                     if t.not_run
                     else ""
@@ -242,12 +322,6 @@ def page(
     ]
     anim_html = (
         f"<p>Animations of the engines side by side:</p><ul>{''.join(anims)}</ul>" if anims else ""
-    )
-    scaling_html = figure(
-        figures.get(SCALING),
-        out_dir,
-        "Cost at equal accuracy against the rope's links, log-log: each engine's cheapest "
-        "qualifying configuration at each size, with the fitted exponent (n^k).",
     )
     data = json.dumps(player, separators=(",", ":")).replace("</", "<\\/")
     spec = m.get("spec")
@@ -280,12 +354,15 @@ values below 1e-12 are round-off and tie.</p>{probs}
 <h2 id="player">Trajectory player</h2>
 <div class="controls"><select id="player-scene" aria-label="scenario"></select>
 <button id="player-play" type="button">play</button>
+<label>speed <select id="player-speed" aria-label="playback speed">
+{speed_options()}</select></label>
 <input id="player-slider" type="range" min="0" max="0" value="0" step="1" aria-label="time">
 <span id="player-time"></span></div>
+<p class="meta" id="player-note"></p>
 <canvas id="player-canvas" width="920" height="260"></canvas>
 {anim_html}
 <h2 id="speed">Speed on this machine</h2>
-<p>{e(speed.note)}</p>{scaling_html}{f"<pre>{e(speed.text)}</pre>" if speed.text else ""}
+{speed_section(speed, figures, out_dir)}
 <h2 id="failures">Cells without a trajectory</h2>
 {failures_table(results)}
 {footer(results, command)}

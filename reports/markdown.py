@@ -5,11 +5,13 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from experiments.bench_doc import md_table
 from reports.claims import Claim
-from reports.html import unreadable_cells
+from reports.figures import coincide_line
+from reports.html import other_formats, unreadable_cells
 from reports.load import Results
 from reports.naming import fmt_dt
-from reports.speed import SCALING, Speed
+from reports.speed import COSTS, SCALING, Speed
 from reports.tables import Table, failure_lines
 from reports.views import View
 
@@ -26,6 +28,16 @@ def headline_table(table: Table) -> str:
         vals = [f"**{v}**" if best else v for v, best in zip(row.values, row.best, strict=True)]
         lines.append("| " + " | ".join(cell_text(x) for x in [row.label, row.status, *vals]) + " |")
     return "\n".join(lines)
+
+
+def image(path: Path | None, alt: str, out_dir: Path) -> list[str]:
+    """A figure's PNG as a Markdown image, with links to its SVG / PDF files; [] for None."""
+    if path is None:
+        return []
+    links = "".join(
+        f" [{p.suffix[1:]}]({p.relative_to(out_dir).as_posix()})" for p in other_formats(path)
+    )
+    return [f"![{alt}]({path.relative_to(out_dir).as_posix()}){links}", ""]
 
 
 def report(
@@ -66,20 +78,19 @@ def report(
         for t in (t for t in tables if t.group == group):
             out += [f"### {t.title}", "", " · ".join(t.meta()), "", headline_table(t), ""]
             notes = [*t.constraint_notes, *([t.not_run_line] if t.not_run else [])]
+            notes += [line] if (line := coincide_line(t)) else []
             out += [*(f"- {n}" for n in notes), *([""] if notes else [])]
-            fig = figures.get(f"scenario_{t.slug}")
-            if fig is not None:
-                out += [f"![{t.title}]({fig.relative_to(out_dir).as_posix()})", ""]
+            out += image(figures.get(f"scenario_{t.slug}"), t.title, out_dir)
         for name in [v.name for v in views if v.group == group] + [group]:
-            fig = figures.get(name)
-            if fig is not None:
-                out += [f"![{name}]({fig.relative_to(out_dir).as_posix()})", ""]
-    out += ["", "## Speed on this machine", "", speed.note]
-    if SCALING in figures:
-        rel = figures[SCALING].relative_to(out_dir).as_posix()
-        out += ["", f"![cost at equal accuracy against links]({rel})"]
-    if speed.text:
-        out += ["", "```", speed.text, "```"]
+            out += image(figures.get(name), name, out_dir)
+    out += ["", "## Speed on this machine", "", speed.note, ""]
+    out += [f"{m}  " for m in speed.machine] + ([""] if speed.machine else [])
+    out += image(figures.get(COSTS), "cost per simulated second against links", out_dir)
+    out += image(figures.get(SCALING), "cost at equal accuracy against links", out_dir)
+    for table in speed.tables:
+        out += md_table(table)
+    if speed.goals:
+        out += ["### Goals", "", speed.goal_rule + ".", "", *(f"- {g}" for g in speed.goals)]
     lines = failure_lines(results)
     out += ["", "## Cells without a trajectory", ""]
     if lines:

@@ -111,7 +111,10 @@ def order_figure(results: Results, view: View, path: Path) -> Path | None:
                     label=f"slope {order} (guide)",
                 )
             dt_axis(ax, dts_all)
-            ax.legend(fontsize=7, loc="upper left")
+            # right of the panel, never over the lines (tight_layout makes room)
+            ax.legend(
+                fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0
+            )
         ax.set_yscale("log")
         ax.set_ylabel("max position error [m]")
         ax.set_title(f"observed order: {scenario_title(panel[0], [])}")
@@ -225,6 +228,13 @@ def ladder_figure(results: Results, view: View, path: Path) -> Path | None:
     return save_png(fig, path)
 
 
+# what a stability map's cells show, under it (stability: experiments.metrics)
+MAP_KEY = (
+    "colour: stability verdict (stretched: max strain above 1 %); number: max strain "
+    "|l − l₀| / l₀ over the run (dimensionless, 1e-02 = 1 %)"
+)
+
+
 def map_figure(results: Results, view: View, path: Path) -> Path | None:
     """A grid of two axes per line, each cell coloured stable / stretched / exploded and
     labelled with its max strain."""
@@ -270,8 +280,15 @@ def map_figure(results: Results, view: View, path: Path) -> Path | None:
     handles = [
         Line2D([], [], marker="s", ls="", ms=10, color=STABILITY_COLOURS[k], label=k) for k in kinds
     ]
-    layout(fig, 1)
-    fig.legend(handles=handles, loc="lower center", ncol=len(kinds), frameon=False)
+    layout(fig, 2)
+    fig.legend(
+        handles=handles,
+        loc="lower center",
+        ncol=len(kinds),
+        frameon=False,
+        title=MAP_KEY,
+        title_fontsize=8,
+    )
     return save_png(fig, path)
 
 
@@ -447,6 +464,6 @@ def damping(results: Results, path: Path) -> Path | None:
         f"damping: {scenario_title(cells[0], [])}; under each value the decay rate "
         "−ln(f)/dt the factor f means at that dt"
     )
-    ax.legend(loc="upper right")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
     fig.tight_layout()
     return save_png(fig, path)
