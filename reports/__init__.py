@@ -32,7 +32,7 @@ def write_report(
 ) -> Path:
     """Write index.html, report.md and figures/*.png (+ GIFs) for ``results_dir`` into
     ``out_dir`` (default: the results folder itself). Returns the index.html path.
-    ``formats``: of `reports.figures.FORMATS`; each figure is also written as SVG / PDF
+    ``formats``: of `reports.naming.FORMATS`; each figure is also written as SVG / PDF
     when asked (the PNG always: the page shows it and links the others).
 
     Raises reports.load.ResultsError when ``results_dir`` is not a results folder (a

@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from reports.load import CellRecord
-from reports.naming import fmt_dt
+from reports.naming import FORMATS, fmt_dt
 from reports.series import FLOOR, Series, series_of
 from reports.tables import Table
 
@@ -71,7 +71,6 @@ STYLE = {
 }
 
 
-FORMATS = ("png", "svg", "pdf")  # what `--format` accepts; the page shows the PNG
 # file metadata left out of SVG and PDF files, so the same figure gives the same bytes
 _METADATA = {"svg": {"Date": None}, "pdf": {"CreationDate": None, "ModDate": None}}
 _extra_formats: tuple[str, ...] = ()  # set by use_style, read by save_png (forked workers too)
@@ -296,29 +295,30 @@ def _panel_shape(
     styles: Mapping[str, object] | None = None,
 ) -> None:
     """Each run's final shape (every particle, its bonds) against the truth's final shape
-    (black dashed), from the frames the runs stored."""
-    pts = []
-    for rank, c in enumerate(cells):
-        shape = final_shape(c)
-        if shape is None:
-            continue
+    (black dashed), from the frames the runs stored. A shape within COINCIDE of the window
+    of one drawn before it is drawn dashed over it (final shapes often agree to mm)."""
+    shapes = [(c, f) for c in cells if (f := final_shape(c)) is not None]
+    ref = final_shape(truth) if truth is not None else None
+    window = _shape_window([ref] if ref is not None else [f for _, f in shapes])
+    drawn: list[np.ndarray] = []
+    for rank, (c, shape) in enumerate(shapes):
         seg = np.full((len(c.bonds) * 3, 2), np.nan)
         seg[0::3], seg[1::3] = shape[c.bonds[:, 0]], shape[c.bonds[:, 1]]
         ls = (styles or {}).get(c.label, "-")
+        if window is not None and any(
+            d.shape == shape.shape and np.max(np.abs(d - shape)) < COINCIDE * 2 * window[1]
+            for d in drawn
+        ):
+            ls = OVER
         ax.plot(*seg.T, color=colour(c.label), lw=_width(rank), ls=ls, zorder=2 + rank)
         ax.plot(*shape.T, "o", color=colour(c.label), ms=2.5, zorder=2 + rank)
-        pts.append(shape)
-    ref = final_shape(truth) if truth is not None else None
-    if ref is not None:
+        drawn.append(shape)
+    if ref is not None and truth is not None:
         seg = np.full((len(truth.bonds) * 3, 2), np.nan)
         seg[0::3], seg[1::3] = ref[truth.bonds[:, 0]], ref[truth.bonds[:, 1]]
         ax.plot(*seg.T, "k--", lw=1.2, zorder=50)
-        pts = [ref]
-    if pts:
-        allp = np.concatenate(pts)
-        lo, hi = allp.min(0), allp.max(0)
-        half = 0.54 * max(float(np.max(hi - lo)), 1e-3)
-        mid = (lo + hi) / 2
+    if window is not None:
+        mid, half = window
         ax.set_xlim(mid[0] - half, mid[0] + half)
         ax.set_ylim(mid[1] - half, mid[1] + half)
     ax.set_aspect("equal", adjustable="box")
@@ -344,20 +344,36 @@ def _panel_values(s: Series, attr: str, lim: tuple[float, float] | None) -> np.n
     return np.log10(y) / np.log10(lim[1] / lim[0])
 
 
+def _shape_window(shapes: Sequence[np.ndarray]) -> tuple[np.ndarray, float] | None:
+    """The shape panel's square window around ``shapes`` (each (n, 2) [m]): centre, half
+    width [m]; None without shapes."""
+    if not shapes:
+        return None
+    pts = np.concatenate(shapes)
+    lo, hi = pts.min(0), pts.max(0)
+    return (lo + hi) / 2, 0.54 * max(float(np.max(hi - lo)), 1e-3)
+
+
 def coincidences(
-    series: Sequence[Series], truth: Series | None, t_end: float | None = None
+    series: Sequence[Series],
+    truth: Series | None,
+    t_end: float | None = None,
+    shapes: Mapping[str, np.ndarray] | None = None,
+    window: tuple[np.ndarray, float] | None = None,
 ) -> dict[str, str]:
     """later label -> the earlier label whose curves it covers: in every panel of the
-    scenario figure the two both appear in (tip path, error, energy, strain), they differ
+    scenario figure the two both appear in (tip path, or with ``shapes`` (label -> final
+    shape (n, 2) [m]) the final shape in ``window``; error, energy, strain), they differ
     by less than COINCIDE of the panel's span at every sample. Runs that blew up, or
     stored on other time grids, are never matched. Decided from the plotted data only."""
-    window = _tip_window(series, truth, t_end)
+    if shapes is None:
+        window = _tip_window(series, truth, t_end)
     limits = {a: _limits(list(series), a) for a in ("error", "energy", "strain")}
 
     def panels(s: Series) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}
-        tip = _until(s, t_end)
-        if window is not None and len(tip):
+        tip = _until(s, t_end) if shapes is None else shapes.get(s.label)
+        if window is not None and tip is not None and len(tip):
             out["tip"] = tip / (2 * window[1])
         for attr, lim in limits.items():
             v = _panel_values(s, attr, lim)
@@ -390,7 +406,23 @@ def table_series(table: Table) -> tuple[list[CellRecord], list[Series], Series |
 def table_coincidences(table: Table) -> dict[str, str]:
     """`coincidences` of the runs the table's scenario figure draws."""
     cells, series, truth = table_series(table)
-    return coincidences(series, truth, _chaotic_window(cells))
+    return figure_coincidences(cells, series, truth, table.truth_cell)
+
+
+def figure_coincidences(
+    cells: Sequence[CellRecord],
+    series: Sequence[Series],
+    truth: Series | None,
+    truth_cell: CellRecord | None,
+) -> dict[str, str]:
+    """`coincidences` over the panels the scenario figure draws: the final shapes where
+    the tip is still (`tip_is_still`), the tip paths otherwise."""
+    if not tip_is_still(cells, truth_cell):
+        return coincidences(series, truth, _chaotic_window(cells))
+    shapes = {c.label: f for c in cells if (f := final_shape(c)) is not None}
+    ref = final_shape(truth_cell) if truth_cell is not None else None
+    window = _shape_window([ref] if ref is not None else list(shapes.values()))
+    return coincidences(series, truth, None, shapes, window)
 
 
 def coincide_line(table: Table) -> str:
@@ -513,7 +545,7 @@ def scenario_figure(table: Table, path: Path) -> Path | None:
     if not series:
         return None
     window = _chaotic_window(cells)
-    styles = {b: OVER for b in coincidences(series, truth, window)}
+    styles = {b: OVER for b in figure_coincidences(cells, series, truth, table.truth_cell)}
     still = tip_is_still(cells, table.truth_cell)
     panels = ["shape" if still else "tip"]
     if any(s.error is not None for s in series):

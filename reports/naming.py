@@ -11,6 +11,8 @@ from typing import Any
 
 from reports.load import CellRecord, Results, distinct
 
+FORMATS = ("png", "svg", "pdf")  # the figure file formats (`--format`); the page shows the PNG
+
 ENGINE_ORDER = (
     "verlet",
     "pymunk",

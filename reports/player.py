@@ -1,5 +1,7 @@
 """The trajectory player's data: the frames each run stored (experiments.scoring, on a grid
-that depends only on the run's duration), rounded, ready to embed in the page as JSON."""
+that depends only on the run's duration), rounded, ready to embed in the page as JSON.
+The page plays them in real time by default (reports/assets/player.js: the simulated time
+advances with the wall clock times the chosen speed, each frame shown at its stored time)."""
 
 from __future__ import annotations
 
@@ -7,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from experiments.scoring import FRAME_RATE, MAX_FRAMES
 from reports.figures import colour, representatives
 from reports.tables import Table
 
@@ -17,6 +20,23 @@ def _frames(positions: np.ndarray) -> list[list[float] | None]:
     """Stored frames (f, n, 2) [m], flattened (x0, y0, x1, ...); None where not finite."""
     flat = np.round(positions, DECIMALS).reshape(len(positions), -1)
     return [row.tolist() if np.all(np.isfinite(row)) else None for row in flat]
+
+
+def frames_note(times: np.ndarray) -> str:
+    """What the player says about a scene's frames ``times`` (f,) [s]: '' when they come at
+    the stored FRAME_RATE, else how many frames per simulated second the MAX_FRAMES cap left
+    (real-time playback then holds each frame longer)."""
+    span = float(times[-1] - times[0]) if len(times) >= 2 else 0.0
+    if span <= 0:
+        return ""
+    rate = (len(times) - 1) / span
+    if rate >= FRAME_RATE * 0.99:  # the grid rounds the count: within 1 % is the full rate
+        return ""
+    return (
+        f"{len(times)} frames over {span:.3g} s: the runs store at most {MAX_FRAMES} frames, "
+        f"so this scene has {rate:.3g} frames per simulated second, fewer than the "
+        f"{FRAME_RATE:g} real time needs; each frame is held {1000 / rate:.0f} ms at 1x."
+    )
 
 
 def scene(table: Table) -> dict[str, Any] | None:
@@ -56,6 +76,7 @@ def scene(table: Table) -> dict[str, Any] | None:
         "scenario": table.scenario,
         "slug": table.slug,
         "times": np.round(grid, 4).tolist(),
+        "note": frames_note(grid),
         "bounds": [float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])],
         "bonds": head.bonds.tolist(),
         "pinned": list(head.pinned),

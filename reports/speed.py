@@ -182,12 +182,13 @@ def scaling_figure(speed: Speed, path: Path) -> Path | None:
 
 def _legend_under(fig: Any, ax: Any) -> int:
     """The axes' labelled lines as a legend under the figure (never over the data), two
-    columns; its number of rows (for `reports.figures.layout`)."""
+    or three columns; its number of rows (for `reports.figures.layout`)."""
     handles, labels = ax.get_legend_handles_labels()
     if not handles:
         return 0
-    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=7, frameon=False)
-    return -(-len(handles) // 2)
+    ncol = 3 if len(handles) > 8 else 2
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=7, frameon=False)
+    return -(-len(handles) // ncol)
 
 
 def cost_label(label: str) -> str:
@@ -205,7 +206,7 @@ def costs_figure(speed: Speed, path: Path) -> Path | None:
 
     if not speed.costs:
         return None
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = plt.subplots(figsize=(7.6, 4.6))
     for label, pts in sorted(speed.costs.items()):
         style = "o--" if label.endswith(" coloured") else "o-"
         ax.plot(
@@ -223,12 +224,13 @@ def costs_figure(speed: Speed, path: Path) -> Path | None:
             marker="_",
             ms=12,
             label=speed.floor_text,
+            zorder=10,
         )
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xticks(links, [str(n) for n in links])
     ax.set_xlabel("links of the rope")
-    ax.set_ylabel("stepping wall time per simulated second [s/s]")
+    ax.set_ylabel("stepping wall time\nper simulated second [s/s]")
     ax.set_title("cost per simulated second on this machine (table 2)", fontsize=9)
     layout(fig, _legend_under(fig, ax), title=True)
     return save_png(fig, path)

@@ -112,9 +112,7 @@ def order_figure(results: Results, view: View, path: Path) -> Path | None:
                 )
             dt_axis(ax, dts_all)
             # right of the panel, never over the lines (tight_layout makes room)
-            ax.legend(
-                fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0
-            )
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
         ax.set_yscale("log")
         ax.set_ylabel("max position error [m]")
         ax.set_title(f"observed order: {scenario_title(panel[0], [])}")

@@ -1,6 +1,10 @@
 // Trajectory player: replays the embedded motion of every engine side by side.
-// Data: a JSON <script id="player-data"> with {scenes: [{title, times, bounds, bonds,
+// Data: a JSON <script id="player-data"> with {scenes: [{title, times, note, bounds, bonds,
 // pinned, runs: [{label, colour, note, frames: [[x0, y0, x1, y1, ...] | null]}]}]}.
+// Playback is in real time times the chosen speed: a simulated clock advances by the wall
+// time between animation frames times the speed, and the frame shown is the last stored
+// one at or before it (times are the run's own). window.verletPlayer.advance(ms) moves
+// the clock as that many wall milliseconds would (the tests drive it so).
 (function () {
   "use strict";
   var data = JSON.parse(document.getElementById("player-data").textContent);
@@ -9,10 +13,14 @@
   var button = document.getElementById("player-play");
   var select = document.getElementById("player-scene");
   var label = document.getElementById("player-time");
+  var speed = document.getElementById("player-speed");
+  var note = document.getElementById("player-note");
   if (!canvas || !data.scenes.length) { return; }
   var ctx = canvas.getContext("2d");
   var scene = data.scenes[0];
-  var timer = null;
+  var timer = null;  // the pending animation frame while playing
+  var clock = 0;  // simulated time [s] since the scene's first frame
+  var last = null;  // the wall time [ms] of the previous animation frame
   var PANEL = 190, HEAD = 22, PAD = 10;
 
   data.scenes.forEach(function (s, k) {
@@ -74,26 +82,62 @@
     label.textContent = "t = " + scene.times[frame].toFixed(2) + " s";
   }
 
+  function rate() { return Number(speed ? speed.value : 1) || 1; }
+
+  function frameAt(t) {  // the last frame stored at or before t [s] after the first
+    var times = scene.times, t0 = times[0], lo = 0, hi = times.length - 1;
+    while (lo < hi) {
+      var mid = Math.ceil((lo + hi) / 2);
+      if (times[mid] - t0 <= t + 1e-9) { lo = mid; } else { hi = mid - 1; }
+    }
+    return lo;
+  }
+
+  function advance(ms) {  // move the simulated clock by ms of wall time at the chosen speed
+    var span = scene.times[scene.times.length - 1] - scene.times[0];
+    clock += ms / 1000 * rate();
+    if (clock > span + 1e-9) { clock = span > 0 ? clock % span : 0; }
+    var k = frameAt(clock);
+    slider.value = String(k);
+    draw(k);
+    label.textContent += " (" + rate() + "x)";
+    return k;
+  }
+
+  function tick(now) {
+    if (last !== null) { advance(now - last); }
+    last = now;
+    timer = requestAnimationFrame(tick);
+  }
+
   function stop() {
-    if (timer !== null) { clearInterval(timer); timer = null; }
+    if (timer !== null) { cancelAnimationFrame(timer); timer = null; }
+    last = null;
     button.textContent = "play";
+  }
+
+  function showScene() {
+    note.textContent = scene.note || "";
+    clock = 0;
+    slider.value = "0";
+    draw(0);
   }
 
   button.addEventListener("click", function () {
     if (timer !== null) { stop(); return; }
     button.textContent = "pause";
-    timer = setInterval(function () {
-      var next = (Number(slider.value) + 1) % scene.times.length;
-      slider.value = String(next);
-      draw(next);
-    }, 1000 / 30);
+    timer = requestAnimationFrame(tick);
   });
-  slider.addEventListener("input", function () { draw(Number(slider.value)); });
+  slider.addEventListener("input", function () {
+    var k = Number(slider.value);
+    clock = scene.times[k] - scene.times[0];
+    draw(k);
+  });
   select.addEventListener("change", function () {
     stop();
     scene = data.scenes[Number(select.value)];
-    slider.value = "0";
-    draw(0);
+    showScene();
   });
-  draw(0);
+  window.verletPlayer = { advance: advance, stop: stop };
+  showScene();
 })();

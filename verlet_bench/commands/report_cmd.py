@@ -1,4 +1,5 @@
-"""`verlet-bench report RESULTS_DIR [--out DIR]`: write the report of a results folder."""
+"""`verlet-bench report RESULTS_DIR [--out DIR] [--format png,svg,pdf]`: write the report
+of a results folder."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from pathlib import Path
 
 NAME = "report"
 HELP = "write index.html, report.md and figures/ for a results folder"
-EXAMPLE = "verlet-bench report results/standard --out /tmp/standard-report"
+EXAMPLE = "verlet-bench report results/standard --out /tmp/standard-report --format png,svg"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -16,6 +17,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", metavar="DIR", default=None, help="write the report here (default: RESULTS_DIR)"
     )
+    add_format_argument(parser)
+
+
+def add_format_argument(parser: argparse.ArgumentParser) -> None:
+    """--format (shared with `run` and `suite`)."""
+    parser.add_argument(
+        "--format",
+        metavar="FORMATS",
+        default="png",
+        help="figure file formats, comma-separated, of png, svg, pdf (default: png); the PNG "
+        "is always written (the page shows it) and links the SVG / PDF beside it",
+    )
+
+
+def parse_formats(text: str) -> tuple[str, ...]:
+    """The --format value as formats, png first; UsageError naming --format and the value."""
+    from reports.naming import FORMATS
+    from verlet_bench.cli import UsageError
+
+    names = [n.strip().lower() for n in text.split(",") if n.strip()]
+    if not names:
+        raise UsageError(f"--format: {text!r} names no format; valid: {', '.join(FORMATS)}")
+    for n in names:
+        if n not in FORMATS:
+            raise UsageError(
+                f"--format: {n!r} is not a figure format (in {text!r}); valid: {', '.join(FORMATS)}"
+            )
+    return tuple(f for f in FORMATS if f == "png" or f in names)
 
 
 def warn(line: str) -> None:
@@ -27,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from verlet_bench.cli import UsageError
     from verlet_bench.preflight import check_writable
 
+    formats = parse_formats(args.format)
     root = Path(args.results_dir)
     if not root.is_dir():
         raise UsageError(f"RESULTS_DIR: {str(root)!r} is not a directory")
@@ -46,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         )
 
     try:
-        index = write_report(root, args.out, warn=warn)
+        index = write_report(root, args.out, warn=warn, formats=formats)
     except ResultsError as exc:
         raise UsageError(str(exc)) from None
     print(index)

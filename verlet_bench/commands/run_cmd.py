@@ -46,8 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_common(parser: argparse.ArgumentParser, default_out: str) -> None:
-    """--out, --workers, --quiet, --no-report, --strict and the limits (shared with
-    `suite`)."""
+    """--out, --workers, --quiet, --no-report, --strict, --format and the limits (shared
+    with `suite`)."""
+    from verlet_bench.commands.report_cmd import add_format_argument
     from verlet_bench.preflight import add_limit_arguments
 
     parser.add_argument("--out", help=f"results folder (default: {default_out})")
@@ -60,6 +61,7 @@ def add_common(parser: argparse.ArgumentParser, default_out: str) -> None:
         help="exit 1 when a cell fails (error, crash, timeout, blow-up; not an unsupported "
         "engine-scenario pair), e.g. in CI",
     )
+    add_format_argument(parser)
     add_limit_arguments(parser)
 
 
@@ -230,6 +232,8 @@ def command_line(args: argparse.Namespace) -> str:
     for name in ("engines", "dt", "duration", "method", "solver", "iterations", "substeps", "out"):
         if getattr(args, name) is not None:
             parts += [f"--{name}", str(getattr(args, name))]
+    if getattr(args, "format", "png") != "png":
+        parts += ["--format", args.format]
     return " ".join(shlex.quote(p) for p in parts)
 
 
@@ -244,16 +248,18 @@ def execute(
     scheduler: str | None = None,
     strict: bool = False,
     tables: bool = False,
+    formats: tuple[str, ...] = ("png",),
 ) -> int:
     """Run the spec into ``out`` (locally, or on the Dask ``scheduler``) and write the
-    report (and with ``tables``, print its headline tables); the exit status: 1 when the
-    report fails or, with ``strict``, a cell failed (unsupported pairs aside), else 0."""
+    report, its figures in ``formats`` (and with ``tables``, print its headline tables);
+    the exit status: 1 when the report fails or, with ``strict``, a cell failed
+    (unsupported pairs aside), else 0."""
     reported = [0]
 
     def then(summary: Any) -> None:  # still holding the folder's lock: one writer at a time
         if not quiet:
             print(f"{out}: {summary.line()}")
-        reported[0] = write_report(out, quiet) if report else 0
+        reported[0] = write_report(out, quiet, formats) if report else 0
         if tables and not quiet and reported[0] == 0:
             print_tables(out)
 
@@ -306,8 +312,9 @@ def run_spec(
         raise UsageError(str(exc)) from None
 
 
-def write_report(out: Path, quiet: bool) -> int:
-    """Write the report into ``out`` if `reports.write_report` exists; one line either way."""
+def write_report(out: Path, quiet: bool, formats: tuple[str, ...] = ("png",)) -> int:
+    """Write the report (figures in ``formats``) into ``out`` if `reports.write_report`
+    exists; one line either way."""
     try:
         from reports import write_report as report
     except ImportError:
@@ -319,7 +326,7 @@ def write_report(out: Path, quiet: bool) -> int:
     try:
         from verlet_bench.commands.report_cmd import warn
 
-        path = report(out, warn=warn)
+        path = report(out, warn=warn, formats=formats)
     except Exception as exc:
         from reports.load import ResultsError
 
@@ -346,6 +353,9 @@ def print_tables(out: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from verlet_bench.commands.report_cmd import parse_formats
+
+    formats = parse_formats(args.format)
     spec = build_spec(args)
     out, workers = check_common(args, f"results/{args.scenario}")
     text = json.dumps(spec.data, indent=2, sort_keys=True)
@@ -359,4 +369,5 @@ def run(args: argparse.Namespace) -> int:
         not args.no_report,
         strict=args.strict,
         tables=True,
+        formats=formats,
     )

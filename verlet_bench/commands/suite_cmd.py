@@ -39,9 +39,11 @@ def run(args: argparse.Namespace) -> int:
     from experiments.cluster import ClusterError
     from experiments.spec import STANDARD, SpecError, read_spec
     from verlet_bench.cli import UsageError
+    from verlet_bench.commands.report_cmd import parse_formats
     from verlet_bench.commands.run_cmd import check_common, execute, load_engines
     from verlet_bench.preflight import check_scheduler, limits
 
+    formats = parse_formats(args.format)
     load_engines()
     try:
         spec, text = read_spec(args.spec or STANDARD, limits(args))
@@ -54,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
     parts += ["--out", str(out)]
     if args.scheduler:
         parts += ["--scheduler", args.scheduler]
+    if args.format != "png":
+        parts += ["--format", args.format]
     command = " ".join(shlex.quote(p) for p in parts)
     try:
         return execute(
@@ -66,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
             not args.no_report,
             args.scheduler,
             args.strict,
+            formats=formats,
         )
     except ClusterError as exc:
         raise UsageError(str(exc)) from None
