@@ -105,3 +105,48 @@ def test_page_renders_in_chromium(report: str, request: pytest.FixtureRequest):
         logs = driver.get_log("browser")
         errors = [entry for entry in logs if entry["level"] in ("SEVERE", "ERROR")]
         assert not errors, errors
+
+
+PLAY = """
+const speed = document.getElementById('player-speed');
+speed.value = arguments[0];
+const k = window.verletPlayer.advance(arguments[1]);
+return [k, Number(document.getElementById('player-slider').value),
+        document.getElementById('player-time').textContent,
+        Array.from(speed.options).map(o => o.textContent)];
+"""
+
+
+def test_the_player_plays_the_runs_time_at_the_chosen_speed(fixture_report: Path):
+    import json
+    import re
+
+    page = (fixture_report / "index.html").read_text()
+    data = json.loads(re.search(r'id="player-data"[^>]*>(.*?)</script>', page, re.S).group(1))
+    times = data["scenes"][0]["times"]  # the first scene: the frames' stored times [s]
+
+    def frame_at(t: float) -> int:  # the last stored frame at or before t
+        return max(k for k, x in enumerate(times) if x - times[0] <= t + 1e-9)
+
+    with chromium() as driver:
+        driver.get((fixture_report / "index.html").resolve().as_uri())
+        assert wait_for(driver, "return document.readyState === 'complete'")
+        # 500 ms of wall time at 2x: one simulated second
+        k, slider, label, options = driver.execute_script(PLAY, "2", 500)
+        assert options == ["0.25x", "0.5x", "1x", "2x", "4x"]
+        assert k == slider == frame_at(1.0) and label == f"t = {times[k]:.2f} s (2x)"
+        # then 400 ms at 0.25x: a tenth of a simulated second more
+        k, _, label, _ = driver.execute_script(PLAY, "0.25", 400)
+        assert k == frame_at(1.1) and label.endswith("(0.25x)")
+        # 1x is real time: 300 ms more is 0.3 simulated seconds
+        k, _, label, _ = driver.execute_script(PLAY, "1", 300)
+        assert k == frame_at(1.4) and label == f"t = {times[k]:.2f} s (1x)"
+        # a short scene has every frame real time needs: no capped note
+        assert (
+            driver.execute_script("return document.getElementById('player-note').textContent") == ""
+        )
+        driver.find_element("id", "player-play").click()
+        assert driver.find_element("id", "player-play").text == "pause"
+        driver.execute_script("window.verletPlayer.stop();")
+        errors = [e for e in driver.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
+        assert not errors, errors

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -51,3 +52,52 @@ def test_report_command_writes_the_page(fixture_report: Path, tmp_path: Path, ca
     printed = capsys.readouterr().out.strip()
     assert Path(printed) == root / "index.html"
     assert (root / "report.md").is_file() and (root / "figures").is_dir()
+
+
+def test_format_writes_svg_and_pdf_that_the_pages_link(fixture_report: Path, tmp_path: Path):
+    from tests.reports.test_load import small_copy
+
+    root = small_copy(fixture_report, tmp_path / "chain", "chain")
+    assert main(["report", str(root), "--format", "png,svg,pdf"]) == 0
+    pngs = sorted((root / "figures").glob("*.png"))
+    assert pngs
+    page = (root / "index.html").read_text()
+    md = (root / "report.md").read_text()
+    listed = set(json.loads((root / ".report-files.json").read_text()))
+    for png in pngs:
+        for fmt, magic in (("svg", b"<?xml"), ("pdf", b"%PDF-")):
+            other = png.with_suffix(f".{fmt}")
+            assert other.read_bytes().startswith(magic), other
+            rel = other.relative_to(root).as_posix()
+            assert f'<a class="format" href="{rel}">{fmt}</a>' in page
+            assert f"[{fmt}]({rel})" in md
+            assert rel in listed  # the report owns it: the next report may remove it
+    first = {p.name: p.read_bytes() for p in (root / "figures").glob("*.svg")}
+    # the same figures again: the same bytes (no date, fixed ids)
+    assert main(["report", str(root), "--format", "svg,png"]) == 0
+    assert {p.name: p.read_bytes() for p in (root / "figures").glob("*.svg")} == first
+    assert not list((root / "figures").glob("*.pdf"))  # not asked for: removed, it was ours
+    assert main(["report", str(root)]) == 0  # the default: PNG only
+    assert not list((root / "figures").glob("*.svg"))
+    assert 'class="format"' not in (root / "index.html").read_text()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["report", "RESULTS", "--format", "png,jpg"],
+        ["report", "RESULTS", "--format", ","],
+        ["run", "pendulum", "--format", "gif"],
+        ["suite", "--format", "tiff"],
+    ],
+    ids=["report-jpg", "report-empty", "run-gif", "suite-tiff"],
+)
+def test_a_bad_format_is_one_line_exit_2(fixture_report, tmp_path, capsys, argv):
+    argv = [str(fixture_report) if a == "RESULTS" else a for a in argv]
+    out = tmp_path / "never"
+    code = main([*argv, "--out", str(out)] if argv[0] != "report" else argv)
+    err = capsys.readouterr().err
+    value = argv[argv.index("--format") + 1]
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith("verlet-bench: error: --format: ") and repr(value) in err
+    assert not out.exists()  # refused before any cell ran

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import html
 import json
+import re
 import shutil
 from pathlib import Path
 
 import pytest
 
-from experiments.bench_text import report
+from experiments.bench_doc import md_table
+from experiments.bench_text import tables
 from reports import write_report
 from reports.speed import load_speed
 from tests.experiments import bench_result
@@ -37,23 +40,51 @@ def speed_report(fixture_report: Path, tmp_path_factory, tiny_bench) -> Path:
     return report_with(fixture_report, tmp_path_factory.mktemp("speed"), json.dumps(tiny_bench))
 
 
+def bench_tables(page: str) -> list[list[list[str]]]:
+    """The speed section's HTML tables (class bench): rows of cell texts, header first."""
+    out = []
+    for body in re.findall(r'<table class="bench">(.*?)</table>', page, re.S):
+        rows = re.findall(r"<tr>(.*?)</tr>", body, re.S)
+        out.append(
+            [[html.unescape(c) for c in re.findall(r"<t[hd][^>]*>(.*?)</t[hd]>", r)] for r in rows]
+        )
+    return out
+
+
 def test_a_bench_json_shows_every_kernel_and_engine_row(speed_report, tiny_bench):
     root = speed_report
     page = (root / "index.html").read_text()
     md = (root / "report.md").read_text()
     section = page[page.index('id="speed"') : page.index('id="failures"')]
     assert "written by `verlet-bench bench --quick`" in section
-    for k in tiny_bench["kernels"]["rows"]:
-        assert k["label"] in section and k["label"] in md
-        assert f"{k['ns_per_constraint_iteration']:.1f}" in section  # the measured figure
-    for row in tiny_bench["speed"]:
-        assert row["label"] in section
-    assert "GOALS" in section and "GOALS" in md
-    # the markdown holds the bench's printed tables as they are, line by line
-    assert report(tiny_bench) in md
+    assert "<pre>" not in section  # tables, not a text dump
+    shown = bench_tables(section)
+    expected = tables(tiny_bench)
+    assert len(shown) == len(expected)
+    for got, table in zip(shown, expected, strict=True):
+        # every cell of the bench's own table, in its place: header, then one row per row
+        assert got == [list(table.header), *(list(r) for r in table.rows)]
+        assert "\n".join(md_table(table)) in md  # the same table as a Markdown table
+    kernels = shown[0]
+    for k, row in zip(tiny_bench["kernels"]["rows"], kernels[1:], strict=True):
+        assert row[0] == k["label"] and row[1] == f"{k['ns_per_constraint_iteration']:.1f}"
+    assert "Goals" in section and "### Goals" in md
     # a goal's ratio with its spread and its verdict, escaped in HTML
     goal = "verlet 10x cheaper than every peer at 100 links (ratio &gt;= 10): 11.2 (9.4-15)"
     assert f"{goal} -&gt; inside the noise" in section
+
+
+def test_the_cost_figure_marks_verlets_floor(speed_report, tiny_bench):
+    speed = load_speed(speed_report)
+    # the synthetic floor: 25 ns per constraint-iteration (median of 20, 40, 20, 40, 25) at
+    # the speed table's 10 iterations and dt = 1/240 s: 25e-9 * 10 * 240 = 6e-5 s/s per link
+    assert speed.floor == pytest.approx(6e-5, rel=1e-12)
+    assert "25 ns per constraint-iteration × 10 iterations" in speed.floor_text
+    # one line per bench row that has a cost (pybullet multibody's is missing here)
+    costed = {r["label"] for r in tiny_bench["speed"] if r.get("wall_per_sim_second")}
+    assert set(speed.costs) == costed
+    for name in ("index.html", "report.md"):
+        assert "figures/speed-links.png" in (speed_report / name).read_text()
 
 
 def test_without_a_bench_json_the_report_says_how_to_add_one(fixture_report):
@@ -70,7 +101,7 @@ def test_without_a_bench_json_the_report_says_how_to_add_one(fixture_report):
 def test_an_unreadable_bench_json_is_a_note_not_a_crash(tmp_path, content):
     (tmp_path / "bench.json").write_text(content)
     speed = load_speed(tmp_path)
-    assert speed.text is None
+    assert speed.tables == ()
     assert speed.note.startswith("bench.json could not be read (")
 
 
