@@ -212,13 +212,19 @@ def _until(s: Series, t_end: float | None) -> np.ndarray:
     return s.tip[keep]
 
 
-def _tip_window(
+def tip_window(
     series: Sequence[Series], truth: Series | None, t_end: float | None
 ) -> tuple[np.ndarray, float] | None:
     """The tip panel's square window: its centre (2,) [m] and half width [m], around the
     truth's path (the calm runs' paths without a truth); None when there is no path."""
     ref = [truth] if truth is not None else [s for s in series if s.blew_up_at is None]
-    pts = np.concatenate([_until(r, t_end) for r in ref]) if ref else np.zeros((0, 2))
+    return _square([_until(r, t_end) for r in ref])
+
+
+def _square(parts: Sequence[np.ndarray]) -> tuple[np.ndarray, float] | None:
+    """A square window around the points of ``parts`` (each (k, 2) [m]) with a 4 % margin:
+    centre (2,) [m] and half width [m] (at least 0.5 mm); None without points."""
+    pts = np.concatenate(parts) if parts else np.zeros((0, 2))
     if not len(pts):
         return None
     lo, hi = pts.min(0), pts.max(0)
@@ -244,15 +250,24 @@ def _panel_tip(
     if truth is not None:
         tip = _until(truth, t_end)
         ax.plot(tip[:, 0], tip[:, 1], "k--", lw=1.2, zorder=50)
-    window = _tip_window(series, truth, t_end)
-    if window is not None:  # a square window around the reference path: equal scales, no sliver
+    _plane(
+        ax,
+        tip_window(series, truth, t_end),
+        "tip path" if t_end is None else f"tip path, first {t_end:.2g} s (chaotic)",
+    )
+
+
+def _plane(ax: Axes, window: tuple[np.ndarray, float] | None, title: str) -> None:
+    """A panel of the plane shown: the square ``window`` (centre, half width [m]; equal
+    scales, no sliver), axis labels in metres, ``title``."""
+    if window is not None:
         mid, half = window
         ax.set_xlim(mid[0] - half, mid[0] + half)
         ax.set_ylim(mid[1] - half, mid[1] + half)
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("height [m]")
-    ax.set_title("tip path" if t_end is None else f"tip path, first {t_end:.2g} s (chaotic)")
+    ax.set_title(title)
 
 
 STILL_TIP = 0.25  # a tip path shorter than this share of the body's size says little
@@ -299,11 +314,10 @@ def _panel_shape(
     of one drawn before it is drawn dashed over it (final shapes often agree to mm)."""
     shapes = [(c, f) for c in cells if (f := final_shape(c)) is not None]
     ref = final_shape(truth) if truth is not None else None
-    window = _shape_window([ref] if ref is not None else [f for _, f in shapes])
+    window = _square([ref] if ref is not None else [f for _, f in shapes])
     drawn: list[np.ndarray] = []
     for rank, (c, shape) in enumerate(shapes):
-        seg = np.full((len(c.bonds) * 3, 2), np.nan)
-        seg[0::3], seg[1::3] = shape[c.bonds[:, 0]], shape[c.bonds[:, 1]]
+        seg = _segments(shape, c.bonds)
         ls = (styles or {}).get(c.label, "-")
         if window is not None and any(
             d.shape == shape.shape and np.max(np.abs(d - shape)) < COINCIDE * 2 * window[1]
@@ -314,18 +328,18 @@ def _panel_shape(
         ax.plot(*shape.T, "o", color=colour(c.label), ms=2.5, zorder=2 + rank)
         drawn.append(shape)
     if ref is not None and truth is not None:
-        seg = np.full((len(truth.bonds) * 3, 2), np.nan)
-        seg[0::3], seg[1::3] = ref[truth.bonds[:, 0]], ref[truth.bonds[:, 1]]
-        ax.plot(*seg.T, "k--", lw=1.2, zorder=50)
-    if window is not None:
-        mid, half = window
-        ax.set_xlim(mid[0] - half, mid[0] + half)
-        ax.set_ylim(mid[1] - half, mid[1] + half)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("height [m]")
+        ax.plot(*_segments(ref, truth.bonds).T, "k--", lw=1.2, zorder=50)
     end = max((c.duration or 0.0) for c in cells) if cells else 0.0
-    ax.set_title(f"final shape (t = {end:.3g} s)" + (" vs the truth" if ref is not None else ""))
+    _plane(
+        ax, window, f"final shape (t = {end:.3g} s)" + (" vs the truth" if ref is not None else "")
+    )
+
+
+def _segments(shape: np.ndarray, bonds: np.ndarray) -> np.ndarray:
+    """The bonds (m, 2) of a shape (n, 2) [m] as one polyline broken by NaN rows, (3m, 2)."""
+    seg = np.full((len(bonds) * 3, 2), np.nan)
+    seg[0::3], seg[1::3] = shape[bonds[:, 0]], shape[bonds[:, 1]]
+    return seg
 
 
 # Two curves coincide when they stay closer than the line width over the whole panel: a
@@ -344,16 +358,6 @@ def _panel_values(s: Series, attr: str, lim: tuple[float, float] | None) -> np.n
     return np.log10(y) / np.log10(lim[1] / lim[0])
 
 
-def _shape_window(shapes: Sequence[np.ndarray]) -> tuple[np.ndarray, float] | None:
-    """The shape panel's square window around ``shapes`` (each (n, 2) [m]): centre, half
-    width [m]; None without shapes."""
-    if not shapes:
-        return None
-    pts = np.concatenate(shapes)
-    lo, hi = pts.min(0), pts.max(0)
-    return (lo + hi) / 2, 0.54 * max(float(np.max(hi - lo)), 1e-3)
-
-
 def coincidences(
     series: Sequence[Series],
     truth: Series | None,
@@ -367,7 +371,7 @@ def coincidences(
     by less than COINCIDE of the panel's span at every sample. Runs that blew up, or
     stored on other time grids, are never matched. Decided from the plotted data only."""
     if shapes is None:
-        window = _tip_window(series, truth, t_end)
+        window = tip_window(series, truth, t_end)
     limits = {a: _limits(list(series), a) for a in ("error", "energy", "strain")}
 
     def panels(s: Series) -> dict[str, np.ndarray]:
@@ -421,7 +425,7 @@ def figure_coincidences(
         return coincidences(series, truth, _chaotic_window(cells))
     shapes = {c.label: f for c in cells if (f := final_shape(c)) is not None}
     ref = final_shape(truth_cell) if truth_cell is not None else None
-    window = _shape_window([ref] if ref is not None else list(shapes.values()))
+    window = _square([ref] if ref is not None else list(shapes.values()))
     return coincidences(series, truth, None, shapes, window)
 
 

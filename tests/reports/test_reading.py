@@ -139,7 +139,7 @@ def test_the_coincidence_rule_is_the_line_width(fixture_report):
     cell = next(c for c in figures.representatives(table) if c.label == "verlet shake")
     s = series_of(cell)
     truth = series_of(table.truth_cell, "truth")
-    span = 2 * figures._tip_window([s], truth, None)[1]
+    span = 2 * figures.tip_window([s], truth, None)[1]
     near = replace(s, label="twin", tip=s.tip + 1e-13)
     far = replace(s, label="far", tip=s.tip + np.array([0.05 * span, 0.0]))
     assert figures.coincidences([s, near], truth) == {"twin": "verlet shake"}

@@ -33,8 +33,12 @@ def add_format_argument(parser: argparse.ArgumentParser) -> None:
 
 def parse_formats(text: str) -> tuple[str, ...]:
     """The --format value as formats, png first; UsageError naming --format and the value."""
-    from reports.naming import FORMATS
     from verlet_bench.cli import UsageError
+
+    try:
+        from reports.naming import FORMATS
+    except ImportError:  # no report package: no figures will be written (run says so)
+        return ("png",)
 
     names = [n.strip().lower() for n in text.split(",") if n.strip()]
     if not names:
