@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -23,7 +24,7 @@ from matplotlib.lines import Line2D
 from reports.load import CellRecord
 from reports.naming import FORMATS, fmt_dt
 from reports.series import FLOOR, Series, series_of
-from reports.tables import Table
+from reports.tables import ROUND_OFF, Table
 
 # One palette for every figure, the player and the GIFs: engine + variant -> colour.
 PALETTE: dict[str, str] = {
@@ -236,15 +237,13 @@ def _panel_tip(
     series: list[Series],
     truth: Series | None,
     t_end: float | None = None,
-    styles: Mapping[str, object] | None = None,
+    styles: Mapping[str, Stroke] | None = None,
 ) -> None:
     """Tip paths (up to t_end [s] for chaotic scenarios, where later paths diverge)."""
     for rank, s in enumerate(series):
         tip = _until(s, t_end)
-        ls = (styles or {}).get(s.label, "-")
-        ax.plot(
-            tip[:, 0], tip[:, 1], color=colour(s.label), lw=_width(rank), ls=ls, zorder=2 + rank
-        )
+        st = stroke(s.label, rank, styles)
+        ax.plot(tip[:, 0], tip[:, 1], color=colour(s.label), lw=st.lw, ls=st.ls, zorder=2 + rank)
         if s.blew_up_at is not None and len(tip) and (t_end is None or s.blew_up_at <= t_end):
             ax.plot(*tip[-1], marker="x", color=colour(s.label), ms=7, mew=2)
     if truth is not None:
@@ -307,7 +306,7 @@ def _panel_shape(
     ax: Axes,
     cells: Sequence[CellRecord],
     truth: CellRecord | None,
-    styles: Mapping[str, object] | None = None,
+    styles: Mapping[str, Stroke] | None = None,
 ) -> None:
     """Each run's final shape (every particle, its bonds) against the truth's final shape
     (black dashed), from the frames the runs stored. A shape within COINCIDE of the window
@@ -318,13 +317,13 @@ def _panel_shape(
     drawn: list[np.ndarray] = []
     for rank, (c, shape) in enumerate(shapes):
         seg = _segments(shape, c.bonds)
-        ls = (styles or {}).get(c.label, "-")
+        st = stroke(c.label, rank, styles)
         if window is not None and any(
             d.shape == shape.shape and np.max(np.abs(d - shape)) < COINCIDE * 2 * window[1]
             for d in drawn
         ):
-            ls = OVER
-        ax.plot(*seg.T, color=colour(c.label), lw=_width(rank), ls=ls, zorder=2 + rank)
+            st = Stroke(OVER, st.lw)
+        ax.plot(*seg.T, color=colour(c.label), lw=st.lw, ls=st.ls, zorder=2 + rank)
         ax.plot(*shape.T, "o", color=colour(c.label), ms=2.5, zorder=2 + rank)
         drawn.append(shape)
     if ref is not None and truth is not None:
@@ -355,7 +354,8 @@ def _panel_values(s: Series, attr: str, lim: tuple[float, float] | None) -> np.n
         return None
     y = np.asarray(y[1:], float)
     y = np.clip(np.where(np.isfinite(y), y, lim[1]), lim[0], lim[1])
-    return np.log10(y) / np.log10(lim[1] / lim[0])
+    # below ROUND_OFF every value is round-off, as the tables tie them: one level
+    return np.log10(np.maximum(y, ROUND_OFF)) / np.log10(lim[1] / lim[0])
 
 
 def coincidences(
@@ -368,7 +368,8 @@ def coincidences(
     """later label -> the earlier label whose curves it covers: in every panel of the
     scenario figure the two both appear in (tip path, or with ``shapes`` (label -> final
     shape (n, 2) [m]) the final shape in ``window``; error, energy, strain), they differ
-    by less than COINCIDE of the panel's span at every sample. Runs that blew up, or
+    by less than COINCIDE of the panel's span at every sample (values below ROUND_OFF count
+    as one: round-off noise, as the tables tie it). Runs that blew up, or
     stored on other time grids, are never matched. Decided from the plotted data only."""
     if shapes is None:
         window = tip_window(series, truth, t_end)
@@ -437,8 +438,38 @@ def coincide_line(table: Table) -> str:
     said = "; ".join(f"{b} coincides with {a}" for b, a in pairs.items())
     return (
         f"In the figure, {said} (closer than the line width in every panel); "
-        "the later one is drawn dashed over the earlier."
+        + ("it is" if len(pairs) == 1 else "each is")
+        + " drawn dashed over the line it covers."
     )
+
+
+@dataclass(frozen=True)
+class Stroke:
+    """How a run's line is drawn in the scenario figure: line style, width [pt]."""
+
+    ls: object
+    lw: float
+
+
+COVERED_WIDTH = 2.2  # [pt] a line another one is dashed over: wide enough to show between
+
+
+def stroke(label: str, rank: int, styles: Mapping[str, Stroke] | None) -> Stroke:
+    """The stroke of run ``label``, the ``rank``-th drawn: from ``styles`` (`strokes`), or
+    solid and thinner the later it is drawn."""
+    return (styles or {}).get(label) or Stroke("-", _width(rank))
+
+
+def strokes(labels: Sequence[str], pairs: Mapping[str, str]) -> dict[str, Stroke]:
+    """Every run's stroke, in draw order: solid, thinner the later (`_width`); a run that
+    covers another (``pairs``: later -> earlier, `coincidences`) is drawn dashed at the
+    width of the one it covers, which is at least COVERED_WIDTH, so both colours show."""
+    out = {lab: Stroke("-", _width(rank)) for rank, lab in enumerate(labels)}
+    for later, earlier in pairs.items():
+        width = max(out[earlier].lw, COVERED_WIDTH)
+        out[earlier] = Stroke(out[earlier].ls, width)
+        out[later] = Stroke(OVER, width)
+    return out
 
 
 def _width(rank: int) -> float:
@@ -482,7 +513,7 @@ def _panel_time(
     attr: str,
     ylabel: str,
     title: str,
-    styles: Mapping[str, object] | None = None,
+    styles: Mapping[str, Stroke] | None = None,
 ) -> None:
     """attr vs time on a log axis; the t = 0 sample (zero by construction) is left out and
     a run that blew up is clipped at the top of the axis and marked x where it ends."""
@@ -498,8 +529,8 @@ def _panel_time(
             t,
             np.clip(y, lim[0], lim[1]),
             color=colour(s.label),
-            lw=_width(rank),
-            ls=(styles or {}).get(s.label, "-"),
+            lw=stroke(s.label, rank, styles).lw,
+            ls=stroke(s.label, rank, styles).ls,
             zorder=2 + rank,
         )
         if s.blew_up_at is not None:
@@ -549,7 +580,9 @@ def scenario_figure(table: Table, path: Path) -> Path | None:
     if not series:
         return None
     window = _chaotic_window(cells)
-    styles = {b: OVER for b in figure_coincidences(cells, series, truth, table.truth_cell)}
+    styles = strokes(
+        [s.label for s in series], figure_coincidences(cells, series, truth, table.truth_cell)
+    )
     still = tip_is_still(cells, table.truth_cell)
     panels = ["shape" if still else "tip"]
     if any(s.error is not None for s in series):
@@ -582,7 +615,7 @@ def scenario_figure(table: Table, path: Path) -> Path | None:
     labels = [s.label for s in series]
     layout(
         fig,
-        legend_below(fig, labels, truth is not None, {k: "-" for k in labels} | styles),
+        legend_below(fig, labels, truth is not None, {k: v.ls for k, v in styles.items()}),
         title=True,
     )
     return save_png(fig, path)

@@ -129,6 +129,7 @@ def test_coinciding_runs_are_named_and_drawn_over_each_other(fixture_report, dra
         over, under = lines["verlet xpbd"], lines["verlet jakobsen"]
         assert over.get_linestyle() == "--" and under.get_linestyle() == "-", ax.get_title()
         assert over.get_zorder() > under.get_zorder()  # the dashes on top: both colours show
+        assert over.get_linewidth() == under.get_linewidth() >= figures.COVERED_WIDTH
 
 
 def test_the_coincidence_rule_is_the_line_width(fixture_report):
