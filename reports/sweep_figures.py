@@ -6,6 +6,7 @@ dashes: `reports.figures`. Every value drawn is one the worker stored."""
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -228,8 +229,8 @@ def ladder_figure(results: Results, view: View, path: Path) -> Path | None:
 
 # what a stability map's cells show, under it (stability: experiments.metrics)
 MAP_KEY = (
-    "colour: stability verdict (stretched: max strain above 1 %); number: max strain "
-    "|l − l₀| / l₀ over the run (dimensionless, 1e-02 = 1 %)"
+    "colour: stability verdict (stretched: max strain above 1\u00a0%); number: max strain "
+    "|l − l₀| / l₀ over the run (dimensionless, 1e-02 = 1\u00a0%)"
 )
 
 
@@ -278,13 +279,15 @@ def map_figure(results: Results, view: View, path: Path) -> Path | None:
     handles = [
         Line2D([], [], marker="s", ls="", ms=10, color=STABILITY_COLOURS[k], label=k) for k in kinds
     ]
-    layout(fig, 2)
+    # the key as wide as the figure (8 pt text: about 0.075 in a character)
+    key = textwrap.fill(MAP_KEY, width=int(fig.get_size_inches()[0] / 0.075))
+    layout(fig, 1 + key.count("\n") + 1)
     fig.legend(
         handles=handles,
         loc="lower center",
         ncol=len(kinds),
         frameon=False,
-        title=MAP_KEY,
+        title=key,
         title_fontsize=8,
     )
     return save_png(fig, path)
@@ -459,7 +462,7 @@ def damping(results: Results, path: Path) -> Path | None:
     ax.set_ylabel("energy range left after 1 s")
     ax.set_ylim(0, 1.2)
     ax.set_title(
-        f"damping: {scenario_title(cells[0], [])}; under each value the decay rate "
+        f"damping: {scenario_title(cells[0], [])}\nunder each value the decay rate "
         "−ln(f)/dt the factor f means at that dt"
     )
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)

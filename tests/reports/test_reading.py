@@ -182,7 +182,7 @@ def test_the_stability_maps_numbers_are_named(fixture_report, drawn, tmp_path):
     results = load_results(fixture_report)
     view = next(v for v in all_views(results) if v.kind == "map")
     sweep_figures.map_figure(results, view, tmp_path / "x.png")
-    title = drawn[0].legends[0].get_title().get_text()
+    title = " ".join(drawn[0].legends[0].get_title().get_text().split())  # wrapped lines
     assert "number: max strain |l − l₀| / l₀" in title and "dimensionless" in title
     cells = [t.get_text() for ax in drawn[0].axes for t in ax.texts]
     assert cells and all("strain" in t or t in ("exploded", "failed") for t in cells), cells
