@@ -1,9 +1,13 @@
 """The report's palette, plotting helpers and per-scenario figures (matplotlib, Agg): a
-figure function writes a PNG and returns its path, or None when the results hold nothing
-to draw (no empty panels). The figures over spec groups are in `reports.sweep_figures`.
+figure function writes a PNG (and the SVG / PDF `use_style` asked for) and returns its
+path, or None when the results hold nothing to draw (no empty panels). The figures over
+spec groups are in `reports.sweep_figures`.
 
 Every figure colours an engine + variant label the same way (`colour`), labels its axes
-with units, and uses log scales where the values span decades.
+with units, uses log scales where the values span decades and keeps its legend off the
+data (under the panels, or beside the axes). In the scenario figure a run whose curves
+stay within the line width of an earlier run's is drawn dashed over it (`coincidences`),
+and where the tip barely moves the tip path gives way to the final shape (`tip_is_still`).
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
 """index.html: one self-contained page (CSS, JS and player data inlined; the figures are
-PNG files next to it). No network access is needed to view it."""
+PNG files next to it, each linked to its SVG / PDF when those were written). No network
+access is needed to view it."""
 
 from __future__ import annotations
 
