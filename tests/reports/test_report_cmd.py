@@ -57,10 +57,10 @@ def test_report_command_writes_the_page(fixture_report: Path, tmp_path: Path, ca
 def test_format_writes_svg_and_pdf_that_the_pages_link(fixture_report: Path, tmp_path: Path):
     from tests.reports.test_load import small_copy
 
-    root = small_copy(fixture_report, tmp_path / "chain", "chain")
+    root = small_copy(fixture_report, tmp_path / "projectile", "projectile")  # two figures
     assert main(["report", str(root), "--format", "png,svg,pdf"]) == 0
     pngs = sorted((root / "figures").glob("*.png"))
-    assert pngs
+    assert len(pngs) >= 2
     page = (root / "index.html").read_text()
     md = (root / "report.md").read_text()
     listed = set(json.loads((root / ".report-files.json").read_text()))
@@ -72,14 +72,27 @@ def test_format_writes_svg_and_pdf_that_the_pages_link(fixture_report: Path, tmp
             assert f'<a class="format" href="{rel}">{fmt}</a>' in page
             assert f"[{fmt}]({rel})" in md
             assert rel in listed  # the report owns it: the next report may remove it
-    first = {p.name: p.read_bytes() for p in (root / "figures").glob("*.svg")}
-    # the same figures again: the same bytes (no date, fixed ids)
-    assert main(["report", str(root), "--format", "svg,png"]) == 0
-    assert {p.name: p.read_bytes() for p in (root / "figures").glob("*.svg")} == first
-    assert not list((root / "figures").glob("*.pdf"))  # not asked for: removed, it was ours
-    assert main(["report", str(root)]) == 0  # the default: PNG only
-    assert not list((root / "figures").glob("*.svg"))
+    assert main(["report", str(root)]) == 0  # the default: PNG only; the others were ours
+    assert sorted((root / "figures").glob("*")) == pngs
     assert 'class="format"' not in (root / "index.html").read_text()
+
+
+def test_svg_and_pdf_files_are_the_same_for_the_same_figure(tmp_path: Path):
+    import matplotlib.pyplot as plt
+
+    from reports import figures
+
+    figures.use_style(("png", "svg", "pdf"))
+    try:
+        for name in ("a", "b"):
+            fig, ax = plt.subplots()
+            ax.plot([1, 2, 3], [1e-3, 1e-5, 1e-9], label="x")
+            ax.set_yscale("log")
+            figures.save_png(fig, tmp_path / f"{name}.png")
+    finally:
+        figures.use_style()
+    for fmt in ("svg", "pdf"):  # no date, fixed ids: a re-report rewrites the same bytes
+        assert (tmp_path / f"a.{fmt}").read_bytes() == (tmp_path / f"b.{fmt}").read_bytes()
 
 
 @pytest.mark.parametrize(
