@@ -6,6 +6,7 @@ dashes: `reports.figures`. Every value drawn is one the worker stored."""
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -111,7 +112,8 @@ def order_figure(results: Results, view: View, path: Path) -> Path | None:
                     label=f"slope {order} (guide)",
                 )
             dt_axis(ax, dts_all)
-            ax.legend(fontsize=7, loc="upper left")
+            # right of the panel, never over the lines (tight_layout makes room)
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
         ax.set_yscale("log")
         ax.set_ylabel("max position error [m]")
         ax.set_title(f"observed order: {scenario_title(panel[0], [])}")
@@ -225,6 +227,13 @@ def ladder_figure(results: Results, view: View, path: Path) -> Path | None:
     return save_png(fig, path)
 
 
+# what a stability map's cells show, under it (stability: experiments.metrics)
+MAP_KEY = (
+    "colour: stability verdict (stretched: max strain above 1\u00a0%); number: max strain "
+    "|l − l₀| / l₀ over the run (dimensionless, 1e-02 = 1\u00a0%)"
+)
+
+
 def map_figure(results: Results, view: View, path: Path) -> Path | None:
     """A grid of two axes per line, each cell coloured stable / stretched / exploded and
     labelled with its max strain."""
@@ -270,8 +279,17 @@ def map_figure(results: Results, view: View, path: Path) -> Path | None:
     handles = [
         Line2D([], [], marker="s", ls="", ms=10, color=STABILITY_COLOURS[k], label=k) for k in kinds
     ]
-    layout(fig, 1)
-    fig.legend(handles=handles, loc="lower center", ncol=len(kinds), frameon=False)
+    # the key as wide as the figure (8 pt text: about 0.075 in a character)
+    key = textwrap.fill(MAP_KEY, width=int(fig.get_size_inches()[0] / 0.075))
+    layout(fig, 1 + key.count("\n") + 1)
+    fig.legend(
+        handles=handles,
+        loc="lower center",
+        ncol=len(kinds),
+        frameon=False,
+        title=key,
+        title_fontsize=8,
+    )
     return save_png(fig, path)
 
 
@@ -444,9 +462,9 @@ def damping(results: Results, path: Path) -> Path | None:
     ax.set_ylabel("energy range left after 1 s")
     ax.set_ylim(0, 1.2)
     ax.set_title(
-        f"damping: {scenario_title(cells[0], [])}; under each value the decay rate "
+        f"damping: {scenario_title(cells[0], [])}\nunder each value the decay rate "
         "−ln(f)/dt the factor f means at that dt"
     )
-    ax.legend(loc="upper right")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
     fig.tight_layout()
     return save_png(fig, path)

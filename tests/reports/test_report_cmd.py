@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -51,3 +52,65 @@ def test_report_command_writes_the_page(fixture_report: Path, tmp_path: Path, ca
     printed = capsys.readouterr().out.strip()
     assert Path(printed) == root / "index.html"
     assert (root / "report.md").is_file() and (root / "figures").is_dir()
+
+
+def test_format_writes_svg_and_pdf_that_the_pages_link(fixture_report: Path, tmp_path: Path):
+    from tests.reports.test_load import small_copy
+
+    root = small_copy(fixture_report, tmp_path / "projectile", "projectile")  # two figures
+    assert main(["report", str(root), "--format", "png,svg,pdf"]) == 0
+    pngs = sorted((root / "figures").glob("*.png"))
+    assert len(pngs) >= 2
+    page = (root / "index.html").read_text()
+    md = (root / "report.md").read_text()
+    listed = set(json.loads((root / ".report-files.json").read_text()))
+    for png in pngs:
+        for fmt, magic in (("svg", b"<?xml"), ("pdf", b"%PDF-")):
+            other = png.with_suffix(f".{fmt}")
+            assert other.read_bytes().startswith(magic), other
+            rel = other.relative_to(root).as_posix()
+            assert f'<a class="format" href="{rel}">{fmt}</a>' in page
+            assert f"[{fmt}]({rel})" in md
+            assert rel in listed  # the report owns it: the next report may remove it
+    assert main(["report", str(root)]) == 0  # the default: PNG only; the others were ours
+    assert sorted((root / "figures").glob("*")) == pngs
+    assert 'class="format"' not in (root / "index.html").read_text()
+
+
+def test_svg_and_pdf_files_are_the_same_for_the_same_figure(tmp_path: Path):
+    import matplotlib.pyplot as plt
+
+    from reports import figures
+
+    figures.use_style(("png", "svg", "pdf"))
+    try:
+        for name in ("a", "b"):
+            fig, ax = plt.subplots()
+            ax.plot([1, 2, 3], [1e-3, 1e-5, 1e-9], label="x")
+            ax.set_yscale("log")
+            figures.save_png(fig, tmp_path / f"{name}.png")
+    finally:
+        figures.use_style()
+    for fmt in ("svg", "pdf"):  # no date, fixed ids: a re-report rewrites the same bytes
+        assert (tmp_path / f"a.{fmt}").read_bytes() == (tmp_path / f"b.{fmt}").read_bytes()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["report", "RESULTS", "--format", "png,jpg"],
+        ["report", "RESULTS", "--format", ","],
+        ["run", "pendulum", "--format", "gif"],
+        ["suite", "--format", "tiff"],
+    ],
+    ids=["report-jpg", "report-empty", "run-gif", "suite-tiff"],
+)
+def test_a_bad_format_is_one_line_exit_2(fixture_report, tmp_path, capsys, argv):
+    argv = [str(fixture_report) if a == "RESULTS" else a for a in argv]
+    out = tmp_path / "never"
+    code = main([*argv, "--out", str(out)] if argv[0] != "report" else argv)
+    err = capsys.readouterr().err
+    value = argv[argv.index("--format") + 1]
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith("verlet-bench: error: --format: ") and repr(value) in err
+    assert not out.exists()  # refused before any cell ran

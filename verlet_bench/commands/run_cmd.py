@@ -51,8 +51,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_common(parser: argparse.ArgumentParser, default_out: str) -> None:
-    """--out, --workers, --quiet, --no-report, --strict, --json and the limits (shared with
-    `suite`)."""
+    """--out, --workers, --quiet, --no-report, --strict, --json, --format and the limits
+    (shared with `suite`)."""
+    from verlet_bench.commands.report_cmd import add_format_argument
     from verlet_bench.json_output import add_json_flag
     from verlet_bench.preflight import add_limit_arguments
 
@@ -67,6 +68,7 @@ def add_common(parser: argparse.ArgumentParser, default_out: str) -> None:
         "engine-scenario pair), e.g. in CI",
     )
     add_json_flag(parser)
+    add_format_argument(parser)
     add_limit_arguments(parser)
 
 
@@ -257,6 +259,8 @@ def command_line(args: argparse.Namespace) -> str:
     for name in (*names, "workers"):
         if getattr(args, name) is not None:
             parts += [f"--{name}", str(getattr(args, name))]
+    if getattr(args, "format", "png") != "png":
+        parts += ["--format", args.format]
     return " ".join(shlex.quote(p) for p in parts)
 
 
@@ -272,12 +276,13 @@ def execute(
     strict: bool = False,
     tables: bool = False,
     json_name: str | None = None,
+    formats: tuple[str, ...] = ("png",),
 ) -> int:
     """Run the spec into ``out`` (locally, or on the Dask ``scheduler``) and write the
-    report (and with ``tables``, print its headline tables); the exit status: 1 when the
-    report fails or, with ``strict``, a cell failed (unsupported pairs aside), else 0.
-    With ``json_name`` (the command's name) the text goes to stderr and stdout gets the
-    `run_document`."""
+    report, its figures in ``formats`` (and with ``tables``, print its headline tables);
+    the exit status: 1 when the report fails or, with ``strict``, a cell failed
+    (unsupported pairs aside), else 0. With ``json_name`` (the command's name) the text
+    goes to stderr and stdout gets the `run_document`."""
     from verlet_bench.json_output import emit, text_to_stderr
 
     reported = [0]
@@ -285,7 +290,7 @@ def execute(
     def then(summary: Any) -> None:  # still holding the folder's lock: one writer at a time
         if not quiet:
             print(f"{out}: {summary.line()}")
-        reported[0] = write_report(out, quiet) if report else 0
+        reported[0] = write_report(out, quiet, formats) if report else 0
         if tables and not quiet and reported[0] == 0:
             print_tables(out)
 
@@ -386,8 +391,9 @@ def run_spec(
         raise UsageError(str(exc)) from None
 
 
-def write_report(out: Path, quiet: bool) -> int:
-    """Write the report into ``out`` if `reports.write_report` exists; one line either way."""
+def write_report(out: Path, quiet: bool, formats: tuple[str, ...] = ("png",)) -> int:
+    """Write the report (figures in ``formats``) into ``out`` if `reports.write_report`
+    exists; one line either way."""
     try:
         from reports import write_report as report
     except ImportError:
@@ -399,7 +405,7 @@ def write_report(out: Path, quiet: bool) -> int:
     try:
         from verlet_bench.commands.report_cmd import warn
 
-        path = report(out, warn=warn)
+        path = report(out, warn=warn, formats=formats)
     except Exception as exc:
         from reports.load import ResultsError
 
@@ -426,8 +432,10 @@ def print_tables(out: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from verlet_bench.commands.report_cmd import parse_formats
     from verlet_bench.json_output import wants_json
 
+    formats = parse_formats(args.format)
     spec = build_spec(args)
     out, workers = check_common(args, f"results/{args.scenario}")
     warn_plugins()
@@ -443,4 +451,5 @@ def run(args: argparse.Namespace) -> int:
         strict=args.strict,
         tables=True,
         json_name=NAME if wants_json(args) else None,
+        formats=formats,
     )

@@ -39,10 +39,12 @@ def run(args: argparse.Namespace) -> int:
     from experiments.cluster import ClusterError
     from experiments.spec import STANDARD, SpecError, read_spec
     from verlet_bench.cli import UsageError
+    from verlet_bench.commands.report_cmd import parse_formats
     from verlet_bench.commands.run_cmd import check_common, execute, load_engines, warn_plugins
     from verlet_bench.json_output import wants_json
     from verlet_bench.preflight import check_scheduler, limits
 
+    formats = parse_formats(args.format)
     load_engines()
     try:
         spec, text = read_spec(args.spec or STANDARD, limits(args))
@@ -58,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
         parts += ["--scheduler", args.scheduler]
     if args.workers is not None:
         parts += ["--workers", args.workers]
+    if args.format != "png":
+        parts += ["--format", args.format]
     command = " ".join(shlex.quote(p) for p in parts)
     try:
         return execute(
@@ -71,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
             args.scheduler,
             args.strict,
             json_name=NAME if wants_json(args) else None,
+            formats=formats,
         )
     except ClusterError as exc:
         raise UsageError(str(exc)) from None
