@@ -482,11 +482,53 @@ def _width(rank: int) -> float:
 
 
 def draw_line(
-    ax: Axes, x: Sequence[float], y: Sequence[float], key: str, rank: int, **kw: object
+    ax: Axes,
+    x: Sequence[float],
+    y: Sequence[float],
+    key: str,
+    rank: int,
+    covers: bool = False,
+    **kw: object,
 ) -> None:
-    """A marked line in the colour and dash of label ``key``, thinner the later it is drawn."""
-    lw = max(0.9, 2.6 - 0.4 * rank)
-    ax.plot(x, y, marker="o", ms=4, color=colour(key), ls=dash(key), lw=lw, **kw)
+    """A marked line in the colour and dash of label ``key``, thinner the later it is drawn;
+    one that ``covers`` another (`marked_coincidences`) is dashed with open markers, at
+    COVERED_WIDTH, so the line under it shows between its dashes and inside its markers."""
+    if covers:
+        style = {"ls": OVER, "lw": COVERED_WIDTH, "mfc": "white", "ms": 6, "zorder": 3}
+    else:
+        style = {"ls": dash(key), "lw": max(0.9, 2.6 - 0.4 * rank), "ms": 4}
+    ax.plot(x, y, marker="o", color=colour(key), **{**style, **kw})
+
+
+def marked_coincidences(
+    lines: Mapping[str, tuple[Sequence[float], Sequence[float]]], log_y: bool = True
+) -> dict[str, str]:
+    """later name -> the earlier name whose marked line (x, y) it covers: the same x values
+    and, at every point, y closer than COINCIDE of the panel's y span (log axes: in
+    decades; values below ROUND_OFF count as one level). Decided from the plotted data."""
+    ys = [np.asarray(y, float) for _, y in lines.values()]
+    pool = np.concatenate(ys or [np.zeros(0)])
+    pool = pool[np.isfinite(pool) & ((pool > 0) if log_y else True)]
+    if pool.size < 2:
+        return {}
+
+    def level(y: Sequence[float]) -> np.ndarray:
+        v = np.asarray(y, float)
+        return np.log10(np.maximum(v, ROUND_OFF)) if log_y else v
+
+    span = float(np.ptp(level(pool))) or 1.0
+    names = list(lines)
+    found: dict[str, str] = {}
+    for j, b in enumerate(names):
+        xb, yb = lines[b]
+        for a in names[:j]:
+            xa, ya = lines[a]
+            if a in found or len(xa) != len(xb) or not np.allclose(xa, xb, rtol=1e-12):
+                continue
+            if np.all(np.abs(level(ya) - level(yb)) < COINCIDE * span):
+                found[b] = a
+                break
+    return found
 
 
 def dt_axis(ax: Axes, dts: Sequence[float]) -> None:

@@ -26,6 +26,7 @@ from reports.figures import (
     dt_axis,
     layout,
     legend_below,
+    marked_coincidences,
     positive,
     save_png,
 )
@@ -83,18 +84,23 @@ def order_figure(results: Results, view: View, path: Path) -> Path | None:
     for ax, panel in zip(axes.flat, view.panels, strict=False):
         dts_all: list[float] = []
         errs_all: list[float] = []
-        for rank, (name, runs) in enumerate(_lines(panel, view.rest).items()):
+        lines: dict[str, tuple[tuple[float, ...], tuple[float, ...], list[CellRecord]]] = {}
+        for name, runs in _lines(panel, view.rest).items():
             pts = sorted(
                 (c.dt, e)
                 for c in runs
                 if c.status == "ok" and (e := c.value("max_position_error")) is not None and e > 0
             )
-            if len(pts) < 2:
-                continue
-            d, e = zip(*pts, strict=True)
+            if len(pts) >= 2:
+                d, e = zip(*pts, strict=True)
+                lines[name] = (d, e, runs)
+        covered = marked_coincidences({n: (d, e) for n, (d, e, _) in lines.items()})
+        for rank, (name, (d, e, runs)) in enumerate(lines.items()):
             slope = order_of(results, view, [c for c in runs if c.status == "ok"])
             text = f"{name} (order {slope:.2f})" if slope is not None else name
-            draw_line(ax, d, e, _key(name, runs), rank, label=text)
+            if name in covered:  # said in the legend: the figure shows both
+                text += f"; coincides with {covered[name]}"
+            draw_line(ax, d, e, _key(name, runs), rank, covers=name in covered, label=text)
             dts_all += d
             errs_all += e
             drawn = True

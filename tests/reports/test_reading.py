@@ -147,6 +147,36 @@ def test_the_coincidence_rule_is_the_line_width(fixture_report):
     assert figures.coincidences([s, far], truth) == {}
 
 
+def test_coinciding_ladders_are_named_and_drawn_over_each_other(fixture_report, drawn, tmp_path):
+    # the order figure (marked lines): rigid XPBD makes Jakobsen's corrections exactly, so
+    # their error ladders coincide to round-off and the later is dashed with open markers
+    results = load_results(fixture_report)
+    (view,) = [v for v in all_views(results) if v.kind == "order" and v.group == "dt-ladder"]
+    sweep_figures.order_figure(results, view, tmp_path / "order.png")
+    (ax,) = drawn[0].axes
+    lines = {ln.get_label().split(" (")[0]: ln for ln in ax.get_lines()}
+    over, under = lines["verlet xpbd"], lines["verlet jakobsen"]
+    assert "coincides with verlet jakobsen" in over.get_label()
+    assert (
+        "coincides" not in under.get_label()
+        and "coincides" not in lines["verlet shake"].get_label()
+    )
+    assert over.get_linestyle() == "--" and under.get_linestyle() == "-"
+    assert over.get_markerfacecolor() == "white" and over.get_zorder() > under.get_zorder()
+
+
+def test_the_marked_line_rule_is_the_line_width():
+    x = (1 / 240, 1 / 120, 1 / 60)
+    base = (1e-4, 4e-4, 1.6e-3)
+    lines = {
+        "a": (x, base),
+        "b": (x, tuple(v * (1 + 1e-9) for v in base)),  # 1e-9 relative: the same line
+        "c": (x, tuple(v * 1.5 for v in base)),  # 0.18 decades over a 1.2-decade span: apart
+        "d": ((1 / 480, 1 / 240, 1 / 120), base),  # other dts: never the same line
+    }
+    assert figures.marked_coincidences(lines) == {"b": "a"}
+
+
 def test_a_settled_shape_is_drawn_against_the_truths_shape(hanging_report, drawn, tmp_path):
     results = load_results(hanging_report)
     table = table_of(results, "headline-hanging-rope")
