@@ -307,8 +307,10 @@ def _read_cell_file(path: Path) -> dict[str, Any]:
             used = _json(str(z["settings_used"]))
             if note := constraint_note(used):
                 meta = {**meta, "constraints": note}
-            if (floor := float32_floor(used)) is not None:
-                meta = {**meta, "float32_floor": floor, "device": str(used.get("device", "?"))}
+            if used.get("precision") == "float32":  # the floor only where the twin ran
+                meta = {**meta, "precision": "float32", "device": str(used.get("device", "?"))}
+                if (floor := float32_floor(used)) is not None:
+                    meta["float32_floor"] = floor
         return {
             "config": _json(str(z["config"])),
             "metrics": _json(str(z["metrics"])),

@@ -93,18 +93,17 @@ class Table:
         joints (equalities, point-to-point rods), with the strain they allowed in the run:
         soft constraints show here, beside the table's max strain column; and one per
         float32 run, with the rounding floor it measured (`precision_note`)."""
-        notes = []
+        notes: dict[str, list[str]] = {}  # note -> the rows it is said of, in order
         for row in self.rows:
             c = row.cell
             note = c.meta.get("constraints") if c is not None else None
             if note:
                 strain = c.value("max_strain")
                 held = f"; max strain in this run {fmt(strain)}" if strain is not None else ""
-                notes.append(f"{row.label}: {note}{held}")
-            floor = c.meta.get("float32_floor") if c is not None else None
-            if floor is not None:
-                notes.append(f"{row.label}: {precision_note(c, row.status)}")
-        return notes
+                notes.setdefault(f"{note}{held}", []).append(row.label)
+            if c is not None and c.meta.get("precision") == "float32":
+                notes.setdefault(precision_note(c, row.status), []).append(row.label)
+        return [f"{', '.join(labels)}: {note}" for note, labels in notes.items()]
 
     def meta(self, note_missing_truth: bool = False) -> list[str]:
         """The caption's parts: description, dt, simulated duration, the truth scored
@@ -258,8 +257,14 @@ FLOOR_METRICS = ("max_position_error", "final_position_error")  # [m], like the 
 def precision_note(cell: CellRecord, status: str) -> str:
     """What a float32 run's rounding is worth, for the line under its table: its floor
     (the rounding twin's distance) where the run is stable; an unstable run's twin
-    diverges with it, and that is said instead."""
-    floor, device = cell.meta["float32_floor"], cell.meta.get("device", "?")
+    diverges with it, and that is said instead; a run without the twin says so, with its
+    device."""
+    floor, device = cell.meta.get("float32_floor"), cell.meta.get("device", "?")
+    if floor is None:
+        return (
+            f"float32 on {device}; this run's rounding floor was not measured "
+            "(rounding_twin off; the headline tables give it, run with its twin)"
+        )
     if status != "stable":
         return (
             f"float32 on {device}: its rounding twin ends {fmt(floor)} m away, but the run "

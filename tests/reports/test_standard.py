@@ -177,12 +177,26 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
         for row in table.rows:
             if not row.label.startswith("newton-"):
                 continue
-            (precision,) = [n for n in table.constraint_notes if n.startswith(row.label + ":")]
+            (precision,) = [
+                n for n in table.constraint_notes if row.label in n.split(": ", 1)[0].split(", ")
+            ]
             if row.status == "stable":
                 assert "float32 on cpu: rounding alone moves this run by" in precision
             else:  # an exploded or stretched run's twin diverges with it: no floor, no mark
                 assert "that is its own divergence, not a rounding floor" in precision
                 assert not any(v.endswith(FLOOR_MARK) for v in row.values)
+    # the iteration ladder runs Newton without its twin: one line names those rows and says
+    # the floor was not measured there, with the device
+    ladder = next(
+        t
+        for t in headline_tables(load_results(standard_report))
+        if t.group == "iterations" and t.title == "cloth"
+    )
+    newton = [r.label for r in ladder.rows if r.label.startswith("newton-")]
+    (unmeasured,) = [n for n in ladder.constraint_notes if "not measured" in n]
+    labels, text = unmeasured.split(": ", 1)
+    assert len(newton) == 12 and labels.split(", ") == newton  # xpbd and vbd, 6 each
+    assert text.startswith("float32 on cpu; this run's rounding floor was not measured")
     note = cloth["pybullet-cloth"]
     assert "every constraint a spring of" in note and "the mesh diagonals" in note
     assert "z = 0 plane of a 3-D cloth" in note
