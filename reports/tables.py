@@ -103,7 +103,7 @@ class Table:
                 notes.setdefault(f"{note}{held}", []).append(row.label)
             if c is not None and c.meta.get("precision") == "float32":
                 notes.setdefault(precision_note(c, row.status), []).append(row.label)
-        return [f"{', '.join(labels)}: {note}" for note, labels in notes.items()]
+        return [f"{'; '.join(labels)}: {note}" for note, labels in notes.items()]
 
     def meta(self, note_missing_truth: bool = False) -> list[str]:
         """The caption's parts: description, dt, simulated duration, the truth scored

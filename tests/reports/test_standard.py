@@ -178,7 +178,7 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
             if not row.label.startswith("newton-"):
                 continue
             (precision,) = [
-                n for n in table.constraint_notes if row.label in n.split(": ", 1)[0].split(", ")
+                n for n in table.constraint_notes if row.label in n.split(": ", 1)[0].split("; ")
             ]
             if row.status == "stable":
                 assert "float32 on cpu: rounding alone moves this run by" in precision
@@ -195,7 +195,7 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
     newton = [r.label for r in ladder.rows if r.label.startswith("newton-")]
     (unmeasured,) = [n for n in ladder.constraint_notes if "not measured" in n]
     labels, text = unmeasured.split(": ", 1)
-    assert len(newton) == 12 and labels.split(", ") == newton  # xpbd and vbd, 6 each
+    assert len(newton) == 12 and labels.split("; ") == newton  # xpbd and vbd, 6 each
     assert text.startswith("float32 on cpu; this run's rounding floor was not measured")
     note = cloth["pybullet-cloth"]
     assert "every constraint a spring of" in note and "the mesh diagonals" in note
