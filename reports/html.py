@@ -185,6 +185,13 @@ def unreadable_cells(results: Results) -> str:
     )
 
 
+DASH_MEANS = (
+    "the reversal error needs a run that can be stepped back exactly, the verlet solver's "
+    "with its Verlet integrator and no substeps: no other engine reverses its state; the "
+    "period error is a single pendulum's"
+)
+
+
 def footer(results: Results, command: str) -> str:
     import datetime
 
@@ -351,7 +358,8 @@ def page(
 <p class="meta">{e(description)}</p>
 <p>{e(summary)} Best value of each column in <span style="background:#d8f5d0">green</span>;
 an engine that cannot express a scenario is named under its table ("n/a here"), with why;
-values below 1e-12 are round-off and tie.</p>{probs}
+values below 1e-12 are round-off and tie; "-" is a metric the run does not have
+({e(DASH_MEANS)}).</p>{probs}
 {claims_html}
 <h2 id="groups">Groups</h2><ul>{"".join(nav)}</ul>
 {"".join(groups) or "<p>No cells in these results.</p>"}

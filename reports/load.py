@@ -231,7 +231,8 @@ def constraint_note(settings_used: Mapping[str, Any]) -> str:
     pybullet's point-to-point closing rods (``closing_rods``), pybullet-p2p's rod bodies
     (``rods`` = body), pybullet's cloth springs
     (their stiffness, the springs beyond the model's constraints, a planar model run in
-    3-D); "" for a tree or a solver that holds every constraint alike."""
+    3-D), Newton's springs and how its solver relaxes them (``solver``); "" for a tree or
+    a solver that holds every constraint alike."""
     loops = settings_used.get("loops")
     if isinstance(loops, str) and loops and not loops.startswith("none"):
         return loops
@@ -273,6 +274,17 @@ def constraint_note(settings_used: Mapping[str, Any]) -> str:
         if settings_used.get("planar"):
             parts.append(str(settings_used["planar"]))
         return "; ".join(parts)
+    solver = settings_used.get("solver")
+    if solver in ("SolverXPBD", "SolverVBD"):  # Newton: every constraint a spring
+        ke = str(settings_used.get("spring_ke", "1 / compliance"))
+        how = (
+            "relaxed in Jacobi passes (each pass sums every spring's correction), where "
+            "verlet's xpbd sweeps them Gauss-Seidel"
+            if solver == "SolverXPBD"
+            else "backward-Euler steps by colour-by-colour vertex block descent (damps; a "
+            "spring stiff against its particle's inertia overshoots)"
+        )
+        return f"every constraint a spring of ke = {ke}, {how}"
     return ""
 
 

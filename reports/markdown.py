@@ -8,7 +8,7 @@ from pathlib import Path
 from experiments.bench_doc import md_table
 from reports.claims import Claim
 from reports.figures import coincide_line
-from reports.html import other_formats, unreadable_cells
+from reports.html import DASH_MEANS, other_formats, unreadable_cells
 from reports.load import Results
 from reports.naming import fmt_dt
 from reports.speed import COSTS, SCALING, Speed
@@ -57,7 +57,7 @@ def report(
     out += [
         "Best value of each column in **bold** (below 1e-12: round-off, a tie); "
         "an engine that cannot express a scenario is named under its table (n/a here), "
-        "with why.",
+        f'with why; "-" is a metric the run does not have ({DASH_MEANS}).',
         "",
     ]
     out += [f"- could not read: {p}" for p in results.all_problems]

@@ -164,8 +164,15 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
     assert [n.split(":", 1)[0] for n in tree if "float32 on" not in n] == [
         "pybullet-p2p",
         "mujoco-flex",
+        "newton-vbd",
+        "newton-xpbd",
     ]
     assert "scored against the exact rigid-link chain" in tree[0]
+    # Newton holds every constraint as a spring: which, and how its solver relaxes them
+    xpbd = next(n for n in tree if n.startswith("newton-xpbd: every constraint"))
+    vbd = next(n for n in tree if n.startswith("newton-vbd: every constraint"))
+    assert "rigid constraints inf N/m" in xpbd and "Jacobi passes" in xpbd
+    assert "rigid constraints 10000.0 N/m" in vbd and "vertex block descent" in vbd
     # pybullet's cloth holds every constraint by a spring, has springs the model does not
     # (the mesh's diagonals), and runs the planar cloth in 3-D: said under the table
     cloth = {
