@@ -253,6 +253,24 @@ USER_ERRORS = {
         ["run", "pendulum", "--engines", "pymunk", "--iterations", "100000000000"],
         "--iterations: pymunk setting iterations: '100000000000' is above the maximum 2147483647",
     ),
+    # engine settings from the command line: --setting [ENGINE.]NAME=VALUE
+    "setting-without-value": (["run", "pendulum", "--setting", "erp"], "--setting 'erp'"),
+    "setting-nobody-has": (
+        ["run", "pendulum", "--engines", "verlet,pymunk", "--setting", "erp=0.5"],
+        "--setting erp: none of the engines verlet, pymunk has it",
+    ),
+    "setting-engine-not-run": (
+        ["run", "pendulum", "--engines", "verlet", "--setting", "mujoco.integrator=rk4"],
+        "engine 'mujoco' is not run here (verlet)",
+    ),
+    "setting-unknown-to-engine": (
+        ["run", "pendulum", "--engines", "verlet", "--setting", "verlet.erp=0.5"],
+        "--setting verlet.erp: verlet has no setting 'erp'",
+    ),
+    "setting-bad-value": (
+        ["run", "pendulum", "--engines", "pybullet-p2p", "--setting", "erp=2.5"],
+        "--setting erp: pybullet-p2p setting erp: '2.5' is above the maximum 1",
+    ),
 }
 
 
@@ -267,6 +285,22 @@ def test_acceptance_3_user_errors_are_one_line_exit_2_and_touch_nothing(
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("verlet-bench: error:") and named in err
     assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+
+
+def test_run_sets_engine_settings_for_one_engine_or_all_that_have_them(tmp_path, capsys):
+    out = tmp_path / "S"
+    argv = ["run", "pendulum", "--engines", "verlet,mujoco,pybullet-p2p", "--duration", "0.25"]
+    argv += ["--setting", "mujoco.integrator=rk4", "--setting", "erp=0.5"]
+    assert main([*argv, "--setting", "verlet.method=shake", "--no-report", "--out", str(out)]) == 0
+    settings = {
+        (r["engine"], r["settings"]) for r in rows(out / "metrics.csv") if r["role"] == "run"
+    }
+    by_engine = {e: json.loads(t) for e, t in settings}
+    assert len(settings) == 3  # one run each: the settings narrowed verlet and MuJoCo to one
+    assert by_engine["mujoco"]["integrator"] == "rk4" and by_engine["verlet"]["method"] == "shake"
+    assert by_engine["pybullet-p2p"]["erp"] == 0.5  # coerced to the setting's kind
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert "--setting mujoco.integrator=rk4 --setting erp=0.5" in manifest["command"]
 
 
 @pytest.mark.parametrize(

@@ -47,6 +47,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--iterations", help="solver iterations, for engines that have them")
     parser.add_argument("--substeps", help="substeps per step, for engines that have them")
+    parser.add_argument(
+        "--setting",
+        dest="settings",
+        action="append",
+        default=[],
+        metavar="[ENGINE.]NAME=VALUE",
+        help="an engine setting (see `verlet-bench list`), e.g. integrator=rk4 for every "
+        "engine that has it or pybullet-p2p.erp=0.8 for one (repeatable)",
+    )
     add_common(parser, "results/<scenario>")
 
 
@@ -172,6 +181,33 @@ def _option_settings(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def _engine_settings(
+    items: list[str], names: list[str]
+) -> tuple[dict[str, str], dict[str, dict[str, str]]]:
+    """The --setting values: (NAME -> VALUE for every engine that has NAME, ENGINE -> {NAME:
+    VALUE} for one engine); UsageError for a malformed item, one given twice, or an engine
+    that is not run."""
+    from verlet_bench.cli import UsageError
+
+    common: dict[str, str] = {}
+    targeted: dict[str, dict[str, str]] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key, value = key.strip(), value.strip()
+        if not sep or not key or not value:
+            raise UsageError(f"--setting {item!r}: expected [ENGINE.]NAME=VALUE, e.g. erp=0.8")
+        engine, dot, name = key.rpartition(".")
+        if dot and engine not in names:
+            raise UsageError(
+                f"--setting {item!r}: engine {engine!r} is not run here ({', '.join(names)})"
+            )
+        where = targeted.setdefault(engine, {}) if dot else common
+        if name in where:
+            raise UsageError(f"--setting {key}: given twice")
+        where[name] = value
+    return common, targeted
+
+
 def build_spec(args: argparse.Namespace) -> Any:
     """The in-memory spec of a `run` command; UsageError for any bad input."""
     from experiments.scenarios import ScenarioError, make_scenario, scenario_type
@@ -215,6 +251,7 @@ def build_spec(args: argparse.Namespace) -> Any:
             except EngineError:
                 continue
     options = _option_settings(args)
+    common, targeted = _engine_settings(args.settings, names)
     runs = []
     for n in names:
         try:
@@ -223,19 +260,29 @@ def build_spec(args: argparse.Namespace) -> Any:
             runs.append({"engine": n})
             continue
         run = {k: v for k, v in options.items() if k in spec}
-        for key, value in run.items():
+        given = {k: v for k, v in common.items() if k in spec} | targeted.get(n, {})
+        for key in targeted.get(n, {}):
+            if key not in spec:
+                valid = ", ".join(spec)
+                raise UsageError(f"--setting {n}.{key}: {n} has no setting {key!r}; its: {valid}")
+        for key, value in {**run, **given}.items():
+            flag = f"--{key}" if key in run else f"--setting {key}"
             try:
                 validate_settings(n, spec, {key: value})
             except EngineError as exc:
-                raise UsageError(f"--{key}: {exc}") from None
+                raise UsageError(f"{flag}: {exc}") from None
             except Exception:
-                raise UsageError(f"--{key}: {value!r} is not a valid value for {n}") from None
+                raise UsageError(f"{flag}: {value!r} is not a valid value for {n}") from None
+        run |= given
         if n == "verlet" and "method" not in run:  # a solver is shake's alone
             run["method"] = ["shake"] if "solver" in run else list(VERLET_METHODS)
         runs.append({"engine": n, **run})
     for option in options:
         if not any(option in r for r in runs):
             raise UsageError(f"--{option}: none of the engines {', '.join(names)} has it")
+    for option in common:
+        if not any(option in r for r in runs):
+            raise UsageError(f"--setting {option}: none of the engines {', '.join(names)} has it")
     grid = {
         "group": "headline",
         "scenario": args.scenario,
@@ -259,6 +306,8 @@ def command_line(args: argparse.Namespace) -> str:
     for name in (*names, "workers"):
         if getattr(args, name) is not None:
             parts += [f"--{name}", str(getattr(args, name))]
+    for item in getattr(args, "settings", []):
+        parts += ["--setting", item]
     if getattr(args, "format", "png") != "png":
         parts += ["--format", args.format]
     return " ".join(shlex.quote(p) for p in parts)
