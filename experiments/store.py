@@ -220,7 +220,7 @@ class ResultsStore:
             if found != FORMAT:
                 raise StoreError(upgrade_message(self.root, found))
             old = json.loads((self.root / "manifest.json").read_text())
-            if compact(old.get("spec")) != compact(manifest.get("spec")):
+            if compact(_cells_part(old.get("spec"))) != compact(_cells_part(manifest.get("spec"))):
                 raise StoreError(
                     f"--out {where!r} holds the results of another spec "
                     f"({old.get('spec_name')!r}, another grid); a folder belongs to one "
@@ -457,6 +457,16 @@ class ResultsStore:
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:
         data = json.dumps(manifest, indent=2, sort_keys=True, default=str).encode()
         atomic_write(self.root / "manifest.json", lambda fh: fh.write(data), ".json")
+
+
+# Spec fields that change no cell: a rerun with another timeout or description resumes the
+# folder (the manifest's history keeps the earlier values); any other change is another spec.
+NOT_CELLS = ("timeout", "description")
+
+
+def _cells_part(spec: Any) -> Any:
+    """The part of a spec that decides its cells: all but NOT_CELLS."""
+    return {k: v for k, v in spec.items() if k not in NOT_CELLS} if isinstance(spec, dict) else spec
 
 
 def _truth_label(cell: Cell) -> str:

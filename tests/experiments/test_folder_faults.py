@@ -5,6 +5,7 @@ a file it did not write (issue: the results folder survives faults)."""
 from __future__ import annotations
 
 import fcntl
+import json
 import os
 import stat
 from pathlib import Path
@@ -51,6 +52,11 @@ def test_another_spec_is_refused_and_the_first_runs_rows_stay(tmp_path: Path):
         run_small(root, other)
     assert (root / "metrics.csv").read_bytes() == before
     run_small(root)  # the same spec again: a resume, welcome
+    # another timeout or description changes no cell: a resume too, the history says so
+    looser = parse_spec({**small_spec().data, "timeout": 99, "description": "again"}, "small")
+    run_small(root, looser)
+    history = json.loads((root / "manifest.json").read_text())["history"]
+    assert len(history) == 2 and (root / "metrics.csv").read_bytes() == before
 
 
 def test_a_second_writer_is_stopped_at_once(tmp_path: Path):
