@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from reference.c_output import c_output_muted
 from reference.engine import Engine, EngineBase, EngineError
 from reference.plugins import Catalog, PluginError, one_line
 
@@ -71,7 +72,8 @@ def _load(name: str) -> Engine:
     if entry is None:
         module, cls = ENGINES[name].split(":")
         try:
-            mod = importlib.import_module(module)
+            with c_output_muted(1), c_output_muted(2):  # pybullet prints its build time
+                mod = importlib.import_module(module)
         except ImportError as exc:
             raise EngineError(f"engine {name}: cannot be imported ({exc})") from None
         return getattr(mod, cls)()

@@ -101,32 +101,17 @@ def parse_workers(text: str | None) -> int | None:
     return None if text is None else parse_count(text, "--workers")
 
 
-def load_engines() -> None:
-    """Import every engine once with the C-level stdout and stderr muted (pybullet prints
-    its build time on import); an engine that cannot be imported fails its cells later."""
-    import ctypes
-    import os
-
+def load_engines(names: list[str] | None = None) -> None:
+    """Import the engines ``names`` (default: every registered one) now, so that forked
+    workers inherit them; an engine that cannot be imported fails its cells later. Their
+    C-level output on import (pybullet's build time) is muted by the registry."""
     from reference import EngineError, engine_names, get_engine
 
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        os.dup2(devnull, 2)
-        for name in engine_names():
-            try:
-                get_engine(name)
-            except EngineError:
-                continue
-    finally:
-        ctypes.CDLL(None).fflush(None)  # C stdio may buffer it; drop it while muted
-        for fd, copy in zip((1, 2), saved, strict=True):
-            os.dup2(copy, fd)
-            os.close(copy)
-        os.close(devnull)
+    for name in engine_names() if names is None else names:
+        try:
+            get_engine(name)
+        except EngineError:
+            continue
 
 
 def warn_plugins() -> None:
@@ -221,7 +206,6 @@ def build_spec(args: argparse.Namespace) -> Any:
         scenario_type(args.scenario)
     except ScenarioError as exc:
         raise UsageError(str(exc)) from None
-    load_engines()
     params = _sets(args.sets, args.scenario)
     try:
         dt = parse_dt(args.dt, "--dt") if args.dt is not None else "default"

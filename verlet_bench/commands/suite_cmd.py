@@ -40,12 +40,11 @@ def run(args: argparse.Namespace) -> int:
     from experiments.spec import STANDARD, SpecError, read_spec
     from verlet_bench.cli import UsageError
     from verlet_bench.commands.report_cmd import parse_formats
-    from verlet_bench.commands.run_cmd import check_common, execute, load_engines, warn_plugins
+    from verlet_bench.commands.run_cmd import check_common, execute, warn_plugins
     from verlet_bench.json_output import wants_json
     from verlet_bench.preflight import check_scheduler, limits
 
     formats = parse_formats(args.format)
-    load_engines()
     try:
         spec, text = read_spec(args.spec or STANDARD, limits(args))
     except SpecError as exc:
