@@ -5,7 +5,6 @@ from __future__ import annotations
 import html
 import json
 import re
-import shutil
 from pathlib import Path
 
 import pytest
@@ -15,6 +14,7 @@ from experiments.bench_text import tables
 from reports import write_report
 from reports.speed import load_speed
 from tests.experiments import bench_result
+from tests.reports.test_load import small_copy
 
 
 @pytest.fixture(scope="module")
@@ -25,9 +25,9 @@ def tiny_bench() -> dict:
 
 
 def report_with(fixture_report: Path, tmp_path: Path, bench_json: str | None) -> Path:
-    root = tmp_path / "results"
-    shutil.copytree(fixture_report, root)
-    (root / "bench.json").unlink(missing_ok=True)
+    """The fixture's projectile cells (the speed section does not depend on the cells, and
+    a two-figure report is cheap) with ``bench_json``, reported."""
+    root = small_copy(fixture_report, tmp_path / "results", "projectile")
     if bench_json is not None:
         (root / "bench.json").write_text(bench_json)
     write_report(root)
@@ -36,7 +36,7 @@ def report_with(fixture_report: Path, tmp_path: Path, bench_json: str | None) ->
 
 @pytest.fixture(scope="module")
 def speed_report(fixture_report: Path, tmp_path_factory, tiny_bench) -> Path:
-    """The small fixture folder with the synthetic bench.json, its report written once."""
+    """The fixture's projectile cells with the synthetic bench.json, reported once."""
     return report_with(fixture_report, tmp_path_factory.mktemp("speed"), json.dumps(tiny_bench))
 
 
