@@ -144,6 +144,7 @@ class ResultsStore:
 
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
+        self._previous: dict[str, Any] | None = None  # the manifest a run replaced
         self.cells_dir = self.root / "cells"
 
     def prepare(self) -> None:
@@ -181,10 +182,18 @@ class ResultsStore:
                 raise
             self.remove_temporaries()
             self.prepare()
-            self.write_manifest(with_history(manifest, self._old_manifest()))
+            self._previous = self._old_manifest()
+            self.write_manifest(with_history(manifest, self._previous))
             yield self  # a file-system fault during the run propagates as the OSError
         finally:
             os.close(fd)  # releases the lock
+
+    def keep_previous_manifest(self) -> None:
+        """Put back the manifest this run replaced (call it while `writing`): a run that
+        computed no cell (everything already done) must not pass itself off as the one
+        that made them."""
+        if self._previous is not None:
+            self.write_manifest(self._previous)
 
     def _old_manifest(self) -> dict[str, Any] | None:
         """The folder's manifest.json before this run, or None (none, unreadable)."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -17,6 +18,27 @@ from typing import Any
 Job = tuple[str, Callable[..., Path | None], tuple[Any, ...]]  # (name, function, args)
 
 _JOBS: Sequence[Job] = ()  # set before the fork, read by the workers
+
+
+def _worker_start() -> None:
+    """A drawing worker dies with the report's process: a SIGKILL of the parent would
+    otherwise leave it blocked on the pool's pipe for ever, holding what it inherited (the
+    results folder's lock among it). SIGINT and SIGTERM are the parent's to handle (no
+    traceback from each worker)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None).prctl(pr_set_pdeathsig, signal.SIGKILL)
+    if os.getppid() != _PARENT[0]:  # the parent died before prctl took hold
+        os._exit(1)
+
+
+_PARENT = [os.getpid()]
 
 
 def _run(index: int) -> Path | None:
@@ -42,9 +64,12 @@ def render(jobs: Sequence[Job], workers: int | None = None) -> dict[str, Path | 
     if count <= 1 or "fork" not in multiprocessing.get_all_start_methods():
         return {name: function(*args) for name, function, args in jobs}
     _JOBS = jobs
+    _PARENT[0] = os.getpid()
     try:
         context = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(max_workers=count, mp_context=context) as pool:
+        with ProcessPoolExecutor(
+            max_workers=count, mp_context=context, initializer=_worker_start
+        ) as pool:
             results = list(pool.map(_run, range(len(jobs))))
     finally:
         _JOBS = ()

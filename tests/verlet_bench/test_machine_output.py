@@ -185,13 +185,22 @@ def test_a_truncated_metrics_csv_is_one_line_naming_the_line(projectile, tmp_pat
 def test_the_manifest_keeps_the_options_and_earlier_runs_and_the_page_shows_them(tmp_path):
     out = tmp_path / "R"
     base = [*EXE, *RUN.split(), "--engines", "verlet", "--out", str(out)]
-    for workers in ("1", "2"):  # the second run resumes the first's folder
+    for workers in ("1", "2"):  # the second run resumes the first's folder: one cell lost
         done = subprocess.run([*base, "--workers", workers], capture_output=True, text=True)
         assert done.returncode == 0, done.stderr[-2000:]
+        sorted((out / "cells").glob("*.npz"))[0].unlink()
     m = json.loads((out / "manifest.json").read_text())
     assert m["options"] == {"workers": 2, "scheduler": None}
     assert [h["options"]["workers"] for h in m["history"]] == [1]
     assert "--workers 2" in m["command"] and "--workers 1" in m["history"][0]["command"]
     page = (out / "index.html").read_text()
     assert "2 worker processes" in page and "earlier runs into this folder" in page
+    # a run that finds every cell done computes nothing: it leaves the record alone
+    for _ in range(2):  # the first computes the cell lost last, the second nothing
+        done = subprocess.run([*base, "--workers", "1"], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr[-2000:]
+    assert json.loads((out / "manifest.json").read_text())["history"][-1]["options"] == {
+        "workers": 2,
+        "scheduler": None,
+    }
     assert re.search(r"\b1 worker process(?!es)", page)  # the first run, as its history says

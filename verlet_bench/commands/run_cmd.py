@@ -417,6 +417,8 @@ def run_spec(
                 desc=spec.name,
                 scheduler=scheduler,
             )
+            if summary.done == 0 and not summary.failed:  # nothing computed: not its cells
+                store.keep_previous_manifest()
             if then is not None:
                 then(summary)
             return summary
