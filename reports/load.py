@@ -68,7 +68,18 @@ def _read_csv(path: Path, problems: list[str]) -> list[dict[str, str]]:
         return []
     try:
         with path.open(newline="") as fh:
-            return list(csv.DictReader(fh))
+            reader = csv.DictReader(fh)
+            rows = []
+            for row in reader:
+                if None in row.values() or None in row:  # cut short, or fields added
+                    got = sum(v is not None for k, v in row.items() if k is not None)
+                    problems.append(
+                        f"{path.name} line {reader.line_num}: {got} of its "
+                        f"{len(reader.fieldnames or ())} fields (truncated?): the row is left out"
+                    )
+                    continue
+                rows.append(row)
+            return rows
     except (OSError, csv.Error, UnicodeDecodeError) as exc:
         problems.append(f"{path.name}: cannot be read ({exc})")
         return []

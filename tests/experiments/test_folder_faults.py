@@ -120,6 +120,16 @@ def test_a_figure_the_report_no_longer_draws_is_removed_and_only_that(tmp_path: 
     assert not stale.exists()
 
 
+def test_a_metrics_csv_cut_inside_a_row_is_said_and_still_reported(tmp_path: Path):
+    root = tmp_path / "r"
+    run_small(root)
+    text = (root / "metrics.csv").read_text()
+    (root / "metrics.csv").write_text(text[: len(text) // 2])  # a copy cut mid-row
+    problems = load_results(root).problems
+    assert any("metrics.csv line" in p and "truncated?" in p for p in problems), problems
+    assert "truncated" in write_report(root).read_text()  # the page says so, no crash
+
+
 def test_a_truncated_metrics_csv_is_said_loudly(tmp_path: Path):
     root = tmp_path / "r"
     run_small(root)
