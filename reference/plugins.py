@@ -4,8 +4,9 @@ plug-in").
 
 A `Catalog` holds the names of one kind (engines or scenarios): the built-in names, the
 entry points of its group (read once per process with `importlib.metadata`) and any
-``module:Name`` text. A name claimed twice (a plug-in named like a built-in, or two
-distributions' entry points of one name) is refused, never resolved by a guess. Every
+``module:Name`` text. A plug-in named like a built-in leaves the name to the built-in (a
+warning says so); a name two distributions' entry points claim is refused, never resolved
+by a guess. Every
 problem is a `PluginError` of one line naming the plug-in, its entry point and its
 distribution, or the ``module:Name`` text; the callers add the field it was given in.
 """
@@ -153,14 +154,16 @@ class Catalog:
         }
 
     def problems(self) -> dict[str, str]:
-        """Why each name claimed twice is refused, by name (one line each)."""
+        """Why each name claimed twice is not a plug-in's, by name (one line each): a
+        built-in's name stays the built-in's, two plug-ins of one name are both refused."""
         builtin = set(self.builtins())
         out = {}
         for name, found in self._claims().items():
             if name in builtin:
                 out[name] = (
-                    f"{found[0].where()} has the name of a built-in {self.kind}: refused (rename "
-                    f"the entry point, or name the object as {found[0].target})"
+                    f"{found[0].where()} has the name of a built-in {self.kind}: the built-in "
+                    f"runs under that name (rename the entry point, or name the object as "
+                    f"{found[0].target})"
                 )
             elif len(found) > 1:
                 others = ", ".join(f"{e.distribution} {e.version}" for e in found[1:])
@@ -178,11 +181,11 @@ class Catalog:
         """What to load for ``name``: None for a built-in, else its entry point (or the
         ``module:Name`` text as its own target). PluginError, the line without the field,
         for a name claimed twice or one that names nothing."""
+        if name in set(self.builtins()):  # a plug-in of the same name is ignored, said once
+            return None
         problem = self.problems().get(name)
         if problem is not None:
             raise PluginError(problem)
-        if name in set(self.builtins()):
-            return None
         plugin = self.plugins().get(name)
         if plugin is not None:
             return plugin

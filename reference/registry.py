@@ -102,11 +102,12 @@ def get_engine(name: str) -> Engine:
 
 def engine_problem(name: str) -> str | None:
     """Why ``name``, as a user gave it, names no usable engine (one line, without the
-    field), or None. A name claimed twice (a plug-in named like a built-in) is refused
-    here, so that a spec never runs one of them by a guess; a built-in whose package is
-    missing is usable (its cells fail and say why)."""
+    field), or None. A name two plug-ins claim is refused here, so that a spec never runs
+    one of them by a guess; a plug-in named like a built-in leaves the name to the built-in
+    (`plugin_warnings` says so); a built-in whose package is missing is usable (its cells
+    fail and say why)."""
     problem = CATALOG.problems().get(name)
-    if problem is not None:
+    if problem is not None and name not in ENGINES:  # a built-in's name stays the built-in's
         return problem
     try:
         get_engine(name)

@@ -142,7 +142,7 @@ def test_list_marks_the_plugins_with_their_distribution(example):
     scenes = {e["name"]: e for e in doc["scenarios"]}
     assert engines["pbd"]["plugin"] == FROM and engines["verlet"]["plugin"] is None
     assert scenes["dumbbell"]["plugin"] == FROM and scenes["dumbbell"]["truth"] == "dae"
-    assert doc["refused"] == []
+    assert doc["not_used"] == []
 
 
 def test_module_name_forms_need_no_entry_point_and_key_cells_by_that_name(
@@ -171,11 +171,6 @@ def test_module_name_forms_need_no_entry_point_and_key_cells_by_that_name(
 
 NAMED = "(entry point {} of bad-plugins 0.1.0)"
 BAD_CASES = {
-    "engine-named-like-a-built-in": (
-        ["pendulum", "--engines", "verlet"],
-        "--engines: plug-in engine 'verlet' " + NAMED.format("verlet = bad_plugins:NotAnEngine"),
-        "has the name of a built-in engine",
-    ),
     "engine-cannot-be-imported": (
         ["pendulum", "--engines", "ghost"],
         "--engines: plug-in engine 'ghost' " + NAMED.format("ghost = no_such_module:Engine"),
@@ -190,12 +185,6 @@ BAD_CASES = {
         ["pendulum", "--engines", "licensed"],
         "--engines: plug-in engine 'licensed' ",
         "cannot be created (RuntimeError: no licence server)",
-    ),
-    "scenario-named-like-a-built-in": (
-        ["projectile"],
-        "scenario: plug-in scenario 'projectile' "
-        + NAMED.format("projectile = bad_plugins:not_a_catalog_entry"),
-        "has the name of a built-in scenario",
     ),
     "scenario-cannot-be-imported": (
         ["ghost-scenario"],
@@ -259,6 +248,24 @@ def test_a_spec_naming_a_bad_plugin_is_one_line_exit_2(example, bad, tmp_path, c
     assert lines[0].startswith(start)
 
 
+def test_a_plugin_named_like_a_built_in_leaves_the_name_to_the_built_in(
+    example, bad, tmp_path, capsys
+):
+    # an installed package cannot switch off a default run: `verlet` and `projectile` stay
+    # the built-ins (a warning line says so for each plug-in that claims a built-in name)
+    out = tmp_path / "out"
+    argv = ["run", "projectile", "--engines", "verlet", "--method", "shake", "--duration", "0.25"]
+    with plugin_env.visible(example, bad):
+        assert main([*argv, "--out", str(out), "--no-report", "--quiet"]) == 0
+    warnings = capsys.readouterr().err.splitlines()
+    builtin = [w for w in warnings if "the built-in runs under that name" in w]
+    assert [w.split("'")[1] for w in builtin] == ["verlet", "projectile"], warnings
+    table = rows(out / "metrics.csv")
+    assert {(r["engine"], r["variant"]) for r in table if r["role"] == "run"} == {
+        ("verlet", "shake")
+    }
+
+
 def test_bad_plugins_leave_the_others_usable_and_are_listed(example, bad, tmp_path, capsys):
     spec, out = tmp_path / "ok.toml", tmp_path / "ok"
     grid = 'group = "g"\nscenario = "dumbbell"\nduration = 0.25\nruns = [{ engine = "pbd" }]'
@@ -281,10 +288,10 @@ def test_bad_plugins_leave_the_others_usable_and_are_listed(example, bad, tmp_pa
     assert f"  pbd  (version 0.1.0; {FROM})" in text
     assert any(t.startswith("  pymunk  (version ") for t in text)
     assert any(t.startswith("  verlet  (version ") for t in text)
-    refused = [t for t in text if t.startswith("  refused: ")]
-    assert [t.split("'")[1] for t in refused] == ["verlet"]
+    ignored = [t for t in text if t.startswith("  not used: ")]
+    assert [t.split("'")[1] for t in ignored] == ["verlet"]
+    assert any(t.startswith("  projectile: ") and "[" not in t for t in text)  # the built-in
     unavailable = [t.split(":")[0].strip() for t in text if ": unavailable (" in t]
-    # a scenario's name claimed twice is unusable until one claim goes: the line says why
     assert sorted(unavailable) == sorted(
-        ["projectile", "ghost-scenario", "notscenario", "ghost", "notengine", "licensed"]
+        ["ghost-scenario", "notscenario", "ghost", "notengine", "licensed"]
     )

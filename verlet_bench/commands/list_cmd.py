@@ -62,8 +62,8 @@ def lines() -> list[str]:
             unit = f" [{s.unit}]" if s.unit else ""
             choices = f" one of {', '.join(map(str, s.choices))};" if s.choices else ""
             out.append(f"      {s.name} = {_number(s.default)}{unit} ({s.kind}){choices} {s.help}")
-    # a plug-in named like a built-in: the built-in runs the truths, naming it is refused
-    out += [f"  refused: {line}" for line in registry.CATALOG.problems().values()]
+    # a plug-in named like a built-in (the built-in keeps the name), or two of one name
+    out += [f"  not used: {line}" for line in registry.CATALOG.problems().values()]
     out.append("")
     out.append("METRICS")
     for name, (unit, text) in metrics.METRICS.items():
@@ -88,8 +88,8 @@ def catalog() -> dict[str, Any]:
     description, default dt [s] and duration [s], truth, chaotic, params with kind, default,
     unit, bounds, help), ``engines`` (name, version or the reason it is unavailable,
     settings with kind, default, unit, choices, bounds, help), each with ``plugin`` (the
-    distribution a plug-in comes from, null for a built-in), ``refused`` (plug-ins refused
-    for their name, one line each), ``metrics`` (name, unit, description) and the stability
+    distribution a plug-in comes from, null for a built-in), ``not_used`` (plug-ins whose
+    name a built-in or another plug-in holds, one line each), ``metrics`` (name, unit, description) and the stability
     and energy-range rules' thresholds."""
     from experiments import metrics
     from experiments import scenarios as catalogue
@@ -138,7 +138,7 @@ def catalog() -> dict[str, Any]:
     return {
         "scenarios": scenarios,
         "engines": engines,
-        "refused": list(registry.CATALOG.problems().values()),
+        "not_used": list(registry.CATALOG.problems().values()),
         "metrics": [
             {"name": name, "unit": unit, "description": text}
             for name, (unit, text) in metrics.METRICS.items()
