@@ -89,8 +89,8 @@ def catalog() -> dict[str, Any]:
     unit, bounds, help), ``engines`` (name, version or the reason it is unavailable,
     settings with kind, default, unit, choices, bounds, help), each with ``plugin`` (the
     distribution a plug-in comes from, null for a built-in), ``not_used`` (plug-ins whose
-    name a built-in or another plug-in holds, one line each), ``metrics`` (name, unit, description) and the stability
-    and energy-range rules' thresholds."""
+    name a built-in or another plug-in holds, one line each), ``metrics`` (name, unit,
+    description) and the stability and energy-range rules' thresholds."""
     from experiments import metrics
     from experiments import scenarios as catalogue
     from reference import EngineError, get_engine, registry
