@@ -265,10 +265,13 @@ def _runs(runs: Any, where: str) -> list[tuple[str, list[dict[str, Any]], bool]]
         if name != "*":
             named.append(name)
     out = []
+    # "*": every engine under test that can be used (a plug-in that cannot be loaded is a
+    # warning of `run` and `suite`, not an error row re-run at every resume)
+    usable = [e for e in tested_engine_names() if engine_problem(e) is None]
     for name, combos, w in parsed:
         if name == "*":
-            _check_wildcard(combos, [e for e in tested_engine_names() if e not in named], w)
-            for other in tested_engine_names():
+            _check_wildcard(combos, [e for e in usable if e not in named], w)
+            for other in usable:
                 if other in named:
                     continue
                 subset = [accepted(other, c) for c in combos]

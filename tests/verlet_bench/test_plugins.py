@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from experiments import scenarios
+from experiments.spec import parse_spec
 from reference import plugins, registry
 from reports.naming import fmt
 from tests import plugin_env
@@ -273,6 +274,12 @@ def test_bad_plugins_leave_the_others_usable_and_are_listed(example, bad, tmp_pa
     with plugin_env.visible(example, bad):
         text = list_cmd.lines()
         assert main(["suite", str(spec), "--out", str(out), "--no-report", "--quiet"]) == 0
+        wild = parse_spec(
+            {"grid": [{"group": "g", "scenario": "dumbbell", "runs": [{"engine": "*"}]}]}, "w"
+        )
+    # engine = "*" takes the usable plug-ins only: no error rows re-run at every resume
+    engines = {e.cell.engine for e in wild.entries}
+    assert "pbd" in engines and not engines & {"ghost", "notengine", "licensed"}
     warnings = capsys.readouterr().err.splitlines()
     # the seven bad plug-ins, each once, as a warning; the run goes on
     assert len(warnings) == 7 and all(w.startswith("verlet-bench: warning: ") for w in warnings)
