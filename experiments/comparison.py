@@ -296,8 +296,14 @@ class Result:
 
     @property
     def status(self) -> int:
+        """1 when a row fails, or when A and B share no cell at all (nothing compared: the
+        wrong folder, or a spec whose cells all changed, must not pass a CI job)."""
         failing = [*self.rows, *self.timings, *self.changes]
-        return 1 if any(x.fails for x in failing) else 0
+        return 1 if any(x.fails for x in failing) or self.nothing_compared else 0
+
+    @property
+    def nothing_compared(self) -> bool:
+        return not self.rows and not self.timings and bool(self.a.cells or self.b.cells)
 
     def verdict_rows(self, verdict: str) -> list[rg.Row]:
         return [r for r in self.rows if r.verdict == verdict]
@@ -320,7 +326,13 @@ class Result:
             f"{len(self.timing_rows(v))} {v}" for v in (SLOWER, FASTER, NOISE, UNKNOWN)
         )
         only = [sum(c.kind == k for c in self.changes) for k in (ONLY_A, ONLY_B)]
-        outcome = "REGRESSED" if self.status else "no regression"
+        outcome = (
+            "NOTHING COMPARED"
+            if self.nothing_compared
+            else "REGRESSED"
+            if self.status
+            else "no regression"
+        )
         return (
             f"compare: {outcome}: {len(worse)} worse, "
             f"{len([r for r in self.verdict_rows(IMPROVED) if not r.informational])} better, "
@@ -352,6 +364,13 @@ def _provenance(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[tuple[str, s
 def _warnings(a: Folder, b: Folder, timings: list[TimingRow]) -> list[str]:
     ma, mb = a.manifest, b.manifest
     out = []
+    if a.root.resolve() == b.root.resolve():
+        out.append("A and B are the same folder: every value is compared with itself")
+    if not any(i in b.cells for i in a.cells) and (a.cells or b.cells):
+        out.append(
+            "A and B share no cell (another spec, or every cell's configuration changed, e.g. "
+            "its repeats): nothing was compared, and that fails the comparison"
+        )
     if ma.get("cpu") != mb.get("cpu"):
         out.append(
             f"the machines differ (A: {ma.get('cpu')}, B: {mb.get('cpu')}): the timings compare "
@@ -391,8 +410,29 @@ def _timing_row(
     return TimingRow(ident, cell.label, a, b, r, verdict, text, cell.informational, fails)
 
 
-def compare_folders(a: Folder, b: Folder, fail_on: Iterable[str] = ()) -> Result:
-    """Compare B with A; ``fail_on``: ``METRIC:RULE`` items as `parse_rules` takes them."""
+JUDGED = ("verlet",)  # engines whose cells can fail a comparison unless told otherwise
+
+
+def judged_by(folder: Folder, judge: Iterable[str] | None) -> Folder:
+    """``folder`` with its cells of the engines in ``judge`` compared by the rules (they
+    can fail) and every other engine's informational; None: every engine judged."""
+    names = None if judge is None else set(judge)
+
+    def one(cell: rg.BaselineCell) -> rg.BaselineCell:
+        engine = cell.config.get("engine")
+        return dataclasses.replace(cell, informational=names is not None and engine not in names)
+
+    return dataclasses.replace(folder, cells={i: one(c) for i, c in folder.cells.items()})
+
+
+def compare_folders(
+    a: Folder, b: Folder, fail_on: Iterable[str] = (), judge: Iterable[str] | None = JUDGED
+) -> Result:
+    """Compare B with A; ``fail_on``: ``METRIC:RULE`` items as `parse_rules` takes them;
+    ``judge``: the engines whose cells can fail (`judged_by`; default verlet's, the solver
+    under test, as the check does; None for all, e.g. a user's own engine between two of
+    its versions)."""
+    a, b = judged_by(a, judge), judged_by(b, judge)
     rules, timing_rule = parse_rules(fail_on)
     both = [i for i in a.cells if i in b.cells]
     base = rg.Baseline(

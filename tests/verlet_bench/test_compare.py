@@ -123,6 +123,7 @@ def test_a_folder_against_itself_exits_0_with_nothing_worse(folders, capsys):
     before = listing(a)
     status, data = run_json(capsys, str(a), str(a))
     assert status == 0 and not [w for w in data["warnings"] if "differ" in w]
+    assert "A and B are the same folder: every value is compared with itself" in data["warnings"]
     assert data["metrics"] and {r["verdict"] for r in data["metrics"]} == {"same"}
     assert {r["ratio"] for r in data["metrics"] if isinstance(r["a"], float) and r["a"]} == {1}
     # the same two repeats on both sides: the ranges coincide, so they overlap
@@ -273,6 +274,32 @@ def drop_cell(folder: Path, method: str, failure: str | None = None) -> None:
         with open(folder / "failures.csv", "a", newline="") as fh:
             row = [key, r["scenario"], r["params"], "verlet", r["settings"], r["dt"], "error"]
             csv.writer(fh, lineterminator="\n").writerow([*row, failure, "cords", "verlet"])
+
+
+def test_judge_makes_another_engines_slower_timing_fail(slower_b, capsys):
+    # a user's own engine (here pymunk stands for it) guarded between two of its versions
+    a, b = slower_b
+    set_walls(a, "pymunk", [0.010, 0.0102, 0.0101])
+    set_walls(b, "pymunk", [0.030, 0.0303, 0.0301])
+    argv = [str(a), str(b), "--fail-on", "wall_per_sim_second:150%", "--judge", "pymunk"]
+    status, data = run_json(capsys, *argv)
+    verdicts = {t["label"]: (t["verdict"], t["informational"], t["fails"]) for t in data["timings"]}
+    assert status == 1 and verdicts[PYMUNK] == (cmp.SLOWER, False, True)
+    assert verdicts[SHAKE][1] is True  # verlet is informational unless judged too
+    status, _ = run_json(capsys, str(a), str(b), "--judge", "all")
+    assert status == 0  # no rule on timings asked: still none fails
+
+
+def test_folders_that_share_no_cell_fail_with_a_warning(folders, tmp_path, capsys):
+    b = tmp_path / "B"
+    shutil.copytree(folders[0], b)
+    fields, _ = read_metrics(b)
+    write_metrics(b, fields, [])  # B's cells all gone (as another spec's keys would be)
+    for path in (b / "cells").glob("*.npz"):
+        path.unlink()
+    status, data = run_json(capsys, str(folders[0]), str(b))
+    assert status == 1 and data["summary"].startswith("compare: NOTHING COMPARED")
+    assert any(w.startswith("A and B share no cell") for w in data["warnings"])
 
 
 def test_cells_only_in_one_folder_are_listed_and_do_not_fail(folders, tmp_path, capsys):

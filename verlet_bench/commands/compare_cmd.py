@@ -48,6 +48,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--all", action="store_true", help="also list the values and timings that are the same"
     )
+    parser.add_argument(
+        "--judge",
+        metavar="ENGINES",
+        default="verlet",
+        help="comma-separated engines whose cells can fail the comparison, or 'all' (default: "
+        "verlet; the others are informational: shown, never failing)",
+    )
 
 
 def terminal_lines(result: Result, everything: bool = False) -> list[str]:
@@ -84,7 +91,20 @@ def command_line(args: argparse.Namespace) -> str:
     parts = ["verlet-bench", "compare", args.a, args.b]
     parts += [f"--fail-on={item}" for item in args.fail_on]
     parts += ["--out", args.out] if args.out else []
+    parts += ["--judge", args.judge] if args.judge != "verlet" else []
     return " ".join(shlex.quote(str(p)) for p in parts)
+
+
+def judge_names(text: str) -> tuple[str, ...] | None:
+    """The --judge engines (None for 'all'); UsageError for an empty list."""
+    from verlet_bench.cli import UsageError
+
+    if text.strip() == "all":
+        return None
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise UsageError(f"--judge: {text!r} names no engine (or 'all')")
+    return names
 
 
 def run(args: argparse.Namespace) -> int:
@@ -100,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
         if out is not None:
             check_writable(out, "--out")
             check_out(out)
-        result = compare_folders(a, b, args.fail_on)
+        result = compare_folders(a, b, args.fail_on, judge_names(args.judge))
     except (CompareError, ReportError) as exc:
         raise UsageError(str(exc)) from None
     command = command_line(args)
