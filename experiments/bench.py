@@ -1,5 +1,6 @@
 """The `verlet-bench bench` measurements on a pinned rope: projection kernels against this
-machine's floor, wall time per simulated second, and cost at equal accuracy.
+machine's floor, wall time per simulated second, and cost at equal accuracy; and the cost
+at equal accuracy on the cloth (`bench_runs.net`), by the same code path.
 
 The rope (`bench_runs.rope`): ``n`` links of 1/n m and 1/n kg (1 m, 1 kg in all), pinned
 at one end and released from rest tilted 10 degrees from straight down. Every table is
@@ -19,20 +20,21 @@ import contextlib
 import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 from numba import njit
 
 import verlet
-from experiments.bench_config import BenchConfig
+from experiments.bench_config import BenchConfig, cloth_config
 from experiments.bench_floor import floor_repeatedly
 from experiments.bench_runs import (
     DIRECT,
     Run,
     Timings,
     make_run,
+    net,
     new_timings,
     outer,
     rope,
@@ -40,7 +42,14 @@ from experiments.bench_runs import (
     timed,
     timing_figures,
 )
-from experiments.bench_search import SEARCHES, search_one, truth_of
+from experiments.bench_search import (
+    NET_SEARCHES,
+    SEARCHES,
+    Search,
+    net_truth_of,
+    search_one,
+    truth_of,
+)
 from experiments.bench_stats import UNMEASURED, least_per_repeat, ratio_spread, spread, verdict
 from reference import get_engine
 from verlet.ordering import chain_order, color_order
@@ -341,29 +350,89 @@ def speed_figures(
 
 
 def measure_accuracy(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str, Any]]:
-    """Per size: every engine's cheapest qualifying configuration, then all of them timed
-    interleaved; ratios to the cheapest verlet one (same repeats)."""
+    """Per rope size: every engine's cheapest qualifying configuration, then all of them
+    timed interleaved; ratios to the cheapest verlet one (same repeats). Beyond the exact
+    engine's reach one converged point-mass reference judges all (for pybullet-p2p that
+    ignores its sphere inertia, 1 % of a link's own)."""
+    return measure_sizes(
+        cfg,
+        Family(
+            "links",
+            cfg.accuracy_sizes,
+            lambda n: rope(n, cfg.tilt),
+            SEARCHES,
+            lambda search, n: search.truth if n <= cfg.exact_max_links else "point",
+            lambda model, n, kind: truth_of(cfg, model, kind),
+            lambda n: f"accuracy: {n} links",
+        ),
+        log,
+    )
+
+
+def measure_cloth(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """The same per size on the cloth (`bench_runs.net`, ``cfg.cloth_sizes`` particles per
+    side) under `cloth_config`: every engine that takes a net (`NET_SEARCHES`), judged by
+    `net_truth_of`."""
+    c = cloth_config(cfg)
+    return measure_sizes(
+        c,
+        Family(
+            "side",
+            cfg.cloth_sizes,
+            lambda n: net(n, cfg.cloth_wind),
+            NET_SEARCHES,
+            lambda search, n: "point",
+            lambda model, n, kind: net_truth_of(c, model, n),
+            lambda n: f"cloth: {n}x{n}",
+        ),
+        log,
+    )
+
+
+@dataclass(frozen=True)
+class Family:
+    """What `measure_sizes` runs: ``key`` names the size in each entry (``links``,
+    ``side``), ``sizes`` the sizes, ``build(size)`` the model, ``searches`` the engines'
+    searches, ``kind(search, size)`` the truth kind that judges a search, ``truth(model,
+    size, kind)`` that truth (`bench_search.truth_of`'s dict), ``label(size)`` the
+    progress prefix."""
+
+    key: str
+    sizes: tuple[int, ...]
+    build: Callable[[int], verlet.Model]
+    searches: tuple[Search, ...]
+    kind: Callable[[Search, int], str]
+    truth: Callable[[verlet.Model, int, str], dict[str, Any]]
+    label: Callable[[int], str]
+
+
+def measure_sizes(
+    cfg: BenchConfig, family: Family, log: Callable[[str], None]
+) -> list[dict[str, Any]]:
+    """Per size of ``family``: every search (`search_one`) against its truth, then every
+    found configuration timed ``cfg.repeats`` times interleaved (`accuracy_entry`)."""
     out = []
-    for n in cfg.accuracy_sizes:
-        model = rope(n, cfg.tilt)
+    for n in family.sizes:
+        model = family.build(n)
         truths: dict[str, dict[str, Any]] = {}
         results = []
-        for search in SEARCHES:
-            # beyond the exact engine's reach one converged point-mass reference judges
-            # all; for pybullet-p2p that ignores its sphere inertia (1 % of a link's own)
-            kind = search.truth if n <= cfg.exact_max_links else "point"
+        for search in family.searches:
+            kind = family.kind(search, n)
             if kind not in truths:
-                log(f"accuracy: {n} links, truth ({kind})")
-                truths[kind] = truth_of(cfg, model, kind)
-            log(f"accuracy: {n} links, searching {search.name}")
+                log(f"{family.label(n)}, truth ({kind})")
+                truths[kind] = family.truth(model, n, kind)
+            log(f"{family.label(n)}, searching {search.name}")
             results.append(search_one(search, cfg, model, truths[kind]))
         found = [r for r in results if "run" in r]
         times: dict[str, Timings] = {r["name"]: new_timings() for r in found}
         for rep in range(cfg.repeats):
             for r in found:
                 timed(r["run"], model, *outer(r["run"], cfg), times[r["name"]])
-            log(f"accuracy: {n} links, timing repeat {rep + 1}/{cfg.repeats}")
-        out.append(accuracy_entry(n, truths, results, times))
+            log(f"{family.label(n)}, timing repeat {rep + 1}/{cfg.repeats}")
+        entry = accuracy_entry(n, truths, results, times, key=family.key)
+        if family.key != "links":
+            entry |= {"particles": model.particle_count, "constraints": model.constraint_count}
+        out.append(entry)
     return out
 
 
@@ -372,13 +441,14 @@ def accuracy_entry(
     truths: dict[str, dict[str, Any]],
     results: list[dict[str, Any]],
     times: dict[str, Timings],
+    key: str = "links",
 ) -> dict[str, Any]:
-    """One size's JSON entry: ``results`` are `search_one`'s (updated in place: ``run``
-    dropped, timings and ratios added); ``times``: the `new_timings` of every found
-    configuration by search name, the same repeats. The best verlet is the found verlet
-    configuration of least median stepping; ``cheapest_peer_ratio`` is the `ratio_spread`
-    of the cheapest peer's stepping in each repeat (whichever peer that is) to the best
-    verlet's, or None when no peer qualified."""
+    """One size's JSON entry, the size ``links`` under ``key``: ``results`` are
+    `search_one`'s (updated in place: ``run`` dropped, timings and ratios added);
+    ``times``: the `new_timings` of every found configuration by search name, the same
+    repeats. The best verlet is the found verlet configuration of least median stepping;
+    ``cheapest_peer_ratio`` is the `ratio_spread` of the cheapest peer's stepping in each
+    repeat (whichever peer that is) to the best verlet's, or None when no peer qualified."""
     verlets = [r for r in results if "run" in r and r["engine"] == "verlet"]
     best = min(verlets, key=lambda r: np.median(times[r["name"]]["step"])) if verlets else None
     for r in results:
@@ -395,7 +465,7 @@ def accuracy_entry(
     if peers and best is not None:
         cheapest = ratio_spread(least_per_repeat(peers), times[best["name"]]["step"])
     return {
-        "links": links,
+        key: links,
         "truths": {
             k: {a: b for a, b in v.items() if a not in ("positions", "at")}
             for k, v in truths.items()
@@ -500,15 +570,19 @@ def first_call_seconds() -> float:
 
 
 def run_bench(cfg: BenchConfig, log: Callable[[str], None] = lambda _: None) -> dict[str, Any]:
-    """All three measurements: a JSON-ready dict with ``machine``, ``config``,
+    """All four measurements: a JSON-ready dict with ``machine``, ``config``,
     ``verlet_first_call_seconds``, ``kernels`` (``floor``, ``rows``), ``speed``,
-    ``accuracy`` and ``goals`` (docs/BENCH.md describes the fields)."""
+    ``accuracy``, ``cloth`` (and ``cloth_seconds``, its wall time) and ``goals``
+    (docs/BENCH.md describes the fields)."""
     t0 = time.perf_counter()
     result: dict[str, Any] = {"machine": machine(), "config": asdict(cfg)}
     result["verlet_first_call_seconds"] = first_call_seconds()
     result["kernels"] = measure_kernels(cfg, log)
     result["speed"] = measure_speed(cfg, log)
     result["accuracy"] = measure_accuracy(cfg, log)
+    t_cloth = time.perf_counter()
+    result["cloth"] = measure_cloth(cfg, log)
+    result["cloth_seconds"] = time.perf_counter() - t_cloth
     result["goals"] = goals(result)
     result["machine"]["load_average_end"] = list(os.getloadavg())
     result["wall_seconds"] = time.perf_counter() - t0

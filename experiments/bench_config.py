@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 
 @dataclass(frozen=True)
@@ -27,6 +27,17 @@ class BenchConfig:
     during the search, the least of them its cost. reference_substeps: substeps of 1/dt of the
     converged verlet reference where the exact truth (up to exact_max_links) is out of
     reach (its self-check runs twice as many).
+
+    The cloth (`experiments.bench_runs.net`): cloth_sizes [particles per side] of the
+    equal-accuracy search on the planar net, each run over cloth_duration [s], the search
+    given cloth_budget [s] per engine and size and the found configurations timed
+    cloth_repeats times; probe_steps: steps of a first probe run that measures what one
+    whole run would cost (setup included) and stops an engine's search when that exceeds
+    its budget (0: no probe, the rope's way); up to cloth_exact_max_side the truth is the
+    DAE engine, beyond it the sparse Stormer-SHAKE reference
+    (`experiments.bench_reference`) at cloth_reference_substeps substeps of dt, checked
+    against half as many; cloth_wind [m/s^2]: the wind force on each free particle over
+    its mass.
     """
 
     repeats: int = 11
@@ -53,6 +64,14 @@ class BenchConfig:
     confirm_runs: int = 3
     reference_substeps: int = 128
     exact_max_links: int = 100
+    cloth_sizes: tuple[int, ...] = (10, 30, 100)
+    cloth_duration: float = 0.1
+    cloth_budget: float = 15.0
+    cloth_repeats: int = 5
+    cloth_exact_max_side: int = 10
+    cloth_reference_substeps: int = 4
+    cloth_wind: float = 2.0
+    probe_steps: int = 0
 
     @property
     def steps(self) -> int:
@@ -74,4 +93,18 @@ QUICK = BenchConfig(
     compliances=(1e-4,),
     resolution=1.1,
     search_budget=10.0,
+    cloth_sizes=(10,),
+    cloth_budget=3.0,
 )
+
+
+def cloth_config(cfg: BenchConfig) -> BenchConfig:
+    """The configuration the cloth's searches and timings run under: ``cfg`` with the
+    cloth's duration, budget and repeats, and a one-step probe before each search."""
+    return replace(
+        cfg,
+        duration=cfg.cloth_duration,
+        search_budget=cfg.cloth_budget,
+        repeats=cfg.cloth_repeats,
+        probe_steps=1,
+    )

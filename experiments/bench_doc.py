@@ -14,6 +14,7 @@ from typing import Any
 from experiments.bench_stats import SPREAD_PERCENTILES
 from experiments.bench_text import (
     Table,
+    cloth_words,
     goal_lines,
     goal_rule,
     machine_lines,
@@ -66,6 +67,15 @@ JSON_FIELDS = """\
   where no peer qualified `dearest_failed_peer` and `dearest_failed_ratio`.
 - `wall_seconds` (the whole bench), `command`; `rederived` where derived fields of a
   stored run were recomputed afterwards from its own records (and what).
+"""
+
+CLOTH_FIELDS = """\
+- `cloth[]`: per net size, `side` (particles per side), `particles`, `constraints`, and the
+  fields of `accuracy[]` (`truths`: the DAE's, or the sparse reference's with
+  `self_check`, `self_convergence` [m], `self_convergence_ok` and `reference_seconds`);
+  an engine stopped by the probe has `stopped` and `too_slow` (`label`, `probe_steps`,
+  `call_seconds`, `step_seconds` per step, `estimated_run_seconds`). `cloth_seconds`: the
+  cloth's wall time.
 """
 
 
@@ -140,6 +150,32 @@ def method(result: dict[str, Any]) -> list[str]:
         "step is shown and must lie 10x below the error limit."
         + "".join(f" Goal: {g['name']}." for g in peer_goals),
         "",
+        *cloth_method(result),
+    ]
+
+
+def cloth_method(result: dict[str, Any]) -> list[str]:
+    """The cloth's paragraph (none for a result from before the cloth was benched)."""
+    if "cloth" not in result:
+        return []
+    cfg = result["config"]
+    sizes = ", ".join(f"{n}x{n}" for n in cfg["cloth_sizes"])
+    return [
+        f"**4. The cloth at equal accuracy.** The planar net ({sizes} particles, 1 m square, "
+        "1 kg in all, its two top corners pinned, its top row a V, wind "
+        f"{cfg['cloth_wind']:g} m/s^2 along x) by the same code path and search as the rope, "
+        "for every engine that takes a net (verlet's direct SHAKE is its dense solve, up to "
+        "400 constraints; Gauss-Seidel SHAKE is searched over the same tolerances, its "
+        "sweeps capped; MuJoCo's and pybullet's closing constraints add their solver "
+        f"iterations and erp to the search), {cfg['cloth_duration']:g} s per run, "
+        f"{cfg['cloth_budget']:g} s budget per engine and size, {cfg['cloth_repeats']} "
+        "timing repeats. Each search starts with a one-step probe: an engine whose single "
+        "run would cost more than the budget (its setup and readout once, its stepping "
+        "scaled to the run) is reported with those measured figures instead of searched. "
+        "Accuracy target: the rope's. The "
+        + cloth_words(cfg)
+        + f". The cloth took {result.get('cloth_seconds', float('nan')):.0f} s of this run.",
+        "",
     ]
 
 
@@ -186,4 +222,5 @@ def markdown(result: dict[str, Any]) -> str:
         out += md_table(table)
     out += ["### Goals", "", goal_rule() + ".", ""]
     out += [f"- {line.strip()}" for line in goal_lines(result)]
-    return "\n".join([*out, "", JSON_FIELDS])
+    fields = JSON_FIELDS + (CLOTH_FIELDS if "cloth" in result else "")
+    return "\n".join([*out, "", fields])

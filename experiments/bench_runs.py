@@ -22,6 +22,7 @@ import verlet
 from experiments import metrics
 from experiments.bench_config import BenchConfig
 from reference import UnsupportedModel, get_engine
+from verlet.stepper import check_settings
 
 
 @dataclass(frozen=True)
@@ -62,9 +63,37 @@ def rope(links: int, tilt: float = 10.0) -> verlet.Model:
     return verlet.chain(np.full(links, np.radians(tilt)), 1.0 / links, 1.0 / links, name="rope")
 
 
-def simulate(run: Run, model: verlet.Model, dt: float, steps: int) -> verlet.Trajectory | None:
-    """The run's trajectory, or None when its engine cannot represent the model."""
+def net(side: int, wind: float = 2.0) -> verlet.Model:
+    """The bench cloth: the planar net of `experiments.scenarios.cloth`, ``side`` x ``side``
+    particles, 1 m square (links of 1 / (side - 1) m) and 1 kg in all, its top row a V
+    between the two pinned top corners, wind along +x of ``wind`` [m/s^2] times each free
+    particle's mass."""
+    from experiments.scenarios import cloth
+
+    per_particle = 1.0 / (side * side - 2)
+    return cloth(
+        width=side, height=side, spacing=1.0 / (side - 1), mass=1.0, wind=wind * per_particle
+    ).model
+
+
+def unsupported_reason(run: Run, model: verlet.Model) -> str | None:
+    """Why the run's engine (with the run's settings, for verlet) cannot run ``model``, or
+    None: verlet's direct SHAKE refuses a dense net above DENSE_MAX constraints."""
     if run.engine == "verlet":
+        try:
+            check_settings(model, **run.kwargs)
+        except verlet.SolverSettingError as err:
+            return str(err)
+        return None
+    return get_engine(run.engine).unsupported_reason(model)
+
+
+def simulate(run: Run, model: verlet.Model, dt: float, steps: int) -> verlet.Trajectory | None:
+    """The run's trajectory, or None when its engine (or verlet with its settings) cannot
+    represent the model (`unsupported_reason`)."""
+    if run.engine == "verlet":
+        if unsupported_reason(run, model) is not None:
+            return None
         return verlet.simulate(model, dt, steps, **run.kwargs)
     try:
         return get_engine(run.engine).simulate(model, dt, steps, **run.kwargs)

@@ -42,7 +42,17 @@ from scipy.interpolate import CubicHermiteSpline
 import verlet
 from experiments import metrics
 from experiments.bench_config import BenchConfig
-from experiments.bench_runs import COLORED, DIRECT, Run, outer, simulate, wall_per_sim_second
+from experiments.bench_reference import sparse_shake
+from experiments.bench_runs import (
+    COLORED,
+    DIRECT,
+    Run,
+    outer,
+    simulate,
+    split_seconds,
+    unsupported_reason,
+    wall_per_sim_second,
+)
 from reference import get_engine
 
 Variant = tuple[tuple[str, Any], ...]
@@ -117,6 +127,37 @@ SEARCHES = (
 )
 
 
+# The cloth (a planar net: two pins, loops): every engine whose adapter takes a net. On a
+# net the closing constraints of the reduced-coordinate engines are solved iteratively, so
+# their iterations (and pybullet's erp) are searched; verlet's direct SHAKE is the dense
+# solve (up to verlet.stepper.DENSE_MAX constraints: 10x10), Gauss-Seidel SHAKE the one
+# for every size, its tolerance searched (sweeps capped at NET_SHAKE_SWEEPS).
+NET_SHAKE_SWEEPS = 1000
+NET_SEARCHES = (
+    Search("verlet shake direct", "verlet", tuple(DIRECT.items()), ("tolerance",)),
+    Search(
+        "verlet shake gauss-seidel coloured",
+        "verlet",
+        (("method", "shake"), ("iterations", NET_SHAKE_SWEEPS), COLORED),
+        ("tolerance",),
+    ),
+    Search(
+        "verlet jakobsen coloured", "verlet", (("method", "jakobsen"), COLORED), ("iterations",)
+    ),
+    Search("verlet xpbd coloured", "verlet", (("method", "xpbd"), COLORED), ("iterations",)),
+    Search("pymunk", "pymunk", (), ("iterations",)),
+    Search("pybullet multibody", "pybullet", (), ("erp", "iterations")),
+    Search("pybullet-p2p", "pybullet-p2p", (), ("erp", "iterations")),
+    Search("mujoco", "mujoco", (), ("integrator", "iterations")),
+    Search("mujoco-flex", "mujoco-flex", (), ("integrator", "iterations")),
+    Search("pybullet-cloth", "pybullet-cloth", ()),
+    Search("newton-xpbd", "newton-xpbd", (("rounding_twin", False),), ("iterations",)),
+    Search(
+        "newton-vbd", "newton-vbd", (("rounding_twin", False),), ("rigid_compliance", "iterations")
+    ),
+)
+
+
 def hermite(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray):
     """The cubic Hermite spline through positions (k, n, d) [m] with velocities [m/s] at
     times (k,) [s]: a callable of times (j,) giving positions (j, n, d)."""
@@ -161,11 +202,41 @@ def truth_of(cfg: BenchConfig, model: verlet.Model, kind: str) -> dict[str, Any]
         out["source"] = f"verlet shake direct dt=1/{round(s / cfg.dt)}"
         out["self_convergence"] = self_error
         out["self_convergence_ok"] = bool(self_error < cfg.error_limit / 10)
+    return _spline_of(out, traj, cfg)
+
+
+def _spline_of(out: dict[str, Any], traj: verlet.Trajectory, cfg: BenchConfig) -> dict[str, Any]:
+    """``out`` with the truth's interpolation check (10x below the error limit to pass) and
+    its spline ``at``."""
     check = interpolation_check(traj.times, traj.positions, traj.velocities)
     out["interpolation_check"] = check
     out["interpolation_ok"] = bool(check < cfg.error_limit / 10)
     out["at"] = hermite(traj.times, traj.positions, traj.velocities)
     return out
+
+
+def net_truth_of(cfg: BenchConfig, model: verlet.Model, side: int) -> dict[str, Any]:
+    """The cloth's truth, as `truth_of`'s: up to ``cloth_exact_max_side`` particles per side
+    the DAE engine (exact up to DOP853's 1e-12 tolerances); beyond (where the DAE costs
+    minutes per 0.1 simulated second: 334 s at 30x30 measured) the sparse Stormer-SHAKE
+    reference at ``cloth_reference_substeps`` substeps, its self-check against half as many
+    (second order: that gap is about 3x the reference's own error) 10x below the error
+    limit for the verdicts to stand."""
+    out: dict[str, Any] = {"link_inertia": 0.0}
+    if side <= cfg.cloth_exact_max_side:
+        traj = get_engine("dae").simulate(model, cfg.dt, cfg.steps)
+        out["source"] = "dae"
+        return _spline_of(out, traj, cfg)
+    s = cfg.cloth_reference_substeps
+    traj = sparse_shake(model, cfg.dt, cfg.steps, s)
+    coarse = sparse_shake(model, cfg.dt, cfg.steps, max(1, s // 2))
+    self_error = metrics.max_position_error(traj.positions, coarse.positions)
+    out["source"] = f"sparse shake dt=1/{round(s / cfg.dt)}"
+    out["self_check"] = f"against dt=1/{round(max(1, s // 2) / cfg.dt)}"
+    out["self_convergence"] = self_error
+    out["self_convergence_ok"] = bool(self_error < cfg.error_limit / 10)
+    out["reference_seconds"] = traj.wall_seconds + coarse.wall_seconds
+    return _spline_of(out, traj, cfg)
 
 
 def judge(
@@ -197,6 +268,44 @@ def nearest_miss(tried: list[dict[str, Any]], cfg: BenchConfig) -> dict[str, Any
         whole,
         key=lambda t: max(t["max_strain"] / cfg.strain_limit, t["max_error"] / cfg.error_limit),
     )
+
+
+def probe(
+    search: Search, cfg: BenchConfig, model: verlet.Model, simulate: Simulate = simulate
+) -> dict[str, Any] | None:
+    """Run the search's first variant at the bench's dt for ``cfg.probe_steps`` steps and
+    estimate one whole run (the call's setup and readout once, the stepping scaled to all
+    steps) [s]: None when it fits the budget, else the result's ``stopped`` and
+    ``too_slow`` (``label``, ``probe_steps``, ``call_seconds``, ``step_seconds`` per step,
+    ``estimated_run_seconds``), or ``unsupported``. A run that already blew up in the probe
+    fits (it says nothing of the cost)."""
+    run = search.run(search.variants(cfg)[0], cfg.hz, cfg)
+    dt, steps = outer(run, cfg)
+    k = min(cfg.probe_steps, steps)
+    t0 = time.perf_counter()
+    traj = simulate(run, model, dt, k)
+    call = time.perf_counter() - t0
+    if traj is None:
+        return {"unsupported": unsupported_reason(run, model)}
+    stepping = split_seconds(traj)[0]
+    per_step = stepping / k
+    estimate = call + per_step * (steps - k)
+    if estimate <= cfg.search_budget:
+        return None
+    return {
+        "stopped": (
+            f"one run ({run.label[len(search.name) + 1 :]}) would take about {estimate:.3g} s, "
+            f"over the {cfg.search_budget:g} s budget: {k} step(s) measured, {call:.3g} s for "
+            f"the call, {per_step:.3g} s per step"
+        ),
+        "too_slow": {
+            "label": run.label,
+            "probe_steps": k,
+            "call_seconds": call,
+            "step_seconds": per_step,
+            "estimated_run_seconds": estimate,
+        },
+    }
 
 
 def search_one(
@@ -240,7 +349,7 @@ def search_one(
         traj = simulate(run, model, dt, steps)
         spent += time.perf_counter() - t0
         if traj is None:
-            result["unsupported"] = get_engine(search.engine).unsupported_reason(model)
+            result["unsupported"] = unsupported_reason(run, model)
             return None
         rec = {
             "label": run.label,
@@ -280,6 +389,13 @@ def search_one(
     hi: dict[Variant, int] = {}
     ended: dict[Variant, str] = {}
     pending = {v: cfg.hz for v in search.variants(cfg)}
+    if cfg.probe_steps > 0:
+        t0 = time.perf_counter()
+        verdict = probe(search, cfg, model, simulate)
+        spent += time.perf_counter() - t0
+        if verdict is not None:
+            result.update(verdict)
+            return result
     estimate = dict.fromkeys(pending, 0.0)
     while pending and "stopped" not in result:
         variant = min(pending, key=estimate.__getitem__)  # the first of equals: variant order

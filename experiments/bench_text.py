@@ -1,8 +1,8 @@
 """The bench's result (the dict `verlet-bench bench` writes as JSON) as tables: the floor and
-the projection kernels, wall time per simulated second, cost at equal accuracy and the
-goals. Each table is built once (`tables`) and drawn as plain text (`report`: printed by
-the command, shown by the report when a results folder holds a ``bench.json``) or as
-Markdown (`experiments.bench_doc`, docs/BENCH.md)."""
+the projection kernels, wall time per simulated second, cost at equal accuracy (the rope,
+then the cloth) and the goals. Each table is built once (`tables`) and drawn as plain text
+(`report`: printed by the command, shown by the report when a results folder holds a
+``bench.json``) or as Markdown (`experiments.bench_doc`, docs/BENCH.md)."""
 
 from __future__ import annotations
 
@@ -130,11 +130,12 @@ def speed_table(result: dict[str, Any]) -> Table:
     return Table("2. WALL SECONDS PER SIMULATED SECOND", notes, header, tuple(rows))
 
 
-def _truth_line(links: int, kind: str, t: dict[str, Any]) -> str:
-    line = f"{links} links, truth ({kind}): {t['source']}"
+def _truth_line(size: str, kind: str, t: dict[str, Any]) -> str:
+    line = f"{size}, truth ({kind}): {t['source']}"
     if "self_convergence" in t:
         ok = "ok" if t["self_convergence_ok"] else "NOT 10x below the limit"
-        line += f", self-convergence (vs half dt) {t['self_convergence']:.2g} m ({ok})"
+        against = t.get("self_check", "vs half dt")
+        line += f", self-convergence ({against}) {t['self_convergence']:.2g} m ({ok})"
     if t.get("link_inertia"):
         line += f", link inertia {t['link_inertia']:.3g} kg m^2"
     if "interpolation_check" in t:
@@ -203,18 +204,9 @@ def accuracy_tables(result: dict[str, Any]) -> list[Table]:
     )
     out = []
     for k, acc in enumerate(result["accuracy"]):
-        truths = tuple(_truth_line(acc["links"], kind, t) for kind, t in acc["truths"].items())
-        header = (
-            "engine",
-            "cheapest qualifying",
-            "strain",
-            "error m",
-            "step",
-            "readout",
-            "setup",
-            "x best verlet",
-            "search",
-        )
+        size = f"{acc['links']} links"
+        truths = tuple(_truth_line(size, kind, t) for kind, t in acc["truths"].items())
+        header = ACCURACY_HEADER
         after = (
             f"best verlet: {acc['best_verlet']}; cheapest peer / best verlet, repeat by repeat: "
             f"{ratio_text(acc['cheapest_peer_ratio'])}",
@@ -222,6 +214,63 @@ def accuracy_tables(result: dict[str, Any]) -> list[Table]:
         title = f"3. COST AT EQUAL ACCURACY, {acc['links']} links"
         rows = tuple(_accuracy_row(r) for r in acc["engines"])
         out.append(Table(title, (notes if k == 0 else ()) + truths, header, rows, after))
+    return out
+
+
+ACCURACY_HEADER = (
+    "engine",
+    "cheapest qualifying",
+    "strain",
+    "error m",
+    "step",
+    "readout",
+    "setup",
+    "x best verlet",
+    "search",
+)
+
+
+def cloth_words(cfg: dict[str, Any]) -> str:
+    """Which truth judged each cloth size and how, from a result's config."""
+    exact = cfg["cloth_exact_max_side"]
+    s = cfg["cloth_reference_substeps"]
+    return (
+        f"truth: the DAE engine up to {exact}x{exact} particles; beyond, the sparse "
+        f"Stormer-SHAKE reference (experiments/bench_reference.py) at dt/{s}, its "
+        f"self-convergence against dt/{max(1, s // 2)} shown, which must lie 10x below the "
+        "error limit"
+    )
+
+
+def cloth_tables(result: dict[str, Any]) -> list[Table]:
+    """The cloth's cost at equal accuracy, one table per size (none in a result from
+    before the cloth was benched)."""
+    if not result.get("cloth"):
+        return []
+    cfg = result["config"]
+    notes = (
+        "the planar net: side x side particles, 1 m square, 1 kg in all, the two top corners "
+        f"pinned, wind {cfg['cloth_wind']:g} m/s^2 along x; {cfg['cloth_duration']:g} s per "
+        f"run; the same search as table 3, {cfg['cloth_budget']:g} s budget per engine and "
+        f"size, a one-step probe first (an engine whose one run would cost more is reported "
+        f"with its measured time); found configurations timed together, "
+        f"{cfg['cloth_repeats']} repeats",
+        "same accuracy target as the rope: max strain < "
+        f"{cfg['strain_limit']:.0%}, largest particle distance from the truth < "
+        f"{cfg['error_limit'] * 100:g} cm; " + cloth_words(cfg),
+    )
+    out = []
+    for k, acc in enumerate(result.get("cloth", [])):
+        side = acc["side"]
+        size = f"{side}x{side}"
+        truths = tuple(_truth_line(size, kind, t) for kind, t in acc["truths"].items())
+        after = (
+            f"best verlet: {acc['best_verlet']}; cheapest peer / best verlet, repeat by repeat: "
+            f"{ratio_text(acc['cheapest_peer_ratio'])}",
+        )
+        title = f"4. CLOTH AT EQUAL ACCURACY, {size} particles ({acc['constraints']} constraints)"
+        rows = tuple(_accuracy_row(r) for r in acc["engines"])
+        out.append(Table(title, (notes if k == 0 else ()) + truths, ACCURACY_HEADER, rows, after))
     return out
 
 
@@ -251,7 +300,12 @@ def goal_rule() -> str:
 
 def tables(result: dict[str, Any]) -> list[Table]:
     """Every table of a bench result, in order."""
-    return [kernel_table(result), speed_table(result), *accuracy_tables(result)]
+    return [
+        kernel_table(result),
+        speed_table(result),
+        *accuracy_tables(result),
+        *cloth_tables(result),
+    ]
 
 
 def machine_lines(result: dict[str, Any]) -> list[str]:
@@ -260,7 +314,9 @@ def machine_lines(result: dict[str, Any]) -> list[str]:
     return [
         f"verlet-bench bench on {m['cpu']}"
         + (f" at {m['cpu_mhz']:.0f} MHz" if m.get("cpu_mhz") else "")
-        + f", {result['wall_seconds']:.0f} s in all;",
+        + f", {result['wall_seconds']:.0f} s in all"
+        + (f" (the cloth {result['cloth_seconds']:.0f} s)" if "cloth_seconds" in result else "")
+        + ";",
         f"load average {load} at the start, {end} at the end; verlet's first call in the "
         f"process (numba compile or cache load): {result['verlet_first_call_seconds']:.2g} s",
         newton_device_line(m.get("newton_device")),
