@@ -202,19 +202,27 @@ def accuracy_tables(result: dict[str, Any]) -> list[Table]:
         f"x best verlet: {spread_words()}; none found: strain and error of the nearest miss "
         "(of the runs that went the whole way, if any did)",
     )
-    out = []
-    for k, acc in enumerate(result["accuracy"]):
-        size = f"{acc['links']} links"
-        truths = tuple(_truth_line(size, kind, t) for kind, t in acc["truths"].items())
-        header = ACCURACY_HEADER
-        after = (
-            f"best verlet: {acc['best_verlet']}; cheapest peer / best verlet, repeat by repeat: "
-            f"{ratio_text(acc['cheapest_peer_ratio'])}",
+    return [
+        size_table(
+            f"3. COST AT EQUAL ACCURACY, {acc['links']} links",
+            notes if k == 0 else (),
+            f"{acc['links']} links",
+            acc,
         )
-        title = f"3. COST AT EQUAL ACCURACY, {acc['links']} links"
-        rows = tuple(_accuracy_row(r) for r in acc["engines"])
-        out.append(Table(title, (notes if k == 0 else ()) + truths, header, rows, after))
-    return out
+        for k, acc in enumerate(result["accuracy"])
+    ]
+
+
+def size_table(title: str, notes: tuple[str, ...], size: str, acc: dict[str, Any]) -> Table:
+    """One size's cost table (rope or cloth): ``notes``, then the truths' lines, the engines'
+    rows and the cheapest peer's ratio below."""
+    truths = tuple(_truth_line(size, kind, t) for kind, t in acc["truths"].items())
+    after = (
+        f"best verlet: {acc['best_verlet']}; cheapest peer / best verlet, repeat by repeat: "
+        f"{ratio_text(acc['cheapest_peer_ratio'])}",
+    )
+    rows = tuple(_accuracy_row(r) for r in acc["engines"])
+    return Table(title, notes + truths, ACCURACY_HEADER, rows, after)
 
 
 ACCURACY_HEADER = (
@@ -259,19 +267,16 @@ def cloth_tables(result: dict[str, Any]) -> list[Table]:
         f"{cfg['strain_limit']:.0%}, largest particle distance from the truth < "
         f"{cfg['error_limit'] * 100:g} cm; " + cloth_words(cfg),
     )
-    out = []
-    for k, acc in enumerate(result.get("cloth", [])):
-        side = acc["side"]
-        size = f"{side}x{side}"
-        truths = tuple(_truth_line(size, kind, t) for kind, t in acc["truths"].items())
-        after = (
-            f"best verlet: {acc['best_verlet']}; cheapest peer / best verlet, repeat by repeat: "
-            f"{ratio_text(acc['cheapest_peer_ratio'])}",
+    return [
+        size_table(
+            f"4. CLOTH AT EQUAL ACCURACY, {acc['side']}x{acc['side']} particles "
+            f"({acc['constraints']} constraints)",
+            notes if k == 0 else (),
+            f"{acc['side']}x{acc['side']}",
+            acc,
         )
-        title = f"4. CLOTH AT EQUAL ACCURACY, {size} particles ({acc['constraints']} constraints)"
-        rows = tuple(_accuracy_row(r) for r in acc["engines"])
-        out.append(Table(title, (notes if k == 0 else ()) + truths, ACCURACY_HEADER, rows, after))
-    return out
+        for k, acc in enumerate(result["cloth"])
+    ]
 
 
 def goal_lines(result: dict[str, Any]) -> list[str]:

@@ -15,8 +15,8 @@ import numpy as np
 
 import verlet
 from experiments import bench
-from experiments.bench_config import QUICK, BenchConfig
-from experiments.bench_search import SEARCHES, Simulate, search_one
+from experiments.bench_config import QUICK, BenchConfig, cloth_config
+from experiments.bench_search import NET_SEARCHES, SEARCHES, Search, Simulate, search_one
 from experiments.bench_stats import spread
 
 # the searches go up to 1/1920 s: a rule that never qualifies is tried at 240 .. 1920
@@ -117,9 +117,15 @@ def stand_in(rule: Rule, calls: list[str]) -> Simulate:
     return run
 
 
-def search(name: str, rule: Rule, cfg: BenchConfig = CFG, calls: list[str] | None = None) -> dict:
-    """`bench_search.search_one` of the search ``name`` on stand-in runs."""
-    s = next(s for s in SEARCHES if s.name == name)
+def search(
+    name: str,
+    rule: Rule,
+    cfg: BenchConfig = CFG,
+    calls: list[str] | None = None,
+    searches: tuple[Search, ...] = SEARCHES,
+) -> dict:
+    """`bench_search.search_one` of the search ``name`` (of ``searches``) on stand-in runs."""
+    s = next(s for s in searches if s.name == name)
     return search_one(s, cfg, MODEL, TRUTH, stand_in(rule, [] if calls is None else calls))
 
 
@@ -259,6 +265,43 @@ def accuracy(links: int, peers_qualify: bool) -> dict[str, Any]:
     return bench.accuracy_entry(links, truths, results, times)
 
 
+# The cloth (10x10): its searches run under cloth_config(CFG): a one-step probe first.
+# Gauss-Seidel SHAKE qualifies from 1/240 s, mujoco-flex from 1/480 s; pybullet-p2p's one
+# step costs PROBE_STEP s, so one run (CLOTH_CFG.steps steps) would cost far over the budget
+CLOTH_CFG = cloth_config(CFG)
+PROBE_STEP = 100.0
+CLOTH_SIDE, CLOTH_PARTICLES, CLOTH_CONSTRAINTS = 10, 100, 180
+CLOTH_WALLS = {
+    "verlet shake gauss-seidel coloured": [0.02, 0.04, 0.02, 0.04, 0.03],
+    # ratios [20, 10, 25, 10, 20]: median 20
+    "mujoco-flex": [0.4, 0.4, 0.5, 0.4, 0.6],
+}
+
+
+def too_slow(_hz: int, _settings: dict[str, Any]) -> Outcome:
+    """Every step costs PROBE_STEP s (the probe's one step included)."""
+    return Outcome(0.5, 0.5, wall=PROBE_STEP)
+
+
+def cloth() -> list[dict[str, Any]]:
+    """The cloth section: one 10x10 entry from stand-in searches of `NET_SEARCHES`."""
+    results = [
+        search(
+            "verlet shake gauss-seidel coloured", VERLET_DIRECT, CLOTH_CFG, searches=NET_SEARCHES
+        ),
+        search("mujoco-flex", from_rate(480, Outcome(0.001, 0.002)), CLOTH_CFG, None, NET_SEARCHES),
+        search("pybullet-p2p", too_slow, CLOTH_CFG, searches=NET_SEARCHES),
+    ]
+    times = {
+        r["name"]: timings(CLOTH_WALLS[r["name"]], 0.0, ACCURACY_SETUP)
+        for r in results
+        if "run" in r
+    }
+    truths = {"point": {**TRUTH, "source": "dae"}}
+    entry = bench.accuracy_entry(CLOTH_SIDE, truths, results, times, key="side")
+    return [entry | {"particles": CLOTH_PARTICLES, "constraints": CLOTH_CONSTRAINTS}]
+
+
 def result() -> dict[str, Any]:
     """A whole bench result as `verlet-bench bench` writes it, goals included."""
     out: dict[str, Any] = {
@@ -274,6 +317,8 @@ def result() -> dict[str, Any]:
         "kernels": kernels(),
         "speed": speed(),
         "accuracy": [accuracy(100, True), accuracy(1000, False)],
+        "cloth": cloth(),
+        "cloth_seconds": 3.0,
         "verlet_first_call_seconds": 0.5,
         "wall_seconds": 12.0,
     }

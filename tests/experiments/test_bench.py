@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments import bench, bench_runs, bench_search
-from experiments.bench_config import QUICK
+from experiments import bench, bench_reference, bench_runs, bench_search
+from experiments.bench_config import QUICK, cloth_config
 from experiments.bench_doc import markdown
 from experiments.bench_floor import floor_sweeps
 from experiments.bench_stats import MET, NOISE, NOT_MET, UNMEASURED, ratio_spread, spread, verdict
@@ -611,3 +611,102 @@ def test_a_bad_markdown_source_gives_one_line(content, message, tmp_path, capsys
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"verlet-bench: error: --markdown: {str(path)!r} ") and message in err
     assert "\n" not in err
+
+
+# ---------------------------------------------------------------- the cloth
+
+
+def test_the_cloth_rows_are_in_the_text_and_the_markdown(result, text):
+    (entry,) = result["cloth"]
+    assert (entry["side"], entry["particles"], entry["constraints"]) == (10, 100, 180)
+    engines = {e["name"]: e for e in entry["engines"]}
+    assert entry["best_verlet"] == "verlet shake gauss-seidel coloured"
+    # same-repeat ratios [20, 10, 25, 10, 20]: median 20, p10 10, p90 20 + 0.6 x 5 = 23
+    flex = engines["mujoco-flex"]["ratio_to_best_verlet"]
+    assert (flex["median"], flex["low"], flex["high"]) == pytest.approx((20.0, 10.0, 23.0))
+    start = text.index("4. CLOTH AT EQUAL ACCURACY, 10x10 particles (180 constraints)")
+    block = text[start:]
+    assert any(ln == "   10x10, truth (point): dae" for ln in block)
+    row = line_of(block, "mujoco-flex").split()
+    assert row[1:5] == ["dt=1/480", "euler", "it=1", "0.001"]
+    assert row[9:12] == ["20", "(10-23)", "30"]
+    # the probe's verdict: one step measured at 100 s, so the run's 24 steps ~ 2.3e3 s
+    slow = line_of(block, "pybullet-p2p")
+    assert "would take about 2.3e+03 s, over the 3 s budget" in slow
+    assert "100 s per step" in slow
+    assert engines["pybullet-p2p"]["too_slow"]["step_seconds"] == syn.PROBE_STEP
+    page = markdown(result)
+    assert "### 4. CLOTH AT EQUAL ACCURACY, 10x10 particles (180 constraints)" in page
+    assert "**4. The cloth at equal accuracy.**" in page and "`cloth[]`" in page
+    assert "| mujoco-flex | dt=1/480 euler it=1 |" in page
+
+
+def test_a_result_from_before_the_cloth_has_no_cloth_section(result):
+    old = {k: v for k, v in result.items() if k not in ("cloth", "cloth_seconds")}
+    assert "CLOTH" not in report(old) and "cloth" not in markdown(old)
+
+
+def test_verlets_dense_direct_solve_is_unsupported_beyond_its_limit():
+    # verlet refuses a dense Newton solve above DENSE_MAX = 400 constraints: 30x30 has 1740
+    search = next(s for s in bench_search.NET_SEARCHES if s.name == "verlet shake direct")
+    cfg = cloth_config(QUICK)
+    out = bench_search.search_one(search, cfg, bench_runs.net(30), {"source": "none"})
+    assert "m = 1740 is above 400" in out["unsupported"]
+    assert out["tried"] == []
+    small = bench_runs.unsupported_reason(search.run((), 240, cfg), bench_runs.net(10))
+    assert small is None  # 180 constraints: the dense solve runs
+
+
+def test_the_sparse_reference_is_verlets_direct_shake():
+    # the same method (prediction, corrections along the previous bonds, Taylor start,
+    # central velocities), only the Newton system solved sparse: both converge to 1e-12 of
+    # the links' squared length, so they agree to rounding (measured 8e-15 m, 2e-13 m/s)
+    model = bench_runs.net(5)
+    ref = bench_reference.sparse_shake(model, 1 / 240, 24, 2)
+    dense = bench.verlet.simulate(
+        model, 1 / 240, 24, substeps=2, **{**bench_runs.DIRECT, "tolerance": 1e-12}
+    )
+    assert dense.blew_up_at is None
+    np.testing.assert_allclose(ref.positions, dense.positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ref.velocities, dense.velocities, rtol=0, atol=1e-10)
+
+
+@pytest.fixture(scope="module")
+def net5():
+    """The 5x5 net and its two truths under the cloth configuration: the DAE's and (the
+    DAE's reach set below 5) the sparse reference's."""
+    cfg = cloth_config(QUICK)
+    model = bench_runs.net(5)
+    dae = bench_search.net_truth_of(cfg, model, 5)
+    ref = bench_search.net_truth_of(replace(cfg, cloth_exact_max_side=4), model, 5)
+    return cfg, model, dae, ref
+
+
+def test_the_converged_references_self_check_is_below_the_limit(net5):
+    cfg, _model, dae, ref = net5
+    assert dae["source"] == "dae" and "self_convergence" not in dae
+    assert ref["source"] == "sparse shake dt=1/960" and ref["self_check"] == "against dt=1/480"
+    assert ref["self_convergence_ok"] and ref["self_convergence"] < cfg.error_limit / 10
+    # second order: the gap to half the substeps is ~3x the reference's own error, so the
+    # reference lies within that gap of the exact DAE (measured 3.2e-6 m against 9.6e-6)
+    t = np.arange(cfg.steps + 1) * cfg.dt
+    gap = np.linalg.norm(ref["at"](t) - dae["at"](t), axis=-1).max()
+    assert gap < ref["self_convergence"]
+
+
+def test_the_cloth_search_finds_a_qualifying_verlet_against_the_dae(net5):
+    cfg, model, dae, _ref = net5
+    cfg = replace(cfg, search_budget=2.0)
+    search = next(s for s in bench_search.NET_SEARCHES if s.name == "verlet jakobsen coloured")
+    out = bench_search.search_one(search, cfg, model, dae)
+    found = out["found"]
+    assert out["truth"] == "dae" and found["ok"]
+    # judged again here against the DAE: the found run keeps the net within the limits
+    run = out["run"]
+    traj = bench_runs.simulate(run, model, *bench_runs.outer(run, cfg))
+    error = np.linalg.norm(traj.positions - dae["at"](traj.times), axis=-1).max()
+    assert error < cfg.error_limit and model.strain(traj.positions).max() < cfg.strain_limit
+    # and it is a boundary: Jakobsen is first order, and at 1/240 s no iteration count
+    # holds the net (measured: it qualifies from about 1/572 s with 1 iteration)
+    assert any(not t["ok"] for t in out["tried"])
+    assert found["hz"] > cfg.hz
