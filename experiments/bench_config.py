@@ -69,7 +69,7 @@ class BenchConfig:
     cloth_budget: float = 15.0
     cloth_repeats: int = 5
     cloth_exact_max_side: int = 10
-    cloth_reference_substeps: int = 4
+    cloth_reference_substeps: int = 8
     cloth_wind: float = 2.0
     probe_steps: int = 0
 

@@ -30,6 +30,7 @@ error limit (the spline through all of them is about 16x better again: h^4).
 from __future__ import annotations
 
 import math
+import multiprocessing
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -270,6 +271,42 @@ def nearest_miss(tried: list[dict[str, Any]], cfg: BenchConfig) -> dict[str, Any
     )
 
 
+def _probe_child(
+    conn: Any, run: Run, model: verlet.Model, dt: float, k: int, simulate: Simulate
+) -> None:
+    """The probe's run of ``k`` steps of ``dt`` [s], in a child process: sends (call
+    seconds, stepping seconds) or None (unsupported) through ``conn``."""
+    t0 = time.perf_counter()
+    traj = simulate(run, model, dt, k)
+    call = time.perf_counter() - t0
+    conn.send(None if traj is None else (call, split_seconds(traj)[0]))
+    conn.close()
+
+
+def _probe_in_child(
+    run: Run, model: verlet.Model, dt: float, k: int, simulate: Simulate, limit: float
+) -> tuple[float, float] | str | None:
+    """(call, stepping) seconds of ``k`` steps of the run, measured in a forked child that
+    is stopped after ``limit`` s ("timeout"); None when the engine cannot run the model;
+    "crashed" when the child ended without an answer."""
+    ctx = multiprocessing.get_context("fork")
+    receive, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_probe_child, args=(send, run, model, dt, k, simulate), daemon=True)
+    child.start()
+    send.close()
+    try:
+        if not receive.poll(limit):
+            return "timeout"
+        return receive.recv()
+    except EOFError:
+        return "crashed"
+    finally:
+        if child.is_alive():
+            child.kill()
+        child.join()
+        receive.close()
+
+
 def probe(
     search: Search, cfg: BenchConfig, model: verlet.Model, simulate: Simulate = simulate
 ) -> dict[str, Any] | None:
@@ -277,26 +314,47 @@ def probe(
     estimate one whole run (the call's setup and readout once, the stepping scaled to all
     steps) [s]: None when it fits the budget, else the result's ``stopped`` and
     ``too_slow`` (``label``, ``probe_steps``, ``call_seconds``, ``step_seconds`` per step,
-    ``estimated_run_seconds``), or ``unsupported``. A run that already blew up in the probe
-    fits (it says nothing of the cost)."""
+    ``estimated_run_seconds``; a probe that did not finish within the budget has the
+    budget as its call's lower bound and no step time), or ``unsupported``. The probe runs
+    in a forked child stopped at the budget, so a setup of minutes (MuJoCo's compile of a
+    100x100 net's loops: 130 s measured) costs the bench the budget only; a child that
+    ends without an answer is probed again in this process. A run that already blew up in
+    the probe fits (it says nothing of the cost)."""
     run = search.run(search.variants(cfg)[0], cfg.hz, cfg)
     dt, steps = outer(run, cfg)
     k = min(cfg.probe_steps, steps)
-    t0 = time.perf_counter()
-    traj = simulate(run, model, dt, k)
-    call = time.perf_counter() - t0
-    if traj is None:
+    answer = _probe_in_child(run, model, dt, k, simulate, cfg.search_budget)
+    if answer == "crashed":
+        t0 = time.perf_counter()
+        traj = simulate(run, model, dt, k)
+        answer = None if traj is None else (time.perf_counter() - t0, split_seconds(traj)[0])
+    if answer is None:
         return {"unsupported": unsupported_reason(run, model)}
-    stepping = split_seconds(traj)[0]
+    what = run.label[len(search.name) + 1 :]
+    if answer == "timeout":
+        return {
+            "stopped": (
+                f"one run ({what}) takes more than the {cfg.search_budget:g} s budget: its "
+                f"setup and {k} step(s) did not finish within it (measured)"
+            ),
+            "too_slow": {
+                "label": run.label,
+                "probe_steps": k,
+                "call_seconds": cfg.search_budget,
+                "step_seconds": None,
+                "estimated_run_seconds": None,
+            },
+        }
+    call, stepping = answer
     per_step = stepping / k
     estimate = call + per_step * (steps - k)
     if estimate <= cfg.search_budget:
         return None
     return {
         "stopped": (
-            f"one run ({run.label[len(search.name) + 1 :]}) would take about {estimate:.3g} s, "
-            f"over the {cfg.search_budget:g} s budget: {k} step(s) measured, {call:.3g} s for "
-            f"the call, {per_step:.3g} s per step"
+            f"one run ({what}) would take about {estimate:.3g} s, over the "
+            f"{cfg.search_budget:g} s budget: {k} step(s) measured, {call:.3g} s for the "
+            f"call, {per_step:.3g} s per step"
         ),
         "too_slow": {
             "label": run.label,

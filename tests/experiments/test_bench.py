@@ -8,6 +8,7 @@ the machine is shared and noisy."""
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -710,3 +711,17 @@ def test_the_cloth_search_finds_a_qualifying_verlet_against_the_dae(net5):
     # holds the net (measured: it qualifies from about 1/572 s with 1 iteration)
     assert any(not t["ok"] for t in out["tried"])
     assert found["hz"] > cfg.hz
+
+
+def test_a_probe_that_does_not_finish_within_the_budget_is_stopped_and_reported():
+    # the probe's child sleeps 30 s; it is stopped at the 0.5 s budget, and the search
+    # reports the engine with that measured bound instead of searching it
+    def slow(run, model, dt, steps):
+        time.sleep(30.0)
+
+    cfg = replace(syn.CLOTH_CFG, search_budget=0.5)
+    search = next(s for s in bench_search.NET_SEARCHES if s.name == "mujoco")
+    out = bench_search.search_one(search, cfg, syn.MODEL, syn.TRUTH, slow)
+    assert out["tried"] == [] and "found" not in out
+    assert out["too_slow"]["call_seconds"] == 0.5 and out["too_slow"]["step_seconds"] is None
+    assert "takes more than the 0.5 s budget" in out["stopped"]
