@@ -686,10 +686,13 @@ def net5():
 def test_the_converged_references_self_check_is_below_the_limit(net5):
     cfg, _model, dae, ref = net5
     assert dae["source"] == "dae" and "self_convergence" not in dae
-    assert ref["source"] == "sparse shake dt=1/960" and ref["self_check"] == "against dt=1/480"
+    s = cfg.cloth_reference_substeps
+    assert ref["source"] == f"sparse shake dt=1/{240 * s}"
+    assert ref["self_check"] == f"against dt=1/{240 * s // 2}"
     assert ref["self_convergence_ok"] and ref["self_convergence"] < cfg.error_limit / 10
     # second order: the gap to half the substeps is ~3x the reference's own error, so the
-    # reference lies within that gap of the exact DAE (measured 3.2e-6 m against 9.6e-6)
+    # reference lies within that gap of the exact DAE (measured at dt/4: 3.2e-6 m against
+    # 9.6e-6)
     t = np.arange(cfg.steps + 1) * cfg.dt
     gap = np.linalg.norm(ref["at"](t) - dae["at"](t), axis=-1).max()
     assert gap < ref["self_convergence"]
