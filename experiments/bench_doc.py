@@ -169,10 +169,14 @@ def cloth_method(result: dict[str, Any]) -> list[str]:
         "sweeps capped; MuJoCo's and pybullet's closing constraints add their solver "
         f"iterations and erp to the search), {cfg['cloth_duration']:g} s per run, "
         f"{cfg['cloth_budget']:g} s budget per engine and size, {cfg['cloth_repeats']} "
-        "timing repeats. Each search starts with a one-step probe: an engine whose single "
-        "run would cost more than the budget (its setup and readout once, its stepping "
-        "scaled to the run) is reported with those measured figures instead of searched. "
-        "Accuracy target: the rope's. The "
+        "timing repeats. Each search starts with a one-step probe in a child process stopped "
+        "at the budget: an engine whose single run would cost more than the budget (its "
+        "setup and readout once, its stepping scaled to the run), or whose setup and one "
+        "step do not finish within it, is reported with that measured figure instead of "
+        "searched. "
+        "Accuracy target: the rope's (the net's links are rigid like the rope's; at 100x100, "
+        "as on the 1000-link rope, 1 cm is a link or more, and the 1 % strain limit holds "
+        "the local shape). The "
         + cloth_words(cfg)
         + f". The cloth took {result.get('cloth_seconds', float('nan')):.0f} s of this run.",
         "",

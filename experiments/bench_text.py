@@ -244,9 +244,10 @@ def cloth_words(cfg: dict[str, Any]) -> str:
     s = cfg["cloth_reference_substeps"]
     return (
         f"truth: the DAE engine up to {exact}x{exact} particles; beyond, the sparse "
-        f"Stormer-SHAKE reference (experiments/bench_reference.py) at dt/{s}, its "
-        f"self-convergence against dt/{max(1, s // 2)} shown, which must lie 10x below the "
-        "error limit"
+        f"Stormer-SHAKE reference (experiments/bench_reference.py: verlet's direct SHAKE "
+        f"with a sparse solve) at dt/{s}, its self-convergence against dt/{max(1, s // 2)} "
+        "shown, which must lie 10x below the error limit (the DAE costs 334 s per 0.1 "
+        "simulated s at 30x30, measured)"
     )
 
 
@@ -260,8 +261,9 @@ def cloth_tables(result: dict[str, Any]) -> list[Table]:
         "the planar net: side x side particles, 1 m square, 1 kg in all, the two top corners "
         f"pinned, wind {cfg['cloth_wind']:g} m/s^2 along x; {cfg['cloth_duration']:g} s per "
         f"run; the same search as table 3, {cfg['cloth_budget']:g} s budget per engine and "
-        f"size, a one-step probe first (an engine whose one run would cost more is reported "
-        f"with its measured time); found configurations timed together, "
+        "size, a one-step probe first, in a child stopped at the budget (an engine whose one "
+        "run would cost more is reported with its measured time); found configurations timed "
+        "together, "
         f"{cfg['cloth_repeats']} repeats",
         "same accuracy target as the rope: max strain < "
         f"{cfg['strain_limit']:.0%}, largest particle distance from the truth < "
