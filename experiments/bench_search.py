@@ -25,6 +25,12 @@ reference's) positions and velocities at 1/240 s, interpolated to the run's own 
 times by a cubic Hermite spline (scipy). Its interpolation error is checked in the run:
 the spline through every second sample, at the samples left out, must lie 10x below the
 error limit (the spline through all of them is about 16x better again: h^4).
+
+The cloth (`NET_SEARCHES`, judged by `net_truth_of`) goes through the same search, with a
+`probe` first where ``probe_steps`` is set: one step of the first variant at the bench's
+dt, in a forked child stopped at the budget, so that an engine whose single run costs more
+than the whole budget (at 100x100: MuJoCo's, pybullet-p2p's and pybullet-cloth's setups
+alone take over a minute) is reported with its measured figures rather than searched.
 """
 
 from __future__ import annotations
