@@ -1,6 +1,7 @@
 """`verlet-bench bench`: projection kernels, wall time per simulated second and cost at
-equal accuracy on a pinned rope, printed as tables and written as JSON; with
-``--markdown BENCH_JSON``, no run: docs/BENCH.md's text from a written bench.json."""
+equal accuracy on a pinned rope (and cost at equal accuracy on the cloth), printed as
+tables and written as JSON; with ``--markdown BENCH_JSON``, no run: docs/BENCH.md's text
+from a written bench.json."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ NAME = "bench"
 HELP = (
     "Benchmark the rope: ns per constraint-iteration of each projection, wall seconds per "
     "simulated second of every engine, and each engine's cheapest configuration at equal "
-    "accuracy (max strain < 1 %, 1-second position error < 1 cm)."
+    "accuracy (max strain < 1 %, 1-second position error < 1 cm); then the same search on "
+    "the cloth (planar nets of 10x10, 30x30 and 100x100 particles)."
 )
 EXAMPLE = "verlet-bench bench --quick --json bench.json"
 # docs/BENCH.md is this command's output, never edited by hand
@@ -24,7 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--quick",
         action="store_true",
-        help="10 and 100 links only, a coarse search grid and a small search budget",
+        help="10 and 100 links and the 10x10 cloth only, a coarse search grid and a small "
+        "search budget",
     )
     parser.add_argument(
         "--json",
