@@ -54,6 +54,7 @@ from experiments.bench_runs import (
     COLORED,
     DIRECT,
     Run,
+    net,
     outer,
     simulate,
     split_seconds,
@@ -324,11 +325,16 @@ def probe(
     budget as its call's lower bound and no step time), or ``unsupported``. The probe runs
     in a forked child stopped at the budget, so a setup of minutes (MuJoCo's compile of a
     100x100 net's loops: 130 s measured) costs the bench the budget only; a child that
-    ends without an answer is probed again in this process. A run that already blew up in
+    ends without an answer is probed again in this process. One step of the run on a 3x3
+    net first, in this process, loads what a process loads once. A run that already blew up in
     the probe fits (it says nothing of the cost)."""
     run = search.run(search.variants(cfg)[0], cfg.hz, cfg)
     dt, steps = outer(run, cfg)
     k = min(cfg.probe_steps, steps)
+    # the engine's imports, compiled kernels and caches loaded here first, once per process
+    # as a search pays them, not in every child (Warp's load alone took 6 to 13 s per
+    # process, measured: a forked child without it timed out on the 10x10 net)
+    simulate(run, net(3), dt, 1)
     answer = _probe_in_child(run, model, dt, k, simulate, cfg.search_budget)
     if answer == "crashed":
         t0 = time.perf_counter()
