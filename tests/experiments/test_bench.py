@@ -720,7 +720,8 @@ def test_a_probe_that_does_not_finish_within_the_budget_is_stopped_and_reported(
     # the probe's child sleeps 30 s; it is stopped at the 0.5 s budget, and the search
     # reports the engine with that measured bound instead of searching it
     def slow(run, model, dt, steps):
-        time.sleep(30.0)
+        if model is syn.MODEL:  # the probe's child; not its 3x3 warm-up in this process
+            time.sleep(30.0)
 
     cfg = replace(syn.CLOTH_CFG, search_budget=0.5)
     search = next(s for s in bench_search.NET_SEARCHES if s.name == "mujoco")

@@ -185,7 +185,9 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
             if not row.label.startswith("newton-"):
                 continue
             (precision,) = [
-                n for n in table.constraint_notes if row.label in n.split(": ", 1)[0].split("; ")
+                n
+                for n in table.constraint_notes
+                if row.label in n.split(": ", 1)[0].split("; ") and ": float32 on " in n
             ]
             if row.status == "stable":
                 assert "float32 on cpu: rounding alone moves this run by" in precision
