@@ -10,7 +10,6 @@ import json
 import math
 import re
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -184,10 +183,9 @@ def test_a_truncated_metrics_csv_is_one_line_naming_the_line(projectile, tmp_pat
 # --- provenance ----------------------------------------------------------------------------
 def test_the_manifest_keeps_the_options_and_earlier_runs_and_the_page_shows_them(tmp_path):
     out = tmp_path / "R"
-    base = [*EXE, *RUN.split(), "--engines", "verlet", "--out", str(out)]
+    base = [*RUN.split(), "--out", str(out)]
     for workers in ("1", "2"):  # the second run resumes the first's folder: one cell lost
-        done = subprocess.run([*base, "--workers", workers], capture_output=True, text=True)
-        assert done.returncode == 0, done.stderr[-2000:]
+        assert main([*base, "--workers", workers]) == 0
         sorted((out / "cells").glob("*.npz"))[0].unlink()
     m = json.loads((out / "manifest.json").read_text())
     assert m["options"] == {"workers": 2, "scheduler": None}
@@ -197,8 +195,7 @@ def test_the_manifest_keeps_the_options_and_earlier_runs_and_the_page_shows_them
     assert "2 worker processes" in page and "earlier runs into this folder" in page
     # a run that finds every cell done computes nothing: it leaves the record alone
     for _ in range(2):  # the first computes the cell lost last, the second nothing
-        done = subprocess.run([*base, "--workers", "1"], capture_output=True, text=True)
-        assert done.returncode == 0, done.stderr[-2000:]
+        assert main([*base, "--workers", "1"]) == 0
     assert json.loads((out / "manifest.json").read_text())["history"][-1]["options"] == {
         "workers": 2,
         "scheduler": None,
