@@ -50,7 +50,10 @@ def headline_table(table: Table) -> str:
             f'<td class="num{" best" if best else (" na" if v == "n/a" else "")}">{e(v)}</td>'
             for v, best in zip(row.values, row.best, strict=True)
         )
-        sw = f'<span class="swatch" style="background:{colour(row.label)}"></span>'
+        # the engine's colour in the scenario figure below the table (rows that vary a
+        # setting or dt share it): a row's own label has no line of its own there
+        key = row.cell.label if row.cell is not None else row.label
+        sw = f'<span class="swatch" style="background:{colour(key)}"></span>'
         body.append(
             f'<tr><td class="label">{sw}{e(row.label)}</td>'
             f'<td class="{_status_class(row)}">{e(row.status)}</td>{tds}</tr>'

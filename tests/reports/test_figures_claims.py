@@ -28,8 +28,10 @@ def test_each_label_has_its_own_colour(results: Results):
 
 def test_page_swatches_and_player_use_the_figure_palette(fixture_report: Path):
     text = (fixture_report / "index.html").read_text()
-    for colour, label in re.findall(r'background:(#[0-9a-f]{6})"></span>([^<]+)<', text):
-        assert figures.colour(label) == colour, label
+    rows = re.findall(r'background:(#[0-9a-f]{6})"></span>([^<]+)<', text)
+    for colour, label in rows:  # a row varying dt or a setting: its engine's colour
+        assert figures.colour(label.split(", ")[0]) == colour, label
+    assert any(", " in label for _, label in rows)  # such rows are among them
     data = json.loads(re.search(r'id="player-data"[^>]*>(.*?)</script>', text, re.S).group(1))
     for scene in data["scenes"]:
         for run in scene["runs"]:
