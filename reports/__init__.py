@@ -29,12 +29,14 @@ def write_report(
     results_dir: str | Path,
     out_dir: str | Path | None = None,
     warn: Callable[[str], None] | None = None,
-    formats: Sequence[str] = ("png",),
+    formats: Sequence[str] | None = ("png",),
 ) -> Path:
     """Write index.html, report.md and figures/*.png (+ GIFs) for ``results_dir`` into
     ``out_dir`` (default: the results folder itself). Returns the index.html path.
     ``formats``: of `reports.naming.FORMATS`; each figure is also written as SVG / PDF
-    when asked (the PNG always: the page shows it and links the others).
+    when asked (the PNG always: the page shows it and links the others); None: the
+    formats the folder's previous report wrote (`previous_formats`), so a re-report or a
+    resumed run keeps the SVG / PDF files a user asked for once.
 
     Raises reports.load.ResultsError when ``results_dir`` is not a results folder (a
     FormatError, its subclass, when it has another format; a ReportError when ``out_dir``
@@ -49,6 +51,8 @@ def write_report(
     from reports.tables import headline_tables
     from reports.views import all_views
 
+    if formats is None:
+        formats = previous_formats(Path(results_dir if out_dir is None else out_dir))
     bad = [f for f in formats if f not in figures.FORMATS]
     if bad:
         raise ValueError(f"formats: {bad[0]!r} is not one of {', '.join(figures.FORMATS)}")
@@ -132,6 +136,19 @@ def siblings(path: Path) -> list[Path]:
 
 
 OWNED_LIST = ".report-files.json"  # what the last report wrote (it removes only those)
+
+
+def previous_formats(out: Path) -> tuple[str, ...]:
+    """The figure formats of the report already in ``out``, as its list of files says
+    (png first; just png when there is none or it cannot be read)."""
+    from reports.naming import FORMATS
+
+    try:
+        listed = json.loads((out / OWNED_LIST).read_text())
+        suffixes = {Path(str(name)).suffix.lstrip(".") for name in listed}
+    except (OSError, ValueError, TypeError):
+        suffixes = set()
+    return tuple(f for f in FORMATS if f == "png" or f in suffixes)
 
 
 def owned_files(out: Path) -> set[str]:

@@ -72,7 +72,10 @@ def test_format_writes_svg_and_pdf_that_the_pages_link(fixture_report: Path, tmp
             assert f'<a class="format" href="{rel}">{fmt}</a>' in page
             assert f"[{fmt}]({rel})" in md
             assert rel in listed  # the report owns it: the next report may remove it
-    assert main(["report", str(root)]) == 0  # the default: PNG only; the others were ours
+    every = sorted((root / "figures").glob("*"))
+    assert main(["report", str(root)]) == 0  # the default: the formats it wrote before
+    assert sorted((root / "figures").glob("*")) == every
+    assert main(["report", str(root), "--format", "png"]) == 0  # the others were ours
     assert sorted((root / "figures").glob("*")) == pngs
     assert 'class="format"' not in (root / "index.html").read_text()
 

@@ -25,15 +25,20 @@ def add_format_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--format",
         metavar="FORMATS",
-        default="png",
-        help="figure file formats, comma-separated, of png, svg, pdf (default: png); the PNG "
-        "is always written (the page shows it) and links the SVG / PDF beside it",
+        default=None,
+        help="figure file formats, comma-separated, of png, svg, pdf (default: those of the "
+        "folder's previous report, else png); the PNG is always written (the page shows it) "
+        "and links the SVG / PDF beside it",
     )
 
 
-def parse_formats(text: str) -> tuple[str, ...]:
-    """The --format value as formats, png first; UsageError naming --format and the value."""
+def parse_formats(text: str | None) -> tuple[str, ...] | None:
+    """The --format value as formats, png first (None when not given: the report keeps the
+    formats it wrote before); UsageError naming --format and the value."""
     from verlet_bench.cli import UsageError
+
+    if text is None:
+        return None
 
     try:
         from reports.naming import FORMATS

@@ -292,7 +292,7 @@ def command_line(args: argparse.Namespace) -> str:
             parts += [f"--{name}", str(getattr(args, name))]
     for item in getattr(args, "settings", []):
         parts += ["--setting", item]
-    if getattr(args, "format", "png") != "png":
+    if getattr(args, "format", None) is not None:
         parts += ["--format", args.format]
     return " ".join(shlex.quote(p) for p in parts)
 
@@ -309,7 +309,7 @@ def execute(
     strict: bool = False,
     tables: bool = False,
     json_name: str | None = None,
-    formats: tuple[str, ...] = ("png",),
+    formats: tuple[str, ...] | None = None,
 ) -> int:
     """Run the spec into ``out`` (locally, or on the Dask ``scheduler``) and write the
     report, its figures in ``formats`` (and with ``tables``, print its headline tables);
@@ -426,7 +426,7 @@ def run_spec(
         raise UsageError(str(exc)) from None
 
 
-def write_report(out: Path, quiet: bool, formats: tuple[str, ...] = ("png",)) -> int:
+def write_report(out: Path, quiet: bool, formats: tuple[str, ...] | None = None) -> int:
     """Write the report (figures in ``formats``) into ``out`` if `reports.write_report`
     exists; one line either way."""
     try:

@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         parts += ["--scheduler", args.scheduler]
     if args.workers is not None:
         parts += ["--workers", args.workers]
-    if args.format != "png":
+    if args.format is not None:
         parts += ["--format", args.format]
     command = " ".join(shlex.quote(p) for p in parts)
     try:
