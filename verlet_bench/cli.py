@@ -38,9 +38,17 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
         return text
 
 
+_ARGV: list[str] = []  # the command line being parsed: an error under --json is a document
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
         print(f"verlet-bench: error: {message}", file=sys.stderr)
+        if any(a == "--json" or a.startswith("--json=") for a in _ARGV):
+            from verlet_bench.json_output import document, emit
+
+            command = next((a for a in _ARGV if a in COMMANDS), None)
+            emit(document(command or "", 2, error=message))
         raise SystemExit(2)
 
 
@@ -106,6 +114,7 @@ def _terminate(signum: int, frame: object) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    _ARGV[:] = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
         parser.print_help()

@@ -32,8 +32,9 @@ def add_json_flag(parser: argparse.ArgumentParser) -> None:
 
 
 def wants_json(args: argparse.Namespace) -> bool:
-    """Whether the command was asked for JSON (``bench --json FILE`` names a file instead)."""
-    return getattr(args, "json", None) is True
+    """Whether the command was asked for JSON on stdout: ``--json``, or ``bench --json -``
+    (``bench --json FILE`` names a file instead)."""
+    return getattr(args, "json", None) in (True, "-")
 
 
 def plain(value: Any) -> Any:

@@ -94,12 +94,26 @@ def test_run_json_records_are_the_stored_metrics_of_the_runs(projectile):
     assert len(doc["records"]) == runs and seen > 10
 
 
-def test_a_usage_error_under_json_is_a_document_and_one_line(capsys):
-    assert main(["run", "nosuch", "--json"]) == 2
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["run", "nosuch", "--json"], "'nosuch' is unknown"),
+        (["list", "--json", "--bogus"], "unrecognized arguments: --bogus"),  # argparse's own
+        (["bench", "--repeats", "2", "--json", "-"], "--repeats: '2'"),
+        (["bench", "--markdown", "x.json", "--json", "-"], "--json: --markdown runs nothing"),
+    ],
+    ids=["run", "argparse", "bench", "bench-markdown"],
+)
+def test_a_usage_error_under_json_is_a_document_and_one_line(argv, named, capsys):
+    try:
+        status = main(argv)
+    except SystemExit as exc:  # argparse's errors leave through SystemExit(2)
+        status = exc.code
     captured = capsys.readouterr()
     doc = strict_json(captured.out)
-    assert doc["exit_status"] == 2 and "'nosuch' is unknown" in doc["error"]
-    assert captured.err.count("\n") == 1 and "nosuch" in captured.err
+    assert status == doc["exit_status"] == 2 and named in doc["error"]
+    assert doc["command"] == argv[0]
+    assert captured.err.count("\n") == 1 and named in captured.err
 
 
 # --- list --json ---------------------------------------------------------------------------

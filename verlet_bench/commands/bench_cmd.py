@@ -113,6 +113,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.markdown is not None:
         from experiments.bench_doc import markdown
+        from verlet_bench.cli import UsageError
+
+        if args.json is not None:
+            raise UsageError("--json: --markdown runs nothing and prints Markdown; drop one")
 
         print(markdown(read_result(args.markdown)), end="")
         return 0
