@@ -188,6 +188,17 @@ def unreadable_cells(results: Results) -> str:
     )
 
 
+def unmeasured_line(any_claim: bool, unmeasured: Sequence[str]) -> str:
+    """What the page says of the tutorial's claims the results do not measure: each one
+    where some claim is measured; one line where none is (a user's own spec)."""
+    if any_claim:
+        return "Claims these results do not measure: " + "; ".join(unmeasured) + "."
+    return (
+        "The Verlet tutorial's claims are measured by the standard suite's groups "
+        "(experiments/specs/standard.toml); these results have none of them."
+    )
+
+
 DASH_MEANS = (
     "the reversal error needs a run that can be stepped back exactly, the verlet solver's "
     "with its Verlet integrator and no substeps: no other engine reverses its state; the "
@@ -346,11 +357,7 @@ def page(
             claims, figures, out_dir
         )
     if unmeasured:
-        claims_html += (
-            '<p class="meta">Claims these results do not measure: '
-            + "; ".join(e(u) for u in unmeasured)
-            + ".</p>"
-        )
+        claims_html += f'<p class="meta">{e(unmeasured_line(bool(claims), unmeasured))}</p>'
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">

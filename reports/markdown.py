@@ -8,7 +8,7 @@ from pathlib import Path
 from experiments.bench_doc import md_table
 from reports.claims import Claim
 from reports.figures import coincide_line
-from reports.html import DASH_MEANS, other_formats, unreadable_cells
+from reports.html import DASH_MEANS, other_formats, unmeasured_line, unreadable_cells
 from reports.load import Results
 from reports.naming import fmt_dt
 from reports.speed import COSTS, SCALING, Speed
@@ -72,7 +72,7 @@ def report(
             )
         out.append("")
     if unmeasured:
-        out += ["Claims these results do not measure: " + "; ".join(unmeasured) + ".", ""]
+        out += [unmeasured_line(bool(claims), unmeasured), ""]
     for group in results.group_names:
         out += [f"## {group}", ""]
         for t in (t for t in tables if t.group == group):

@@ -244,3 +244,10 @@ def test_the_player_says_when_frames_are_capped(duration, capped):
         assert "300 frames over 20 s" in note and "fewer than the 30 real time needs" in note
         rate = float(re.search(r"has ([0-9.]+) frames per simulated second", note).group(1))
         assert rate == pytest.approx(299 / 20, abs=0.05)  # printed to 3 digits
+
+
+def test_a_users_own_spec_gets_one_line_on_the_tutorials_claims(custom_report, fixture_report):
+    # a spec with none of the standard groups is not told claim by claim what it lacks
+    mine = (custom_report / "index.html").read_text()
+    assert "these results have none of them" in mine and "Claims these results do not" not in mine
+    assert "these results have none of them" not in (fixture_report / "index.html").read_text()
