@@ -533,10 +533,12 @@ def goals(result: dict[str, Any]) -> list[dict[str, Any]]:
 
 def machine() -> dict[str, Any]:
     """CPU (name, clock [MHz] where /proc/cpuinfo tells), package versions, the load
-    average when the bench started and the device of the Newton engines."""
+    average when the bench started, the device of the Newton engines, and when and at
+    which commit (dirty or not) the bench ran."""
+    import datetime
     import platform
 
-    from experiments.store import cpu_name, versions
+    from experiments.store import cpu_name, git_commit, git_dirty, versions
     from reference.newton_common import device_name
 
     mhz = None
@@ -553,6 +555,10 @@ def machine() -> dict[str, Any]:
         "load_average": list(os.getloadavg()),
         # cpu, or cuda:0 where Warp finds a GPU: then not comparable with the CPU rows
         "newton_device": device_name(),
+        # when and on what code: a report that shows a copied bench.json can say so
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "git_commit": git_commit(),
+        "git_dirty": git_dirty(),
     }
 
 

@@ -35,7 +35,8 @@ JSON_FIELDS = """\
 ## JSON fields
 
 - `machine`: `cpu`, `cpu_mhz`, `platform`, `versions` (python, numpy, scipy, numba, pymunk,
-  pybullet, mujoco, verlet-bench), `load_average` and `load_average_end` (1, 5, 15 min).
+  pybullet, mujoco, verlet-bench), `load_average` and `load_average_end` (1, 5, 15 min),
+  `created` (UTC), `git_commit`, `git_dirty`.
 - `config`: the `BenchConfig` used (repeats, kernel repeats, dt, duration, tilt, sizes,
   grids, limits, budget, reference substeps).
 - `verlet_first_call_seconds`: the process's first verlet call beyond a second one (numba

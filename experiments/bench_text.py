@@ -327,7 +327,18 @@ def machine_lines(result: dict[str, Any]) -> list[str]:
         f"load average {load} at the start, {end} at the end; verlet's first call in the "
         f"process (numba compile or cache load): {result['verlet_first_call_seconds']:.2g} s",
         newton_device_line(m.get("newton_device")),
+        provenance_line(m),
     ]
+
+
+def provenance_line(m: dict[str, Any]) -> str:
+    """When and at which commit the bench ran (a bench result from before they were
+    recorded says so)."""
+    if "created" not in m:
+        return "run at: not recorded (a bench result from before its date and commit were kept)"
+    commit = m.get("git_commit") or "no git checkout"
+    dirty = " with uncommitted changes" if m.get("git_dirty") else ""
+    return f"run at {m['created']}, commit {commit}{dirty}"
 
 
 def newton_device_line(device: str | None) -> str:
