@@ -228,8 +228,9 @@ class ResultsFolder:
     def trajectory(self, cell: str) -> dict[str, np.ndarray]:
         """One cell's stored run: ``times (k,)`` [s], ``positions (k, n, d)`` [m] and, when the
         engine gave them, ``velocities (k, n, d)`` [m/s]. ResultsFolderError when the cell has
-        no readable file."""
-        path = self.root / "cells" / f"{cell}.npz"
+        no readable file. ``cell`` is a cell key, or ``group/key`` as compare and check
+        name cells."""
+        path = self.root / "cells" / f"{cell.rpartition('/')[2]}.npz"
         try:
             with np.load(path, allow_pickle=False) as data:
                 names = [n for n in ("times", "positions", "velocities") if n in data.files]

@@ -12,7 +12,8 @@ from pathlib import Path
 NAME = "bench"
 HELP = (
     "Benchmark the rope: ns per constraint-iteration of each projection, wall seconds per "
-    "simulated second of every engine, and each engine's cheapest configuration at equal "
+    "simulated second of every built-in engine (plug-ins are not benched), and each one's "
+    "cheapest configuration at equal "
     "accuracy (max strain < 1 %, 1-second position error < 1 cm); then the same search on "
     "the cloth (planar nets of 10x10, 30x30 and 100x100 particles)."
 )

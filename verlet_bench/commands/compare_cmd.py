@@ -124,6 +124,12 @@ def run(args: argparse.Namespace) -> int:
     except (CompareError, ReportError) as exc:
         raise UsageError(str(exc)) from None
     command = command_line(args)
+    written = None
+    if out is not None:  # first: a fault there is a usage error, before any output
+        try:
+            written = write_pages(result, out, command)
+        except OSError as exc:
+            raise UsageError(f"--out: {str(out)!r}: {exc.strerror or exc}") from None
     if args.json:
         from verlet_bench.json_output import document, emit
 
@@ -131,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
         emit(document(NAME, result.status, **fields))
     else:
         print("\n".join(terminal_lines(result, args.all)))
-    if out is not None:
-        md, page = write_pages(result, out, command)
+    if written is not None:
+        md, page = written
         print(f"wrote {md} and {page}", file=sys.stderr if args.json else sys.stdout)
     return result.status
