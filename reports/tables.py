@@ -211,8 +211,14 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
         and (chaotic or col.metric != "predictability_horizon")  # the fair figure for chaos
     )
     usable = [c.status == "ok" for _, c in ordered]
+    scene0 = next((c.scene for c in cells if c.scene), {})
+    damped = isinstance(scene0.get("drag"), (int, float)) and scene0["drag"] > 0
     best_cols = [
-        _best([c.value(col.metric) for _, c in ordered], col.better, usable) for col in columns
+        # with drag the energy falls by design: the least change is not the most correct
+        [False] * len(ordered)
+        if damped and col.metric in ENERGY_METRICS
+        else _best([c.value(col.metric) for _, c in ordered], col.better, usable)
+        for col in columns
     ]
     rows = []
     for r, (n, c) in enumerate(ordered):
@@ -251,6 +257,7 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
 
 FLOOR_MARK = "†"  # a float32 run's position error within FLOOR_FACTOR x its rounding floor
 FLOOR_FACTOR = 3.0
+ENERGY_METRICS = ("energy_error_max", "energy_drift")  # no best where drag removes energy
 FLOOR_METRICS = ("max_position_error", "final_position_error")  # [m], like the floor
 
 

@@ -251,3 +251,13 @@ def test_a_users_own_spec_gets_one_line_on_the_tutorials_claims(custom_report, f
     mine = (custom_report / "index.html").read_text()
     assert "these results have none of them" in mine and "Claims these results do not" not in mine
     assert "these results have none of them" not in (fixture_report / "index.html").read_text()
+
+
+def test_no_best_energy_is_marked_where_drag_removes_energy(hanging_report, fixture_report):
+    # the damped hanging rope loses energy by design: the least change is not the best
+    (rope,) = [t for t in headline_tables(load_results(hanging_report)) if t.group == "headline"]
+    energy = [k for k, c in enumerate(rope.columns) if c.metric.startswith("energy_")]
+    assert energy and not any(row.best[k] for row in rope.rows for k in energy)
+    pendulum = table_of(load_results(fixture_report), "headline-pendulum")  # no drag: marked
+    k = [c.metric for c in pendulum.columns].index("energy_error_max")
+    assert any(row.best[k] for row in pendulum.rows)
