@@ -1,7 +1,7 @@
 """What the manifest says about how the results were made, as (label, text) pairs for the
 footers of both pages: the commit and whether the tree was dirty, the command-line options
 that change results or timings, the environment variables that do, and every earlier run
-into the same folder (a resumed or extended run mixes their cells)."""
+into the same folder (a resumed run mixes their cells)."""
 
 from __future__ import annotations
 
