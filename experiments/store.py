@@ -712,8 +712,9 @@ HISTORY_FIELDS = ("created", "command", "git_commit", "git_dirty", "options", "e
 
 
 def with_history(new: Mapping[str, Any], old: Mapping[str, Any] | None) -> dict[str, Any]:
-    """``new`` with ``history``: the earlier runs into the same folder (a resumed run), oldest first, each with HISTORY_FIELDS of its manifest, so cells made
-    under another commit or worker count are not passed off as this run's."""
+    """``new`` with ``history``: the earlier runs into the same folder (a resumed run),
+    oldest first, each with HISTORY_FIELDS of its manifest, so cells made under another
+    commit or worker count are not passed off as this run's."""
     history: list[Any] = []
     if isinstance(old, Mapping):
         earlier = old.get("history")

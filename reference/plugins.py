@@ -6,9 +6,9 @@ A `Catalog` holds the names of one kind (engines or scenarios): the built-in nam
 entry points of its group (read once per process with `importlib.metadata`) and any
 ``module:Name`` text. A plug-in named like a built-in leaves the name to the built-in (a
 warning says so); a name two distributions' entry points claim is refused, never resolved
-by a guess. Every
-problem is a `PluginError` of one line naming the plug-in, its entry point and its
-distribution, or the ``module:Name`` text; the callers add the field it was given in.
+by a guess. Every problem is a `PluginError` of one line naming the plug-in, its entry
+point and its distribution, or the ``module:Name`` text; the callers add the field it was
+given in.
 """
 
 from __future__ import annotations
