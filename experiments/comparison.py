@@ -46,7 +46,14 @@ from experiments.regression_rules import (
     parse_fail_on,
     parse_rule,
 )
-from experiments.store import CELL_FILE, FORMAT, ResultsStore, compact, upgrade_message
+from experiments.store import (
+    CELL_FILE,
+    FORMAT,
+    ResultsStore,
+    compact,
+    upgrade_message,
+    whole_row,
+)
 
 FORMAT_VERSION = 1  # of the --json output (docs/COMPARE.md)
 TIMED = "wall_per_sim_second"  # the timing compared (realtime_factor is its reciprocal)
@@ -117,7 +124,7 @@ def _table(side: str, root: Path, name: str, columns: Iterable[str]) -> list[dic
     if absent:
         raise _fail(side, root, f"{name} has no column {absent[0]!r}")
     for n, row in enumerate(rows, start=2):
-        if None in row or None in row.values():
+        if not whole_row(row):
             raise _fail(side, root, f"{name} line {n} has the wrong number of fields")
     return rows
 

@@ -34,6 +34,7 @@ from experiments.regression_rules import (
     default_rule,
     parse_rule,
 )
+from experiments.store import row_value
 
 FORMAT = 1
 BASELINES = Path(__file__).resolve().parent / "baselines"
@@ -246,17 +247,6 @@ def cell_label(row: Mapping[str, str], defaults: Callable[[str], Mapping[str, An
         ]
     duration = f"{float(row['duration']):g}s"
     return " ".join([f"{row['group']}:", scen, engine, *extra, _dt_text(row["dt"]), duration])
-
-
-def row_value(row: Mapping[str, str]) -> float | str:
-    """A metrics.csv row's value: the ``category`` word of a categorical metric, else the
-    number in ``value`` (a word there: a folder written before the ``category`` column)."""
-    if row.get("category"):
-        return row["category"]
-    try:
-        return float(row["value"])
-    except ValueError:
-        return row["value"]
 
 
 def measured_cells(root: Path) -> tuple[dict[str, Any], dict[str, str]]:

@@ -8,6 +8,7 @@ import datetime as dt_module
 import fcntl
 import hashlib
 import json
+import math
 import os
 import platform
 import re
@@ -513,6 +514,24 @@ def _row_base(cell: Cell, group: str) -> dict[str, str]:
         "truth_cell": truth_cell or "",
         "duration": repr(cell.duration),
     }
+
+
+def row_value(row: Mapping[str, str]) -> float | str:
+    """A metrics.csv row's value, as `_value` wrote it: the ``category`` word of a
+    categorical metric, else the number in ``value`` (a word there: a folder written before
+    the ``category`` column; an empty ``value`` is NaN)."""
+    if row.get("category"):
+        return row["category"]
+    try:
+        return float(row["value"]) if row["value"].strip() else math.nan
+    except ValueError:
+        return row["value"]
+
+
+def whole_row(row: Mapping[str | None, str | None]) -> bool:
+    """Whether a `csv.DictReader` row has exactly its header's fields: a row cut short (a
+    truncated copy) has None values, one with extra fields a None key."""
+    return None not in row and None not in row.values()
 
 
 def _value(name: str, value: Any) -> dict[str, str]:

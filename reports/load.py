@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.store import FORMAT, upgrade_message
+from experiments.store import FORMAT, upgrade_message, whole_row
 
 FAILURE_KINDS = ("unsupported", "error", "crash", "timeout")
 
@@ -71,7 +71,7 @@ def _read_csv(path: Path, problems: list[str]) -> list[dict[str, str]]:
             reader = csv.DictReader(fh)
             rows = []
             for row in reader:
-                if None in row.values() or None in row:  # cut short, or fields added
+                if not whole_row(row):  # cut short, or fields added
                     got = sum(v is not None for k, v in row.items() if k is not None)
                     problems.append(
                         f"{path.name} line {reader.line_num}: {got} of its "

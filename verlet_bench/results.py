@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from collections.abc import Iterator, Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -28,7 +27,7 @@ import numpy as np
 
 from experiments.labels import variant_of
 from experiments.metrics import METRICS
-from experiments.store import METRIC_COLUMNS
+from experiments.store import METRIC_COLUMNS, row_value, whole_row
 
 __all__ = ["Failed", "MetricRecord", "ResultsFolder", "ResultsFolderError", "open_results"]
 
@@ -103,15 +102,8 @@ def _record(row: Mapping[str, str]) -> MetricRecord:
         variant = row["variant"]
     else:
         variant = variant_of(row["engine"], settings)
-    category = row.get("category") or None
-    text = row["value"]
-    if category is None and text.strip():
-        try:
-            value: float | None = float(text)
-        except ValueError:  # a word in `value`: written before the category column
-            value, category = None, text
-    else:
-        value = None if category is not None else math.nan
+    read = row_value(row)  # a word (categorical, or in `value` before `category`) or a number
+    value, category = (None, read) if isinstance(read, str) else (read, None)
     unit = row.get("unit") or METRICS.get(row["metric"], ("", ""))[0]
     if category is not None and not unit:
         unit = "category"
@@ -165,7 +157,7 @@ def _rows(path: Path, required: tuple[str, ...]) -> Iterator[tuple[int, dict[str
             if missing:
                 raise ResultsFolderError(f"{path}: no column {missing[0]!r} (see docs/RESULTS.md)")
             for row in reader:
-                if None in row.values() or None in row:
+                if not whole_row(row):
                     raise ResultsFolderError(
                         f"{path} line {reader.line_num}: {len(row)} fields where the header "
                         "has another count (a truncated or edited file?)"
