@@ -176,14 +176,13 @@ class ResultsStore:
                     "wait for it to finish or choose another --out"
                 ) from None
             try:
-                self._check_owner(manifest)
+                self._previous = self._check_owner(manifest)
             except StoreError:
                 if made_lock:  # refused: leave the folder as it was
                     lock.unlink(missing_ok=True)
                 raise
             self.remove_temporaries()
             self.prepare()
-            self._previous = self._old_manifest()
             self.write_manifest(with_history(manifest, self._previous))
             yield self  # a file-system fault during the run propagates as the OSError
         finally:
@@ -195,14 +194,6 @@ class ResultsStore:
         that made them."""
         if self._previous is not None:
             self.write_manifest(self._previous)
-
-    def _old_manifest(self) -> dict[str, Any] | None:
-        """The folder's manifest.json before this run, or None (none, unreadable)."""
-        try:
-            old = json.loads((self.root / "manifest.json").read_text())
-        except (OSError, ValueError):
-            return None
-        return old if isinstance(old, dict) else None
 
     def busy(self) -> bool:
         """True when a run holds the folder's lock (it is being written right now)."""
@@ -218,8 +209,9 @@ class ResultsStore:
         finally:
             os.close(fd)
 
-    def _check_owner(self, manifest: Mapping[str, Any]) -> None:
-        """StoreError unless the folder is new, empty, or holds this same spec's results."""
+    def _check_owner(self, manifest: Mapping[str, Any]) -> dict[str, Any] | None:
+        """StoreError unless the folder is new, empty, or holds this same spec's results;
+        the folder's manifest (None for a new or empty folder)."""
         where = str(self.root)
         found = folder_format(self.root)
         if (self.root / "manifest.json").exists():
@@ -236,7 +228,7 @@ class ResultsStore:
                     f"({old.get('spec_name')!r}, another grid); a folder belongs to one "
                     "spec: choose another --out"
                 )
-            return
+            return old if isinstance(old, dict) else None
         others = sorted(p.name for p in self.root.iterdir() if p.name not in OWNED)
         if others or self.cells_dir.exists():
             shown = ", ".join(others[:3]) or "cells/"
@@ -244,6 +236,7 @@ class ResultsStore:
                 f"--out {where!r} is not empty and holds no results (no manifest.json; "
                 f"it has {shown}): choose a new or empty folder"
             )
+        return None
 
     def cell_path(self, key: str) -> Path:
         return self.cells_dir / f"{key}.npz"
