@@ -25,45 +25,43 @@ def _number(value: object) -> str:
 
 
 def lines() -> list[str]:
-    """The text of `verlet-bench list`, one string per line."""
-    from experiments import metrics, scenarios
-    from reference import EngineError, get_engine, registry
+    """The text of `verlet-bench list`, one string per line: `catalog` as text."""
+    from experiments import metrics
 
+    data = catalog()
     out = ["SCENARIOS  (set parameters with: verlet-bench run SCENARIO --set KEY=VALUE)"]
-    for name in scenarios.scenario_names():
-        origin = scenarios.CATALOG.origin(name)
-        try:
-            kind = scenarios.scenario_type(name)
-            scen = scenarios.make_scenario(name)
-        except scenarios.ScenarioError as exc:
-            out.append(f"  {name}: unavailable ({exc})")
+    for scen in data["scenarios"]:
+        if not scen["available"]:
+            out.append(f"  {scen['name']}: unavailable ({scen['error']})")
             continue
-        flags = ", chaotic" if scen.chaotic else ""
+        flags = ", chaotic" if scen["chaotic"] else ""
         out.append(
-            f"  {name}: {kind.description}; default dt {scen.dt:.6g} s, "
-            f"duration {scen.duration:g} s, truth {scen.truth}{flags}"
-            + (f"  [{origin}]" if origin else "")
+            f"  {scen['name']}: {scen['description']}; default dt {scen['dt']:.6g} s, "
+            f"duration {scen['duration']:g} s, truth {scen['truth']}{flags}"
+            + (f"  [{scen['plugin']}]" if scen["plugin"] else "")
         )
-        for p in kind.params:
-            unit = f" [{p.unit}]" if p.unit else ""
-            bounds = f" ({_number(p.low)} .. {_number(p.high)})"
-            out.append(f"      {p.name} = {_number(p.default)}{unit}  {p.help}{bounds}")
+        for p in scen["params"]:
+            unit = f" [{p['unit']}]" if p["unit"] else ""
+            bounds = f" ({_number(p['low'])} .. {_number(p['high'])})"
+            out.append(f"      {p['name']} = {_number(p['default'])}{unit}  {p['help']}{bounds}")
     out.append("")
     out.append("ENGINES  (settings apply only to the engines that have them)")
-    for name in registry.engine_names():
-        origin = registry.CATALOG.origin(name)
-        try:
-            engine = get_engine(name)
-        except EngineError as exc:
-            out.append(f"  {name}: unavailable ({exc})")
+    for engine in data["engines"]:
+        if not engine["available"]:
+            out.append(f"  {engine['name']}: unavailable ({engine['error']})")
             continue
-        out.append(f"  {name}  (version {engine.version}" + (f"; {origin})" if origin else ")"))
-        for s in engine.settings_spec.values():
-            unit = f" [{s.unit}]" if s.unit else ""
-            choices = f" one of {', '.join(map(str, s.choices))};" if s.choices else ""
-            out.append(f"      {s.name} = {_number(s.default)}{unit} ({s.kind}){choices} {s.help}")
+        origin = engine["plugin"]
+        version = f"version {engine['version']}" + (f"; {origin}" if origin else "")
+        out.append(f"  {engine['name']}  ({version})")
+        for st in engine["settings"]:
+            unit = f" [{st['unit']}]" if st["unit"] else ""
+            choices = f" one of {', '.join(map(str, st['choices']))};" if st["choices"] else ""
+            out.append(
+                f"      {st['name']} = {_number(st['default'])}{unit} ({st['kind']}){choices} "
+                f"{st['help']}"
+            )
     # a plug-in named like a built-in (the built-in keeps the name), or two of one name
-    out += [f"  not used: {line}" for line in registry.CATALOG.problems().values()]
+    out += [f"  not used: {line}" for line in data["not_used"]]
     out.append("")
     out.append("METRICS")
     for name, (unit, text) in metrics.METRICS.items():
@@ -152,10 +150,8 @@ def catalog() -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from verlet_bench.commands.run_cmd import load_engines
     from verlet_bench.json_output import document, emit, wants_json
 
-    load_engines()
     if wants_json(args):
         emit(document(NAME, 0, **catalog()))
     else:

@@ -101,19 +101,6 @@ def parse_workers(text: str | None) -> int | None:
     return None if text is None else parse_count(text, "--workers")
 
 
-def load_engines(names: list[str] | None = None) -> None:
-    """Import the engines ``names`` (default: every registered one) now, so that forked
-    workers inherit them; an engine that cannot be imported fails its cells later. Their
-    C-level output on import (pybullet's build time) is muted by the registry."""
-    from reference import EngineError, engine_names, get_engine
-
-    for name in engine_names() if names is None else names:
-        try:
-            get_engine(name)
-        except EngineError:
-            continue
-
-
 def warn_plugins() -> None:
     """A warning line on stderr for each plug-in that cannot be used (`plugin_warnings`),
     once the spec is read: a spec naming one has already failed with that line."""
