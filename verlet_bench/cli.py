@@ -38,18 +38,18 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
         return text
 
 
-_ARGV: list[str] = []  # the command line being parsed: an error under --json is a document
+class _ParseError(SystemExit):
+    """argparse's own usage error (exit 2), with its message for a ``--json`` document."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(2)
+        self.message = message
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
         print(f"verlet-bench: error: {message}", file=sys.stderr)
-        if any(a == "--json" or a.startswith("--json=") for a in _ARGV):
-            from verlet_bench.json_output import document, emit
-
-            command = next((a for a in _ARGV if a in COMMANDS), None)
-            emit(document(command or "", 2, error=message))
-        raise SystemExit(2)
+        raise _ParseError(message)
 
 
 def _load(name: str):  # type: ignore[no-untyped-def]
@@ -114,8 +114,16 @@ def _terminate(signum: int, frame: object) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    _ARGV[:] = sys.argv[1:] if argv is None else list(argv)
-    args = parser.parse_args(argv)
+    given = sys.argv[1:] if argv is None else list(argv)
+    try:
+        args = parser.parse_args(given)
+    except _ParseError as exc:  # under --json, the error is a document too
+        if any(a == "--json" or a.startswith("--json=") for a in given):
+            from verlet_bench.json_output import document, emit
+
+            command = next((a for a in given if a in COMMANDS), "")
+            emit(document(command, 2, error=exc.message))
+        raise
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2

@@ -68,8 +68,6 @@ def json_path(args: argparse.Namespace) -> Path:
     """Where the JSON goes; UsageError for a folder that is a file."""
     from verlet_bench.cli import UsageError
 
-    if args.json == "-":
-        return Path("-")
     if args.json is not None:
         path = Path(args.json)
         if path.is_dir():
@@ -122,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
         print(markdown(read_result(args.markdown)), end="")
         return 0
     repeats = _repeats(args.repeats)
-    path = json_path(args)
+    path = None if args.json == "-" else json_path(args)  # None: the result on stdout
     cfg = QUICK if args.quick else BenchConfig()
     if repeats is not None:
         cfg = replace(cfg, repeats=repeats)
@@ -133,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = bench.run_bench(cfg, log)
     result["command"] = "verlet-bench bench" + " --quick" * args.quick
-    if path == Path("-"):
+    if path is None:
         from verlet_bench.json_output import document, emit
 
         print(report(result), file=sys.stderr)

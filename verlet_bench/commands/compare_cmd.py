@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from verlet_bench.commands.check_cmd import add_fail_on
+from verlet_bench.json_output import add_json_flag
 
 if TYPE_CHECKING:
     from experiments.comparison import Result
@@ -40,11 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", metavar="DIR", help="write compare.md and compare.html here (default: print only)"
     )
-    parser.add_argument(
-        "--json",
-        action="store_true",
-        help="print the result as JSON (docs/COMPARE.md, docs/JSON.md); the text goes to stderr",
-    )
+    add_json_flag(parser)  # the fields: docs/COMPARE.md, "--json"
     parser.add_argument(
         "--all", action="store_true", help="also list the values and timings that are the same"
     )
