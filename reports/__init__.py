@@ -16,7 +16,7 @@ the runs stored. `compare_sections` and `compare_pages`: the pages of `verlet-be
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from experiments.store import atomic_write
@@ -35,7 +35,7 @@ def write_report(
     ``out_dir`` (default: the results folder itself). Returns the index.html path.
     ``formats``: of `reports.naming.FORMATS`; each figure is also written as SVG / PDF
     when asked (the PNG always: the page shows it and links the others); None: the
-    formats the folder's previous report wrote (`previous_formats`), so a re-report or a
+    formats the folder's previous report wrote (`formats_of` its files), so a re-report or a
     resumed run keeps the SVG / PDF files a user asked for once.
 
     Raises reports.load.ResultsError when ``results_dir`` is not a results folder (a
@@ -51,18 +51,17 @@ def write_report(
     from reports.tables import headline_tables
     from reports.views import all_views
 
-    if formats is None:
-        formats = previous_formats(Path(results_dir if out_dir is None else out_dir))
-    bad = [f for f in formats if f not in figures.FORMATS]
+    bad = [f for f in formats or () if f not in figures.FORMATS]
     if bad:
         raise ValueError(f"formats: {bad[0]!r} is not one of {', '.join(figures.FORMATS)}")
-    figures.use_style(formats)
     results = load_results(results_dir)
     for problem in results.all_problems if warn is not None else ():
         warn(problem)
     out = Path(results_dir if out_dir is None else out_dir)
     figs_dir = out / "figures"
     before = owned_files(out)
+    formats = formats_of(before) if formats is None else formats
+    figures.use_style(formats)
     figs_dir.mkdir(parents=True, exist_ok=True)
     tables = headline_tables(results)
     views = all_views(results)
@@ -138,16 +137,12 @@ def siblings(path: Path) -> list[Path]:
 OWNED_LIST = ".report-files.json"  # what the last report wrote (it removes only those)
 
 
-def previous_formats(out: Path) -> tuple[str, ...]:
-    """The figure formats of the report already in ``out``, as its list of files says
-    (png first; just png when there is none or it cannot be read)."""
+def formats_of(files: Iterable[str]) -> tuple[str, ...]:
+    """The figure formats among a report's files (`owned_files`), png first: what the
+    previous report wrote, so a re-report keeps them."""
     from reports.naming import FORMATS
 
-    try:
-        listed = json.loads((out / OWNED_LIST).read_text())
-        suffixes = {Path(str(name)).suffix.lstrip(".") for name in listed}
-    except (OSError, ValueError, TypeError):
-        suffixes = set()
+    suffixes = {Path(name).suffix.lstrip(".") for name in files}
     return tuple(f for f in FORMATS if f == "png" or f in suffixes)
 
 

@@ -248,12 +248,11 @@ def build_spec(args: argparse.Namespace) -> Any:
         if n == "verlet" and "method" not in run:  # a solver is shake's alone
             run["method"] = ["shake"] if "solver" in run else list(VERLET_METHODS)
         runs.append({"engine": n, **run})
-    for option in options:
-        if not any(option in r for r in runs):
-            raise UsageError(f"--{option}: none of the engines {', '.join(names)} has it")
-    for option in common:
-        if not any(option in r for r in runs):
-            raise UsageError(f"--setting {option}: none of the engines {', '.join(names)} has it")
+    for flag, given in (("--{}", options), ("--setting {}", common)):
+        for option in given:
+            if not any(option in r for r in runs):
+                who = ", ".join(names)
+                raise UsageError(f"{flag.format(option)}: none of the engines {who} has it")
     grid = {
         "group": "headline",
         "scenario": args.scenario,
