@@ -431,19 +431,32 @@ def test_run_defaults_to_the_engines_that_support_the_scenario():
     assert methods == {"shake", "jakobsen", "xpbd"}
 
 
-def test_run_names_the_default_engines_it_leaves_out(tmp_path, capsys, monkeypatch):
-    # a timeline (release_at) that MuJoCo and pybullet do not apply: they are not planned,
-    # and the command says so after the run instead of dropping them silently
-    from verlet_bench.commands import run_cmd
+def test_run_lists_the_default_engines_that_refuse_the_model_as_na(tmp_path, capsys, monkeypatch):
+    # a timeline (release_at) that MuJoCo and pybullet do not apply: their cells are
+    # planned with their defaults, the worker finds them unsupported where the run is made,
+    # and the folder keeps the reason, so the report lists them as n/a without asking the
+    # engines again; the command names them after the run too
+    import reference
 
     argv = ["hanging-rope", "--set", "release_at=0.5"]
     engines = {c.engine for c in planned(argv)}
-    assert {"verlet", "pymunk"} <= engines and not {"mujoco", "pybullet"} & engines
-    monkeypatch.setattr(run_cmd, "execute", lambda *a, **k: 0)  # the planning, not the run
-    assert main(["run", *argv, "--out", str(tmp_path / "D")]) == 0
+    assert {"verlet", "pymunk", "mujoco", "pybullet"} <= engines
+    # a real run of two of them only (and the DAE truth of 5 particles): no engine that
+    # can run the model, so the cells made are the truth's and the two n/a
+    monkeypatch.setattr(reference, "tested_engine_names", lambda: ["mujoco", "pybullet"])
+    out = tmp_path / "D"
+    small = ["hanging-rope", "--set", "release_at=0.2", "--set", "particles=5"]
+    assert main(["run", *small, "--duration", "0.3", "--workers", "1", "--out", str(out)]) == 0
     said = capsys.readouterr().err
-    assert "not run, they cannot run this model:" in said
-    assert "mujoco" in said and "pybullet" in said
+    assert "not run, they cannot run this model: mujoco, pybullet" in said
+    with open(out / "failures.csv", newline="") as fh:
+        rows = {r["engine"]: r for r in csv.DictReader(fh)}
+    assert set(rows) == {"mujoco", "pybullet"}
+    assert all(r["kind"] == "unsupported" for r in rows.values())
+    assert "applies no events during a run" in rows["mujoco"]["reason"]
+    page = (out / "report.md").read_text()
+    (line,) = [x for x in page.splitlines() if x.startswith("- n/a here: ")]
+    assert "mujoco rk4: applies no events" in line and "pybullet: applies no events" in line
 
 
 def test_version_is_the_projects(capsys):

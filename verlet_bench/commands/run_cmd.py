@@ -254,6 +254,9 @@ def build_spec(args: argparse.Namespace) -> Any:
             if not any(option in r for r in runs):
                 who = ", ".join(names)
                 raise UsageError(f"{flag.format(option)}: none of the engines {who} has it")
+    # the default engines that refuse the model are cells too, with their defaults: the
+    # worker finds them unsupported and the folder keeps each reason (n/a on the page)
+    runs += [{"engine": n} for n in skipped]
     grid = {
         "group": "headline",
         "scenario": args.scenario,
@@ -266,7 +269,7 @@ def build_spec(args: argparse.Namespace) -> Any:
         spec = parse_spec({"name": args.scenario, "grid": [grid]}, args.scenario, limits(args))
     except SpecError as exc:
         raise UsageError(str(exc)) from None
-    args.skipped_engines = skipped  # `run` says them after the run
+    args.skipped_engines = skipped  # `run` says them after the run (their cells are n/a)
     return spec
 
 
@@ -496,7 +499,7 @@ def run(args: argparse.Namespace) -> int:
     if skipped and not args.quiet and status != 2:  # said after the tables, never dropped silently
         print(
             f"not run, they cannot run this model: {', '.join(skipped)} "
-            "(name them with --engines to list each as n/a with its reason)",
+            f"(n/a with each reason in {out / 'failures.csv'} and the report)",
             file=sys.stderr,
         )
     return status
