@@ -64,7 +64,44 @@ METRICS: dict[str, tuple[str, str]] = {
         "m",
         "converged reference: largest particle distance to the DAE truth it cross-checks",
     ),
+    "release_error_before": (
+        "m",
+        "a released pin: max position error in the 0.1 s before the release",
+    ),
+    "release_error_after": (
+        "m",
+        "a released pin: max position error in the 0.1 s from the release on",
+    ),
+    "release_error_ratio": (
+        "1",
+        "release_error_after / release_error_before (1: as accurate after as before)",
+    ),
 }
+RELEASE_WINDOW = 0.1  # [s]: the released pin's acceptance window, "the first 0.1 s after release"
+
+
+def release_errors(
+    times: np.ndarray, error: np.ndarray, at: float, window: float = RELEASE_WINDOW
+) -> dict[str, float]:
+    """The release_error_* metrics of a run whose pin lets go at ``at`` [s]: the largest of
+    ``error`` (k,) [m] (the particle distance from the truth at ``times`` (k,) [s]) over
+    at - window <= t < at and over at <= t <= at + window (the sample at ``at`` shows the
+    state after the release, verlet.timeline), and their ratio; NaN where a window holds
+    no sample (or no finite error), the ratio NaN where the error before is 0."""
+    slack = 1e-9 * max(1.0, abs(at))  # times on the step grid, rounded
+
+    def worst(keep: np.ndarray) -> float:
+        values = error[keep & np.isfinite(error)]
+        return float(np.max(values)) if values.size else float("nan")
+
+    before = worst((times >= at - window - slack) & (times < at - slack))
+    after = worst((times >= at - slack) & (times <= at + window + slack))
+    ratio = after / before if before > 0 else float("nan")
+    return {
+        "release_error_before": before,
+        "release_error_after": after,
+        "release_error_ratio": ratio,
+    }
 
 
 def sample_at(times: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:

@@ -13,6 +13,7 @@ what a figure draws without the report touching the full trajectory.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -60,8 +61,12 @@ def plane(positions: np.ndarray) -> np.ndarray:
 
 
 def tip_index(model: Model) -> int:
-    """The free particle farthest along the constraints from a pin (the chain's end, the
-    hanging rope's middle, the cloth's bottom corner); the last particle without pins."""
+    """The particle a model's timeline releases first (where the motion starts); else the
+    free particle farthest along the constraints from a pin (the chain's end, the hanging
+    rope's middle, the cloth's bottom corner); the last particle without pins."""
+    for e in model.events:
+        if e.kind == "release":
+            return int(e.index)
     n = model.particle_count
     if not model.pinned.any() or model.constraint_count == 0:
         return n - 1
@@ -72,6 +77,26 @@ def tip_index(model: Model) -> int:
     dist = dijkstra(graph, directed=False, indices=np.flatnonzero(model.pinned), min_only=True)
     dist = np.where(np.isfinite(dist), dist, -1.0)
     return int(np.flatnonzero(dist >= dist.max() - 1e-9)[-1])
+
+
+def conserving_model(model: Model) -> Model | None:
+    """The model whose energy (`experiments.metrics.energy`) a run of ``model`` conserves
+    through its timeline, or None when an event changes the energy. A release keeps it
+    when the released particle's mass counts from t = 0: pinned, it rests where it is
+    (kinetic energy 0, potential constant), and a pin does no work, so nothing jumps when
+    it lets go. A removed rigid constraint held no energy and did no work. A pin created
+    mid-run stops a moving particle and the velocity along its constraints (an inelastic
+    impulse that takes kinetic energy), and a removed compliant constraint takes its
+    elastic energy: None."""
+    if not model.events:
+        return model
+    masses = np.array(model.masses, np.float64)
+    for e in model.events:
+        if e.kind == "pin" or (e.kind == "remove" and model.compliance[e.index] > 0):
+            return None
+        if e.kind == "release":
+            masses[e.index] = e.mass
+    return dataclasses.replace(model, masses=masses, events=())
 
 
 def stride(k: int, limit: int = MAX_POINTS) -> int:
@@ -153,16 +178,24 @@ def score(
     }
     if strain is not None:
         series["strain"] = strain[::s]
-    v_min, scale = mt.energy_range(model)
     gain = 0.0
-    if model.events:
+    kept = conserving_model(model)
+    if kept is None:
         notes["energy"] = (
-            "the model's timeline changes its masses or constraints during the run: "
-            "no energy metrics (a release adds a mass and its energy, a pin takes one away)"
+            "the model's timeline pins a moving particle or removes a compliant constraint: "
+            "no energy metrics (a new pin stops its particle and the velocity along its "
+            "constraints, a removed spring takes its elastic energy away)"
         )
     elif len(times):
+        v_min, scale = mt.energy_range(kept)
+        if model.events:
+            notes["energy"] = (
+                "the timeline keeps the energy: a released particle's mass counts from "
+                "t = 0 (a pin does no work, its particle rests until released) and a "
+                "removed rigid constraint held none"
+            )
         with np.errstate(all="ignore"):
-            e = mt.energy(model, pos, vel)
+            e = mt.energy(kept, pos, vel)
         if scale > 0:
             out["energy_error_max"] = mt.energy_error_max(e, scale)
             out["energy_drift"] = mt.energy_drift(times, e, scale)
@@ -185,6 +218,9 @@ def score(
             full = np.full(len(times), np.nan)
             full[keep] = err
             series["error"] = full[::s]
+            released = [e.time for e in model.events if e.kind == "release"]
+            if released:  # the first release: accuracy just before it and just after
+                out.update(mt.release_errors(times, full, released[0]))
         if truth.shape is not None and len(pos):
             out["final_position_error"] = mt.final_position_error(pos[-1], truth.shape)
             notes["final_position_error"] = "vs the exact settled shape"

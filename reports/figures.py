@@ -589,6 +589,45 @@ def _panel_time(
     ax.set_title(title)
 
 
+RELEASE_COLOUR = "0.35"  # the release marker: grey, apart from every engine's colour
+
+
+def _mark_release_in_time(ax: Axes, at: float) -> None:
+    """A dotted vertical line at the release time ``at`` [s] of a panel against time."""
+    ax.axvline(at, color=RELEASE_COLOUR, ls=":", lw=1.2, zorder=1)
+    ax.annotate(
+        f"release {at:g} s",
+        (at, 1.0),
+        xycoords=("data", "axes fraction"),
+        xytext=(3, -3),
+        textcoords="offset points",
+        ha="left",
+        va="top",
+        fontsize=7,
+        color=RELEASE_COLOUR,
+    )
+
+
+def _mark_release_on_path(ax: Axes, path: Series, at: float) -> None:
+    """A star where ``path`` (the truth's tip path, else the first run's: the released
+    particle, `experiments.scoring.tip_index`) is at the release time ``at`` [s]."""
+    times, tip = path.times, path.tip
+    if not len(times) or at > times[-1]:
+        return
+    point = [float(np.interp(at, times, tip[:, k])) for k in (0, 1)]
+    ax.plot(*point, marker="*", ms=11, color=RELEASE_COLOUR, zorder=60, ls="none")
+    ax.annotate(
+        f"released at {at:g} s",
+        point,
+        xytext=(-8, -4),
+        textcoords="offset points",
+        ha="right",
+        va="top",
+        fontsize=7,
+        color=RELEASE_COLOUR,
+    )
+
+
 def _chaotic_window(cells: Sequence[CellRecord]) -> float | None:
     """For a chaotic scenario, the time [s] up to which tip paths are worth comparing:
     the median predictability horizon of the runs (at least 1 s); None otherwise."""
@@ -640,9 +679,15 @@ def scenario_figure(table: Table, path: Path) -> Path | None:
     cols = 2 if len(panels) == 4 else len(panels)
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.5 * rows + 0.6), squeeze=False)
+    release = next(
+        (t for c in [*cells, table.truth_cell] if c is not None and (t := c.release_time)),
+        None,
+    )
     for ax, name in zip(axes.flat, panels, strict=False):
         if name == "tip":
             _panel_tip(ax, series, truth, window, styles)
+            if release is not None:
+                _mark_release_on_path(ax, truth or series[0], release)
         elif name == "shape":
             _panel_shape(ax, cells, table.truth_cell, styles)
         elif name == "error":
@@ -655,6 +700,8 @@ def scenario_figure(table: Table, path: Path) -> Path | None:
             _panel_time(ax, series, "energy", "|E − E₀| / (E₀ − V_min)", title, styles)
         else:
             _panel_time(ax, series, "strain", "max |l − l₀| / l₀", "constraint strain", styles)
+        if release is not None and name not in ("tip", "shape"):
+            _mark_release_in_time(ax, release)
     for ax in list(axes.flat)[len(panels) :]:
         ax.remove()
     fig.suptitle(f"{table.group}: {table.title}")

@@ -98,7 +98,8 @@ class CellRecord:
     the scenario was (description, truth, chaotic, size, drag, dimension, parameter units).
     series: ``times`` (s,) [s] and the stored series (``tip`` (s, 2) [m], ``error`` [m],
     ``energy``, ``strain``); frames: ``times`` (f,) [s], ``positions`` (f, n, 2) [m];
-    bonds: (m, 2) particle indices; pinned: indices of pinned particles. failure: set when
+    bonds: (m, 2) particle indices; pinned: indices of pinned particles at t = 0;
+    releases: (time [s], particle) of each pin the timeline lets go. failure: set when
     the cell produced no trajectory (then series and frames are empty).
     """
 
@@ -121,6 +122,12 @@ class CellRecord:
     bonds: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), int))
     pinned: tuple[int, ...] = ()
     wall_seconds: float = math.nan
+    releases: tuple[tuple[float, int], ...] = ()
+
+    @property
+    def release_time(self) -> float | None:
+        """When [s] the model's timeline first lets a pin go (its ``model_events``), or None."""
+        return self.releases[0][0] if self.releases else None
 
     @property
     def label(self) -> str:
@@ -346,7 +353,15 @@ def _read_cell_file(path: Path) -> dict[str, Any]:
             "frames": {k: np.asarray(v) for k, v in frames.items()},
             "bonds": np.stack([i, j], axis=1),
             "pinned": tuple(int(k) for k in np.flatnonzero(np.isinf(masses))),
+            "releases": _releases(z["model_events"]) if "model_events" in names else (),
         }
+
+
+def _releases(events: np.ndarray) -> tuple[tuple[float, int], ...]:
+    """(time [s], particle) of each release in a cell's ``model_events`` (e, 4): rows of
+    time, kind (0 release), index, mass (experiments.store)."""
+    rows = np.asarray(events, float).reshape(-1, 4)
+    return tuple((float(r[0]), int(r[2])) for r in rows if int(r[1]) == 0)
 
 
 def _from_config(config: Mapping[str, Any]) -> dict[str, Any]:

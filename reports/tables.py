@@ -26,7 +26,8 @@ ROUND_OFF = 1e-12  # errors below this are round-off: they tie for best
 
 @dataclass(frozen=True)
 class Column:
-    """A metric shown as a column. better: ``low`` / ``high`` / ``abs`` (closest to 0)."""
+    """A metric shown as a column. better: ``low`` / ``high`` / ``abs`` (closest to 0) /
+    ``none`` (no best: a ratio the reader judges)."""
 
     metric: str
     label: str
@@ -41,6 +42,9 @@ COLUMNS: tuple[Column, ...] = (
     Column("predictability_horizon", "predictable for", "s", "high"),
     Column("energy_error_max", "max energy error", "rel.", "low"),
     Column("energy_drift", "energy drift", "1/s", "abs"),
+    Column("release_error_before", "max error, 0.1 s before release", "m", "low"),
+    Column("release_error_after", "max error, 0.1 s after release", "m", "low"),
+    Column("release_error_ratio", "error after / before release", "1", "none"),
     Column("max_strain", "max strain", "rel.", "low"),
     Column("reversal_error", "time-reversal error", "m", "low"),
     Column("wall_per_sim_second", "wall time per sim. s", "s/s", "low"),
@@ -162,6 +166,9 @@ def status_text(cell: CellRecord) -> str:
 
 
 def _best(values: list[float | None], better: str, usable: list[bool]) -> list[bool]:
+    if better == "none":
+        return [False] * len(values)
+
     def score(v: float) -> float:
         if better == "high":
             return -v

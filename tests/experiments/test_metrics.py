@@ -131,24 +131,95 @@ def test_every_metric_has_a_unit_and_a_description():
         assert isinstance(unit, str) and text, name
 
 
-def test_a_removed_constraint_strains_no_more_and_a_timeline_has_no_energy_metrics():
-    # a pendulum whose rod is removed at 0.25 s flies off: its rod's "strain" after that
-    # is no error of the run; and the energy of a system a timeline changes is no one
-    # function of the state, so none is scored
+def scored_run(model: verlet.Model, engine: str, steps: int, **settings):
+    """``model`` run on ``engine`` for ``steps`` steps of 1/240 s, scored without a truth."""
     from experiments.scoring import score
+    from reference import get_engine
 
+    run = get_engine(engine).simulate(model, 1 / 240, steps, **settings)
+    return run, score(
+        model, run.times, run.positions, run.velocities, walls=[1.0], blew_up_at=None,
+        duration=steps / 240, size=1.0,
+    )  # fmt: skip
+
+
+def test_a_removed_constraint_strains_no_more():
+    # a pendulum whose rod is removed at 0.25 s flies off: its rod's "strain" after that
+    # is no error of the run
     model = verlet.chain(np.radians([60.0]), 1.0, [1.0])
     timed = dataclasses.replace(model, events=(verlet.Event(0.25, "remove", 0),))
-    run = verlet.simulate(timed, 1 / 240, 120)
-    scored = score(
-        timed, run.times, run.positions, run.velocities, walls=[1.0], blew_up_at=None,
-        duration=0.5, size=1.0,
-    )  # fmt: skip
+    run, scored = scored_run(timed, "verlet", 120, method="shake")
     flown = timed.strain(run.positions[-1])[0]
     assert flown > 0.1  # the bob is well off the rod's circle at the end
     # SHAKE held the rod to its tolerance (1e-10 relative) until the removal
     assert scored.metrics["max_strain"] < 1e-9
-    assert "energy_error_max" not in scored.metrics and "energy" in scored.notes
+
+
+def pendulum_with(event: verlet.Event, compliance: float = 0.0) -> verlet.Model:
+    """A 60-degree pendulum (1 m, 1 kg) hanging from particle 0, with one event."""
+    model = verlet.chain(np.radians([60.0]), 1.0, [1.0])
+    return dataclasses.replace(model, compliance=np.array([compliance]), events=(event,))
+
+
+def released_rope() -> verlet.Model:
+    """The 11-particle hanging rope without drag, its right pin let go at 0.5 s."""
+    from experiments.scenarios import make_scenario
+
+    params = {"particles": 11, "release_at": 0.5, "drag": 0.0}
+    return make_scenario("hanging-rope", params).model
+
+
+@pytest.mark.parametrize(
+    "model",
+    [released_rope(), pendulum_with(verlet.Event(0.25, "remove", 0))],
+    ids=["released-pin", "removed-rigid-rod"],
+)
+def test_energy_is_scored_through_a_timeline_that_keeps_it(
+    model: verlet.Model, private_truth_cache
+):
+    # a pin does no work and its particle rests until let go (the released mass counted
+    # from t = 0: no jump at the release); a rigid rod stores no energy and its removal
+    # does no work: the DAE truth solved piecewise, DOP853 at rtol = atol = 1e-12, keeps
+    # the energy to its tolerance (measured 2e-14 and 3e-15 of the range over 1 s and
+    # 0.5 s; 1e-10 is 100x the tolerance's own size)
+    _, truth = scored_run(model, "dae", 240 if model.events[0].kind == "release" else 120)
+    assert truth.metrics["energy_error_max"] < 1e-10
+    assert "timeline keeps the energy" in truth.notes["energy"]
+
+
+@pytest.mark.parametrize(
+    "event, compliance, why",
+    [
+        (verlet.Event(0.25, "pin", 1), 0.0, "pins a moving particle"),
+        (verlet.Event(0.25, "remove", 0), 1e-3, "removes a compliant constraint"),
+    ],
+    ids=["pin-mid-swing", "removed-spring"],
+)
+def test_energy_is_withheld_where_an_event_changes_it(event, compliance, why):
+    # a pin created mid-swing stops the bob (its kinetic energy is gone); a removed spring
+    # takes its elastic energy with it: the energy of the run is no conserved quantity
+    model = pendulum_with(event, compliance)
+    run, scored = scored_run(model, "verlet", 120, method="xpbd")
+    if event.kind == "pin":  # the bob moved at 0.25 s and rests from the pin on
+        assert np.linalg.norm(run.velocities[59, 1]) > 1.0
+        assert np.all(run.velocities[61:, 1] == 0.0)
+    assert "energy_error_max" not in scored.metrics and why in scored.notes["energy"]
+
+
+def test_release_errors_are_the_largest_error_of_each_window():
+    # an error growing as t^2 on a 1/240 s grid, a pin released at 0.5 s: the largest
+    # error before is at the last sample before 0.5 s, the largest after at 0.6 s
+    times = np.arange(0, 241) / 240
+    got = mt.release_errors(times, times**2, 0.5)
+    before, after = (119 / 240) ** 2, 0.6**2
+    assert got["release_error_before"] == pytest.approx(before, rel=1e-12)  # round-off
+    assert got["release_error_after"] == pytest.approx(after, rel=1e-12)
+    assert got["release_error_ratio"] == pytest.approx(after / before, rel=1e-12)
+    # the window before starts 0.1 s before the release: a larger error earlier is not in it
+    spiked = np.where(times < 0.39, 10.0, times**2)
+    assert (
+        mt.release_errors(times, spiked, 0.5)["release_error_before"] == got["release_error_before"]
+    )
 
 
 def test_energy_counts_the_springs_of_compliant_constraints_and_areas():

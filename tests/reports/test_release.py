@@ -9,6 +9,7 @@ import pytest
 
 from reports import write_report
 from reports.load import load_results
+from reports.naming import fmt
 from tests.reports.conftest import run_spec
 
 
@@ -70,3 +71,81 @@ def test_the_release_figure_is_drawn_and_linked(released: Path):
 def test_the_engines_that_cannot_release_are_named_with_why(released: Path):
     text = (released / "report.md").read_text()
     assert "mujoco: applies no events during a run: a pin is the world" in text
+
+
+def runs_of(results) -> list:
+    return [c for c in results.group("release") if c.role == "run" and c.has_trajectory]
+
+
+def test_the_error_before_and_after_the_release_is_scored_and_shown(released: Path):
+    # the release at 0.5 s: the largest error in [0.4 s, 0.5 s) and in [0.5 s, 0.6 s] of
+    # the error series each run stored (241 samples, not downsampled)
+    results = load_results(released)
+    runs = runs_of(results)
+    assert {c.engine for c in runs} == {"verlet", "pymunk"}
+    page = (released / "report.md").read_text()
+    assert "max error, 0.1 s before release [m]" in page
+    for c in runs:
+        t, err = c.series["times"], c.series["error"]
+        assert len(t) == 241
+        before = err[(t >= 0.4 - 1e-9) & (t < 0.5 - 1e-9)].max()
+        after = err[(t >= 0.5 - 1e-9) & (t <= 0.6 + 1e-9)].max()
+        assert c.value("release_error_before") == pytest.approx(before, rel=1e-12)  # round-off
+        assert c.value("release_error_after") == pytest.approx(after, rel=1e-12)
+        ratio = c.value("release_error_ratio")
+        assert ratio == pytest.approx(after / before, rel=1e-12)
+        # each engine is about as accurate in the first 0.1 s after the release as in the
+        # 0.1 s before it (measured 1.86 for verlet shake, 1.85 for pymunk: the error's
+        # own growth over 0.1 s; 3x margin would flag a run the release throws off)
+        assert ratio < 3.0, c.label
+        row = next(x for x in page.splitlines() if x.startswith(f"| {c.label} |"))
+        assert fmt(after) in row and fmt(ratio) in row
+
+
+def test_the_tip_is_the_released_particle(released: Path):
+    # the rope's right pin (particle 20 of 21) is let go at 0.5 s: the tip series follows
+    # it. Pinned, it does not move at all; released, the rope's tension at that end pulls
+    # it down on top of gravity, so it falls at least as far as a free fall, g t^2 / 2 =
+    # 4.9 cm in 0.1 s (measured 5.8 cm for pymunk, 6.5 cm for the truth)
+    results = load_results(released)
+    cells = [c for c in results.group("release") if c.has_trajectory]
+    assert {c.role for c in cells} >= {"truth", "run"}
+    for c in cells:
+        ((at, particle),) = c.releases
+        assert (at, particle) == (0.5, 20) and c.meta["tip"] == particle
+        t, tip = c.series["times"], c.series["tip"]
+        assert np.all(tip[t < at - 1e-9] == tip[0])
+        k = np.argmin(np.abs(t - (at + 0.1)))
+        assert tip[0, 1] - tip[k, 1] > 0.5 * 9.81 * 0.1**2, c.label
+
+
+def test_the_release_is_marked_on_the_scenario_figure(released: Path, tmp_path: Path):
+    # the same table drawn with and without the cells' release: only the marker differs
+    # (a star on the tip path, a dotted line on each panel against time)
+    from dataclasses import replace
+
+    from PIL import Image
+
+    from reports.figures import scenario_figure
+    from reports.tables import headline_tables
+
+    (table,) = headline_tables(load_results(released))
+
+    def unmarked(c):
+        return None if c is None else replace(c, releases=())
+
+    plain = replace(
+        table,
+        rows=tuple(replace(r, cell=unmarked(r.cell)) for r in table.rows),
+        truth_cell=unmarked(table.truth_cell),
+    )
+    pictures = []
+    for t, name in ((table, "marked"), (plain, "plain")):
+        path = scenario_figure(t, tmp_path / f"{name}.png")
+        with Image.open(path) as img:
+            pictures.append(np.asarray(img.convert("L")).astype(int))
+    marked, bare = pictures
+    assert marked.shape == bare.shape
+    changed = np.abs(marked - bare) > 40  # antialiasing leaves smaller differences
+    # three dotted lines about 300 px tall and a star: well over 500 pixels
+    assert changed.sum() > 500
