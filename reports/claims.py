@@ -3,7 +3,8 @@ al.'s small steps, Muller's pendulum challenge), each checked against the result
 
 Each check reads one spec group and returns a `Claim`: the tutorial's words, the measured
 evidence, a verdict (``holds`` / ``holds only when ...`` / ``does not hold``, or ``not
-measured`` when the group is missing) and the figure that shows it. The thresholds are
+measured`` when the group is missing, or lacks runs the verdict needs: then the evidence
+names them, engine, settings and scenario) and the figure that shows it. The thresholds are
 module constants, quoted in the evidence so a reader can disagree with them.
 """
 
@@ -60,6 +61,39 @@ def _missing(claim: str, group: str, figure: str | None) -> Claim:
     )
 
 
+def _incomplete(claim: str, group: str, needs: Sequence[str], figure: str | None) -> Claim:
+    """A claim whose group ran but lacks runs its verdict needs: not measured, with the
+    runs named (engine, settings, scenario) so that a spec can add them."""
+    return Claim(
+        claim,
+        f"not measured: the '{group}' group lacks the runs the verdict needs: " + "; ".join(needs),
+        "not measured",
+        "missing",
+        figure,
+    )
+
+
+def _value_text(value: object) -> str:
+    if isinstance(value, float):
+        return f"{value:g}"
+    if isinstance(value, (list, tuple)):
+        return ", ".join(_value_text(v) for v in value)
+    return str(value)
+
+
+def run_words(engine: str, **settings: object) -> str:
+    """``verlet, method = jakobsen, iterations = 1, substeps = 2, 10``: a run as a spec
+    would name it (a list: one run per value; a setting given as None is left out)."""
+    given = [f"{k} = {_value_text(v)}" for k, v in settings.items() if v is not None]
+    return ", ".join([engine, *given])
+
+
+def instance_words(cell: CellRecord) -> str:
+    """``chain (angle 90, links 5, ...)``: the scenario and every parameter the cell ran."""
+    params = ", ".join(f"{k} {_value_text(v)}" for k, v in sorted(cell.params.items()))
+    return f"{cell.scenario} ({params})" if params else cell.scenario
+
+
 def _judged(
     claim: str,
     evidence: str,
@@ -97,7 +131,15 @@ def second_order(results: Results) -> Claim:
     text = '"Verlet ... is second-order accurate"'
     fits = order_fits(results, "dt-ladder")
     if not fits:
-        return _missing(text, "dt-ladder", ORDER_FIGURE)
+        ran = _verlet(results.group("dt-ladder"))
+        if not ran:
+            return _missing(text, "dt-ladder", ORDER_FIGURE)
+        needs = [
+            f"{instance_words(c)}: {run_words('verlet', method=c.settings.get('method'))} at "
+            f"3 or more dt (it ran at {', '.join(fmt_dt(d) for d in dts)} s)"
+            for c, dts in _ladders(ran).items()
+        ]
+        return _incomplete(text, "dt-ladder", needs, ORDER_FIGURE)
     cells = _verlet(results.group("dt-ladder"))
     dts = sorted({d for _, ds in fits.values() for d in ds})
     parts = [f"{lab}: {slope:.2f}" for lab, (slope, _) in fits.items()]
@@ -110,6 +152,20 @@ def second_order(results: Results) -> Claim:
     )
     partly = f"holds only with {', '.join(good)} ({', '.join(bad)}: first order)"
     return _judged(text, evidence, ORDER_FIGURE, not bad, partly if good else None)
+
+
+def _ladders(cells: Sequence[CellRecord]) -> dict[CellRecord, list[float]]:
+    """The first cell of each scenario instance and label among ``cells`` -> the dts [s]
+    its runs that survived have (a ladder for an order fit needs three)."""
+    first: dict[tuple[str, str, str], CellRecord] = {}
+    dts: dict[tuple[str, str, str], set[float]] = {}
+    for c in cells:
+        key = (c.scenario, c.params_key, c.label)
+        first.setdefault(key, c)
+        dts.setdefault(key, set())
+        if _survives(c):
+            dts[key].add(c.dt)
+    return {first[k]: sorted(v, reverse=True) for k, v in dts.items()}
 
 
 def reversible(results: Results) -> Claim:
@@ -176,8 +232,11 @@ def stable_vs_euler(results: Results) -> Claim:
     evidence = "; ".join(f"{k}: {reach(k)} (at {fmt_dt(top)} s: {at_top(k)})" for k in by_int)
     v, e, se = largest.get("verlet", 0.0), largest.get("euler"), largest.get("symplectic-euler")
     if e is None:
-        return Claim(
-            text, evidence, "not measured (no explicit Euler cells)", "missing", "integrators"
+        c = cells[0]
+        dts = ", ".join(fmt_dt(d) for d in sorted({c.dt for c in cells}, reverse=True))
+        run = run_words("verlet", method=c.settings.get("method"), integrator="euler")
+        return _incomplete(
+            text, "integrators", [f"{instance_words(c)}: {run}, at dt = {dts} s"], "integrators"
         )
     partly = "holds only against explicit Euler: symplectic Euler is as stable"
     holds = v > e and (se is None or v > se)
@@ -239,7 +298,12 @@ def damping_words(results: Results) -> Claim:
     parts = []
     measured = [dt for dt in dts if left(0.99, dt) is not None and left(0.95, dt) is not None]
     if not measured:
-        return _missing(text, "damping (factors 0.99 and 0.95)", "damping")
+        c = cells[0]
+        at = ", ".join(fmt_dt(d) for d in dts)
+        run = run_words("verlet", method=c.settings.get("method"), damping=[0.99, 0.95])
+        return _incomplete(
+            text, "damping", [f"{instance_words(c)}: {run}, at dt = {at} s"], "damping"
+        )
     for dt in measured:
         a, b = left(0.99, dt), left(0.95, dt)
         parts.append(
@@ -282,7 +346,16 @@ def iterations_words(results: Results) -> Claim:
         ok = s1 > STRETCHED_STRAIN and s10 <= STRETCHED_STRAIN
         (holds if ok else fails).append(f"{scen} {label}")
     if not parts:
-        return _missing(text, "iterations", ITERATIONS_FIGURE)
+        needs = []
+        for (label, scen), strains in per.items():
+            c = next(c for c in cells if (c.label, c.scenario) == (label, scen))
+            if c.is_truth:
+                continue
+            want = [1] if 1 not in strains else []
+            want += [] if any(k >= STIFF_ITERATIONS for k in strains) else [STIFF_ITERATIONS]
+            run = run_words(c.engine, method=c.settings.get("method"), iterations=want)
+            needs.append(f"{instance_words(c)}: {run}")
+        return _incomplete(text, "iterations", needs, ITERATIONS_FIGURE)
     evidence = (
         "max strain: "
         + "; ".join(parts)
@@ -332,6 +405,38 @@ def small_step_arms(results: Results) -> list[Arms]:
     return [a for a in arms.values() if len(a.substeps) > 1 and len(a.iterations) > 1]
 
 
+def _substeps(c: CellRecord) -> int:
+    return int(c.settings.get("substeps", 1) or 1)
+
+
+def small_step_gaps(results: Results) -> list[str]:
+    """For each scenario instance and verlet label of the small-steps group whose two arms
+    are not both there (`small_step_arms` needs each with a run beyond n = 1), the runs
+    that are missing: engine, settings and scenario, the n of the arm that ran (a failed
+    or unscored run counts as missing)."""
+    cells = _verlet(results.group(SMALL_STEPS))
+    by: dict[tuple[str, str, str], list[CellRecord]] = {}
+    for c in sorted(cells, key=lambda c: label_key(c.label)):
+        by.setdefault((c.scenario, c.params_key, c.label), []).append(c)
+    gaps = []
+    for runs in by.values():
+        ok = [c for c in runs if _scored(c)]
+        sub = {_substeps(c) for c in ok if c.iterations == 1} - {1}
+        its = {c.iterations for c in ok if _substeps(c) == 1} - {1}
+        where, method = instance_words(runs[0]), runs[0].settings.get("method")
+        for arm, other, words, setting in (
+            (sub, its, "n substeps x 1 iteration", "substeps"),
+            (its, sub, "1 step x n iterations", "iterations"),
+        ):
+            if arm:
+                continue
+            ns: object = sorted(other) if other else "n > 1"
+            fixed = {"iterations": 1} if setting == "substeps" else {"substeps": 1}
+            run = run_words("verlet", method=method, **fixed, **{setting: ns})
+            gaps.append(f"{where} {runs[0].label}: {words} ({run})")
+    return gaps
+
+
 def step_costs(arms: Arms) -> tuple[float, float, float]:
     """(c, s, i) [s per simulated second]: the least-squares fit of both arms' measured wall
     times per simulated second, c + s (n - 1) for n substeps x 1 iteration and c + i (n - 1)
@@ -371,7 +476,10 @@ def small_steps(results: Results) -> Claim:
         '(Macklin et al., "Small Steps in Physics Simulation", SCA 2019)'
     )
     arms = small_step_arms(results)
+    gaps = small_step_gaps(results)
     if not arms:
+        if gaps:
+            return _incomplete(text, SMALL_STEPS, gaps, SMALL_STEPS)
         return _missing(text, SMALL_STEPS, SMALL_STEPS)
     parts: list[str] = []
     lost: dict[str, list[str]] = {}
@@ -409,6 +517,8 @@ def small_steps(results: Results) -> Claim:
         "wall times per simulated second, linear in n - 1 from the run they share at n = 1; "
         "at the largest n: " + "; ".join(parts)
     )
+    if gaps:  # the verdict stands on the complete pairs of arms; the others are named
+        evidence += "; not measured, for want of runs: " + "; ".join(gaps)
     why = "; ".join(f"{s}: {', '.join(v)}" for s, v in lost.items())
     partly = f"holds only for {', '.join(good)} ({why})" if good else None
     return _judged(text, evidence, SMALL_STEPS, not lost, partly, f"does not hold ({why})")
@@ -450,7 +560,19 @@ def pendulum_challenge(results: Results) -> Claim:
     ]
     classical = [c for c in cells if c not in pbd]
     if not pbd or not classical:
-        return _missing(text, CHALLENGE, CHALLENGE)
+        ran = results.group(CHALLENGE)
+        if not ran:
+            return _missing(text, CHALLENGE, CHALLENGE)
+        where = f"{instance_words(ran[0])}, dt = {fmt_dt(ran[0].dt)} s"
+        needs = []
+        if not pbd:
+            xpbd = run_words("verlet", method="xpbd", iterations=1, substeps=50)
+            needs.append(f"{where}: a position-based run ({xpbd}; or newton-xpbd)")
+        if not classical:
+            shake = run_words("verlet", method="shake", solver="direct")
+            rk4 = run_words("mujoco", integrator="rk4")
+            needs.append(f"{where}: a classical run ({shake}; or {rk4})")
+        return _incomplete(text, CHALLENGE, needs, CHALLENGE)
 
     def said(c: CellRecord) -> str:
         if c.status != "ok":

@@ -295,6 +295,120 @@ def test_challenge_evidence_quotes_the_stored_metrics(steps: Results):
             assert f"{name}: horizon {horizon} s" in c.evidence
 
 
+def without(results: Results, group: str, leave_out) -> Results:
+    """``results`` without the cells of ``group`` that ``leave_out`` picks."""
+    kept = tuple(c for c in results.cells if not (group in c.groups and leave_out(c)))
+    return replace(results, cells=kept)
+
+
+# the arms specs/small_steps.toml runs: n = 1, 2, 10, 20, 40 substeps x 1 iteration and
+# 1 step x n iterations, verlet jakobsen and xpbd, on the 5-link chain
+ARM_LEFT_OUT = {
+    "substeps": (
+        lambda c: int(c.settings.get("substeps", 1)) > 1,
+        "n substeps x 1 iteration (verlet, method = {m}, iterations = 1, substeps = 2, 10, 20, 40)",
+    ),
+    "iterations": (
+        lambda c: int(c.settings.get("substeps", 1)) == 1 and c.iterations > 1,
+        "1 step x n iterations (verlet, method = {m}, substeps = 1, iterations = 2, 10, 20, 40)",
+    ),
+}
+
+
+@pytest.mark.parametrize("arm", list(ARM_LEFT_OUT), ids=["no-substep-arm", "no-iteration-arm"])
+def test_a_small_steps_group_without_an_arm_names_the_runs_it_lacks(steps: Results, arm: str):
+    leave_out, words = ARM_LEFT_OUT[arm]
+    results = without(steps, claims.SMALL_STEPS, leave_out)
+    c = claims.small_steps(results)
+    assert c.kind == "missing" and c.verdict == "not measured"
+    assert "the 'small-steps' group lacks the runs the verdict needs" in c.evidence
+    for method in ("jakobsen", "xpbd"):
+        assert f"links 5, mass 0.1) verlet {method}: {words.format(m=method)}" in c.evidence
+    _, unmeasured = claims.tutorial_claims(results)
+    assert any(words.format(m="xpbd") in line for line in unmeasured)
+
+
+def test_a_small_steps_verdict_names_the_label_it_could_not_judge(steps: Results):
+    # xpbd's n x 1 arm left out: the verdict stands on jakobsen's arms, and says so
+    leave_out, words = ARM_LEFT_OUT["substeps"]
+    c = claims.small_steps(
+        without(steps, claims.SMALL_STEPS, lambda c: "xpbd" in c.label and leave_out(c))
+    )
+    assert c.kind != "missing"
+    assert "not measured, for want of runs: chain (angle 90" in c.evidence
+    assert f"verlet xpbd: {words.format(m='xpbd')}" in c.evidence
+    assert "verlet jakobsen: n substeps" not in c.evidence
+
+
+@pytest.mark.parametrize(
+    "left_out, needed",
+    [
+        (
+            "verlet xpbd",
+            "a position-based run (verlet, method = xpbd, iterations = 1, substeps = 50",
+        ),
+        ("classical", "a classical run (verlet, method = shake, solver = direct; or mujoco"),
+    ],
+    ids=["no-xpbd", "no-classical"],
+)
+def test_a_challenge_without_one_side_names_the_run_it_lacks(
+    steps: Results, left_out: str, needed: str
+):
+    def pick(c: CellRecord) -> bool:
+        xpbd = c.settings.get("method") == "xpbd"
+        return xpbd if left_out == "verlet xpbd" else not xpbd and not c.is_truth
+
+    c = claims.pendulum_challenge(without(steps, claims.CHALLENGE, pick))
+    assert c.kind == "missing"
+    assert "chain (angle 90, link_length 0.3, links 3, mass 1), dt = 1/60 s: " + needed in (
+        c.evidence
+    )
+
+
+def test_an_integrators_group_without_euler_names_the_runs_it_lacks(results: Results):
+    # specs/claims.toml: verlet shake at dt = 1/240, 1/30, 1/15 s under three integrators
+    c = claims.stable_vs_euler(
+        without(results, "integrators", lambda c: c.settings.get("integrator") == "euler")
+    )
+    assert c.kind == "missing"
+    assert (
+        "pendulum (amplitude 60, length 1, mass 1): verlet, method = shake, integrator = "
+        "euler, at dt = 1/15, 1/30, 1/240 s" in c.evidence
+    )
+
+
+# specs/claims.toml's groups with some runs left out, and the runs each claim then names
+TUTORIAL_LEFT_OUT = {
+    "second_order": (
+        "dt-ladder",
+        lambda c: c.dt < 1 / 100,  # 1/60 s only: no ladder (and no order rows, below)
+        "pendulum (amplitude 60, length 1, mass 1): verlet, method = shake at 3 or more dt "
+        "(it ran at 1/60 s)",
+    ),
+    "iterations_words": (
+        "iterations",
+        lambda c: c.iterations >= claims.STIFF_ITERATIONS,
+        "chain (angle 90, link_length 0.1, links 5, mass 0.1): verlet, method = xpbd, "
+        "iterations = 10",
+    ),
+    "damping_words": (
+        "damping",
+        lambda c: c.settings.get("damping") == 0.95,
+        "pendulum (amplitude 60, length 1, mass 1): verlet, method = shake, damping = 0.99, "
+        "0.95, at dt = 1/60, 1/240 s",
+    ),
+}
+
+
+@pytest.mark.parametrize("check", list(TUTORIAL_LEFT_OUT))
+def test_a_tutorial_group_lacking_runs_names_them(results: Results, check: str):
+    group, leave_out, needed = TUTORIAL_LEFT_OUT[check]
+    partial = replace(without(results, group, leave_out), derived=())
+    c = getattr(claims, check)(partial)
+    assert c.kind == "missing" and f"the '{group}' group lacks the runs" in c.evidence
+    assert needed in c.evidence
+
+
 def test_field_claims_are_rows_and_the_tutorials_not_measured(small_steps_report: Path):
     measured, unmeasured = claims.tutorial_claims(load_results(small_steps_report))
     assert [c.figure for c in measured] == [claims.SMALL_STEPS, claims.CHALLENGE]
