@@ -80,6 +80,7 @@ def scene(table: Table) -> dict[str, Any] | None:
         "bounds": [float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])],
         "bonds": head.bonds.tolist(),
         "pinned": list(head.pinned),
+        "releases": [[t, p] for t, p in head.releases],  # pins let go: not drawn after
         "runs": out_runs,
     }
 

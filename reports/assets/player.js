@@ -1,6 +1,7 @@
 // Trajectory player: replays the embedded motion of every engine side by side.
 // Data: a JSON <script id="player-data"> with {scenes: [{title, times, note, bounds, bonds,
-// pinned, runs: [{label, colour, note, frames: [[x0, y0, x1, y1, ...] | null]}]}]}.
+// pinned, releases: [[t, particle]], runs: [{label, colour, note, frames: [[x0, y0, x1,
+// y1, ...] | null]}]}]}. A pin is drawn until its release time, and the time line says it.
 // Playback is in real time times the chosen speed: a simulated clock advances by the wall
 // time between animation frames times the speed, and the frame shown is the last stored
 // one at or before it (times are the run's own). window.verletPlayer.advance(ms) moves
@@ -77,9 +78,18 @@
         ctx.fill();
       }
       ctx.fillStyle = "#000000";
-      scene.pinned.forEach(function (i) { ctx.fillRect(px(i) - 4, py(i) - 4, 8, 8); });
+      scene.pinned.forEach(function (i) {
+        if (!released(i, scene.times[frame])) { ctx.fillRect(px(i) - 4, py(i) - 4, 8, 8); }
+      });
     });
-    label.textContent = "t = " + scene.times[frame].toFixed(2) + " s";
+    var gone = (scene.releases || []).filter(function (r) { return released(r[1], scene.times[frame]); });
+    label.textContent = "t = " + scene.times[frame].toFixed(2) + " s" + gone.map(function (r) {
+      return " (pin " + r[1] + " released at " + r[0] + " s)";
+    }).join("");
+  }
+
+  function released(i, t) {  // whether pinned particle i has been let go by time t [s]
+    return (scene.releases || []).some(function (r) { return r[1] === i && t >= r[0] - 1e-9; });
   }
 
   function rate() { return Number(speed ? speed.value : 1) || 1; }

@@ -149,3 +149,37 @@ def test_the_release_is_marked_on_the_scenario_figure(released: Path, tmp_path: 
     changed = np.abs(marked - bare) > 40  # antialiasing leaves smaller differences
     # three dotted lines about 300 px tall and a star: well over 500 pixels
     assert changed.sum() > 500
+
+
+# JS: the slider set to a frame; the time line and the count of near-black canvas pixels
+# (the pins' 8 x 8 squares: the runs draw in their colours, the canvas is white)
+PINS_AT_FRAME = """
+const s = document.getElementById('player-slider');
+s.value = arguments[0];
+s.dispatchEvent(new Event('input'));
+const c = document.getElementById('player-canvas');
+const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+let dark = 0;
+for (let i = 0; i < d.length; i += 4) {
+  if (d[i] < 40 && d[i + 1] < 40 && d[i + 2] < 40) dark += 1;
+}
+const runs = JSON.parse(document.getElementById('player-data').textContent).scenes[0].runs;
+return [document.getElementById('player-time').textContent, dark, runs.length];
+"""
+
+
+def test_the_player_lets_the_released_pin_go(released: Path):
+    # frames at 30 per second: frame 12 is 0.4 s (both pins held), 18 is 0.6 s (the right
+    # pin let go at 0.5 s): each panel (the truth's, drawn in black, and each run's) loses
+    # one 8 x 8 pin square
+    from tests.reports.browser import chromium
+
+    with chromium() as driver:
+        driver.get((released / "index.html").resolve().as_uri())
+        before_text, before, panels = driver.execute_script(PINS_AT_FRAME, 12)
+        after_text, after, _ = driver.execute_script(PINS_AT_FRAME, 18)
+    assert before_text == "t = 0.40 s"
+    assert after_text == "t = 0.60 s (pin 20 released at 0.5 s)"
+    assert panels == 3  # the truth, verlet shake, pymunk (mujoco is n/a)
+    # a square off the pixel grid is antialiased: its edge pixels are not all dark
+    assert before - after == pytest.approx(panels * 64, rel=0.15)
