@@ -68,8 +68,13 @@ def test_run_json_is_the_whole_stdout_and_names_the_folder_and_its_counts(projec
     doc = strict_json(stdout)  # nothing but the document on stdout
     assert (doc["command"], doc["exit_status"], doc["format"]) == ("run", 0, 1)
     assert doc["out"] == str(out)
-    assert doc["cells"]["total"] == len(list((out / "cells").glob("*.npz"))) > 0
-    assert doc["cells"]["done"] + doc["cells"]["skipped"] == doc["cells"]["total"]
+    cells = doc["cells"]
+    # the default engines that cannot run the pendulum (pybullet's cloth) are cells too:
+    # unsupported, with a .fail.json record and no trajectory
+    refused = len(list((out / "cells").glob("*.fail.json")))
+    assert cells["total"] == len(list((out / "cells").glob("*.npz"))) + refused > 0
+    assert cells["failed"] == ({"unsupported": refused} if refused else {})
+    assert cells["done"] + cells["skipped"] + refused == cells["total"]
     for name in ("manifest", "metrics", "failures"):
         assert Path(doc["files"][name]).is_file()
     assert doc["files"]["report_html"] is None  # --no-report: no page is claimed

@@ -11,7 +11,8 @@ from typing import Any
 NAME = "run"
 HELP = (
     "Run one scenario on every engine that supports it, scored against its truth, and "
-    "write a results folder with metrics, trajectories and the report."
+    "write a results folder with metrics, trajectories and the report (the engines that "
+    "cannot run it are listed there as n/a, with the reason)."
 )
 EXAMPLE = "verlet-bench run pendulum --set amplitude=60 --dt 1/240 --duration 10 --out results/p60"
 VERLET_METHODS = ("shake", "jakobsen", "xpbd")
@@ -35,7 +36,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--engines",
-        help="comma-separated engines, names or module:Name (default: all that support it)",
+        help=(
+            "comma-separated engines, names or module:Name "
+            "(default: all; those that cannot run the model are n/a)"
+        ),
     )
     parser.add_argument("--dt", help="time step [s]: 1/240 or 0.004 (default: the scenario's)")
     parser.add_argument("--duration", help="simulated seconds (default: the scenario's)")
