@@ -503,7 +503,8 @@ def run(args: argparse.Namespace) -> int:
     if skipped and not args.quiet and status != 2:  # said after the tables, never dropped silently
         print(
             f"not run, they cannot run this model: {', '.join(skipped)} "
-            f"(n/a with each reason in {out / 'failures.csv'} and the report)",
+            f"(n/a with each reason in {out / 'failures.csv'}"
+            f"{'' if args.no_report else ' and the report'})",
             file=sys.stderr,
         )
     return status
