@@ -11,7 +11,8 @@ from typing import Any
 NAME = "run"
 HELP = (
     "Run one scenario on every engine that supports it, scored against its truth, and "
-    "write a results folder with metrics, trajectories and the report."
+    "write a results folder with metrics, trajectories and the report (the engines that "
+    "cannot run it are listed there as n/a, with the reason)."
 )
 EXAMPLE = "verlet-bench run pendulum --set amplitude=60 --dt 1/240 --duration 10 --out results/p60"
 VERLET_METHODS = ("shake", "jakobsen", "xpbd")
@@ -35,7 +36,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--engines",
-        help="comma-separated engines, names or module:Name (default: all that support it)",
+        help=(
+            "comma-separated engines, names or module:Name "
+            "(default: all; those that cannot run the model are n/a)"
+        ),
     )
     parser.add_argument("--dt", help="time step [s]: 1/240 or 0.004 (default: the scenario's)")
     parser.add_argument("--duration", help="simulated seconds (default: the scenario's)")
@@ -254,6 +258,9 @@ def build_spec(args: argparse.Namespace) -> Any:
             if not any(option in r for r in runs):
                 who = ", ".join(names)
                 raise UsageError(f"{flag.format(option)}: none of the engines {who} has it")
+    # the default engines that refuse the model are cells too, with their defaults: the
+    # worker finds them unsupported and the folder keeps each reason (n/a on the page)
+    runs += [{"engine": n} for n in skipped]
     grid = {
         "group": "headline",
         "scenario": args.scenario,
@@ -266,7 +273,7 @@ def build_spec(args: argparse.Namespace) -> Any:
         spec = parse_spec({"name": args.scenario, "grid": [grid]}, args.scenario, limits(args))
     except SpecError as exc:
         raise UsageError(str(exc)) from None
-    args.skipped_engines = skipped  # `run` says them after the run
+    args.skipped_engines = skipped  # `run` says them after the run (their cells are n/a)
     return spec
 
 
@@ -496,7 +503,8 @@ def run(args: argparse.Namespace) -> int:
     if skipped and not args.quiet and status != 2:  # said after the tables, never dropped silently
         print(
             f"not run, they cannot run this model: {', '.join(skipped)} "
-            "(name them with --engines to list each as n/a with its reason)",
+            f"(n/a with each reason in {out / 'failures.csv'}"
+            f"{'' if args.no_report else ' and the report'})",
             file=sys.stderr,
         )
     return status
