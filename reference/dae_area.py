@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from verlet.area import AreaConstraint, gradient, measure
+from verlet.area import AreaConstraint, cross, gradient, measure
 
 
 def area_forces(x: np.ndarray, soft: tuple[AreaConstraint, ...]) -> np.ndarray:
@@ -44,9 +44,9 @@ def _quadratic(x: np.ndarray, v: np.ndarray, idx: np.ndarray) -> float:
     a, b, c = (idx[:, k] for k in range(3))
     xa, xb, xc, va, vb, vc = x[a], x[b], x[c], v[a], v[b], v[c]
     terms = (
-        np.einsum("td,td->t", va, np.cross(vb, xc))
-        + np.einsum("td,td->t", va, np.cross(xb, vc))
-        + np.einsum("td,td->t", xa, np.cross(vb, vc))
+        np.einsum("td,td->t", va, cross(vb, xc))
+        + np.einsum("td,td->t", va, cross(xb, vc))
+        + np.einsum("td,td->t", xa, cross(vb, vc))
     )
     return float(np.sum(terms)) / 3.0
 

@@ -69,6 +69,12 @@ DEPENDENT_PIVOT = 1e-10
 # cloth corner folding flat: the pivot ratio 0.17 -> 2e-5 within 0.15 s) need ever smaller
 # steps and never reach the next output; the truth stops there instead of for hours.
 PIECE_EVALUATIONS = 20_000
+# Longest stretch [s] the integration carries its own drift before it restarts from a
+# projected output (the outputs between are sampled by DOP853's dense output and
+# projected). Measured on the 60-degree pendulum over 10 s at 1/240 s against the exact
+# ODE: restarting at every output 4.9e-12 m (38,500 evaluations); every 0.05 s 5.6e-12 m
+# (6,400); every 0.1 s 5.4e-12 m (5,200); every 0.25 s 6.2e-12 m (4,700).
+RESTART_PERIOD = 0.1
 # what a run records beside its settings: how the model's forces were mapped
 RECORD = {
     "truth": "dop853-dae",
@@ -162,13 +168,17 @@ class DaeEngine(EngineBase):
 
 
 def _piece(
-    fun: Any, y: np.ndarray, t0: float, t1: float, h: float | None, rtol: float, atol: float
-) -> tuple[np.ndarray | None, int, float, str]:
-    """DOP853 from (t0, y) to t1 [s], its first step ``h`` [s] (None: scipy's guess).
-    Returns the state at t1 (None when the solver failed or the constraints became
-    dependent), the evaluations, the step size it reached before its last step was cut to
-    t1, and why it stopped."""
-    nfev = 0
+    fun: Any, y: np.ndarray, times: np.ndarray, h: float | None, rtol: float, atol: float
+) -> tuple[list[np.ndarray], int, float, str]:
+    """DOP853 from (times[0], y) to times[-1] [s], its first step ``h`` [s] (None: scipy's
+    guess), sampled at times[1:] (shape (k,)) by the solver's dense output, the last one
+    its own end state. Returns the states reached (fewer than k when the solver failed, the
+    constraints became dependent or an output interval took over PIECE_EVALUATIONS), the
+    evaluations, the step size it reached before its last step was cut to times[-1], and
+    why it stopped."""
+    t0, t1 = float(times[0]), float(times[-1])
+    samples: list[np.ndarray] = []
+    nfev, since = 0, 0  # evaluations in all, and at the last output reached
     try:
         solver = DOP853(
             fun, t0, y, t1, rtol=rtol, atol=atol, first_step=None if h is None else min(h, t1 - t0)
@@ -177,48 +187,68 @@ def _piece(
         while solver.status == "running":
             reached = solver.h_abs
             message = solver.step() or message
-            if solver.status == "running" and solver.nfev > PIECE_EVALUATIONS:
-                nfev = solver.nfev
+            nfev = solver.nfev
+            dense = None
+            while len(samples) < times.size - 2 and times[len(samples) + 1] <= solver.t:
+                dense = dense or solver.dense_output()
+                samples.append(dense(float(times[len(samples) + 1])))
+                since = nfev
+            if solver.status == "running" and nfev - since > PIECE_EVALUATIONS:
                 return (
-                    None,
+                    samples,
                     nfev,
                     reached,
                     (
-                        f"DOP853 spent over {PIECE_EVALUATIONS} evaluations between t = {t0:.6g} s "
-                        f"and {t1:.6g} s (step {solver.h_abs:.2e} s): the rigid constraints are "
-                        "nearly dependent there (a fold or a taut line); no truth beyond"
+                        f"DOP853 spent over {PIECE_EVALUATIONS} evaluations after "
+                        f"t = {float(times[len(samples)]):.6g} s (step {solver.h_abs:.2e} s): "
+                        "the rigid constraints are nearly dependent there (a fold or a taut "
+                        "line); no truth beyond"
                     ),
                 )
         nfev = solver.nfev
     except DependentConstraints as exc:  # the rigid constraints became dependent on the way
-        return None, nfev, 0.0, str(exc)
-    if solver.status != "finished" or not np.all(np.isfinite(solver.y)):
-        return None, nfev, reached, message
-    return solver.y, nfev, reached, message
+        return samples, nfev, 0.0, str(exc)
+    if solver.status == "finished":
+        samples.append(solver.y)
+    finite = [bool(np.all(np.isfinite(sample))) for sample in samples]
+    kept = finite.index(False) if False in finite else len(samples)
+    return samples[:kept], nfev, reached, message
+
+
+def _restarts(times: np.ndarray) -> np.ndarray:
+    """Indices into ``times`` (k,) of the outputs the integration restarts at: every
+    output at least RESTART_PERIOD after the previous restart, and the last."""
+    at, last = [], 0
+    for k in range(1, times.size):
+        if times[k] - times[last] >= RESTART_PERIOD * (1 - 1e-9) or k == times.size - 1:
+            at.append(k)
+            last = k
+    return np.array(at, np.int64)
 
 
 def _piecewise(
     system: DaeSystem, y: np.ndarray, times: np.ndarray, rtol: float, atol: float
 ) -> tuple[list[np.ndarray], int, float, str]:
-    """Integrate between consecutive ``times``, restarting each piece from the projected
-    state. Returns the projected states reached (the first is ``y``), evaluations, the
-    largest drift before projection and the message of the last piece."""
+    """Integrate from one restart output (`_restarts`) to the next, each piece started
+    from the projected state, the outputs between sampled by the dense output and
+    projected. Returns the projected states reached (the first is ``y``), evaluations,
+    the largest drift before projection and the message of the last piece."""
 
     def fun(_t: float, state: np.ndarray) -> np.ndarray:
         return dae_system.rhs(system, state)
 
-    states, nfev, drift, message, h = [y], 0, 0.0, "no steps", None
-    for k in range(1, times.size):
-        t0, t1 = float(times[k - 1]), float(times[k])
-        end, used, h, message = _piece(fun, y, t0, t1, h, rtol, atol)
+    states, nfev, drift, message, h, start = [y], 0, 0.0, "no steps", None, 0
+    for end in _restarts(times):
+        samples, used, h, message = _piece(fun, y, times[start : end + 1], h, rtol, atol)
         nfev += used
-        if end is None:
+        for sample in samples:
+            x, v = system.unpack(sample)
+            drift = max(drift, dae_system.residual(system, x))
+            x, v, _ = dae_system.project(system, x, v, PROJECTION_ITERATIONS, PROJECTION_TOLERANCE)
+            states.append(system.state(x, v))
+        if len(samples) < end - start:
             break
-        x, v = system.unpack(end)
-        drift = max(drift, dae_system.residual(system, x))
-        x, v, _ = dae_system.project(system, x, v, PROJECTION_ITERATIONS, PROJECTION_TOLERANCE)
-        y = system.state(x, v)
-        states.append(y)
+        y, start = states[-1], end
     return states, nfev, drift, message
 
 

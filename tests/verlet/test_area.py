@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import verlet
-from verlet.area import AreaConstraint, gradient, measure
+from verlet.area import AreaConstraint, cross, gradient, measure
 
 G = 9.81
 
@@ -30,6 +30,14 @@ def perturbed(case: str, ring_size: int, seed: int) -> tuple[np.ndarray, np.ndar
         ring = ellipse_ring(ring_size, 0.4, 0.3) + 0.05 * rng.standard_normal((ring_size, 2))
         return ring, np.arange(ring_size)
     return TETRA + 0.1 * rng.standard_normal((4, 3)), TETRA_FACES
+
+
+def test_the_cross_product_is_numpys():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(2, 7, 20, 3))
+    # the same products and differences as numpy's, in the same order: equal to rounding
+    np.testing.assert_allclose(cross(a, b), np.cross(a, b), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(cross(a[0, 0], b), np.cross(a[0, 0], b), rtol=0, atol=1e-15)
 
 
 def test_measures_match_their_closed_forms():
