@@ -9,30 +9,30 @@ constraint manifold: positions by Gauss-Newton steps in the mass metric, then ve
 by v - M^-1 J^T (J M^-1 J^T)^-1 J v.
 
 Two schedules (setting ``restart``):
-- True (the default): integrate piecewise between output times and restart each piece
-  from the projected state, so the projection also bounds the drift of long runs;
-  each piece's first step is the step size the previous piece reached.
+- True (the default): integrate piecewise and restart each piece from the projected
+  state at the first output RESTART_PERIOD (0.1 s) or more after the last restart, so
+  the projection also bounds the drift of long runs; the outputs inside a piece are
+  sampled by DOP853's dense output and projected; each piece's first step is the step
+  size the previous piece reached.
 - False: one solve_ivp over the whole run, sampled at the output times; the samples are
   projected but the integration carries its own drift on.
 
-Measured on this machine against the exact chain ODE (rtol = atol = 1e-12 both):
-restart 5e-12 m on the 60-degree pendulum over 10 s (38,500 evaluations), 6e-13 m on
-the 10-link chain over 1 s; one solve 1.0e-10 m (4,600 evaluations) and 1.5e-12 m, its
-integrated states off the constraints by up to 3e-11 (relative) before projection,
-against 1e-15 restarted. Over 100 s of that pendulum (every 4th step recorded) the gap
-opens: restarted 7e-12 m (89,000 evaluations, energy kept to 6e-14 of its swing), one
-solve 1.6e-7 m (44,000; constraint drift 4e-9, energy 6e-9). Restarting is the more
-accurate; it costs about 13 evaluations per output at least, so a sparse record
-(record_every) is much cheaper where the integrator's own steps are longer than dt.
+Measured on this machine against the exact chain ODE (rtol = atol = 1e-12 both): the
+60-degree pendulum over 10 s at 1/240 s, restarted every 0.1 s 5.4e-12 m (5,200
+evaluations; restarted at every output, as until version 4 of the equations, 4.9e-12 m
+and 38,500), one solve 1.0e-10 m (4,600 evaluations), its integrated states off the
+constraints by up to 3e-11 (relative) before projection; the 10-link chain over 1 s
+6.7e-13 m restarted, 1.5e-12 m in one solve. A restart costs about 13 evaluations, so
+restarting at every output is the expensive schedule where the integrator's own steps
+are longer than dt.
 
 On the standard suite's models (default parameters, dt 1/240 s, every step recorded;
-this 2-core machine, shared with other jobs): the cloth (36 particles, 60 links, 2 s)
-2.1 s and 8,900 evaluations, the 3-D cloth (1 s) 2.4 to 2.8 s and 10,000, the hanging
-rope (21 particles, 10 s) 8.9 to 10 s and 42,000, the spherical pendulum (10 s) 4.1 s
-and 38,500, the 3-D chain (10 links, 2 s) 1.1 s and 9,200; constraint residual after
-projection 1e-15 to 2e-15. 100 to 240 us per evaluation, nearly all numpy and LAPACK
-call overhead on these small systems: a numba assembly of J M^-1 J^T and fewer outputs
-(record_every) are the cheap gains.
+this 2-core machine, CPU time, shared with other jobs): the hanging rope (21 particles,
+10 s) 2.5 s and 25,000 evaluations (its own steps are about dt), the spherical pendulum
+(10 s) 0.7 s and 4,900, the 3-D soft body (12 particles, a rigid volume, 2 s) 4.0 s and
+15,400; constraint residual after projection 1e-15 to 2e-15. 100 to 260 us per
+evaluation, nearly all numpy and LAPACK call overhead on these small systems: a numba
+assembly of J M^-1 J^T and fewer outputs (record_every) are the cheap gains left.
 
 Gravity, wind (a force on every free particle) and drag (the acceleration -drag v on
 every free particle) enter as ``verlet.Model`` defines them; pinned particles never move.
@@ -78,7 +78,7 @@ RESTART_PERIOD = 0.1
 # what a run records beside its settings: how the model's forces were mapped
 RECORD = {
     "truth": "dop853-dae",
-    "integrator": "scipy.integrate DOP853, index-1 DAE, projected at every output",
+    "integrator": "scipy.integrate DOP853, index-1 DAE, every output projected",
     "gravity_mapping": "exact: m g on every free particle",
     "wind_mapping": "exact: constant force on every free particle",
     "drag_mapping": "exact: acceleration -drag * v on every free particle",
@@ -89,8 +89,8 @@ RECORD = {
 class DaeEngine(EngineBase):
     """DAE truth of point masses with rigid and compliant distance constraints.
 
-    Settings: rtol, atol (DOP853), restart (integrate piecewise between outputs from the
-    projected state), cache, record_every. The Trajectory's settings add ``truth``
+    Settings: rtol, atol (DOP853), restart (integrate piecewise, each piece from a projected
+    output), cache, record_every. The Trajectory's settings add ``truth``
     (``dop853-dae``) and ``cached``; on a cache hit ``wall_seconds`` is that of the
     original solve. info: ``energy`` shape (k,) [J] (kinetic + potential of gravity and
     wind + elastic energy of compliant constraints), ``energy_scale`` [J] (the largest
@@ -113,7 +113,7 @@ class DaeEngine(EngineBase):
             "restart",
             "bool",
             True,
-            "integrate piecewise between outputs, restarting from the projected state",
+            "integrate piecewise, restarting from a projected output every 0.1 s (RESTART_PERIOD)",
         )
     )
 

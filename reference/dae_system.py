@@ -39,7 +39,7 @@ from reference import dae_area
 from verlet import AreaConstraint, Model
 
 # Bump when the equations or their numerical treatment change: it is part of the cache key.
-EQUATIONS_VERSION = 3
+EQUATIONS_VERSION = 4
 
 
 class DependentConstraints(np.linalg.LinAlgError):
