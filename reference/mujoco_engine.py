@@ -90,6 +90,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from reference import mujoco_events
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
 from reference.kinematics import sliding_reason, stretched_reason
 from reference.mujoco_build import INTEGRATORS, Layout, build_spec, hold_loop_lengths, layout_of
@@ -248,6 +249,37 @@ def roll_out(
     return Rolled(np.concatenate(kept), flagged, seconds)
 
 
+def roll_out_switching(
+    m: mujoco.MjModel,
+    d: mujoco.MjData,
+    substeps: int,
+    every: int,
+    steps: int,
+    xfrc: np.ndarray | None,
+    switches: list[tuple[int, list[int]]],
+) -> Rolled:
+    """`roll_out` of a model whose equalities the timeline switches off: the run is
+    rolled out in pieces between the event steps (each piece from d's state and
+    warmstart, as `roll_out` chains its chunks), the equalities of step k switched off
+    right after step k (before any step for k = 0), so the sample at step k shows the
+    state the event acts on and step k + 1 is the first without them
+    (`verlet.timeline`); the samples kept are every ``every``-th step's of the whole run."""
+    state0 = np.empty(mujoco.mj_stateSize(m, FULL_STATE))
+    mujoco.mj_getState(m, d, state0, FULL_STATE)
+    pieces, flagged, seconds, start = [state0[None]], None, 0.0, 0
+    for k, ids in [*switches, (steps, [])]:
+        if k > start:
+            rolled = roll_out(m, d, substeps, 1, k - start, xfrc)
+            pieces.append(rolled.states[1:])
+            seconds += rolled.seconds
+            if rolled.flagged is not None:
+                flagged = start * substeps + rolled.flagged
+                break
+            start = k
+        mujoco_events.switch_off(m, d, ids)
+    return Rolled(np.concatenate(pieces)[::every], flagged, seconds)
+
+
 PLANAR_INERTIA = 1e-12  # [kg m^2] a hinge's bob: it only adds to m L^2 (shift I / (2 m L^2))
 BALL_INERTIA = 1e-9  # [kg m^2] a ball joint's twist about its rod has only this inertia
 
@@ -286,10 +318,7 @@ class MujocoEngine(EngineBase):
     3-D (ball joints), loops and second pins held by tendon equalities."""
 
     name = "mujoco"
-    events_why = (
-        "a pin is the world (a tree's root or a tendon's world site), no body: a release "
-        "would add a body mid-run; eq_active would reach only the loops' tendon equalities"
-    )
+    events = True  # releases and loop removals: equalities switched off (`mujoco_events`)
     limits = True  # kinds max / min: limited spatial tendons (`reference.mujoco_limits`)
     version = mujoco.__version__
     dims = (2, 3)
@@ -351,7 +380,11 @@ class MujocoEngine(EngineBase):
     def _unsupported_reason(self, model: Model) -> str | None:
         if model.has_limits and model.dim == 3:
             return LIMITS_3D
-        model = equalities(model)  # the limits are tendons beside the links
+        reason = mujoco_events.events_reason(model)
+        if reason is not None:
+            return f"switches equalities off only: {reason}"
+        # the limits are tendons beside the links; a released pin is a bob from the start
+        model = equalities(mujoco_events.released_model(model))
         forest = forest_of(model)
         if forest.order.size == 0:
             return "needs at least one free particle, every particle is pinned"
@@ -364,11 +397,14 @@ class MujocoEngine(EngineBase):
         )
 
     def forest(self, model: Model) -> Forest:
-        """The model's links, loops and springs (`forest_of` of its equalities)."""
-        return forest_of(equalities(model))
+        """The model's links, loops and springs (`forest_of` of its equalities, as its
+        releases leave it: a released pin is a bob from the start)."""
+        return forest_of(equalities(mujoco_events.released_model(model)))
 
     def setup(self, model: Model, dt: float, settings: dict[str, Any]) -> Setup:
-        """Compile the world for validated ``settings`` and set the t = 0 state."""
+        """Compile the world for validated ``settings`` and set the t = 0 state (a pin the
+        timeline releases is a bob held by a connect equality, `mujoco_events`)."""
+        timed, model = model, mujoco_events.released_model(model)
         layout = layout_of(self.forest(model))
         pose = start_pose(model, layout.parent_particle, layout.particles, layout.parent_link)
         solref = (eq_timeconst(dt, settings), settings["eq_dampratio"])
@@ -387,6 +423,7 @@ class MujocoEngine(EngineBase):
         )
         if self.limits:
             add_limits(spec, model, layout, solref, solimp)
+        mujoco_events.add_holds(spec, timed, layout, solref, solimp)
         guard(spec, dt, settings)
         mjmodel = spec.compile()
         hold_loop_lengths(mjmodel, equalities(model), layout)
@@ -427,8 +464,13 @@ class MujocoEngine(EngineBase):
         messages: list[str] = []
         wind = self.axes(model, model.wind)
         xfrc = None if model.drag else wind_forces(wind, m.nbody)
-        with captured_warnings(messages), passive_callback(drag_hook(model, setup, wind)):
-            rolled = roll_out(m, d, substeps, every, steps, xfrc)
+        built = mujoco_events.released_model(model)  # a released pin is a bob throughout
+        with captured_warnings(messages), passive_callback(drag_hook(built, setup, wind)):
+            if model.events:
+                switches = mujoco_events.switches(model, m, dt, steps)
+                rolled = roll_out_switching(m, d, substeps, every, steps, xfrc, switches)
+            else:
+                rolled = roll_out(m, d, substeps, every, steps, xfrc)
         counts = {mujoco.mjtWarning(k).name: int(c) for k, c in enumerate(d.warning.number) if c}
         mujoco_time = float(d.time)
 
@@ -447,7 +489,7 @@ class MujocoEngine(EngineBase):
         t0 = time.perf_counter()
         nq, nv = m.nq, m.nv
         positions, velocities = self.readout(
-            model, setup, states[:, 1 : 1 + nq], states[:, 1 + nq : 1 + nq + nv]
+            built, setup, states[:, 1 : 1 + nq], states[:, 1 + nq : 1 + nq + nv]
         )
         info: dict[str, Any] = {}
         if settings["energy"]:

@@ -1,0 +1,138 @@
+"""MuJoCo's mapping of a model's timeline (`verlet.timeline`): equalities switched off.
+
+A pin that the timeline releases is built as a body from the start: the model is built
+as the releases leave it (`released_model`: each released particle has its release mass,
+so the spanning trees reach it as a bob, or, when no pin is left in its part, as the free
+root on slide joints), and a ``connect`` equality holds that bob at its pin
+(`add_holds`, the loops' solref and solimp) until the event switches it off. A removed
+constraint that is a loop (a rigid constraint off the spanning trees) is its tendon
+equality, switched off the same way. An equality is switched off between two `mj_step`s:
+``data.eq_active`` (MuJoCo's run-time switch) and ``model.eq_active0`` both, because
+`mujoco.rollout` sets ``eq_active`` to ``eq_active0`` at its start unless it is one of its
+controls (a trap like its zeroed ``xfrc_applied``; tested). The solver's warmstart
+(``qacc_warmstart``) is carried across the switch, as a plain mj_step loop carries it.
+
+What does not map, refused per model with the reason: pinning a particle where it is (a
+pin is the world or an equality to a world point fixed at compile time) and removing a
+constraint that is a link of the trees (a hinge or ball joint, which no switch takes out),
+a compliant one (a tendon spring) or an inequality (a limited tendon).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+
+from reference.mujoco_build import Layout
+from reference.mujoco_limits import equalities
+from reference.topology import forest_of
+from verlet import Model, timeline
+
+HOLD = "hold"  # the name prefix of a released pin's connect equality
+
+
+def released_model(model: Model) -> Model:
+    """``model`` as MuJoCo builds it: every particle its timeline releases has its release
+    mass from the start (held at its pin by an equality until then), no timeline."""
+    if not model.events:
+        return model
+    masses = np.array(model.masses)
+    for e in model.events:
+        if e.kind == "release":
+            masses[e.index] = e.mass
+    return dataclasses.replace(model, masses=masses, events=())
+
+
+def events_reason(model: Model) -> str | None:
+    """Why MuJoCo cannot apply ``model``'s timeline (its first event that does not map),
+    or None."""
+    loops = _loop_equality(model)
+    for k, e in enumerate(model.events):
+        where = f"event {k} ({e.kind} at t = {e.time:g} s)"
+        if e.kind == "pin":
+            return (
+                f"{where}: pinning particle {e.index} where it is does not map (a pin is the "
+                "world, or an equality to a world point fixed when the model is compiled)"
+            )
+        if e.kind == "remove" and e.index not in loops:
+            kind = str(model.kinds[e.index])
+            what = (
+                "an inequality (a limited tendon)"
+                if kind != "equal"
+                else "compliant (a tendon spring)"
+                if model.compliance[e.index] > 0
+                else "a link of the spanning trees (a joint, which no switch takes out)"
+            )
+            return (
+                f"{where}: constraint {e.index} is {what}; only a loop's tendon equality "
+                "can be switched off"
+            )
+    return None
+
+
+def _loop_equality(model: Model) -> dict[int, int]:
+    """{model constraint: its tendon equality's index} for the loops of the model as
+    MuJoCo builds it (`released_model`, equalities only: loops' equalities come first)."""
+    built = released_model(model)
+    number = np.flatnonzero(built.kinds == "equal")  # equalities(built)'s constraints
+    loops = forest_of(equalities(built)).loops
+    return {int(number[c]): e for e, c in enumerate(loops.tolist())}
+
+
+def released(model: Model) -> list[int]:
+    """The particles ``model``'s timeline releases, in timeline order (one hold each)."""
+    return [e.index for e in model.events if e.kind == "release"]
+
+
+def add_holds(
+    spec: mujoco.MjSpec,
+    model: Model,
+    layout: Layout,
+    solref: tuple[float, float],
+    solimp: tuple[float, ...],
+) -> int:
+    """A connect equality for every particle ``model``'s timeline releases, holding its
+    bob (body ``link{k}`` of ``layout``, the point (0, 0, -L) in its frame) where the
+    body is in the built pose: its pin. Added after every other equality (the loops');
+    returns how many."""
+    body_of = {int(p): k for k, p in enumerate(layout.particles)}
+    held = released(model)
+    for p in held:
+        k = body_of[p]
+        spec.add_equality(
+            name=f"{HOLD}{p}",
+            type=mujoco.mjtEq.mjEQ_CONNECT,
+            objtype=mujoco.mjtObj.mjOBJ_BODY,
+            name1=f"link{k}",
+            name2="world",
+            data=[0.0, 0.0, -float(layout.lengths[k])] + [0.0] * 9,
+            solref=list(solref),
+            solimp=list(solimp),
+        )
+    return len(held)
+
+
+def switches(model: Model, m: mujoco.MjModel, dt: float, steps: int) -> list[tuple[int, list[int]]]:
+    """The equalities of the compiled ``m`` each event step switches off: (step k, equality
+    ids), k increasing and < steps (`verlet.timeline.schedule`)."""
+    loops = _loop_equality(model)
+    out = []
+    for k, group in timeline.schedule(model, dt, steps):
+        ids = []
+        for e in group:
+            if e.kind == "release":
+                ids.append(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"{HOLD}{e.index}"))
+            else:  # a loop's tendon equality (events_reason refused the rest)
+                ids.append(loops[e.index])
+        out.append((k, ids))
+    return out
+
+
+def switch_off(m: mujoco.MjModel, d: mujoco.MjData, ids: list[int]) -> None:
+    """Equalities ``ids`` stop acting from the next mj_step on (and in every later rollout:
+    `mujoco.rollout` restarts ``eq_active`` from ``eq_active0``)."""
+    for e in ids:
+        d.eq_active[e] = 0
+        m.eq_active0[e] = 0
