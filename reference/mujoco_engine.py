@@ -98,7 +98,7 @@ from reference.mujoco_limits import add_limits, equalities
 from reference.mujoco_state import StartPose, bob_states, start_pose, to_mujoco
 from reference.stepping import NON_FINITE, Samples, trajectory
 from reference.topology import Forest, forest_of
-from verlet import Model, Trajectory
+from verlet import Model, Trajectory, timeline
 
 # What mujoco.rollout records after every mj_step: time, qpos, qvel (act etc. are empty).
 FULL_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -384,7 +384,7 @@ class MujocoEngine(EngineBase):
         if reason is not None:
             return f"switches equalities off only: {reason}"
         # the limits are tendons beside the links; a released pin is a bob from the start
-        model = equalities(mujoco_events.released_model(model))
+        model = equalities(timeline.released_model(model))
         forest = forest_of(model)
         if forest.order.size == 0:
             return "needs at least one free particle, every particle is pinned"
@@ -399,12 +399,12 @@ class MujocoEngine(EngineBase):
     def forest(self, model: Model) -> Forest:
         """The model's links, loops and springs (`forest_of` of its equalities, as its
         releases leave it: a released pin is a bob from the start)."""
-        return forest_of(equalities(mujoco_events.released_model(model)))
+        return forest_of(equalities(timeline.released_model(model)))
 
     def setup(self, model: Model, dt: float, settings: dict[str, Any]) -> Setup:
         """Compile the world for validated ``settings`` and set the t = 0 state (a pin the
         timeline releases is a bob held by a connect equality, `mujoco_events`)."""
-        timed, model = model, mujoco_events.released_model(model)
+        timed, model = model, timeline.released_model(model)
         layout = layout_of(self.forest(model))
         pose = start_pose(model, layout.parent_particle, layout.particles, layout.parent_link)
         solref = (eq_timeconst(dt, settings), settings["eq_dampratio"])
@@ -464,7 +464,7 @@ class MujocoEngine(EngineBase):
         messages: list[str] = []
         wind = self.axes(model, model.wind)
         xfrc = None if model.drag else wind_forces(wind, m.nbody)
-        built = mujoco_events.released_model(model)  # a released pin is a bob throughout
+        built = timeline.released_model(model)  # a released pin is a bob throughout
         with captured_warnings(messages), passive_callback(drag_hook(built, setup, wind)):
             if model.events:
                 switches = mujoco_events.switches(model, m, dt, steps)

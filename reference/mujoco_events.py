@@ -1,9 +1,9 @@
 """MuJoCo's mapping of a model's timeline (`verlet.timeline`): equalities switched off.
 
 A pin that the timeline releases is built as a body from the start: the model is built
-as the releases leave it (`released_model`: each released particle has its release mass,
-so the spanning trees reach it as a bob, or, when no pin is left in its part, as the free
-root on slide joints), and a ``connect`` equality holds that bob at its pin
+as the releases leave it (`verlet.timeline.released_model`: each released particle has
+its release mass, so the spanning trees reach it as a bob, or, when no pin is left in its
+part, as the free root on slide joints), and a ``connect`` equality holds that bob at its pin
 (`add_holds`, the loops' solref and solimp) until the event switches it off. A removed
 constraint that is a loop (a rigid constraint off the spanning trees) is its tendon
 equality, switched off the same way. An equality is switched off between two `mj_step`s:
@@ -20,8 +20,6 @@ a compliant one (a tendon spring) or an inequality (a limited tendon).
 
 from __future__ import annotations
 
-import dataclasses
-
 import mujoco
 import numpy as np
 
@@ -31,18 +29,6 @@ from reference.topology import forest_of
 from verlet import Model, timeline
 
 HOLD = "hold"  # the name prefix of a released pin's connect equality
-
-
-def released_model(model: Model) -> Model:
-    """``model`` as MuJoCo builds it: every particle its timeline releases has its release
-    mass from the start (held at its pin by an equality until then), no timeline."""
-    if not model.events:
-        return model
-    masses = np.array(model.masses)
-    for e in model.events:
-        if e.kind == "release":
-            masses[e.index] = e.mass
-    return dataclasses.replace(model, masses=masses, events=())
 
 
 def events_reason(model: Model) -> str | None:
@@ -74,8 +60,9 @@ def events_reason(model: Model) -> str | None:
 
 def _loop_equality(model: Model) -> dict[int, int]:
     """{model constraint: its tendon equality's index} for the loops of the model as
-    MuJoCo builds it (`released_model`, equalities only: loops' equalities come first)."""
-    built = released_model(model)
+    MuJoCo builds it (`verlet.timeline.released_model`, its equalities only; the loops'
+    equalities come first)."""
+    built = timeline.released_model(model)
     number = np.flatnonzero(built.kinds == "equal")  # equalities(built)'s constraints
     loops = forest_of(equalities(built)).loops
     return {int(number[c]): e for e, c in enumerate(loops.tolist())}

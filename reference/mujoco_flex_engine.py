@@ -120,6 +120,7 @@ class MujocoFlexEngine(MujocoEngine):
     """MuJoCo's flex: point-mass vertices on slide joints, every constraint a soft edge."""
 
     name = "mujoco-flex"
+    events = False  # MujocoEngine's equality switches are not made for the flex
     events_why = (
         "a pinned point is on the world, no body with slide joints: a release would add one mid-run"
     )

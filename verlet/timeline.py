@@ -71,6 +71,17 @@ def model_after(
     )
 
 
+def released_model(model: Model) -> Model:
+    """``model`` as its releases leave it at t = 0, with no timeline: every particle the
+    timeline releases has its release mass from the start (an engine that builds a
+    released pin as a body held at the pin until the event builds this model), the other
+    events ignored; ``model`` itself when it has no timeline."""
+    releases = tuple(e for e in model.events if e.kind == "release")
+    if not model.events:
+        return model
+    return model_after(model, releases, model.positions, model.velocities)
+
+
 def present(model: Model, times: np.ndarray) -> np.ndarray:
     """shape (k, m) bool: which constraints act in the samples at ``times`` (k,) [s]; a
     sample at or after a removal's time (the event step's start, within GRID_SLACK of a
