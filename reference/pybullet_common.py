@@ -24,7 +24,7 @@ from reference.c_output import c_output_muted
 from reference.engine import EngineBase, TreeEngine
 from reference.stepping import Samples, full_state, step_loop, trajectory
 from reference.topology import Tree
-from verlet import Model, Trajectory
+from verlet import Event, Model, Trajectory, timeline
 
 VERSION = importlib.metadata.version("pybullet")
 
@@ -166,6 +166,7 @@ def run_world(
     steps: int,
     settings: Mapping[str, Any],
     push: Callable[[np.ndarray], None] | None = None,
+    events: Callable[[Event], None] | None = None,
 ) -> tuple[Samples, np.ndarray, np.ndarray]:
     """Step the client's world with the shared `step_loop` (settings ``substeps`` and
     ``record_every``); returns the samples and the positions, velocities (k, n, d) of
@@ -178,9 +179,28 @@ def run_world(
     stepSimulation), so with a push the state is read after every substep, inside the
     stepping (the forces need it); without one, advance only steps and the readout after
     each step is `step_loop`'s, timed apart (``step_seconds``, ``readout_seconds``).
+    events(e): applies event e of the model's timeline (`BuiltWorld.events`); each is
+    applied right after the step k its time names (`verlet.timeline.schedule`; k = 0:
+    before the first step), inside the stepping, so the sample at step k shows the state
+    it acts on; None without a timeline.
     """
     step, substeps = client.stepSimulation, settings["substeps"]
-    if push is None:
+    plan = dict(timeline.schedule(model, dt, steps)) if events is not None else {}
+
+    def apply(s: int) -> None:
+        for e in plan.get(s, ()):
+            events(e)
+
+    apply(0)
+    if push is None and events is not None:
+
+        def advance(s: int) -> None:
+            for _ in range(substeps):
+                step()
+            apply(s)
+
+        samples = step_loop(advance, read, dt, steps, settings["record_every"])
+    elif push is None:
 
         def advance(_s: int) -> None:
             for _ in range(substeps):
@@ -190,12 +210,13 @@ def run_world(
     else:
         state = read()
 
-        def advance(_s: int) -> None:
+        def advance(s: int) -> None:
             nonlocal state
             for _ in range(substeps):
                 push(state)
                 step()
                 state = read()
+            apply(s)
 
         samples = step_loop(advance, lambda: state, dt, steps, settings["record_every"])
     raw = samples.states
@@ -257,7 +278,9 @@ class BuiltWorld:
     record. mapping: how the model was mapped (settings record entries, before ``wind``);
     drag: how drag was mapped; info: the Trajectory's info. drag_masses: shape (k,) [kg]
     the particle mass of each row when the model's drag is applied as a force
-    (`wind_push`), None when the adapter maps drag itself.
+    (`wind_push`), None when the adapter maps drag itself. events(e): applies one event
+    of the model's timeline to the world now (`run_world` calls it at the event's step),
+    None for a model without a timeline.
     """
 
     moving: np.ndarray
@@ -268,6 +291,7 @@ class BuiltWorld:
     drag: str
     info: dict[str, Any]
     drag_masses: np.ndarray | None = None
+    events: Callable[[Event], None] | None = None
 
 
 class LinksBase(PybulletBase):
@@ -286,7 +310,9 @@ class LinksBase(PybulletBase):
         c = self.reset(dt, settings, to_engine(model.gravity))
         world = self._build(c, model, settings)
         push = wind_push(c, model, world.targets, world.drag_masses)
-        samples, pos, vel = run_world(c, model, world.moving, world.read, dt, steps, settings, push)
+        samples, pos, vel = run_world(
+            c, model, world.moving, world.read, dt, steps, settings, push, world.events
+        )
         out = {
             **stepping_settings(self, dt, steps, settings),
             **world.mapping,

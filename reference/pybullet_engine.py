@@ -50,6 +50,7 @@ Traps of this adapter's own, each handled and tested:
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -61,7 +62,7 @@ from reference.kinematics import link_angles, relative_to_parent
 from reference.link_frames import ball_joint_state, link_motion
 from reference.pybullet_common import BuiltWorld, LinksBase, to_engine
 from reference.topology import Skeleton, skeleton_of
-from verlet import Model
+from verlet import Model, timeline
 
 # createMultiBody silently truncates beyond 127 links, and the state API holds 128
 # coordinates (7 of the base + one per joint): beyond 121 revolute links resetJointState,
@@ -344,10 +345,7 @@ class PybulletEngine(LinksBase):
     rods."""
 
     name = "pybullet"
-    events_why = (
-        "a pin is a multibody's fixed base: a release would make it a floating base mid-run; "
-        "removeConstraint would reach only the closing rods"
-    )
+    events = True  # releases: a held bob's point-to-point to the world removed
     limits_why = (
         "a min / max distance across a joint is a joint-angle range there; that mapping "
         "is not written"
@@ -398,6 +396,9 @@ class PybulletEngine(LinksBase):
     }
 
     def _unsupported_reason(self, model: Model) -> str | None:
+        reason = release_reason(model)
+        if reason is not None:
+            return f"applies releases only: {reason}"
         skeleton = skeleton_of(model, link_cap(model))
         if isinstance(skeleton, str):
             return skeleton
@@ -421,6 +422,12 @@ class PybulletEngine(LinksBase):
     def _build(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:
         skeleton = skeleton_of(model, link_cap(model))
         assert not isinstance(skeleton, str)  # simulate checked _unsupported_reason
+        timed, model = model, timeline.released_model(model)
+        if timed.events:  # a tree on a released pin hangs from a held floating base
+            held = {e.index for e in timed.events}
+            trees = zip(skeleton.trees, skeleton.floating, strict=True)
+            floating = tuple(f or t.root in held for t, f in trees)
+            skeleton = dataclasses.replace(skeleton, floating=floating)
         mb = build_multibody(
             c,
             model,
@@ -462,6 +469,13 @@ class PybulletEngine(LinksBase):
         lengths = np.concatenate([*(t.lengths for t in skeleton.trees), skeleton.lengths])
         nominal = np.linalg.norm(model.positions[child] - model.positions[parent], axis=1)
         closing = len(mb.rods)
+        holds = hold_bobs(c, timed, mb)
+        mapped = {
+            "events_mapping": "release: the tree on the pin built on a floating base (the "
+            "particle's mass share from the start) held at the pin by a point-to-point "
+            "onto the world, removed (removeConstraint) after the event's step "
+            "(verlet.timeline)"
+        }
         return BuiltWorld(
             moving=mb.moving,
             read=read,
@@ -477,7 +491,8 @@ class PybulletEngine(LinksBase):
                 "jointDamping": 0.0,
                 "multibodies": len(mb.bodies),
                 "closing_rods": closing,
-                **({"maxForce": MAX_FORCE} if closing else {}),
+                **({"maxForce": MAX_FORCE} if closing or holds else {}),
+                **(mapped if holds else {}),
             },
             drag=(
                 "applyExternalForce -m drag v at each bob every substep (explicit; "
@@ -494,5 +509,44 @@ class PybulletEngine(LinksBase):
                 "rods": list(mb.rods),
                 "constraints": list(mb.constraints),
                 "length_mismatch": float(np.max(np.abs(nominal - lengths))),
+                **({"holds": holds} if holds else {}),
             },
+            events=(lambda e: c.removeConstraint(holds[e.index])) if holds else None,
         )
+
+
+def release_reason(model: Model) -> str | None:
+    """Why the multibodies cannot apply ``model``'s timeline (its first event that is not
+    a release), or None."""
+    for k, e in enumerate(model.events):
+        where = f"event {k} ({e.kind} at t = {e.time:g} s)"
+        if e.kind == "pin":
+            return (
+                f"{where}: pinning particle {e.index} where it is does not map (a pin is a "
+                "fixed base or a point-to-point onto the world made before the run)"
+            )
+        if e.kind == "remove":
+            return (
+                f"{where}: constraint {e.index} is a joint of a tree or a closing rod, a "
+                "link carrying a share of its tip's mass; removeConstraint would leave "
+                "that mass where it is"
+            )
+    return None
+
+
+def hold_bobs(c, model: Model, mb: Multibodies) -> dict[int, int]:
+    """For every particle ``model``'s timeline releases (the floating base of ``mb`` it
+    roots, built with its release mass share), a point-to-point from the base's centre of
+    mass onto the world at its pin (maxForce MAX_FORCE; the world the child, as a 0-link
+    multibody needs, ENGINE_NOTES 3b): {particle: constraint id}."""
+    pos = to_engine(model.positions)
+    bob_of = dict(zip(mb.moving.tolist(), mb.bobs, strict=True))
+    out = {}
+    for p in [e.index for e in model.events if e.kind == "release"]:
+        body, link = bob_of[p]
+        con = c.createConstraint(
+            body, link, -1, -1, pybullet.JOINT_POINT2POINT, [0.0] * 3, [0.0] * 3, pos[p].tolist()
+        )
+        c.changeConstraint(con, maxForce=MAX_FORCE)
+        out[p] = con
+    return out

@@ -56,7 +56,7 @@ from reference.engine import (
 from reference.kinematics import link_angles
 from reference.pybullet_common import BuiltWorld, LinksBase, to_engine
 from reference.topology import Tree, tree_of
-from verlet import Model
+from verlet import Model, timeline
 
 MAX_FORCE = 1e9  # [N]; pybullet's default of 500 N lets a heavy bob fall through
 INERTIA_RATIO = 1e-2  # default sphere inertia, I = 1e-2 m l^2 (ENGINE_NOTES 3b, trap 3)
@@ -290,8 +290,51 @@ def base_states(c, bodies: list[int]) -> Callable[[], np.ndarray]:
     return read
 
 
+def release_reason(model: Model) -> str | None:
+    """Why the p2p world cannot apply ``model``'s timeline (its first event that is not a
+    release), or None."""
+    for k, e in enumerate(model.events):
+        where = f"event {k} ({e.kind} at t = {e.time:g} s)"
+        if e.kind == "pin":
+            return (
+                f"{where}: pinning particle {e.index} where it is does not map (a pin is a "
+                "static anchor body made before the run)"
+            )
+        if e.kind == "remove":
+            return (
+                f"{where}: constraint {e.index} is a rod body carrying half its mass at each "
+                "end; removing it would take that mass from its particles"
+            )
+    return None
+
+
+def hold_spheres(c, model: Model, spheres: dict[int, int]) -> dict[int, tuple[int, int]]:
+    """For every particle ``model``'s timeline releases (its sphere in ``spheres``, built
+    with the release mass), a static anchor at its pin and a point-to-point from the
+    sphere's centre onto it (maxForce MAX_FORCE): {particle: (anchor, constraint)}. A
+    maximal-coordinate body cannot be constrained to the world (ENGINE_NOTES 3b)."""
+    pos = to_engine(model.positions)
+    out = {}
+    for p in [e.index for e in model.events if e.kind == "release"]:
+        anchor = c.createMultiBody(
+            baseMass=0, basePosition=pos[p].tolist(), useMaximalCoordinates=True
+        )
+        con = c.createConstraint(
+            spheres[p], -1, anchor, -1, pybullet.JOINT_POINT2POINT, [0.0] * 3, [0.0] * 3, [0.0] * 3
+        )
+        c.changeConstraint(con, maxForce=MAX_FORCE)
+        out[p] = (anchor, con)
+    return out
+
+
 def sphere_reason(model: Model) -> str | None:
-    """Why ``rods = "sphere"`` cannot build ``model`` (a planar tree from one pin), or None."""
+    """Why ``rods = "sphere"`` cannot build ``model`` (a planar tree from one pin, no
+    timeline), or None."""
+    if model.events:
+        return (
+            "a timeline: its truth, rigid links of the spheres' inertia, is a fixed tree "
+            "(the exact engine applies no events)"
+        )
     reason = dimension_reason((2,), model)
     if reason is None:
         tree = tree_of(model)
@@ -317,7 +360,7 @@ class PybulletP2PEngine(LinksBase):
     (planar trees from one pin) or rods as bodies of their own (any model)."""
 
     name = "pybullet-p2p"
-    events_why = "a pin is a static anchor body: a release would make it a sphere with mass mid-run"
+    events = True  # releases: a held sphere's point-to-point to its anchor removed
     limits_why = "point-to-point constraints hold a point both ways (no one-sided joint)"
     dims = (2, 3)
     settings_spec = {
@@ -368,6 +411,9 @@ class PybulletP2PEngine(LinksBase):
     }
 
     def _unsupported_reason(self, model: Model) -> str | None:
+        reason = release_reason(model)
+        if reason is not None:
+            return f"applies releases only: {reason}"
         return compliance_reason(model, "point-to-point constraints")
 
     def settings_reason(self, model: Model, settings) -> str | None:
@@ -402,9 +448,18 @@ class PybulletP2PEngine(LinksBase):
 
     def _build_bodies(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:
         damping = -float(np.expm1(-model.drag))  # (1 - d)^h = exp(-drag h)
-        world = build_rod_bodies(c, model, share=settings["rod_share"], damping=damping)
+        built = timeline.released_model(model)  # a released pin is a held sphere throughout
+        world = build_rod_bodies(c, built, share=settings["rod_share"], damping=damping)
         moving = np.fromiter(world.spheres, int, len(world.spheres))
         bodies = list(world.spheres.values())
+        holds = hold_spheres(c, model, world.spheres)
+        timed = {}
+        if holds:
+            timed = {
+                "events_mapping": "release: the particle's sphere (its mass and rods built "
+                "from the start) held at its pin by a point-to-point onto a static anchor, "
+                "removed (removeConstraint) after the event's step (verlet.timeline)",
+            }
         return BuiltWorld(
             moving=moving,
             read=base_states(c, bodies),
@@ -418,6 +473,7 @@ class PybulletP2PEngine(LinksBase):
                 "maxForce": MAX_FORCE,
                 "linearDamping": damping,
                 "angularDamping": f"{damping!r} on the rods, 0 on the spheres",
+                **timed,
             },
             drag=(
                 f"linearDamping = 1 - exp(-drag) = {damping!r} on spheres and rods and the "
@@ -431,7 +487,9 @@ class PybulletP2PEngine(LinksBase):
                 "bodies": bodies,
                 "rods": list(world.rods),
                 "constraints": [list(pair) for pair in world.constraints],
+                **({"holds": {p: list(h) for p, h in holds.items()}} if holds else {}),
             },
+            events=(lambda e: c.removeConstraint(holds[e.index][1])) if holds else None,
         )
 
     def _build_tree(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:
