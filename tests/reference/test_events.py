@@ -6,17 +6,20 @@ from __future__ import annotations
 import dataclasses
 from functools import cache
 
+import mujoco
 import numpy as np
 import pytest
+from mujoco import rollout
 
 import verlet
 from experiments.scenarios import make_scenario
 from reference import engine_names, get_engine, registry
 from reference.dae_engine import DaeEngine
+from reference.mujoco_engine import FULL_STATE
 from reference.truth_cache import truth_key
 from tests.reference.helpers import G
 from verlet import Event
-from verlet.timeline import event_step
+from verlet.timeline import event_step, released_model
 
 DAE = DaeEngine()
 RELEASE_AT = 0.5  # [s], on the grid of 1/240 s (step 120)
@@ -51,7 +54,7 @@ def first_acceleration(engine: str, model: verlet.Model, dt: float) -> tuple[np.
 
     dae: Richardson from the velocities one and two steps on, (4 dv(h) - dv(2h)) / 2h,
     O(h^2); verlet: 2 dx / h^2 of its first step, the Taylor restart's (O(h): the jerk);
-    pymunk and newton-xpbd: dv / h, their first velocity update."""
+    the others: dv / h, their first velocity update (MuJoCo's RK4: the step's mean)."""
     k = event_step(model.events[0].time, dt)
     settings = {"cache": False} if engine == "dae" else {}
     tr = get_engine(engine).simulate(model, dt, k + 2, **settings)
@@ -62,6 +65,14 @@ def first_acceleration(engine: str, model: verlet.Model, dt: float) -> tuple[np.
     if engine == "verlet":
         return 2 * (tr.positions[k + 1] - tr.positions[k])[1:] / dt**2, still
     return (tr.velocities[k + 1] - tr.velocities[k])[1:] / dt, still
+
+
+# the speed [m/s] of an engine whose V is not held exactly until the release: MuJoCo's
+# soft connect equality settles into its static stretch (5.5e-8 m) within its time
+# constant (2 timesteps, 8.3 ms): about 7e-6 m/s, measured 2.2e-6; Bullet's iterative
+# point-to-point solve (50 / 200 iterations, erp 0.8) leaves the p2p rods and the
+# multibody's held base moving: measured 3.7e-4 (pybullet-p2p), 2.7e-4 (pybullet)
+STILL = {"mujoco": 1e-5, "pybullet-p2p": 1e-3, "pybullet": 1e-3}
 
 
 @pytest.mark.parametrize(
@@ -78,8 +89,15 @@ def first_acceleration(engine: str, model: verlet.Model, dt: float) -> tuple[np.
         # 1/240 s (2.7e-2 at 1/960 s: the rounding over h grows). newton-vbd's springs are
         # not rigid: its V is not at rest before the release, no closed form applies
         ("newton-xpbd", 1 / 240, 1e-2),
+        # RK4's mean acceleration over the step, a + O(h^2) (the jerk cancels to first
+        # order): measured 9.5e-4 at 1/240 s, 5.9e-5 at 1/960 s
+        ("mujoco", 1 / 240, 3e-3),
+        # Bullet's iterative solve of the p2p rods / of the closing rod onto the held
+        # floating base (not converged in 50 / 200 iterations): measured 3.4e-2 / 4.7e-2
+        ("pybullet-p2p", 1 / 240, 0.1),
+        ("pybullet", 1 / 240, 0.1),
     ],
-    ids=["dae", "verlet", "pymunk", "newton-xpbd"],
+    ids=["dae", "verlet", "pymunk", "newton-xpbd", "mujoco", "pybullet-p2p", "pybullet"],
 )
 def test_a_released_pin_starts_at_rest_with_the_closed_form_acceleration(engine, dt, tolerance):
     # the free end of a 2-link V let go at rest: a double pendulum from rest, whose end
@@ -89,9 +107,50 @@ def test_a_released_pin_starts_at_rest_with_the_closed_form_acceleration(engine,
     expected = double_pendulum_accelerations(model)
     got, still = first_acceleration(engine, model, dt)
     # at rest until and at the release: the pinned V is in balance (rounding: 1e-10 m/s;
-    # float32's 0 for newton-xpbd at 1/240 s)
-    assert still < 1e-8
+    # float32's 0 for newton-xpbd at 1/240 s); the engines that hold the pin with a
+    # constraint of their own: STILL
+    assert still < STILL.get(engine, 1e-8)
     assert np.abs(got - expected).max() < tolerance
+
+
+# the integration of a fall from rest with a constant acceleration a, the distance after
+# n steps of h over a h^2: RK4 exact for a polynomial of degree 2 (n^2 / 2); Bullet's
+# semi-implicit Euler, v += a h then x += v h (n (n + 1) / 2)
+FALL = {
+    "mujoco": lambda n: n**2 / 2,
+    "pybullet-p2p": lambda n: n * (n + 1) / 2,
+    "pybullet": lambda n: n * (n + 1) / 2,
+}
+
+
+@pytest.mark.parametrize(
+    "engine, held",
+    [
+        # the connect equality's static stretch: measured 5.5e-8 m
+        ("mujoco", 1e-6),
+        # the iterative point-to-point holds the V in balance: measured 0 (p2p), 4.2e-7 m
+        # (pybullet, the base held by the world constraint)
+        ("pybullet-p2p", 1e-5),
+        ("pybullet", 1e-5),
+    ],
+    ids=["mujoco", "pybullet-p2p", "pybullet"],
+)
+def test_the_pin_holds_until_the_release_and_is_gone_after(engine, held):
+    # the V's released end (particle 2): at its pin to the engine's tolerance until the
+    # release step, then falling from rest with the closed-form acceleration (a held end
+    # would stay within `held`): over the first 5 steps the distance from the pin is
+    # |a| h^2 FALL(n) to 2 % (the tension changes as the V opens: measured 0.28 %
+    # mujoco, 0.43 % pybullet-p2p, 0.53 % pybullet)
+    model = dataclasses.replace(released_v(), events=(Event(0.1, "release", 2, 1.0),))
+    dt = 1 / 240
+    k = event_step(0.1, dt)
+    run = get_engine(engine).simulate(model, dt, k + 5)
+    dist = np.linalg.norm(run.positions[:, 2] - model.positions[2], axis=-1)
+    assert dist[: k + 1].max() < held
+    n = np.arange(1, 6)
+    accel = np.linalg.norm(double_pendulum_accelerations(model)[1])
+    fall = accel * dt**2 * FALL[engine](n)
+    np.testing.assert_allclose(dist[k + 1 :], fall, rtol=2e-2)
 
 
 @cache
@@ -132,8 +191,9 @@ def test_every_engine_with_events_agrees_with_the_truth_after_a_release_as_befor
     before, after = err[: k + 1].max(), err[k:].max()
     # measured after / before: verlet 1.77 (rope), 1.39 (cloth), 3.6 (cloth-3d: the corner
     # of a falling sheet is yanked; second order on both sides, see below); pymunk 0.94
-    # and 1.49; newton-xpbd 1.22 and 1.42; newton-vbd 1.08, 2.6 and 1.14. Bound 5: the
-    # same accuracy, within what the release's own motion adds.
+    # and 1.49; newton-xpbd 1.22 and 1.42; newton-vbd 1.08, 2.6 and 1.14; mujoco 1.15,
+    # 0.90 and 2.40; pybullet 1.51, 1.74 and 1.35; pybullet-p2p 1.45, 2.06 and 2.09.
+    # Bound 5: the same accuracy, within what the release's own motion adds.
     assert after < 5 * before
 
 
@@ -195,15 +255,18 @@ def test_a_timeline_is_part_of_the_truths_cache_key():
 
 @pytest.mark.parametrize("name", engine_names())
 def test_every_engine_says_whether_it_applies_a_timeline(name):
-    # an engine that runs a model with events applies them (events = True); every other
-    # refuses it with a reason that names the timeline: never a silent wrong run
+    # an engine that runs a model with events applies them (events = True) or refuses the
+    # one event it cannot map, naming it (MuJoCo and pybullet: a rope link's removal);
+    # every other refuses it with a reason that names the timeline: never a silent wrong run
     engine = get_engine(name)
     model = dataclasses.replace(
         make_scenario("hanging-rope").model, events=(Event(0.1, "remove", 3),)
     )
     reason = engine.unsupported_reason(model)
     if getattr(engine, "events", False):
-        assert reason is None or "events" not in reason
+        assert reason is None or (
+            "event 0 (remove at t = 0.1 s): constraint 3 " in reason and "\n" not in reason
+        )
     else:
         assert reason is not None and "applies no events" in reason and "\n" not in reason
 
@@ -228,3 +291,69 @@ def test_a_truth_whose_constraints_approach_dependence_stops_with_the_reason():
     assert tr.blew_up_at is not None and 0.2 < tr.blew_up_at < 0.3
     assert tr.times[-1] < tr.blew_up_at  # every sample kept is before the stop
     assert "nearly dependent" in tr.info["message"]
+
+
+def test_mujoco_removes_a_loop_by_switching_its_tendon_equality_off():
+    # a rigid triangle swinging from its pin (two links and the loop 1-2 between the
+    # bobs); the loop removed at 0.1 s: MuJoCo then agrees with the DAE truth of the
+    # removal (measured 4.8e-8 m over 0.2 s: RK4 and the equality's give, both ~1e-8),
+    # while a run that keeps the loop is 3.4e-2 m off it: the equality is gone
+    model = verlet.Model(
+        positions=np.array([[0.0, 0.0], [-0.6, -0.8], [0.8, -0.6]]),
+        masses=np.array([np.inf, 1.0, 1.0]),
+        i=np.array([0, 0, 1]),
+        j=np.array([1, 2, 2]),
+    )
+    timed = dataclasses.replace(model, events=(Event(0.1, "remove", 2),))
+    dt, steps = 1 / 240, 48
+    mujoco = get_engine("mujoco")
+    truth = DAE.simulate(timed, dt, steps, cache=False).positions
+    removed = mujoco.simulate(timed, dt, steps).positions
+    kept = mujoco.simulate(model, dt, steps).positions
+    assert np.linalg.norm(removed - truth, axis=-1).max() < 1e-6
+    assert np.linalg.norm(kept - truth, axis=-1).max() > 1e-2
+
+
+def test_mujoco_switches_the_hold_off_in_model_and_data_as_a_plain_step_loop_would():
+    # the trap: mujoco.rollout restarts data.eq_active from model.eq_active0 (unless it is
+    # one of its controls), so a hold switched off in the data alone is back on in the
+    # next rollout. The engine switches both: its run is, to the bit, a plain mj_step loop
+    # that switches data.eq_active after the event's step (warmstart carried in both)
+    engine = get_engine("mujoco")
+    model = dataclasses.replace(released_v(), events=(Event(0.1, "release", 2, 1.0),))
+    dt, steps = 1 / 240, 36
+    k = event_step(0.1, dt)
+    settings = {name: s.default for name, s in engine.settings_spec.items()}
+    setup = engine.setup(model, dt, settings)
+    m, d = setup.mjmodel, setup.mjdata
+    state = np.empty(mujoco.mj_stateSize(m, FULL_STATE))
+    mujoco.mj_getState(m, d, state, FULL_STATE)
+    d.eq_active[0] = 0
+    rollout.rollout(m, d, state, nstep=1)
+    assert d.eq_active[0] == 1  # the trap: back on
+
+    setup = engine.setup(model, dt, settings)
+    m, d = setup.mjmodel, setup.mjdata
+    qpos = [d.qpos.copy()]
+    for s in range(1, steps + 1):
+        mujoco.mj_step(m, d)
+        if s == k:
+            d.eq_active[0] = 0
+        qpos.append(d.qpos.copy())
+    run = engine.simulate(model, dt, steps)
+    built = released_model(model)
+    loop, _ = engine.readout(built, setup, np.array(qpos), np.zeros((steps + 1, m.nv)))
+    np.testing.assert_array_equal(run.positions, loop)
+
+
+@pytest.mark.parametrize("engine", ["mujoco", "pybullet", "pybullet-p2p"])
+def test_a_pin_mid_run_is_refused_per_model_with_the_reason(engine):
+    # pinning a moving particle where it is has no mapping in these engines (a pin is
+    # the world or a body made before the run): refused, naming the event and particle;
+    # the same model released instead runs
+    rope = make_scenario("hanging-rope", {"particles": 5}).model
+    pinned = dataclasses.replace(rope, events=(Event(0.1, "pin", 2),))
+    reason = get_engine(engine).unsupported_reason(pinned)
+    assert "event 0 (pin at t = 0.1 s): pinning particle 2 where it is" in reason
+    released = dataclasses.replace(rope, events=(Event(0.1, "release", 4),))
+    assert get_engine(engine).unsupported_reason(released) is None

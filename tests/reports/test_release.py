@@ -69,4 +69,15 @@ def test_the_release_figure_is_drawn_and_linked(released: Path):
 
 def test_the_engines_that_cannot_release_are_named_with_why(released: Path):
     text = (released / "report.md").read_text()
-    assert "mujoco: applies no events during a run: a pin is the world" in text
+    assert "mujoco-flex: applies no events during a run: a pinned point is on the world" in text
+
+
+def test_mujoco_releases_the_pin_and_follows_the_truth(released: Path):
+    # MuJoCo applies the release (a bob held by a connect equality, let go): its cell ran
+    # and stays far closer to the DAE truth than first-order pymunk (RK4 at 1/240 s:
+    # measured 4.5e-5 m over the 1 s, pymunk 3.9e-2 m; a factor 10 is the margin)
+    results = load_results(released)
+    cells = {c.engine: c for c in results.group("release")}
+    assert cells["mujoco"].status == "ok", cells["mujoco"].status
+    error = {e: cells[e].value("max_position_error") for e in ("mujoco", "pymunk")}
+    assert error["mujoco"] < error["pymunk"] / 10
