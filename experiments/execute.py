@@ -8,7 +8,6 @@ stored with everything the report draws.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -167,9 +166,10 @@ def execute(cell: Cell, group: str, root: str | Path) -> tuple[str, str]:
             extra=_extra(cell, scen, engine, traj, data),
         )
         if front.released_pin(scen.model) is not None and len(traj.times):
-            # the release figure's data: the same engine and settings without the
-            # timeline (untimed), the undisturbed motion the front is measured against
-            plain = dataclasses.replace(scen.model, events=())
+            # the release figure's data: the same engine, settings and build with the
+            # timeline never happening (untimed), the undisturbed motion the front is
+            # measured against
+            plain = front.undisturbed(scen.model, cell.steps * cell.dt)
             calm = engine.simulate(plain, cell.dt, cell.steps, **given)
             scored.series.update(
                 front.series(

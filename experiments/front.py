@@ -47,6 +47,18 @@ def released_pin(model: Model) -> tuple[int, float] | None:
     return None
 
 
+def undisturbed(model: Model, end: float) -> Model:
+    """``model`` whose timeline never happens in a run that ends at ``end`` [s]: every
+    event moved 1 s past the end. The undisturbed motion is this model's run, not the run
+    of the model without a timeline: an engine that builds a released pin as a body held
+    at the pin until the event (MuJoCo's connect equality, pybullet's point-to-point)
+    builds this one as it builds the released run, the one without events as a pin (the
+    two differ before the release by the engines' own errors, up to 3 mm on the hanging
+    rope); the engines that change nothing until an event run both alike."""
+    later = tuple(dataclasses.replace(e, time=end + 1.0) for e in model.events)
+    return dataclasses.replace(model, events=later)
+
+
 def distances_along(model: Model, start: int) -> np.ndarray:
     """shape (n,) [m]: the shortest distance along the constraints (rest lengths) from
     particle ``start`` to each particle (inf where none leads)."""

@@ -81,3 +81,10 @@ def test_mujoco_releases_the_pin_and_follows_the_truth(released: Path):
     assert cells["mujoco"].status == "ok", cells["mujoco"].status
     error = {e: cells[e].value("max_position_error") for e in ("mujoco", "pymunk")}
     assert error["mujoco"] < error["pymunk"] / 10
+    # its front against its own undisturbed run (the same held build, the release never
+    # happening; the run without a timeline is built with a pin instead and differs by
+    # 2.9e-3 m before the release, beyond the 1 mm threshold): within one sample of the
+    # truth's at every particle (measured: the same sample at each)
+    mujoco, dae = (cells[e].series["front_arrival"] for e in ("mujoco", "dae"))
+    np.testing.assert_array_equal(np.isnan(mujoco), np.isnan(dae))
+    assert np.nanmax(np.abs(mujoco - dae)) <= cells["mujoco"].dt + 1e-12
