@@ -36,6 +36,13 @@ timesteps, so it shrinks with substeps), critical damping and the largest impeda
 MuJoCo accepts (mjMAXIMP = 0.9999); a smaller time constant is stiffer with RK4 but makes
 Euler blow up in the first 0.05 s on all three (implicitfast too, on the rope).
 
+A timeline (`reference.mujoco_events`): a pin the timeline releases is a bob from the
+start (the model built as its releases leave it), held at the pin by a connect equality
+(the loops' solref and solimp: at rest it gives 5.5e-8 m under the V's 1 kg) that is
+switched off right after the event's step, the run rolled out in pieces between the
+event steps; a removed loop's tendon equality is switched off the same way. Pinning a
+particle where it is, and removing a link, a spring or a limit, are refused per model.
+
 A part of the model that no link ties to a pin (a projectile, a free-falling net) hangs
 from a free root: its lowest-indexed particle on slide joints along the model's axes.
 Compliant constraints are never links: each is a spatial tendon between its two bobs with
@@ -74,6 +81,9 @@ MuJoCo's traps, each handled here:
   bobs may coincide), and polycoef[0] = rest - tendon_length0 is set after compiling.
 - refsafe (on by default) silently raises a solref time constant below 2 timesteps to 2
   timesteps: an ``eq_timeconst`` below that switches refsafe off, so the setting holds.
+- `mujoco.rollout` restarts ``eq_active`` from ``eq_active0`` unless it is a control: a
+  switched-off equality is switched off in both (``data.eq_active``, ``model.eq_active0``),
+  so a run is, to the bit, a plain mj_step loop that switches ``data.eq_active`` (tested).
 - A tendon's spring length defaults to -1, its length at qpos0 (here the t = 0 pose, which
   a spring may start stretched from): the rest length is set explicitly.
 """

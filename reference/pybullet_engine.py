@@ -46,6 +46,14 @@ Traps of this adapter's own, each handled and tested:
   refused. A 1000-link chain runs as 9 multibodies (at 1/3840 s: strain 2.7e-4, energy
   drift 4e-5 J in 1 s, 136 s of stepping per simulated second on this machine);
 - a point-to-point constraint's maxForce defaults to 500 N (ENGINE_NOTES 3b): 1e9.
+
+A timeline of releases: the skeleton is the model's (a tree grown from every pin), but
+the tree on a pin the timeline releases is built on a floating base that carries the
+particle's mass share, held at the pin by a point-to-point onto the world (the world the
+child) and removed (removeConstraint) right after the event's step; before it the held
+build is as close to the truth as the fixed base (measured on the hanging rope, cloth and
+ragdoll). Pinning a particle where it is and removing a constraint (a joint of a tree, or
+a closing rod carrying a mass share) are refused per model.
 """
 
 from __future__ import annotations

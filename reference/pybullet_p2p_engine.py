@@ -34,6 +34,14 @@ and rods and the same angularDamping on the rods, which scales both end velociti
 rod by exp(-drag h) as the model's drag does. ``rods = "auto"`` (the default) takes the
 sphere construction where it builds, the body construction elsewhere. Compliant
 constraints are refused: a point-to-point is rigid.
+
+A timeline of releases: the model is built with rods = body as its releases leave it (each
+released particle a sphere of its mass share and rods from the start), the sphere held at
+its pin by a point-to-point onto a static anchor (a maximal-coordinate body cannot be
+constrained to the world) that is removed (removeConstraint) right after the event's
+step. Pinning a particle where it is and removing a constraint (a rod body carries half
+its mass at each end) are refused per model. rods = sphere builds no model with a
+timeline: its truth, rigid links of the spheres' inertia, is a fixed tree.
 """
 
 from __future__ import annotations

@@ -128,10 +128,9 @@ FALL = {
     [
         # the connect equality's static stretch: measured 5.5e-8 m
         ("mujoco", 1e-6),
-        # the iterative point-to-point holds the V in balance: measured 0 (p2p), 4.2e-7 m
-        # (pybullet, the base held by the world constraint)
-        ("pybullet-p2p", 1e-5),
-        ("pybullet", 1e-5),
+        # the point-to-point holds the V in balance: measured 0 (p2p and pybullet)
+        ("pybullet-p2p", 1e-6),
+        ("pybullet", 1e-6),
     ],
     ids=["mujoco", "pybullet-p2p", "pybullet"],
 )
@@ -139,8 +138,8 @@ def test_the_pin_holds_until_the_release_and_is_gone_after(engine, held):
     # the V's released end (particle 2): at its pin to the engine's tolerance until the
     # release step, then falling from rest with the closed-form acceleration (a held end
     # would stay within `held`): over the first 5 steps the distance from the pin is
-    # |a| h^2 FALL(n) to 2 % (the tension changes as the V opens: measured 0.28 %
-    # mujoco, 0.43 % pybullet-p2p, 0.53 % pybullet)
+    # |a| h^2 FALL(n) to 2 % (the tension changes as the V opens: measured 0.06 %
+    # mujoco, 0.21 % pybullet-p2p, 0.31 % pybullet)
     model = dataclasses.replace(released_v(), events=(Event(0.1, "release", 2, 1.0),))
     dt = 1 / 240
     k = event_step(0.1, dt)
