@@ -161,6 +161,11 @@ def truth(name: str, dt: float) -> verlet.Trajectory:
 
 CASES = [
     (e, s) for e in registry.tested_engine_names() for s in ("hanging-rope", "cloth", "cloth-3d")
+] + [
+    # the ragdoll's head let go, its only pin (a free body after it), for the engines that
+    # build a released pin as a held body (as a free root or floating base there)
+    (e, "ragdoll")
+    for e in ("mujoco", "pybullet", "pybullet-p2p")
 ]
 
 
@@ -191,7 +196,8 @@ def test_every_engine_with_events_agrees_with_the_truth_after_a_release_as_befor
     # measured after / before: verlet 1.77 (rope), 1.39 (cloth), 3.6 (cloth-3d: the corner
     # of a falling sheet is yanked; second order on both sides, see below); pymunk 0.94
     # and 1.49; newton-xpbd 1.22 and 1.42; newton-vbd 1.08, 2.6 and 1.14; mujoco 1.15,
-    # 0.90 and 2.40; pybullet 1.51, 1.74 and 1.35; pybullet-p2p 1.45, 2.06 and 2.09.
+    # 0.90, 2.40 and 1.51 (ragdoll); pybullet 1.51, 1.74, 1.35 and 1.22; pybullet-p2p
+    # 1.45, 2.06, 2.09 and 2.84.
     # Bound 5: the same accuracy, within what the release's own motion adds.
     assert after < 5 * before
 
@@ -290,6 +296,25 @@ def test_a_truth_whose_constraints_approach_dependence_stops_with_the_reason():
     assert tr.blew_up_at is not None and 0.2 < tr.blew_up_at < 0.3
     assert tr.times[-1] < tr.blew_up_at  # every sample kept is before the stop
     assert "nearly dependent" in tr.info["message"]
+
+
+@pytest.mark.parametrize("engine", ["mujoco", "pybullet", "pybullet-p2p"])
+def test_substeps_and_sparse_records_keep_the_release_at_its_step(engine):
+    # 2 substeps, every 5th step kept: the samples are the dense run's every 5th (the
+    # event step 24 between two records), and the end lets go after step 24's last
+    # substep: 2 substeps of the fall from rest later it is |a| (h / 2)^2 FALL(2) from
+    # its pin (2 % as in the hold test; at 24 it is still held)
+    model = dataclasses.replace(released_v(), events=(Event(0.1, "release", 2, 1.0),))
+    dt = 1 / 240
+    k = event_step(0.1, dt)
+    runner = get_engine(engine)
+    dense = runner.simulate(model, dt, 30, substeps=2)
+    sparse = runner.simulate(model, dt, 30, substeps=2, record_every=5)
+    np.testing.assert_array_equal(sparse.positions, dense.positions[::5])
+    dist = np.linalg.norm(dense.positions[:, 2] - model.positions[2], axis=-1)
+    accel = np.linalg.norm(double_pendulum_accelerations(model)[1])
+    assert dist[k] < 1e-6  # held: the hold test's bound
+    assert dist[k + 1] == pytest.approx(accel * (dt / 2) ** 2 * FALL[engine](2), rel=2e-2)
 
 
 def test_mujoco_removes_a_loop_by_switching_its_tendon_equality_off():
