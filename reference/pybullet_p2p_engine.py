@@ -39,9 +39,12 @@ A timeline of releases: the model is built with rods = body as its releases leav
 released particle a sphere of its mass share and rods from the start), the sphere held at
 its pin by a point-to-point onto a static anchor (a maximal-coordinate body cannot be
 constrained to the world) that is removed (removeConstraint) right after the event's
-step. Pinning a particle where it is and removing a constraint (a rod body carries half
-its mass at each end) are refused per model. rods = sphere builds no model with a
-timeline: its truth, rigid links of the spheres' inertia, is a fixed tree.
+step. A removed constraint's rod body and its two point-to-points are taken out then,
+and each free end's sphere gets the rod's half mass back (mass and inertia in one
+changeDynamics call, ENGINE_NOTES 3b trap 2; its velocity kept), so it is the particle's
+whole point mass again. Pinning a particle where it is is refused per model. rods =
+sphere builds no model with a timeline: its truth, rigid links of the spheres' inertia,
+is a fixed tree.
 """
 
 from __future__ import annotations
@@ -64,9 +67,10 @@ from reference.engine import (
 from reference.kinematics import link_angles
 from reference.pybullet_common import BuiltWorld, LinksBase, to_engine
 from reference.topology import Tree, tree_of
-from verlet import Model, timeline
+from verlet import Event, Model, timeline
 
 MAX_FORCE = 1e9  # [N]; pybullet's default of 500 N lets a heavy bob fall through
+SPHERE_INERTIA = 1e-3  # [m^2] x mass: a rod-body sphere's inertia (held at its centre: unused)
 INERTIA_RATIO = 1e-2  # default sphere inertia, I = 1e-2 m l^2 (ENGINE_NOTES 3b, trap 3)
 
 
@@ -234,7 +238,7 @@ def build_rod_bodies(c, model: Model, *, share: float, damping: float) -> RodBod
                 b,
                 -1,
                 mass=m,
-                localInertiaDiagonal=[m * 1e-3] * 3,
+                localInertiaDiagonal=[m * SPHERE_INERTIA] * 3,
                 linearDamping=damping,
                 angularDamping=0.0,
                 activationState=no_sleep,
@@ -299,8 +303,7 @@ def base_states(c, bodies: list[int]) -> Callable[[], np.ndarray]:
 
 
 def release_reason(model: Model) -> str | None:
-    """Why the p2p world cannot apply ``model``'s timeline (its first event that is not a
-    release), or None."""
+    """Why the p2p world cannot apply ``model``'s timeline (its first pin event), or None."""
     for k, e in enumerate(model.events):
         where = f"event {k} ({e.kind} at t = {e.time:g} s)"
         if e.kind == "pin":
@@ -308,12 +311,38 @@ def release_reason(model: Model) -> str | None:
                 f"{where}: pinning particle {e.index} where it is does not map (a pin is a "
                 "static anchor body made before the run)"
             )
-        if e.kind == "remove":
-            return (
-                f"{where}: constraint {e.index} is a rod body carrying half its mass at each "
-                "end; removing it would take that mass from its particles"
-            )
     return None
+
+
+def timeline_of(
+    c, model: Model, world: RodBodies, holds: dict[int, tuple[int, int]]
+) -> Callable[[Event], None]:
+    """The `BuiltWorld.events` of a rod-body world: a release removes the particle's hold
+    (`hold_spheres`); a removal takes the constraint's rod body and its two
+    point-to-points out and gives each free end's sphere the rod's half mass, so the
+    sphere is the particle's whole point mass again (the rod's halves moved with the
+    sphere centres they were held at: its velocity is kept, as the momentum is)."""
+    mass = {p: float(world.sphere_mass[p]) for p in world.spheres}
+
+    def apply(e: Event) -> None:
+        if e.kind == "release":
+            c.removeConstraint(holds[e.index][1])
+            return
+        for con in world.constraints[e.index]:
+            c.removeConstraint(con)
+        c.removeBody(world.rods[e.index])
+        half = float(world.rod_mass[e.index]) / 2
+        for end in (int(model.i[e.index]), int(model.j[e.index])):
+            if end in world.spheres:
+                mass[end] += half
+                c.changeDynamics(
+                    world.spheres[end],
+                    -1,
+                    mass=mass[end],
+                    localInertiaDiagonal=[mass[end] * SPHERE_INERTIA] * 3,
+                )
+
+    return apply
 
 
 def hold_spheres(c, model: Model, spheres: dict[int, int]) -> dict[int, tuple[int, int]]:
@@ -368,7 +397,7 @@ class PybulletP2PEngine(LinksBase):
     (planar trees from one pin) or rods as bodies of their own (any model)."""
 
     name = "pybullet-p2p"
-    events = True  # releases: a held sphere's point-to-point to its anchor removed
+    events = True  # release: a hold removed; remove: a rod body and its point-to-points
     limits_why = "point-to-point constraints hold a point both ways (no one-sided joint)"
     dims = (2, 3)
     settings_spec = {
@@ -421,7 +450,7 @@ class PybulletP2PEngine(LinksBase):
     def _unsupported_reason(self, model: Model) -> str | None:
         reason = release_reason(model)
         if reason is not None:
-            return f"applies releases only: {reason}"
+            return f"applies releases and removals only: {reason}"
         return compliance_reason(model, "point-to-point constraints")
 
     def settings_reason(self, model: Model, settings) -> str | None:
@@ -462,11 +491,13 @@ class PybulletP2PEngine(LinksBase):
         bodies = list(world.spheres.values())
         holds = hold_spheres(c, model, world.spheres)
         timed = {}
-        if holds:
+        if model.events:
             timed = {
                 "events_mapping": "release: the particle's sphere (its mass and rods built "
                 "from the start) held at its pin by a point-to-point onto a static anchor, "
-                "removed (removeConstraint) after the event's step (verlet.timeline)",
+                "removed (removeConstraint) after the event's step (verlet.timeline); "
+                "remove: the rod body and its two point-to-points removed, each free end's "
+                "sphere given the rod's half mass (mass and inertia in one changeDynamics)",
             }
         return BuiltWorld(
             moving=moving,
@@ -497,7 +528,7 @@ class PybulletP2PEngine(LinksBase):
                 "constraints": [list(pair) for pair in world.constraints],
                 **({"holds": {p: list(h) for p, h in holds.items()}} if holds else {}),
             },
-            events=(lambda e: c.removeConstraint(holds[e.index][1])) if holds else None,
+            events=timeline_of(c, built, world, holds) if model.events else None,
         )
 
     def _build_tree(self, c, model: Model, tree: Tree, settings: dict[str, Any]) -> BuiltWorld:

@@ -317,17 +317,22 @@ def test_substeps_and_sparse_records_keep_the_release_at_its_step(engine):
     assert dist[k + 1] == pytest.approx(accel * (dt / 2) ** 2 * FALL[engine](2), rel=2e-2)
 
 
-def test_mujoco_removes_a_loop_by_switching_its_tendon_equality_off():
-    # a rigid triangle swinging from its pin (two links and the loop 1-2 between the
-    # bobs); the loop removed at 0.1 s: MuJoCo then agrees with the DAE truth of the
-    # removal (measured 4.8e-8 m over 0.2 s: RK4 and the equality's give, both ~1e-8),
-    # while a run that keeps the loop is 3.4e-2 m off it: the equality is gone
-    model = verlet.Model(
+def swinging_triangle() -> verlet.Model:
+    """A rigid triangle swinging from its pin 0: links 0-1, 0-2 of 1 m and the bar 1-2
+    between the two 1-kg bobs, released from rest (not in balance)."""
+    return verlet.Model(
         positions=np.array([[0.0, 0.0], [-0.6, -0.8], [0.8, -0.6]]),
         masses=np.array([np.inf, 1.0, 1.0]),
         i=np.array([0, 0, 1]),
         j=np.array([1, 2, 2]),
     )
+
+
+def test_mujoco_removes_a_loop_by_switching_its_tendon_equality_off():
+    # the triangle's bar 1-2 (a loop: a tendon equality) removed at 0.1 s: MuJoCo then
+    # agrees with the DAE truth of the removal (measured 4.8e-8 m over 0.2 s: RK4 and the
+    # equality's give, both ~1e-8), while a run that keeps the bar is 3.4e-2 m off it
+    model = swinging_triangle()
     timed = dataclasses.replace(model, events=(Event(0.1, "remove", 2),))
     dt, steps = 1 / 240, 48
     mujoco = get_engine("mujoco")
@@ -336,6 +341,36 @@ def test_mujoco_removes_a_loop_by_switching_its_tendon_equality_off():
     kept = mujoco.simulate(model, dt, steps).positions
     assert np.linalg.norm(removed - truth, axis=-1).max() < 1e-6
     assert np.linalg.norm(kept - truth, axis=-1).max() > 1e-2
+
+
+def test_pybullet_p2p_without_its_rod_flies_free():
+    # the pendulum's rod body removed at 0.25 s: its sphere flies free, in Bullet's
+    # semi-implicit Euler (v += g h, then x += v h) from the state after the removal,
+    # x_k + n h v_k + g h^2 n (n + 1) / 2 exactly (rounding: 1e-15 m)
+    model = verlet.chain(np.radians([60.0]), 1.0, [1.0])
+    timed = dataclasses.replace(model, events=(Event(0.25, "remove", 0),))
+    dt = 1 / 240
+    run = get_engine("pybullet-p2p").simulate(timed, dt, 90)
+    k = event_step(0.25, dt)
+    n = np.arange(91 - k)[:, None]
+    g = np.array([0.0, -G])
+    free = run.positions[k, 1] + n * dt * run.velocities[k, 1] + g * dt**2 * n * (n + 1) / 2
+    np.testing.assert_allclose(run.positions[k:, 1], free, rtol=0, atol=1e-12)
+    assert np.linalg.norm(run.velocities[k, 1]) > 1.0  # it was swinging
+
+
+def test_pybullet_p2p_gives_a_removed_rods_mass_to_its_ends():
+    # the triangle's link 0-2 removed at 0.1 s: bob 2 then hangs from bob 1 by the bar.
+    # Its rod body carried half of bob 2's 1 kg; given back to bob 2's sphere, the run
+    # follows the DAE truth of the removal to 1.84e-3 m over 0.2 s (measured; 2.0e-4 m
+    # before it: Bullet's iterative solve, growing as the two swing apart), against 3.6e-3
+    # m with the half mass lost and 4.8e-2 m with the rod kept: bound 2.5e-3
+    model = swinging_triangle()
+    timed = dataclasses.replace(model, events=(Event(0.1, "remove", 1),))
+    dt, steps = 1 / 240, 48
+    truth = DAE.simulate(timed, dt, steps, cache=False).positions
+    run = get_engine("pybullet-p2p").simulate(timed, dt, steps)
+    assert np.linalg.norm(run.positions - truth, axis=-1).max() < 2.5e-3
 
 
 def test_mujoco_switches_the_hold_off_in_model_and_data_as_a_plain_step_loop_would():
