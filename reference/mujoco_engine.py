@@ -569,6 +569,16 @@ class MujocoEngine(EngineBase):
     ) -> dict[str, str]:
         """How the particles and constraints became MuJoCo's joints and equalities."""
         lim = int(np.count_nonzero(model.kinds != "equal"))  # limited tendons, added last
+        holds = int(np.count_nonzero(m.eq_type == mujoco.mjtEq.mjEQ_CONNECT))  # released pins
+        loops = m.neq - holds
+        timed = {}
+        if model.events:
+            timed["events_mapping"] = (
+                f"release: the bob held at its pin by a connect equality ({holds}, the loops' "
+                "solref and solimp); remove: a loop's tendon equality; each switched off "
+                "(data.eq_active and model.eq_active0) after the event's step, the rollout "
+                "in pieces between the event steps (verlet.timeline)"
+            )
         return {
             "joints": (
                 "hinge axis (0, -1, 0), model (x, y) = MuJoCo (x, z)"
@@ -577,15 +587,15 @@ class MujocoEngine(EngineBase):
             )
             + (f"; {roots} free roots on slide joints" if (roots := _free_roots(model, m)) else ""),
             "loops": (
-                f"{m.neq} tendon equalities (one per rigid constraint off the spanning trees), "
+                f"{loops} tendon equalities (one per rigid constraint off the spanning trees), "
                 + softness(dt, settings, m)
-                if m.neq
+                if loops
                 else "none (a tree)"
             ),
             "springs": (
                 f"{springs} spatial tendons of stiffness 1 / compliance and spring "
                 "length rest (the compliant constraints)"
-                if (springs := m.ntendon - m.neq - lim)
+                if (springs := m.ntendon - loops - lim)
                 else "none (no compliant constraints)"
             ),
             **(
@@ -596,6 +606,7 @@ class MujocoEngine(EngineBase):
                 if lim
                 else {}
             ),
+            **timed,
         }
 
 
