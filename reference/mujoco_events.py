@@ -107,13 +107,12 @@ def switches(model: Model, m: mujoco.MjModel, dt: float, steps: int) -> list[tup
     loops = _loop_equality(model)
     out = []
     for k, group in timeline.schedule(model, dt, steps):
-        ids = []
-        for e in group:
-            if e.kind == "release":
-                ids.append(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"{HOLD}{e.index}"))
-            else:  # a loop's tendon equality (events_reason refused the rest)
-                ids.append(loops[e.index])
-        out.append((k, ids))
+        # a hold by its particle, a loop's tendon equality (`build_spec` names it loop{e});
+        # events_reason refused the rest
+        names = [
+            f"{HOLD}{e.index}" if e.kind == "release" else f"loop{loops[e.index]}" for e in group
+        ]
+        out.append((k, [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, n) for n in names]))
     return out
 
 
