@@ -406,7 +406,7 @@ class PybulletEngine(LinksBase):
     def _unsupported_reason(self, model: Model) -> str | None:
         reason = release_reason(model)
         if reason is not None:
-            return f"applies releases only: {reason}"
+            return f"applies releases of a tree's pin only: {reason}"
         skeleton = skeleton_of(model, link_cap(model))
         if isinstance(skeleton, str):
             return skeleton
@@ -432,7 +432,7 @@ class PybulletEngine(LinksBase):
         assert not isinstance(skeleton, str)  # simulate checked _unsupported_reason
         timed, model = model, timeline.released_model(model)
         if timed.events:  # a tree on a released pin hangs from a held floating base
-            held = {e.index for e in timed.events}
+            held = {e.index for e in timed.events if e.kind == "release"}
             trees = zip(skeleton.trees, skeleton.floating, strict=True)
             floating = tuple(f or t.root in held for t, f in trees)
             skeleton = dataclasses.replace(skeleton, floating=floating)
@@ -525,7 +525,7 @@ class PybulletEngine(LinksBase):
 
 def release_reason(model: Model) -> str | None:
     """Why the multibodies cannot apply ``model``'s timeline (its first event that is not
-    a release), or None."""
+    a release, or a release of a pin joined to another pin), or None."""
     for k, e in enumerate(model.events):
         where = f"event {k} ({e.kind} at t = {e.time:g} s)"
         if e.kind == "pin":
@@ -538,6 +538,14 @@ def release_reason(model: Model) -> str | None:
                 f"{where}: constraint {e.index} is a joint of a tree or a closing rod, a "
                 "link carrying a share of its tip's mass; removeConstraint would leave "
                 "that mass where it is"
+            )
+        ends = (model.i == e.index) | (model.j == e.index)
+        both = np.flatnonzero(ends & model.pinned[model.i] & model.pinned[model.j])
+        if both.size:
+            return (
+                f"{where}: constraint {int(both[0])} joins the released pin {e.index} to "
+                "another pin, and the skeleton, grown from the pins, leaves such a "
+                "constraint out"
             )
     return None
 

@@ -416,3 +416,20 @@ def test_a_pin_mid_run_is_refused_per_model_with_the_reason(engine):
     assert "event 0 (pin at t = 0.1 s): pinning particle 2 where it is" in reason
     released = dataclasses.replace(rope, events=(Event(0.1, "release", 4),))
     assert get_engine(engine).unsupported_reason(released) is None
+
+
+def test_pybullet_refuses_a_release_of_a_pin_joined_to_another_pin():
+    # the multibodies grow from the pins and leave a constraint between two pins out; the
+    # released pin's link to the other would be missing: refused, naming it. MuJoCo and
+    # pybullet-p2p build the model as the release leaves it, so the link is there
+    model = verlet.Model(
+        positions=np.array([[0.0, 0.0], [1.0, 0.0], [1.0, -1.0]]),
+        masses=np.array([np.inf, np.inf, 1.0]),
+        i=np.array([0, 1]),
+        j=np.array([1, 2]),
+        events=(Event(0.1, "release", 1, 1.0),),
+    )
+    reason = get_engine("pybullet").unsupported_reason(model)
+    assert "constraint 0 joins the released pin 1 to another pin" in reason
+    assert get_engine("mujoco").unsupported_reason(model) is None
+    assert get_engine("pybullet-p2p").unsupported_reason(model) is None
