@@ -432,18 +432,20 @@ def test_run_defaults_to_the_engines_that_support_the_scenario():
 
 
 def test_run_names_the_default_engines_it_leaves_out(tmp_path, capsys, monkeypatch):
-    # a timeline (release_at) that MuJoCo and pybullet do not apply: they are not planned,
-    # and the command says so after the run instead of dropping them silently
+    # a timeline (release_at) that MuJoCo's flex and pybullet's cloth do not apply (MuJoCo
+    # and pybullet do): they are not planned, and the command says so after the run
+    # instead of dropping them silently
     from verlet_bench.commands import run_cmd
 
     argv = ["hanging-rope", "--set", "release_at=0.5"]
     engines = {c.engine for c in planned(argv)}
-    assert {"verlet", "pymunk"} <= engines and not {"mujoco", "pybullet"} & engines
+    assert {"verlet", "pymunk", "mujoco", "pybullet"} <= engines
+    assert not {"mujoco-flex", "pybullet-cloth"} & engines
     monkeypatch.setattr(run_cmd, "execute", lambda *a, **k: 0)  # the planning, not the run
     assert main(["run", *argv, "--out", str(tmp_path / "D")]) == 0
     said = capsys.readouterr().err
     assert "not run, they cannot run this model:" in said
-    assert "mujoco" in said and "pybullet" in said
+    assert "mujoco-flex" in said and "pybullet-cloth" in said
 
 
 def test_version_is_the_projects(capsys):
