@@ -70,6 +70,7 @@ def test_the_release_figure_is_drawn_and_linked(released: Path):
 
 def test_the_engines_that_cannot_release_are_named_with_why(released: Path):
     text = (released / "report.md").read_text()
+<<<<<<< HEAD
     assert "mujoco: applies no events during a run: a pin is the world" in text
 
 
@@ -183,3 +184,24 @@ def test_the_player_lets_the_released_pin_go(released: Path):
     assert panels == 3  # the truth, verlet shake, pymunk (mujoco is n/a)
     # a square off the pixel grid is antialiased: its edge pixels are not all dark
     assert before - after == pytest.approx(panels * 64, rel=0.15)
+=======
+    assert "mujoco-flex: applies no events during a run: a pinned point is on the world" in text
+
+
+def test_mujoco_releases_the_pin_and_follows_the_truth(released: Path):
+    # MuJoCo applies the release (a bob held by a connect equality, let go): its cell ran
+    # and stays far closer to the DAE truth than first-order pymunk (RK4 at 1/240 s:
+    # measured 4.5e-5 m over the 1 s, pymunk 3.9e-2 m; a factor 10 is the margin)
+    results = load_results(released)
+    cells = {c.engine: c for c in results.group("release")}
+    assert cells["mujoco"].status == "ok", cells["mujoco"].status
+    error = {e: cells[e].value("max_position_error") for e in ("mujoco", "pymunk")}
+    assert error["mujoco"] < error["pymunk"] / 10
+    # its front against its own undisturbed run (the same held build, the release never
+    # happening; the run without a timeline is built with a pin instead and differs by
+    # 2.9e-3 m before the release, beyond the 1 mm threshold): within one sample of the
+    # truth's at every particle (measured: the same sample at each)
+    mujoco, dae = (cells[e].series["front_arrival"] for e in ("mujoco", "dae"))
+    np.testing.assert_array_equal(np.isnan(mujoco), np.isnan(dae))
+    assert np.nanmax(np.abs(mujoco - dae)) <= cells["mujoco"].dt + 1e-12
+>>>>>>> mjpbevents
