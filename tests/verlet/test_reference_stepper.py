@@ -37,6 +37,10 @@ ORDERINGS = ("sequential", "colored")
 # sweeps, unconverged, on the taut cloth: the same sweeps give the same iterate.
 ITERATIONS = {"jakobsen": 10, "xpbd": 10, "shake": 10**4}
 SHAKE_CAP = 50
+# steps compared: the first (the start rule), recorded samples after it, every substep's
+# update with damping; more steps repeat the same arithmetic (the Python oracle's SHAKE
+# sweeps on the sagging cloth cost seconds per case)
+STEPS = 6
 CASES = [
     (model, dict(method=method, integrator=integ, start=start, ordering=order))
     for model, method, integ, start, order in itertools.product(
@@ -58,11 +62,11 @@ CAPPED = [
 
 
 def run_both(model: verlet.Model, settings: dict, iterations: int) -> tuple:
-    """(kernel trajectory, oracle positions, oracle velocities) for 12 steps of 1/60 s:
+    """(kernel trajectory, oracle positions, oracle velocities) for STEPS steps of 1/60 s:
     two substeps and damping, so that every factor of the update is exercised."""
     kw = dict(settings, iterations=iterations, tolerance=1e-13, substeps=2, damping=0.995)
-    traj = verlet.simulate(model, 1 / 60, 12, **kw)
-    return (traj, *reference_run(model, 1 / 60, 12, **kw))
+    traj = verlet.simulate(model, 1 / 60, STEPS, **kw)
+    return (traj, *reference_run(model, 1 / 60, STEPS, **kw))
 
 
 @pytest.mark.parametrize(
@@ -72,7 +76,7 @@ def run_both(model: verlet.Model, settings: dict, iterations: int) -> tuple:
 )
 def test_kernels_match_the_reference_stepper(model_name, settings):
     # the kernels and the oracle do the same arithmetic in the same order up to rounding,
-    # so 12 steps agree to 1e-12 (m, m/s); the direct solve and the Euler linear solves
+    # so STEPS steps agree to 1e-12 (m, m/s); the direct solve and the Euler linear solves
     # meet at the same root to 1e-13 (tolerance), well inside it
     direct = settings.get("solver") == "direct"
     traj, positions, velocities = run_both(
