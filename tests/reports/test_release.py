@@ -70,8 +70,7 @@ def test_the_release_figure_is_drawn_and_linked(released: Path):
 
 def test_the_engines_that_cannot_release_are_named_with_why(released: Path):
     text = (released / "report.md").read_text()
-<<<<<<< HEAD
-    assert "mujoco: applies no events during a run: a pin is the world" in text
+    assert "mujoco-flex: applies no events during a run: a pinned point is on the world" in text
 
 
 def runs_of(results) -> list:
@@ -83,7 +82,7 @@ def test_the_error_before_and_after_the_release_is_scored_and_shown(released: Pa
     # the error series each run stored (241 samples, not downsampled)
     results = load_results(released)
     runs = runs_of(results)
-    assert {c.engine for c in runs} == {"verlet", "pymunk"}
+    assert {c.engine for c in runs} == {"verlet", "pymunk", "mujoco"}
     page = (released / "report.md").read_text()
     assert "max error, 0.1 s before release [m]" in page
     for c in runs:
@@ -105,9 +104,9 @@ def test_the_error_before_and_after_the_release_is_scored_and_shown(released: Pa
 
 def test_the_tip_is_the_released_particle(released: Path):
     # the rope's right pin (particle 20 of 21) is let go at 0.5 s: the tip series follows
-    # it. Pinned, it does not move at all; released, the rope's tension at that end pulls
-    # it down on top of gravity, so it falls at least as far as a free fall, g t^2 / 2 =
-    # 4.9 cm in 0.1 s (measured 5.8 cm for pymunk, 6.5 cm for the truth)
+    # it. Pinned, it does not move (but for MuJoCo's soft hold); released, the rope's
+    # tension at that end pulls it down on top of gravity, so it falls at least as far as
+    # a free fall, g t^2 / 2 = 4.9 cm in 0.1 s (measured 5.8 cm for pymunk, 6.5 cm for the truth)
     results = load_results(released)
     cells = [c for c in results.group("release") if c.has_trajectory]
     assert {c.role for c in cells} >= {"truth", "run"}
@@ -115,7 +114,11 @@ def test_the_tip_is_the_released_particle(released: Path):
         ((at, particle),) = c.releases
         assert (at, particle) == (0.5, 20) and c.meta["tip"] == particle
         t, tip = c.series["times"], c.series["tip"]
-        assert np.all(tip[t < at - 1e-9] == tip[0])
+        # held: still, or within MuJoCo's soft connect equality (measured 3.7e-6 m on this
+        # rope; 1e-5 m is 1/5000 of the fall after the release)
+        np.testing.assert_allclose(
+            tip[t < at - 1e-9], np.broadcast_to(tip[0], tip[t < at - 1e-9].shape), atol=1e-5
+        )
         k = np.argmin(np.abs(t - (at + 0.1)))
         assert tip[0, 1] - tip[k, 1] > 0.5 * 9.81 * 0.1**2, c.label
 
@@ -181,11 +184,9 @@ def test_the_player_lets_the_released_pin_go(released: Path):
         after_text, after, _ = driver.execute_script(PINS_AT_FRAME, 18)
     assert before_text == "t = 0.40 s"
     assert after_text == "t = 0.60 s (pin 20 released at 0.5 s)"
-    assert panels == 3  # the truth, verlet shake, pymunk (mujoco is n/a)
+    assert panels == 4  # the truth, verlet shake, pymunk, mujoco (mujoco-flex is n/a)
     # a square off the pixel grid is antialiased: its edge pixels are not all dark
     assert before - after == pytest.approx(panels * 64, rel=0.15)
-=======
-    assert "mujoco-flex: applies no events during a run: a pinned point is on the world" in text
 
 
 def test_mujoco_releases_the_pin_and_follows_the_truth(released: Path):
@@ -204,4 +205,3 @@ def test_mujoco_releases_the_pin_and_follows_the_truth(released: Path):
     mujoco, dae = (cells[e].series["front_arrival"] for e in ("mujoco", "dae"))
     np.testing.assert_array_equal(np.isnan(mujoco), np.isnan(dae))
     assert np.nanmax(np.abs(mujoco - dae)) <= cells["mujoco"].dt + 1e-12
->>>>>>> mjpbevents
