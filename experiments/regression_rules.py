@@ -32,12 +32,14 @@ DEFAULT_RULE = "rel=1e-9"
 # (DOP853 at rtol = atol = 1e-12 under another step sequence, tests/reference/test_exact.py),
 # and an error metric moves by at most as much as its truth does. observed_order: 1e-9 m
 # on the smallest ladder error (2.5e-4 m, shake at dt = 1/240) tilts a 3-point slope over
-# a factor 4 in dt by at most 1e-9 / (2.5e-4 ln 2) = 6e-6.
+# a factor 4 in dt by at most 1e-9 / (2.5e-4 ln 2) = 6e-6. truth_distance (the converged
+# verlet reference's distance from the DAE truth) moves with the truth the same way.
 TRUTH_ERROR_RULE = "rel=1e-9,abs=1e-9"
 DEFAULTS = {
     "max_position_error": TRUTH_ERROR_RULE,
     "rms_position_error": TRUTH_ERROR_RULE,
     "final_position_error": TRUTH_ERROR_RULE,
+    "truth_distance": TRUTH_ERROR_RULE,
     "observed_order": "rel=1e-9,abs=1e-5",
 }
 INFO_RULE = "5%"
