@@ -100,6 +100,10 @@ def _warm(engines: set[str]) -> None:
             from reference import get_engine
 
             get_engine("exact").simulate(model, 0.01, 2, cache=False)
+        if "dae" in engines:
+            from reference import dae_kernel
+
+            dae_kernel.warm_up()
     except Exception:  # a broken engine fails its own cells, not the warm-up
         pass
 

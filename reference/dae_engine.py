@@ -27,12 +27,13 @@ restarting at every output is the expensive schedule where the integrator's own 
 are longer than dt.
 
 On the standard suite's models (default parameters, dt 1/240 s, every step recorded;
-this 2-core machine, CPU time, shared with other jobs): the hanging rope (21 particles,
-10 s) 2.5 s and 25,000 evaluations (its own steps are about dt), the spherical pendulum
-(10 s) 0.7 s and 4,900, the 3-D soft body (12 particles, a rigid volume, 2 s) 4.0 s and
-15,400; constraint residual after projection 1e-15 to 2e-15. 100 to 260 us per
-evaluation, nearly all numpy and LAPACK call overhead on these small systems: a numba
-assembly of J M^-1 J^T and fewer outputs (record_every) are the cheap gains left.
+this 2-core machine, CPU time): the hanging rope (21 particles, 10 s) 1.2 s and 25,000
+evaluations (its own steps are about dt), the spherical pendulum (10 s) 0.4 s and 4,900,
+the cloth (36 particles, 60 links, 2 s) 0.34 s and 7,400, the 3-D soft body (12
+particles, a rigid volume, 2 s) 3.8 s and 15,400 (its volume row goes through numpy's
+dense solve, reference.dae_area: 240 us an evaluation); constraint residual after
+projection 1e-15 to 2e-15. The distance constraints' multipliers are one compiled call
+(reference.dae_kernel); what is left is scipy's DOP853 stepping (about 100 us a step).
 
 Gravity, wind (a force on every free particle) and drag (the acceleration -drag v on
 every free particle) enter as ``verlet.Model`` defines them; pinned particles never move.

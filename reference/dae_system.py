@@ -16,10 +16,12 @@ acceleration level, J a = -Jdot v = -|v_j - v_i|^2 (Baumgarte-free). So lambda s
 a sparse matrix, symmetric positive definite when the rigid constraints are independent.
 Its entries are S_kl (r_k . r_l) with S = E W E^T fixed by the topology (E the incidence
 matrix, +1 at j and -1 at i); the constraints are reordered by reverse Cuthill-McKee once,
-so the system is banded (bandwidth 1 on a chain, about the row width on a net) and is
-solved by LAPACK's banded Cholesky (scipy.linalg.lapack dpbsv, dpbtrf and dpbtrs, called
-directly: scipy's cholesky_banded wrapper doubles the cost on these small systems).
-Every per-evaluation operation is vectorized over particles and constraints.
+so the system is banded (bandwidth 1 on a chain, about the row width on a net). Every
+evaluation of the right-hand side assembles and solves it in one compiled call
+(`reference.dae_kernel`: a banded Cholesky, 7 to 21 us an evaluation on the catalogue's
+models against 40 to 75 us of numpy and LAPACK call overhead); the projections at the
+outputs use LAPACK's banded Cholesky (scipy.linalg.lapack dpbsv, dpbtrf and dpbtrs,
+called directly).
 
 Pinned particles (w = 0) never move; a constraint between two pinned particles is
 dropped (it exerts nothing on the free ones). Shapes: n particles, d = 2 or 3, m rigid
@@ -35,7 +37,7 @@ from scipy.linalg import lapack
 from scipy.sparse import csr_matrix, diags
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from reference import dae_area
+from reference import dae_area, dae_kernel
 from verlet import AreaConstraint, Model
 
 # Bump when the equations or their numerical treatment change: it is part of the cache key.
@@ -55,7 +57,8 @@ class Gram:
     S_kl = sum of the shared particles' E_kp E_lp w_p; order: shape (m,), the banded
     order (constraint order[q] at position q), None when it is the constraints' own;
     band: the upper bandwidth u; at: the (row, column) of each pair in LAPACK's upper
-    banded storage ab, shape (u + 1, m).
+    banded storage ab, shape (u + 1, m); position: shape (m,), each constraint's place in
+    the banded order (the inverse of order).
     """
 
     rows: np.ndarray
@@ -64,6 +67,7 @@ class Gram:
     order: np.ndarray | None
     band: int
     at: tuple[np.ndarray, np.ndarray]
+    position: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,7 +158,13 @@ def _gram(E: csr_matrix, w: np.ndarray) -> Gram:
     at = (band + position[rows] - position[cols], position[cols])
     same = bool(np.array_equal(order, np.arange(m)))
     return Gram(
-        rows.astype(np.int64), cols.astype(np.int64), weight, None if same else order, band, at
+        rows.astype(np.int64),
+        cols.astype(np.int64),
+        np.ascontiguousarray(weight, np.float64),
+        None if same else order,
+        band,
+        at,
+        position,
     )
 
 
@@ -290,12 +300,13 @@ def accelerations(system: DaeSystem, x: np.ndarray, v: np.ndarray) -> np.ndarray
         return dae_area.constrained_accelerations(x, v, a, system.w, ri, rj, rigid)
     if system.rigid_count == 0:
         return a
-    ri, rj = system.ri, system.rj
-    r = x[rj] - x[ri]
-    u = v[rj] - v[ri]
-    b = -(np.einsum("kd,kd->k", u, u) + np.einsum("kd,kd->k", r, a[rj] - a[ri]))
-    lam = factor_solve(system, r, b)
-    return a + system.w[:, None] * (system.ET @ (lam[:, None] * r))
+    a = np.array(a, np.float64)  # the kernel adds the multipliers' part in place
+    g = system.gram
+    args = (system.w, system.ri, system.rj, g.position, g.rows, g.cols, g.weight, g.band)
+    x, v = np.ascontiguousarray(x), np.ascontiguousarray(v)
+    if not dae_kernel.rigid_accelerations(x, v, a, *args):
+        raise DependentConstraints("J M^-1 J^T is not positive definite (a pivot <= 0)")
+    return a
 
 
 def rhs(system: DaeSystem, y: np.ndarray) -> np.ndarray:

@@ -15,7 +15,8 @@ import pytest
 # compiling again beside the other worker.
 WARM_UPS = (
     "import verlet; verlet.simulate(verlet.chain([0.5], 1.0, 1.0), 0.01, 2)",
-    "import numpy as np; from reference import npendulum; npendulum.warm_up(); "
+    "import numpy as np; from reference import npendulum, dae_kernel; npendulum.warm_up(); "
+    "dae_kernel.warm_up(); "
     "from experiments import bench; bench.warm_up(); from verlet.ordering import color_order; "
     "color_order(np.arange(2), np.arange(1, 3), 3)",
     # Warp's kernels of Newton's XPBD and VBD (~26 s and ~20 s cold), under the lock of
