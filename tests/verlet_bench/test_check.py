@@ -300,7 +300,9 @@ def test_check_json_lists_the_regression_and_its_exit_status(tmp_path, today, ca
     assert [(r["label"], r["metric"], r["verdict"]) for r in bad] == [
         (cloth, "max_position_error", rg.REGRESSED)
     ]
-    assert math.isclose(bad[0]["now"], 4 * bad[0]["baseline"], rel_tol=1e-12)
+    # today's error is the baseline's before the edit, within what the DAE truth
+    # reproduces (TRUTH_ERROR_RULE: 1e-9 m; measured 5e-15 m)
+    assert math.isclose(bad[0]["now"], 4 * bad[0]["baseline"], rel_tol=1e-12, abs_tol=1e-9)
     assert doc["lines"][-1].startswith("check FAILED")
 
 
