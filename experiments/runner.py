@@ -90,20 +90,26 @@ class _Worker:
 
 
 def _warm(engines: set[str]) -> None:
-    """Compile the numba kernels once in the parent, so forked workers inherit them."""
+    """Compile the numba kernels and import the engines' libraries once in the parent, so
+    forked workers inherit them instead of each importing its own (`import newton` alone
+    costs about 3 s of CPU a process)."""
     import verlet
 
     try:
         model = verlet.chain([0.5], 1.0, 1.0)
         verlet.simulate(model, 0.01, 2)
-        if "exact" in engines:
-            from reference import get_engine
+        from reference import get_engine
 
+        if "exact" in engines:
             get_engine("exact").simulate(model, 0.01, 2, cache=False)
         if "dae" in engines:
             from reference import dae_kernel
 
             dae_kernel.warm_up()
+        for name in sorted(engines):
+            preload = getattr(get_engine(name), "preload", None)  # a plug-in may lack it
+            if preload is not None:
+                preload()
     except Exception:  # a broken engine fails its own cells, not the warm-up
         pass
 

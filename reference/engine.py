@@ -250,6 +250,10 @@ class EngineBase:
     def _unsupported_reason(self, model: Model) -> str | None:
         return None
 
+    def preload(self) -> None:
+        """Import the libraries a first run would import, so that worker processes forked
+        afterwards inherit them (the runner calls it in its parent); the base has none."""
+
     def supports(self, model: Model) -> bool:
         return self.unsupported_reason(model) is None
 

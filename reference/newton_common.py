@@ -367,6 +367,11 @@ class NewtonBase(EngineBase):
     def __init__(self) -> None:
         self._last_floor: tuple[Any, Any, float] = (None, None, float("nan"))
 
+    def preload(self) -> None:
+        """`import newton` (about 3 s of CPU: Warp parses its kernels' Python source)."""
+        _quiet_warp()
+        import newton  # noqa: F401
+
     def _rigid_ke(self, settings: Mapping[str, Any]) -> float:
         """The stiffness [N/m] a rigid constraint's spring gets: 1 / ``rigid_compliance``
         (infinite at 0)."""
