@@ -104,10 +104,10 @@ from reference import mujoco_events
 from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
 from reference.kinematics import sliding_reason, stretched_reason
 from reference.mujoco_build import INTEGRATORS, Layout, build_spec, hold_loop_lengths, layout_of
-from reference.mujoco_limits import add_limits, equalities
+from reference.mujoco_limits import add_limits
 from reference.mujoco_state import StartPose, bob_states, start_pose, to_mujoco
 from reference.stepping import NON_FINITE, Samples, trajectory
-from reference.topology import Forest, forest_of
+from reference.topology import Forest, equalities, forest_of
 from verlet import Model, Trajectory, timeline
 
 # What mujoco.rollout records after every mj_step: time, qpos, qvel (act etc. are empty).

@@ -24,8 +24,7 @@ import mujoco
 import numpy as np
 
 from reference.mujoco_build import Layout
-from reference.mujoco_limits import equalities
-from reference.topology import forest_of
+from reference.topology import equalities, forest_of
 from verlet import Model, timeline
 
 HOLD = "hold"  # the name prefix of a released pin's connect equality

@@ -5,12 +5,11 @@ tendon between its two bobs (or a bob and a world site at a pin), ``limited`` wi
 range [rest, UNBOUNDED] or [0, rest]: MuJoCo's limit is one-sided (its force only pushes
 the length back into the range), soft as its equalities are, with the same solref and
 solimp. The links, loops and springs are built from the model's equalities alone
-(`equalities`), so a limit is never a link of the spanning trees nor a loop's equality.
+(`reference.topology.equalities`), so a limit is never a link of the spanning trees nor
+a loop's equality.
 """
 
 from __future__ import annotations
-
-import dataclasses
 
 import mujoco
 import numpy as np
@@ -20,22 +19,6 @@ from reference.mujoco_state import to_mujoco
 from verlet import Model
 
 UNBOUNDED = 1e10  # [m]: the open end of a min limit's range (MuJoCo needs two numbers)
-
-
-def equalities(model: Model) -> Model:
-    """``model`` without its inequality constraints (the others keep their order)."""
-    if not model.has_limits:
-        return model
-    keep = model.kinds == "equal"
-    return dataclasses.replace(
-        model,
-        i=model.i[keep],
-        j=model.j[keep],
-        rest=model.rest[keep],
-        compliance=model.compliance[keep],
-        kinds=None,
-        events=(),
-    )
 
 
 def add_limits(

@@ -47,6 +47,28 @@ Traps of this adapter's own, each handled and tested:
   drift 4e-5 J in 1 s, 136 s of stepping per simulated second on this machine);
 - a point-to-point constraint's maxForce defaults to 500 N (ENGINE_NOTES 3b): 1e9.
 
+Inequality constraints (kinds min / max, `verlet.limits`), planar models only: the
+skeleton is grown from the model's equalities (`reference.topology.equalities`), and a
+min / max distance r between particles a and c that are the parent and a child of one
+moving joint particle b of a tree (links a-b and b-c) is a range of the angle q of c's
+revolute joint (`joint_limits`): |a - c|^2 = l1^2 + l2^2 - 2 l1 l2 cos(phi), phi the angle
+at b and |q| = pi - phi (q = 0 straight, either sign a fold); a min is |q| <= pi - phi_r,
+a max |q| >= pi - phi_r (a range about the fold, q = pi: a revolute angle is not wrapped,
+so the range is the one holding the start angle). It is set with changeDynamics
+(jointLowerLimit, jointUpperLimit, jointLimitForce 1e9) on c's link: Bullet's
+btMultiBodyJointLimitConstraint, a one-sided row made only once the joint is past its
+bound, stopping it at the velocity level (inelastic, as the truth's stop), plus the
+global erp's positional term, erp x pierce / dt left in the velocity: a rebound the truth
+does not have. Measured at 1/240 s, a two-link pendulum folding onto a min pierces it by
+6.9e-3 of it (up to a step's travel) and over 0.5 s is 2.3e-2 m from the truth at erp 0,
+4.5e-2 m at 0.2, 1.9e-1 m at the default 0.8; the ragdoll (limits 0.9) is 1.9e-2 m from
+its truth over 0.5 s and its closest pair 0.989 of its minimum over 2 s (pymunk and
+MuJoCo the same to 1e-3). A bound the two links always keep is left out. Refused per
+model: a pair not of that form (siblings, two joints apart, across a pin or a cut
+piece's floating root), a bound the links cannot reach or the start pose breaks, and any
+limit in 3-D (the angle between two links at a ball joint is a cone, not one joint
+coordinate that those limits bound).
+
 A timeline of releases: the skeleton is the model's (a tree grown from every pin), but
 the tree on a pin the timeline releases is built on a floating base that carries the
 particle's mass share, held at the pin by a point-to-point onto the world (the world the
@@ -69,7 +91,7 @@ from reference.engine import RECORD_EVERY, SUBSTEPS, Setting
 from reference.kinematics import link_angles, relative_to_parent
 from reference.link_frames import ball_joint_state, link_motion
 from reference.pybullet_common import BuiltWorld, LinksBase, to_engine
-from reference.topology import Skeleton, skeleton_of
+from reference.topology import Skeleton, equalities, skeleton_of
 from verlet import Model, timeline
 
 # createMultiBody silently truncates beyond 127 links, and the state API holds 128
@@ -120,6 +142,83 @@ def mass_shares(model: Model, skeleton: Skeleton) -> tuple[np.ndarray, np.ndarra
         model.masses[skeleton.tip] / shares[skeleton.tip],
     )
     return bob, rod
+
+
+@dataclass(frozen=True)
+class JointLimit:
+    """An inequality constraint of the model as a range of one revolute joint's angle.
+
+    constraint: its index in the model; child: the particle whose link's joint (at its
+    parent particle, the joint particle b) it limits; lower, upper [rad]: the range of
+    that joint's angle q (pybullet's, the link's angle from its parent link's
+    direction, `relative_to_parent`), chosen around the start angle."""
+
+    constraint: int
+    child: int
+    lower: float
+    upper: float
+
+
+def joint_limits(model: Model, skeleton: Skeleton) -> list[JointLimit] | str:
+    """Each inequality constraint of a planar ``model`` (`verlet.limits`) as a joint
+    range of ``skeleton`` (built from its equalities), or why one does not map.
+
+    A min / max distance r between particles a and c, the parent and child of one joint
+    particle b in a tree (links a-b and b-c, b a moving particle), bounds the angle phi
+    at b: |a - c|^2 = l1^2 + l2^2 - 2 l1 l2 cos(phi), and q = pi - phi up to sign (q = 0
+    straight). ``min``: phi >= phi_r, so |q| <= pi - phi_r, a range centred on 0;
+    ``max``: phi <= phi_r, so |q| >= pi - phi_r, a range centred on pi (the fold),
+    half-width phi_r. A revolute joint's angle is not wrapped: the range is the one
+    (of those 2 pi apart) holding the start angle. A bound the links always keep (a
+    min below |l1 - l2|, a max at or beyond l1 + l2) is left out; one they cannot keep,
+    one the start pose breaks, one not across a single joint of the trees, and any in
+    3-D (ball joints) are refused.
+    """
+    limited = np.flatnonzero(model.kinds != "equal")
+    n = model.particle_count
+    up = np.full(n, -1)  # each tree particle's parent particle (-1: a root, or pinned)
+    length = np.zeros(n)  # [m] of the link ending at each tree particle
+    for tree in skeleton.trees:
+        up[tree.order] = tree.parent
+        length[tree.order] = tree.lengths
+    out = []
+    for c in limited.tolist():
+        a, e, kind = int(model.i[c]), int(model.j[c]), str(model.kinds[c])
+        where = f"constraint {c} (kind {kind!r}, particles {a} and {e})"
+        if model.dim == 3:
+            return (
+                f"{where}: a distance limit in 3-D is a cone of a ball joint "
+                "(JOINT_SPHERICAL), which pybullet's joint limits (jointLowerLimit / "
+                "jointUpperLimit, one angle of a revolute or prismatic joint) do not cover"
+            )
+        if up[e] >= 0 and up[up[e]] == a:
+            joint, child = int(up[e]), e
+        elif up[a] >= 0 and up[up[a]] == e:
+            joint, child = int(up[a]), a
+        else:
+            return (
+                f"{where}: not across one joint of the trees (its ends are not the parent "
+                "and child of one moving particle in the skeleton grown from the pins), so "
+                "no single joint angle stands for the distance"
+            )
+        l1, l2, r = float(length[joint]), float(length[child]), float(model.rest[c])
+        cos_phi = (l1**2 + l2**2 - r**2) / (2 * l1 * l2)
+        if (kind == "min" and cos_phi >= 1) or (kind == "max" and cos_phi <= -1):
+            continue  # the two links keep it in every pose
+        if abs(cos_phi) >= 1:
+            return (
+                f"{where}: its bound {r:g} m is beyond what links of {l1:g} m and {l2:g} m "
+                f"across particle {joint} reach ({abs(l1 - l2):g} to {l1 + l2:g} m)"
+            )
+        phi = float(np.arccos(cos_phi))
+        centre, half = (0.0, np.pi - phi) if kind == "min" else (np.pi, phi)
+        theta, _ = link_angles(model, np.array([up[joint], joint]), np.array([joint, child]))
+        q0 = float(theta[1] - theta[0])
+        centre += 2 * np.pi * round((q0 - centre) / (2 * np.pi))
+        if abs(q0 - centre) > half + 1e-12:
+            return f"{where}: the start pose breaks it (joint angle {q0:g} rad at {joint})"
+        out.append(JointLimit(c, child, centre - half, centre + half))
+    return out
 
 
 def depth_first(parent_link: np.ndarray) -> np.ndarray:
@@ -262,6 +361,7 @@ def build_multibody(
     damping: float = 0.0,
     max_joint_velocity: float = 1e4,
     motors_off: bool = True,
+    limits: list[JointLimit] | None = None,
 ) -> Multibodies:
     """Create the skeleton as multibodies in client ``c`` (one per tree, its fixed base
     at the tree's pin) and set their t = 0 state.
@@ -276,7 +376,8 @@ def build_multibody(
     [rad/s] (pybullet's default is 100). The defaults are the engine's settings'
     defaults. motors_off: give the default motors force 0 (left on, a revolute joint's
     velocity motor holds it still and a ball joint's position motor pulls it back to
-    rest).
+    rest). limits: joint ranges (`joint_limits`) set on the links of their particles
+    (jointLowerLimit / jointUpperLimit, jointLimitForce MAX_FORCE).
     """
     bob_mass, rod_mass = mass_shares(model, skeleton)
     n = model.particle_count
@@ -318,6 +419,15 @@ def build_multibody(
         order = np.empty(len(index), dtype=np.int64)
         order[index] = np.arange(len(index))
         masses.append(spec.masses[order])
+    for lim in limits or []:
+        body, link = bob_at[lim.child]
+        c.changeDynamics(
+            body,
+            link,
+            jointLowerLimit=lim.lower,
+            jointUpperLimit=lim.upper,
+            jointLimitForce=MAX_FORCE,
+        )
     pos = to_engine(model.positions)
     constraints = []
     for r, tip in enumerate(skeleton.tip.tolist()):
@@ -350,14 +460,11 @@ def build_multibody(
 class PybulletEngine(LinksBase):
     """pybullet multibody: a tree of rigid links from each pin (revolute joints in a
     planar model, ball joints in 3-D), loops and meeting trees closed by point-to-point
-    rods."""
+    rods, planar min / max distances across one joint as that joint's range."""
 
     name = "pybullet"
     events = True  # releases: a held bob's point-to-point to the world removed
-    limits_why = (
-        "a min / max distance across a joint is a joint-angle range there; that mapping "
-        "is not written"
-    )
+    limits = True  # planar min / max across one joint: its angle range (`joint_limits`)
     dims = (2, 3)
     settings_spec = {
         "substeps": SUBSTEPS,
@@ -377,7 +484,9 @@ class PybulletEngine(LinksBase):
             "global error reduction of the closing rods (no effect on a tree). Measured on "
             "the hanging rope: largest strain 2.9e-2 at pybullet's default 0.2, 8.3e-3 at "
             "0.8, 6.8e-3 at 1; undamped, it loses the least energy at 0.8 (0.079 J in 10 s; "
-            "0.088 at 1, 0.122 at 0.2)",
+            "0.088 at 1, 0.122 at 0.2). It also pushes a pierced joint limit back out as a "
+            "rebound: a pendulum folding onto a min is 2.3e-2 m from its truth over 0.5 s "
+            "at 0, 1.9e-1 m at 0.8",
             low=0,
             high=1,
         ),
@@ -407,9 +516,12 @@ class PybulletEngine(LinksBase):
         reason = release_reason(model)
         if reason is not None:
             return f"applies releases of a tree's pin only: {reason}"
-        skeleton = skeleton_of(model, link_cap(model))
+        skeleton = skeleton_of(equalities(model), link_cap(model))
         if isinstance(skeleton, str):
             return skeleton
+        limits = joint_limits(model, skeleton)
+        if isinstance(limits, str):
+            return limits
         if len(skeleton.moving) == 0:
             return "needs a moving particle on a link, the model has none"
         links = max(tree_links(skeleton))
@@ -428,8 +540,10 @@ class PybulletEngine(LinksBase):
         return None
 
     def _build(self, c, model: Model, settings: dict[str, Any]) -> BuiltWorld:
-        skeleton = skeleton_of(model, link_cap(model))
+        skeleton = skeleton_of(equalities(model), link_cap(model))
         assert not isinstance(skeleton, str)  # simulate checked _unsupported_reason
+        limits = joint_limits(model, skeleton)
+        assert not isinstance(limits, str)
         timed, model = model, timeline.released_model(model)
         if timed.events:  # a tree on a released pin hangs from a held floating base
             held = {e.index for e in timed.events if e.kind == "release"}
@@ -443,6 +557,7 @@ class PybulletEngine(LinksBase):
             inertia=settings["inertia"],
             damping=settings["link_damping"],
             max_joint_velocity=settings["max_joint_velocity"],
+            limits=limits,
         )
         # bound once: BulletClient builds them on each lookup
         get_states, get_base, get_base_velocity = (
@@ -500,6 +615,11 @@ class PybulletEngine(LinksBase):
                 "multibodies": len(mb.bodies),
                 "closing_rods": closing,
                 **({"maxForce": MAX_FORCE} if closing or holds else {}),
+                **(
+                    {"joint_limits": f"{len(limits)} revolute ranges (changeDynamics)"}
+                    if model.has_limits
+                    else {}
+                ),
                 **(mapped if holds else {}),
             },
             drag=(

@@ -8,6 +8,7 @@ links rooted at a single pinned particle; `tree_of` finds it or says why not.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from dataclasses import dataclass
 
@@ -334,4 +335,20 @@ def forest_of(model: Model) -> Forest:
         constraint=con,
         loops=np.flatnonzero(rigid & ~used & touches),
         springs=np.flatnonzero(~rigid & touches),
+    )
+
+
+def equalities(model: Model) -> Model:
+    """``model`` without its inequality constraints (the others keep their order)."""
+    if not model.has_limits:
+        return model
+    keep = model.kinds == "equal"
+    return dataclasses.replace(
+        model,
+        i=model.i[keep],
+        j=model.j[keep],
+        rest=model.rest[keep],
+        compliance=model.compliance[keep],
+        kinds=None,
+        events=(),
     )

@@ -8,7 +8,7 @@ import pytest
 import verlet
 from experiments.ragdoll import BONES, JOINTS
 from experiments.scenarios import VERLET_REFERENCE, make_scenario
-from experiments.truth import REFINE, run_cell
+from experiments.truth import REFERENCE_TOLERANCE, REFINE, run_cell
 from reference import get_engine
 from reference.topology import tree_of
 
@@ -99,8 +99,9 @@ def _closest(model: verlet.Model, positions: np.ndarray) -> np.ndarray:
         ("verlet", {"method": "xpbd"}, 3),
         ("pymunk", {}, 2),
         ("mujoco", {"integrator": "rk4"}, 2),
+        ("pybullet", {}, 2),
     ],
-    ids=["jakobsen", "shake", "xpbd", "shake-3d", "xpbd-3d", "pymunk", "mujoco"],
+    ids=["jakobsen", "shake", "xpbd", "shake-3d", "xpbd-3d", "pymunk", "mujoco", "pybullet"],
 )
 def test_limits_hold_in_every_engine_that_maps_them(engine, settings, dim):
     scen = make_scenario("ragdoll", {"dim": dim, "limits": 0.9})
@@ -113,9 +114,13 @@ def test_limits_hold_in_every_engine_that_maps_them(engine, settings, dim):
     # on the bones, its equalities: a one-sided constraint is held no worse than those
     # (measured: limits 0 (verlet sweeps), 1.1e-2 (pymunk) against bones 2.2e-3, 4.8e-2)
     # MuJoCo's links are joints (rigid to 1e-15) and its limits soft like its equalities
-    # (solref 2 timesteps): measured 1.1e-2 under a minimum, the bound 3e-2 a margin of 3
+    # (solref 2 timesteps): measured 1.1e-2 under a minimum, the bound 3e-2 a margin of 3.
+    # pybullet's links are joints too, its limits joint ranges stopped once pierced (up
+    # to a step's travel): measured 1.13e-2 under a minimum, the bound 3e-2 a margin of 2.6
     bones = model.strain(run.positions)[:, ~lim].max()
-    slack = {"shake": 1e-10, "mujoco": 3e-2}.get(settings.get("method", engine), bones)
+    slack = {"shake": 1e-10, "mujoco": 3e-2, "pybullet": 3e-2}.get(
+        settings.get("method", engine), bones
+    )
     assert closest.min() >= 1 - slack
     # the limits act: some pair reaches its minimum (measured: 3 or 4 of the 8), which
     # without limits it passes (measured down to 0.28 of it, shake; jakobsen 0.93)
@@ -145,13 +150,44 @@ def test_the_verlet_reference_with_limits_is_converged_far_below_a_run_at_dt():
     assert apart(16, 32) < 0.1 * apart(1, 16)
 
 
-@pytest.mark.parametrize(
-    "engine", ["dae", "exact", "pybullet", "pybullet-p2p", "mujoco-flex", "newton-xpbd"]
-)
+def test_pybullet_with_limits_follows_the_verlet_reference():
+    # the planar ragdoll with limits 0.9 over 0.5 s at 1/240 s, pybullet's joint ranges
+    # against the truth (verlet shake to REFERENCE_TOLERANCE at dt / 16). Measured:
+    # 1.9e-2 m (the impacts, each stopped at the step that finds it: first order), against
+    # 5.3e-2 m for the same run without limits; the bounds: 4e-2 m (a margin of 2) and
+    # half the unlimited run's distance (the limits are mapped, not ignored: 0.36 of it)
+    steps = 120
+    model = make_scenario("ragdoll", {"limits": 0.9}).model
+    refine = REFINE.get("ragdoll", 16)
+    truth = verlet.simulate(
+        model,
+        DT / refine,
+        steps * refine,
+        record_every=refine,
+        tolerance=REFERENCE_TOLERANCE,
+        iterations=20_000,
+    ).positions
+    pybullet = get_engine("pybullet")
+    run = pybullet.simulate(model, DT, steps)
+    free = pybullet.simulate(make_scenario("ragdoll", {}).model, DT, steps)
+    error = float(np.linalg.norm(run.positions - truth, axis=-1).max())
+    unlimited = float(np.linalg.norm(free.positions - truth, axis=-1).max())
+    assert error < 4e-2
+    assert error < 0.5 * unlimited
+    assert run.settings["joint_limits"] == "8 revolute ranges (changeDynamics)"
+
+
+@pytest.mark.parametrize("engine", ["dae", "exact", "pybullet-p2p", "mujoco-flex", "newton-xpbd"])
 def test_engines_that_map_no_limits_refuse_them_with_a_reason(engine):
     model = make_scenario("ragdoll", {"limits": 0.9}).model
     reason = get_engine(engine).unsupported_reason(model)
     assert reason is not None and "inequality" in reason and "kind 'min'" in reason
+
+
+def test_pybullet_refuses_limits_on_ball_joints_with_the_reason():
+    model = make_scenario("ragdoll", {"dim": 3, "limits": 0.9}).model
+    reason = get_engine("pybullet").unsupported_reason(model)
+    assert reason is not None and "cone of a ball joint" in reason
 
 
 def test_mujoco_refuses_limits_on_ball_joints_with_the_measured_reason():
