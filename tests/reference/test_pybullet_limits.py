@@ -151,8 +151,17 @@ def _y_tree(pin_joint: bool) -> verlet.Model:
         (_y_tree(pin_joint=False), "not across one joint"),
         (_y_tree(pin_joint=True), "not across one joint"),
         (folding_pendulum("min", 0.6, dim=3), "cone of a ball joint"),
+        (folding_pendulum("min", 1.2), "beyond what links of 0.5 m and 0.5 m"),
+        (folding_pendulum("min", 0.8), "the start pose breaks it"),
     ],
-    ids=["two-joints-apart", "siblings", "siblings-on-the-pin", "3d-ball-joint"],
+    ids=[
+        "two-joints-apart",
+        "siblings",
+        "siblings-on-the-pin",
+        "3d-ball-joint",
+        "min-beyond-reach",
+        "start-breaks-it",
+    ],
 )
 def test_a_limit_that_is_not_one_revolute_joints_range_is_refused(engine, model, named):
     reason = engine.unsupported_reason(model)
@@ -165,3 +174,12 @@ def test_a_limit_that_is_not_one_revolute_joints_range_is_refused(engine, model,
 def test_a_limit_across_one_joint_of_a_chain_maps():
     # the same chain with the min across the joint at bob 2 (its neighbours 1 and 3)
     assert PybulletEngine().unsupported_reason(_chain4_min(1, 3)) is None
+
+
+def test_a_bound_the_links_always_keep_is_left_out(engine):
+    # a max of 2 m between the ends of two 0.5 m links (beyond l1 + l2 = 1 m) holds in
+    # every pose: no joint range, the run the unlimited one to the last bit
+    run = engine.simulate(folding_pendulum("max", 2.0), DT, 10)
+    assert run.settings["joint_limits"] == "0 revolute ranges (changeDynamics)"
+    free = engine.simulate(verlet.chain([np.pi / 2, np.pi], 0.5, 1.0), DT, 10)
+    np.testing.assert_array_equal(run.positions, free.positions)
