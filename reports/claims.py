@@ -63,12 +63,13 @@ def _missing(claim: str, group: str, figure: str | None) -> Claim:
 
 def _incomplete(claim: str, group: str, needs: Sequence[str], figure: str | None) -> Claim:
     """A claim whose group ran but lacks runs its verdict needs: not measured, with the
-    runs named (engine, settings, scenario) so that a spec can add them."""
+    runs named (engine, settings, scenario) so that a spec can add them; a row of the
+    claims table (kind ``incomplete``), as the user's spec meant to measure it."""
     return Claim(
         claim,
         f"not measured: the '{group}' group lacks the runs the verdict needs: " + "; ".join(needs),
         "not measured",
-        "missing",
+        "incomplete",
         figure,
     )
 
@@ -619,8 +620,9 @@ CHECKS: tuple[Callable[[Results], Claim], ...] = (
 
 
 def tutorial_claims(results: Results) -> tuple[list[Claim], list[str]]:
-    """The tutorial's and the field's claims the results measure (see the module
-    docstring), and one line for each claim they do not: which group would measure it."""
+    """The tutorial's and the field's claims the results measure, or whose group ran
+    without the runs a verdict needs (a row naming them; see the module docstring), and
+    one line for each claim whose group is not there: which group would measure it."""
     claims, missing = [], []
     for check in CHECKS:
         claim = check(results)

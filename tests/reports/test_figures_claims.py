@@ -320,12 +320,15 @@ def test_a_small_steps_group_without_an_arm_names_the_runs_it_lacks(steps: Resul
     leave_out, words = ARM_LEFT_OUT[arm]
     results = without(steps, claims.SMALL_STEPS, leave_out)
     c = claims.small_steps(results)
-    assert c.kind == "missing" and c.verdict == "not measured"
+    assert c.kind == "incomplete" and c.verdict == "not measured"
     assert "the 'small-steps' group lacks the runs the verdict needs" in c.evidence
     for method in ("jakobsen", "xpbd"):
         assert f"links 5, mass 0.1) verlet {method}: {words.format(m=method)}" in c.evidence
-    _, unmeasured = claims.tutorial_claims(results)
-    assert any(words.format(m="xpbd") in line for line in unmeasured)
+    # a row of the claims table (the spec meant to measure it), not the unmeasured line,
+    # which the page reduces to one sentence when no claim is measured
+    rows, unmeasured = claims.tutorial_claims(results)
+    assert any(words.format(m="xpbd") in r.evidence for r in rows)
+    assert not any(words.format(m="xpbd") in line for line in unmeasured)
 
 
 def test_a_small_steps_verdict_names_the_label_it_could_not_judge(steps: Results):
@@ -334,7 +337,7 @@ def test_a_small_steps_verdict_names_the_label_it_could_not_judge(steps: Results
     c = claims.small_steps(
         without(steps, claims.SMALL_STEPS, lambda c: "xpbd" in c.label and leave_out(c))
     )
-    assert c.kind != "missing"
+    assert c.kind not in ("missing", "incomplete")
     assert "not measured, for want of runs: chain (angle 90" in c.evidence
     assert f"verlet xpbd: {words.format(m='xpbd')}" in c.evidence
     assert "verlet jakobsen: n substeps" not in c.evidence
@@ -359,7 +362,7 @@ def test_a_challenge_without_one_side_names_the_run_it_lacks(
         return xpbd if left_out == "verlet xpbd" else not xpbd and not c.is_truth
 
     c = claims.pendulum_challenge(without(steps, claims.CHALLENGE, pick))
-    assert c.kind == "missing"
+    assert c.kind == "incomplete"
     assert "chain (angle 90, link_length 0.3, links 3, mass 1), dt = 1/60 s: " + needed in (
         c.evidence
     )
@@ -370,7 +373,7 @@ def test_an_integrators_group_without_euler_names_the_runs_it_lacks(results: Res
     c = claims.stable_vs_euler(
         without(results, "integrators", lambda c: c.settings.get("integrator") == "euler")
     )
-    assert c.kind == "missing"
+    assert c.kind == "incomplete"
     assert (
         "pendulum (amplitude 60, length 1, mass 1): verlet, method = shake, integrator = "
         "euler, at dt = 1/15, 1/30, 1/240 s" in c.evidence
@@ -405,7 +408,7 @@ def test_a_tutorial_group_lacking_runs_names_them(results: Results, check: str):
     group, leave_out, needed = TUTORIAL_LEFT_OUT[check]
     partial = replace(without(results, group, leave_out), derived=())
     c = getattr(claims, check)(partial)
-    assert c.kind == "missing" and f"the '{group}' group lacks the runs" in c.evidence
+    assert c.kind == "incomplete" and f"the '{group}' group lacks the runs" in c.evidence
     assert needed in c.evidence
 
 
