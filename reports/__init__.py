@@ -15,6 +15,7 @@ the runs stored. `compare_sections` and `compare_pages`: the pages of `verlet-be
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -47,6 +48,7 @@ def write_report(
     from reports import animation, figures, html, markdown, player, sweep_figures
     from reports.claims import tutorial_claims
     from reports.load import load_results
+    from reports.naming import release_name
     from reports.render import Job, render
     from reports.speed import COSTS, SCALING, costs_figure, load_speed, scaling_figure
     from reports.tables import headline_tables
@@ -88,6 +90,12 @@ def write_report(
         if results.group(name):
             png = figs_dir / f"{name}.png"
             jobs.append((name, getattr(sweep_figures, name.replace("-", "_")), (results, png)))
+    for group in results.group_names:  # a released pin in any other group: its own figure
+        if group != "release" and sweep_figures.release_cells(results, group):
+            name = release_name(group)
+            png = figs_dir / f"{name}.png"
+            draw = functools.partial(sweep_figures.release, group=group)
+            jobs.append((name, draw, (results, png)))  # the path last: a job's file
     speed = load_speed(results.root)
     if speed.costs:
         jobs.append((COSTS, costs_figure, (speed, figs_dir / f"{COSTS}.png")))

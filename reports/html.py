@@ -15,7 +15,7 @@ from experiments.bench_text import Table as BenchTable
 from reports.claims import Claim
 from reports.figures import coincide_line, colour, extra_formats
 from reports.load import Results
-from reports.naming import fmt_dt, slug
+from reports.naming import fmt_dt, release_name, slug
 from reports.speed import COSTS, SCALING, Speed
 from reports.tables import Row, Table, failure_lines
 from reports.views import View, axis_name
@@ -348,6 +348,9 @@ def page(
         for claim_fig, caption in CLAIM_CAPTIONS.items():
             if claim_fig == group:
                 parts.append(figure(figures.get(claim_fig), out_dir, caption))
+        if group != "release":  # a released pin in another group (naming.release_name)
+            name = release_name(group)
+            parts.append(figure(figures.get(name), out_dir, CLAIM_CAPTIONS["release"]))
         parts.append("</section>")
         groups.append("".join(parts))
     anims = [

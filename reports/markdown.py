@@ -10,7 +10,7 @@ from reports.claims import Claim
 from reports.figures import coincide_line
 from reports.html import DASH_MEANS, other_formats, unmeasured_line, unreadable_cells
 from reports.load import Results
-from reports.naming import fmt_dt
+from reports.naming import fmt_dt, release_name
 from reports.speed import COSTS, SCALING, Speed
 from reports.tables import Table, failure_lines
 from reports.views import View
@@ -81,7 +81,7 @@ def report(
             notes += [line] if (line := coincide_line(t)) else []
             out += [*(f"- {n}" for n in notes), *([""] if notes else [])]
             out += image(figures.get(f"scenario_{t.slug}"), t.title, out_dir)
-        for name in [v.name for v in views if v.group == group] + [group]:
+        for name in [v.name for v in views if v.group == group] + [group, release_name(group)]:
             out += image(figures.get(name), name, out_dir)
     out += ["", "## Speed on this machine", "", speed.note, ""]
     out += [f"{m}  " for m in speed.machine] + ([""] if speed.machine else [])

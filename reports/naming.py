@@ -90,3 +90,9 @@ def scenario_order(results: Results) -> dict[str, int]:
     grids = spec.get("grid", []) if isinstance(spec, dict) else []
     names = [g.get("scenario") for g in grids if isinstance(g, dict)]
     return {name: k for k, name in enumerate(distinct(n for n in names if isinstance(n, str)))}
+
+
+def release_name(group: str) -> str:
+    """The name of the release figure of ``group``: ``release`` for the standard group of
+    that name, ``{group}-release`` for any other group with a released pin."""
+    return "release" if group == "release" else f"{slug(group)}-release"

@@ -588,12 +588,18 @@ def pendulum_challenge(results: Results, path: Path) -> Path | None:
     return save_png(fig, path)
 
 
-def release(results: Results, path: Path) -> Path | None:
+def release_cells(results: Results, group: str) -> list:
+    """The cells of ``group`` whose model releases a pin (they store the ``front_*``
+    series the release figure draws)."""
+    return [c for c in results.group(group) if "front_arrival" in c.series]
+
+
+def release(results: Results, path: Path, group: str = "release") -> Path | None:
     """Distance along the rope from the released pin against the time after the release
-    at which each particle first moved 1 mm off its undisturbed path, per run (the truth
-    included), beside a transverse wave's arrival from the static tension (the cells'
-    ``front_*`` series)."""
-    cells = [c for c in results.group("release") if "front_arrival" in c.series]
+    at which each particle first moved 1 mm off its undisturbed path, per run of ``group``
+    (the truth included), beside a transverse wave's arrival from the static tension (the
+    cells' ``front_*`` series)."""
+    cells = release_cells(results, group)
     if not cells:
         return None
     fig, ax = plt.subplots(figsize=(8.4, 4.6))

@@ -133,7 +133,7 @@ def test_the_release_is_marked_on_the_scenario_figure(released: Path, tmp_path: 
     from reports.figures import scenario_figure
     from reports.tables import headline_tables
 
-    (table,) = headline_tables(load_results(released))
+    table = next(t for t in headline_tables(load_results(released)) if t.group == "release")
 
     def unmarked(c):
         return None if c is None else replace(c, releases=())
@@ -205,3 +205,11 @@ def test_mujoco_releases_the_pin_and_follows_the_truth(released: Path):
     mujoco, dae = (cells[e].series["front_arrival"] for e in ("mujoco", "dae"))
     np.testing.assert_array_equal(np.isnan(mujoco), np.isnan(dae))
     assert np.nanmax(np.abs(mujoco - dae)) <= cells["mujoco"].dt + 1e-12
+
+
+def test_a_release_in_a_group_of_another_name_has_its_own_figure(released: Path):
+    # specs/release.toml repeats the rope's verlet run in a group named "my-rope": the
+    # figure follows the released pin, not the group's name
+    assert (released / "figures" / "my-rope-release.png").is_file()
+    for page in ("report.md", "index.html"):
+        assert "figures/my-rope-release.png" in (released / page).read_text()
