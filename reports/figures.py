@@ -561,8 +561,9 @@ def _panel_time(
     title: str,
     styles: Mapping[str, Stroke] | None = None,
 ) -> None:
-    """attr vs time on a log axis; the t = 0 sample (zero by construction) is left out and
-    a run that blew up is clipped at the top of the axis and marked x where it ends."""
+    """attr vs time on a log axis; the t = 0 sample (zero by construction) is left out, a
+    run that blew up is clipped at the top of the axis from then on and marked x where it
+    ends, and a value missing otherwise (the truth stopped early) is a gap."""
     lim = _limits(series, attr)
     for rank, s in enumerate(series):
         y = getattr(s, attr)
@@ -570,7 +571,9 @@ def _panel_time(
             continue
         y = np.asarray(y[1:], float)
         t = s.times[1:]
-        y = np.where(np.isfinite(y), y, lim[1])
+        if s.blew_up_at is not None:  # past its blow-up: at the top of the axis
+            y = np.where(~np.isfinite(y) & (t >= s.blew_up_at - 1e-12), lim[1], y)
+        # other gaps (no truth there: a truth that stopped early) stay gaps
         ax.plot(
             t,
             np.clip(y, lim[0], lim[1]),

@@ -297,10 +297,13 @@ def page(
     m = results.manifest
     name = m.get("spec_name") or results.root.name
     failed = [c for c in results.cells if c.failure is not None]
-    exploded = [c for c in results.cells if c.status == "exploded"]
+    exploded = [c for c in results.cells if c.status == "exploded" and not c.is_truth]
+    stopped = [c for c in results.cells if c.is_truth and c.blew_up_at is not None]
     summary = (
         f"{len(results.cells)} cells, {len(failed)} without a trajectory "
-        f"({sum(c.status == 'unsupported' for c in failed)} n/a), {len(exploded)} exploded."
+        f"({sum(c.status == 'unsupported' for c in failed)} n/a), {len(exploded)} exploded"
+        + (f", {len(stopped)} truth{'s' * (len(stopped) > 1)} stopped early" if stopped else "")
+        + "."
     )
     problems = results.all_problems
     probs = (

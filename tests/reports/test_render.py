@@ -61,3 +61,27 @@ def test_a_long_legend_grows_the_figure_instead_of_failing(legend_rows):
     else:  # grown past 6 in; a panel loses only the row gap's share of MIN_PANEL
         assert height > 0.24 * 30 + 2 * MIN_PANEL and panel > 0.9 * MIN_PANEL
     plt.close(fig)
+
+
+def test_a_run_without_truth_late_in_its_run_leaves_a_gap_not_a_blow_up():
+    # a truth that stopped at 0.6 s: a calm run's error is missing after it (a gap); a run
+    # that blew up at 0.8 s is drawn at the top of the axis from then on
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from reports.figures import _panel_time
+    from reports.series import Series
+
+    t = np.linspace(0.0, 1.0, 11)
+    err = np.where(t < 0.6, 1e-3 * (1 + t), np.nan)
+    tip = np.zeros((11, 2))
+    calm = Series("calm", t, tip, err, None, None, None)
+    blown = Series("blown", t, tip, np.where(t < 0.8, err, np.nan), None, None, 0.8)
+    fig, ax = plt.subplots()
+    _panel_time(ax, [calm, blown], "error", "error [m]", "error")
+    top = ax.get_ylim()[1]
+    calm_y, blown_y = (np.asarray(line.get_ydata(), float) for line in ax.lines[:2])
+    plt.close(fig)
+    assert np.all(np.isnan(calm_y[t[1:] >= 0.6]))  # no truth there: nothing drawn
+    assert np.all(np.isnan(blown_y[(t[1:] >= 0.6) & (t[1:] < 0.8)]))
+    assert np.all(blown_y[t[1:] >= 0.8] == top)  # blown up: at the top of the axis
