@@ -100,7 +100,7 @@ def _whole_steps(dt: float, duration: float, where: str) -> None:
     )
 
 
-def _events_in_run(model: Any, dt: float, duration: float, where: str) -> None:
+def check_events_in_run(model: Any, dt: float, duration: float, where: str) -> None:
     """SpecError unless every event of the model's timeline happens inside the run (before
     its end) and on its step grid (a multiple of dt: the converged reference at dt / 16
     and every engine then change the system at the same time)."""
@@ -358,7 +358,7 @@ def _group_cells(grid: Mapping[str, Any], where: str, limits: Limits, before: in
             dt_f = scen.dt if dt is None else dt
             dur_f = scen.duration if duration is None else duration
             _whole_steps(dt_f, dur_f, f"{where}.duration")
-            _events_in_run(scen.model, dt_f, dur_f, f"{where}.params")
+            check_events_in_run(scen.model, dt_f, dur_f, f"{where}.params")
             for engine, combos, _ in runs:
                 for settings in combos:
                     for cell in run_cell(scen, engine, settings, dt_f, dur_f, repeats):

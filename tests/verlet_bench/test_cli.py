@@ -214,6 +214,14 @@ USER_ERRORS = {
     "unknown-scenario": (["run", "pendullum"], "pendullum"),
     "unknown-engine": (["run", "pendulum", "--engines", "verlet,bullet"], "bullet"),
     "unknown-param": (["run", "pendulum", "--set", "ampl=3"], "ampl"),
+    "release-after-the-end": (
+        ["run", "hanging-rope", "--set", "release_at=2", "--duration", "1"],
+        "--set release_at: the release at 2 s is not before the end of the run (1 s)",
+    ),
+    "release-off-the-step-grid": (
+        ["run", "hanging-rope", "--set", "release_at=0.5001"],
+        "--set release_at: the release at 0.5001 s is not on the step grid",
+    ),
     "bad-param": (["run", "pendulum", "--set", "amplitude=wide"], "amplitude"),
     "set-without-equals": (["run", "pendulum", "--set", "amplitude"], "--set"),
     "bad-dt": (["run", "pendulum", "--dt", "1/0"], "--dt"),

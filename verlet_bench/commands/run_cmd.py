@@ -187,7 +187,13 @@ def _engine_settings(
 def build_spec(args: argparse.Namespace) -> Any:
     """The in-memory spec of a `run` command; UsageError for any bad input."""
     from experiments.scenarios import ScenarioError, make_scenario, scenario_type
-    from experiments.spec import SpecError, parse_dt, parse_duration, parse_spec
+    from experiments.spec import (
+        SpecError,
+        check_events_in_run,
+        parse_dt,
+        parse_duration,
+        parse_spec,
+    )
     from reference import EngineError, get_engine, tested_engine_names, validate_settings
     from reference.registry import engine_problem
     from verlet_bench.cli import UsageError
@@ -209,6 +215,15 @@ def build_spec(args: argparse.Namespace) -> Any:
         scen = make_scenario(args.scenario, params)
     except ScenarioError as exc:
         raise UsageError(f"--set: {exc}") from None
+    try:  # a release time against the run's end and steps, named as the user gave it
+        check_events_in_run(
+            scen.model,
+            scen.dt if dt == "default" else dt,
+            scen.duration if duration == "default" else duration,
+            "--set release_at" if "release_at" in params else "--duration",
+        )
+    except SpecError as exc:
+        raise UsageError(str(exc)) from None
     skipped: list[str] = []  # default engines that cannot run the model
     if args.engines is not None:
         names = [n.strip() for n in args.engines.split(",") if n.strip()]
