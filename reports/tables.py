@@ -95,8 +95,9 @@ class Table:
     def constraint_notes(self) -> list[str]:
         """One line per run whose engine held some constraints by other means than its
         joints (equalities, point-to-point rods), with the strain they allowed in the run:
-        soft constraints show here, beside the table's max strain column; and one per
-        float32 run, with the rounding floor it measured (`precision_note`)."""
+        soft constraints show here, beside the table's max strain column; one per float32
+        run, with the rounding floor it measured (`precision_note`); and one where the
+        model's drag makes the energy columns a loss rather than an error."""
         notes: dict[str, list[str]] = {}  # note -> the rows it is said of, in order
         for row in self.rows:
             c = row.cell
@@ -107,7 +108,17 @@ class Table:
                 notes.setdefault(f"{note}{held}", []).append(row.label)
             if c is not None and c.meta.get("precision") == "float32":
                 notes.setdefault(precision_note(c, row.status), []).append(row.label)
-        return [f"{'; '.join(labels)}: {note}" for note, labels in notes.items()]
+        out = [f"{'; '.join(labels)}: {note}" for note, labels in notes.items()]
+        drag = next((float(r.cell.scene.get("drag") or 0.0) for r in self.rows if r.cell), 0.0)
+        if drag > 0 and any(
+            r.cell and r.cell.value(m) is not None for r in self.rows for m in ENERGY_METRICS
+        ):
+            out.append(
+                f"energy columns: the model's drag ({drag:g} /s) removes energy, so they show "
+                "that loss (the same for every run that follows the motion), not an error; "
+                "no best is marked there"
+            )
+        return out
 
     def meta(self, note_missing_truth: bool = False) -> list[str]:
         """The caption's parts: description, dt, simulated duration, the truth scored

@@ -258,6 +258,9 @@ def test_no_best_energy_is_marked_where_drag_removes_energy(hanging_report, fixt
     (rope,) = [t for t in headline_tables(load_results(hanging_report)) if t.group == "headline"]
     energy = [k for k, c in enumerate(rope.columns) if c.metric.startswith("energy_")]
     assert energy and not any(row.best[k] for row in rope.rows for k in energy)
+    # and the line under the table says why the columns are a loss
+    assert any("drag (2 /s) removes energy" in n for n in rope.constraint_notes)
     pendulum = table_of(load_results(fixture_report), "headline-pendulum")  # no drag: marked
     k = [c.metric for c in pendulum.columns].index("energy_error_max")
     assert any(row.best[k] for row in pendulum.rows)
+    assert not any("removes energy" in n for n in pendulum.constraint_notes)
