@@ -188,11 +188,20 @@ def score(
         )
     elif len(times):
         v_min, scale = mt.energy_range(kept)
+        falls = model.pinned.any() and not kept.pinned.any()  # every pin let go
         if model.events:
             notes["energy"] = (
                 "the timeline keeps the energy: a released particle's mass counts from "
                 "t = 0 (a pin does no work, its particle rests until released) and a "
                 "removed rigid constraint held none"
+            )
+        if falls:
+            # nothing holds the body after its last pin lets go: its potential has no
+            # floor, so the scale is the energy range it had while pinned
+            _, scale = mt.energy_range(model)
+            notes["energy"] += (
+                "; every pin is released, so the energy is scaled by the range E(0) - V_min "
+                "the model had while pinned (a falling body's has no floor)"
             )
         with np.errstate(all="ignore"):
             e = mt.energy(kept, pos, vel)
@@ -200,7 +209,7 @@ def score(
             out["energy_error_max"] = mt.energy_error_max(e, scale)
             out["energy_drift"] = mt.energy_drift(times, e, scale)
             gain = float(np.max(e - e[0]) / scale)
-            if duration >= 1.0:
+            if duration >= 1.0 and not falls:  # the energy left above a floor it lacks
                 out["energy_left_1s"] = mt.energy_left(times, e, v_min, scale)
             series["energy"] = np.abs(e[::s] - e[0]) / scale
         else:

@@ -171,8 +171,12 @@ def released_rope() -> verlet.Model:
 
 @pytest.mark.parametrize(
     "model",
-    [released_rope(), pendulum_with(verlet.Event(0.25, "remove", 0))],
-    ids=["released-pin", "removed-rigid-rod"],
+    [
+        released_rope(),
+        pendulum_with(verlet.Event(0.25, "remove", 0)),
+        pendulum_with(verlet.Event(0.25, "release", 0, mass=1.0)),
+    ],
+    ids=["released-pin", "removed-rigid-rod", "every-pin-released"],
 )
 def test_energy_is_scored_through_a_timeline_that_keeps_it(
     model: verlet.Model, private_truth_cache
@@ -185,6 +189,10 @@ def test_energy_is_scored_through_a_timeline_that_keeps_it(
     _, truth = scored_run(model, "dae", 240 if model.events[0].kind == "release" else 120)
     assert truth.metrics["energy_error_max"] < 1e-10
     assert "timeline keeps the energy" in truth.notes["energy"]
+    if model.events[0].kind == "release" and model.pinned.sum() == 1:
+        # the pendulum let go of its only pin falls with no floor: scaled by its swing's
+        # range while pinned, m g L (1 - cos 60 deg) = 4.9 J
+        assert "every pin is released" in truth.notes["energy"]
 
 
 @pytest.mark.parametrize(
