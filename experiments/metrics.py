@@ -9,7 +9,9 @@ The energy range rule: V includes gravity and the constant wind force (its poten
 (-f_k . x_p - |f_k| d(p, k)), f_k the constant force on k and d the shortest path along
 the constraints: the exact minimum for a chain hanging from one pin (the straight-down
 rest state), a lower bound otherwise. A model with no pinned particle uses V_min = V(0),
-so the range is the kinetic energy at t = 0.
+so the range is the kinetic energy at t = 0; one whose timeline releases every pin is
+scaled by the range it had while pinned (`experiments.scoring`: a falling body has no
+floor).
 
 The stability rule (`stability`): ``exploded`` when the run blew up (non-finite state or
 the engine's own failure signal), or the energy rose above E(0) by more than 0.5 of the
