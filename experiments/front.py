@@ -33,7 +33,7 @@ from scipy.sparse.csgraph import dijkstra
 from reference import dae_system
 from reference.closed_forms import hanging_shape, rope_path
 from verlet import Model
-from verlet.timeline import model_after
+from verlet.timeline import first_release, model_after
 
 THRESHOLD = 1e-3  # [m]: a disturbance this large is well above the engines' rounding
 SERIES = ("front_distance", "front_arrival", "front_theory", "front_rigid")  # each (n,)
@@ -41,10 +41,8 @@ SERIES = ("front_distance", "front_arrival", "front_theory", "front_rigid")  # e
 
 def released_pin(model: Model) -> tuple[int, float] | None:
     """(particle, time [s]) of the model's first release event, or None."""
-    for e in model.events:
-        if e.kind == "release":
-            return e.index, e.time
-    return None
+    e = first_release(model)
+    return None if e is None else (e.index, e.time)
 
 
 def undisturbed(model: Model, end: float) -> Model:
@@ -126,7 +124,7 @@ def transverse_arrivals(model: Model) -> np.ndarray:
     if path[-1] != pin[0]:
         path = path[::-1]  # from the other pin to the released one
     masses = np.array(model.masses)
-    masses[pin[0]] = next(e.mass for e in model.events if e.kind == "release")
+    masses[pin[0]] = first_release(model).mass
     tension = static_tensions(model, path, shape)
     ends = np.stack([masses[path[:-1]], masses[path[1:]]], axis=1)
     share = np.where(np.isfinite(ends), ends, np.nan)
@@ -146,7 +144,7 @@ def acceleration_jump(model: Model, positions: np.ndarray, velocities: np.ndarra
     release minus those of the model before it (`reference.dae_system`)."""
     pin = released_pin(model)
     assert pin is not None
-    release = next(e for e in model.events if e.kind == "release")
+    release = first_release(model)
     plain = dataclasses.replace(model, events=())
     before = model_after(plain, (), positions, velocities)
     after = model_after(plain, (release,), positions, velocities)

@@ -13,7 +13,6 @@ what a figure draws without the report touching the full trajectory.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -64,9 +63,9 @@ def tip_index(model: Model) -> int:
     """The particle a model's timeline releases first (where the motion starts); else the
     free particle farthest along the constraints from a pin (the chain's end, the hanging
     rope's middle, the cloth's bottom corner); the last particle without pins."""
-    for e in model.events:
-        if e.kind == "release":
-            return int(e.index)
+    release = timeline.first_release(model)
+    if release is not None:
+        return int(release.index)
     n = model.particle_count
     if not model.pinned.any() or model.constraint_count == 0:
         return n - 1
@@ -87,16 +86,12 @@ def conserving_model(model: Model) -> Model | None:
     it lets go. A removed rigid constraint held no energy and did no work. A pin created
     mid-run stops a moving particle and the velocity along its constraints (an inelastic
     impulse that takes kinetic energy), and a removed compliant constraint takes its
-    elastic energy: None."""
-    if not model.events:
-        return model
-    masses = np.array(model.masses, np.float64)
+    elastic energy: None. Otherwise `verlet.timeline.released_model` (the removed rigid
+    constraints kept: they hold no energy)."""
     for e in model.events:
         if e.kind == "pin" or (e.kind == "remove" and model.compliance[e.index] > 0):
             return None
-        if e.kind == "release":
-            masses[e.index] = e.mass
-    return dataclasses.replace(model, masses=masses, events=())
+    return timeline.released_model(model)
 
 
 def stride(k: int, limit: int = MAX_POINTS) -> int:
@@ -227,9 +222,9 @@ def score(
             full = np.full(len(times), np.nan)
             full[keep] = err
             series["error"] = full[::s]
-            released = [e.time for e in model.events if e.kind == "release"]
-            if released:  # the first release: accuracy just before it and just after
-                out.update(mt.release_errors(times, full, released[0]))
+            release = timeline.first_release(model)
+            if release is not None:  # accuracy just before it and just after
+                out.update(mt.release_errors(times, full, release.time))
         if truth.shape is not None and len(pos):
             out["final_position_error"] = mt.final_position_error(pos[-1], truth.shape)
             notes["final_position_error"] = "vs the exact settled shape"

@@ -71,6 +71,11 @@ def model_after(
     )
 
 
+def first_release(model: Model) -> Event | None:
+    """The model's first release event (in timeline order), or None."""
+    return next((e for e in model.events if e.kind == "release"), None)
+
+
 def released_model(model: Model) -> Model:
     """``model`` as its releases leave it at t = 0, with no timeline: every particle the
     timeline releases has its release mass from the start (an engine that builds a
