@@ -81,7 +81,8 @@ def report(
             notes += [line] if (line := coincide_line(t)) else []
             out += [*(f"- {n}" for n in notes), *([""] if notes else [])]
             out += image(figures.get(f"scenario_{t.slug}"), t.title, out_dir)
-        for name in [v.name for v in views if v.group == group] + [group, release_name(group)]:
+        names = [v.name for v in views if v.group == group] + [group, release_name(group)]
+        for name in dict.fromkeys(names):  # the release group's claim figure is its release one
             out += image(figures.get(name), name, out_dir)
     out += ["", "## Speed on this machine", "", speed.note, ""]
     out += [f"{m}  " for m in speed.machine] + ([""] if speed.machine else [])

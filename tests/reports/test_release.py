@@ -64,7 +64,7 @@ def test_the_rigid_links_theory_predicts_where_the_front_arrives_first(released:
 
 def test_the_release_figure_is_drawn_and_linked(released: Path):
     assert (released / "figures" / "release.png").is_file()
-    assert "figures/release.png" in (released / "report.md").read_text()
+    assert (released / "report.md").read_text().count("(figures/release.png)") == 1
     assert "figures/release.png" in (released / "index.html").read_text()
 
 
