@@ -52,6 +52,7 @@ from experiments.bench_search import (
 )
 from experiments.bench_stats import UNMEASURED, least_per_repeat, ratio_spread, spread, verdict
 from reference import get_engine
+from verlet.copies import copy_rows
 from verlet.ordering import chain_order, color_order
 from verlet.projections import (
     project_jakobsen,
@@ -77,7 +78,7 @@ def _project_repeatedly(kind, x_pred, x_old, w, ci, cj, rest, comp, h, iters, to
     total = 0
     side = np.zeros(ci.shape[0], np.int64)  # every constraint an equality
     for _ in range(calls):
-        x[:] = x_pred
+        copy_rows(x, x_pred)
         if kind == 0:
             total += project_jakobsen(x, w, ci, cj, rest, side, iters)
         elif kind == 1:

@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from verlet.copies import copy_rows
+
 
 @njit(cache=True, error_model="numpy")
 def floor_sweeps(x, w, rest, sweeps):
@@ -51,6 +53,6 @@ def floor_repeatedly(x_pred, w, rest, sweeps, calls, x):
     sweeps done in all."""
     total = 0
     for _ in range(calls):
-        x[:] = x_pred
+        copy_rows(x, x_pred)
         total += floor_sweeps(x, w, rest, sweeps)
     return total

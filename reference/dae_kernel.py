@@ -23,7 +23,7 @@ from verlet.kernel_cache import compile_lock
 
 
 @njit(cache=True, error_model="numpy")
-def _cholesky_solve(ab: np.ndarray, b: np.ndarray) -> bool:
+def cholesky_solve(ab: np.ndarray, b: np.ndarray) -> bool:
     """Solve A x = b in place (b becomes x) for A symmetric positive definite in upper
     banded storage ab (u + 1, m), ab[u + i - j, j] = A[i, j], overwritten by its factor U.
     False when a pivot is not positive (A is not positive definite)."""
@@ -94,7 +94,7 @@ def rigid_accelerations(
         for c in range(d):
             s += r[k, c] * r[q, c]
         ab[band + position[k] - position[q], position[q]] = weight[e] * s
-    if not _cholesky_solve(ab, b):
+    if not cholesky_solve(ab, b):
         return False
     for k in range(m):
         lam = b[position[k]]

@@ -28,12 +28,13 @@ import numpy as np
 from numba import njit
 from scipy.integrate import solve_ivp
 
+from reference.dae_kernel import cholesky_solve
 from reference.topology import Tree
 from verlet import Model
 from verlet.kernel_cache import compile_lock
 
 # Bump when the equations or their numerical treatment change: it is part of the cache key.
-EQUATIONS_VERSION = 2
+EQUATIONS_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -107,21 +108,23 @@ def rhs(
     w = y[n:]
     c = np.cos(th)
     s = np.sin(th)
-    M = np.empty((n, n))
-    f = np.empty(n)
+    # M is symmetric positive definite (a mass matrix): its upper triangle in the banded
+    # storage of `cholesky_solve` with bandwidth n - 1, ab[n - 1 + j - k, k] = M[j, k]
+    ab = np.empty((n, n))
+    out = np.empty(2 * n)
     for j in range(n):
         acc = px[j] * c[j] + py[j] * s[j]
         for k in range(n):
             cjk = c[j] * c[k] + s[j] * s[k]
             sjk = s[j] * c[k] - c[j] * s[k]
             bc = B[j, k] * cjk
-            M[j, k] = bc
+            if j <= k:
+                ab[n - 1 + j - k, k] = bc + (inertia[j] if j == k else 0.0)
             acc -= B[j, k] * sjk * w[k] * w[k] + drag * bc * w[k]
-        M[j, j] += inertia[j]
-        f[j] = acc
-    out = np.empty(2 * n)
-    out[:n] = w
-    out[n:] = np.linalg.solve(M, f)
+        out[j] = w[j]
+        out[n + j] = acc
+    if not cholesky_solve(ab, out[n:]):
+        out[n:] = np.nan  # not positive definite: the integrator stops on it
     return out
 
 

@@ -15,6 +15,7 @@ from numba import njit
 
 from verlet.area import project_areas
 from verlet.codes import Method
+from verlet.copies import copy_rows
 from verlet.kernels import _all_finite
 from verlet.projections import project_jakobsen, project_shake, project_xpbd
 
@@ -79,8 +80,8 @@ def run_area_trajectory(
     record_stride = substeps * record_every
     total = steps * substeps
     h2 = h * h
-    out_pos[0] = x
-    out_vel[0] = v
+    copy_rows(out_pos[0], x)
+    copy_rows(out_vel[0], v)
     k = 1
     pending = -1 if start_taylor else 0
     blown = -1
@@ -109,8 +110,8 @@ def run_area_trajectory(
             pending = -1
         if s == total:
             break
-        xp[:] = x
-        x[:] = xn
+        copy_rows(xp, x)
+        copy_rows(x, xn)
         if (s + 1) % substeps == 0:
             outer = (s + 1) // substeps
             out_iters[outer - 1] = step_iters
@@ -119,7 +120,7 @@ def run_area_trajectory(
                 blown = outer
                 break
             if (s + 1) % record_stride == 0:
-                out_pos[k] = x
+                copy_rows(out_pos[k], x)
                 pending = k
                 k += 1
     if pending >= 0:

@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit
 
 from verlet.codes import Integrator, Method
+from verlet.copies import copy_rows
 from verlet.projections import (
     constraint_accelerations,
     project_jakobsen,
@@ -119,8 +120,8 @@ def run_trajectory(
     verlet = integrator == Integrator.VERLET
     yoshida = integrator == Integrator.YOSHIDA4
     stages = 3 if yoshida else 1
-    out_pos[0] = x
-    out_vel[0] = v
+    copy_rows(out_pos[0], x)
+    copy_rows(out_vel[0], v)
     k = 1
     # Without the Taylor start, sample 0's velocity is the central difference too.
     pending = 0 if (verlet and not start_taylor) else -1
@@ -132,7 +133,7 @@ def run_trajectory(
         if s == total and not (look_ahead and pending >= 0):
             break
         if yoshida:
-            xp[:] = x  # each stage's start
+            copy_rows(xp, x)  # each stage's start
         for stage in range(stages):
             hs = h * (_W0 if stage == 1 else _W1) if yoshida else h
             if verlet:
@@ -163,7 +164,7 @@ def run_trajectory(
                         else:
                             v[p, q] = vel_factor * (v[p, q] + h * (acc[p, q] - drag * v[p, q]))
                             xn[p, q] = x[p, q] + v[p, q] * h
-                xp[:] = xn
+                copy_rows(xp, xn)
             used = _project(
                 method, xn, xp if yoshida else x, problem, lam, hs, iterations, tolerance
             )
@@ -182,7 +183,7 @@ def run_trajectory(
                     for p in range(n):
                         for q in range(d):
                             v[p, q] = (xn[p, q] - xp[p, q]) / hs + 0.5 * hs * acc[p, q]
-                    xp[:] = xn
+                    copy_rows(xp, xn)
                 if not project_velocities(xn, v, w, ci, cj, tolerance):
                     failed = True
         if yoshida:  # damping and drag: one velocity factor per substep
@@ -197,8 +198,8 @@ def run_trajectory(
             pending = -1
         if s == total:
             break  # the look-ahead substep: state stays at the end of the last step
-        xp[:] = x
-        x[:] = xn
+        copy_rows(xp, x)
+        copy_rows(x, xn)
         if (s + 1) % substeps == 0:
             outer = (s + 1) // substeps
             out_iters[outer - 1] = step_iters
@@ -207,11 +208,11 @@ def run_trajectory(
                 blown = outer
                 break
             if (s + 1) % record_stride == 0:
-                out_pos[k] = x
+                copy_rows(out_pos[k], x)
                 if verlet:
                     pending = k
                 else:
-                    out_vel[k] = v
+                    copy_rows(out_vel[k], v)
                 k += 1
     if pending >= 0:
         # No look-ahead (or the state blew up): the backward difference.

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from verlet.copies import copy_rows
+
 
 @njit(cache=True, error_model="numpy")
 def project_jakobsen(x, w, ci, cj, rest, side, iterations):
@@ -264,7 +266,7 @@ def constraint_accelerations(x, v, acc, w, ci, cj, tolerance, out):
     """
     d = x.shape[1]
     m = ci.shape[0]
-    out[:] = acc
+    copy_rows(out, acc)
     target = np.empty(m)
     for c in range(m):
         vv = 0.0

@@ -26,14 +26,14 @@ def test_the_banded_cholesky_solves_as_numpys_dense_solve(m, u):
     a = lower @ lower.T + m * np.eye(m)  # positive definite, condition number ~10
     b = rng.normal(size=m)
     x = b.copy()
-    assert dae_kernel._cholesky_solve(banded(a, u), x)
+    assert dae_kernel.cholesky_solve(banded(a, u), x)
     # backward stable: error about the condition number times rounding
     np.testing.assert_allclose(x, np.linalg.solve(a, b), rtol=0, atol=1e-12)
 
 
 def test_a_matrix_that_is_not_positive_definite_is_refused():
     a = np.array([[1.0, 2.0], [2.0, 1.0]])  # eigenvalues 3 and -1
-    assert not dae_kernel._cholesky_solve(banded(a, 1), np.ones(2))
+    assert not dae_kernel.cholesky_solve(banded(a, 1), np.ones(2))
 
 
 @pytest.mark.parametrize("name", ["hanging-rope", "cloth", "cloth-3d", "ragdoll", "rope"])
