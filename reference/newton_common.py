@@ -368,9 +368,10 @@ class NewtonBase(EngineBase):
         self._last_floor: tuple[Any, Any, float] = (None, None, float("nan"))
 
     def preload(self) -> None:
-        """`import newton` (about 3 s of CPU: Warp parses its kernels' Python source)."""
-        _quiet_warp()
-        import newton  # noqa: F401
+        """`import newton` (about 3 s of CPU: Warp parses its kernels' Python source) and
+        `warm_up`: its solvers imported and their kernels loaded (about 3 s more), which
+        each forked worker would otherwise do again."""
+        warm_up()
 
     def _rigid_ke(self, settings: Mapping[str, Any]) -> float:
         """The stiffness [N/m] a rigid constraint's spring gets: 1 / ``rigid_compliance``

@@ -274,3 +274,42 @@ def test_a_captured_graph_replays_the_same_steps(substeps):
     np.testing.assert_array_equal(runs[0].positions, runs[1].positions)
     np.testing.assert_array_equal(runs[0].velocities, runs[1].velocities)
     assert runs[0].settings["launches"] == "one Warp graph per step"
+
+
+def test_a_worker_forked_after_the_preload_loads_no_kernel():
+    # the runner preloads each planned engine in its parent (EngineBase.preload) before it
+    # forks the workers: Newton's solvers imported and their kernels loaded there, so a
+    # worker's first Newton runs load no Warp module (each load: a file read and a dlopen)
+    code = (
+        "import os, sys\n"
+        "from warp._src import context\n"
+        "from reference import get_engine\n"
+        "from experiments.scenarios import make_scenario\n"
+        "for name in ('newton-xpbd', 'newton-vbd'):\n"
+        "    get_engine(name).preload()\n"
+        "pid = os.fork()\n"
+        "if pid == 0:\n"
+        "    loaded = []\n"
+        "    real = context.Module.load\n"
+        "    def load(self, device, block_dim=None, *args, **kwargs):\n"
+        "        d = context.runtime.get_device(device)\n"
+        "        b = block_dim if block_dim is not None else self.options['block_dim']\n"
+        "        if self.execs.get((d.context, b)) is None:\n"
+        "            loaded.append(self.name)\n"
+        "        return real(self, device, block_dim, *args, **kwargs)\n"
+        "    context.Module.load = load\n"
+        "    for scenario in ('rope',):\n"
+        "        model = make_scenario(scenario, {}).model\n"
+        "        for name in ('newton-xpbd', 'newton-vbd'):\n"
+        "            get_engine(name).simulate(model, 1 / 240, 2)\n"
+        "    print(sorted(set(loaded)))\n"
+        "    sys.stdout.flush()\n"
+        "    os._exit(0)\n"
+        "_, status = os.waitpid(pid, 0)\n"
+        "sys.exit(os.waitstatus_to_exitcode(status))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=Path(__file__).parents[2], text=True, capture_output=True
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "[]", done.stdout
