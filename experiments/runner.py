@@ -152,8 +152,11 @@ def run_entries(
         first.setdefault(e.cell.key, e)
     todo = [e for k, e in first.items() if not store.finished(k)]
     summary = Summary(total=len(first), skipped=len(first) - len(todo))
-    # truths first, then the references scored against them, then the runs
+    # truths first, then the references scored against them, then the runs; the truths
+    # finest sampling first: a dt sweep's coarser truths are then its samples
+    # (`reference.truth_cache.Family`), not solves of their own
     phases = [deque(e for e in todo if e.cell.role == role) for role in ("truth", "reference")]
+    phases[0] = deque(sorted(phases[0], key=_sample_spacing))
     phases.append(deque(e for e in todo if e.cell.role not in ("truth", "reference")))
     bar = tqdm(
         total=len(first),
@@ -192,6 +195,12 @@ def run_entries(
         store.write_tables(entries)
         summary.seconds = time.monotonic() - t0
     return summary
+
+
+def _sample_spacing(entry: Entry) -> float:
+    """The time [s] between a cell's samples: dt x its record_every (1 when not set)."""
+    every = dict(entry.cell.settings).get("record_every", 1)
+    return entry.cell.dt * (every if isinstance(every, int) else 1)
 
 
 def _record(

@@ -81,7 +81,10 @@ class ExactEngine(TreeEngine):
         }
         key = truth_cache.truth_key(model, params)
         data, cached = truth_cache.solved(
-            key, settings["cache"], lambda: self._solve(model, tree, system, dt, steps, settings)
+            key,
+            settings["cache"],
+            lambda: self._solve(model, tree, system, dt, steps, settings),
+            self._family(model, params, dt, steps, settings["record_every"]),
         )
         energy = data["energy"]
         e_range = float(energy[0] - data["energy_min"]) if energy.size else 0.0
@@ -109,6 +112,32 @@ class ExactEngine(TreeEngine):
             "cache_key": key,
         }
         return truth_cache.trajectory_of(data, used, info)
+
+    @staticmethod
+    def _family(
+        model: Model, params: dict[str, Any], dt: float, steps: int, every: int
+    ) -> truth_cache.Family:
+        """This truth's `truth_cache.Family`: the same chain and tolerances to the same end
+        time [s]. DOP853's steps do not depend on ``t_eval`` (its dense output samples
+        them), so a finer member's samples at these times are this truth's, up to the
+        last bit of the sample times; its failure time is the first of these samples it
+        did not reach."""
+        samples = steps // every + 1
+        own = {k: v for k, v in params.items() if k not in ("dt", "steps", "record_every")}
+        end = round((samples - 1) * every * dt, 9)
+        times = np.arange(samples) * dt * every  # as _solve samples
+
+        def subsample(data: Any, stride: int) -> dict[str, np.ndarray]:
+            out = dict(data)
+            for name in ("positions", "velocities", "theta", "omega", "energy"):
+                out[name] = data[name][::stride]
+            reached = out["positions"].shape[0]
+            out["times"] = times[:reached]
+            out["failed_at"] = np.float64(np.nan if reached == samples else times[reached])
+            return out
+
+        key = truth_cache.truth_key(model, {**own, "end": end})
+        return truth_cache.Family(key, dt * every, samples, subsample)
 
     @staticmethod
     def _solve(

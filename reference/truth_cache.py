@@ -5,15 +5,21 @@ sampling (dt, steps, record_every), the solver tolerances, the engine's own para
 and a version constant of the equations. The folder is ``$VERLET_BENCH_CACHE`` or
 ``~/.cache/verlet-bench/truth``. Files are written to a temporary name and renamed, so
 a reader never sees half a file; an unreadable file counts as a miss.
+
+Truths that differ only in where they are sampled (a dt sweep of one model over one
+duration) form a `Family`: the one solved with the finest sampling serves the coarser
+ones, which are its samples (``<family key>.family`` lists the members stored).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import tempfile
 import zipfile
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +27,7 @@ import numpy as np
 
 from reference.engine import RECORD_EVERY, Setting
 from verlet import Model, Trajectory
+from verlet.kernel_cache import file_lock
 from verlet.model import EVENT_KINDS
 
 CACHE_ENV = "VERLET_BENCH_CACHE"
@@ -125,18 +132,87 @@ def store(key: str, arrays: Mapping[str, np.ndarray]) -> Path:
     return path
 
 
+@dataclass(frozen=True)
+class Family:
+    """The truths that are samplings of one solve: the same model, solver settings and end
+    time, sampled every ``spacing`` [s] (dt x record_every). A member is served from a
+    stored member whose spacing divides its own (the ODE's steps do not depend on where
+    it is sampled, so that is the same solution, sampled there).
+
+    key: `truth_key` of the model and every parameter but the sampling (the end time in).
+    samples: how many samples the member has (steps // record_every + 1).
+    subsample: (a finer member's arrays, its stride k) -> this member's arrays.
+    """
+
+    key: str
+    spacing: float
+    samples: int
+    subsample: Callable[[Mapping[str, np.ndarray], int], dict[str, np.ndarray]]
+
+
+def _family_index(family: Family) -> Path:
+    return cache_dir() / f"{family.key}.family"
+
+
+def _from_family(family: Family) -> dict[str, np.ndarray] | None:
+    """A member's arrays from the finest stored member that samples it, or None. Each line
+    of the family's index is ``spacing.hex() samples key``; a cut or foreign line is
+    skipped, and so is a member whose file is gone."""
+    try:
+        lines = _family_index(family).read_text().splitlines()
+    except (OSError, UnicodeDecodeError):
+        return None
+    found = []
+    for line in lines:
+        parts = line.split()
+        try:
+            spacing, samples, key = float.fromhex(parts[0]), int(parts[1]), parts[2]
+        except (IndexError, ValueError, OverflowError):
+            continue
+        stride = round(family.spacing / spacing) if spacing > 0 else 0
+        same_grid = stride >= 1 and abs(stride * spacing - family.spacing) <= 1e-9 * spacing
+        if same_grid and samples - 1 == (family.samples - 1) * stride:
+            found.append((spacing, stride, key))
+    for _, stride, key in sorted(found):
+        data = load(key)
+        if data is not None:
+            return family.subsample(data, stride)
+    return None
+
+
 def solved(
-    key: str, use_cache: bool, solve: Callable[[], dict[str, np.ndarray]]
+    key: str,
+    use_cache: bool,
+    solve: Callable[[], dict[str, np.ndarray]],
+    family: Family | None = None,
 ) -> tuple[dict[str, np.ndarray], bool]:
-    """The arrays stored under ``key`` when ``use_cache`` and present, else ``solve()``'s
-    (stored under ``key`` when ``use_cache``); and whether they came from the cache."""
+    """The arrays stored under ``key`` when ``use_cache`` and present, else those of a
+    finer member of ``family``, else ``solve()``'s (stored under ``key``, and listed in the
+    family, when ``use_cache``); and whether they came from the cache. The members of a
+    family are solved under one lock, so that a member asked for while a finer one is
+    being solved waits for it instead of solving beside it."""
     data = load(key) if use_cache else None
     if data is not None:
         return data, True
-    data = solve()
-    if use_cache:
+    if not use_cache:
+        return solve(), False
+    if family is None:
+        data = solve()
         store(key, data)
-    return data, False
+        return data, False
+    with file_lock(cache_dir() / f".{family.key[:32]}.lock"):
+        data = load(key)
+        if data is not None:
+            return data, True
+        data = _from_family(family)
+        served = data is not None
+        if data is None:
+            data = solve()
+        store(key, data)
+        with contextlib.suppress(OSError), open(_family_index(family), "a") as fh:
+            # one write (O_APPEND), after a newline: a line cut by a kill stays apart
+            fh.write(f"\n{family.spacing.hex()} {family.samples} {key}\n")
+    return data, served
 
 
 def trajectory_of(

@@ -172,3 +172,30 @@ def test_a_run_whose_truth_failed_is_not_scored_without_it_and_resumes(tmp_path)
     assert second.done == len(runs) + 1 and not second.failed
     for e in runs:
         assert np.isfinite(store.read_metrics(e.cell.key)["max_position_error"])
+
+
+def test_a_dt_sweeps_truths_are_solved_once_finest_first(tmp_path, private_truth_cache):
+    # the truth phase runs the finest sampling first, so the coarser truths of one model and
+    # duration are its samples (reference.truth_cache.Family), even listed before it
+    data = {
+        "grid": [
+            {
+                "group": "dt-ladder",
+                "scenario": "pendulum",
+                "params": {"amplitude": 37},
+                "duration": 1,
+                "dt": ["1/30", "1/60", "1/120"],
+                "runs": [{"engine": "verlet", "method": "shake"}],
+            }
+        ]
+    }
+    spec = parse_spec(data, "sweep")
+    run_entries(spec.entries, tmp_path, workers=1, quiet=True)
+    store = ResultsStore(tmp_path)
+    cached = {}
+    for e in spec.entries:
+        if e.cell.role == "truth":
+            with np.load(store.cell_path(e.cell.key)) as z:
+                settings = json.loads(str(z["settings_used"]))
+            cached[round(1 / e.cell.dt)] = settings["cached"]
+    assert cached == {120: False, 60: True, 30: True}

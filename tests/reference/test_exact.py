@@ -214,11 +214,11 @@ def test_cache_serves_the_same_bits_and_keys_on_dt(tmp_path, monkeypatch):
     for name in ("times", "positions", "velocities"):
         assert np.array_equal(getattr(first, name), getattr(second, name))
     assert np.array_equal(first.info["energy"], second.info["energy"])
-    other = ENGINE.simulate(model, 1 / 120, 120, record_every=2)
+    other = ENGINE.simulate(model, 1 / 100, 100, record_every=2)  # samples the first has not
     assert other.settings["cached"] is False
     assert other.info["cache_key"] != first.info["cache_key"]
-    # Same sample times, different steps: both agree to the solver tolerance.
-    np.testing.assert_allclose(other.positions, first.positions[::2], rtol=0, atol=1e-9)
+    # the same solution (to the tolerance) at 0.1 s and 0.2 s, sampled by both
+    np.testing.assert_allclose(other.positions[[5, 10]], first.positions[[12, 24]], atol=1e-9)
     (tmp_path / f"{first.info['cache_key']}.npz").write_bytes(b"not a zip")
     again = ENGINE.simulate(model, 1 / 240, 240, record_every=2)
     assert again.settings["cached"] is False
@@ -279,3 +279,90 @@ def test_unknown_setting_lists_the_valid_ones():
         ENGINE.simulate(pendulum(30.0), 0.01, 10, substeps=2)
     with pytest.raises(SettingError, match="link_inertia"):
         ENGINE.simulate(pendulum(30.0), 0.01, 10, link_inertia=-1.0)
+
+
+def _counting_solves(monkeypatch) -> list[int]:
+    """Count the DOP853 solves of the exact engine from here on."""
+    calls: list[int] = []
+    real = npendulum.integrate
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(npendulum, "integrate", counted)
+    return calls
+
+
+def test_a_coarser_sampling_of_one_solve_is_its_samples(tmp_path, monkeypatch):
+    monkeypatch.setenv("VERLET_BENCH_CACHE", str(tmp_path))
+    model = _moving_chain(5, seed=3)
+    fine = ENGINE.simulate(model, 1 / 240, 480)  # 2 s
+    calls = _counting_solves(monkeypatch)
+    coarse = ENGINE.simulate(model, 1 / 60, 120)
+    assert calls == [] and coarse.settings["cached"] is True
+    assert coarse.info["cache_key"] != fine.info["cache_key"]
+    assert np.array_equal(coarse.positions, fine.positions[::4])
+    assert np.array_equal(coarse.velocities, fine.velocities[::4])
+    assert np.array_equal(coarse.info["energy"], fine.info["energy"][::4])
+    direct = run(model, 1 / 60, 120)
+    assert np.array_equal(coarse.times, direct.times)
+    # the same DOP853 steps, sampled at times that differ by at most an ulp (~4e-16 s):
+    # the speeds (< 10 m/s) move the samples by < 1e-14 m
+    assert np.abs(coarse.positions - direct.positions).max() < 1e-13
+    assert coarse.blew_up_at is None and direct.blew_up_at is None
+    # served once, then stored under its own key (the one solve: the direct one)
+    assert ENGINE.simulate(model, 1 / 60, 120).settings["cached"] is True and calls == [1]
+
+
+@pytest.mark.parametrize(
+    ("dt", "steps", "why"),
+    [(1 / 60, 60, "another-end"), (1 / 100, 200, "no-whole-stride")],
+    ids=["another-end", "no-whole-stride"],
+)
+def test_a_truth_that_is_no_sampling_of_a_stored_one_is_solved(
+    tmp_path, monkeypatch, dt, steps, why
+):
+    monkeypatch.setenv("VERLET_BENCH_CACHE", str(tmp_path))
+    model = _moving_chain(5, seed=3)
+    ENGINE.simulate(model, 1 / 240, 480)
+    calls = _counting_solves(monkeypatch)
+    assert ENGINE.simulate(model, dt, steps).settings["cached"] is False
+    assert calls == [1], why
+
+
+def test_a_cut_family_index_or_a_lost_member_costs_a_solve_only(tmp_path, monkeypatch):
+    monkeypatch.setenv("VERLET_BENCH_CACHE", str(tmp_path))
+    model = _moving_chain(5, seed=3)
+    fine = ENGINE.simulate(model, 1 / 240, 480)
+    (index,) = tmp_path.glob("*.family")
+    with open(index, "a") as fh:
+        fh.write("0x1.1p-8 48")  # a line cut by a kill
+    calls = _counting_solves(monkeypatch)
+    assert ENGINE.simulate(model, 1 / 120, 240).settings["cached"] is True and calls == []
+    (tmp_path / f"{fine.info['cache_key']}.npz").unlink()
+    half = ENGINE.simulate(model, 1 / 120, 240)  # stored itself when served: still there
+    assert half.settings["cached"] is True and calls == []
+    assert ENGINE.simulate(model, 1 / 30, 60).settings["cached"] is True  # from the 1/120
+    (tmp_path / f"{half.info['cache_key']}.npz").unlink()
+    for path in tmp_path.glob("*.npz"):
+        path.unlink()
+    assert ENGINE.simulate(model, 1 / 30, 60).settings["cached"] is False and calls == [1]
+
+
+def test_a_finer_member_that_failed_fails_the_coarse_one_at_its_first_missing_sample():
+    model = _moving_chain(3, seed=1)
+    params = {"rtol": 1e-12, "atol": 1e-12, "link_inertia": 0.0, "equations": 0}
+    family = ENGINE._family(model, params, 1 / 60, 4, 1)  # samples at 0, 1/60, ..., 4/60
+    assert family.samples == 5 and family.spacing == 1 / 60
+    rows = 7  # a 1/120 member reached 7 of its 9 samples (0 .. 6/120), then failed
+    fine = {
+        name: np.arange(rows * 2.0).reshape(rows, 2)
+        for name in ("positions", "velocities", "theta", "omega")
+    }
+    fine |= {"energy": np.arange(rows * 1.0), "times": np.arange(rows) / 120}
+    fine["failed_at"] = np.float64(7 / 120)
+    out = family.subsample(fine, 2)
+    assert out["positions"].shape[0] == 4  # 0, 2/120, 4/120, 6/120
+    assert np.array_equal(out["times"], np.arange(4) * (1 / 60))
+    assert float(out["failed_at"]) == 4 * (1 / 60)
