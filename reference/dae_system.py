@@ -30,18 +30,19 @@ and s compliant constraints kept.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import lapack
 from scipy.sparse import csr_matrix, diags
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from reference import dae_area, dae_kernel
+from reference import dae_area, dae_area_kernel, dae_kernel
 from verlet import AreaConstraint, Model
+from verlet.area import packed
 
 # Bump when the equations or their numerical treatment change: it is part of the cache key.
-EQUATIONS_VERSION = 4
+EQUATIONS_VERSION = 5
 
 
 class DependentConstraints(np.linalg.LinAlgError):
@@ -87,7 +88,8 @@ class DaeSystem:
     same for the compliant constraints (s,); soft_rest: shape (s,) [m]; stiffness:
     shape (s,) [N/m], 1 / compliance. rigid_areas, soft_areas: the model's area / volume
     constraints that are rigid (rows of a dense solve) and compliant (forces), see
-    reference.dae_area; empty for most models.
+    reference.dae_area; empty for most models. area_rows: the rigid ones as the kernel's
+    (corners, ptr) (`verlet.area.packed`).
     """
 
     moving: np.ndarray
@@ -110,6 +112,9 @@ class DaeSystem:
     stiffness: np.ndarray
     rigid_areas: tuple[AreaConstraint, ...] = ()
     soft_areas: tuple[AreaConstraint, ...] = ()
+    area_rows: tuple[np.ndarray, np.ndarray] = field(
+        default=(np.zeros((0, 3), np.int64), np.zeros(1, np.int64))
+    )
 
     @property
     def dim(self) -> int:
@@ -189,6 +194,7 @@ def build(model: Model) -> DaeSystem:
     E = _incidence(ri, rj, n)
     mass = np.where(free, model.masses, 0.0)
     accel = np.where(free[:, None], model.gravity[None, :] + w[:, None] * model.wind, 0.0)
+    rigid_areas = tuple(a for a in model.areas if a.compliance == 0.0)
     return DaeSystem(
         moving=np.flatnonzero(free),
         base=np.array(model.positions, np.float64),
@@ -208,8 +214,9 @@ def build(model: Model) -> DaeSystem:
         soft_ET=_scatter(_incidence(si, sj, n)),
         soft_rest=np.asarray(model.rest[soft], np.float64),
         stiffness=1.0 / np.asarray(model.compliance[soft], np.float64),
-        rigid_areas=tuple(a for a in model.areas if a.compliance == 0.0),
+        rigid_areas=rigid_areas,
         soft_areas=tuple(a for a in model.areas if a.compliance > 0.0),
+        area_rows=packed(rigid_areas)[:2],
     )
 
 
@@ -296,8 +303,14 @@ def accelerations(system: DaeSystem, x: np.ndarray, v: np.ndarray) -> np.ndarray
     if system.soft_areas:
         a = a + system.w[:, None] * dae_area.area_forces(x, system.soft_areas)
     if system.rigid_areas:
-        ri, rj, rigid = system.ri, system.rj, system.rigid_areas
-        return dae_area.constrained_accelerations(x, v, a, system.w, ri, rj, rigid)
+        a = np.array(a, np.float64)  # the kernel adds the multipliers' part in place
+        x, v = np.ascontiguousarray(x), np.ascontiguousarray(v)
+        corners, ptr = system.area_rows
+        if not dae_area_kernel.area_accelerations(
+            x, v, a, system.w, system.ri, system.rj, corners, ptr
+        ):
+            raise DependentConstraints("J M^-1 J^T is not positive definite (a pivot <= 0)")
+        return a
     if system.rigid_count == 0:
         return a
     a = np.array(a, np.float64)  # the kernel adds the multipliers' part in place

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from experiments.scenarios import make_scenario
-from reference import dae_kernel, dae_system
+from reference import dae_area, dae_area_kernel, dae_kernel, dae_system
+from verlet.area import gradient, measure
 
 
 def banded(a: np.ndarray, u: int) -> np.ndarray:
@@ -61,3 +62,57 @@ def test_the_accelerations_are_lapacks(name):
     force = np.abs(lam[:, None] * r).max() * system.w.max()
     bound = 10 * np.finfo(float).eps * np.linalg.cond(gram) * force
     assert np.abs(got - expected).max() <= bound
+
+
+# --- area and volume rows (reference.dae_area_kernel) ---------------------------------------
+AREA_MODELS = {
+    "ring-soft-edges": ("soft-body", {}),
+    "ring-rigid-edges": ("soft-body", {"edge_compliance": 0.0}),
+    "icosahedron": ("soft-body-3d", {}),
+}
+
+
+def _perturbed(name: str):
+    """A soft body's DAE system, its positions moved off the rest shape and velocities
+    random (seeded): a state where every term of the solve matters."""
+    scenario, params = AREA_MODELS[name]
+    model = make_scenario(scenario, params).model
+    system = dae_system.build(model)
+    rng = np.random.default_rng(7)
+    x = model.positions + 0.01 * rng.standard_normal(model.positions.shape)
+    v = np.where(model.pinned[:, None], 0.0, rng.standard_normal(model.positions.shape))
+    return system, x, v
+
+
+@pytest.mark.parametrize("name", AREA_MODELS)
+def test_the_area_rows_second_derivative_is_the_measures(name):
+    # measure(x + t v) is a polynomial of degree 2 (ring) or 3 (mesh) in t, so
+    # m(1) + m(-1) - 2 m(0) is its second derivative at t = 0 exactly (odd terms cancel)
+    system, x, v = _perturbed(name)
+    (con,) = system.rigid_areas
+    corners, ptr = system.area_rows
+    second = measure(x + v, con.indices) + measure(x - v, con.indices) - 2 * measure(x, con.indices)
+    got = dae_area_kernel.quadratic(x, v, corners, ptr[0], ptr[1])
+    assert got == pytest.approx(float(second), rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize("name", AREA_MODELS)
+def test_the_area_accelerations_are_numpys_dense_solve(name):
+    system, x, v = _perturbed(name)
+    free = system.accel - system.drag * v
+    want = dae_area.constrained_accelerations(
+        x, v, free, system.w, system.ri, system.rj, system.rigid_areas
+    )
+    got = np.array(free)
+    assert dae_area_kernel.area_accelerations(
+        x, v, got, system.w, system.ri, system.rj, *system.area_rows
+    )
+    # two solves of one SPD system (LU against Cholesky): apart by rounding, 1e-13 of
+    # the largest acceleration (measured: 1e-16 to 7e-16 of it)
+    assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max()
+    # and the rows are held: J a = -v^T H v for the area
+    (con,) = system.rigid_areas
+    lhs = float(np.sum(gradient(x, con.indices) * got))
+    corners, ptr = system.area_rows
+    quad = dae_area_kernel.quadratic(x, v, corners, ptr[0], ptr[1])
+    assert abs(lhs + quad) <= 1e-12 * max(1.0, abs(quad))
