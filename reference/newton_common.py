@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import gc
 import hashlib
 import importlib.metadata
 from collections.abc import Callable, Mapping
@@ -91,6 +92,28 @@ def _quiet_warp():
     return wp
 
 
+@functools.cache
+def newton_library():
+    """Newton, imported once (Warp quiet); then every object the process holds is frozen
+    out of the garbage collector (`gc.freeze`): the half a million objects of Newton's
+    import (Warp's parsed kernels) live as long as the process, and each full collection
+    scanned them (0.3 s), as did the interpreter's exit (about 2 s of CPU a process)."""
+    _quiet_warp()
+    import newton
+
+    gc.freeze()
+    return newton
+
+
+@functools.cache
+def newton_solver(name: str):
+    """The solver class ``newton.solvers.<name>``, imported on its first use (about
+    150,000 objects more, frozen likewise)."""
+    solver = getattr(newton_library().solvers, name)
+    gc.freeze()
+    return solver
+
+
 def device_name() -> str:
     """The Warp device the adapters run on: ``cuda:0`` when Warp finds a GPU, else ``cpu``."""
     wp = _quiet_warp()
@@ -129,9 +152,7 @@ def build_model(
     particle per model particle (mass 0 at pins, radius 0), one spring per constraint
     (ke from ``springs``, kd 0, the model's rest length), the model's gravity vector, no
     speed clamp. color: run the particle coloring VBD needs."""
-    _quiet_warp()
-    import newton
-
+    newton = newton_library()
     pos = to_newton(model.positions + shift)
     vel = to_newton(model.velocities)
     builder = newton.ModelBuilder(gravity=tuple(to_newton(model.gravity).tolist()))
@@ -380,9 +401,7 @@ class NewtonBase(EngineBase):
         return float("inf") if c == 0 else 1.0 / c
 
     def _solver(self, newton_model, settings: Mapping[str, Any]):
-        import newton
-
-        solver = getattr(newton.solvers, self.solver_name)
+        solver = newton_solver(self.solver_name)
         return solver(newton_model, iterations=settings["iterations"])
 
     def _run(self, model: Model, dt: float, steps: int, settings: Mapping[str, Any], shift: float):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import atexit
+import gc
 import os
 import subprocess
 import sys
@@ -25,6 +27,12 @@ WARM_UPS = (
     "from reference.newton_common import warm_up; warm_up(skip_if_warm=True)",
 )
 _warming: list[subprocess.Popen] = []
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Every object frozen out of the collector before this process's teardown (as the
+    program does, verlet_bench.cli.main): the exit's collections scan nothing."""
+    atexit.register(gc.freeze)
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:

@@ -9,6 +9,8 @@ so ``verlet-bench --help`` answers fast.
 from __future__ import annotations
 
 import argparse
+import atexit
+import gc
 import importlib
 import signal
 import sys
@@ -113,6 +115,10 @@ def _terminate(signum: int, frame: object) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if argv is None:  # the program itself (not a call from Python): its exit is the process's
+        # every object frozen out of the collector before the interpreter's teardown, whose
+        # collections otherwise scan what the engines' libraries left (2 s after Newton)
+        atexit.register(gc.freeze)
     parser = build_parser()
     given = sys.argv[1:] if argv is None else list(argv)
     try:

@@ -313,3 +313,18 @@ def test_a_worker_forked_after_the_preload_loads_no_kernel():
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip() == "[]", done.stdout
+
+
+def test_newtons_objects_are_frozen_out_of_the_collector():
+    # the half a million objects of Newton's import live as long as the process: frozen
+    # (gc.freeze), no collection scans them again, nor the interpreter's exit
+    import gc
+
+    from reference.newton_common import newton_library, newton_solver
+
+    newton = newton_library()
+    newton_solver("SolverXPBD")
+    assert gc.get_freeze_count() >= 500_000
+    tracked = {id(o) for o in gc.get_objects()}
+    assert id(newton.ModelBuilder) not in tracked
+    assert id(newton.solvers.SolverXPBD) not in tracked

@@ -501,3 +501,19 @@ def test_run_keeps_the_verlet_methods_that_take_the_model(tmp_path, private_trut
     assert main([*argv, "--out", str(out)]) == 0
     methods = {r["method"] for r in rows(out / "metrics.csv") if r["engine"] == "verlet"}
     assert methods == {"xpbd"}
+
+
+def test_the_program_freezes_its_objects_before_the_interpreters_teardown(monkeypatch, capsys):
+    # run as the program (argv None), main leaves the exit's collections nothing to scan
+    # (after Newton's import they took about 2 s); called from Python it changes nothing
+    import atexit
+    import gc
+
+    registered = []
+    monkeypatch.setattr(atexit, "register", registered.append)
+    monkeypatch.setattr(sys, "argv", ["verlet-bench", "list"])
+    assert main() == 0
+    assert registered == [gc.freeze]
+    registered.clear()
+    assert main(["list"]) == 0
+    assert registered == []
