@@ -40,7 +40,11 @@ Traps handled here, each tested (tests/reference/test_newton.py):
   Warp graph and replay it, on the CPU too: 0.028 and 0.048 ms, bit-identical. ``graph``
   (default on) does that: the graph is captured before the clock starts;
 - timing on a GPU: launches return before the kernels run, so every step ends with a
-  device synchronize (inside the timed region, as the other engines' work is).
+  device synchronize (inside the timed region, as the other engines' work is);
+- garbage collection: `import newton` leaves about 500,000 objects (650,000 with a solver)
+  that the collector scans at every full collection (0.3 s each) and at the interpreter's
+  exit (about 2 s); `newton_library` freezes them (`gc.freeze`) once imported (test:
+  `test_newtons_objects_are_frozen_out_of_the_collector`).
 """
 
 from __future__ import annotations
