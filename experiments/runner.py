@@ -10,7 +10,6 @@ resumes where it stopped.
 
 from __future__ import annotations
 
-import gc
 import multiprocessing
 import os
 import signal
@@ -179,10 +178,6 @@ def run_entries(
                 drain_on_cluster(phases, client, store, finish, timeout)
         elif todo:
             _warm({e.cell.engine for e in todo})
-            # what the parent holds now, frozen out of the collector before the fork (the
-            # `gc.freeze` recipe): the workers' collections neither scan it nor touch its
-            # pages (copy-on-write)
-            gc.freeze()
             ctx = multiprocessing.get_context("fork")
             size = max(1, min(workers or os.cpu_count() or 1, len(todo)))
             pool = [_Worker(ctx, str(store.root)) for _ in range(size)]

@@ -199,15 +199,3 @@ def test_a_dt_sweeps_truths_are_solved_once_finest_first(tmp_path, private_truth
                 settings = json.loads(str(z["settings_used"]))
             cached[round(1 / e.cell.dt)] = settings["cached"]
     assert cached == {120: False, 60: True, 30: True}
-
-
-def test_the_parent_freezes_what_it_holds_before_it_forks(tmp_path, monkeypatch):
-    # the gc.freeze recipe: the workers' collections neither scan the parent's objects
-    # (the engines' libraries among them) nor touch their pages
-    import gc
-
-    frozen = []
-    real = gc.freeze
-    monkeypatch.setattr(gc, "freeze", lambda: (frozen.append(1), real())[1])
-    run_entries(small_spec().entries, tmp_path, workers=1, quiet=True)
-    assert frozen
