@@ -352,8 +352,8 @@ def page(
             if claim_fig == group:
                 parts.append(figure(figures.get(claim_fig), out_dir, caption))
         if group != "release":  # a released pin in another group (naming.release_name)
-            name = release_name(group)
-            parts.append(figure(figures.get(name), out_dir, CLAIM_CAPTIONS["release"]))
+            released = release_name(group)
+            parts.append(figure(figures.get(released), out_dir, CLAIM_CAPTIONS["release"]))
         parts.append("</section>")
         groups.append("".join(parts))
     anims = [

@@ -102,3 +102,15 @@ def test_views_of_the_standard_groups(fixture_report: Path):
         "iterations-ladder-iterations",
         "stability-map-map-dt-iterations",
     } <= names
+
+
+@pytest.mark.parametrize("report", ["custom_report", "fixture_report"])
+def test_the_page_and_its_markdown_are_titled_by_the_spec(report: str, request):
+    # a group's release figure (naming.release_name) once took the title's variable: every
+    # page was titled by its last group's '<group>-release' (stranger)
+    root = request.getfixturevalue(report)
+    name = json.loads((root / "manifest.json").read_text())["spec_name"]
+    page = (root / "index.html").read_text()
+    assert re.search(r"<title>([^<]*)</title>", page).group(1) == f"verlet-bench report: {name}"
+    assert re.search(r"<h1>([^<]*)</h1>", page).group(1) == f"verlet-bench report: {name}"
+    assert (root / "report.md").read_text().splitlines()[0] == f"# verlet-bench report: {name}"
