@@ -79,7 +79,8 @@ class Table:
     truth_cell: CellRecord | None
     group: str = HEADLINE
     dts: tuple[float, ...] = ()
-    cross_check: CellRecord | None = None  # a converged reference checked by the truth
+    # the converged references checked by the truth: one per dt of the runs, finest first
+    cross_checks: tuple[CellRecord, ...] = ()
     # (label, reason) of each configuration whose engine cannot express the scenario: said
     # in one line under the table instead of a row of n/a
     not_run: tuple[tuple[str, str], ...] = ()
@@ -140,14 +141,13 @@ class Table:
                 why = truth.meta.get("stopped")
                 have = f" (it stops at {ends:.4g} s{': ' + why if why else ''}; runs scored before)"
             meta.append(f"scored against: {self.truth}{have}")
-        check = self.cross_check
-        distance = check.value("truth_distance") if check is not None else None
-        if check is not None and distance is not None:
-            method = check.settings.get("method", "shake")
-            meta.append(
-                f"cross-check: converged verlet {method} at dt = {fmt_dt(check.dt)} s is "
-                f"{fmt(distance)} m from the truth"
+        checks = [c for c in self.cross_checks if c.value("truth_distance") is not None]
+        if checks:
+            method = checks[0].settings.get("method", "shake")
+            each = ", ".join(
+                f"{fmt(c.value('truth_distance'))} m at dt = {fmt_dt(c.dt)} s" for c in checks
             )
+            meta.append(f"cross-check: converged verlet {method} from the truth: {each}")
         return meta
 
 
@@ -259,7 +259,8 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
         rows.append(Row(n, status_text(c), tuple(texts), tuple(b[r] for b in best_cols), c))
     title = scenario_title(head, firsts)
     scene = next((c.scene for c in cells if c.scene), {})
-    dts = sorted({c.dt for c in runs if c.failure is None} or {head.dt})
+    # the dt of the runs that ran, else of those asked for (not a reference's)
+    dts = sorted({c.dt for c in runs if c.failure is None} or {c.dt for c in runs} or {head.dt})
     return Table(
         title=title,
         slug=slug(f"{group}-{title}"),
@@ -275,7 +276,9 @@ def _table(group: str, cells: list[CellRecord], firsts: list[CellRecord]) -> Tab
         truth_cell=truths[0] if truths else None,
         group=group,
         dts=tuple(dts),
-        cross_check=next((c for c in truths if c.role == "reference"), None),
+        cross_checks=tuple(
+            sorted((c for c in truths if c.role == "reference"), key=lambda c: c.dt)
+        ),
     )
 
 

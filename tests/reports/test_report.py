@@ -181,3 +181,40 @@ def test_animation_gif_shows_motion(fixture_report: Path, name: str):
     # visible share of the pixels changes; measured 2.3 % (chain) and 18 % (cloth)
     top = first.shape[0] // 8
     assert np.mean(np.any(first[top:] != last[top:], axis=-1)) > 0.005
+
+
+def test_a_dt_sweep_names_each_cross_check_and_an_all_na_table_the_runs_dt(tmp_path: Path):
+    # stranger: a sweep's caption gave one of its four cross-checks (not the finest), and a
+    # table whose every run was n/a gave the reference's dt (1/3840 s) for the runs' 1/240
+    from experiments.runner import run_entries
+    from experiments.spec import parse_spec
+
+    data = {
+        "grid": [
+            {
+                "group": "sweep",
+                "scenario": "chain-3d",
+                "params": {"links": 3},
+                "duration": 0.25,
+                "dt": ["1/120", "1/240"],
+                "runs": [{"engine": "verlet", "method": "shake"}],
+            },
+            {
+                "group": "none-ran",
+                "scenario": "soft-body",
+                "duration": 0.05,
+                "runs": [{"engine": "newton-xpbd"}],
+            },
+        ]
+    }
+    spec = parse_spec(data, "captions")
+    run_entries(spec.entries, tmp_path, workers=1, quiet=True)
+    tables = {t.group: t for t in headline_tables(load_results(tmp_path))}
+    sweep = tables["sweep"].meta()
+    (line,) = [m for m in sweep if m.startswith("cross-check")]
+    # one reference per run dt, at 1/16 of it, finest first
+    assert "dt = 1/3840 s" in line and "dt = 1/1920 s" in line
+    assert line.index("1/3840") < line.index("1/1920")
+    none = tables["none-ran"]
+    assert all(r.status.startswith("n/a") for r in none.rows) or not none.rows
+    assert "dt = 1/240 s" in none.meta()
