@@ -89,7 +89,7 @@ def _off_grid(t: float, dt: float, least: int) -> str | None:
     return " or ".join(f"{d:.9g} s" for d in fits)
 
 
-def _whole_steps(dt: float, duration: float, where: str) -> None:
+def check_whole_steps(dt: float, duration: float, where: str) -> None:
     """SpecError unless ``duration`` is a whole number of steps of ``dt``."""
     near = _off_grid(duration, dt, 1)
     if near is None:
@@ -357,7 +357,7 @@ def _group_cells(grid: Mapping[str, Any], where: str, limits: Limits, before: in
         for dt, duration in itertools.product(dt_values, dur_values):
             dt_f = scen.dt if dt is None else dt
             dur_f = scen.duration if duration is None else duration
-            _whole_steps(dt_f, dur_f, f"{where}.duration")
+            check_whole_steps(dt_f, dur_f, f"{where}.duration")
             check_events_in_run(scen.model, dt_f, dur_f, f"{where}.params")
             for engine, combos, _ in runs:
                 for settings in combos:

@@ -222,6 +222,14 @@ USER_ERRORS = {
         ["run", "hanging-rope", "--set", "release_at=0.5001"],
         "--set release_at: the release at 0.5001 s is not on the step grid",
     ),
+    "duration-off-the-dt-grid": (  # named as the user gave them, not as the spec grid run builds
+        ["run", "rope", "--dt", "0.003", "--duration", "1"],
+        "--duration / --dt: 1 s is not a whole number of steps of dt 0.003 s",
+    ),
+    "duration-off-the-default-dt": (
+        ["run", "rope", "--duration", "1.001"],
+        "--duration: 1.001 s is not a whole number of steps of dt 0.00416667 s",
+    ),
     "bad-param": (["run", "pendulum", "--set", "amplitude=wide"], "amplitude"),
     "set-without-equals": (["run", "pendulum", "--set", "amplitude"], "--set"),
     "bad-dt": (["run", "pendulum", "--dt", "1/0"], "--dt"),

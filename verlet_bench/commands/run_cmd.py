@@ -190,6 +190,7 @@ def build_spec(args: argparse.Namespace) -> Any:
     from experiments.spec import (
         SpecError,
         check_events_in_run,
+        check_whole_steps,
         parse_dt,
         parse_duration,
         parse_spec,
@@ -215,12 +216,13 @@ def build_spec(args: argparse.Namespace) -> Any:
         scen = make_scenario(args.scenario, params)
     except ScenarioError as exc:
         raise UsageError(f"--set: {exc}") from None
-    try:  # a release time against the run's end and steps, named as the user gave it
+    step = scen.dt if dt == "default" else dt
+    length = scen.duration if duration == "default" else duration
+    try:  # the run's length and a release time against its steps, named as the user gave them
+        given = [name for name, v in (("--duration", duration), ("--dt", dt)) if v != "default"]
+        check_whole_steps(step, length, " / ".join(given) if given else "the scenario's default")
         check_events_in_run(
-            scen.model,
-            scen.dt if dt == "default" else dt,
-            scen.duration if duration == "default" else duration,
-            "--set release_at" if "release_at" in params else "--duration",
+            scen.model, step, length, "--set release_at" if "release_at" in params else "--duration"
         )
     except SpecError as exc:
         raise UsageError(str(exc)) from None
