@@ -296,8 +296,10 @@ def constraint_note(settings_used: Mapping[str, Any]) -> str:
     if solver in ("SolverXPBD", "SolverVBD"):  # Newton: every constraint a spring
         ke = str(settings_used.get("spring_ke", "1 / compliance"))
         how = (
-            "relaxed in Jacobi passes (each pass sums every spring's correction), where "
-            "verlet's xpbd sweeps them Gauss-Seidel"
+            "relaxed in Jacobi passes (each pass sums every spring's correction: Newton's "
+            "SolverXPBD has no relaxation factor for springs, as it has for tetrahedra, "
+            "contacts and joints), where verlet's xpbd sweeps them Gauss-Seidel: on a "
+            "cloth's many springs per particle the passes overshoot (README, Newton)"
             if solver == "SolverXPBD"
             else "backward-Euler steps by colour-by-colour vertex block descent (damps; a "
             "spring stiff against its particle's inertia overshoots)"
