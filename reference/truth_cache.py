@@ -209,9 +209,13 @@ def solved(
         if data is None:
             data = solve()
         store(key, data)
-        with contextlib.suppress(OSError), open(_family_index(family), "a") as fh:
-            # one write (O_APPEND), after a newline: a line cut by a kill stays apart
-            fh.write(f"\n{family.spacing.hex()} {family.samples} {key}\n")
+        index = _family_index(family)
+        with contextlib.suppress(OSError, UnicodeDecodeError):
+            listed = index.is_file() and key in index.read_text()  # a member solved again
+            if not listed:
+                with open(index, "a") as fh:
+                    # one write (O_APPEND), after a newline: a line cut by a kill stays apart
+                    fh.write(f"\n{family.spacing.hex()} {family.samples} {key}\n")
     return data, served
 
 

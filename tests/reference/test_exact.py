@@ -348,6 +348,8 @@ def test_a_cut_family_index_or_a_lost_member_costs_a_solve_only(tmp_path, monkey
     for path in tmp_path.glob("*.npz"):
         path.unlink()
     assert ENGINE.simulate(model, 1 / 30, 60).settings["cached"] is False and calls == [1]
+    keys = [line.split()[2] for line in index.read_text().splitlines() if len(line.split()) == 3]
+    assert len(keys) == len(set(keys)) == 3  # 1/240, 1/120, 1/30: a member solved again once
 
 
 def test_a_finer_member_that_failed_fails_the_coarse_one_at_its_first_missing_sample():
