@@ -83,12 +83,18 @@ def _truth_cell_data(cell: Cell, store: ResultsStore) -> tuple[TruthData | None,
 def _extra(
     cell: Cell, scen: Scenario, engine: Any, traj: Any, data: TruthData | None
 ) -> dict[str, float]:
-    """The metrics that need more runs of the engine: the reversal error of an engine that
-    can run backwards (`reverse`), a converged reference's own error estimate (also of a
+    """The metrics that need more runs of the engine: a float32 engine's rounding floor
+    (`float32_floor`, its rounding twin's), the reversal error of an engine that can run
+    backwards (`reverse`), a converged reference's own error estimate (also of a
     verlet truth cell, `experiments.truth`'s ``verlet-reference``); and a
     reference's distance to the truth cell it is checked against (`truth_distance`)."""
     out: dict[str, float] = {}
     settings = dict(cell.settings)
+    floor = (
+        traj.settings.get("float32_floor") if traj.settings.get("precision") == "float32" else None
+    )
+    if isinstance(floor, (int, float)) and np.isfinite(floor):  # machine-readable too
+        out["float32_floor"] = float(floor)
     reverse = getattr(engine, "reverse", None)
     if cell.role == "run" and reverse is not None and traj.blew_up_at is None:
         back = reverse(scen.model, cell.dt, traj.positions, settings)

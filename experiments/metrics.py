@@ -62,6 +62,11 @@ METRICS: dict[str, tuple[str, str]] = {
         "1",
         "converged reference: reference_error_estimate / best other engine's max error",
     ),
+    "float32_floor": (
+        "m",
+        "a float32 engine (Newton): how far its rounding twin (the run translated by 0.123 x "
+        "the model's size) ends from it, the floor under its position errors",
+    ),
     "truth_distance": (
         "m",
         "converged reference: largest particle distance to the DAE truth it cross-checks",

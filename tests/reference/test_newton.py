@@ -4,7 +4,9 @@ measured and explained (same algorithm, Jacobi passes and float32), VBD's spring
 
 from __future__ import annotations
 
+import csv
 import importlib.metadata
+import json
 import os
 import subprocess
 import sys
@@ -328,3 +330,31 @@ def test_newtons_objects_are_frozen_out_of_the_collector():
     tracked = {id(o) for o in gc.get_objects()}
     assert id(newton.ModelBuilder) not in tracked
     assert id(newton.solvers.SolverXPBD) not in tracked
+
+
+def test_the_float32_floor_is_a_metric_of_the_run(tmp_path: Path):
+    # machine-readable beside the table's note (stranger: compare, check and open_results
+    # could not see it): metrics.csv carries the twin's distance the run recorded
+    from experiments.runner import run_entries
+    from experiments.spec import parse_spec
+    from experiments.store import ResultsStore
+
+    data = {
+        "grid": [
+            {
+                "group": "g",
+                "scenario": "pendulum",
+                "duration": 0.25,
+                "runs": [{"engine": "newton-xpbd"}, {"engine": "verlet", "method": "shake"}],
+            }
+        ]
+    }
+    run_entries(parse_spec(data, "floor").entries, tmp_path, workers=1, quiet=True)
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    floors = {r["engine"]: float(r["value"]) for r in rows if r["metric"] == "float32_floor"}
+    assert set(floors) == {"newton-xpbd"}  # a float64 engine has none
+    cell = next(r["cell"] for r in rows if r["engine"] == "newton-xpbd")
+    with np.load(ResultsStore(tmp_path).cell_path(cell)) as z:
+        recorded = json.loads(str(z["settings_used"]))["float32_floor"]
+    assert floors["newton-xpbd"] == recorded > 0
+    assert next(r["unit"] for r in rows if r["metric"] == "float32_floor") == "m"
