@@ -230,6 +230,10 @@ USER_ERRORS = {
         ["run", "rope", "--duration", "1.001"],
         "--duration: 1.001 s is not a whole number of steps of dt 0.00416667 s",
     ),
+    "no-engine-can-run-it": (  # nothing to compare: said before a truth is solved (stranger)
+        ["run", "soft-body", "--engines", "newton-xpbd"],
+        "--engines: none of them can run soft-body (newton-xpbd: ",
+    ),
     "bad-param": (["run", "pendulum", "--set", "amplitude=wide"], "amplitude"),
     "set-without-equals": (["run", "pendulum", "--set", "amplitude"], "--set"),
     "bad-dt": (["run", "pendulum", "--dt", "1/0"], "--dt"),

@@ -235,6 +235,19 @@ def build_spec(args: argparse.Namespace) -> Any:
             problem = engine_problem(n)
             if problem is not None:
                 raise UsageError(f"--engines: {problem}")
+        reasons = []  # a run none of whose engines can run the model compares nothing
+        for n in names:
+            try:
+                reason = get_engine(n).unsupported_reason(scen.model)
+            except EngineError:
+                reason = None  # a plug-in that cannot be built fails its own cell
+            if reason is None:
+                break
+            reasons.append(f"{n}: {reason}")
+        else:
+            raise UsageError(
+                f"--engines: none of them can run {args.scenario} ({'; '.join(reasons)})"
+            )
     else:
         names = []
         for n in tested_engine_names():  # the truth cell comes with the scored runs
