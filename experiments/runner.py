@@ -89,12 +89,22 @@ class _Worker:
         self.conn.close()
 
 
-def _warm(engines: set[str]) -> None:
+def _warm(engines: set[str], quiet: bool = False) -> None:
     """Compile the numba kernels and import the engines' libraries once in the parent, so
     forked workers inherit them instead of each importing its own (`import newton` alone
-    costs about 3 s of CPU a process)."""
+    costs about 3 s of CPU a process). Unless ``quiet``, a cold kernel cache is said on
+    stderr first: the compile takes some 20 s with nothing else to show."""
     import verlet
+    from verlet import kernels
+    from verlet.kernel_cache import is_cached
 
+    if not quiet and is_cached(kernels.run_trajectory) is False:
+        print(
+            "verlet-bench: compiling the solver's kernels (numba, once for this checkout: "
+            "about 20 s; cached beside the sources afterwards)",
+            file=sys.stderr,
+            flush=True,
+        )
     try:
         model = verlet.chain([0.5], 1.0, 1.0)
         verlet.simulate(model, 0.01, 2)
@@ -177,7 +187,7 @@ def run_entries(
             with connect(scheduler) as client:
                 drain_on_cluster(phases, client, store, finish, timeout)
         elif todo:
-            _warm({e.cell.engine for e in todo})
+            _warm({e.cell.engine for e in todo}, quiet)
             ctx = multiprocessing.get_context("fork")
             size = max(1, min(workers or os.cpu_count() or 1, len(todo)))
             pool = [_Worker(ctx, str(store.root)) for _ in range(size)]

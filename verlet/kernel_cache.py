@@ -91,6 +91,15 @@ def compile_lock(dispatcher: Any) -> Iterator[None]:
         yield
 
 
+def is_cached(dispatcher: Any) -> bool | None:
+    """Whether numba's cache holds a compiled signature of ``dispatcher`` for today's
+    sources (its index names one), None where that cannot be told (no cache)."""
+    try:
+        return bool(dispatcher._cache._cache_file._load_index())
+    except Exception:  # numba's private layout: a new version may move it
+        return None
+
+
 @contextlib.contextmanager
 def file_lock(path: Path) -> Iterator[None]:
     """Hold an exclusive ``fcntl`` lock on the file ``path`` (created, with its folder),

@@ -199,3 +199,28 @@ def test_a_dt_sweeps_truths_are_solved_once_finest_first(tmp_path, private_truth
                 settings = json.loads(str(z["settings_used"]))
             cached[round(1 / e.cell.dt)] = settings["cached"]
     assert cached == {120: False, 60: True, 30: True}
+
+
+@pytest.mark.parametrize(
+    ("cached", "quiet", "said"),
+    [(False, False, True), (True, False, False), (False, True, False), (None, False, False)],
+    ids=["cold", "warm", "cold-quiet", "cannot-tell"],
+)
+def test_a_cold_kernel_cache_is_said_before_its_compile(monkeypatch, capsys, cached, quiet, said):
+    # stranger: a first run from a fresh clone spent 41 s in numba's compile, silently
+    import experiments.runner as runner_mod
+    import verlet.kernel_cache
+
+    monkeypatch.setattr(verlet.kernel_cache, "is_cached", lambda dispatcher: cached)
+    runner_mod._warm(set(), quiet)
+    err = capsys.readouterr().err
+    assert ("compiling the solver's kernels" in err) is said
+
+
+def test_the_kernel_cache_knows_a_loaded_kernel():
+    import verlet
+    from verlet import kernels
+    from verlet.kernel_cache import is_cached
+
+    verlet.simulate(verlet.chain([0.5], 1.0, 1.0), 0.01, 2)  # compiled or loaded, cached
+    assert is_cached(kernels.run_trajectory) is True
