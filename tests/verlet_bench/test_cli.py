@@ -234,6 +234,14 @@ USER_ERRORS = {
         ["run", "soft-body", "--engines", "newton-xpbd"],
         "--engines: none of them can run soft-body (newton-xpbd: ",
     ),
+    "setting-typo": (  # the similar name said, as a spec's wildcard says it (stranger)
+        ["run", "pendulum", "--engines", "newton-xpbd", "--setting", "iteratons=5"],
+        "--setting iteratons: none of the engines newton-xpbd has it; similar: iterations",
+    ),
+    "setting-of-an-unknown-engine": (
+        ["run", "pendulum", "--engines", "verlet", "--setting", "verlett.iterations=3"],
+        "'verlett' is unknown; valid engines:",
+    ),
     "bad-param": (["run", "pendulum", "--set", "amplitude=wide"], "amplitude"),
     "set-without-equals": (["run", "pendulum", "--set", "amplitude"], "--set"),
     "bad-dt": (["run", "pendulum", "--dt", "1/0"], "--dt"),

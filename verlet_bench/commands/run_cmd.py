@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import difflib
 import shlex
 import sys
 from pathlib import Path
@@ -157,6 +158,16 @@ def _option_settings(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def _settings_of(name: str) -> tuple[str, ...]:
+    """The setting names of engine ``name`` (none when it cannot be built)."""
+    from reference import EngineError, get_engine
+
+    try:
+        return tuple(get_engine(name).settings_spec)
+    except EngineError:
+        return ()
+
+
 def _engine_settings(
     items: list[str], names: list[str]
 ) -> tuple[dict[str, str], dict[str, dict[str, str]]]:
@@ -174,9 +185,11 @@ def _engine_settings(
             raise UsageError(f"--setting {item!r}: expected [ENGINE.]NAME=VALUE, e.g. erp=0.8")
         engine, dot, name = key.rpartition(".")
         if dot and engine not in names:
-            raise UsageError(
-                f"--setting {item!r}: engine {engine!r} is not run here ({', '.join(names)})"
-            )
+            from reference.registry import engine_problem
+
+            problem = engine_problem(engine)  # not an engine at all, or one not run here
+            why = problem or f"engine {engine!r} is not run here ({', '.join(names)})"
+            raise UsageError(f"--setting {item!r}: {why}")
         where = targeted.setdefault(engine, {}) if dot else common
         if name in where:
             raise UsageError(f"--setting {key}: given twice")
@@ -287,7 +300,10 @@ def build_spec(args: argparse.Namespace) -> Any:
         for option in given:
             if not any(option in r for r in runs):
                 who = ", ".join(names)
-                raise UsageError(f"{flag.format(option)}: none of the engines {who} has it")
+                known = sorted({k for n in names for k in _settings_of(n)})
+                similar = difflib.get_close_matches(option, known, n=3, cutoff=0.6)
+                hint = f"; similar: {', '.join(similar)}" if similar else ""
+                raise UsageError(f"{flag.format(option)}: none of the engines {who} has it{hint}")
     # the default engines that refuse the model are cells too, with their defaults: the
     # worker finds them unsupported and the folder keeps each reason (n/a on the page)
     runs += [{"engine": n} for n in skipped]
