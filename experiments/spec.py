@@ -239,22 +239,26 @@ def accepted(engine: str, settings: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in settings.items() if k in spec}
 
 
+def setting_names(engine: str) -> set[str]:
+    """The setting names of ``engine`` (none when it cannot be built)."""
+    from reference import EngineError, get_engine
+
+    try:
+        return set(get_engine(engine).settings_spec)
+    except EngineError:
+        return set()
+
+
 def _check_wildcard(combos: list[dict[str, Any]], engines: list[str], where: str) -> None:
     """SpecError for a setting of ``engine = "*"`` that none of ``engines`` has, naming
     the similar settings and the engines that have them."""
-    from reference import EngineError, engine_names, get_engine
-
-    def names(engine: str) -> set[str]:
-        try:
-            return set(get_engine(engine).settings_spec)
-        except EngineError:
-            return set()
+    from reference import engine_names
 
     given = {k for c in combos for k in c}
     for key in sorted(given):
-        if any(key in names(e) for e in engines):
+        if any(key in setting_names(e) for e in engines):
             continue
-        every = {e: names(e) for e in engine_names()}
+        every = {e: setting_names(e) for e in engine_names()}
         known = sorted(set().union(*every.values()))
         similar = difflib.get_close_matches(key, known, n=3, cutoff=0.6)
         hint = "; ".join(f"{m} ({', '.join(e for e in every if m in every[e])})" for m in similar)

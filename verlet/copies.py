@@ -18,10 +18,3 @@ def copy_rows(dst: np.ndarray, src: np.ndarray) -> None:
     for p in range(dst.shape[0]):
         for q in range(dst.shape[1]):
             dst[p, q] = src[p, q]
-
-
-@njit(cache=True, error_model="numpy")
-def copy_values(dst: np.ndarray, src: np.ndarray, start: int) -> None:
-    """dst[start + k] = src[k] for k < len(src); dst, src 1-D."""
-    for k in range(src.shape[0]):
-        dst[start + k] = src[k]

@@ -18,7 +18,7 @@ import pytest
 import verlet
 from experiments.scenarios import make_scenario
 from reference import SettingError, get_engine
-from reference.newton_common import _quiet_warp, device_name
+from reference.newton_common import device_name, newton_library
 from tests.reference.helpers import G, pendulum, stretched_rod
 
 EPS32 = float(np.finfo(np.float32).eps)
@@ -27,10 +27,7 @@ XPBD, VBD, VERLET = get_engine("newton-xpbd"), get_engine("newton-vbd"), get_eng
 
 def newton_module():
     """Newton, imported the way the adapters import it (Warp quiet, no backward kernels)."""
-    _quiet_warp()
-    import newton
-
-    return newton
+    return newton_library()
 
 
 def raw_gaps(builder, steps: int, dt: float) -> list[float]:
@@ -322,7 +319,7 @@ def test_newtons_objects_are_frozen_out_of_the_collector():
     # (gc.freeze), no collection scans them again, nor the interpreter's exit
     import gc
 
-    from reference.newton_common import newton_library, newton_solver
+    from reference.newton_common import newton_solver
 
     newton = newton_library()
     newton_solver("SolverXPBD")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from verlet.copies import copy_rows, copy_values
+from verlet.copies import copy_rows
 
 MESSAGE = b"cannot assign slice"
 
@@ -98,11 +98,8 @@ def test_a_slice_assignment_leaves_its_message_in_the_code():
     assert MESSAGE in object_code(assign)
 
 
-def test_the_loops_copy_every_element():
+def test_the_loop_copies_every_element():
     src = np.arange(12.0).reshape(6, 2)[::2]  # a strided view
     dst = np.zeros((3, 2))
     copy_rows(dst, src)
     assert np.array_equal(dst, src)
-    out = np.zeros(5)
-    copy_values(out, np.array([7.0, 8.0]), 2)
-    assert np.array_equal(out, [0, 0, 7, 8, 0])

@@ -158,16 +158,6 @@ def _option_settings(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
-def _settings_of(name: str) -> tuple[str, ...]:
-    """The setting names of engine ``name`` (none when it cannot be built)."""
-    from reference import EngineError, get_engine
-
-    try:
-        return tuple(get_engine(name).settings_spec)
-    except EngineError:
-        return ()
-
-
 def _engine_settings(
     items: list[str], names: list[str]
 ) -> tuple[dict[str, str], dict[str, dict[str, str]]]:
@@ -207,6 +197,7 @@ def build_spec(args: argparse.Namespace) -> Any:
         parse_dt,
         parse_duration,
         parse_spec,
+        setting_names,
     )
     from reference import EngineError, get_engine, tested_engine_names, validate_settings
     from reference.registry import engine_problem
@@ -300,7 +291,7 @@ def build_spec(args: argparse.Namespace) -> Any:
         for option in given:
             if not any(option in r for r in runs):
                 who = ", ".join(names)
-                known = sorted({k for n in names for k in _settings_of(n)})
+                known = sorted(set().union(*map(setting_names, names)))
                 similar = difflib.get_close_matches(option, known, n=3, cutoff=0.6)
                 hint = f"; similar: {', '.join(similar)}" if similar else ""
                 raise UsageError(f"{flag.format(option)}: none of the engines {who} has it{hint}")
