@@ -85,8 +85,7 @@ def _extra(
 ) -> dict[str, float]:
     """The metrics that need more runs of the engine: a float32 engine's rounding floor
     (`float32_floor`, its rounding twin's), the reversal error of an engine that can run
-    backwards (`reverse`), a converged reference's own error estimate (also of a
-    verlet truth cell, `experiments.truth`'s ``verlet-reference``); and a
+    backwards (`reverse`), a converged reference's own error estimate; and a
     reference's distance to the truth cell it is checked against (`truth_distance`)."""
     out: dict[str, float] = {}
     settings = dict(cell.settings)
@@ -104,14 +103,14 @@ def _extra(
                 if not np.all(np.isfinite(back))
                 else mt.reversal_error(traj.positions[0], back)
             )
-    if cell.role == "reference" or (cell.role == "truth" and cell.engine == "verlet"):
+    if cell.role == "reference":
         settings["record_every"] = 2 * settings["record_every"]
         fine = engine.simulate(scen.model, cell.dt / 2, 2 * cell.steps, **settings)
         k = min(len(fine.times), len(traj.times))
         # 2^p / (2^p - 1) max |x(h) - x(h/2)| [m]: the error of a method of order p at h;
-        # p = 2, except a verlet truth's (limits: impacts make it first order, measured
-        # ratios 1.3 to 1.7 on halving dt, test_ragdoll)
-        factor = 2.0 if cell.role == "truth" else 4 / 3
+        # p = 2, except with limits (impacts make it first order: against the DAE truth,
+        # error ratios 1.9 to 2.8 on halving dt/16 of the ragdoll, test_dae_limits)
+        factor = 2.0 if scen.model.has_limits else 4 / 3
         out["reference_error_estimate"] = factor * mt.max_position_error(
             traj.positions[:k], fine.positions[:k]
         )

@@ -23,8 +23,7 @@ from experiments.ragdoll import ragdoll_model
 from reference.plugins import Catalog, PluginError, one_line
 from verlet import Model
 
-VERLET_REFERENCE = "verlet-reference"  # the converged verlet run: for non-smooth models
-TRUTHS = ("exact", "dae", "hanging-shape", "closed-form", VERLET_REFERENCE)
+TRUTHS = ("exact", "dae", "hanging-shape", "closed-form")
 
 
 class ScenarioError(ValueError):
@@ -80,9 +79,7 @@ class Scenario:
         ``dae``: the DAE engine, cross-checked by verlet shake at a much smaller dt;
         ``hanging-shape``: the static hanging shape for the settled state plus the DAE
         truth for the motion;
-        ``closed-form``: the ballistic parabola; ``verlet-reference``: the converged
-        verlet shake run at a much smaller dt, for a model no smooth DAE describes, one
-        with inequality constraints).
+        ``closed-form``: the ballistic parabola).
     chaotic: True when nearby trajectories diverge (score by predictability_horizon).
     periodic: True for a single pendulum (period_error applies).
     size [m]: the system's size (total chain length from the pin to the farthest
@@ -553,9 +550,9 @@ def ragdoll(
     dim: int = 2, mass: float = 14.0, limits: float = 0.0, release_at: float | None = None
 ) -> Scenario:
     """The stick figure of `experiments.ragdoll` hanging from its head, released from rest;
-    ``limits`` > 0: joint limits (minimum distances) at elbows, knees, shoulders and hips,
-    scored against the converged verlet reference (a limit that engages is an impact: no
-    smooth DAE); ``release_at`` [s]: the head's pin is let go then."""
+    ``limits`` > 0: joint limits (minimum distances) at elbows, knees, shoulders and hips
+    (the DAE truth holds them as an active set with inelastic impacts,
+    `reference.dae_limits`); ``release_at`` [s]: the head's pin is let go then."""
     model, size = ragdoll_model(dim, mass, limits, release_at)
     params: dict[str, float | int] = {"dim": dim, "mass": mass, "limits": limits}
     what = f"{'planar' if dim == 2 else '3-D'} 15-particle ragdoll hanging from its head"
@@ -569,7 +566,7 @@ def ragdoll(
         name="ragdoll",
         params=params,
         duration=2.0,
-        truth="dae" if limits == 0 else VERLET_REFERENCE,
+        truth="dae",
         chaotic=True,
         size=size,
         description=what,

@@ -175,13 +175,19 @@ def score(
         series["strain"] = strain[::s]
     gain = 0.0
     kept = conserving_model(model)
-    if kept is None:
+    if model.has_limits:
+        notes["energy"] = (
+            "the model has limits: one that engages is an inelastic impact, which takes "
+            "kinetic energy in the truth too (reference.dae_limits): no energy metrics"
+        )
+    elif kept is None:
         notes["energy"] = (
             "the model's timeline pins a moving particle or removes a compliant constraint: "
             "no energy metrics (a new pin stops its particle and the velocity along its "
             "constraints, a removed spring takes its elastic energy away)"
         )
     elif len(times):
+        assert kept is not None
         v_min, scale = mt.energy_range(kept)
         falls = model.pinned.any() and not kept.pinned.any()  # every pin let go
         if model.events:

@@ -499,8 +499,8 @@ def _scenario_truth(name: str, params: tuple[tuple[str, Any], ...]) -> str:
 
 def _truth_label(cell: Cell) -> str:
     """Which truth a run (or a cross-checking reference) is scored against: exact,
-    exact-rigid-link, dae, hanging-shape (+ the DAE for the motion), closed-form or
-    verlet-reference; empty for truths."""
+    exact-rigid-link, dae, hanging-shape (+ the DAE for the motion) or closed-form;
+    empty for truths."""
     if cell.role == "truth" or cell.truth is None:
         return ""
     if cell.truth in ("exact-rigid-link", "closed-form"):

@@ -20,11 +20,10 @@ Rules (by the scenario's ``truth``):
 - ``hanging-shape``: the DAE truth (and its cross-check) for the motion and, for
   final_position_error, the exact static shape `reference.closed_forms.hanging_shape`.
 - ``closed-form``: the ballistic parabola x0 + v0 t + g t^2 / 2 (+ wind / m).
-- ``verlet-reference``: a model with inequality constraints (a ragdoll's joint limits) is
-  no smooth DAE (a limit that engages is an impact, and the DAE engine refuses it): its
-  truth cell (role ``truth``) is the cross-check's verlet shake run itself, Gauss-Seidel
-  sweeps (the direct solve holds equalities only) to REFERENCE_TOLERANCE at dt / 16,
-  converged at first order only across an impact.
+A model with inequality constraints (a ragdoll's joint limits) has the DAE truth too (an
+active set with inelastic impacts, `reference.dae_limits`); its cross-check runs
+Gauss-Seidel sweeps (the direct solve holds equalities only) and converges at first order
+only across an impact.
 Cells of the exact and the DAE engines are truths themselves where they are the scenario's
 truth (role ``truth``, not scored); the DAE on an ``exact`` scenario is a scored run.
 """
@@ -37,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from experiments.cells import Cell, engine_settings
-from experiments.scenarios import VERLET_REFERENCE, Scenario
+from experiments.scenarios import Scenario
 from verlet.ordering import chain_order
 from verlet.stepper import DENSE_MAX
 
@@ -59,20 +58,6 @@ def truth_cell(scen: Scenario, dt: float, duration: float, record_every: int) ->
     """The truth cell for runs of ``scen`` at this dt [s] and duration [s], or None where
     the truth is no cell."""
     params = _freeze(scen.params)
-    if scen.truth == VERLET_REFERENCE:
-        refine = REFINE.get(scen.name, 16)
-        settings = engine_settings(
-            "verlet",
-            {
-                "method": "shake",
-                "tolerance": REFERENCE_TOLERANCE,
-                "iterations": REFERENCE_ITERATIONS,
-                "record_every": refine * record_every,
-            },
-            "truth",
-        )
-        frozen = _freeze(settings)
-        return Cell(scen.name, params, "verlet", frozen, dt / refine, duration, role="truth")
     if scen.truth == "exact" or scen.truth in DAE_TRUTHS:
         engine = "exact" if scen.truth == "exact" else "dae"
         settings = engine_settings(engine, {"record_every": record_every}, "truth")
@@ -90,7 +75,8 @@ def cross_check_cell(scen: Scenario, dt: float, duration: float, record_every: i
     refine = REFINE.get(scen.name, 16)
     model = scen.model
     chains = chain_order(model.i, model.j, model.particle_count) is not None
-    direct = chains or model.constraint_count <= DENSE_MAX
+    # the direct solve holds every constraint as an equality: limits get the sweeps
+    direct = (chains or model.constraint_count <= DENSE_MAX) and not model.has_limits
     if model.areas:  # the area kernel runs no direct solve; xpbd takes compliance
         settings = engine_settings(
             "verlet",

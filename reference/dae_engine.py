@@ -47,13 +47,14 @@ engine's.
 from __future__ import annotations
 
 import time
+from functools import partial
 from typing import Any
 
 import numpy as np
 import scipy
 from scipy.integrate import DOP853, solve_ivp
 
-from reference import dae_area_kernel, dae_system, truth_cache
+from reference import dae_area_kernel, dae_limits, dae_system, truth_cache
 from reference.dae_system import DaeSystem, DependentConstraints
 from reference.engine import EngineBase, Setting
 from reference.kinematics import rigid_reason
@@ -105,10 +106,7 @@ class DaeEngine(EngineBase):
     version = scipy.__version__
     events = True  # solved piecewise, the system rebuilt at each event step
     areas = True  # area / volume rows: a dense solve (reference.dae_area)
-    limits_why = (
-        "a limit that engages is an impact, not a smooth DAE (its truth is the converged "
-        "verlet reference, experiments.truth)"
-    )
+    limits = True  # an active set with inelastic impacts (reference.dae_limits)
     settings_spec = truth_cache.truth_settings(
         restart=Setting(
             "restart",
@@ -119,6 +117,12 @@ class DaeEngine(EngineBase):
     )
 
     def _unsupported_reason(self, model: Model) -> str | None:
+        reason = dae_limits.limits_reason(model)
+        if reason is not None:
+            return reason
+        if model.has_limits:  # the equalities and the limits at their bound at t = 0
+            bound = dae_limits.at_bound(model, model.positions, model.velocities)[0]
+            model = dae_limits.held(model, bound)
         rigid = model.compliance == 0.0
         free = ~model.pinned
         rigid &= free[model.i] | free[model.j]
@@ -169,14 +173,21 @@ class DaeEngine(EngineBase):
 
 
 def _piece(
-    fun: Any, y: np.ndarray, times: np.ndarray, h: float | None, rtol: float, atol: float
-) -> tuple[list[np.ndarray], int, float, str]:
+    fun: Any,
+    y: np.ndarray,
+    times: np.ndarray,
+    h: float | None,
+    rtol: float,
+    atol: float,
+    stop: dae_limits.Stop | None = None,
+) -> tuple[list[np.ndarray], int, float, str, tuple[float, np.ndarray] | None]:
     """DOP853 from (times[0], y) to times[-1] [s], its first step ``h`` [s] (None: scipy's
     guess), sampled at times[1:] (shape (k,)) by the solver's dense output, the last one
     its own end state. Returns the states reached (fewer than k when the solver failed, the
-    constraints became dependent or an output interval took over PIECE_EVALUATIONS), the
-    evaluations, the step size it reached before its last step was cut to times[-1], and
-    why it stopped."""
+    constraints became dependent, an output interval took over PIECE_EVALUATIONS or
+    ``stop`` fired), the evaluations, the step size it reached before its last step was cut
+    to times[-1], why it stopped, and where ``stop`` (`reference.dae_limits.watch`) fired:
+    (time [s], state), the outputs before that time sampled, or None."""
     t0, t1 = float(times[0]), float(times[-1])
     samples: list[np.ndarray] = []
     nfev, since = 0, 0  # evaluations in all, and at the last output reached
@@ -187,9 +198,17 @@ def _piece(
         reached, message = solver.h_abs, "the solver reached the output time"
         while solver.status == "running":
             reached = solver.h_abs
+            before = solver.t
             message = solver.step() or message
             nfev = solver.nfev
             dense = None
+            if stop is not None and solver.status != "failed":
+                dense = solver.dense_output()
+                at = stop(before, solver.t, dense)
+                if at is not None:
+                    while len(samples) < times.size - 1 and times[len(samples) + 1] < at:
+                        samples.append(dense(float(times[len(samples) + 1])))
+                    return samples, nfev, reached, "an event", (at, dense(at))
             while len(samples) < times.size - 2 and times[len(samples) + 1] <= solver.t:
                 dense = dense or solver.dense_output()
                 samples.append(dense(float(times[len(samples) + 1])))
@@ -205,15 +224,16 @@ def _piece(
                         "the rigid constraints are nearly dependent there (a fold or a taut "
                         "line); no truth beyond"
                     ),
+                    None,
                 )
         nfev = solver.nfev
     except DependentConstraints as exc:  # the rigid constraints became dependent on the way
-        return samples, nfev, 0.0, str(exc)
+        return samples, nfev, 0.0, str(exc), None
     if solver.status == "finished":
         samples.append(solver.y)
     finite = [bool(np.all(np.isfinite(sample))) for sample in samples]
     kept = finite.index(False) if False in finite else len(samples)
-    return samples[:kept], nfev, reached, message
+    return samples[:kept], nfev, reached, message, None
 
 
 def _restarts(times: np.ndarray) -> np.ndarray:
@@ -240,7 +260,7 @@ def _piecewise(
 
     states, nfev, drift, message, h, start = [y], 0, 0.0, "no steps", None, 0
     for end in _restarts(times):
-        samples, used, h, message = _piece(fun, y, times[start : end + 1], h, rtol, atol)
+        samples, used, h, message, _ = _piece(fun, y, times[start : end + 1], h, rtol, atol)
         nfev += used
         for sample in samples:
             x, v = system.unpack(sample)
@@ -251,6 +271,77 @@ def _piecewise(
             break
         y, start = states[-1], end
     return states, nfev, drift, message
+
+
+def _limited(
+    model: Model, y: np.ndarray, times: np.ndarray, rtol: float, atol: float
+) -> tuple[list[np.ndarray], int, float, str]:
+    """As `_piecewise`, for a model with limits (`reference.dae_limits`): each smooth
+    stretch of one active set integrated as there, from its start (the run's, an event's
+    or a restart output's) to the next restart output, and stopped at the first event;
+    there the active set changes (an impact, a release) and the next stretch starts from
+    the event's state projected onto the new set's constraints. y (2 n d,) is the start
+    state on the equalities. The message counts the events."""
+    m = model.constraint_count
+    system = dae_system.build(dae_limits.held(model, np.zeros(m, bool)))
+    x, v = system.unpack(y)
+    active = np.zeros(m, bool)
+    t, k, h = float(times[0]), 1, None
+    states: list[np.ndarray] = []
+    nfev, drift, message, events, at_once = 0, 0.0, "no steps", 0, 0
+    while True:  # a (re)start: settle the active set, project, then integrate a stretch
+        active, v, bound = dae_limits.change(model, x, v, active)
+        x = dae_system.project(
+            dae_limits.active_set(model, bound).system, x, np.zeros_like(v), PROJECTION_ITERATIONS,
+            PROJECTION_TOLERANCE,
+        )[0]  # fmt: skip
+        now = dae_limits.active_set(model, active)
+        x, v, _ = dae_system.project(now.system, x, v, PROJECTION_ITERATIONS, PROJECTION_TOLERANCE)
+        y = now.system.state(x, v)
+        if not states:
+            states.append(y)
+
+        def fun(_t: float, state: np.ndarray, system: DaeSystem = now.system) -> np.ndarray:
+            return dae_system.rhs(system, state)
+
+        stop = dae_limits.watch(model, now, y)
+        while k < times.size:
+            end = k
+            while end < times.size - 1 and times[end] - t < RESTART_PERIOD * (1 - 1e-9):
+                end += 1
+            grid = np.concatenate([[t], times[k : end + 1]])
+            samples, used, h, message, stopped = _piece(fun, y, grid, h, rtol, atol, stop)
+            nfev += used
+            for sample in samples:
+                xs, vs = now.system.unpack(sample)
+                drift = max(drift, dae_system.residual(now.system, xs))
+                xs, vs, _ = dae_system.project(
+                    now.system, xs, vs, PROJECTION_ITERATIONS, PROJECTION_TOLERANCE
+                )
+                states.append(now.system.state(xs, vs))
+            k += len(samples)
+            if stopped is not None:
+                break
+            if len(samples) < grid.size - 1:
+                return states, nfev, drift, message  # failed: the samples stop here
+            t, y = float(times[k - 1]), states[-1]
+        else:
+            return states, nfev, drift, f"{message}; {events} limit events"
+        at, y = stopped
+        events += 1
+        at_once = at_once + 1 if at - t < dae_limits.CHATTER else 1
+        if at_once > dae_limits.EVENTS_AT_ONCE:
+            return (
+                states,
+                nfev,
+                drift,
+                (
+                    f"{at_once} limit events at t = {at:.9g} s without settling (a cycle of "
+                    "engagements and releases); no truth beyond"
+                ),
+            )
+        t = float(at)
+        x, v = now.system.unpack(y)
 
 
 def _whole(
@@ -323,9 +414,13 @@ def _solve(model: Model, dt: float, steps: int, settings: dict[str, Any]) -> dic
     kept, nfev, drift, message = [], 0, 0.0, "no steps"
     change, scale, residual = 0.0, 0.0, 0.0
     for c, (grid, at, events) in enumerate(pieces):
-        run = _piecewise if settings["restart"] or grid.size < 2 else _whole
+        run: Any = _piecewise if settings["restart"] or grid.size < 2 else _whole
         now = timeline.model_after(model, events, x, v) if events else model
-        system = dae_system.build(now)
+        if now.has_limits:  # the equalities here; the limits' active sets in _limited
+            system = dae_system.build(dae_limits.held(now, np.zeros(now.constraint_count, bool)))
+            run = partial(_limited, now)
+        else:
+            system = dae_system.build(now)
         x, v, _ = dae_system.project(
             system,
             system.base,
@@ -334,8 +429,10 @@ def _solve(model: Model, dt: float, steps: int, settings: dict[str, Any]) -> dic
             PROJECTION_TOLERANCE,
         )
         try:
-            states, used, gap, message = run(
-                system, system.state(x, v), at, settings["rtol"], settings["atol"]
+            states, used, gap, message = (
+                run(system.state(x, v), at, settings["rtol"], settings["atol"])
+                if now.has_limits
+                else run(system, system.state(x, v), at, settings["rtol"], settings["atol"])
             )
         except DependentConstraints as exc:  # one solve (restart False): none of it is kept
             states, used, gap, message = [system.state(x, v)], 0, 0.0, str(exc)

@@ -295,13 +295,34 @@ def spring_forces(system: DaeSystem, x: np.ndarray) -> np.ndarray:
     return -(system.soft_ET @ (tension[:, None] * r))  # E^T: -t r on j, +t r on i
 
 
-def accelerations(system: DaeSystem, x: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Accelerations [m/s^2], shape (n, d), at positions x and velocities v (n, d)."""
+def free_accelerations(system: DaeSystem, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Accelerations [m/s^2], shape (n, d), at positions x and velocities v (n, d) without
+    the rigid constraints' multipliers: W (f + springs + compliant areas) - drag v."""
     a = system.accel - system.drag * v
     if system.stiffness.size:
         a = a + system.w[:, None] * spring_forces(system, x)
     if system.soft_areas:
         a = a + system.w[:, None] * dae_area.area_forces(x, system.soft_areas)
+    return a
+
+
+def multipliers(system: DaeSystem, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The rigid distance constraints' multipliers lambda [N/m], shape (m,), at x, v
+    (n, d): the force lambda r on particle j and -lambda r on i (r = x_j - x_i), from
+    (J W J^T) lambda = -(|v_j - v_i|^2 + J a_free), as the compiled kernel solves it.
+    Not for systems with rigid area rows."""
+    if system.rigid_count == 0:
+        return np.zeros(0)
+    a = free_accelerations(system, x, v)
+    r = x[system.rj] - x[system.ri]
+    u = v[system.rj] - v[system.ri]
+    b = np.einsum("kd,kd->k", u, u) + np.einsum("kd,kd->k", r, a[system.rj] - a[system.ri])
+    return factor_solve(system, r, -b)
+
+
+def accelerations(system: DaeSystem, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Accelerations [m/s^2], shape (n, d), at positions x and velocities v (n, d)."""
+    a = free_accelerations(system, x, v)
     if system.rigid_areas:
         a = np.array(a, np.float64)  # the kernel adds the multipliers' part in place
         x, v = np.ascontiguousarray(x), np.ascontiguousarray(v)

@@ -338,11 +338,14 @@ def forest_of(model: Model) -> Forest:
     )
 
 
-def equalities(model: Model) -> Model:
-    """``model`` without its inequality constraints (the others keep their order)."""
+def equalities(model: Model, held: np.ndarray | None = None) -> Model:
+    """``model`` without its inequality constraints (the others keep their order), but
+    those ``held`` (bool, shape (m,)), kept as equalities; no timeline."""
     if not model.has_limits:
         return model
     keep = model.kinds == "equal"
+    if held is not None:
+        keep = keep | held
     return dataclasses.replace(
         model,
         i=model.i[keep],

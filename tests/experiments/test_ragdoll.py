@@ -7,8 +7,8 @@ import pytest
 
 import verlet
 from experiments.ragdoll import BONES, JOINTS
-from experiments.scenarios import VERLET_REFERENCE, make_scenario
-from experiments.truth import REFERENCE_TOLERANCE, REFINE, run_cell
+from experiments.scenarios import make_scenario
+from experiments.truth import REFINE, run_cell
 from reference import get_engine
 from reference.topology import tree_of
 
@@ -36,7 +36,7 @@ def test_limits_are_min_distances_the_start_pose_holds_and_change_the_truth():
     scen = make_scenario("ragdoll", {"limits": 0.9})
     model = scen.model
     lim = _limited(model)
-    assert lim.sum() == len(JOINTS) and scen.truth == VERLET_REFERENCE
+    assert lim.sum() == len(JOINTS) and scen.truth == "dae"
     assert model.strain(model.positions).max() < 1e-12  # every bound holds at the start
     # the elbows' and knees' minimum: 0.9 of the reach of their two bones (the limbs start
     # straight, so the start distance is that reach)
@@ -44,12 +44,12 @@ def test_limits_are_min_distances_the_start_pose_holds_and_change_the_truth():
         bones = [np.linalg.norm(model.positions[b] - model.positions[a]) for a, b in
                  ((root, joint), (joint, end))]  # fmt: skip
         assert model.rest[c] == pytest.approx(0.9 * sum(bones), rel=1e-12)
-    cells = run_cell(scen, "pymunk", {}, DT, 1.0)
-    truth = cells[0]
-    assert truth.engine == "verlet" and truth.role == "truth" and len(cells) == 2
-    settings = dict(truth.settings)
+    truth, check, run = run_cell(scen, "pymunk", {}, DT, 1.0)
+    assert (truth.engine, truth.role, run.truth) == ("dae", "truth", truth.key)
+    # the cross-check sweeps: the direct solve would hold the limits as equalities
+    settings = dict(check.settings)
     assert settings["solver"] == "gauss-seidel" and settings["method"] == "shake"
-    assert truth.dt == pytest.approx(DT / REFINE.get("ragdoll", 16))
+    assert check.role == "reference" and check.dt == pytest.approx(DT / REFINE.get("ragdoll", 16))
 
 
 def test_release_at_lets_the_head_go():
@@ -130,43 +130,16 @@ def test_limits_hold_in_every_engine_that_maps_them(engine, settings, dim):
     assert _closest(model, loose.positions).min() < 0.95
 
 
-def test_the_verlet_reference_with_limits_is_converged_far_below_a_run_at_dt():
-    # no smooth DAE exists (an engaging limit is an impact), so the truth is verlet shake
-    # at dt / 16 (experiments.truth): its change on halving dt again must be far below
-    # the error of the run it scores. Measured over 1 s: 3.3e-4 m against 6.8e-3 m (a
-    # twentieth); the bound a tenth leaves a margin of 2. Across impacts it converges at
-    # first order at best (measured ratio 1.7 from dt/8 to dt/16 to dt/32, and 1.3 after)
-    model = make_scenario("ragdoll", {"limits": 0.9}).model
-    ref = {}
-    for r in (1, 16, 32):
-        run = verlet.simulate(
-            model, DT / r, 240 * r, record_every=r, tolerance=1e-8, iterations=20_000
-        )
-        ref[r] = run.positions
-
-    def apart(a: int, b: int) -> float:
-        return float(np.linalg.norm(ref[a] - ref[b], axis=-1).max())
-
-    assert apart(16, 32) < 0.1 * apart(1, 16)
-
-
-def test_pybullet_with_limits_follows_the_verlet_reference():
+def test_pybullet_with_limits_follows_the_truth():
     # the planar ragdoll with limits 0.9 over 0.5 s at 1/240 s, pybullet's joint ranges
-    # against the truth (verlet shake to REFERENCE_TOLERANCE at dt / 16). Measured:
-    # 1.9e-2 m (the impacts, each stopped at the step that finds it: first order), against
-    # 5.3e-2 m for the same run without limits; the bounds: 4e-2 m (a margin of 2) and
-    # half the unlimited run's distance (the limits are mapped, not ignored: 0.36 of it)
+    # against the DAE truth with its impacts. Measured: 1.9e-2 m (the impacts, each
+    # stopped at the step that finds it: first order), against 5.3e-2 m for the same run
+    # without limits (both measured against verlet shake at dt / 16, which is 7e-4 m from
+    # the DAE); the bounds: 4e-2 m (a margin of 2) and half the unlimited run's distance
+    # (the limits are mapped, not ignored: 0.36 of it)
     steps = 120
     model = make_scenario("ragdoll", {"limits": 0.9}).model
-    refine = REFINE.get("ragdoll", 16)
-    truth = verlet.simulate(
-        model,
-        DT / refine,
-        steps * refine,
-        record_every=refine,
-        tolerance=REFERENCE_TOLERANCE,
-        iterations=20_000,
-    ).positions
+    truth = get_engine("dae").simulate(model, DT, steps).positions
     pybullet = get_engine("pybullet")
     run = pybullet.simulate(model, DT, steps)
     free = pybullet.simulate(make_scenario("ragdoll", {}).model, DT, steps)
@@ -177,7 +150,7 @@ def test_pybullet_with_limits_follows_the_verlet_reference():
     assert run.settings["joint_limits"] == "8 revolute ranges (changeDynamics)"
 
 
-@pytest.mark.parametrize("engine", ["dae", "exact", "pybullet-p2p", "mujoco-flex", "newton-xpbd"])
+@pytest.mark.parametrize("engine", ["exact", "pybullet-p2p", "mujoco-flex", "newton-xpbd"])
 def test_engines_that_map_no_limits_refuse_them_with_a_reason(engine):
     model = make_scenario("ragdoll", {"limits": 0.9}).model
     reason = get_engine(engine).unsupported_reason(model)
