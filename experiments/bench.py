@@ -48,6 +48,7 @@ from experiments.bench_search import (
     Search,
     net_truth_of,
     search_one,
+    seeds,
     truth_of,
 )
 from experiments.bench_stats import UNMEASURED, least_per_repeat, ratio_spread, spread, verdict
@@ -414,17 +415,21 @@ def measure_sizes(
     """Per size of ``family``: every search (`search_one`) against its truth, then every
     found configuration timed ``cfg.repeats`` times interleaved (`accuracy_entry`)."""
     out = []
-    for n in family.sizes:
+    before: dict[str, list[dict[str, Any]]] = {}  # each search's boundaries at the last size
+    for k, n in enumerate(family.sizes):
         model = family.build(n)
         truths: dict[str, dict[str, Any]] = {}
         results = []
+        scale = n / family.sizes[k - 1] if k else 1.0
         for search in family.searches:
             kind = family.kind(search, n)
             if kind not in truths:
                 log(f"{family.label(n)}, truth ({kind})")
                 truths[kind] = family.truth(model, n, kind)
             log(f"{family.label(n)}, searching {search.name}")
-            results.append(search_one(search, cfg, model, truths[kind]))
+            start = seeds(before.get(search.name, []), scale, cfg) if cfg.seeded else None
+            results.append(search_one(search, cfg, model, truths[kind], start=start))
+            before[search.name] = results[-1]["boundaries"]
         found = [r for r in results if "run" in r]
         times: dict[str, Timings] = {r["name"]: new_timings() for r in found}
         for rep in range(cfg.repeats):

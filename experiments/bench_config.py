@@ -37,7 +37,8 @@ class BenchConfig:
     DAE engine, beyond it the sparse Stormer-SHAKE reference
     (`experiments.bench_reference`) at cloth_reference_substeps substeps of dt, checked
     against half as many; cloth_wind [m/s^2]: the wind force on each free particle over
-    its mass.
+    its mass. seeded: each size's search starts every variant from its boundary at the
+    size before, scaled (`experiments.bench_search.seeds`); False: from 1/dt.
     """
 
     repeats: int = 11
@@ -72,6 +73,7 @@ class BenchConfig:
     cloth_reference_substeps: int = 8
     cloth_wind: float = 2.0
     probe_steps: int = 0
+    seeded: bool = True
 
     @property
     def steps(self) -> int:

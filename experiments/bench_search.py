@@ -6,7 +6,10 @@ erp, MuJoCo's integrators), and for each variant the step rate (steps per simula
 second, F; the step is 1/F s) is searched on both sides of the bench's 1/240 s: from 240
 down by halving while the configuration qualifies, or up by doubling (substeps without a
 small cap) until it does, then bisected (geometric means) between the rate that fails and
-the one that qualifies until they are within a factor ``resolution``. Qualifying is
+the one that qualifies until they are within a factor ``resolution``. At each size after
+the first, a variant starts instead from its boundary at the size before scaled by the
+ratio of the sizes (`seeds`): the same boundary, found in fewer of the larger size's dear
+runs (at 1000 links a pymunk or MuJoCo run near its boundary costs 10 to 100 s). Qualifying is
 assumed to hold from some rate on (a finer step is no less accurate or stable). Rates above
 the bench's are run as substeps of an outer step between 1/240 and 1/480 s, so every run
 is recorded, and judged, at least 240 times per simulated second.
@@ -378,12 +381,29 @@ def probe(
     }
 
 
+def seeds(boundaries: list[dict[str, Any]], scale: float, cfg: BenchConfig) -> dict[Variant, int]:
+    """The rates [steps per simulated second] each variant's search starts from at the
+    next size: its boundary at this size (the rate that qualified, else the one that
+    failed last) times ``scale``, the ratio of the sizes (a rope of n links of 1/n m, a
+    net of side n: the links' length is 1/n, and the wave crossing one link sets the
+    step), within [cfg.min_hz, cfg.max_hz]. A start, not a bound: the search halves the
+    rate from it while the variant qualifies and doubles it while it fails, so the
+    boundary it finds does not depend on it; only the budget spent getting there does."""
+    out: dict[Variant, int] = {}
+    for b in boundaries:
+        hz = b["qualifies_hz"] or b["fails_hz"]
+        if hz:
+            out[tuple(b["settings"].items())] = min(cfg.max_hz, max(cfg.min_hz, round(hz * scale)))
+    return out
+
+
 def search_one(
     search: Search,
     cfg: BenchConfig,
     model: verlet.Model,
     truth: dict[str, Any],
     simulate: Simulate = simulate,
+    start: dict[Variant, int] | None = None,
 ) -> dict[str, Any]:
     """Search every variant's qualification boundary (module docstring) within the
     budget. The result holds every ``tried`` record (``label``, ``settings``, ``hz``,
@@ -393,7 +413,8 @@ def search_one(
     ended), then ``found`` (the cheapest qualifying record) and ``run`` (its Run), and
     ``stopped`` when the budget ran out; without a qualifying run, ``stopped`` and
     ``closest`` (the nearest miss); or ``unsupported``. ``simulate``: how a run is made
-    (`bench_runs.simulate`, or a stand-in in the tests)."""
+    (`bench_runs.simulate`, or a stand-in in the tests); ``start``: the rate each variant
+    starts from (`seeds`), cfg.hz where not given."""
     tried: list[dict[str, Any]] = []
     runs: dict[str, Run] = {}
     done: dict[tuple[Variant, int], dict[str, Any]] = {}
@@ -458,7 +479,7 @@ def search_one(
     lo: dict[Variant, int] = {}
     hi: dict[Variant, int] = {}
     ended: dict[Variant, str] = {}
-    pending = {v: cfg.hz for v in search.variants(cfg)}
+    pending = {v: (start or {}).get(v, cfg.hz) for v in search.variants(cfg)}
     if cfg.probe_steps > 0:
         t0 = time.perf_counter()
         verdict = probe(search, cfg, model, simulate)

@@ -185,7 +185,14 @@ def search_words(cfg: dict[str, Any]) -> str:
         f"each setting variant (iterations {list(cfg['iterations_grid'])}, SHAKE tolerances "
         f"{list(cfg['tolerances'])}, p2p erp {list(cfg['erps'])}, MuJoCo "
         f"{', '.join(cfg['integrators'])}) has its step bisected on the qualification boundary "
-        f"from 1/{round(1 / cfg['dt'])} s, coarser and finer (1/{cfg['min_hz']} to "
+        f"from 1/{round(1 / cfg['dt'])} s"
+        + (
+            " at the smallest size and, at each larger one, from its boundary at the size "
+            "before times the ratio of the sizes (a start, not a bound)"
+            if cfg.get("seeded", False)  # runs before the seeds started every size at 1/dt
+            else ""
+        )
+        + f", coarser and finer (1/{cfg['min_hz']} to "
         f"1/{cfg['max_hz']} s), to a factor {cfg['resolution']:g}; "
         f"{cfg['search_budget']:g} s budget per engine"
     )

@@ -285,6 +285,27 @@ def test_the_boundary_is_bisected_on_either_side_of_the_bench_dt(threshold, trie
     assert out["found"]["wall_runs"] == [out["found"]["hz"] * 1e-6] * syn.CFG.confirm_runs
 
 
+def test_a_search_seeded_from_the_size_before_finds_the_same_boundary_in_fewer_runs():
+    # the boundary at 1/1500 s; from 1/240 s the search doubles five times before it
+    # bisects, from a seed at 1/1400 s (the size before's boundary scaled) once
+    ok = syn.Outcome(0.0, 0.001)
+    rule = syn.from_rate(1500, ok)
+    s = next(s for s in bench.SEARCHES if s.name == "pybullet multibody")
+    cold = bench.search_one(s, syn.CFG, syn.MODEL, syn.TRUTH, syn.stand_in(rule, []))
+    seeded = bench.search_one(
+        s, syn.CFG, syn.MODEL, syn.TRUTH, syn.stand_in(rule, []), start={(): 1400}
+    )
+    for out in (cold, seeded):  # the boundary within the resolution, from either start
+        assert 1500 <= out["found"]["hz"] <= 1500 * syn.CFG.resolution
+    assert seeded["tried"][0]["hz"] == 1400
+    assert len(seeded["tried"]) < len(cold["tried"])
+    # the next size's seed: this boundary times the ratio of the sizes, within the grid
+    (b,) = cold["boundaries"]
+    assert bench.seeds([b], 0.5, syn.CFG) == {(): round(b["qualifies_hz"] * 0.5)}
+    assert bench.seeds([b], 1e6, syn.CFG) == {(): syn.CFG.max_hz}
+    assert bench.seeds([{"settings": {}, "qualifies_hz": None, "fails_hz": None}], 2, syn.CFG) == {}
+
+
 def test_the_cheapest_measured_variant_wins_and_a_hopeless_one_stops():
     out = syn.search("pymunk", syn.pymunk_rule)
     # 10 iterations at 1/240 s (4.8 ms) beat 1 iteration at 1/480 s (5.28 ms)
