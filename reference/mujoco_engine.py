@@ -36,6 +36,12 @@ timesteps, so it shrinks with substeps), critical damping and the largest impeda
 MuJoCo accepts (mjMAXIMP = 0.9999); a smaller time constant is stiffer with RK4 but makes
 Euler blow up in the first 0.05 s on all three (implicitfast too, on the rope).
 
+The pins (setting ``pins``, `reference.mujoco_pins`, which has the measurements): the world
+(the trees' roots) or, with ``connect``, bobs held at their points by connect equalities;
+the default ``auto`` holds them by connect equalities where the model has two or more pins
+and the integrator is RK4 (the held rope and cloth 250 to 750 times closer to the truth),
+the world otherwise.
+
 A timeline (`reference.mujoco_events`): a pin the timeline releases is a bob from the
 start (the model built as its releases leave it), held at the pin by a connect equality
 (the loops' solref and solimp: at rest it gives 5.5e-8 m under the V's 1 kg) that is
@@ -91,7 +97,7 @@ MuJoCo's traps, each handled here:
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
@@ -100,8 +106,8 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from reference import mujoco_events
-from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting
+from reference import mujoco_events, mujoco_pins
+from reference.engine import RECORD_EVERY, SUBSTEPS, EngineBase, Setting, SettingError
 from reference.kinematics import sliding_reason, stretched_reason
 from reference.mujoco_build import INTEGRATORS, Layout, build_spec, hold_loop_lengths, layout_of
 from reference.mujoco_limits import add_limits
@@ -128,7 +134,8 @@ class Setup:
     mjmodel, mjdata: MuJoCo's model and data. spec: the MjSpec it was compiled from.
     particles: shape (nbody - 1,), the particle each moving body carries. layout: the
     links behind the bodies and pose: the t = 0 pose they were built in (None for bodies
-    that are particles, as a flex's vertices are).
+    that are particles, as a flex's vertices are). built: the model the bodies were built
+    from (`reference.mujoco_pins.built_model`; None: the flex's, the model itself).
     """
 
     mjmodel: mujoco.MjModel
@@ -137,6 +144,7 @@ class Setup:
     particles: np.ndarray
     layout: Layout | None = None
     pose: StartPose | None = None
+    built: Model | None = None
 
 
 @contextmanager
@@ -385,37 +393,78 @@ class MujocoEngine(EngineBase):
             low=IMPEDANCE_MIN,
             high=IMPEDANCE_MAX,
         ),
+        "pins": Setting(
+            "pins",
+            "choice",
+            "auto",
+            "world: the pins are the world (the trees' roots); connect: every pin a bob held "
+            "at its point by a connect equality; auto: connect with RK4 on two or more pins, "
+            "else world",
+            mujoco_pins.PINS,
+        ),
     }
 
     def _unsupported_reason(self, model: Model) -> str | None:
         if model.has_limits and model.dim == 3:
             return LIMITS_3D
-        reason = mujoco_events.events_reason(model)
+        return self._build_reason(model, "world")
+
+    def _build_reason(self, model: Model, pins: str) -> str | None:
+        """Why ``model`` cannot be built with ``pins`` (world or connect), or None."""
+        built = mujoco_pins.built_model(model, pins)
+        reason = mujoco_events.events_reason(model, built)
         if reason is not None:
             return f"switches equalities off only: {reason}"
         # the limits are tendons beside the links; a released pin is a bob from the start
-        model = equalities(timeline.released_model(model))
-        forest = forest_of(model)
+        built = equalities(built)
+        forest = forest_of(built)
         if forest.order.size == 0:
             return "needs at least one free particle, every particle is pinned"
         link = ~forest.free_root
-        rigid = model.compliance == 0
+        rigid = built.compliance == 0
         return (
-            stretched_reason(model, model.i[rigid], model.j[rigid], model.rest[rigid])
-            or sliding_reason(model, forest.parent[link], forest.order[link])
-            or sliding_reason(model, model.i[forest.loops], model.j[forest.loops])
+            stretched_reason(built, built.i[rigid], built.j[rigid], built.rest[rigid])
+            or sliding_reason(built, forest.parent[link], forest.order[link])
+            or sliding_reason(built, built.i[forest.loops], built.j[forest.loops])
         )
 
-    def forest(self, model: Model) -> Forest:
-        """The model's links, loops and springs (`forest_of` of its equalities, as its
-        releases leave it: a released pin is a bob from the start)."""
-        return forest_of(equalities(timeline.released_model(model)))
+    def settings_reason(self, model: Model, settings: Mapping[str, Any]) -> str | None:
+        """Why ``pins`` = connect cannot build ``model`` (auto falls back to world), or None."""
+        if settings.get("pins") != "connect":
+            return None
+        reason = self._build_reason(model, "connect")
+        return None if reason is None else f"pins = connect: {reason}"
+
+    def pins_used(self, model: Model, settings: Mapping[str, Any]) -> tuple[str, str]:
+        """The build of ``model``'s pins under validated ``settings`` (world or connect) and
+        why (auto's rule, `reference.mujoco_pins`)."""
+        asked = settings["pins"]
+        if asked != "auto":
+            return asked, "set"
+        why = mujoco_pins.auto_reason(model, settings["integrator"])
+        if why is None:
+            failed = self._build_reason(model, "connect")
+            if failed is None:
+                return "connect", "auto: two or more pins, RK4"
+            why = f"connect cannot be built: {failed}"
+        return "world", f"auto: {why}"
+
+    def forest(self, model: Model, pins: str = "world") -> Forest:
+        """The model's links, loops and springs (`forest_of` of its equalities, as MuJoCo
+        builds it with ``pins``: a released pin is a bob from the start, and with connect
+        every pin)."""
+        return forest_of(equalities(mujoco_pins.built_model(model, pins)))
 
     def setup(self, model: Model, dt: float, settings: dict[str, Any]) -> Setup:
         """Compile the world for validated ``settings`` and set the t = 0 state (a pin the
-        timeline releases is a bob held by a connect equality, `mujoco_events`)."""
-        timed, model = model, timeline.released_model(model)
-        layout = layout_of(self.forest(model))
+        timeline releases, and with ``pins`` connect every pin, is a bob held by a connect
+        equality, `mujoco_events`)."""
+        reason = self.settings_reason(model, settings)
+        if reason is not None:
+            raise SettingError(f"{self.name}: {reason}")
+        pins, _ = self.pins_used(model, settings)
+        timed, model = model, mujoco_pins.built_model(model, pins)
+        layout = layout_of(forest_of(equalities(model)))
         pose = start_pose(model, layout.parent_particle, layout.particles, layout.parent_link)
         solref = (eq_timeconst(dt, settings), settings["eq_dampratio"])
         solimp = (settings["eq_impedance"], settings["eq_impedance"], 0.001, 0.5, 2.0)
@@ -433,7 +482,7 @@ class MujocoEngine(EngineBase):
         )
         if self.limits:
             add_limits(spec, model, layout, solref, solimp)
-        mujoco_events.add_holds(spec, timed, layout, solref, solimp)
+        mujoco_events.add_holds(spec, mujoco_pins.held(timed, pins), layout, solref, solimp)
         guard(spec, dt, settings)
         mjmodel = spec.compile()
         hold_loop_lengths(mjmodel, equalities(model), layout)
@@ -441,7 +490,7 @@ class MujocoEngine(EngineBase):
         mjdata.qpos[:] = pose.qpos
         mjdata.qvel[:] = pose.qvel
         mujoco.mj_forward(mjmodel, mjdata)
-        return Setup(mjmodel, mjdata, spec, layout.particles, layout, pose)
+        return Setup(mjmodel, mjdata, spec, layout.particles, layout, pose, model)
 
     def axes(self, model: Model, vectors: np.ndarray) -> np.ndarray:
         """Model vectors (..., d) in the MuJoCo world's axes (..., 3)."""
@@ -474,10 +523,11 @@ class MujocoEngine(EngineBase):
         messages: list[str] = []
         wind = self.axes(model, model.wind)
         xfrc = None if model.drag else wind_forces(wind, m.nbody)
-        built = timeline.released_model(model)  # a released pin is a bob throughout
+        # a released pin (with pins = connect, every pin) is a bob throughout
+        built = timeline.released_model(model) if setup.built is None else setup.built
         with captured_warnings(messages), passive_callback(drag_hook(built, setup, wind)):
             if model.events:
-                switches = mujoco_events.switches(model, m, dt, steps)
+                switches = mujoco_events.switches(model, built, m, dt, steps)
                 rolled = roll_out_switching(m, d, substeps, every, steps, xfrc, switches)
             else:
                 rolled = roll_out(m, d, substeps, every, steps, xfrc)
@@ -569,12 +619,23 @@ class MujocoEngine(EngineBase):
     ) -> dict[str, str]:
         """How the particles and constraints became MuJoCo's joints and equalities."""
         lim = int(np.count_nonzero(model.kinds != "equal"))  # limited tendons, added last
-        holds = int(np.count_nonzero(m.eq_type == mujoco.mjtEq.mjEQ_CONNECT))  # released pins
+        holds = int(np.count_nonzero(m.eq_type == mujoco.mjtEq.mjEQ_CONNECT))  # held pins
         loops = m.neq - holds
-        timed = {}
+        pins, why = self.pins_used(model, settings)
+        released = len(mujoco_pins.held(model, "world"))
+        timed = {
+            "pins": pins,
+            "pins_mapping": (
+                f"connect: every pin a bob held by a connect equality ({holds}, {released} of "
+                "them released by the timeline; the loops' solref and solimp)"
+                if pins == "connect"
+                else "world: the pins are the trees' roots"
+            )
+            + f" ({why})",
+        }
         if model.events:
             timed["events_mapping"] = (
-                f"release: the bob held at its pin by a connect equality ({holds}, the loops' "
+                f"release: the bob held at its pin by a connect equality ({released}, the loops' "
                 "solref and solimp); remove: a loop's tendon equality; each switched off "
                 "(data.eq_active and model.eq_active0) after the event's step, the rollout "
                 "in pieces between the event steps (verlet.timeline)"

@@ -4,7 +4,9 @@ A pin that the timeline releases is built as a body from the start: the model is
 as the releases leave it (`verlet.timeline.released_model`: each released particle has
 its release mass, so the spanning trees reach it as a bob, or, when no pin is left in its
 part, as the free root on slide joints), and a ``connect`` equality holds that bob at its pin
-(`add_holds`, the loops' solref and solimp) until the event switches it off. A removed
+(`add_holds`, the loops' solref and solimp) until the event switches it off. With the
+setting ``pins`` = ``connect`` every other pin is such a held bob too, never switched off
+(`reference.mujoco_pins`); the loops are then those of that build (``built``). A removed
 constraint that is a loop (a rigid constraint off the spanning trees) is its tendon
 equality, switched off the same way. An equality is switched off between two `mj_step`s:
 ``data.eq_active`` (MuJoCo's run-time switch) and ``model.eq_active0`` both, because
@@ -30,10 +32,11 @@ from verlet import Model, timeline
 HOLD = "hold"  # the name prefix of a released pin's connect equality
 
 
-def events_reason(model: Model) -> str | None:
+def events_reason(model: Model, built: Model | None = None) -> str | None:
     """Why MuJoCo cannot apply ``model``'s timeline (its first event that does not map),
-    or None."""
-    loops = _loop_equality(model)
+    or None; ``built``: the model as MuJoCo builds it (`reference.mujoco_pins.built_model`;
+    None: as the releases leave it)."""
+    loops = _loop_equality(model, built)
     for k, e in enumerate(model.events):
         where = f"event {k} ({e.kind} at t = {e.time:g} s)"
         if e.kind == "pin":
@@ -57,34 +60,29 @@ def events_reason(model: Model) -> str | None:
     return None
 
 
-def _loop_equality(model: Model) -> dict[int, int]:
-    """{model constraint: its tendon equality's index} for the loops of the model as
-    MuJoCo builds it (`verlet.timeline.released_model`, its equalities only; the loops'
-    equalities come first)."""
-    built = timeline.released_model(model)
+def _loop_equality(model: Model, built: Model | None = None) -> dict[int, int]:
+    """{model constraint: its tendon equality's index} for the loops of ``built``, the
+    model as MuJoCo builds it (None: `verlet.timeline.released_model`), its equalities
+    only; the loops' equalities come first."""
+    if built is None:
+        built = timeline.released_model(model)
     number = np.flatnonzero(built.kinds == "equal")  # equalities(built)'s constraints
     loops = forest_of(equalities(built)).loops
     return {int(number[c]): e for e, c in enumerate(loops.tolist())}
 
 
-def released(model: Model) -> list[int]:
-    """The particles ``model``'s timeline releases, in timeline order (one hold each)."""
-    return [e.index for e in model.events if e.kind == "release"]
-
-
 def add_holds(
     spec: mujoco.MjSpec,
-    model: Model,
+    held: list[int],
     layout: Layout,
     solref: tuple[float, float],
     solimp: tuple[float, ...],
 ) -> int:
-    """A connect equality for every particle ``model``'s timeline releases, holding its
-    bob (body ``link{k}`` of ``layout``, the point (0, 0, -L) in its frame) where the
-    body is in the built pose: its pin. Added after every other equality (the loops');
-    returns how many."""
+    """A connect equality ``hold{p}`` for every particle p of ``held`` (the released pins,
+    `reference.mujoco_pins.held`), holding its bob (body ``link{k}`` of ``layout``, the
+    point (0, 0, -L) in its frame) where the body is in the built pose: its pin. Added
+    after every other equality (the loops'); returns how many."""
     body_of = {int(p): k for k, p in enumerate(layout.particles)}
-    held = released(model)
     for p in held:
         k = body_of[p]
         spec.add_equality(
@@ -100,10 +98,13 @@ def add_holds(
     return len(held)
 
 
-def switches(model: Model, m: mujoco.MjModel, dt: float, steps: int) -> list[tuple[int, list[int]]]:
-    """The equalities of the compiled ``m`` each event step switches off: (step k, equality
-    ids), k increasing and < steps (`verlet.timeline.schedule`)."""
-    loops = _loop_equality(model)
+def switches(
+    model: Model, built: Model, m: mujoco.MjModel, dt: float, steps: int
+) -> list[tuple[int, list[int]]]:
+    """The equalities of the compiled ``m`` (built from ``built``) each event step of
+    ``model`` switches off: (step k, equality ids), k increasing and < steps
+    (`verlet.timeline.schedule`)."""
+    loops = _loop_equality(model, built)
     out = []
     for k, group in timeline.schedule(model, dt, steps):
         # a hold by its particle, a loop's tendon equality (`build_spec` names it loop{e});

@@ -135,7 +135,8 @@ class MujocoFlexEngine(MujocoEngine):
             ),
         )
         for k, v in MujocoEngine.settings_spec.items()
-        if k != "inertia"  # vertices on slide joints: no rotation
+        # vertices on slide joints: no rotation; a pinned point is on the world (no body)
+        if k not in ("inertia", "pins")
     }
 
     def _unsupported_reason(self, model: Model) -> str | None:
