@@ -22,7 +22,11 @@ def engine(request: pytest.FixtureRequest) -> EngineBase:
 @pytest.fixture(scope="module")
 def settled(request: pytest.FixtureRequest) -> tuple[verlet.Model, dict[str, Any]]:
     """The hanging rope and the test module's ``ENGINE``'s runs of it for 20 s at 1/240 s
-    (its drag of 2/s leaves e^-20 of the motion), by SOFTNESS name: (settings, trajectory)."""
+    (its drag of 2/s leaves e^-20 of the motion), by SOFTNESS name: (settings, trajectory);
+    the module's ``SETTLED_SETTINGS`` (if any) are given to every run."""
     model = hanging_rope().model
     engine = request.module.ENGINE
-    return model, {k: (s, engine.simulate(model, 1 / 240, 4800, **s)) for k, s in SOFTNESS.items()}
+    extra = getattr(request.module, "SETTLED_SETTINGS", {})
+    return model, {
+        k: (s, engine.simulate(model, 1 / 240, 4800, **s, **extra)) for k, s in SOFTNESS.items()
+    }

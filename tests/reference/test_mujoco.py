@@ -377,7 +377,7 @@ def test_settings_record_engine_version_and_mappings():
 def test_unknown_setting_lists_the_valid_ones():
     valid = (
         "valid settings: energy, eq_dampratio, eq_impedance, eq_timeconst, inertia, "
-        "integrator, iterations, record_every, substeps"
+        "integrator, iterations, pins, record_every, substeps"
     )
     with pytest.raises(SettingError, match=rf"unknown setting 'iteration'; {valid}$"):
         ENGINE.simulate(pendulum(10.0), 1 / 240, 1, iteration=3)

@@ -24,6 +24,10 @@ from tests.reference.helpers import (
 
 ENGINE = MujocoEngine()
 DT = 1 / 240
+# these tests are of the tendon equalities of the world build (pins = world: the pins are
+# the trees' roots); the connect build's are in test_mujoco_pins.py
+WORLD = {"pins": "world"}
+SETTLED_SETTINGS = WORLD  # the `settled` fixture's runs
 
 
 def test_a_rope_between_two_pins_is_two_chains_and_one_loop():
@@ -31,7 +35,7 @@ def test_a_rope_between_two_pins_is_two_chains_and_one_loop():
     forest = ENGINE.forest(model)
     # breadth-first from both pins: chains of 10 and 9 links meet in the middle
     assert len(forest.order) == 19 and forest.loops.tolist() == [10]
-    setup = ENGINE.setup(model, DT, full_settings(ENGINE))
+    setup = ENGINE.setup(model, DT, full_settings(ENGINE, **WORLD))
     assert (setup.mjmodel.neq, setup.mjmodel.ntendon) == (1, 1)
     assert setup.mjmodel.eq_type[0] == mujoco.mjtEq.mjEQ_TENDON
 
@@ -59,7 +63,7 @@ def test_static_stretch_is_the_soft_constraint_law(settled, run):
     R = (1 - d) / d * invweight0: a stretch r = (1 - d) tc^2 zeta^2 invweight0 T."""
     model, runs = settled
     overrides, traj = runs[run]
-    full = full_settings(ENGINE, **overrides)
+    full = full_settings(ENGINE, **overrides, **WORLD)
     loop = int(ENGINE.forest(model).loops[0])
     end = traj.positions[-1]
     stretch = np.linalg.norm(end[model.j[loop]] - end[model.i[loop]]) - model.rest[loop]
@@ -91,7 +95,7 @@ def test_static_stretch_is_the_soft_constraint_law(settled, run):
 def test_cloth_holds_its_constraints(make, substeps, bound):
     scenario = make()
     model = scenario.model
-    traj = ENGINE.simulate(model, DT, round(scenario.duration / DT), substeps=substeps)
+    traj = ENGINE.simulate(model, DT, round(scenario.duration / DT), substeps=substeps, **WORLD)
     assert traj.blew_up_at is None
     strain = model.strain(traj.positions)
     forest = ENGINE.forest(model)
@@ -108,7 +112,8 @@ def test_loop_strain_falls_with_the_timestep_squared(make):
     model = scenario.model
     steps = round(min(scenario.duration, 2.0) / DT)
     worst = [
-        model.strain(ENGINE.simulate(model, DT, steps, substeps=s).positions).max() for s in (2, 4)
+        model.strain(ENGINE.simulate(model, DT, steps, substeps=s, **WORLD).positions).max()
+        for s in (2, 4)
     ]
     # tc = 2 timesteps makes the equality a spring of stiffness ~ 1 / tc^2: halving the
     # timestep quarters the strain (measured 3.8x rope, 3.8x cloth); +-25 %
@@ -141,8 +146,8 @@ def test_refsafe_would_raise_a_small_time_constant():
 
     # MuJoCo silently uses 2 timesteps for anything below: the same run to the bit
     np.testing.assert_array_equal(raw(DT / 2), raw(2 * DT))
-    stiff = ENGINE.simulate(model, DT, 240, eq_timeconst=DT / 2, eq_impedance=0.99)
-    safe = ENGINE.simulate(model, DT, 240, eq_impedance=0.99)
+    stiff = ENGINE.simulate(model, DT, 240, eq_timeconst=DT / 2, eq_impedance=0.99, **WORLD)
+    safe = ENGINE.simulate(model, DT, 240, eq_impedance=0.99, **WORLD)
     assert "refsafe off" in stiff.settings["loops"] and "refsafe on" in safe.settings["loops"]
     assert stiff.settings["eq_timeconst"] == DT / 2
     # the adapter switches refsafe off, so the setting holds: a stiffer loop (measured max
@@ -152,9 +157,9 @@ def test_refsafe_would_raise_a_small_time_constant():
 
 def test_chunked_rollout_carries_the_solver_warmstart(monkeypatch):
     model = hanging_rope().model
-    whole = ENGINE.simulate(model, DT, 600)
+    whole = ENGINE.simulate(model, DT, 600, **WORLD)
     monkeypatch.setattr(mujoco_engine, "CHUNK_BYTES", 4096)  # a rollout call per 12 steps
-    chunked = ENGINE.simulate(model, DT, 600)
+    chunked = ENGINE.simulate(model, DT, 600, **WORLD)
     # each chunk starts from the last one's qacc_warmstart: the same steps, to the bit
     np.testing.assert_array_equal(chunked.positions, whole.positions)
     rollout = mujoco_engine.rollout.rollout
@@ -163,7 +168,7 @@ def test_chunked_rollout_carries_the_solver_warmstart(monkeypatch):
         return rollout(*args, **kwargs)  # the rollout's default: qacc_warmstart zeroed
 
     monkeypatch.setattr(mujoco_engine.rollout, "rollout", cold)
-    restarted = ENGINE.simulate(model, DT, 600)
+    restarted = ENGINE.simulate(model, DT, 600, **WORLD)
     # a cold start of the Newton solver at every chunk moves the result (round-off in
     # size here, measured 1.1e-13 m over 10 s, but not the same run)
     assert np.abs(restarted.positions - whole.positions).max() > 0
@@ -186,7 +191,7 @@ def test_tendon_equality_holds_its_length_relative_to_qpos0():
     mujoco.mj_forward(m, d)
     assert d.efc_pos[0] == pytest.approx(m.tendon_length0[0] - model.rest[layout.loops[0]])
     # the adapter builds the bodies in the t = 0 pose: qpos0 is the start, the offset 0
-    setup = ENGINE.setup(model, DT, full_settings(ENGINE))
+    setup = ENGINE.setup(model, DT, full_settings(ENGINE, **WORLD))
     assert setup.mjmodel.tendon_length0[0] == pytest.approx(model.rest[10], rel=1e-12)
     assert abs(setup.mjmodel.eq_data[0, 0]) < 1e-15
     assert abs(setup.mjdata.efc_pos[0]) < 1e-15
