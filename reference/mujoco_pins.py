@@ -107,9 +107,10 @@ def built_model(model: Model, pins: str) -> Model:
 
 def held(model: Model, pins: str) -> list[int]:
     """The particles a connect equality holds at their pins: the ones ``model``'s timeline
-    releases (timeline order), then with ``pins`` = ``connect`` the other pins of `holdable`
-    (ascending)."""
+    releases (timeline order); with ``pins`` = ``connect`` those and every other pin of
+    `holdable`, ascending (the plain model's order: its equalities, and so the solver's
+    rows, are then the same whether a pin is released or not)."""
     out = [e.index for e in model.events if e.kind == "release"]
     if pins == "connect":
-        out += [p for p in holdable(timeline.released_model(model)).tolist() if p not in out]
+        out = sorted({*out, *holdable(timeline.released_model(model)).tolist()})
     return out
