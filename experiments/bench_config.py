@@ -19,7 +19,8 @@ class BenchConfig:
 
     The search (`experiments.bench_search`), per engine: every variant of its settings
     (iterations_grid where it iterates; verlet's SHAKE tolerances; pybullet-p2p's erps;
-    MuJoCo's integrators), each with its step rate bisected on the qualification
+    MuJoCo's integrators, and on the cloth, whose two pins it may hold either way, its
+    ``pins`` builds), each with its step rate bisected on the qualification
     boundary between min_hz and max_hz [steps per simulated second] until the rates
     that fail and qualify are within a factor ``resolution``; strain_limit (relative)
     and error_limit [m]: the accuracy a configuration must reach; search_budget [s]:
@@ -54,6 +55,7 @@ class BenchConfig:
     tolerances: tuple[float, ...] = (1e-3, 1e-4, 1e-6, 1e-10)
     erps: tuple[float, ...] = (0.8, 1.0, 0.2)
     integrators: tuple[str, ...] = ("euler", "implicitfast", "rk4")
+    pins: tuple[str, ...] = ("world", "connect")  # MuJoCo's pin builds (reference.mujoco_pins)
     compliances: tuple[float, ...] = (1e-4, 1e-6, 1e-8)  # [m/N] newton-vbd's springs
     min_hz: int = 15
     max_hz: int = 240 * 2**12

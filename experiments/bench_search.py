@@ -2,14 +2,15 @@
 
 Every engine, verlet included, goes through the same procedure. Its settings that matter
 form variants (iterations from 1 where it iterates, verlet's SHAKE tolerance, pybullet-p2p's
-erp, MuJoCo's integrators), and for each variant the step rate (steps per simulated
-second, F; the step is 1/F s) is searched on both sides of the bench's 1/240 s: from 240
-down by halving while the configuration qualifies, or up by doubling (substeps without a
-small cap) until it does, then bisected (geometric means) between the rate that fails and
-the one that qualifies until they are within a factor ``resolution``. Qualifying is
-assumed to hold from some rate on (a finer step is no less accurate or stable). Rates above
-the bench's are run as substeps of an outer step between 1/240 and 1/480 s, so every run
-is recorded, and judged, at least 240 times per simulated second.
+erp, MuJoCo's integrators and, on the cloth, its pin builds), and for each variant the step
+rate (steps per simulated second, F; the step is 1/F s) is searched on both sides of the
+bench's 1/240 s: from 240 down by halving while the configuration qualifies, or up by
+doubling (substeps without a small cap) until it does, then bisected (geometric means)
+between the rate that fails and the one that qualifies until they are within a factor
+``resolution``. Qualifying is assumed to hold from some rate on (a finer step is no less
+accurate or stable). Rates above the bench's are run as substeps of an outer step between
+1/240 and 1/480 s, so every run is recorded, and judged, at least 240 times per simulated
+second.
 
 While the boundaries are bracketed, the pending run of least estimated cost (the
 variant's last stepping time scaled by the rate) goes first, so the variants share the
@@ -73,6 +74,7 @@ _LABELS: dict[str, Callable[[Any], str]] = {
     "erp": lambda v: f" erp={v:g}",
     "integrator": lambda v: f" {v}",
     "rigid_compliance": lambda v: f" c={v:g}",
+    "pins": lambda v: f" pins={v}",
 }
 
 
@@ -84,6 +86,7 @@ def _axis(cfg: BenchConfig, name: str) -> tuple[Any, ...]:
         "erp": cfg.erps,
         "integrator": cfg.integrators,
         "rigid_compliance": cfg.compliances,
+        "pins": cfg.pins,
     }[name]
 
 
@@ -125,6 +128,8 @@ SEARCHES = (
     Search("pymunk", "pymunk", (), ("iterations",)),
     Search("pybullet multibody", "pybullet", ()),  # iterations are a no-op without contacts
     Search("pybullet-p2p", "pybullet-p2p", (), ("erp", "iterations"), truth="rigid"),
+    # the bench rope hangs from one pin: MuJoCo's pins are the world (`pins` auto; a
+    # connect would only add a soft constraint), not searched
     Search("mujoco", "mujoco", (), ("integrator",)),
     # Newton on Warp: float32, each step a replayed Warp graph (the rounding twin is the
     # report's, not the bench's); VBD's springs also searched for their stiffness
@@ -156,7 +161,8 @@ NET_SEARCHES = (
     Search("pymunk", "pymunk", (), ("iterations",)),
     Search("pybullet multibody", "pybullet", (), ("erp", "iterations")),
     Search("pybullet-p2p", "pybullet-p2p", (), ("erp", "iterations")),
-    Search("mujoco", "mujoco", (), ("integrator", "iterations")),
+    # two pins: held as the world or by connect equalities (reference.mujoco_pins)
+    Search("mujoco", "mujoco", (), ("integrator", "pins", "iterations")),
     Search("mujoco-flex", "mujoco-flex", (), ("integrator", "iterations")),
     Search("pybullet-cloth", "pybullet-cloth", ()),
     Search("newton-xpbd", "newton-xpbd", (("rounding_twin", False),), ("iterations",)),

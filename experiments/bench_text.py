@@ -181,10 +181,12 @@ def _accuracy_row(r: dict[str, Any]) -> tuple[str, ...]:
 
 def search_words(cfg: dict[str, Any]) -> str:
     """The search of `experiments.bench_search` in one sentence, from a result's config."""
+    pins = f"; on the cloth pins {', '.join(cfg['pins'])}" if cfg.get("pins") else ""
     return (
         f"each setting variant (iterations {list(cfg['iterations_grid'])}, SHAKE tolerances "
         f"{list(cfg['tolerances'])}, p2p erp {list(cfg['erps'])}, MuJoCo "
-        f"{', '.join(cfg['integrators'])}) has its step bisected on the qualification boundary "
+        f"{', '.join(cfg['integrators'])}{pins}) has its step bisected on the qualification "
+        "boundary "
         f"from 1/{round(1 / cfg['dt'])} s, coarser and finer (1/{cfg['min_hz']} to "
         f"1/{cfg['max_hz']} s), to a factor {cfg['resolution']:g}; "
         f"{cfg['search_budget']:g} s budget per engine"

@@ -626,8 +626,9 @@ class MujocoEngine(EngineBase):
         timed = {
             "pins": pins,
             "pins_mapping": (
-                f"connect: every pin a bob held by a connect equality ({holds}, {released} of "
-                "them released by the timeline; the loops' solref and solimp)"
+                f"connect: {holds} pins held as bobs by connect equalities "
+                + (f"({released} released by the timeline), " if released else "")
+                + softness(dt, settings, m)
                 if pins == "connect"
                 else "world: the pins are the trees' roots"
             )

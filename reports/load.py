@@ -245,15 +245,25 @@ class FormatError(ResultsError):
 
 def constraint_note(settings_used: Mapping[str, Any]) -> str:
     """How the run's engine held the constraints its joint trees leave out (loops, a second
-    pin), as its settings record says: MuJoCo's equalities with their softness (``loops``),
+    pin), as its settings record says: MuJoCo's equalities with their softness (``loops``,
+    and the connect equalities that hold its pins where ``pins_mapping`` says so),
     pybullet's point-to-point closing rods (``closing_rods``), pybullet-p2p's rod bodies
     (``rods`` = body), pybullet's cloth springs
     (their stiffness, the springs beyond the model's constraints, a planar model run in
     3-D), Newton's springs and how its solver relaxes them (``solver``); "" for a tree or
     a solver that holds every constraint alike."""
     loops = settings_used.get("loops")
-    if isinstance(loops, str) and loops and not loops.startswith("none"):
-        return loops
+    held = settings_used.get("pins_mapping")
+    parts = [
+        text
+        for text, shown in (
+            (loops, isinstance(loops, str) and loops and not loops.startswith("none")),
+            (held, isinstance(held, str) and held.startswith("connect")),
+        )
+        if shown
+    ]
+    if parts:
+        return "; ".join(str(p) for p in parts)
     rods = settings_used.get("closing_rods")
     if isinstance(rods, int) and rods > 0:
         return (

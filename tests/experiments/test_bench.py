@@ -259,6 +259,24 @@ def test_every_engine_searches_its_settings_from_one_iteration():
     assert variants["pybullet multibody"] == [()]
 
 
+def test_mujoco_searches_its_pin_builds_on_the_cloth_only():
+    # the bench rope hangs from one pin (nothing to hold either way); the cloth hangs
+    # from two, which MuJoCo builds as the world or as bobs held by connect equalities
+    assert np.count_nonzero(bench_runs.rope(10).pinned) == 1
+    net = bench_runs.net(10)
+    assert np.count_nonzero(net.pinned) == 2
+    (rope_search,) = [s for s in bench_search.SEARCHES if s.name == "mujoco"]
+    (net_search,) = [s for s in bench_search.NET_SEARCHES if s.name == "mujoco"]
+    assert "pins" not in rope_search.axes
+    pins = {dict(v)["pins"] for v in net_search.variants(QUICK)}
+    assert pins == {"world", "connect"}
+    for value in sorted(pins):
+        run = net_search.run((("integrator", "rk4"), ("pins", value)), 240, QUICK)
+        assert run.label.endswith(f" rk4 pins={value}")
+        traj = bench_runs.simulate(run, net, 1 / 240, 2)
+        assert traj is not None and traj.settings["pins"] == value
+
+
 @pytest.mark.parametrize(
     "threshold, tried_first",
     [(300, [240, 480]), (100, [240, 120, 60])],

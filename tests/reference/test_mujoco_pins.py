@@ -97,7 +97,7 @@ def test_auto_holds_two_or_more_pins_by_connect_with_rk4(name, params, used):
         assert "auto: 1 pin holding moving particles" in run.settings["pins_mapping"]
     else:
         # every pin a held bob: no world pin is left, the free root is a held pin
-        assert "connect equality (2, 0 of them released" in run.settings["pins_mapping"]
+        assert run.settings["pins_mapping"].startswith("connect: 2 pins held as bobs")
         assert "1 free roots on slide joints" in run.settings["joints"]
 
 

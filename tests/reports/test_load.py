@@ -111,3 +111,29 @@ def test_a_cell_that_did_not_run_keeps_its_engine_and_variant_name(tmp_path: Pat
     store.write_tables(runs)
     labels = sorted(c.label for c in load_results(tmp_path / "out").cells)
     assert labels == ["mujoco euler", "mujoco rk4", "pymunk"]
+
+
+@pytest.mark.parametrize(
+    ("scenario", "pins", "said"),
+    [
+        # the world build holds the rope's closing link by a tendon equality
+        ("hanging-rope", "world", ["1 tendon equalities", "solref"]),
+        # the held build is one chain of hinges, its two pins held by connect equalities
+        ("hanging-rope", "connect", ["connect: 2 pins held as bobs", "solref"]),
+        # the cloth's held build keeps tendon loops and adds the holds: both are said
+        ("cloth", "connect", ["25 tendon equalities", "connect: 2 pins held as bobs"]),
+        # a tree from one pin: nothing soft to say
+        ("pendulum", "world", []),
+    ],
+    ids=["rope-world", "rope-connect", "cloth-connect", "pendulum"],
+)
+def test_mujocos_soft_holds_are_said_under_the_table(scenario, pins, said):
+    from experiments.scenarios import make_scenario
+    from reference import get_engine
+    from reports.load import constraint_note
+
+    model = make_scenario(scenario).model
+    settings = get_engine("mujoco").simulate(model, 1 / 240, 1, pins=pins).settings
+    note = constraint_note(settings)
+    assert all(s in note for s in said), note
+    assert said or note == ""
