@@ -30,27 +30,35 @@ With RK4 and two pins, the held build is 250 to 750 times closer to the truth (c
 chaotic beyond 1 s, 1.1 times); with Euler it is twice as far; on a single-pin tree the
 world build has no equality at all and the connect only adds a soft one. The held build
 stays accurate over MuJoCo's softness range: at eq_impedance 0.9999 and eq_timeconst
-1/240 .. 0.02 s the cloth with its right pin held stays within 5.4e-5 m, the world one
-2.7e-3 .. 1.5e-2 m (an earlier session's measurement).
+1/240, 1/120, 0.01, 0.02 s (RK4, 2 s) the held cloth is 5.1e-5, 1.4e-5, 3.4e-5, 1.4e-4 m
+off, the world one 2.7e-3, 1.0e-2, 1.2e-2, 1.5e-2 m; the rope 4.7e-5 .. 1.0e-5 m against
+1.3e-3 .. 1.3e-2 m.
 
-Why it is more accurate (the commands: ``python`` probes over `experiments.scenarios`, RK4):
+Why it is more accurate (probes over `experiments.scenarios`, RK4 unless said; the
+velocity product Jdot qdot of each equality row by central differences of MuJoCo's
+efc_pos along qvel, every 10th step of 2 s):
+- MuJoCo's reference acceleration aref of a connect equality carries the velocity product:
+  aref - (-b v - k r) = -Jdot qdot (share 1.000, median over the rows where |Jdot qdot| > 1
+  m/s^2); a tendon equality's carries none of it (share 0.000). A tendon's constraint
+  acceleration J qacc is held at -b v - k r while its length also changes by Jdot qdot, so
+  its violation settles where the reference spring (k = 1 / tc^2) balances that: about
+  tc^2 |Jdot qdot|.
+- The world build's tendons are the pins' second links (to a world site) and the links
+  where the two pins' trees meet, whose ends swing in different trees: max tc^2 |Jdot
+  qdot| 2.8e-3 m (rope), 3.1e-4 m (cloth), their max violation 2.75e-3 and 2.2e-4 m; that
+  stretch is the error. In the held build a pin's links are hinges of the one tree, its
+  hold a connect (violation 1.1e-5 m rope, 7.2e-7 m cloth, against tc^2 |Jdot qdot|
+  9.8e-3 and 3.2e-4 m it compensates), and the cloth's remaining tendons join particles
+  of one tree: tc^2 |Jdot qdot| at most 3.3e-10 m, violation 4.4e-8 m.
 - Not the trees' shape or depth: the world build grown from the left pin alone (one tree,
-  as the held build's, the right pin's links tendons to a world site) is as far off as the
-  usual two trees (rope 2.4e-3 m, cloth 1.0e-2 m); the held build's one tree is twice as
-  deep as either of the world build's.
-- Not the held bob's mass: ten times the neighbours' mean (the right pin held) moves the
-  error from 1.37e-5 to 1.33e-5 m (rope) and from 9.1e-6 to 1.2e-5 m (cloth).
-- The tendon equalities that close a loop through the world (a tendon to a pin's site, or
-  between trees of two world pins) drift by tc^2 |Jdot qdot|: MuJoCo's constraint
-  acceleration is J qacc, without the velocity product Jdot qdot (a rotating rod's
-  centripetal term, v^2 / L along it), so the reference spring (stiffness 1 / tc^2) holds
-  the violation where it balances that term. Measured on the world rope: max violation
-  2.6e-3 m against tc^2 |Jdot qdot| = 2.5e-3 m (finite differences of the residuals along
-  qdot), cloth 2.1e-4 against 3.0e-4; that stretch is the error. In the held build the
-  same prediction is 7.6e-3 m (rope) and 3.2e-4 m (cloth), but the violations stay at
-  7.6e-6 and 5.9e-7 m with RK4 (and reach 1.2e-3 and 2.1e-4 m with Euler, as the
-  prediction says). Why RK4's stages keep a connect-held net on its constraints where they
-  do not keep a tendon to the world is not established here.
+  as the held build's, the right pin's links tendons to its world site) is as far off as
+  the usual two trees (rope 2.4e-3 m, cloth 1.0e-2 m), and the held tree is twice as deep
+  as either world tree. Not the held bob's mass: ten times the neighbours' mean (the right
+  pin held) moves the error from 1.37e-5 to 1.33e-5 m (rope), 9.1e-6 to 1.2e-5 m (cloth).
+- Why Euler loses with it: its step moves q along a straight line, off the connect's
+  curved constraint by h^2 |Jdot qdot| / 2 a step, which the reference spring holds at
+  the same order (measured violation 5.1e-4 m on the held rope at 0.5 s, against 1.2e-6
+  m with RK4, whose step follows the curve to O(h^5)).
 """
 
 from __future__ import annotations

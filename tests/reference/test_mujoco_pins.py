@@ -215,3 +215,47 @@ def test_connect_that_cannot_be_built_is_refused_and_auto_falls_back():
     auto = ENGINE.simulate(timed, DT, 2)
     assert auto.settings["pins"] == "world"
     assert "connect cannot be built" in auto.settings["pins_mapping"]
+
+
+def velocity_product_shares(pins: str) -> dict[int, float]:
+    """{equality type: median share of -Jdot qdot in MuJoCo's aref beyond -b v - k r} over
+    the rows of the hanging rope 0.5 s into an RK4 run where |Jdot qdot| > 1 m/s^2 (Jdot
+    qdot by central differences of efc_pos along qvel, eps 1e-4: O(eps^2) relative)."""
+    import mujoco
+
+    model = hanging_rope().model
+    full = validate_settings("mujoco", ENGINE.settings_spec, {"pins": pins})
+    setup = ENGINE.setup(model, DT, full)
+    m, d = setup.mjmodel, setup.mjdata
+    mujoco.mj_step(m, d, 120)
+    mujoco.mj_forward(m, d)
+    n, probe = d.nefc, mujoco.MjData(m)
+
+    def residuals(qpos: np.ndarray) -> np.ndarray:
+        probe.qpos[:] = qpos
+        mujoco.mj_forward(m, probe)
+        return probe.efc_pos[:n].copy()
+
+    eps = 1e-4
+    q, v = d.qpos.copy(), d.qvel.copy()
+    product = (residuals(q + eps * v) + residuals(q - eps * v) - 2 * residuals(q)) / eps**2
+    spring = -d.efc_KBIP[:n, 1] * d.efc_vel[:n] - d.efc_KBIP[:n, 0] * d.efc_pos[:n]
+    big = np.abs(product) > 1  # the connect's third (out-of-plane) row has none
+    share = -(d.efc_aref[:n] - spring) / np.where(big, product, 1.0)
+    kind = m.eq_type[d.efc_id[:n]]
+    return {int(k): float(np.median(share[big & (kind == k)])) for k in set(kind[big].tolist())}
+
+
+def test_mujoco_compensates_the_velocity_product_of_a_connect_not_of_a_tendon():
+    # the reason the held build is accurate (reference.mujoco_pins): a connect's aref
+    # carries -Jdot qdot (measured share 1.000), a tendon equality's none (0.000), so a
+    # tendon that swings settles tc^2 |Jdot qdot| off its length; 2 % covers the
+    # differences' O(eps^2) and the rows' spread
+    import mujoco
+
+    world = velocity_product_shares("world")
+    held = velocity_product_shares("connect")
+    assert set(world) == {int(mujoco.mjtEq.mjEQ_TENDON)}
+    assert set(held) == {int(mujoco.mjtEq.mjEQ_CONNECT)}  # the held rope: one chain of hinges
+    assert abs(world[int(mujoco.mjtEq.mjEQ_TENDON)]) < 0.02
+    assert held[int(mujoco.mjtEq.mjEQ_CONNECT)] == pytest.approx(1.0, abs=0.02)
