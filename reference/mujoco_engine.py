@@ -38,9 +38,9 @@ Euler blow up in the first 0.05 s on all three (implicitfast too, on the rope).
 
 The pins (setting ``pins``, `reference.mujoco_pins`, which has the measurements): the world
 (the trees' roots) or, with ``connect``, bobs held at their points by connect equalities;
-the default ``auto`` holds them by connect equalities where the model has two or more pins
-and the integrator is RK4 (the held rope and cloth 250 to 750 times closer to the truth),
-the world otherwise.
+the default ``auto`` holds them by connect equalities where the model has two or more pins,
+the integrator is RK4 and the equalities' time constant is at least one timestep (the held
+rope and cloth 250 to 750 times closer to the truth), the world otherwise.
 
 A timeline (`reference.mujoco_events`): a pin the timeline releases is a bob from the
 start (the model built as its releases leave it), held at the pin by a connect equality
@@ -398,8 +398,8 @@ class MujocoEngine(EngineBase):
             "choice",
             "auto",
             "world: the pins are the world (the trees' roots); connect: every pin a bob held "
-            "at its point by a connect equality; auto: connect with RK4 on two or more pins, "
-            "else world",
+            "at its point by a connect equality; auto: connect with RK4 on two or more pins "
+            "(eq_timeconst at least one timestep), else world",
             mujoco_pins.PINS,
         ),
     }
@@ -435,13 +435,16 @@ class MujocoEngine(EngineBase):
         reason = self._build_reason(model, "connect")
         return None if reason is None else f"pins = connect: {reason}"
 
-    def pins_used(self, model: Model, settings: Mapping[str, Any]) -> tuple[str, str]:
-        """The build of ``model``'s pins under validated ``settings`` (world or connect) and
-        why (auto's rule, `reference.mujoco_pins`)."""
+    def pins_used(self, model: Model, dt: float, settings: Mapping[str, Any]) -> tuple[str, str]:
+        """The build of ``model``'s pins at steps of ``dt`` [s] under validated ``settings``
+        (world or connect) and why (auto's rule, `reference.mujoco_pins`)."""
         asked = settings["pins"]
         if asked != "auto":
             return asked, "set"
-        why = mujoco_pins.auto_reason(model, settings["integrator"])
+        timestep = dt / settings["substeps"]
+        why = mujoco_pins.auto_reason(
+            model, settings["integrator"], eq_timeconst(dt, dict(settings)), timestep
+        )
         if why is None:
             failed = self._build_reason(model, "connect")
             if failed is None:
@@ -462,7 +465,7 @@ class MujocoEngine(EngineBase):
         reason = self.settings_reason(model, settings)
         if reason is not None:
             raise SettingError(f"{self.name}: {reason}")
-        pins, _ = self.pins_used(model, settings)
+        pins, _ = self.pins_used(model, dt, settings)
         timed, model = model, mujoco_pins.built_model(model, pins)
         layout = layout_of(forest_of(equalities(model)))
         pose = start_pose(model, layout.parent_particle, layout.particles, layout.parent_link)
@@ -621,7 +624,7 @@ class MujocoEngine(EngineBase):
         lim = int(np.count_nonzero(model.kinds != "equal"))  # limited tendons, added last
         holds = int(np.count_nonzero(m.eq_type == mujoco.mjtEq.mjEQ_CONNECT))  # held pins
         loops = m.neq - holds
-        pins, why = self.pins_used(model, settings)
+        pins, why = self.pins_used(model, dt, settings)
         released = len(mujoco_pins.held(model, "world"))
         timed = {
             "pins": pins,

@@ -10,9 +10,10 @@
   released is, to the bit, the plain run until the event: tested). A part that no world pin
   is left to hold hangs from a free root on slide joints (its lowest-indexed particle, a
   held pin). A pin that the timeline releases is switched off at its event either way.
-- ``auto`` (the default): ``connect`` where the model has two or more such pins and the
-  integrator is RK4, ``world`` otherwise (or where ``connect`` cannot be built); the run's
-  settings record which build was used (``pins``) and why (``pins_mapping``).
+- ``auto`` (the default): ``connect`` where the model has two or more such pins, the
+  integrator is RK4 and the equalities' time constant is at least one timestep; ``world``
+  otherwise (or where ``connect`` cannot be built). The run's settings record which build
+  was used (``pins``) and why (``pins_mapping``).
 
 Why ``auto``: measured against the DAE or exact truth, max position error over the run
 (dt 1/240 s, no substeps; ``tests/reference/test_mujoco_pins.py`` asserts the rows of the
@@ -32,7 +33,12 @@ world build has no equality at all and the connect only adds a soft one. The hel
 stays accurate over MuJoCo's softness range: at eq_impedance 0.9999 and eq_timeconst
 1/240, 1/120, 0.01, 0.02 s (RK4, 2 s) the held cloth is 5.1e-5, 1.4e-5, 3.4e-5, 1.4e-4 m
 off, the world one 2.7e-3, 1.0e-2, 1.2e-2, 1.5e-2 m; the rope 4.7e-5 .. 1.0e-5 m against
-1.3e-3 .. 1.3e-2 m.
+1.3e-3 .. 1.3e-2 m. Below one timestep it fails: at eq_timeconst 0.48 timesteps (0.002 s
+at 1/240 s) the held rope blows up at 0.13 s (and the cloth at 0.30 s with d = 0.9), where
+the world build runs (6.0e-3 m); at 0.6 timesteps the held build is still the closer
+(rope 5.2e-4 against 6.7e-4 m, cloth 1.0e-4 against 4.8e-4 m). At d = 0.9 the give of the
+soft equalities dominates both builds (cloth 1.2e-2 against 1.1e-2 m at 2 timesteps, rope
+2.4e-3 against 5.2e-3 m).
 
 Why it is more accurate (probes over `experiments.scenarios`, RK4 unless said; the
 velocity product Jdot qdot of each equality row by central differences of MuJoCo's
@@ -85,11 +91,17 @@ def holdable(model: Model) -> np.ndarray:
     return np.flatnonzero(model.pinned & touched)
 
 
-def auto_reason(model: Model, integrator: str) -> str | None:
+def auto_reason(model: Model, integrator: str, timeconst: float, timestep: float) -> str | None:
     """Why ``auto`` builds ``model`` (as its releases leave it) with the pins as the world,
-    or None when it holds them by connect equalities."""
+    or None when it holds them by connect equalities: integrator (MuJoCo's name),
+    timeconst [s] of the equalities' solref, timestep [s] of one mj_step."""
     if integrator != CONNECT_INTEGRATOR:
         return f"integrator {integrator}: with Euler (and implicitfast) the held nets are worse"
+    if timeconst < timestep:
+        return (
+            f"eq_timeconst {timeconst:g} s is below one timestep ({timestep:g} s): the held "
+            "build blows up at 0.48 timesteps"
+        )
     count = holdable(timeline.released_model(model)).size
     if count < 2:
         return (

@@ -259,3 +259,16 @@ def test_mujoco_compensates_the_velocity_product_of_a_connect_not_of_a_tendon():
     assert set(held) == {int(mujoco.mjtEq.mjEQ_CONNECT)}  # the held rope: one chain of hinges
     assert abs(world[int(mujoco.mjtEq.mjEQ_TENDON)]) < 0.02
     assert held[int(mujoco.mjtEq.mjEQ_CONNECT)] == pytest.approx(1.0, abs=0.02)
+
+
+def test_auto_keeps_the_world_pins_below_one_timestep():
+    # refsafe off, eq_timeconst 0.002 s = 0.48 timesteps at 1/240 s: the held rope blows
+    # up (measured at 0.13 s) where the world one runs (6.0e-3 m off the DAE truth over
+    # 2 s); auto builds the world and says why
+    model = hanging_rope().model
+    steps = round(1.0 / DT)
+    held = ENGINE.simulate(model, DT, steps, pins="connect", eq_timeconst=0.002)
+    auto = ENGINE.simulate(model, DT, steps, eq_timeconst=0.002)
+    assert held.blew_up_at is not None and held.blew_up_at < 0.5
+    assert auto.blew_up_at is None and auto.settings["pins"] == "world"
+    assert "below one timestep" in auto.settings["pins_mapping"]

@@ -163,7 +163,8 @@ def test_the_dae_truth_and_its_converged_cross_check_agree(standard_report: Path
 
 
 def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
-    # MuJoCo holds the hanging rope's second pin by a tendon equality, soft by design (its
+    # MuJoCo holds the hanging rope's second pin by a tendon equality (pins = world) or
+    # both pins by connect equalities (pins = connect), soft by design (their
     # solref/solimp), and pybullet by a point-to-point rod: each says so under the table,
     # with the strain its run allowed, the value of the table's max strain column
     from reports.load import load_results
@@ -175,8 +176,11 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
     }
     t = tables["hanging-rope"]
     notes = {n.split(":", 1)[0]: n for n in t.constraint_notes if "float32 on" not in n}
-    assert {"mujoco rk4", "mujoco-flex", "pybullet", "pybullet-p2p"} <= set(notes)
-    assert "solref" in notes["mujoco rk4"] and "point-to-point" in notes["pybullet"]
+    world, held = "mujoco rk4, pins world", "mujoco rk4, pins connect"
+    assert {world, held, "mujoco-flex", "pybullet", "pybullet-p2p"} <= set(notes)
+    assert "tendon equalities" in notes[world] and "connect equalities" in notes[held]
+    assert "solref" in notes[world] and "solref" in notes[held]
+    assert "point-to-point" in notes["pybullet"]
     assert "every constraint a rod body" in notes["pybullet-p2p"]
     col = [c.metric for c in t.columns].index("max_strain")
     for row in t.rows:
@@ -240,10 +244,12 @@ def test_softer_equality_settings_stretch_the_hanging_rope_more(standard_report:
     # impedance a longer one holds the rope more loosely (the static stretch grows like
     # tc^2; the dynamic one with it). MuJoCo's own default (0.02 s) against the adapters'
     # (2 timesteps, 1/120 s): measured 4.3x (mujoco, either d), 4.1x (mujoco-flex, d = 0.9)
-    # and 3.1x (d = 0.9999); bound 2x
+    # and 3.1x (d = 0.9999); bound 2x. MuJoCo with pins = connect holds the rope as one
+    # chain of hinges, its give at the pins' connect equalities: no link stretches
     import json
 
     strain: dict[tuple[str, float, float], float] = {}
+    held: list[float] = []
     with open(standard_report / "metrics.csv") as fh:
         for row in csv.DictReader(fh):
             if (
@@ -252,9 +258,13 @@ def test_softer_equality_settings_stretch_the_hanging_rope_more(standard_report:
                 and row["role"] == "run"  # not the truth and its cross-check
             ):
                 settings = json.loads(row["settings"])
+                if settings.get("pins") == "connect":
+                    held.append(float(row["value"]))
+                    continue
                 key = (row["engine"], settings["eq_impedance"], settings["eq_timeconst"])
                 strain[key] = float(row["value"])
-    assert len(strain) == 10
+    assert len(strain) == 10 and len(held) == 6
+    assert max(held) < 1e-12  # hinges: rigid to rounding (measured 1.2e-15)
     for engine in ("mujoco", "mujoco-flex"):
         for d in (0.9, 0.9999):
             ladder = sorted((tc, s) for (e, dd, tc), s in strain.items() if (e, dd) == (engine, d))
