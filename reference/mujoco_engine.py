@@ -630,7 +630,8 @@ class MujocoEngine(EngineBase):
             "pins": pins,
             "pins_mapping": (
                 f"connect: {holds} pins held as bobs by connect equalities "
-                + (f"({released} released by the timeline), " if released else "")
+                + (f"({released} released by the timeline)" if released else "")
+                + ", "
                 + softness(dt, settings, m)
                 if pins == "connect"
                 else "world: the pins are the trees' roots"

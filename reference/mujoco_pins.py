@@ -102,7 +102,7 @@ def auto_reason(model: Model, integrator: str, timeconst: float, timestep: float
             f"eq_timeconst {timeconst:g} s is below one timestep ({timestep:g} s): the held "
             "build blows up at 0.48 timesteps"
         )
-    count = holdable(timeline.released_model(model)).size
+    count = holdable(model).size  # a pin the timeline releases counts: it is held until then
     if count < 2:
         return (
             f"{count} pin{'s' * (count != 1)} holding moving particles (a connect would "

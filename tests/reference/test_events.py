@@ -377,12 +377,13 @@ def test_mujoco_switches_the_hold_off_in_model_and_data_as_a_plain_step_loop_wou
     # the trap: mujoco.rollout restarts data.eq_active from model.eq_active0 (unless it is
     # one of its controls), so a hold switched off in the data alone is back on in the
     # next rollout. The engine switches both: its run is, to the bit, a plain mj_step loop
-    # that switches data.eq_active after the event's step (warmstart carried in both)
+    # that switches data.eq_active after the event's step (warmstart carried in both);
+    # pins = world: the released pin's hold is the only equality
     engine = get_engine("mujoco")
     model = dataclasses.replace(released_v(), events=(Event(0.1, "release", 2, 1.0),))
     dt, steps = 1 / 240, 36
     k = event_step(0.1, dt)
-    settings = {name: s.default for name, s in engine.settings_spec.items()}
+    settings = {name: s.default for name, s in engine.settings_spec.items()} | {"pins": "world"}
     setup = engine.setup(model, dt, settings)
     m, d = setup.mjmodel, setup.mjdata
     state = np.empty(mujoco.mj_stateSize(m, FULL_STATE))
@@ -399,7 +400,7 @@ def test_mujoco_switches_the_hold_off_in_model_and_data_as_a_plain_step_loop_wou
         if s == k:
             d.eq_active[0] = 0
         qpos.append(d.qpos.copy())
-    run = engine.simulate(model, dt, steps)
+    run = engine.simulate(model, dt, steps, pins="world")
     built = released_model(model)
     loop, _ = engine.readout(built, setup, np.array(qpos), np.zeros((steps + 1, m.nv)))
     np.testing.assert_array_equal(run.positions, loop)

@@ -272,3 +272,16 @@ def test_auto_keeps_the_world_pins_below_one_timestep():
     assert held.blew_up_at is not None and held.blew_up_at < 0.5
     assert auto.blew_up_at is None and auto.settings["pins"] == "world"
     assert "below one timestep" in auto.settings["pins_mapping"]
+
+
+@pytest.mark.parametrize("name", ["hanging-rope", "cloth"])
+def test_auto_builds_a_release_as_its_plain_run(name):
+    # a pin the timeline releases is a pin until then: auto counts it, so the release
+    # run and the plain run are the same connect build (the "before" comparable)
+    timed = make_scenario(name, {"release_at": RELEASE_AT}).model
+    plain = dataclasses.replace(timed, events=())
+    k = event_step(RELEASE_AT, DT)
+    released = ENGINE.simulate(timed, DT, k)
+    held = ENGINE.simulate(plain, DT, k)
+    assert released.settings["pins"] == held.settings["pins"] == "connect"
+    np.testing.assert_array_equal(released.positions, held.positions)

@@ -175,7 +175,14 @@ def test_soft_constraints_are_said_beside_their_strain(standard_report: Path):
         t.title: t for t in headline_tables(load_results(standard_report)) if t.group == "headline"
     }
     t = tables["hanging-rope"]
-    notes = {n.split(":", 1)[0]: n for n in t.constraint_notes if "float32 on" not in n}
+    # a note said of several rows names them all ("mujoco euler, pins connect; mujoco rk4,
+    # pins connect: ...", their strain the same)
+    notes = {
+        label: n
+        for n in t.constraint_notes
+        if "float32 on" not in n
+        for label in n.split(": ", 1)[0].split("; ")
+    }
     world, held = "mujoco rk4, pins world", "mujoco rk4, pins connect"
     assert {world, held, "mujoco-flex", "pybullet", "pybullet-p2p"} <= set(notes)
     assert "tendon equalities" in notes[world] and "connect equalities" in notes[held]
