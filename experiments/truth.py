@@ -7,16 +7,17 @@ Rules (by the scenario's ``truth``):
   inertia the p2p run used (``exact-rigid-link``, computed after that run; the exact
   engine's disk cache shares it between cells).
 - ``dae``: the DAE engine (`reference.dae_engine`: Cartesian point masses, Lagrange
-  multipliers, DOP853, projected at every output) at the same dt, duration and
-  record_every, a cell of role ``truth``. Beside it runs the cross-check: verlet shake
-  (tolerance 1e-8, the direct solve: tridiagonal on chains, dense on nets of up to
-  DENSE_MAX constraints, Gauss-Seidel sweeps beyond) at dt / REFINE (16; cloths 4),
-  recorded every REFINE steps so its samples fall on the cell's times: a cell of role
-  ``reference`` scored against the DAE truth. Its largest particle distance to that
-  truth is its metric ``truth_distance``; its own error estimated by self-convergence (a
-  second run at dt / (2 REFINE)) is ``reference_error_estimate``. A model with area /
-  volume constraints is cross-checked by verlet xpbd instead (AREA_ITERATIONS sweeps):
-  their kernel has no direct solve, and only xpbd takes their compliance.
+  multipliers, DOP853, projected at every output) at the same dt, duration and record_every,
+  a cell of role ``truth``. Beside it runs the cross-check: verlet shake (tolerance 1e-8,
+  the direct solve: tridiagonal on chains, dense on nets of up to DENSE_MAX constraints,
+  Gauss-Seidel sweeps beyond) at dt / REFINE (16; the cloths and the hanging rope 4),
+  Stormer-Verlet or, where CROSS_CHECK_INTEGRATOR says, Yoshida's fourth-order composition
+  of it, recorded every REFINE steps so its samples fall on the cell's times: a cell of role
+  ``reference`` scored against the DAE truth. Its largest particle distance to that truth is
+  its metric ``truth_distance``; its own error estimated by self-convergence (a second run
+  at dt / (2 REFINE)) is ``reference_error_estimate``. A model with area / volume
+  constraints is cross-checked by verlet xpbd instead (AREA_ITERATIONS sweeps): their kernel
+  has no direct solve, and only xpbd takes their compliance.
 - ``hanging-shape``: the DAE truth (and its cross-check) for the motion and, for
   final_position_error, the exact static shape `reference.closed_forms.hanging_shape`.
 - ``closed-form``: the ballistic parabola x0 + v0 t + g t^2 / 2 (+ wind / m).
@@ -41,7 +42,16 @@ from experiments.scenarios import VERLET_REFERENCE, Scenario
 from verlet.ordering import chain_order
 from verlet.stepper import DENSE_MAX
 
-REFINE = {"cloth": 4, "cloth-3d": 4}  # dt / REFINE for the converged reference; 16 when not listed
+# dt / REFINE for the converged reference; 16 when not listed
+REFINE = {"cloth": 4, "cloth-3d": 4, "hanging-rope": 4}
+# The cross-check's integrator where Stormer-Verlet's is not enough to vouch for the DAE at
+# the best engine's error (MuJoCo's held pins: 1.4e-5 m on the planar cloth over 2 s and
+# the hanging rope over 10 s, at 1/240 s): Verlet's cloth at dt / 4 is 3.75e-5 m off the
+# DAE, the rope's at dt / 16 6.7e-5 m (its drag makes Verlet first order); Yoshida's
+# composition at dt / 4 is 8.0e-8 m (cloth) and 3.7e-7 m (rope) off, for 2.5x and 8x the
+# stepping time (measured). Its self-convergence estimate keeps the factor of order 2:
+# measured orders 3.7 (cloth) and 1.9 (rope), so it errs high on the cloth (by 1.2x).
+CROSS_CHECK_INTEGRATOR = {"cloth": "yoshida4", "hanging-rope": "yoshida4"}
 REFERENCE_TOLERANCE = 1e-8  # shake's strain bound: ~1e-9 m, far below any engine's error
 DIRECT_ITERATIONS = 50  # Newton cap of the direct solve: it converges in 1 to 4
 REFERENCE_ITERATIONS = 20_000  # sweep cap (a net beyond DENSE_MAX): ~1000-2000 a step
@@ -115,6 +125,11 @@ def cross_check_cell(scen: Scenario, dt: float, duration: float, record_every: i
             "iterations": DIRECT_ITERATIONS if direct else REFERENCE_ITERATIONS,
             "record_every": refine * record_every,
             **({"solver": "direct"} if direct else {}),
+            **(
+                {"integrator": CROSS_CHECK_INTEGRATOR[scen.name]}
+                if scen.name in CROSS_CHECK_INTEGRATOR
+                else {}
+            ),
         },
         "reference",
     )

@@ -149,11 +149,12 @@ def test_a_converged_reference_cross_checks_the_dae_truth_it_ran_after(tmp_path)
     assert cells["truth"].engine == "dae" and cells["reference"].truth == cells["truth"].key
     run = store.read_metrics(cells["run"].key)
     ref = store.read_metrics(cells["reference"].key)
-    # shake is second order: at dt / 4 the reference's error is 1/16 of the run's at dt
-    # (measured 1.08e-5 m against 1.72e-4 m); 1/4 leaves a margin of 4
-    assert ref["truth_distance"] < run["max_position_error"] / 4
-    # on a model without drag its self-convergence estimate is its error to O(h^3)
-    # (measured ratio 0.998)
+    # the cloth's reference is Yoshida's fourth-order composition of shake at dt / 4
+    # (experiments.truth.CROSS_CHECK_INTEGRATOR): measured 2.4e-8 m against the run's
+    # 1.72e-4 m; shake at dt / 4 alone would be 1/16 of it, the bound
+    assert ref["truth_distance"] < run["max_position_error"] / 16
+    # its self-convergence estimate (the factor of order 2; measured order 3.7 here) is
+    # its error to within its order (measured ratio 0.82)
     assert 0.5 < ref["truth_distance"] / ref["reference_error_estimate"] < 2
 
 
