@@ -132,7 +132,8 @@ def test_converged_references_are_ten_times_better_than_the_best_engine(
 ):
     # a reference's own error estimate (the run at half its dt) over the best engine's
     # error in its group: the rule for trusting a verlet reference where no exact truth
-    # exists (measured 0.067 cloth, 0.070 cloth-3d, 0.031 hanging rope)
+    # exists (measured 0.0073 cloth, 0.066 cloth-3d, 0.027 hanging rope: the best engines
+    # of the cloth and the rope are MuJoCo's held pins, 1.35e-5 and 1.37e-5 m)
     with open(standard_report / "metrics.csv", newline="") as fh:
         ratios = [
             float(r["value"])
@@ -146,10 +147,10 @@ def test_converged_references_are_ten_times_better_than_the_best_engine(
 
 @pytest.mark.parametrize("scenario", ["cloth", "cloth-3d", "hanging-rope"])
 def test_the_dae_truth_and_its_converged_cross_check_agree(standard_report: Path, scenario: str):
-    # the cross-check is verlet shake at dt / 4 on the cloths (second order: 1/16 of
-    # shake's error at dt) and dt / 16 on the hanging rope (its drag makes verlet first
-    # order: 1/16 again); measured against the DAE in standalone runs of these models:
-    # 0.062 cloth, 0.066 cloth-3d, 0.044 hanging rope of verlet shake's error at dt
+    # the cross-check is verlet shake at dt / 4, Yoshida's composition of it on the planar
+    # cloth and the hanging rope (experiments.truth.CROSS_CHECK_INTEGRATOR: MuJoCo's held
+    # pins come within 1.4e-5 m of the DAE there); measured 0.0059 cloth, 0.066
+    # cloth-3d, 0.027 hanging rope of the best engine's error
     with open(standard_report / "metrics.csv", newline="") as fh:
         rows = [r for r in csv.DictReader(fh) if r["scenario"] == scenario]
     rows = [r for r in rows if r["group"] == "headline"]
