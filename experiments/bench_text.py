@@ -181,7 +181,7 @@ def _accuracy_row(r: dict[str, Any]) -> tuple[str, ...]:
 
 def search_words(cfg: dict[str, Any]) -> str:
     """The search of `experiments.bench_search` in one sentence, from a result's config."""
-    pins = f"; on the cloth pins {', '.join(cfg['pins'])}" if cfg.get("pins") else ""
+    pins = f" x pins {', '.join(cfg['pins'])} on two pins" if cfg.get("pins") else ""
     return (
         f"each setting variant (iterations {list(cfg['iterations_grid'])}, SHAKE tolerances "
         f"{list(cfg['tolerances'])}, p2p erp {list(cfg['erps'])}, MuJoCo "
