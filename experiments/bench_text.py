@@ -181,11 +181,12 @@ def _accuracy_row(r: dict[str, Any]) -> tuple[str, ...]:
 
 def search_words(cfg: dict[str, Any]) -> str:
     """The search of `experiments.bench_search` in one sentence, from a result's config."""
+    pins = f" x pins {', '.join(cfg['pins'])} on two pins" if cfg.get("pins") else ""
     return (
         f"each setting variant (iterations {list(cfg['iterations_grid'])}, SHAKE tolerances "
         f"{list(cfg['tolerances'])}, p2p erp {list(cfg['erps'])}, MuJoCo "
-        f"{', '.join(cfg['integrators'])}) has its step bisected on the qualification boundary "
-        f"from 1/{round(1 / cfg['dt'])} s"
+        f"{', '.join(cfg['integrators'])}{pins}) has its step bisected on the qualification "
+        f"boundary from 1/{round(1 / cfg['dt'])} s"
         + (
             " at the smallest size and, at each larger one, from its boundary at the size "
             "before times the ratio of the sizes (a start, not a bound)"
