@@ -8,7 +8,6 @@ links rooted at a single pinned particle; `tree_of` finds it or says why not.
 
 from __future__ import annotations
 
-import dataclasses
 from collections import deque
 from dataclasses import dataclass
 
@@ -17,6 +16,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from verlet import Model
+from verlet.model import with_constraints
 
 
 @dataclass(frozen=True)
@@ -342,13 +342,4 @@ def equalities(model: Model) -> Model:
     """``model`` without its inequality constraints (the others keep their order)."""
     if not model.has_limits:
         return model
-    keep = model.kinds == "equal"
-    return dataclasses.replace(
-        model,
-        i=model.i[keep],
-        j=model.j[keep],
-        rest=model.rest[keep],
-        compliance=model.compliance[keep],
-        kinds=None,
-        events=(),
-    )
+    return with_constraints(model, model.kinds == "equal")

@@ -5,7 +5,9 @@ model, ~45 s of cold compile) does not grow: this one is compiled only when a mo
 such constraints. Position Verlet only, Gauss-Seidel: each iteration is one sweep of the
 distance constraints (the method's own projection) followed by one projection of every
 area constraint (`project_areas`). Recording is `run_trajectory`'s (sample 0, every
-``record_every`` outer steps, central velocities with a look-ahead substep).
+``record_every`` outer steps, central velocities with a look-ahead substep). The
+springs (`Problem.springs`: a jakobsen or shake run's compliant distances) add their
+forces to the prediction's acceleration, as in `run_trajectory`.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from verlet.codes import Method
 from verlet.copies import copy_rows
 from verlet.kernels import _all_finite
 from verlet.projections import project_jakobsen, project_shake, project_xpbd
+from verlet.springs import spring_accelerations
 
 
 @njit(cache=True, error_model="numpy")
@@ -67,12 +70,14 @@ def run_area_trajectory(
     ``shapes`` (`verlet.area.packed`: corners, ptr, target, compliance) projected with the
     distances (method jakobsen, shake or xpbd). Same arguments otherwise, same returns;
     a shake step fails when distances and areas are not all within ``tolerance`` (the
-    area's relative error |A - A0| / |A0|) after ``iterations`` rounds."""
+    area's relative error |A - A0| / |A0|) after ``iterations`` rounds. The springs of
+    ``problem.springs`` act in the prediction x + f (x - x_prev) + a(x) h^2."""
     x, xp, v = state.x, state.x_prev, state.v
     acc = problem.acc
     h, substeps, method = params.h, params.substeps, params.method
     iterations, tolerance = params.iterations, params.tolerance
     vel_factor, drag = params.vel_factor, params.drag
+    w = problem.w
     n, d = x.shape
     xn = np.empty_like(x)
     lam = np.zeros(problem.ci.shape[0])
@@ -80,6 +85,10 @@ def run_area_trajectory(
     record_stride = substeps * record_every
     total = steps * substeps
     h2 = h * h
+    springs = problem.springs
+    forces = springs.si.shape[0] > 0
+    a_now = np.empty_like(x)  # a(x): acc, plus the springs' where there are any
+    copy_rows(a_now, acc)
     copy_rows(out_pos[0], x)
     copy_rows(out_vel[0], v)
     k = 1
@@ -90,14 +99,16 @@ def run_area_trajectory(
     for s in range(total + 1):
         if s == total and not (look_ahead and pending >= 0):
             break
+        if forces:
+            spring_accelerations(x, acc, w, springs, a_now)
         if s == 0 and start_taylor:
             for p in range(n):
                 for q in range(d):
-                    xn[p, q] = x[p, q] + v[p, q] * h + 0.5 * h2 * (acc[p, q] - drag * v[p, q])
+                    xn[p, q] = x[p, q] + v[p, q] * h + 0.5 * h2 * (a_now[p, q] - drag * v[p, q])
         else:
             for p in range(n):
                 for q in range(d):
-                    xn[p, q] = x[p, q] + vel_factor * (x[p, q] - xp[p, q]) + acc[p, q] * h2
+                    xn[p, q] = x[p, q] + vel_factor * (x[p, q] - xp[p, q]) + a_now[p, q] * h2
         used = _project_all(method, xn, x, problem, shapes, lam, lam_area, h, iterations, tolerance)
         if used > step_iters:
             step_iters = used

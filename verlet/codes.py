@@ -80,6 +80,22 @@ class State(NamedTuple):
     v: np.ndarray
 
 
+class Springs(NamedTuple):
+    """The compliant constraints of a jakobsen or shake run, as explicit spring forces
+    (s springs): -(l - rest) / compliance along the bond, one-sided for an inequality.
+
+    si, sj: shape (s,) int64, the particles joined. rest: shape (s,) [m]. stiffness:
+    shape (s,) [N/m], 1 / compliance. side: shape (s,) int64, as `Problem.side` (a ``max``
+    spring only pulls, when longer than rest; a ``min`` one only pushes, when shorter).
+    """
+
+    si: np.ndarray
+    sj: np.ndarray
+    rest: np.ndarray
+    stiffness: np.ndarray
+    side: np.ndarray
+
+
 class Problem(NamedTuple):
     """The arrays of the problem, fixed during a kernel call (m constraints, n particles).
 
@@ -87,7 +103,9 @@ class Problem(NamedTuple):
     particle [m/s^2] (zero when pinned). ci, cj: shape (m,) int64, the particles joined,
     in the order of the sweeps. rest: shape (m,) [m]. compliance: shape (m,) [m/N].
     side: shape (m,) int64, 0 for an equality, +1 (max) / -1 (min) for an inequality
-    (`verlet.limits`).
+    (`verlet.limits`). The constraints are those the projection holds; springs: the
+    compliant constraints that act as forces instead (`Springs`; none for xpbd, whose
+    projection takes the compliance).
     """
 
     w: np.ndarray
@@ -97,6 +115,7 @@ class Problem(NamedTuple):
     rest: np.ndarray
     compliance: np.ndarray
     side: np.ndarray
+    springs: Springs
 
 
 class Params(NamedTuple):

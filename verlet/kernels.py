@@ -2,7 +2,9 @@
 
 State arrays are float64, positions shape (n, d) [m]; the records `State`, `Problem` and
 `Params` (verlet.codes) carry them in. ``acc`` (shape (n, d) [m/s^2]) is the constant
-acceleration of each particle (gravity plus wind / mass, zero when pinned).
+acceleration of each particle (gravity plus wind / mass, zero when pinned); the
+springs (`Problem.springs`, `verlet.springs`) add their forces over mass at the current
+positions.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from verlet.projections import (
     project_velocities,
     project_xpbd,
 )
+from verlet.springs import spring_accelerations
 
 
 @njit(cache=True, error_model="numpy")
@@ -69,7 +72,9 @@ def run_trajectory(
     """Run ``steps`` outer steps of ``params.substeps`` substeps of length h [s], advancing
     ``state`` (a `State`) in place to the end of the last step done.
 
-    Verlet: x_next = x + f (x - x_prev) + acc h^2, f = vel_factor (the caller passes
+    The acceleration a(x) is ``acc`` plus the springs' (`verlet.springs`: the compliant
+    constraints of jakobsen and shake) at the positions it acts from; without springs it
+    is ``acc``. Verlet: x_next = x + f (x - x_prev) + a(x) h^2, f = vel_factor (the caller passes
     damping times the drag decay exp(-drag h), exact per step for the free velocity, as
     pymunk's per-second damping is). The forcing is not rescaled by the drag, so static
     equilibria (the sag of compliant constraints) are exact; the terminal velocity is the
@@ -85,8 +90,8 @@ def run_trajectory(
     state (`constraint_accelerations`), and v is projected onto the constraints' tangent
     space at the new positions to stop drift, both by direct (dense) linear solves.
     Yoshida4 (SHAKE only) runs three RATTLE stages of hs = w1 h, w0 h, w1 h per substep:
-    v += (hs / 2) acc; xn = xs + hs v (xs the stage's start, kept in x_prev), projected
-    by SHAKE along the bonds of xs; v = (xn - xs) / hs + (hs / 2) acc, projected onto the
+    v += (hs / 2) a(xs); xn = xs + hs v (xs the stage's start, kept in x_prev), projected
+    by SHAKE along the bonds of xs; v = (xn - xs) / hs + (hs / 2) a(xn), projected onto the
     tangent space at xn as explicit Euler's. Fourth order and symplectic without damping
     and drag; with them, their factor vel_factor = damping exp(-drag h) per substep is a
     first-order split (drag does not enter the acceleration).
@@ -114,6 +119,10 @@ def run_trajectory(
     xn = np.empty_like(x)
     lam = np.zeros((4 + d, ci.shape[0]))  # multipliers / the direct solve's scratch
     a_tot = np.empty_like(x)
+    springs = problem.springs
+    forces = springs.si.shape[0] > 0
+    a_now = np.empty_like(x)  # a(x): acc, plus the springs' where there are any
+    copy_rows(a_now, acc)
     record_stride = substeps * record_every
     total = steps * substeps
     h2 = h * h
@@ -136,25 +145,29 @@ def run_trajectory(
             copy_rows(xp, x)  # each stage's start
         for stage in range(stages):
             hs = h * (_W0 if stage == 1 else _W1) if yoshida else h
+            if forces:
+                spring_accelerations(xp if yoshida else x, acc, w, springs, a_now)
             if verlet:
                 if s == 0 and start_taylor:
                     for p in range(n):
                         for q in range(d):
                             xn[p, q] = (
-                                x[p, q] + v[p, q] * h + 0.5 * h2 * (acc[p, q] - drag * v[p, q])
+                                x[p, q] + v[p, q] * h + 0.5 * h2 * (a_now[p, q] - drag * v[p, q])
                             )
                 else:
                     for p in range(n):
                         for q in range(d):
-                            xn[p, q] = x[p, q] + vel_factor * (x[p, q] - xp[p, q]) + acc[p, q] * h2
+                            xn[p, q] = (
+                                x[p, q] + vel_factor * (x[p, q] - xp[p, q]) + a_now[p, q] * h2
+                            )
             elif yoshida:  # RATTLE's kick and drift
                 for p in range(n):
                     for q in range(d):
-                        v[p, q] += 0.5 * hs * acc[p, q]
+                        v[p, q] += 0.5 * hs * a_now[p, q]
                         xn[p, q] = xp[p, q] + hs * v[p, q]
             else:
                 if integrator == Integrator.EULER:
-                    if not constraint_accelerations(x, v, acc, w, ci, cj, tolerance, a_tot):
+                    if not constraint_accelerations(x, v, a_now, w, ci, cj, tolerance, a_tot):
                         failed = True
                 for p in range(n):
                     for q in range(d):
@@ -162,7 +175,7 @@ def run_trajectory(
                             xn[p, q] = x[p, q] + v[p, q] * h
                             v[p, q] = vel_factor * (v[p, q] + h * (a_tot[p, q] - drag * v[p, q]))
                         else:
-                            v[p, q] = vel_factor * (v[p, q] + h * (acc[p, q] - drag * v[p, q]))
+                            v[p, q] = vel_factor * (v[p, q] + h * (a_now[p, q] - drag * v[p, q]))
                             xn[p, q] = x[p, q] + v[p, q] * h
                 copy_rows(xp, xn)
             used = _project(
@@ -180,9 +193,11 @@ def run_trajectory(
                         v[p, q] += (xn[p, q] - xp[p, q]) / h
             elif integrator == Integrator.EULER or yoshida:
                 if yoshida:  # RATTLE's second kick, then the tangent projection
+                    if forces:
+                        spring_accelerations(xn, acc, w, springs, a_now)
                     for p in range(n):
                         for q in range(d):
-                            v[p, q] = (xn[p, q] - xp[p, q]) / hs + 0.5 * hs * acc[p, q]
+                            v[p, q] = (xn[p, q] - xp[p, q]) / hs + 0.5 * hs * a_now[p, q]
                     copy_rows(xp, xn)
                 if not project_velocities(xn, v, w, ci, cj, tolerance):
                     failed = True

@@ -7,7 +7,7 @@ Units are SI throughout: metres, kilograms, seconds.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -341,3 +341,17 @@ class Model:
         kin = 0.5 * np.einsum("n,...nd,...nd->...", m, velocities, velocities)
         pot = -np.einsum("n,...nd,d->...", m, positions, self.gravity)
         return kin + pot
+
+
+def with_constraints(model: Model, keep: np.ndarray) -> Model:
+    """``model`` with only its distance constraints where ``keep`` (shape (m,) bool),
+    in their order, and no timeline (its constraint indices are the old ones)."""
+    return replace(
+        model,
+        i=model.i[keep],
+        j=model.j[keep],
+        rest=model.rest[keep],
+        compliance=model.compliance[keep],
+        kinds=model.kinds[keep],
+        events=(),
+    )

@@ -9,17 +9,16 @@ same arithmetic.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import asdict
 
 import numpy as np
 
-from verlet import area, area_kernel, kernels, limits, timeline
+from verlet import area, area_kernel, kernels, limits, springs, timeline
 from verlet import ordering as ordering_mod
-from verlet.codes import Integrator, Method, Params, Problem, State, code
+from verlet.codes import Integrator, Method, Params, Problem, Springs, State, code
 from verlet.kernel_cache import compile_lock
-from verlet.model import Model, ModelError
+from verlet.model import Model, ModelError, with_constraints
 from verlet.settings import (
     DEFAULT_ITERATIONS,
     SolverSettingError,
@@ -38,11 +37,34 @@ class SolverFailure(RuntimeError):
 DENSE_MAX = 400  # constraints: above it a dense Newton solve costs more than sweeps
 
 
+def compliance_mapping(model: Model, method: str) -> str:
+    """How ``method`` treats ``model``'s compliant distance constraints, as the
+    trajectory's settings record it: ``none`` (every one rigid), ``xpbd`` (the
+    projection's compliance, alpha = c / h^2) or ``spring forces`` (jakobsen and shake:
+    explicit springs -(l - rest) / c in the acceleration, `verlet.springs`)."""
+    if not np.any(model.compliance > 0):
+        return "none"
+    return "xpbd" if method == "xpbd" else "spring forces"
+
+
+def _projected(model: Model, method: str) -> Model:
+    """The model of the constraints the projection holds: all of ``model``'s for xpbd
+    (its projection takes the compliance), the rigid ones for jakobsen and shake (the
+    compliant ones are springs, `springs.springs_of`); ``model`` itself when that is
+    every constraint."""
+    if compliance_mapping(model, method) != "spring forces":
+        return model
+    return with_constraints(model, model.compliance == 0.0)
+
+
 def _constraint_order(model: Model, cfg: SolverSettings) -> tuple[tuple[np.ndarray, ...], bool]:
-    """((ci, cj, rest, compliance, side) in the sweeps' order, dense); for the direct
-    solve oriented along the chains where the constraints form chains, else in the
-    model's order with ``dense`` True (SolverSettingError above DENSE_MAX constraints, and
-    for inequality constraints the settings cannot hold, `verlet.limits.settings_reason`)."""
+    """((ci, cj, rest, compliance, side) of the projected constraints (`_projected`) in
+    the sweeps' order, dense); for the direct solve oriented along the chains where the
+    constraints form chains, else in the model's order with ``dense`` True
+    (SolverSettingError above DENSE_MAX constraints, and for inequality constraints the
+    settings cannot hold, `verlet.limits.settings_reason`; a one-sided spring is no
+    projection and any integrator takes it)."""
+    model = _projected(model, cfg.method)
     ci, cj, rest, comp, side = model.i, model.j, model.rest, model.compliance, model.sides
     n = model.particle_count
     reason = limits.settings_reason(model.has_limits, cfg.solver, cfg.integrator)
@@ -93,30 +115,47 @@ def _areas_rule(model: Model, cfg: SolverSettings) -> None:
         )
     if cfg.method == "xpbd":
         return
-    # jakobsen and shake hold every constraint rigid: a compliant one is another model
+    # jakobsen and shake project area constraints rigid (compliant distances are springs)
     soft = [k for k, a in enumerate(model.areas) if a.compliance > 0]
     if soft:
         raise SolverSettingError(
             f"method: {cfg.method!r} holds area constraints rigid; area constraint "
             f"{soft[0]} has compliance {model.areas[soft[0]].compliance}: use 'xpbd'"
         )
-    edges = np.flatnonzero(model.compliance > 0)
-    if edges.size:
+
+
+def _springs_rule(model: Model, cfg: SolverSettings, dt: float) -> None:
+    """SolverSettingError if a jakobsen or shake run's spring forces (the compliant
+    constraints, `verlet.springs`) would be beyond their explicit stability limit at the
+    substep dt / substeps: h > `springs.spring_step_limit`, from an upper bound on the
+    springs' angular frequencies (tight on chains and rings: measured, such runs blow up
+    from 1.01 to 1.1 times the limit)."""
+    if compliance_mapping(model, cfg.method) != "spring forces":
+        return
+    soft = springs.springs_of(model.i, model.j, model.rest, model.compliance, model.sides)
+    limit = springs.spring_step_limit(soft, model.inverse_masses, cfg.integrator)
+    if dt / cfg.substeps > limit:
+        per = f" / {cfg.substeps} substeps" if cfg.substeps > 1 else ""
         raise SolverSettingError(
-            f"method: {cfg.method!r} holds distances rigid beside an area constraint (a "
-            f"different model); constraint {int(edges[0])} has compliance "
-            f"{model.compliance[edges[0]]} m/N: use 'xpbd'"
+            f"dt: {dt:g} s{per} is beyond the stability limit of the spring forces "
+            f"{cfg.method!r} makes of the compliant constraints: substep <= {limit:.4g} s "
+            f"({springs.STABLE_OMEGA_H[cfg.integrator]:g} / omega_max, omega_max <= "
+            f"{springs.omega_bound(soft, model.inverse_masses):.4g} rad/s); take "
+            f"substeps >= {int(np.ceil(dt / limit))} or method 'xpbd'"
         )
 
 
-def check_settings(model: Model, **settings: object) -> None:
+def check_settings(model: Model, dt: float | None = None, **settings: object) -> None:
     """SolverSettingError if `simulate` would refuse ``settings`` (its keywords, without
     ``previous_positions``) on ``model``: the cross-field rules of `SolverSettings`, the
-    area constraints' rule, the direct solve's limits on this model's constraints, and
-    inequality constraints the settings cannot hold. Runs nothing."""
+    area constraints' rule, the direct solve's limits on this model's constraints,
+    inequality constraints the settings cannot hold, and with ``dt`` [s] the spring
+    forces' stability limit (`_springs_rule`). Runs nothing."""
     cfg = _solver_settings(**settings)  # type: ignore[arg-type]
     _areas_rule(model, cfg)
     _constraint_order(model, cfg)  # raises above DENSE_MAX, and for limits it cannot hold
+    if dt is not None:
+        _springs_rule(model, cfg, check_time_step(dt))
 
 
 class Stepper:
@@ -168,6 +207,7 @@ class Stepper:
         _areas_rule(model, cfg)
         self.model = model
         self.dt = check_time_step(dt)
+        _springs_rule(model, cfg, self.dt)
         # area / volume constraints: their own kernel, compiled only for such models
         self._shapes = area.packed(model.areas) if model.areas else None
         self.steps_done = 0
@@ -215,17 +255,23 @@ class Stepper:
         self._plan = timeline.schedule(model, self.dt, np.iinfo(np.int64).max)
         self._applied = 0  # groups of the plan applied so far
 
-    def _constraints(self, model: Model) -> tuple[np.ndarray, ...]:
-        """(ci, cj, rest, compliance, side) of ``model`` in the sweeps' order, as writable
-        copies: the model's arrays are read-only and the reordered ones are not, and numba
+    def _constraints(self, model: Model) -> tuple[np.ndarray | Springs, ...]:
+        """(ci, cj, rest, compliance, side, springs): the projected constraints of
+        ``model`` in the sweeps' order and its springs (`Problem`), as writable copies:
+        the model's arrays are read-only and the reordered ones are not, and numba
         compiles the kernel (~30 s) once per flavour of its arguments."""
         (ci, cj, rest, comp, side), _ = _constraint_order(model, self.settings)
+        if compliance_mapping(model, self.settings.method) == "spring forces":
+            soft = springs.springs_of(model.i, model.j, model.rest, model.compliance, model.sides)
+        else:
+            soft = springs.no_springs()
         return (
             np.array(ci, np.int64),
             np.array(cj, np.int64),
             np.array(rest, np.float64),
             np.array(comp, np.float64),
             np.array(side, np.int64),
+            soft,
         )
 
     def _method_code(self, model: Model) -> Method:
@@ -360,18 +406,11 @@ class Stepper:
         if not self._present[constraint]:
             raise ModelError(f"constraint: {constraint} was removed already")
         self._present[constraint] = False
-        keep = self._present
-        left = dataclasses.replace(
-            self.model,
-            i=self.model.i[keep],
-            j=self.model.j[keep],
-            rest=self.model.rest[keep],
-            compliance=self.model.compliance[keep],
-            kinds=self.model.kinds[keep],
-            events=(),
+        left = with_constraints(self.model, self._present)
+        ci, cj, rest, comp, side, soft = self._constraints(left)
+        self._problem = self._problem._replace(
+            ci=ci, cj=cj, rest=rest, compliance=comp, side=side, springs=soft
         )
-        ci, cj, rest, comp, side = self._constraints(left)
-        self._problem = self._problem._replace(ci=ci, cj=cj, rest=rest, compliance=comp, side=side)
         self._params = self._params._replace(method=int(self._method_code(left)))
 
     def _apply_due(self) -> None:
@@ -509,6 +548,7 @@ class Stepper:
         cfg = self.settings
         start, pos, vel, used, wall = self._advance(steps, cfg.record_every, True)
         settings = {"engine": "verlet", "dt": self.dt, "steps": int(steps), **asdict(cfg)}
+        settings["compliance_mapping"] = compliance_mapping(self.model, cfg.method)
         if self._continued:
             settings["start"] = "continued"
         return Trajectory(

@@ -133,3 +133,23 @@ def test_the_area_survives_an_event_in_the_truth_and_the_solver(engine, event):
         tr = verlet.simulate(model, 1 / 240, 60, method="xpbd", substeps=substeps)
         errors.append(float(np.max(np.linalg.norm(tr.positions - truth.positions, axis=-1))))
     assert errors[1] < errors[0] / 4
+
+
+@pytest.mark.parametrize(("method", "order"), [("shake", 2), ("jakobsen", 1)])
+def test_the_soft_body_converges_to_the_dae_truth_with_spring_forces(engine, method, order):
+    # scenario soft-body: compliant edges, a rigid area. jakobsen and shake make the
+    # edges the DAE's own springs (verlet.springs) and project the area; SHAKE's step is
+    # second order (max position error over 0.5 s: measured ratios 4.12 and 3.99 per
+    # halving of dt from 1/480 s), Jakobsen's relaxation first (1.96, 1.98): the ratio of
+    # each halving must be within 2^order x (1 +- 0.15)
+    model = make_scenario("soft-body", {}).model
+    errors = []
+    for dt in (1 / 480, 1 / 960, 1 / 1920):
+        steps = round(0.5 / dt)
+        truth = run(engine, model, dt, steps)
+        iterations = 5000 if method == "shake" else 50
+        tr = verlet.simulate(model, dt, steps, method=method, iterations=iterations)
+        assert tr.blew_up_at is None and tr.settings["compliance_mapping"] == "spring forces"
+        errors.append(float(np.max(np.linalg.norm(tr.positions - truth.positions, axis=-1))))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all(np.abs(ratios / 2**order - 1) < 0.15), ratios

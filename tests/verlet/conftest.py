@@ -68,12 +68,21 @@ def overflowing_bond() -> verlet.Model:
     )
 
 
-def cloth(sag: float = 0.0) -> verlet.Model:
-    """A 3x3 cloth for the oracle and the explicit Euler tests (shape (9, 2) [m])."""
-    # a 3x3 net pinned at its top corners, compliant (XPBD's alpha matters), in a wind;
-    # nudged off the square lattice, whose straight rows make the constraints redundant;
-    # the top middle particle lowered by ``sag`` [m] (its rest lengths follow)
+def cloth(sag: float = 0.0, compliance: str = "all") -> verlet.Model:
+    """A 3x3 cloth for the oracle and the explicit Euler tests (shape (9, 2) [m]).
+
+    compliance: ``all`` (1e-4 m/N on every constraint: XPBD's alpha = c / h^2 matters at
+    h = 1/120 s), ``none`` (rigid), or ``vertical`` (the vertical links springs of 1e-2
+    m/N for jakobsen and shake, the rows rigid: k = 100 N/m, omega <= 89 rad/s, inside
+    the explicit springs' limit omega h < 2 at h = 1/120 s).
+    """
+    # a 3x3 net pinned at its top corners, in a wind; nudged off the square lattice,
+    # whose straight rows make the constraints redundant; the top middle particle
+    # lowered by ``sag`` [m] (its rest lengths follow)
     net = verlet.grid(3, 3, 0.1, 0.05, pinned=[0, 2], wind=(0.02, 0.0))
+    vertical = np.abs(net.j - net.i) == 3  # particle p = 3 r + c: a link down a column
+    comp = {"all": np.full(net.constraint_count, 1e-4), "none": np.zeros(net.constraint_count)}
+    comp["vertical"] = np.where(vertical, 1e-2, 0.0)
     nudge = np.random.default_rng(5).normal(0.0, 0.01, net.positions.shape)
     positions = net.positions + nudge * ~net.pinned[:, None]
     positions[1, 1] -= sag
@@ -82,6 +91,6 @@ def cloth(sag: float = 0.0) -> verlet.Model:
         masses=net.masses,
         i=net.i,
         j=net.j,
-        compliance=np.full(net.constraint_count, 1e-4),
+        compliance=comp[compliance],
         wind=net.wind,
     )

@@ -4,9 +4,10 @@ One Python loop per substep, one per constraint, as the tutorial and the papers 
 them: the Verlet update with its Taylor start, the Euler integrators, Jakobsen's
 relaxation, the SHAKE sweep, the XPBD update, Gauss-Seidel in the model's or a greedy
 colour order, SHAKE's equations solved by a dense Newton iteration (the direct solve),
-and Yoshida's triple jump of RATTLE. The explicit Euler's constraint accelerations and
-the velocity projections are the same exact linear solves as the kernels', by LU (the
-kernels' by least squares). Small models only.
+and Yoshida's triple jump of RATTLE; jakobsen's and shake's compliant constraints as
+spring forces in the acceleration (the rigid ones projected). The explicit Euler's
+constraint accelerations and the velocity projections are the same exact linear solves
+as the kernels', by LU (the kernels' by least squares). Small models only.
 """
 
 from __future__ import annotations
@@ -69,6 +70,21 @@ def xpbd(x, w, ci, cj, rest, compliance, h, iterations):
             x[b] += w[b] * delta * dlam / dist
 
 
+def spring_acceleration(x, acc, w, springs):
+    """acc plus W times the forces -(l - rest) k along each spring's bond (one-sided for
+    an inequality); springs: (si, sj, rest, k, side) arrays."""
+    out = acc.copy()
+    for a, b, L, k, side in zip(*springs, strict=True):
+        delta = x[b] - x[a]
+        dist = np.sqrt(delta @ delta)
+        if side != 0 and side * (dist - L) < 0:
+            continue
+        force = k * (dist - L) / dist * delta  # on a, toward b when stretched
+        out[a] += w[a] * force
+        out[b] -= w[b] * force
+    return out
+
+
 def bond_jacobian(x, ci, cj):
     """J (m, n d): row c is d|x_j - x_i|^2 / 2 / dx, i.e. -r_c at i and +r_c at j."""
     n, d = x.shape
@@ -112,11 +128,20 @@ def reference_run(model: verlet.Model, dt: float, steps: int, **kw) -> tuple[np.
     direct = kw.get("solver", "gauss-seidel") == "direct"
     h, drag, w = dt / substeps, model.drag, model.inverse_masses
     ci, cj, rest, comp = model.i, model.j, model.rest, model.compliance
+    springs = tuple(a[:0] for a in (ci, cj, rest, comp, model.sides))
+    if method != "xpbd":  # compliant constraints are springs, the rigid ones projected
+        soft = comp > 0
+        springs = (ci[soft], cj[soft], rest[soft], 1 / comp[soft], model.sides[soft])
+        ci, cj, rest, comp = ci[~soft], cj[~soft], rest[~soft], comp[~soft]
     if kw.get("ordering", "sequential") == "colored" and not direct:
         perm = colour_order(ci, cj)
         ci, cj, rest, comp = ci[perm], cj[perm], rest[perm], comp[perm]
     free = (w > 0)[:, None]
-    acc = np.where(free, model.gravity + model.wind * w[:, None], 0.0)
+    acc0 = np.where(free, model.gravity + model.wind * w[:, None], 0.0)
+
+    def acc(x: np.ndarray) -> np.ndarray:
+        return spring_acceleration(x, acc0, w, springs)
+
     f = damping * np.exp(-drag * h) if integrator in ("verlet", "yoshida4") else damping
     zero = np.zeros(len(ci))
     x, v = model.positions.copy(), np.where(free, model.velocities, 0.0)
@@ -139,19 +164,19 @@ def reference_run(model: verlet.Model, dt: float, steps: int, **kw) -> tuple[np.
         if integrator == "yoshida4":  # RATTLE per jump: kick, drift, SHAKE, kick, tangent
             xn = x
             for hs in jumps:
-                start, v = xn, v + hs / 2 * acc
+                start, v = xn, v + hs / 2 * acc(xn)
                 xn = start + hs * v
                 project(xn, start, hs)
-                v = tangent_solve(xn, (xn - start) / hs + hs / 2 * acc, w, ci, cj, zero)
+                v = tangent_solve(xn, (xn - start) / hs + hs / 2 * acc(xn), w, ci, cj, zero)
             v = f * v
         elif integrator == "verlet":
-            xn = x + v * h + 0.5 * h * h * (acc - drag * v) if s == 0 and taylor else None
-            xn = x + f * (x - x_prev) + acc * h * h if xn is None else xn
+            xn = x + v * h + 0.5 * h * h * (acc(x) - drag * v) if s == 0 and taylor else None
+            xn = x + f * (x - x_prev) + acc(x) * h * h if xn is None else xn
         elif integrator == "euler":
-            a = tangent_solve(x, acc, w, ci, cj, np.sum((v[cj] - v[ci]) ** 2, axis=1))
+            a = tangent_solve(x, acc(x), w, ci, cj, np.sum((v[cj] - v[ci]) ** 2, axis=1))
             xn, v = x + v * h, f * (v + h * (a - drag * v))
         else:
-            v = f * (v + h * (acc - drag * v))
+            v = f * (v + h * (acc(x) - drag * v))
             xn = x + v * h
         predicted = xn.copy()
         if integrator != "yoshida4":

@@ -125,27 +125,56 @@ def test_the_target_defaults_to_the_initial_measure():
     assert _ring_model(()).areas == ()
 
 
-@pytest.mark.parametrize(
-    ("settings", "field"),
-    [
-        pytest.param({"integrator": "euler"}, "integrator", id="euler"),
-        pytest.param({"solver": "direct"}, "solver", id="direct"),
-        pytest.param({"method": "shake"}, "method", id="shake-compliant"),
-        pytest.param({"method": "jakobsen"}, "method", id="jakobsen-compliant"),
-    ],
-)
-def test_the_solver_refuses_what_its_area_kernel_does_not_run(settings, field):
-    n = 6
-    model = verlet.Model(
+def _soft_ring(area_compliance: float, n: int = 6) -> verlet.Model:
+    """n particles of 1 kg on an ellipse, edges of compliance 1e-3 m/N, its area held
+    rigid (0) or compliant [m^4/J]."""
+    return verlet.Model(
         positions=ellipse_ring(n, 0.3, 0.2),
         masses=np.ones(n),
         i=np.arange(n),
         j=np.roll(np.arange(n), -1),
         compliance=np.full(n, 1e-3),
-        areas=(AreaConstraint(np.arange(n)),),
+        areas=(AreaConstraint(np.arange(n), compliance=area_compliance),),
     )
-    with pytest.raises(verlet.SolverSettingError, match=f"^{field}: "):
+
+
+@pytest.mark.parametrize(
+    ("settings", "area_compliance", "message"),
+    [
+        pytest.param(
+            {"integrator": "euler"}, 0.0, "integrator: 'euler' does not project area", id="euler"
+        ),
+        pytest.param(
+            {"solver": "direct"}, 0.0, "solver: 'direct' does not project area", id="direct"
+        ),
+        pytest.param(
+            {"method": "shake"},
+            1e-3,
+            "method: 'shake' holds area constraints rigid; area constraint 0 has compliance 0.001",
+            id="shake-compliant-area",
+        ),
+        pytest.param(
+            {"method": "jakobsen"},
+            1e-3,
+            "method: 'jakobsen' holds area constraints rigid; area constraint 0 has compliance",
+            id="jakobsen-compliant-area",
+        ),
+    ],
+)
+def test_the_solver_refuses_what_its_area_kernel_does_not_run(settings, area_compliance, message):
+    # compliant edges are spring forces for jakobsen and shake (verlet.springs); a
+    # compliant area they would project rigid, another model: refused in one line
+    model = _soft_ring(area_compliance)
+    with pytest.raises(verlet.SolverSettingError) as err:
         verlet.check_settings(model, **settings)
+    assert str(err.value).startswith(message) and "\n" not in str(err.value)
+
+
+def test_compliant_edges_beside_a_rigid_area_run_shake_and_jakobsen_as_springs():
+    # the soft body's own mix: the edges are springs, the area is projected; refused
+    # before (a rigid-edged ring is another model), accepted now
+    for method in ("shake", "jakobsen"):
+        verlet.check_settings(_soft_ring(0.0), method=method)
 
 
 def _hanging_ring(n: int, edge_compliance: float, area_compliance: float) -> verlet.Model:

@@ -20,8 +20,10 @@ MODELS = {
         angular_velocities=[1.0, -2.0, 0.5],
         drag=0.3,
     ),
-    "3x3-cloth": cloth(),
-    "3x3-sagging-cloth": cloth(sag=0.06),
+    "3x3-cloth": cloth(),  # compliant: xpbd only (jakobsen and shake make it springs)
+    "3x3-rigid-cloth": cloth(compliance="none"),
+    "3x3-sagging-cloth": cloth(sag=0.06, compliance="none"),
+    "3x3-spring-cloth": cloth(sag=0.06, compliance="vertical"),  # springs and rigid rows
 }
 CHAINS = ("pendulum", "3-link-chain")
 INTEGRATORS = ("verlet", "euler", "symplectic-euler", "yoshida4")
@@ -33,10 +35,19 @@ ORDERINGS = ("sequential", "colored")
 # On the 3x3 cloth the top middle particle sits 0.4 mm off the line between its pins,
 # so its two constraints pull nearly along one line and Gauss-Seidel SHAKE needs about
 # 10^4 sweeps to 1e-13; lowered by 6 cm (3x3-sagging-cloth) it needs about 140. SHAKE
-# is checked converged on the chains and the sagging cloth, and capped at SHAKE_CAP
-# sweeps, unconverged, on the taut cloth: the same sweeps give the same iterate.
+# is checked converged on the chains and the sagging cloths, and capped at SHAKE_CAP
+# sweeps, unconverged, on the taut rigid cloth: the same sweeps give the same iterate.
+# The spring cloth's vertical links are springs for jakobsen and shake (its rows rigid):
+# the same spring forces on both sides, in every integrator's acceleration.
 ITERATIONS = {"jakobsen": 10, "xpbd": 10, "shake": 10**4}
 SHAKE_CAP = 50
+# which methods run on each cloth (the chains take all three)
+CLOTH_METHODS = {
+    "3x3-cloth": ("xpbd",),
+    "3x3-rigid-cloth": ("jakobsen",),
+    "3x3-sagging-cloth": ("shake",),
+    "3x3-spring-cloth": ("jakobsen", "shake"),
+}
 # steps compared: the first (the start rule), recorded samples after it, every substep's
 # update with damping; more steps repeat the same arithmetic (the Python oracle's SHAKE
 # sweeps on the sagging cloth cost seconds per case)
@@ -46,13 +57,14 @@ CASES = [
     for model, method, integ, start, order in itertools.product(
         MODELS, ITERATIONS, INTEGRATORS, STARTS, ORDERINGS
     )
-    if not (model == "3x3-cloth" and method == "shake")
-    and not (model == "3x3-sagging-cloth" and (method != "shake" or start != "taylor"))
+    if method in CLOTH_METHODS.get(model, ITERATIONS)
+    and not (model in ("3x3-sagging-cloth", "3x3-spring-cloth") and start != "taylor")
     and not (integ == "yoshida4" and (method != "shake" or start != "taylor"))  # no start rule
 ] + [
     (model, dict(method="shake", integrator=integ, start=start, solver="direct"))
     for model, integ, start in itertools.product(MODELS, INTEGRATORS, STARTS)
     if not (integ == "yoshida4" and start != "taylor")
+    and model != "3x3-cloth"  # compliant: xpbd's model
     and (model in CHAINS or start == "taylor")  # the cloths: tridiagonal and dense both
 ]
 CAPPED = [
@@ -92,7 +104,7 @@ def test_kernels_match_the_reference_stepper(model_name, settings):
 def test_capped_shake_iterates_match_the_reference_stepper(settings):
     # on the taut cloth SHAKE_CAP sweeps leave SHAKE unconverged (the run says so); the
     # kernels and the oracle then stop at the same iterate, so they agree as above
-    traj, positions, velocities = run_both(MODELS["3x3-cloth"], settings, SHAKE_CAP)
+    traj, positions, velocities = run_both(MODELS["3x3-rigid-cloth"], settings, SHAKE_CAP)
     assert not traj.info["converged"]
     assert np.all(traj.info["iterations_used"] == SHAKE_CAP + 1)
     np.testing.assert_allclose(traj.positions, positions, rtol=0, atol=1e-12)
