@@ -124,10 +124,13 @@ def _recorded_bytes(cell: Cell, particles: int, dims: int) -> int:
     return (cell.steps // every + 1) * particles * dims * 2 * 8
 
 
-def _check_settings(scen: Any, engine: str, settings: Mapping[str, Any], where: str) -> None:
+def _check_settings(
+    scen: Any, engine: str, settings: Mapping[str, Any], where: str, dt: float | None = None
+) -> None:
     """SpecError where ``engine`` would refuse ``settings`` on the scenario's model (a
-    rule across settings or one of the model's size), so a run is refused before anything
-    is written; an engine that cannot be imported says so in its cell."""
+    rule across settings or one of the model's size; with ``dt`` [s] a stability limit),
+    so a run is refused before anything is written; an engine that cannot be imported
+    says so in its cell."""
     from reference import EngineError, get_engine
     from reference.engine import validate_settings
 
@@ -136,7 +139,7 @@ def _check_settings(scen: Any, engine: str, settings: Mapping[str, Any], where: 
     except EngineError:
         return
     full = validate_settings(eng.name, eng.settings_spec, dict(settings))
-    reason = eng.settings_reason(scen.model, full)
+    reason = eng.settings_reason(scen.model, full, dt)
     if reason is not None:
         raise SpecError(f"{where}: {engine} on {scen.name}: {reason}")
 
@@ -355,9 +358,6 @@ def _group_cells(grid: Mapping[str, Any], where: str, limits: Limits, before: in
         except ScenarioError as exc:
             raise SpecError(f"{where}.params: {exc}") from None
         particles, dims = scen.model.positions.shape
-        for engine, combos, _ in runs:  # settings the engine refuses on this model
-            for settings in combos:
-                _check_settings(scen, engine, settings, f"{where}.runs")
         for dt, duration in itertools.product(dt_values, dur_values):
             dt_f = scen.dt if dt is None else dt
             dur_f = scen.duration if duration is None else duration
@@ -365,6 +365,8 @@ def _group_cells(grid: Mapping[str, Any], where: str, limits: Limits, before: in
             check_events_in_run(scen.model, dt_f, dur_f, f"{where}.params")
             for engine, combos, _ in runs:
                 for settings in combos:
+                    # settings the engine refuses on this model at this dt
+                    _check_settings(scen, engine, settings, f"{where}.runs", dt_f)
                     for cell in run_cell(scen, engine, settings, dt_f, dur_f, repeats):
                         _check_cell(cell, particles, dims, limits, where)
                         entries.append(Entry(group, cell))

@@ -257,11 +257,14 @@ class EngineBase:
     def supports(self, model: Model) -> bool:
         return self.unsupported_reason(model) is None
 
-    def settings_reason(self, model: Model, settings: Mapping[str, Any]) -> str | None:
+    def settings_reason(
+        self, model: Model, settings: Mapping[str, Any], dt: float | None = None
+    ) -> str | None:
         """Why ``settings`` (validated, complete) cannot run on ``model`` (a rule across
-        settings, or one that depends on the model), or None; a model the engine cannot
-        run at all is `unsupported_reason`'s, and this may return None for it. Checked
-        when a spec is read, so that the run is refused before anything is written."""
+        settings, or one that depends on the model), at the step ``dt`` [s] where given
+        (a stability limit), or None; a model the engine cannot run at all is
+        `unsupported_reason`'s, and this may return None for it. Checked when a spec is
+        read, so that the run is refused before anything is written."""
         return None
 
     def simulate(self, model: Model, dt: float, steps: int, **settings: Any) -> Trajectory:

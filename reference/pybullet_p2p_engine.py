@@ -453,7 +453,7 @@ class PybulletP2PEngine(LinksBase):
             return f"applies releases and removals only: {reason}"
         return compliance_reason(model, "point-to-point constraints")
 
-    def settings_reason(self, model: Model, settings) -> str | None:
+    def settings_reason(self, model: Model, settings, dt: float | None = None) -> str | None:
         rods = settings["rods"]
         if rods == "sphere":
             reason = sphere_reason(model)

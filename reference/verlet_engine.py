@@ -61,14 +61,17 @@ class VerletEngine(EngineBase):
         "record_every": RECORD_EVERY,
     }
 
-    def settings_reason(self, model: Model, settings: Mapping[str, Any]) -> str | None:
+    def settings_reason(
+        self, model: Model, settings: Mapping[str, Any], dt: float | None = None
+    ) -> str | None:
         """The solver's own refusal of these settings on ``model`` (e.g. solver "direct"
-        with jakobsen, or a dense direct solve over its constraint limit), or None."""
+        with jakobsen, or a dense direct solve over its constraint limit; with ``dt`` [s]
+        also jakobsen's and shake's spring forces beyond their stability limit), or None."""
         s = {k: v for k, v in settings.items() if k != "record_every"}
         if s.get("iterations") == 0:
             s["iterations"] = None  # the method's default
         try:
-            check_settings(model, **s)
+            check_settings(model, dt, **s)
         except SolverSettingError as exc:
             return str(exc)
         return None

@@ -399,6 +399,35 @@ def test_steps_times_substeps_over_the_limit_is_refused_naming_substeps():
         parse_spec({"grid": [grid(dt="1/240", runs=runs)]}, "t")
 
 
+def test_spring_forces_beyond_their_stability_limit_are_refused_at_that_dt():
+    # soft-body: edges of 1e-3 m/N on 0.01 kg particles, omega <= 632 rad/s, so shake's
+    # springs need a substep <= 2 / 632 s: 1/240 s is refused naming dt and the limit,
+    # 2 substeps of it and 1/480 s are run; xpbd takes the compliance and has no limit
+    soft = {"scenario": "soft-body", "group": "g"}
+    shake = [{"engine": "verlet", "method": "shake"}]
+    with pytest.raises(SpecError) as err:
+        parse_spec({"grid": [{**soft, "dt": ["1/480", "1/240"], "runs": shake}]}, "t")
+    text = str(err.value)
+    assert "dt: 0.00416667 s is beyond the stability limit" in text and "\n" not in text
+    assert "substep <= 0.003162 s" in text
+    halves = [{"engine": "verlet", "method": "shake", "substeps": 2}]
+    parse_spec({"grid": [{**soft, "dt": "1/240", "runs": halves}]}, "t")
+    xpbd = [{"engine": "verlet", "method": "xpbd"}]
+    parse_spec({"grid": [{**soft, "dt": "1/240", "runs": xpbd}]}, "t")
+
+
+def test_run_picks_the_verlet_methods_whose_springs_are_stable_at_its_dt():
+    # `verlet-bench run soft-body` at 1/240 s: jakobsen's and shake's springs beyond
+    # their limit (above), so xpbd alone; with 2 substeps all three
+    from experiments.scenarios import make_scenario
+    from verlet_bench.commands.run_cmd import _methods_that_apply
+
+    model = make_scenario("soft-body").model
+    methods = ["jakobsen", "shake", "xpbd"]
+    assert _methods_that_apply(model, methods, {}, 1 / 240) == ["xpbd"]
+    assert _methods_that_apply(model, methods, {"substeps": 2}, 1 / 240) == methods
+
+
 def test_recorded_memory_is_estimated_and_record_every_brings_it_under_the_limit():
     # pendulum (pin + bob), 1 s at 1/240: 241 frames x 2 particles x 2 dims x (pos + vel)
     # x 8 bytes

@@ -285,7 +285,7 @@ def build_spec(args: argparse.Namespace) -> Any:
         run |= given
         if n == "verlet" and "method" not in run:  # a solver is shake's alone
             methods = ["shake"] if "solver" in run else list(VERLET_METHODS)
-            run["method"] = _methods_that_apply(scen.model, methods, run) or methods
+            run["method"] = _methods_that_apply(scen.model, methods, run, step) or methods
         runs.append({"engine": n, **run})
     for flag, given in (("--{}", options), ("--setting {}", common)):
         for option in given:
@@ -314,9 +314,12 @@ def build_spec(args: argparse.Namespace) -> Any:
     return spec
 
 
-def _methods_that_apply(model: Any, methods: list[str], run: dict[str, Any]) -> list[str]:
+def _methods_that_apply(
+    model: Any, methods: list[str], run: dict[str, Any], dt: float
+) -> list[str]:
     """The verlet ``methods`` whose settings (with ``run``'s) the solver takes on ``model``
-    (e.g. only xpbd on a model with compliant area constraints)."""
+    at the step ``dt`` [s] (e.g. only xpbd on a model with compliant area constraints, or
+    on compliant edges stiffer than jakobsen's and shake's spring forces' limit at dt)."""
     from reference import get_engine, validate_settings
 
     eng = get_engine("verlet")
@@ -324,7 +327,7 @@ def _methods_that_apply(model: Any, methods: list[str], run: dict[str, Any]) -> 
     for method in methods:
         plain = {k: v for k, v in run.items() if not isinstance(v, list)}
         full = validate_settings(eng.name, eng.settings_spec, {**plain, "method": method})
-        if eng.settings_reason(model, full) is None:
+        if eng.settings_reason(model, full, dt) is None:
             out.append(method)
     return out
 
