@@ -434,8 +434,9 @@ def soft_body(
     An ellipse, not a circle: with rigid edges (``edge_compliance`` 0) a regular polygon
     already has the largest area its edges allow, so an area constraint at it would
     depend on the edges (a singular projection); a ring of rigid edges still meets such
-    a shape (any polygon on a circle) as it moves, so run it with compliant edges and
-    xpbd (jakobsen and shake hold every constraint rigid and refuse it)."""
+    a shape (any polygon on a circle) as it moves, so run it with compliant edges: xpbd
+    takes them in its projection, jakobsen and shake as spring forces (verlet.springs;
+    2 substeps of 1/240 s for their stability limit at the default compliance)."""
     k = np.arange(particles)
     theta = np.pi / 2 + 2 * np.pi * k / particles
     pos = np.stack([radius * np.cos(theta), aspect * radius * np.sin(theta)], axis=1)

@@ -15,8 +15,10 @@ Rules (by the scenario's ``truth``):
   ``reference`` scored against the DAE truth. Its largest particle distance to that
   truth is its metric ``truth_distance``; its own error estimated by self-convergence (a
   second run at dt / (2 REFINE)) is ``reference_error_estimate``. A model with area /
-  volume constraints is cross-checked by verlet xpbd instead (AREA_ITERATIONS sweeps):
-  their kernel has no direct solve, and only xpbd takes their compliance.
+  volume constraints is cross-checked by Gauss-Seidel shake instead (their kernel has no
+  direct solve), its compliant edges the DAE's own spring forces (second order), or by
+  xpbd (AREA_ITERATIONS sweeps) where only xpbd takes the model: a compliant area, or
+  springs beyond their stability limit at dt / REFINE.
 - ``hanging-shape``: the DAE truth (and its cross-check) for the motion and, for
   final_position_error, the exact static shape `reference.closed_forms.hanging_shape`.
 - ``closed-form``: the ballistic parabola x0 + v0 t + g t^2 / 2 (+ wind / m).
@@ -39,7 +41,8 @@ import numpy as np
 from experiments.cells import Cell, engine_settings
 from experiments.scenarios import VERLET_REFERENCE, Scenario
 from verlet.ordering import chain_order
-from verlet.stepper import DENSE_MAX
+from verlet.settings import SolverSettingError
+from verlet.stepper import DENSE_MAX, check_settings
 
 REFINE = {"cloth": 4, "cloth-3d": 4}  # dt / REFINE for the converged reference; 16 when not listed
 REFERENCE_TOLERANCE = 1e-8  # shake's strain bound: ~1e-9 m, far below any engine's error
@@ -91,15 +94,15 @@ def cross_check_cell(scen: Scenario, dt: float, duration: float, record_every: i
     model = scen.model
     chains = chain_order(model.i, model.j, model.particle_count) is not None
     direct = chains or model.constraint_count <= DENSE_MAX
-    if model.areas:  # the area kernel runs no direct solve; xpbd takes compliance
+    if model.areas:  # the area kernel runs no direct solve: shake's sweeps, else xpbd
+        sweeps = {"method": "shake", "tolerance": REFERENCE_TOLERANCE}
+        sweeps["iterations"] = REFERENCE_ITERATIONS
+        try:
+            check_settings(model, dt / refine, **sweeps)
+        except SolverSettingError:  # a compliant area, or springs too stiff for dt / refine
+            sweeps = {"method": "xpbd", "iterations": AREA_ITERATIONS}
         settings = engine_settings(
-            "verlet",
-            {
-                "method": "xpbd",
-                "iterations": AREA_ITERATIONS,
-                "record_every": refine * record_every,
-            },
-            "reference",
+            "verlet", {**sweeps, "record_every": refine * record_every}, "reference"
         )
         frozen = _freeze(settings)
         return Cell(

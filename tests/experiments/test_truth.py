@@ -65,13 +65,23 @@ def test_a_net_too_large_for_the_dense_solve_is_cross_checked_by_sweeps():
         assert dict(cell.settings)["solver"] == solver, size
 
 
-@pytest.mark.parametrize("scenario", ["soft-body", "soft-body-3d"])
-def test_a_soft_body_is_cross_checked_by_xpbd_which_takes_its_compliance(scenario):
-    # the area kernel has no direct solve and only xpbd takes the compliant edges
+@pytest.mark.parametrize(
+    ("scenario", "params", "method"),
+    [
+        ("soft-body", {}, "shake"),
+        ("soft-body-3d", {}, "shake"),
+        ("soft-body", {"area_compliance": 1e-3}, "xpbd"),
+    ],
+    ids=["ring", "icosahedron", "compliant-area"],
+)
+def test_a_soft_body_is_cross_checked_by_shake_springs_or_else_xpbd(scenario, params, method):
+    # the area kernel has no direct solve: shake's sweeps with the compliant edges as
+    # spring forces (second order, stable at dt / 16: substeps of 2.6e-4 s against limits
+    # of 3.2 and 2.0 ms); a compliant area only xpbd takes
     from experiments.truth import cross_check_cell
 
-    scen = make_scenario(scenario)
+    scen = make_scenario(scenario, params)
     cell = cross_check_cell(scen, scen.dt, scen.duration, 1)
     settings = dict(cell.settings)
-    assert settings["method"] == "xpbd" and settings["solver"] == "gauss-seidel"
+    assert settings["method"] == method and settings["solver"] == "gauss-seidel"
     assert cell.dt == pytest.approx(scen.dt / 16, rel=1e-15)
