@@ -375,8 +375,10 @@ class Stepper:
     def release(self, particle: int, mass: float, velocity: np.ndarray | None = None) -> None:
         """Give ``particle`` the mass ``mass`` [kg] and the velocity ``velocity`` (shape
         (d,) [m/s], zero when omitted). Its next substep is the Taylor start
-        x + v h + (a - drag v) h^2 / 2, so a particle nothing pulls on follows the
-        free-fall parabola from here."""
+        x + v h + (a - drag v) h^2 / 2, a its acceleration there (the springs' pull
+        included), so a particle nothing pulls on follows the free-fall parabola from
+        here. The springs' stability limit is checked at the start only: a light mass
+        released onto a stiff spring can exceed it."""
         p = self._particle(particle)
         if isinstance(mass, bool) or not isinstance(mass, (int, float, np.number)):
             raise ModelError(f"mass: {mass!r} is not a number [kg]")
@@ -389,6 +391,12 @@ class Stepper:
         self._refresh_acc()
         x, xp, v = self._state
         a = self._problem.acc[p]
+        if self._problem.springs.si.size:  # the springs pull on it from this substep on
+            pulled = np.empty_like(x)
+            springs.spring_accelerations(
+                x, self._problem.acc, self._problem.w, self._problem.springs, pulled
+            )
+            a = pulled[p]
         h, f, drag = self._params.h, self._params.vel_factor, self._params.drag
         # solve x + f (x - xp) + a h^2 = x + v h + (a - drag v) h^2 / 2 for xp
         xp[p] = x[p] - (vel * h + (a - drag * vel) * h * h / 2 - a * h * h) / f

@@ -197,6 +197,26 @@ def test_a_step_beyond_the_springs_stability_limit_is_refused_in_one_line(settin
     verlet.check_settings(model, dt=0.99 * dt, method="shake", **settings)  # below: fine
 
 
+def test_a_particle_released_onto_a_spring_starts_with_the_springs_pull():
+    # Stepper.release's Taylor start takes the spring's force on the particle: released
+    # at rest 2 cm below its equilibrium it moves as simulate's run from that state does
+    # (the same arithmetic to rounding: 1e-12 m after 60 steps); leaving the spring out
+    # of its first step puts it (k / m) 0.02 h^2 / 2 = 1.7e-4 m off at once (measured:
+    # 2.0e-3 m after the 60 steps)
+    k, m, rest = 100.0, 0.1, 0.3
+    free = spring_mass(k, m, rest, -(rest + m * G / k) - 0.02)
+    held = verlet.Model(
+        positions=free.positions, masses=[np.inf, np.inf], i=[0], j=[1], rest=[rest],
+        compliance=free.compliance,
+    )  # fmt: skip
+    stepper = verlet.Stepper(held, 1 / 240, method="shake")
+    stepper.step(10)  # held: nothing moves, and the run's own Taylor start is spent
+    stepper.release(1, m)
+    stepper.step(60)
+    traj = verlet.simulate(free, 1 / 240, 60, method="shake")
+    assert np.max(np.abs(stepper.positions - traj.positions[-1])) < 1e-12
+
+
 def test_the_trajectory_records_how_compliance_was_mapped():
     soft = hanging_chain(np.full(3, 2e-3))
     rigid = hanging_chain(np.zeros(3))
