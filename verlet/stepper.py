@@ -129,18 +129,23 @@ def _springs_rule(model: Model, cfg: SolverSettings, dt: float) -> None:
     constraints, `verlet.springs`) would be beyond their explicit stability limit at the
     substep dt / substeps: h > `springs.spring_step_limit`, from an upper bound on the
     springs' angular frequencies (tight on chains and rings: measured, such runs blow up
-    from 1.01 to 1.1 times the limit)."""
+    from 1.01 to 1.1 times the limit). The inverse masses are the largest the model's
+    timeline gives each particle (a pin it releases counts with its release mass)."""
     if compliance_mapping(model, cfg.method) != "spring forces":
         return
     soft = springs.springs_of(model.i, model.j, model.rest, model.compliance, model.sides)
-    limit = springs.spring_step_limit(soft, model.inverse_masses, cfg.integrator)
+    w = np.array(model.inverse_masses)
+    for e in model.events:
+        if e.kind == "release" and e.mass is not None:
+            w[e.index] = max(w[e.index], 1.0 / e.mass)
+    limit = springs.spring_step_limit(soft, w, cfg.integrator)
     if dt / cfg.substeps > limit:
         per = f" / {cfg.substeps} substeps" if cfg.substeps > 1 else ""
         raise SolverSettingError(
             f"dt: {dt:g} s{per} is beyond the stability limit of the spring forces "
             f"{cfg.method!r} makes of the compliant constraints: substep <= {limit:.4g} s "
             f"({springs.STABLE_OMEGA_H[cfg.integrator]:g} / omega_max, omega_max <= "
-            f"{springs.omega_bound(soft, model.inverse_masses):.4g} rad/s); take "
+            f"{springs.omega_bound(soft, w):.4g} rad/s); take "
             f"substeps >= {int(np.ceil(dt / limit))} or method 'xpbd'"
         )
 

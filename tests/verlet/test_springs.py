@@ -197,6 +197,20 @@ def test_a_step_beyond_the_springs_stability_limit_is_refused_in_one_line(settin
     verlet.check_settings(model, dt=0.99 * dt, method="shake", **settings)  # below: fine
 
 
+def test_the_limit_counts_a_pin_the_timeline_releases_with_its_release_mass():
+    # both ends pinned at t = 0 (no spring mode yet); the bob's release at 0.1 s with
+    # mass m makes the spring-mass of limit 2 sqrt(m / k): 1.01 x that is refused
+    k, m = 100.0, 0.1
+    held = verlet.Model(
+        positions=[[0.0, 0.0], [0.0, -0.4]], masses=[np.inf, np.inf], i=[0], j=[1],
+        rest=[0.3], compliance=[1 / k], events=(verlet.Event(0.1, "release", 1, m),),
+    )  # fmt: skip
+    limit = 2 * np.sqrt(m / k)
+    with pytest.raises(verlet.SolverSettingError, match=f"substep <= {limit:.4g} s"):
+        verlet.check_settings(held, dt=1.01 * limit, method="shake")
+    verlet.check_settings(held, dt=0.99 * limit, method="shake")
+
+
 def test_a_particle_released_onto_a_spring_starts_with_the_springs_pull():
     # Stepper.release's Taylor start takes the spring's force on the particle: released
     # at rest 2 cm below its equilibrium it moves as simulate's run from that state does

@@ -515,12 +515,15 @@ def test_run_solver_option_picks_shake_and_refuses_other_methods(capsys):
 
 
 def test_run_keeps_the_verlet_methods_that_take_the_model(tmp_path, private_truth_cache):
-    # soft-body's compliant edges and area: jakobsen and shake refuse them, xpbd runs
+    # soft-body's compliant edges at its 1/240 s: jakobsen's and shake's spring forces
+    # are beyond their stability limit there (a substep <= 3.2 ms), xpbd runs (the
+    # DAE truth's cross-check, role reference, is shake's at dt / 16)
     out = tmp_path / "s"
     argv = ["run", "soft-body", "--engines", "verlet", "--duration", "0.1", "--no-report"]
     assert main([*argv, "--out", str(out)]) == 0
-    methods = {r["method"] for r in rows(out / "metrics.csv") if r["engine"] == "verlet"}
-    assert methods == {"xpbd"}
+    runs = [r for r in rows(out / "metrics.csv") if r["engine"] == "verlet"]
+    assert {r["method"] for r in runs if r["role"] == "run"} == {"xpbd"}
+    assert {r["method"] for r in runs if r["role"] == "reference"} == {"shake"}
 
 
 def test_the_program_freezes_its_objects_before_the_interpreters_teardown(monkeypatch, capsys):
