@@ -1,5 +1,6 @@
 """Compliant constraints of jakobsen and shake as explicit spring forces (verlet.springs):
-statics, the spring-mass period, energy, one-sided springs and the stability limit."""
+statics, the spring-mass period, energy, explicit Euler's growth, one-sided springs and
+the stability limit."""
 
 from __future__ import annotations
 
@@ -156,6 +157,21 @@ def test_the_stability_limit_is_the_closed_form_and_the_run_keeps_its_amplitude(
     assert springs.spring_step_limit(soft, model.inverse_masses) == pytest.approx(limit, 1e-15)
     traj = verlet.simulate(model, 0.99 * limit, 2000, method="shake")
     assert np.max(np.abs(traj.positions[:, 1, 1] - y_eq)) < 0.02 * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("method", ["jakobsen", "shake"])
+def test_explicit_euler_on_a_spring_grows_by_its_closed_form_factor_every_step(method):
+    # x += v h, v += a(x_old) h on y'' = -w^2 (y - y_eq) multiplies w^2 (y - y_eq)^2 + v^2
+    # by exactly 1 + (w h)^2 per step (its eigenvalues 1 +- i w h): the textbook baseline
+    # is unstable at every h, and this is that growth, to rounding (1e-10 relative)
+    k, m, rest, dt = 100.0, 0.1, 0.3, 1 / 240
+    y_eq = -(rest + m * G / k)
+    model = spring_mass(k, m, rest, y_eq - 0.02)
+    traj = verlet.simulate(model, dt, 240, method=method, integrator="euler")
+    w2 = k / m
+    quadratic = w2 * (traj.positions[:, 1, 1] - y_eq) ** 2 + traj.velocities[:, 1, 1] ** 2
+    growth = (1 + w2 * dt**2) ** np.arange(quadratic.size)
+    np.testing.assert_allclose(quadratic, quadratic[0] * growth, rtol=1e-10)
 
 
 def test_a_long_uniform_chain_has_the_bound_4_k_over_m():
