@@ -17,6 +17,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from verlet import Model
+from verlet.model import with_constraints
 
 
 @dataclass(frozen=True)
@@ -346,12 +347,4 @@ def equalities(model: Model, held: np.ndarray | None = None) -> Model:
     keep = model.kinds == "equal"
     if held is not None:
         keep = keep | held
-    return dataclasses.replace(
-        model,
-        i=model.i[keep],
-        j=model.j[keep],
-        rest=model.rest[keep],
-        compliance=model.compliance[keep],
-        kinds=None,
-        events=(),
-    )
+    return dataclasses.replace(with_constraints(model, keep), kinds=None)
