@@ -174,7 +174,8 @@ def velocities_or_differences(
 def energy(model: Model, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
     """Kinetic + gravitational + wind potential energy [J], shape (k,), plus the elastic
     energy of compliant constraints where the model has any: (l - l0)^2 / (2 compliance)
-    per distance, (A - A0)^2 / (2 compliance) per area / volume (the DAE's total)."""
+    per distance (a max / min one only beyond its bound: a one-sided spring), and
+    (A - A0)^2 / (2 compliance) per area / volume (the DAE's total)."""
     free = ~model.pinned
     wind = -np.einsum("...nd,d->...", positions[..., free, :], model.wind)
     total = model.energy(positions, velocities) + wind
@@ -182,6 +183,8 @@ def energy(model: Model, positions: np.ndarray, velocities: np.ndarray) -> np.nd
     if np.any(soft):  # only then: every rigid model's energy stays bit for bit
         seg = positions[..., model.j[soft], :] - positions[..., model.i[soft], :]
         stretch = np.linalg.norm(seg, axis=-1) - model.rest[soft]
+        side = model.sides[soft]  # a one-sided spring (max / min) holds energy on its side only
+        stretch = np.where(side == 0, stretch, np.maximum(side * stretch, 0.0))
         total = total + np.sum(0.5 * stretch**2 / model.compliance[soft], axis=-1)
     for con in model.areas:
         if con.compliance > 0:

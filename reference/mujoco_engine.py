@@ -428,8 +428,11 @@ class MujocoEngine(EngineBase):
             or sliding_reason(built, built.i[forest.loops], built.j[forest.loops])
         )
 
-    def settings_reason(self, model: Model, settings: Mapping[str, Any]) -> str | None:
-        """Why ``pins`` = connect cannot build ``model`` (auto falls back to world), or None."""
+    def settings_reason(
+        self, model: Model, settings: Mapping[str, Any], dt: float | None = None
+    ) -> str | None:
+        """Why ``pins`` = connect cannot build ``model`` (auto falls back to world), or None;
+        ``dt`` [s] does not matter here."""
         if settings.get("pins") != "connect":
             return None
         reason = self._build_reason(model, "connect")

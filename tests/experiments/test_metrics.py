@@ -254,3 +254,19 @@ def test_energy_counts_the_springs_of_compliant_constraints_and_areas():
     )
     grown = 1.1 * square[None]
     assert mt.energy(ring, grown, np.zeros_like(grown))[0] == pytest.approx(0.21**2 / 1.0)
+
+
+@pytest.mark.parametrize(("kind", "y0"), [("max", -0.1), ("min", 0.5)], ids=["max", "min"])
+def test_a_one_sided_springs_energy_counts_only_past_its_bound(kind, y0):
+    # a particle falls free 0.2 m onto a one-sided spring (k 100 N/m, 0.1 kg) and bounces:
+    # its total energy is conserved to Verlet's O((w h)^2) (w h = 0.13: measured 0.47 % of
+    # the 0.2 J fallen; bound 2 %), which counting (l - l0)^2 / (2 c) while slack (0.4 J
+    # at the start of the "max" case, 0.2 J of the "min" one) would break
+    k, m = 100.0, 0.1
+    model = verlet.Model(
+        positions=[[0.0, 0.0], [0.0, y0]], masses=[np.inf, m], i=[0], j=[1], rest=[0.3],
+        compliance=[1.0 / k], kinds=[kind],
+    )  # fmt: skip
+    run = verlet.simulate(model, 1 / 240, 240, method="shake")
+    e = mt.energy(model, run.positions, run.velocities)
+    assert np.max(np.abs(e - e[0])) < 0.02 * m * 9.81 * 0.2
