@@ -108,10 +108,11 @@ def _extra(
         fine = engine.simulate(scen.model, cell.dt / 2, 2 * cell.steps, **settings)
         k = min(len(fine.times), len(traj.times))
         # 2^p / (2^p - 1) max |x(h) - x(h/2)| [m]: the error of a method of order p at h;
-        # p = 2 (4 for Yoshida's composition), except with limits (impacts make it first
-        # order: against the DAE truth, error ratios 1.6 to 2.0 on halving dt / 8 of the
-        # ragdoll, test_dae_limits)
-        p = 1 if scen.model.has_limits else 4 if settings.get("integrator") == "yoshida4" else 2
+        # p = 2 (also for Yoshida's composition: its measured orders here are 3.7 on the
+        # cloth but 1.9 on the hanging rope, experiments.truth), except with limits
+        # (impacts make it first order: against the DAE truth, error ratios 1.6 to 2.0 on
+        # halving dt / 8 of the ragdoll, test_dae_limits)
+        p = 1 if scen.model.has_limits else 2
         factor = 2**p / (2**p - 1)
         out["reference_error_estimate"] = factor * mt.max_position_error(
             traj.positions[:k], fine.positions[:k]
