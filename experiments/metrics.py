@@ -43,7 +43,11 @@ METRICS: dict[str, tuple[str, str]] = {
     "energy_error_max": ("1", "max |E(t) - E(0)| / (E(0) - V_min)"),
     "energy_drift": ("1/s", "least-squares slope of (E - E0) / (E0 - V_min) per second"),
     "energy_left_1s": ("1", "(E(1 s) - V_min) / (E(0) - V_min): the energy range left"),
-    "max_strain": ("1", "max |length - rest| / rest over all constraints and samples"),
+    "max_strain": (
+        "1",
+        "max |length - rest| / rest over the rigid constraints (a limit: past its bound) and "
+        "samples; a compliant one stretches by design",
+    ),
     "predictability_horizon": (
         "s",
         "first time the position error exceeds 1 % of the system size (the end if never)",

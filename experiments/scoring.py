@@ -155,14 +155,18 @@ def score(
     vel = mt.velocities_or_differences(times, pos, velocities)
     simulated = blew_up_at if blew_up_at is not None else duration
     strain = None
-    if model.constraint_count and len(pos):  # a constraint removed mid-run strains no more
-        strain = np.where(timeline.present(model, times), model.strain(pos), 0.0).max(axis=1)
+    rigid = model.compliance == 0.0  # a compliant constraint stretches by design: physics
+    if np.any(rigid) and len(pos):  # a constraint removed mid-run strains no more
+        each = np.where(timeline.present(model, times), model.strain(pos), 0.0)
+        strain = each[:, rigid].max(axis=1)
     out: dict[str, Any] = {
         "wall_per_sim_second": mt.wall_per_sim_second(walls, simulated),
         "realtime_factor": mt.realtime_factor(walls, simulated),
         "blew_up_at": float("nan") if blew_up_at is None else float(blew_up_at),
         "max_strain": float(np.max(strain)) if strain is not None else 0.0,
     }
+    if blew_up_at is not None and len(times) <= 1:  # failed at its first step: no record
+        out["max_strain"] = float("inf")
     notes: dict[str, Any] = {
         "velocities": "recorded" if velocities is not None else "central differences of positions"
     }
@@ -225,6 +229,12 @@ def score(
             out["rms_position_error"] = mt.rms_position_error(pos[keep], ref)
             out["final_position_error"] = mt.final_position_error(pos[keep][-1], ref[-1])
             out["predictability_horizon"] = mt.predictability_horizon(times[keep], err, size)
+            if blew_up_at is not None or not bool(np.all(np.isfinite(pos))):
+                # a run that did not reach its end did not follow the truth over it: its
+                # samples before the blow-up (only t = 0 when it failed at the first step)
+                # would read as accurate
+                for key in ("max_position_error", "rms_position_error", "final_position_error"):
+                    out[key] = float("inf")
             full = np.full(len(times), np.nan)
             full[keep] = err
             series["error"] = full[::s]

@@ -69,8 +69,9 @@ def run_area_trajectory(
     """`verlet.kernels.run_trajectory` for position Verlet with the area constraints
     ``shapes`` (`verlet.area.packed`: corners, ptr, target, compliance) projected with the
     distances (method jakobsen, shake or xpbd). Same arguments otherwise, same returns;
-    a shake step fails when distances and areas are not all within ``tolerance`` (the
-    area's relative error |A - A0| / |A0|) after ``iterations`` rounds. The springs of
+    a shake step that leaves distances or areas beyond ``tolerance`` (the area's relative
+    error |A - A0| / |A0|) after ``iterations`` rounds goes on, as the Gauss-Seidel sweeps
+    of `run_trajectory` do (its sweeps, iterations + 1, say so). The springs of
     ``problem.springs`` act in the prediction x + f (x - x_prev) + a(x) h^2."""
     x, xp, v = state.x, state.x_prev, state.v
     acc = problem.acc
@@ -112,8 +113,6 @@ def run_area_trajectory(
         used = _project_all(method, xn, x, problem, shapes, lam, lam_area, h, iterations, tolerance)
         if used > step_iters:
             step_iters = used
-        if method == Method.SHAKE and used > iterations:
-            failed = True
         if pending >= 0:
             for p in range(n):
                 for q in range(d):
