@@ -540,3 +540,16 @@ def test_the_program_freezes_its_objects_before_the_interpreters_teardown(monkey
     registered.clear()
     assert main(["list"]) == 0
     assert registered == []
+
+
+def test_run_names_the_verlet_methods_the_solver_refuses_at_its_step(tmp_path, capsys):
+    # the soft body's compliant edges are spring forces for shake and jakobsen, unstable
+    # beyond 2 / omega_max (3.2 ms) at the default 1/240 s: run keeps xpbd and says why
+    # the other two are left out (a stranger found them gone without a word)
+    out = tmp_path / "D"
+    argv = ["run", "soft-body", "--engines", "verlet", "--duration", "1/60", "--no-report"]
+    assert main([*argv, "--workers", "1", "--out", str(out)]) == 0
+    said = capsys.readouterr().err
+    for method in ("shake", "jakobsen"):
+        assert f"not run: verlet {method}: dt: 0.00416667 s is beyond the stability limit" in said
+    assert "not run: verlet xpbd" not in said

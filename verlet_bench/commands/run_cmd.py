@@ -78,8 +78,9 @@ def add_common(parser: argparse.ArgumentParser, default_out: str) -> None:
     parser.add_argument(
         "--strict",
         action="store_true",
-        help="exit 1 when a cell fails (error, crash, timeout, blow-up; not an unsupported "
-        "engine-scenario pair), e.g. in CI",
+        help="exit 1 when a cell fails (error, crash, timeout; not an unsupported "
+        "engine-scenario pair, nor a run that blew up: that is a measured result, shown "
+        "in the tables as its status), e.g. in CI",
     )
     add_json_flag(parser)
     add_format_argument(parser)
@@ -285,7 +286,9 @@ def build_spec(args: argparse.Namespace) -> Any:
         run |= given
         if n == "verlet" and "method" not in run:  # a solver is shake's alone
             methods = ["shake"] if "solver" in run else list(VERLET_METHODS)
-            run["method"] = _methods_that_apply(scen.model, methods, run, step) or methods
+            apply, dropped = _methods_that_apply(scen.model, methods, run, step)
+            run["method"] = apply or methods
+            args.dropped_methods = dropped if apply else []
         runs.append({"engine": n, **run})
     for flag, given in (("--{}", options), ("--setting {}", common)):
         for option in given:
@@ -316,20 +319,24 @@ def build_spec(args: argparse.Namespace) -> Any:
 
 def _methods_that_apply(
     model: Any, methods: list[str], run: dict[str, Any], dt: float
-) -> list[str]:
+) -> tuple[list[str], list[tuple[str, str]]]:
     """The verlet ``methods`` whose settings (with ``run``'s) the solver takes on ``model``
     at the step ``dt`` [s] (e.g. only xpbd on a model with compliant area constraints, or
-    on compliant edges stiffer than jakobsen's and shake's spring forces' limit at dt)."""
+    on compliant edges stiffer than jakobsen's and shake's spring forces' limit at dt),
+    and the others with the solver's reason."""
     from reference import get_engine, validate_settings
 
     eng = get_engine("verlet")
-    out = []
+    out, dropped = [], []
     for method in methods:
         plain = {k: v for k, v in run.items() if not isinstance(v, list)}
         full = validate_settings(eng.name, eng.settings_spec, {**plain, "method": method})
-        if eng.settings_reason(model, full, dt) is None:
+        reason = eng.settings_reason(model, full, dt)
+        if reason is None:
             out.append(method)
-    return out
+        else:
+            dropped.append((method, reason))
+    return out, dropped
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -539,6 +546,9 @@ def run(args: argparse.Namespace) -> int:
         json_name=NAME if wants_json(args) else None,
         formats=formats,
     )
+    if not args.quiet and status != 2:  # methods the solver refuses here: never silently
+        for method, reason in getattr(args, "dropped_methods", []):
+            print(f"not run: verlet {method}: {reason}", file=sys.stderr)
     skipped = getattr(args, "skipped_engines", [])
     if skipped and not args.quiet and status != 2:  # said after the tables, never dropped silently
         print(
