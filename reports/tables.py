@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from reports.load import CellRecord, Results
 from reports.naming import (
     fmt,
@@ -22,6 +24,9 @@ from reports.views import axis_value, line_name, run_axes
 
 HEADLINE = "headline"
 ROUND_OFF = 1e-12  # errors below this are round-off: they tie for best
+# a cross-check vouches for the truth where its own error estimate is this many times below
+# the best run's error (the bench's rule for its references)
+VOUCH = 10.0
 
 
 @dataclass(frozen=True)
@@ -147,8 +152,31 @@ class Table:
             each = ", ".join(
                 f"{fmt(c.value('truth_distance'))} m at dt = {fmt_dt(c.dt)} s" for c in checks
             )
-            meta.append(f"cross-check: converged verlet {method} from the truth: {each}")
+            loose = self.loose_cross_check(checks)
+            what = f"verlet {method}" if loose else f"converged verlet {method}"
+            meta.append(f"cross-check: {what} from the truth: {each}")
+            if loose:
+                meta.append(loose)
         return meta
+
+    def loose_cross_check(self, checks: list[CellRecord]) -> str:
+        """A warning when a cross-check's own error estimate (`reference_error_estimate`)
+        is not VOUCH times below the best run's max position error: it then cannot vouch
+        for the truth at the errors the table ranks. "" otherwise."""
+        errors = [r.cell.value("max_position_error") for r in self.rows if r.cell is not None]
+        finite = [e for e in errors if e is not None and np.isfinite(e) and e > 0]
+        if not finite:
+            return ""
+        best = min(finite)
+        for c in checks:
+            est = c.value("reference_error_estimate")
+            if est is not None and est * VOUCH > best:
+                return (
+                    f"but its own error estimate ({fmt(est)} m at dt = {fmt_dt(c.dt)} s) is "
+                    f"not {VOUCH:g}x below the best run's error ({fmt(best)} m): it does not "
+                    "vouch for the truth at the errors ranked here"
+                )
+        return ""
 
 
 def _unsupported(cell: CellRecord) -> bool:

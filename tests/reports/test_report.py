@@ -218,3 +218,30 @@ def test_a_dt_sweep_names_each_cross_check_and_an_all_na_table_the_runs_dt(tmp_p
     none = tables["none-ran"]
     assert all(r.status.startswith("n/a") for r in none.rows) or not none.rows
     assert "dt = 1/240 s" in none.meta()
+
+
+@pytest.mark.parametrize(
+    ("estimate", "vouches"), [(0.145, False), (0.005, True)], ids=["loose", "converged"]
+)
+def test_a_cross_check_whose_own_error_is_not_well_below_the_runs_does_not_vouch(estimate, vouches):
+    # stranger: cloth-3d released at 0.5 s: the cross-check's own error estimate (0.145 m)
+    # was above the best run's error (0.092 m), and the caption still said "converged";
+    # the rule: its estimate must lie 10x (VOUCH) below the best run's error
+    from types import SimpleNamespace
+
+    from reports.tables import VOUCH, Row, Table
+
+    def cell(**values):
+        return SimpleNamespace(value=values.get, dt=1 / 960, settings={"method": "shake"})
+
+    rows = tuple(
+        Row(name, "stable", (), (), cell(max_position_error=e))
+        for name, e in (("mujoco rk4", 0.092), ("verlet shake", 0.101))
+    )
+    check = cell(truth_distance=0.0855, reference_error_estimate=estimate)
+    table = Table("t", "t", "", "cloth-3d", "", 1 / 240, 1.0, "dae", (), rows, None,
+                  cross_checks=(check,))  # fmt: skip
+    meta = " · ".join(table.meta())
+    assert ("cross-check: converged verlet shake" in meta) == vouches
+    assert ("does not vouch for the truth" in meta) == (not vouches)
+    assert (estimate * VOUCH > 0.092) == (not vouches)
