@@ -197,6 +197,8 @@ def execute(cell: Cell, group: str, root: str | Path) -> tuple[str, str]:
             "scenario": scenario_meta(scen),
             "tip": tip_index(scen.model),
         }
+        if cell.role == "truth" and scen.model.has_limits and "limit_events" in traj.info:
+            meta["limit_events"] = int(traj.info["limit_events"])  # the caption says them
         if cell.role == "truth" and traj.blew_up_at is not None and traj.info.get("message"):
             meta["stopped"] = str(traj.info["message"])  # why a truth ends early: the page says
         store.write_cell(

@@ -45,8 +45,13 @@ METRICS: dict[str, tuple[str, str]] = {
     "energy_left_1s": ("1", "(E(1 s) - V_min) / (E(0) - V_min): the energy range left"),
     "max_strain": (
         "1",
-        "max |length - rest| / rest over the rigid constraints (a limit: past its bound) and "
-        "samples; a compliant one stretches by design",
+        "max |length - rest| / rest over the rigid equality constraints and samples; a "
+        "compliant one stretches by design, a limit is limit_pierce",
+    ),
+    "limit_pierce": (
+        "1",
+        "a model with limits (kinds max / min): the largest distance past a bound, over the "
+        "bound, over the limits and samples (0: every limit held)",
     ),
     "predictability_horizon": (
         "s",

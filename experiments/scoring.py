@@ -156,15 +156,22 @@ def score(
     simulated = blew_up_at if blew_up_at is not None else duration
     strain = None
     rigid = model.compliance == 0.0  # a compliant constraint stretches by design: physics
+    limits = rigid & (model.sides != 0)
+    pierce = None
     if np.any(rigid) and len(pos):  # a constraint removed mid-run strains no more
         each = np.where(timeline.present(model, times), model.strain(pos), 0.0)
-        strain = each[:, rigid].max(axis=1)
+        if np.any(rigid & ~limits):
+            strain = each[:, rigid & ~limits].max(axis=1)
+        if np.any(limits):  # how far past its bound a limit was let go (0 while held)
+            pierce = float(np.max(each[:, limits]))
     out: dict[str, Any] = {
         "wall_per_sim_second": mt.wall_per_sim_second(walls, simulated),
         "realtime_factor": mt.realtime_factor(walls, simulated),
         "blew_up_at": float("nan") if blew_up_at is None else float(blew_up_at),
         "max_strain": float(np.max(strain)) if strain is not None else 0.0,
     }
+    if pierce is not None:
+        out["limit_pierce"] = pierce
     if blew_up_at is not None and len(times) <= 1:  # failed at its first step: no record
         out["max_strain"] = float("inf")
     notes: dict[str, Any] = {

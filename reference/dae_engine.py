@@ -99,7 +99,8 @@ class DaeEngine(EngineBase):
     kinetic energy of the samples), ``energy_drift`` max |E - E(0)| / energy_scale,
     ``drift`` (the largest relative constraint error |l^2 - l0^2| / (2 l0^2) of the
     integrated states before projection), ``residual`` (the same of the recorded,
-    projected samples), ``nfev``, ``message`` (the solver's), ``cache_key``.
+    projected samples), ``nfev``, ``limit_events`` (engagements and releases of limits,
+    `reference.dae_limits`), ``message`` (the solver's), ``cache_key``.
     """
 
     name = "dae"
@@ -153,6 +154,9 @@ class DaeEngine(EngineBase):
             "projection_iterations": PROJECTION_ITERATIONS,
             "projection_tolerance": PROJECTION_TOLERANCE,
             "equations": f"dae-{dae_system.EQUATIONS_VERSION}",
+            # models with limits: their active-set scheme's version (its solutions store
+            # their event count since 2); the other models' keys are as before
+            **({"limits": f"active-set-{dae_limits.VERSION}"} if model.has_limits else {}),
         }
         key = truth_cache.truth_key(model, params)
         data, cached = truth_cache.solved(
@@ -166,6 +170,8 @@ class DaeEngine(EngineBase):
             "drift": float(data["drift"]),
             "residual": float(data["residual"]),
             "nfev": int(data["nfev"]),
+            # solutions cached before the count was stored are of models without limits
+            "limit_events": int(data["limit_events"]) if "limit_events" in data else 0,
             "message": str(data["message"]),
             "cache_key": key,
         }
@@ -274,14 +280,20 @@ def _piecewise(
 
 
 def _limited(
-    model: Model, y: np.ndarray, times: np.ndarray, rtol: float, atol: float
+    model: Model,
+    counted: list[int],
+    y: np.ndarray,
+    times: np.ndarray,
+    rtol: float,
+    atol: float,
 ) -> tuple[list[np.ndarray], int, float, str]:
     """As `_piecewise`, for a model with limits (`reference.dae_limits`): each smooth
     stretch of one active set integrated as there, from its start (the run's, an event's
     or a restart output's) to the next restart output, and stopped at the first event;
     there the active set changes (an impact, a release) and the next stretch starts from
     the event's state projected onto the new set's constraints. y (2 n d,) is the start
-    state on the equalities. The message counts the events."""
+    state on the equalities. The message counts the events, and ``counted`` gets one
+    entry per event (the run's total over its timeline pieces)."""
     m = model.constraint_count
     system = dae_system.build(dae_limits.held(model, np.zeros(m, bool)))
     x, v = system.unpack(y)
@@ -329,6 +341,7 @@ def _limited(
             return states, nfev, drift, f"{message}; {events} limit events"
         at, y = stopped
         events += 1
+        counted.append(1)
         at_once = at_once + 1 if at - t < dae_limits.CHATTER else 1
         if at_once > dae_limits.EVENTS_AT_ONCE:
             return (
@@ -412,13 +425,14 @@ def _solve(model: Model, dt: float, steps: int, settings: dict[str, Any]) -> dic
     t0 = time.perf_counter()
     x, v = model.positions, model.velocities
     kept, nfev, drift, message = [], 0, 0.0, "no steps"
+    counted: list[int] = []  # the limit events (reference.dae_limits), one entry each
     change, scale, residual = 0.0, 0.0, 0.0
     for c, (grid, at, events) in enumerate(pieces):
         run: Any = _piecewise if settings["restart"] or grid.size < 2 else _whole
         now = timeline.model_after(model, events, x, v) if events else model
         if now.has_limits:  # the equalities here; the limits' active sets in _limited
             system = dae_system.build(dae_limits.held(now, np.zeros(now.constraint_count, bool)))
-            run = partial(_limited, now)
+            run = partial(_limited, now, counted)
         else:
             system = dae_system.build(now)
         x, v, _ = dae_system.project(
@@ -469,5 +483,6 @@ def _solve(model: Model, dt: float, steps: int, settings: dict[str, Any]) -> dic
         "wall_seconds": np.float64(wall),
         "failed_at": np.float64(np.nan if k == times.size else times[k]),
         "nfev": np.int64(nfev),
+        "limit_events": np.int64(len(counted)),
         "message": np.array(message),
     }

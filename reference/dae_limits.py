@@ -53,6 +53,9 @@ from reference.dae_system import DaeSystem, DependentConstraints
 from reference.topology import equalities
 from verlet import Model
 
+# Bump when the active-set scheme or what its solutions store changes (the truth cache key
+# of a model with limits).
+VERSION = 2
 # A limit counts as at its bound within this fraction of its length (the root of a gap is
 # located to about 1e-15 of the step, so a limit at its bound has |g| / l0 ~ 1e-14).
 AT_BOUND = 1e-9

@@ -51,6 +51,7 @@ COLUMNS: tuple[Column, ...] = (
     Column("release_error_after", "max error, 0.1 s after release", "m", "low"),
     Column("release_error_ratio", "error after / before release", "1", "none"),
     Column("max_strain", "max strain", "rel.", "low"),
+    Column("limit_pierce", "limit pierced by", "rel.", "low"),
     Column("reversal_error", "time-reversal error", "m", "low"),
     Column("wall_per_sim_second", "wall time per sim. s", "s/s", "low"),
 )
@@ -145,6 +146,9 @@ class Table:
             if ends is not None:  # the runs are scored up to there
                 why = truth.meta.get("stopped")
                 have = f" (it stops at {ends:.4g} s{': ' + why if why else ''}; runs scored before)"
+            events = truth.meta.get("limit_events") if truth is not None else None
+            if events is not None:  # whether the limits engaged at all
+                have += f" ({events} limit engagements and releases)"
             meta.append(f"scored against: {self.truth}{have}")
         checks = [c for c in self.cross_checks if c.value("truth_distance") is not None]
         if checks:

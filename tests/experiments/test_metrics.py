@@ -270,3 +270,24 @@ def test_a_one_sided_springs_energy_counts_only_past_its_bound(kind, y0):
     run = verlet.simulate(model, 1 / 240, 240, method="shake")
     e = mt.energy(model, run.positions, run.velocities)
     assert np.max(np.abs(e - e[0])) < 0.02 * m * 9.81 * 0.2
+
+
+def test_a_pierced_limit_is_its_own_metric_and_a_spring_strains_nothing():
+    # particle 1 on a rigid rod (1 m) from the pin, particle 2 on a spring from it, and a
+    # min limit of 1.5 m between the pin and particle 2: the rod held, the spring stretched
+    # 10 % (physics: no strain), the limit pierced to 1.35 m (0.1 of its bound past it)
+    from experiments.scoring import score
+
+    model = verlet.Model(
+        positions=[[0.0, 0.0], [0.0, -1.0], [0.0, -2.0]], masses=[np.inf, 1.0, 1.0],
+        i=[0, 1, 0], j=[1, 2, 2], rest=[1.0, 1.0, 1.5], compliance=[0.0, 1e-3, 0.0],
+        kinds=["equal", "equal", "min"],
+    )  # fmt: skip
+    pos = np.array([model.positions, [[0.0, 0.0], [0.0, -1.0], [0.0, -1.35]]])
+    scored = score(
+        model, np.array([0.0, 0.1]), pos, None, walls=[1.0], blew_up_at=None,
+        duration=0.1, size=2.0,
+    )  # fmt: skip
+    assert scored.metrics["max_strain"] == 0.0  # the rod, exactly
+    assert scored.metrics["limit_pierce"] == pytest.approx(0.1, rel=1e-12)
+    assert scored.metrics["stability"] == "stable"  # a pierced limit is not a stretched link

@@ -245,3 +245,28 @@ def test_a_cross_check_whose_own_error_is_not_well_below_the_runs_does_not_vouch
     assert ("cross-check: converged verlet shake" in meta) == vouches
     assert ("does not vouch for the truth" in meta) == (not vouches)
     assert (estimate * VOUCH > 0.092) == (not vouches)
+
+
+def test_a_ragdoll_table_says_how_often_the_limits_engaged_and_how_far_each_run_pierced(
+    tmp_path: Path,
+):
+    # stranger: nothing said whether the limits held or engaged at all (at limits 0.5 the
+    # truth has none, measured). The truth's count of engagements and releases is in the
+    # caption, and each run's largest pierce past a bound is its own column
+    from experiments.runner import run_entries
+    from experiments.spec import parse_spec
+
+    runs = [{"engine": "verlet", "method": "jakobsen"}, {"engine": "pymunk"}]
+    grid = {"group": "limits", "scenario": "ragdoll", "duration": 1.0, "runs": runs}
+    data = {"grid": [{**grid, "params": {"limits": 0.9}}]}
+    run_entries(parse_spec(data, "limits").entries, tmp_path, workers=1, quiet=True)
+    (table,) = headline_tables(load_results(tmp_path))
+    meta = " · ".join(table.meta())
+    import re
+
+    (count,) = re.findall(r"scored against: dae \((\d+) limit engagements and releases\)", meta)
+    assert int(count) > 0
+    assert "limit_pierce" in [c.metric for c in table.columns]
+    pierce = {r.label: r.cell.value("limit_pierce") for r in table.rows}
+    assert pierce["verlet jakobsen"] < 1e-12  # projected onto every violated bound
+    assert pierce["pymunk"] > 1e-3  # its SlideJoints are soft (measured 1.1 %)
