@@ -339,9 +339,10 @@ def page(
                 + figure(
                     figures.get(f"scenario_{t.slug}"),
                     out_dir,
-                    f"{t.title}: tip path, distance from the truth, energy error and strain "
-                    "vs time, one run per engine (the finest of the group's settings; × marks "
-                    "a run that blew up)",
+                    f"{t.title}: tip path, distance from the truth"
+                    + (", energy error" if t.has_column("energy_error_max") else "")
+                    + " and strain vs time, one run per engine (the finest of the group's "
+                    "settings; × marks a run that blew up)",
                 )
                 + "</section>"
             )

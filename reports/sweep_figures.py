@@ -64,6 +64,12 @@ def order_of(results: Results, view: View, runs: Sequence[CellRecord]) -> float 
     return None
 
 
+def _firsts(view: View) -> list[CellRecord]:
+    """The first cell of every panel: a panel's title names the parameters that tell its
+    scenario instance from the other panels' (the ragdoll's dim and limits)."""
+    return [panel[0] for panel in view.panels if panel]
+
+
 def _panels_figure(view: View, width: float, height: float) -> tuple[plt.Figure, np.ndarray]:
     n = len(view.panels)
     cols = min(3, n)
@@ -124,7 +130,7 @@ def order_figure(results: Results, view: View, path: Path) -> Path | None:
             ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
         ax.set_yscale("log")
         ax.set_ylabel("max position error [m]")
-        ax.set_title(f"observed order: {scenario_title(panel[0], [])}")
+        ax.set_title(f"observed order: {scenario_title(panel[0], _firsts(view))}")
     if not drawn:
         plt.close(fig)
         return None
@@ -158,7 +164,7 @@ def work_figure(results: Results, view: View, path: Path) -> Path | None:
         ax.set_ylabel("max position error [m]")
         dts = sorted({c.dt for c in panel}, reverse=True)
         ax.set_title(
-            f"work-precision: {scenario_title(panel[0], [])}\none point per dt: "
+            f"work-precision: {scenario_title(panel[0], _firsts(view))}\none point per dt: "
             + ", ".join(fmt_dt(d) for d in dts)
             + " s"
         )
@@ -227,7 +233,8 @@ def ladder_figure(results: Results, view: View, path: Path) -> Path | None:
                 "max strain |l − l₀| / l₀" if metric == "max_strain" else "max position error [m]"
             )
             blown = any(c.status == "exploded" for c in panel)
-            ax.set_title(scenario_title(panel[0], []) + (" (× exploded)" if blown else ""))
+            title = scenario_title(panel[0], _firsts(view))
+            ax.set_title(title + (" (× exploded)" if blown else ""))
     if not keys:
         plt.close(fig)
         return None
@@ -254,7 +261,7 @@ def map_figure(results: Results, view: View, path: Path) -> Path | None:
                 len({axis_value(a, c) for c in runs}) > 1
                 or len({axis_value(b, c) for c in runs}) > 1
             ):
-                panels.append((scenario_title(panel[0], []), name, runs))
+                panels.append((scenario_title(panel[0], _firsts(view)), name, runs))
     if not panels:
         return None
     kinds = list(STABILITY_COLOURS)

@@ -91,6 +91,10 @@ class Table:
     # in one line under the table instead of a row of n/a
     not_run: tuple[tuple[str, str], ...] = ()
 
+    def has_column(self, metric: str) -> bool:
+        """Whether the table shows ``metric`` (some run has it)."""
+        return any(c.metric == metric for c in self.columns)
+
     @property
     def not_run_line(self) -> str:
         """``n/a here: <label>: <reason>; ...``, or "" when every engine could run it."""

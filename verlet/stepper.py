@@ -118,8 +118,9 @@ def _areas_rule(model: Model, cfg: SolverSettings) -> None:
     # jakobsen and shake project area constraints rigid (compliant distances are springs)
     soft = [k for k, a in enumerate(model.areas) if a.compliance > 0]
     if soft:
+        what = "area" if model.dim == 2 else "volume"
         raise SolverSettingError(
-            f"method: {cfg.method!r} holds area constraints rigid; area constraint "
+            f"method: {cfg.method!r} holds {what} constraints rigid; {what} constraint "
             f"{soft[0]} has compliance {model.areas[soft[0]].compliance}: use 'xpbd'"
         )
 
