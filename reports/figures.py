@@ -668,6 +668,13 @@ def scenario_figure(table: Table, path: Path) -> Path | None:
     if not series:
         return None
     window = _chaotic_window(cells)
+    release = next(
+        (t for c in [*cells, table.truth_cell] if c is not None and (t := c.release_time)),
+        None,
+    )
+    if window is not None and release is not None:  # the tip is the released particle: show
+        end = max((c.duration or 0.0) for c in cells)  # it move after the release too
+        window = None if release + window >= end else release + window
     styles = strokes(
         [s.label for s in series], figure_coincidences(cells, series, truth, table.truth_cell)
     )
@@ -682,10 +689,6 @@ def scenario_figure(table: Table, path: Path) -> Path | None:
     cols = 2 if len(panels) == 4 else len(panels)
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.5 * rows + 0.6), squeeze=False)
-    release = next(
-        (t for c in [*cells, table.truth_cell] if c is not None and (t := c.release_time)),
-        None,
-    )
     for ax, name in zip(axes.flat, panels, strict=False):
         if name == "tip":
             _panel_tip(ax, series, truth, window, styles)
