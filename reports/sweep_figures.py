@@ -602,7 +602,7 @@ def release_cells(results: Results, group: str) -> list:
 
 
 def release(results: Results, path: Path, group: str = "release") -> Path | None:
-    """Distance along the rope from the released pin against the time after the release
+    """Distance along the constraints from the released pin against the time after the release
     at which each particle first moved 1 mm off its undisturbed path, per run of ``group``
     (the truth included), beside a transverse wave's arrival from the static tension (the
     cells' ``front_*`` series)."""
@@ -614,10 +614,13 @@ def release(results: Results, path: Path, group: str = "release") -> Path | None
     for c in sorted(cells, key=lambda c: (not c.is_truth, label_key(c.label))):
         dist, when = c.series["front_distance"], c.series["front_arrival"]
         order = np.argsort(dist)
-        label = f"{c.scenario}: {c.label}"
+        label = f"{c.scenario}: {c.label}" + (" (cross-check)" if c.role == "reference" else "")
+        # a net or a tree has particles at equal distances: points, not a zig-zag line
+        ties = np.unique(np.round(dist, 9)).size < dist.size
         ax.plot(
-            dist[order], when[order], marker="o", ms=3, lw=1.1, color=colour(c.label), label=label
-        )
+            dist[order], when[order], marker="o", ms=3, lw=0 if ties else 1.1,
+            color=colour(c.label), label=label,
+        )  # fmt: skip
         if theory is None and np.any(np.isfinite(c.series["front_theory"])):
             theory = (dist[order], c.series["front_theory"][order])
         if rigid is None and np.any(np.isfinite(c.series.get("front_rigid", [np.nan]))):
@@ -633,7 +636,7 @@ def release(results: Results, path: Path, group: str = "release") -> Path | None
             label="rigid links: √(2 · 1 mm / |Δa|) at release",
         )
     labels = (
-        "distance along the rope from the released pin [m]",
+        "distance along the constraints from the released pin [m]",
         "first moved 1 mm off its undisturbed path [s after release]",
     )
     return _labelled(fig, ax, labels, "how the disturbance travels from the released pin", path)
