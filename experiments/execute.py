@@ -197,6 +197,14 @@ def execute(cell: Cell, group: str, root: str | Path) -> tuple[str, str]:
             "scenario": scenario_meta(scen),
             "tip": tip_index(scen.model),
         }
+        used = traj.info.get("iterations_used")
+        if traj.info.get("converged") is False and isinstance(used, np.ndarray) and used.size:
+            cap = int(settings.get("iterations") or used.max() - 1)
+            meta["unconverged"] = (  # Gauss-Seidel SHAKE at its sweep cap: said on the page
+                f"shake stopped at its sweep cap ({cap}) in {int(np.sum(used > cap))} of "
+                f"{used.size} steps, short of its tolerance {settings.get('tolerance', 1e-10):g} "
+                "there"
+            )
         if cell.role == "truth" and scen.model.has_limits and "limit_events" in traj.info:
             meta["limit_events"] = int(traj.info["limit_events"])  # the caption says them
         if cell.role == "truth" and traj.blew_up_at is not None and traj.info.get("message"):

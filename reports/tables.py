@@ -117,6 +117,8 @@ class Table:
                 strain = c.value("max_strain")
                 held = f"; max strain in this run {fmt(strain)}" if strain is not None else ""
                 notes.setdefault(f"{note}{held}", []).append(row.label)
+            if c is not None and c.meta.get("unconverged"):
+                notes.setdefault(str(c.meta["unconverged"]), []).append(row.label)
             if c is not None and c.meta.get("precision") == "float32":
                 notes.setdefault(precision_note(c, row.status), []).append(row.label)
         out = [f"{'; '.join(labels)}: {note}" for note, labels in notes.items()]

@@ -270,3 +270,18 @@ def test_a_ragdoll_table_says_how_often_the_limits_engaged_and_how_far_each_run_
     pierce = {r.label: r.cell.value("limit_pierce") for r in table.rows}
     assert pierce["verlet jakobsen"] < 1e-12  # projected onto every violated bound
     assert pierce["pymunk"] > 1e-3  # its SlideJoints are soft (measured 1.1 %)
+
+
+def test_a_shake_run_short_of_its_tolerance_is_said_under_its_table(tmp_path: Path):
+    # stranger: after a release Gauss-Seidel SHAKE stopped converging and nothing said so;
+    # a sweep cap of 2 on a 10-link chain leaves every step short of 1e-10
+    from experiments.runner import run_entries
+    from experiments.spec import parse_spec
+
+    runs = [{"engine": "verlet", "method": "shake", "iterations": [2, 1000]}]
+    grid = {"group": "cap", "scenario": "chain", "params": {"links": 10}, "duration": 0.1}
+    run_entries(parse_spec({"grid": [{**grid, "runs": runs}]}, "cap").entries, tmp_path,
+                workers=1, quiet=True)  # fmt: skip
+    (table,) = headline_tables(load_results(tmp_path))
+    notes = [n for n in table.constraint_notes if "sweep cap" in n]
+    assert len(notes) == 1 and "sweep cap (2) in 24 of 24 steps" in notes[0]
