@@ -20,7 +20,7 @@ import contextlib
 import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -367,6 +367,7 @@ def measure_accuracy(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[
             lambda search, n: search.truth if n <= cfg.exact_max_links else "point",
             lambda model, n, kind: truth_of(cfg, model, kind),
             lambda n: f"accuracy: {n} links",
+            dict(cfg.link_budgets),
         ),
         log,
     )
@@ -398,7 +399,8 @@ class Family:
     ``side``), ``sizes`` the sizes, ``build(size)`` the model, ``searches`` the engines'
     searches, ``kind(search, size)`` the truth kind that judges a search, ``truth(model,
     size, kind)`` that truth (`bench_search.truth_of`'s dict), ``label(size)`` the
-    progress prefix."""
+    progress prefix, ``budgets`` the search budget [s] of the sizes listed (else the
+    configuration's)."""
 
     key: str
     sizes: tuple[int, ...]
@@ -407,6 +409,7 @@ class Family:
     kind: Callable[[Search, int], str]
     truth: Callable[[verlet.Model, int, str], dict[str, Any]]
     label: Callable[[int], str]
+    budgets: dict[int, float] = field(default_factory=dict)  # search budget [s] by size
 
 
 def measure_sizes(
@@ -416,7 +419,9 @@ def measure_sizes(
     found configuration timed ``cfg.repeats`` times interleaved (`accuracy_entry`)."""
     out = []
     before: dict[str, list[dict[str, Any]]] = {}  # each search's boundaries at the last size
+    base = cfg
     for k, n in enumerate(family.sizes):
+        cfg = replace(base, search_budget=family.budgets.get(n, base.search_budget))
         model = family.build(n)
         truths: dict[str, dict[str, Any]] = {}
         results = []

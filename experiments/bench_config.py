@@ -24,10 +24,11 @@ class BenchConfig:
     boundary between min_hz and max_hz [steps per simulated second] until the rates
     that fail and qualify are within a factor ``resolution``; strain_limit (relative)
     and error_limit [m]: the accuracy a configuration must reach; search_budget [s]:
-    wall time allowed per engine and size; confirm_runs: runs of a qualifying configuration
-    during the search, the least of them its cost. reference_substeps: substeps of 1/dt of the
-    converged verlet reference where the exact truth (up to exact_max_links) is out of
-    reach (its self-check runs twice as many).
+    wall time allowed per engine and size, link_budgets that of the rope sizes listed;
+    confirm_runs: runs of a qualifying configuration during the search, the least of them
+    its cost. reference_substeps: substeps of 1/dt of the converged verlet reference where
+    the exact truth (up to exact_max_links) is out of reach (its self-check runs twice as
+    many).
 
     The cloth (`experiments.bench_runs.net`): cloth_sizes [particles per side] of the
     equal-accuracy search on the planar net, each run over cloth_duration [s], the search
@@ -64,6 +65,10 @@ class BenchConfig:
     strain_limit: float = 0.01
     error_limit: float = 0.01
     search_budget: float = 60.0
+    # (links, budget [s]) of the rope sizes whose runs near their boundary cost tens of
+    # seconds each (1000 links: pymunk 7 to 37 s, MuJoCo 65 s a run, measured), so that
+    # 60 s allows one or two runs an engine
+    link_budgets: tuple[tuple[int, float], ...] = ((1000, 300.0),)
     confirm_runs: int = 3
     reference_substeps: int = 128
     exact_max_links: int = 100

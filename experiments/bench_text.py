@@ -166,6 +166,13 @@ def _accuracy_row(r: dict[str, Any]) -> tuple[str, ...]:
         note += f"; nearest {closest['label'][len(r['name']) + 1 :]}"
         if closest.get("blew_up_at") is not None:
             note += f" (blew up at {closest['blew_up_at']:.3g} s)"
+    tried = r.get("tried") or []
+    if "budget" in note and tried:  # why no more was tried: what its runs cost
+        dear = max(tried, key=lambda t: t["wall_once"])
+        note += (
+            f"; {len(tried)} runs tried, the dearest {dear['label'][len(r['name']) + 1 :]} "
+            f"at {dear['wall_once']:.3g} s a simulated second"
+        )
     return (
         r["name"],
         "none found",
@@ -196,6 +203,9 @@ def search_words(cfg: dict[str, Any]) -> str:
         + f", coarser and finer (1/{cfg['min_hz']} to "
         f"1/{cfg['max_hz']} s), to a factor {cfg['resolution']:g}; "
         f"{cfg['search_budget']:g} s budget per engine"
+        + "".join(
+            f" ({budget:g} s at {links} links)" for links, budget in cfg.get("link_budgets", [])
+        )
     )
 
 
