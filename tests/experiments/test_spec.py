@@ -424,8 +424,10 @@ def test_run_picks_the_verlet_methods_whose_springs_are_stable_at_its_dt():
 
     model = make_scenario("soft-body").model
     methods = ["jakobsen", "shake", "xpbd"]
-    assert _methods_that_apply(model, methods, {}, 1 / 240) == ["xpbd"]
-    assert _methods_that_apply(model, methods, {"substeps": 2}, 1 / 240) == methods
+    apply, dropped = _methods_that_apply(model, methods, {}, 1 / 240)
+    assert apply == ["xpbd"] and [m for m, _ in dropped] == ["jakobsen", "shake"]
+    assert all("beyond the stability limit" in why for _, why in dropped)
+    assert _methods_that_apply(model, methods, {"substeps": 2}, 1 / 240) == (methods, [])
 
 
 def test_recorded_memory_is_estimated_and_record_every_brings_it_under_the_limit():
