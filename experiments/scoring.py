@@ -168,8 +168,11 @@ def score(
         "wall_per_sim_second": mt.wall_per_sim_second(walls, simulated),
         "realtime_factor": mt.realtime_factor(walls, simulated),
         "blew_up_at": float("nan") if blew_up_at is None else float(blew_up_at),
-        "max_strain": float(np.max(strain)) if strain is not None else 0.0,
     }
+    if strain is not None:  # none without a rigid equality (a soft body's edges are springs)
+        out["max_strain"] = float(np.max(strain))
+    elif model.constraint_count == 0:  # nothing to strain (a projectile): exactly 0
+        out["max_strain"] = 0.0
     if pierce is not None:
         out["limit_pierce"] = pierce
     if blew_up_at is not None and len(times) <= 1:  # failed at its first step: no record
@@ -227,7 +230,7 @@ def score(
         else:
             notes["energy"] = "energy range E(0) - V_min is not positive: no energy metrics"
     blown = blew_up_at is not None or not bool(np.all(np.isfinite(pos)))
-    out["stability"] = mt.stability(blown, gain, out["max_strain"])
+    out["stability"] = mt.stability(blown, gain, out.get("max_strain", 0.0))
     if truth is not None:
         compared = _error_vs_truth(times, pos, truth)
         if compared is not None and compared[2].size:
