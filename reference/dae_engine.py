@@ -281,7 +281,8 @@ def _piecewise(
 
 def _limited(
     model: Model,
-    counted: list[int],
+    counted: list[float],
+    system: DaeSystem,
     y: np.ndarray,
     times: np.ndarray,
     rtol: float,
@@ -291,18 +292,17 @@ def _limited(
     stretch of one active set integrated as there, from its start (the run's, an event's
     or a restart output's) to the next restart output, and stopped at the first event;
     there the active set changes (an impact, a release) and the next stretch starts from
-    the event's state projected onto the new set's constraints. y (2 n d,) is the start
-    state on the equalities. The message counts the events, and ``counted`` gets one
-    entry per event (the run's total over its timeline pieces)."""
+    the event's state projected onto the new set's constraints. ``system``: the DAE of the
+    equalities alone; y (2 n d,) the start state on them. ``counted`` gets each event's
+    time [s] (the run's over its timeline pieces); the message gives their number."""
     m = model.constraint_count
-    system = dae_system.build(dae_limits.held(model, np.zeros(m, bool)))
     x, v = system.unpack(y)
     active = np.zeros(m, bool)
     t, k, h = float(times[0]), 1, None
     states: list[np.ndarray] = []
-    nfev, drift, message, events, at_once = 0, 0.0, "no steps", 0, 0
+    nfev, drift, message, at_once = 0, 0.0, "no steps", 0
     while True:  # a (re)start: settle the active set, project, then integrate a stretch
-        active, v, bound = dae_limits.change(model, x, v, active)
+        active, v, bound = dae_limits.change(model, system, x, v, active)
         x = dae_system.project(
             dae_limits.active_set(model, bound).system, x, np.zeros_like(v), PROJECTION_ITERATIONS,
             PROJECTION_TOLERANCE,
@@ -338,10 +338,9 @@ def _limited(
                 return states, nfev, drift, message  # failed: the samples stop here
             t, y = float(times[k - 1]), states[-1]
         else:
-            return states, nfev, drift, f"{message}; {events} limit events"
+            return states, nfev, drift, f"{message}; {len(counted)} limit events"
         at, y = stopped
-        events += 1
-        counted.append(1)
+        counted.append(float(at))
         at_once = at_once + 1 if at - t < dae_limits.CHATTER else 1
         if at_once > dae_limits.EVENTS_AT_ONCE:
             return (
@@ -425,7 +424,7 @@ def _solve(model: Model, dt: float, steps: int, settings: dict[str, Any]) -> dic
     t0 = time.perf_counter()
     x, v = model.positions, model.velocities
     kept, nfev, drift, message = [], 0, 0.0, "no steps"
-    counted: list[int] = []  # the limit events (reference.dae_limits), one entry each
+    counted: list[float] = []  # the limit events' times [s] (reference.dae_limits)
     change, scale, residual = 0.0, 0.0, 0.0
     for c, (grid, at, events) in enumerate(pieces):
         run: Any = _piecewise if settings["restart"] or grid.size < 2 else _whole
@@ -443,10 +442,8 @@ def _solve(model: Model, dt: float, steps: int, settings: dict[str, Any]) -> dic
             PROJECTION_TOLERANCE,
         )
         try:
-            states, used, gap, message = (
-                run(system.state(x, v), at, settings["rtol"], settings["atol"])
-                if now.has_limits
-                else run(system, system.state(x, v), at, settings["rtol"], settings["atol"])
+            states, used, gap, message = run(
+                system, system.state(x, v), at, settings["rtol"], settings["atol"]
             )
         except DependentConstraints as exc:  # one solve (restart False): none of it is kept
             states, used, gap, message = [system.state(x, v)], 0, 0.0, str(exc)

@@ -129,12 +129,23 @@ class ActiveSet:
     rows: np.ndarray
 
 
+def _acting(model: Model) -> np.ndarray:
+    """bool (m,): the rigid constraints on a free particle, those `dae_system.build` keeps."""
+    free = ~model.pinned
+    return (free[model.i] | free[model.j]) & (model.compliance == 0.0)
+
+
+def _signs(model: Model, keep: np.ndarray) -> np.ndarray:
+    """shape (q,): 1 for an equality of ``keep`` (q,), -s for a limit, so that a row signed
+    by it gives the limit's gap rate (times |r|)."""
+    return np.where(model.sides[keep] == 0, 1.0, -model.sides[keep])
+
+
 def active_set(model: Model, active: np.ndarray) -> ActiveSet:
     """The `ActiveSet` of ``model`` with the limits ``active`` (bool, shape (m,))."""
     system = dae_system.build(held(model, active))
     keep = (model.sides == 0) | active
-    free = ~model.pinned
-    acting = (free[model.i] | free[model.j]) & (model.compliance == 0.0)
+    acting = _acting(model)
     # build keeps the rigid constraints on a free particle, in order: a limit's row is the
     # count of kept ones before it
     kept = keep & acting
@@ -155,8 +166,7 @@ def _rows(model: Model, x: np.ndarray, keep: np.ndarray) -> np.ndarray:
     and -r at i, a limit's signed by -s so that its J v is its gap rate times |r|."""
     n, d = x.shape
     i, j = model.i[keep], model.j[keep]
-    sign = np.where(model.sides[keep] == 0, 1.0, -model.sides[keep])
-    r = (x[j] - x[i]) * sign[:, None]
+    r = (x[j] - x[i]) * _signs(model, keep)[:, None]
     J = np.zeros((keep.size, n, d))
     rows = np.arange(keep.size)
     J[rows, j] += r
@@ -186,9 +196,7 @@ def _problem(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The rigid equalities acting on free particles and the limits ``candidates`` (bool,
     (m,)): their indices (q,), J (q, n d), A = J W J^T (q, q) and which are limits (q,)."""
-    free = ~model.pinned
-    acting = (free[model.i] | free[model.j]) & (model.compliance == 0.0)
-    keep = np.flatnonzero(acting & ((model.sides == 0) | candidates))
+    keep = np.flatnonzero(_acting(model) & ((model.sides == 0) | candidates))
     J = _rows(model, x, keep)
     w = np.repeat(model.inverse_masses, x.shape[1])
     A = (J * w) @ J.T
@@ -207,19 +215,20 @@ def impact(model: Model, x: np.ndarray, v: np.ndarray, candidates: np.ndarray) -
     return v + (w * (J.T @ p)).reshape(n, d)
 
 
-def settle(model: Model, x: np.ndarray, v: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+def settle(
+    model: Model, system: DaeSystem, x: np.ndarray, v: np.ndarray, candidates: np.ndarray
+) -> np.ndarray:
     """Which of the limits ``candidates`` (bool, (m,): at their bound, not approaching)
     stay held at x, v (n, d): those whose multiplier in the acceleration-level
-    complementarity problem is positive. Returns bool, shape (m,)."""
+    complementarity problem is positive; ``system``: the model's DAE of any active set
+    (its forces without multipliers are the same for all). Returns bool, shape (m,)."""
     out = np.zeros(model.constraint_count, bool)
     if not np.any(candidates):
         return out
     keep, J, A, bounded = _problem(model, x, candidates)
-    system = dae_system.build(held(model, np.zeros(model.constraint_count, bool)))
     free_accel = dae_system.free_accelerations(system, x, v)
-    sign = np.where(model.sides[keep] == 0, 1.0, -model.sides[keep])
     u = v[model.j[keep]] - v[model.i[keep]]
-    b = J @ free_accel.ravel() + sign * np.einsum("kd,kd->k", u, u)
+    b = J @ free_accel.ravel() + _signs(model, keep) * np.einsum("kd,kd->k", u, u)
     p = _complementarity(A, b, bounded)
     scale = max(float(np.max(np.abs(p))), 1e-300)
     out[keep[bounded & (p > ZERO * scale)]] = True
@@ -274,6 +283,7 @@ def watch(model: Model, now: ActiveSet, y0: np.ndarray) -> Stop:
         for t in t0 + (t1 - t0) * np.array([0.25, 0.5, 0.75, 1.0]):
             crossed = np.flatnonzero(values(dense(float(t))) < -CROSSED)
             if crossed.size:
+                start = values(dense(before)) + CROSSED
                 roots = [
                     brentq(
                         lambda s, c=c: values(dense(s))[c] + CROSSED,
@@ -282,7 +292,7 @@ def watch(model: Model, now: ActiveSet, y0: np.ndarray) -> Stop:
                         xtol=1e-15,
                         rtol=4 * np.finfo(float).eps,
                     )
-                    if values(dense(before))[c] + CROSSED > 0
+                    if start[c] > 0
                     else before
                     for c in crossed
                 ]
@@ -294,16 +304,16 @@ def watch(model: Model, now: ActiveSet, y0: np.ndarray) -> Stop:
 
 
 def change(
-    model: Model, x: np.ndarray, v: np.ndarray, active: np.ndarray
+    model: Model, system: DaeSystem, x: np.ndarray, v: np.ndarray, active: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The limits held after an event (or at the start) at x, v (n, d), the limits
     ``active`` (bool, (m,)) held before it: the impact of those at their bound that
-    approach it, then `settle`. Returns the new active set (bool, (m,)), the velocities
-    after the impact (n, d) [m/s] and every limit at its bound (bool, (m,)), onto which the
-    caller projects the positions."""
+    approach it, then `settle` (``system`` as there). Returns the new active set (bool,
+    (m,)), the velocities after the impact (n, d) [m/s] and every limit at its bound (bool,
+    (m,)), onto which the caller projects the positions."""
     bound, approaching = at_bound(model, x, v)
     bound |= active
     if np.any(approaching):
         v = impact(model, x, v, bound)
     _, apart = at_bound(model, x, -v, RESTING)  # at the bound, moving apart after the impact
-    return settle(model, x, v, bound & ~apart), v, bound
+    return settle(model, system, x, v, bound & ~apart), v, bound
