@@ -419,9 +419,8 @@ def measure_sizes(
     found configuration timed ``cfg.repeats`` times interleaved (`accuracy_entry`)."""
     out = []
     before: dict[str, list[dict[str, Any]]] = {}  # each search's boundaries at the last size
-    base = cfg
     for k, n in enumerate(family.sizes):
-        cfg = replace(base, search_budget=family.budgets.get(n, base.search_budget))
+        budget = replace(cfg, search_budget=family.budgets.get(n, cfg.search_budget))
         model = family.build(n)
         truths: dict[str, dict[str, Any]] = {}
         results = []
@@ -433,7 +432,7 @@ def measure_sizes(
                 truths[kind] = family.truth(model, n, kind)
             log(f"{family.label(n)}, searching {search.name}")
             start = seeds(before.get(search.name, []), scale, cfg) if cfg.seeded else None
-            results.append(search_one(search, cfg, model, truths[kind], start=start))
+            results.append(search_one(search, budget, model, truths[kind], start=start))
             before[search.name] = results[-1]["boundaries"]
         found = [r for r in results if "run" in r]
         times: dict[str, Timings] = {r["name"]: new_timings() for r in found}
