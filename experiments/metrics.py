@@ -250,10 +250,33 @@ def energy_left(
     return float((np.interp(at, times, e) - v_min) / scale)
 
 
+def strains(
+    model: Model, positions: np.ndarray, present: np.ndarray | None = None
+) -> tuple[np.ndarray | None, float | None]:
+    """Per sample (k,) the largest strain of the rigid equalities at ``positions`` (k, n,
+    d), None without one (a compliant constraint stretches by design), and the largest
+    pierce of a rigid limit past its bound over the bound (`verlet.Model.strain`), None
+    without limits. present: (k, m) bool, the constraints in place at each sample (a
+    removed one strains no more); all when None."""
+    rigid = model.compliance == 0.0
+    limits = rigid & (model.sides != 0)
+    if not np.any(rigid) or not len(positions):
+        return None, None
+    each = model.strain(positions)
+    if present is not None:
+        each = np.where(present, each, 0.0)
+    strain = each[:, rigid & ~limits].max(axis=1) if np.any(rigid & ~limits) else None
+    pierce = float(np.max(each[:, limits])) if np.any(limits) else None
+    return strain, pierce
+
+
 def max_strain(model: Model, positions: np.ndarray) -> float:
+    """max_strain (`METRICS`) of ``positions`` (k, n, d): 0 without any constraint, NaN
+    where every one is compliant or a limit."""
     if model.constraint_count == 0 or len(positions) == 0:
         return 0.0
-    return float(np.max(model.strain(positions)))
+    strain, _ = strains(model, positions)
+    return float("nan") if strain is None else float(np.max(strain))
 
 
 def predictability_horizon(

@@ -154,16 +154,8 @@ def score(
     pos = positions
     vel = mt.velocities_or_differences(times, pos, velocities)
     simulated = blew_up_at if blew_up_at is not None else duration
-    strain = None
-    rigid = model.compliance == 0.0  # a compliant constraint stretches by design: physics
-    limits = rigid & (model.sides != 0)
-    pierce = None
-    if np.any(rigid) and len(pos):  # a constraint removed mid-run strains no more
-        each = np.where(timeline.present(model, times), model.strain(pos), 0.0)
-        if np.any(rigid & ~limits):
-            strain = each[:, rigid & ~limits].max(axis=1)
-        if np.any(limits):  # how far past its bound a limit was let go (0 while held)
-            pierce = float(np.max(each[:, limits]))
+    # a constraint removed mid-run strains no more
+    strain, pierce = mt.strains(model, pos, timeline.present(model, times) if len(pos) else None)
     out: dict[str, Any] = {
         "wall_per_sim_second": mt.wall_per_sim_second(walls, simulated),
         "realtime_factor": mt.realtime_factor(walls, simulated),
