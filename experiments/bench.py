@@ -309,12 +309,13 @@ def measure_speed(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str
         model = rope(n, cfg.tilt)
         times: dict[str, Timings] = {r.label: new_timings() for r in runs}
         first: dict[str, verlet.Trajectory | None] = {}
-        for rep in range(cfg.repeats):
+        repeats = cfg.repeats_at(n)
+        for rep in range(repeats):
             for run in runs:
                 traj = timed(run, model, cfg.dt, cfg.steps, times[run.label])
                 if rep == 0:
                     first[run.label] = traj
-            log(f"speed: {n} links, repeat {rep + 1}/{cfg.repeats}")
+            log(f"speed: {n} links, repeat {rep + 1}/{repeats}")
         ref = times[runs[0].label]
         for run in runs:
             traj = first[run.label]
@@ -368,6 +369,7 @@ def measure_accuracy(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[
             lambda model, n, kind: truth_of(cfg, model, kind),
             lambda n: f"accuracy: {n} links",
             dict(cfg.link_budgets),
+            dict(cfg.link_repeats),
         ),
         log,
     )
@@ -399,8 +401,8 @@ class Family:
     ``side``), ``sizes`` the sizes, ``build(size)`` the model, ``searches`` the engines'
     searches, ``kind(search, size)`` the truth kind that judges a search, ``truth(model,
     size, kind)`` that truth (`bench_search.truth_of`'s dict), ``label(size)`` the
-    progress prefix, ``budgets`` the search budget [s] of the sizes listed (else the
-    configuration's)."""
+    progress prefix, ``budgets`` the search budget [s] and ``repeats`` the timing repeats
+    of the sizes listed (else the configuration's)."""
 
     key: str
     sizes: tuple[int, ...]
@@ -410,13 +412,15 @@ class Family:
     truth: Callable[[verlet.Model, int, str], dict[str, Any]]
     label: Callable[[int], str]
     budgets: dict[int, float] = field(default_factory=dict)  # search budget [s] by size
+    repeats: dict[int, int] = field(default_factory=dict)  # timing repeats by size
 
 
 def measure_sizes(
     cfg: BenchConfig, family: Family, log: Callable[[str], None]
 ) -> list[dict[str, Any]]:
     """Per size of ``family``: every search (`search_one`) against its truth, then every
-    found configuration timed ``cfg.repeats`` times interleaved (`accuracy_entry`)."""
+    found configuration timed ``cfg.repeats`` times (``family.repeats`` at the sizes it
+    lists) interleaved (`accuracy_entry`)."""
     out = []
     before: dict[str, list[dict[str, Any]]] = {}  # each search's boundaries at the last size
     for k, n in enumerate(family.sizes):
@@ -436,10 +440,11 @@ def measure_sizes(
             before[search.name] = results[-1]["boundaries"]
         found = [r for r in results if "run" in r]
         times: dict[str, Timings] = {r["name"]: new_timings() for r in found}
-        for rep in range(cfg.repeats):
+        repeats = family.repeats.get(n, cfg.repeats)
+        for rep in range(repeats):
             for r in found:
                 timed(r["run"], model, *outer(r["run"], cfg), times[r["name"]])
-            log(f"{family.label(n)}, timing repeat {rep + 1}/{cfg.repeats}")
+            log(f"{family.label(n)}, timing repeat {rep + 1}/{repeats}")
         entry = accuracy_entry(n, truths, results, times, key=family.key)
         if family.key != "links":
             entry |= {"particles": model.particle_count, "constraints": model.constraint_count}

@@ -24,11 +24,14 @@ class BenchConfig:
     boundary between min_hz and max_hz [steps per simulated second] until the rates
     that fail and qualify are within a factor ``resolution``; strain_limit (relative)
     and error_limit [m]: the accuracy a configuration must reach; search_budget [s]:
-    wall time allowed per engine and size, link_budgets that of the rope sizes listed;
-    confirm_runs: runs of a qualifying configuration during the search, the least of them
-    its cost. reference_substeps: substeps of 1/dt of the converged verlet reference where
-    the exact truth (up to exact_max_links) is out of reach (its self-check runs twice as
-    many).
+    wall time allowed per engine and size, link_budgets that of the rope sizes listed (a
+    run is not started when the cost its variant's last run predicts would pass the
+    budget); confirm_runs: runs of a qualifying configuration during the search, the
+    least of them its cost, for runs whose stepping took under confirm_below [s] (a longer
+    run is its own average over the machine's busy phases). link_repeats: the timing
+    repeats (speed table and the found configurations) of the rope sizes listed.
+    reference_substeps: substeps of 1/dt of the converged verlet reference where the exact
+    truth (up to exact_max_links) is out of reach (its self-check runs twice as many).
 
     The cloth (`experiments.bench_runs.net`): cloth_sizes [particles per side] of the
     equal-accuracy search on the planar net, each run over cloth_duration [s], the search
@@ -68,8 +71,15 @@ class BenchConfig:
     # (links, budget [s]) of the rope sizes whose runs near their boundary cost tens of
     # seconds each (1000 links: pymunk 7 to 37 s, MuJoCo 65 s a run, measured), so that
     # 60 s allows one or two runs an engine
-    link_budgets: tuple[tuple[int, float], ...] = ((1000, 300.0),)
+    link_budgets: tuple[tuple[int, float], ...] = ((1000, 200.0),)
     confirm_runs: int = 3
+    # the three runs of a qualifying 1000-link configuration differed by 3 to 10 %
+    # (pymunk 25.6, 26.1, 28.1 s; MuJoCo 142, 146, 146 s, measured): one such run costs it
+    confirm_below: float = 5.0
+    # at 1000 links one repeat of the found configurations takes about 190 s (MuJoCo's
+    # alone 142 s) and of the speed table 55 s; their ratios lie 2x and more from the
+    # goal's 50x, so three repeats decide them
+    link_repeats: tuple[tuple[int, int], ...] = ((1000, 3),)
     reference_substeps: int = 128
     exact_max_links: int = 100
     cloth_sizes: tuple[int, ...] = (10, 30, 100)
@@ -90,6 +100,11 @@ class BenchConfig:
     def hz(self) -> int:
         """Steps per simulated second at ``dt``."""
         return round(1 / self.dt)
+
+    def repeats_at(self, links: int) -> int:
+        """The timing repeats at a rope of ``links`` links (`link_repeats`, else
+        ``repeats``)."""
+        return dict(self.link_repeats).get(links, self.repeats)
 
 
 QUICK = BenchConfig(

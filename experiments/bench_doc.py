@@ -134,6 +134,13 @@ def method(result: dict[str, Any]) -> list[str]:
             if "confirm_runs" in cfg
             else ""
         )
+        + (
+            f" (a run whose stepping takes over {cfg['confirm_below']:g} s, once: it averages "
+            "over the machine's busy moments itself); a run is not started when the cost "
+            "its variant's last run predicts would spend past the budget"
+            if "confirm_below" in cfg
+            else ""
+        )
         + ". Rates above 1/240 s run as substeps of an outer step between 1/240 and 1/480 "
         "s; a variant stops early when a failing run that went the whole way already cost "
         "more than the cheapest qualifying run found. A configuration qualifies when it "

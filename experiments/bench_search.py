@@ -18,10 +18,12 @@ per simulated second.
 While the boundaries are bracketed, the pending run of least estimated cost (the
 variant's last stepping time scaled by the rate) goes first, so the variants share the
 budget by cost. A qualifying run is run ``confirm_runs`` times and costed by the least, so
-that one slow moment of a shared machine does not decide the cheapest. A variant stops
-early when a failing run already costs more (its one-run stepping time) than the cheapest
-qualifying run found so far: a finer step would only cost more. The whole search stops
-when its wall-time budget is spent. The result is the cheapest
+that one slow moment of a shared machine does not decide the cheapest (a run whose
+stepping takes over ``confirm_below`` s once: it averages over those moments itself). A
+variant stops early when a failing run already costs more (its one-run stepping time) than
+the cheapest qualifying run found so far: a finer step would only cost more. The whole
+search stops when its wall-time budget is spent, or when the next run, costed by its
+variant's last one, would spend past it. The result is the cheapest
 *measured* qualifying run; the bench then times it again with the others, interleaved.
 
 Every run is judged against one truth per model: the exact engine's (or a converged verlet
@@ -431,14 +433,21 @@ def search_one(
     spent = 0.0
     best: dict[str, Any] | None = None
 
-    def attempt(variant: Variant, hz: int) -> dict[str, Any] | None:
-        """The record of the variant at about ``hz``; None when the budget is spent or the
-        engine cannot represent the model (noted in ``result``)."""
+    def attempt(variant: Variant, hz: int, cost: float = 0.0) -> dict[str, Any] | None:
+        """The record of the variant at about ``hz``; None when the budget is spent, or
+        ``cost`` (the run's stepping [s] its variant's last run predicts, 0 unknown) would
+        spend past it, or the engine cannot represent the model (noted in ``result``)."""
         nonlocal spent, best
         if (variant, hz) in done:
             return done[(variant, hz)]
         if spent > cfg.search_budget:
             result["stopped"] = f"search budget of {cfg.search_budget:g} s spent"
+            return None
+        if spent + cost > cfg.search_budget:
+            result["stopped"] = (
+                f"search budget of {cfg.search_budget:g} s spent: {spent:.3g} s, and the next "
+                f"run ({search.run(variant, hz, cfg).label}) would take about {cost:.3g} s"
+            )
             return None
         run = search.run(variant, hz, cfg)
         dt, steps = outer(run, cfg)
@@ -455,7 +464,8 @@ def search_one(
             "wall_once": wall_per_sim_second(traj, dt, steps),
             **judge(traj, model, truth, cfg, steps),
         }
-        if rec["ok"]:  # a candidate for the cheapest: the least of a few runs, not one
+        # a candidate for the cheapest: the least of a few runs, not one (a long run once)
+        if rec["ok"] and rec["wall_once"] * cfg.duration < cfg.confirm_below:
             walls = [rec["wall_once"]]
             for _ in range(cfg.confirm_runs - 1):
                 t0 = time.perf_counter()
@@ -463,6 +473,8 @@ def search_one(
                 spent += time.perf_counter() - t0
                 walls.append(wall_per_sim_second(again, dt, steps))
             rec["wall_once"], rec["wall_runs"] = min(walls), walls
+        elif rec["ok"]:
+            rec["wall_runs"] = [rec["wall_once"]]
         tried.append(rec)
         runs[run.label] = run
         done[(variant, hz)] = rec
@@ -497,7 +509,7 @@ def search_one(
     while pending and "stopped" not in result:
         variant = min(pending, key=estimate.__getitem__)  # the first of equals: variant order
         hz = pending.pop(variant)
-        rec = attempt(variant, hz)
+        rec = attempt(variant, hz, estimate[variant] * cfg.duration)
         if rec is None:
             if "unsupported" in result:
                 return result
@@ -530,7 +542,7 @@ def search_one(
             if mid in (a, b):  # neighbouring rates
                 settled = True
                 break
-            rec = attempt(variant, mid)
+            rec = attempt(variant, mid, done[(variant, b)]["wall_once"] * mid / b * cfg.duration)
             if rec is None:
                 break
             if rec["ok"]:

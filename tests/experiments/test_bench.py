@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from experiments import bench, bench_reference, bench_runs, bench_search
-from experiments.bench_config import QUICK, cloth_config
+from experiments.bench_config import QUICK, BenchConfig, cloth_config
 from experiments.bench_doc import markdown
 from experiments.bench_floor import floor_sweeps
 from experiments.bench_stats import MET, NOISE, NOT_MET, UNMEASURED, ratio_spread, spread, verdict
@@ -411,6 +411,43 @@ def test_a_spent_budget_stops_the_search_before_any_run():
     out = syn.search("pymunk", syn.pymunk_rule, replace(syn.CFG, search_budget=-1.0))
     assert out["stopped"] == "search budget of -1 s spent"
     assert out["tried"] == [] and "closest" not in out
+
+
+def test_a_run_its_variant_predicts_past_the_budget_is_not_started():
+    # nothing qualifies; a run's stepping costs hz ms by its own record, while the
+    # stand-ins spend next to no real time: after 1/960 s (0.96 s) the variant predicts
+    # 1.92 s for 1/1920 s, which a 1.5 s budget does not start and a 2 s one does
+    def rule(hz, _settings):
+        return syn.Outcome(0.5, 0.5, wall=hz * 1e-3)
+
+    calls: list[str] = []
+    out = syn.search("pybullet multibody", rule, replace(syn.CFG, search_budget=1.5), calls)
+    assert [t["hz"] for t in out["tried"]] == [240, 480, 960]
+    assert out["stopped"].startswith("search budget of 1.5 s spent")
+    assert "the next run (pybullet multibody dt=1/1920) would take about 1.92 s" in out["stopped"]
+    full = syn.search("pybullet multibody", rule, replace(syn.CFG, search_budget=2.0))
+    assert [t["hz"] for t in full["tried"]] == [240, 480, 960, 1920]
+
+
+@pytest.mark.parametrize(
+    "wall, runs", [(1.0, syn.CFG.confirm_runs), (6.0, 1)], ids=["short-confirmed", "long-once"]
+)
+def test_a_qualifying_run_is_confirmed_only_when_it_is_short(wall, runs):
+    # confirm_below (5 s of stepping): a longer run averages the machine's busy moments
+    # itself, and a repeat of it would cost the budget another run
+    calls: list[str] = []
+    rule = syn.from_rate(240, syn.Outcome(0.0, 0.001))
+    out = syn.search(
+        "pybullet multibody", lambda hz, s: replace(rule(hz, s), wall=wall), calls=calls
+    )
+    assert out["found"]["wall_runs"] == [wall] * runs
+    assert len(calls) == len(out["tried"]) + (runs - 1) * sum(t["ok"] for t in out["tried"])
+
+
+def test_the_timing_repeats_of_a_listed_size_are_its_own():
+    cfg = BenchConfig()
+    assert cfg.repeats_at(1000) == dict(cfg.link_repeats)[1000] < cfg.repeats
+    assert cfg.repeats_at(100) == cfg.repeats
 
 
 def test_the_truth_is_interpolated_to_each_runs_own_times():

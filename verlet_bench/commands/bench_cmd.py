@@ -39,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", help="folder for bench.json (default: the current folder)")
     parser.add_argument(
         "--repeats",
-        help=f"repeats of the timing tables (default 11, --quick 9; at least {MIN_REPEATS})",
+        help=f"repeats of the timing tables at every size (default 11 and 3 at 1000 links, "
+        f"--quick 9; at least {MIN_REPEATS})",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     parser.add_argument(
@@ -123,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
     path = None if args.json == "-" else json_path(args)  # None: the result on stdout
     cfg = QUICK if args.quick else BenchConfig()
     if repeats is not None:
-        cfg = replace(cfg, repeats=repeats)
+        cfg = replace(cfg, repeats=repeats, link_repeats=())
 
     def log(text: str) -> None:
         if not args.quiet:
