@@ -15,6 +15,7 @@ from experiments.bench_stats import SPREAD_PERCENTILES
 from experiments.bench_text import (
     Table,
     cloth_words,
+    deeper_lines,
     goal_lines,
     goal_rule,
     machine_lines,
@@ -232,6 +233,10 @@ def markdown(result: dict[str, Any]) -> str:
         out += [f"Rederived: {result['rederived']}.", ""]
     for table in tables(result):
         out += md_table(table)
+    deeper = deeper_lines(result)
+    if deeper:
+        out += ["### Deeper chains", "", deeper[0][0].upper() + deeper[0][1:], ""]
+        out += [*(f"- {d}" for d in deeper[1:]), ""]
     out += ["### Goals", "", goal_rule() + ".", ""]
     out += [f"- {line.strip()}" for line in goal_lines(result)]
     fields = JSON_FIELDS + (CLOTH_FIELDS if "cloth" in result else "")

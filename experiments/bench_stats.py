@@ -66,3 +66,12 @@ def verdict(ratio: dict[str, Any], goal: float, at_least: bool) -> str:
         return UNMEASURED
     good, bad = (low >= goal, high < goal) if at_least else (high <= goal, low > goal)
     return MET if good else NOT_MET if bad else NOISE
+
+
+def exponent(points: Sequence[tuple[int, float]]) -> float | None:
+    """The least-squares slope k of log cost against log size over ``points`` ((size,
+    cost), ...): cost ~ size^k; None below two sizes."""
+    if len({n for n, _ in points}) < 2:
+        return None
+    n, c = np.log([p[0] for p in points]), np.log([p[1] for p in points])
+    return float(np.polyfit(n, c, 1)[0])

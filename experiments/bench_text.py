@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from experiments.bench_stats import SPREAD_PERCENTILES
+from experiments.bench_stats import SPREAD_PERCENTILES, exponent
 
 
 @dataclass(frozen=True)
@@ -378,10 +378,47 @@ def newton_device_line(device: str | None) -> str:
     )
 
 
+def deeper_lines(result: dict[str, Any], factor: int = 10) -> list[str]:
+    """Why the rope stops where it does, from the run's own figures: per engine with a
+    qualifying configuration at the two largest sizes, the slope k of its cost per
+    simulated second between them (cost ~ n^k) and the one run it predicts at ``factor``
+    times the largest size [s], against the search budget there (estimates, not
+    measurements); empty below two sizes."""
+    sizes = result.get("accuracy", [])
+    if len(sizes) < 2:
+        return []
+    (a, b), cfg = sizes[-2:], result["config"]
+    budget = dict(cfg.get("link_budgets", [])).get(b["links"], cfg["search_budget"])
+    cost = {
+        (s["links"], e["name"]): e["wall_per_sim_second"]
+        for s in (a, b)
+        for e in s["engines"]
+        if e.get("found") and e.get("wall_per_sim_second")
+    }
+    n = b["links"] * factor
+    out = [
+        f"the rope stops at {b['links']} links: each engine's cost per simulated second at "
+        f"equal accuracy from {a['links']} to {b['links']} links as n^k, and one "
+        f"{cfg['duration']:g} s run at {n} links by that slope (an estimate, not measured) "
+        f"against the {budget:g} s a search has at {b['links']}:"
+    ]
+    for e in b["engines"]:
+        lo, hi = cost.get((a["links"], e["name"])), cost.get((b["links"], e["name"]))
+        k = exponent([(a["links"], lo), (b["links"], hi)]) if lo and hi else None
+        if k is None:
+            continue
+        run = hi * factor**k * cfg["duration"]
+        out.append(f"{e['name']}: k = {k:.2f}, one run at {n} links about {run:.3g} s")
+    return out if len(out) > 1 else []
+
+
 def report(result: dict[str, Any]) -> str:
     """The printed tables of a bench result."""
     body: list[str] = [*machine_lines(result), ""]
     for table in tables(result):
         body += [*plain(table), ""]
+    deeper = deeper_lines(result)
+    if deeper:
+        body += ["DEEPER CHAINS", *(f"   {d}" for d in deeper), ""]
     goals = ["GOALS (ratios from this run; " + goal_rule() + ")"]
     return "\n".join(body + goals + [f"   {g}" for g in goal_lines(result)])

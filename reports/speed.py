@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from experiments.bench_stats import exponent
 from experiments.bench_text import Table, goal_lines, goal_rule, machine_lines, tables
 
 BENCH_FILE = "bench.json"
@@ -145,14 +146,6 @@ def scaling_points(
         else ""
     )
     return {k: tuple(sorted(v)) for k, v in points.items()}, rule
-
-
-def exponent(points: Points) -> float | None:
-    """The least-squares slope of log cost against log links (None below two sizes)."""
-    if len({n for n, _ in points}) < 2:
-        return None
-    n, c = np.log([p[0] for p in points]), np.log([p[1] for p in points])
-    return float(np.polyfit(n, c, 1)[0])
 
 
 def scaling_figure(speed: Speed, path: Path) -> Path | None:

@@ -20,7 +20,7 @@ from experiments.bench_config import QUICK, BenchConfig, cloth_config
 from experiments.bench_doc import markdown
 from experiments.bench_floor import floor_sweeps
 from experiments.bench_stats import MET, NOISE, NOT_MET, UNMEASURED, ratio_spread, spread, verdict
-from experiments.bench_text import report
+from experiments.bench_text import deeper_lines, report
 from tests.experiments import bench_result as syn
 from verlet.projections import project_jakobsen
 from verlet_bench.cli import main
@@ -521,6 +521,24 @@ def test_goals_follow_the_spreads(result):
 
 
 # ---------------------------------------------------------------- JSON and tables
+
+
+def test_deeper_chains_are_predicted_by_the_slope_of_the_two_largest_sizes():
+    # cost 0.01 s at 100 links and 1 s at 1000: k = 2, so one 1 s run at 10,000 links
+    # about 100 s; an engine found at one size only has no slope
+    def size(links, costs):
+        found = {"hz": 1}
+        engines = [{"name": k, "found": found, "wall_per_sim_second": c} for k, c in costs.items()]
+        return {"links": links, "engines": [*engines, {"name": "never", "stopped": "-"}]}
+
+    result = {
+        "config": {"duration": 1.0, "search_budget": 60.0, "link_budgets": [[1000, 200.0]]},
+        "accuracy": [size(100, {"a": 0.01, "b": 2.0}), size(1000, {"a": 1.0})],
+    }
+    head, *rows = deeper_lines(result)
+    assert "against the 200 s a search has at 1000" in head
+    assert rows == ["a: k = 2.00, one run at 10000 links about 100 s"]
+    assert deeper_lines({"config": result["config"], "accuracy": result["accuracy"][:1]}) == []
 
 
 def test_the_result_survives_json(result):
