@@ -312,7 +312,7 @@ def measure_speed(cfg: BenchConfig, log: Callable[[str], None]) -> list[dict[str
         repeats = cfg.repeats_at(n)
         for rep in range(repeats):
             for run in runs:
-                traj = timed(run, model, cfg.dt, cfg.steps, times[run.label])
+                traj = timed(run, model, cfg.dt, cfg.steps, times[run.label], cfg.min_sample)
                 if rep == 0:
                     first[run.label] = traj
             log(f"speed: {n} links, repeat {rep + 1}/{repeats}")
@@ -443,7 +443,7 @@ def measure_sizes(
         repeats = family.repeats.get(n, cfg.repeats)
         for rep in range(repeats):
             for r in found:
-                timed(r["run"], model, *outer(r["run"], cfg), times[r["name"]])
+                timed(r["run"], model, *outer(r["run"], cfg), times[r["name"]], cfg.min_sample)
             log(f"{family.label(n)}, timing repeat {rep + 1}/{repeats}")
         entry = accuracy_entry(n, truths, results, times, key=family.key)
         if family.key != "links":

@@ -94,8 +94,17 @@ def method(result: dict[str, Any]) -> list[str]:
         "Everything runs on one rope: `n` links of 1/n m and 1/n kg (1 m, 1 kg in all), pinned "
         f"at one end and released from rest tilted {cfg['tilt']:g} degrees from straight down, "
         f"dt = {dt}, {cfg['duration']:g} simulated second(s). Each timing table is measured "
-        f"{cfg['repeats']} times (`--repeats`), and every repeat runs every configuration of "
-        "the table in turn, so a busy phase of the shared machine slows all rows alike. Every "
+        f"{cfg['repeats']} times (`--repeats`"
+        + "".join(f"; {r} at {n} links" for n, r in cfg.get("link_repeats", []))
+        + "), and every repeat runs every configuration of the table in turn, so a busy "
+        "phase of the shared machine slows all rows alike"
+        + (
+            f"; one sample of a configuration is its run made again until the calls add up "
+            f"to {cfg['min_sample']:g} s (a 2 ms run is timed over tens of runs)"
+            if cfg.get("min_sample")
+            else ""
+        )
+        + ". Every "
         "ratio is formed within each repeat first and given as the median of those "
         f"per-repeat ratios with their spread, the {low:g}th to {high:g}th percentile. A goal "
         "is met only when the whole spread is on its side, not met when the whole spread is "

@@ -134,21 +134,46 @@ def new_timings() -> Timings:
     return {"step": [], "readout": [], "setup": []}
 
 
+MAX_SAMPLE_RUNS = 1000  # runs in one timing sample at most (a run of ~0 s)
+
+
 def timed(
-    run: Run, model: verlet.Model, dt: float, steps: int, into: Timings | None = None
+    run: Run,
+    model: verlet.Model,
+    dt: float,
+    steps: int,
+    into: Timings | None = None,
+    min_sample: float = 0.0,
 ) -> verlet.Trajectory | None:
-    """`simulate` the run, appending its split times to ``into``; None if unsupported."""
-    t0 = time.perf_counter()
-    traj = simulate(run, model, dt, steps)
-    outer = time.perf_counter() - t0
-    if traj is not None and into is not None:
-        step, readout = split_seconds(traj)
-        reached = reached_seconds(traj, dt, steps)
-        nan = float("nan")
-        into["step"].append(step / reached if reached > 0 else nan)
-        into["readout"].append(readout / reached if reached > 0 else nan)
-        into["setup"].append(outer - step - readout)
-    return traj
+    """`simulate` the run, appending its split times to ``into``; None if unsupported.
+
+    One sample is the run made again until its calls add up to ``min_sample`` [s] of wall
+    time (at most MAX_SAMPLE_RUNS runs; asv's ``number``), and its figures are those
+    runs' totals over the simulated time they reached (setup: per run): a 2 ms run is
+    timed over tens of runs, not by one reading of the clock. Returns the first run's
+    trajectory."""
+    first = None
+    step = readout = setup = reached = wall = 0.0
+    runs = 0
+    while runs < MAX_SAMPLE_RUNS:
+        t0 = time.perf_counter()
+        traj = simulate(run, model, dt, steps)
+        outer = time.perf_counter() - t0
+        if traj is None or into is None:
+            return traj
+        first = traj if first is None else first
+        runs += 1
+        s, r = split_seconds(traj)
+        step, readout, setup = step + s, readout + r, setup + outer - s - r
+        reached += reached_seconds(traj, dt, steps)
+        wall += outer
+        if wall >= min_sample:
+            break
+    nan = float("nan")
+    into["step"].append(step / reached if reached > 0 else nan)
+    into["readout"].append(readout / reached if reached > 0 else nan)
+    into["setup"].append(setup / runs)
+    return first
 
 
 def timing_figures(t: Timings) -> dict[str, Any]:

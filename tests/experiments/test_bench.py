@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import verlet
 from experiments import bench, bench_reference, bench_runs, bench_search
 from experiments.bench_config import QUICK, BenchConfig, cloth_config
 from experiments.bench_doc import markdown
@@ -217,6 +218,28 @@ def test_the_peers_time_their_readout_apart(label):
     assert step > 0 and readout > 0 and step <= traj.wall_seconds
     assert into["step"] == [step / (24 * QUICK.dt)]
     assert into["setup"][0] >= 0
+
+
+def test_a_timing_sample_adds_runs_up_to_its_wall_time(monkeypatch):
+    # each stand-in run takes 2 ms of real time and reports 1 ms of stepping over the
+    # whole 0.1 s: a 20 ms sample is about 10 runs (sleep overshoots: fewer, not more),
+    # one figure per sample, their totals over the simulated time they reached
+    calls = []
+
+    def simulate(run, model, dt, steps):
+        calls.append(run.label)
+        time.sleep(0.002)
+        times = np.arange(steps + 1) * dt
+        return verlet.Trajectory(times, np.zeros((steps + 1, 2, 2)), None, 1e-3)
+
+    monkeypatch.setattr(bench_runs, "simulate", simulate)
+    into = bench.new_timings()
+    run = bench.speed_runs()[0]
+    bench.timed(run, syn.MODEL, 0.01, 10, into, min_sample=0.02)
+    assert 2 <= len(calls) <= 10
+    assert into["step"] == [pytest.approx(1e-3 / 0.1)] and len(into["setup"]) == 1
+    bench.timed(run, syn.MODEL, 0.01, 10, into)  # no min_sample: one run
+    assert len(calls) <= 11 and len(into["step"]) == 2
 
 
 # ---------------------------------------------------------------- cost at equal accuracy
