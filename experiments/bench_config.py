@@ -10,8 +10,8 @@ class BenchConfig:
     """What one bench run measures.
 
     repeats: repeats of the timing tables (speed, accuracy), each sample of a
-    configuration its run made again until its calls add up to min_sample [s]
-    (`bench_runs.timed`); kernel_repeats: of the
+    configuration the least of its run made again until the calls add up to
+    min_sample [s] (`bench_runs.timed`); kernel_repeats: of the
     kernel table (floor and kernel samples alternate, so each kernel has that many
     ratios); dt [s]: the step of the timing table and the one the searches start from;
     duration [s] simulated per run; tilt [deg] of the release; speed_sizes /
@@ -49,9 +49,10 @@ class BenchConfig:
     """
 
     repeats: int = 11
-    # [s] of wall time one timing sample adds up to, its run made again until then: at 100
-    # links verlet's run steps for 2 ms, which one reading of a shared machine's clock
-    # times to 10 % (per-repeat ratios 8.1 to 12.8 around a 10x goal, measured)
+    # [s] of wall time one timing sample adds up to, its run made again until then and the
+    # least of them taken: at 100 links verlet's run steps for 2 ms, and a slow moment of
+    # this VM (measured: 2 of 9 repeats at 1.75x for every verlet row, not for MuJoCo's
+    # beside them) put the per-repeat ratios at 6.4 to 17.4 around the 10x goal
     min_sample: float = 0.1
     kernel_repeats: int = 21
     dt: float = 1 / 240
@@ -114,8 +115,8 @@ class BenchConfig:
 
 
 QUICK = BenchConfig(
-    repeats=9,
-    min_sample=0.02,
+    repeats=7,
+    min_sample=0.01,
     speed_sizes=(10, 100),
     accuracy_sizes=(10, 100),
     iterations_grid=(1, 10),

@@ -99,8 +99,9 @@ def method(result: dict[str, Any]) -> list[str]:
         + "), and every repeat runs every configuration of the table in turn, so a busy "
         "phase of the shared machine slows all rows alike"
         + (
-            f"; one sample of a configuration is its run made again until the calls add up "
-            f"to {cfg['min_sample']:g} s (a 2 ms run is timed over tens of runs)"
+            f"; one sample of a configuration is the least of its run made again until the "
+            f"calls add up to {cfg['min_sample']:g} s (timeit's rule: a slow moment of the "
+            "machine only lengthens a run; a 2 ms run is the least of tens)"
             if cfg.get("min_sample")
             else ""
         )

@@ -148,31 +148,31 @@ def timed(
     """`simulate` the run, appending its split times to ``into``; None if unsupported.
 
     One sample is the run made again until its calls add up to ``min_sample`` [s] of wall
-    time (at most MAX_SAMPLE_RUNS runs; asv's ``number``), and its figures are those
-    runs' totals over the simulated time they reached (setup: per run): a 2 ms run is
-    timed over tens of runs, not by one reading of the clock. Returns the first run's
-    trajectory."""
+    time (at most MAX_SAMPLE_RUNS runs; asv's ``number``), and each of its figures is the
+    least over those runs (timeit's rule: a slow moment of the shared machine only
+    lengthens a run), so a 2 ms run is not timed by one reading of the clock in one such
+    moment. Returns the first run's trajectory."""
     first = None
-    step = readout = setup = reached = wall = 0.0
-    runs = 0
-    while runs < MAX_SAMPLE_RUNS:
+    figures: Timings = new_timings()
+    wall = 0.0
+    while len(figures["step"]) < MAX_SAMPLE_RUNS:
         t0 = time.perf_counter()
         traj = simulate(run, model, dt, steps)
         outer = time.perf_counter() - t0
         if traj is None or into is None:
             return traj
         first = traj if first is None else first
-        runs += 1
-        s, r = split_seconds(traj)
-        step, readout, setup = step + s, readout + r, setup + outer - s - r
-        reached += reached_seconds(traj, dt, steps)
+        step, readout = split_seconds(traj)
+        reached = reached_seconds(traj, dt, steps)
+        nan = float("nan")
+        figures["step"].append(step / reached if reached > 0 else nan)
+        figures["readout"].append(readout / reached if reached > 0 else nan)
+        figures["setup"].append(outer - step - readout)
         wall += outer
         if wall >= min_sample:
             break
-    nan = float("nan")
-    into["step"].append(step / reached if reached > 0 else nan)
-    into["readout"].append(readout / reached if reached > 0 else nan)
-    into["setup"].append(setup / runs)
+    for key, values in figures.items():
+        into[key].append(min(values))
     return first
 
 

@@ -220,17 +220,18 @@ def test_the_peers_time_their_readout_apart(label):
     assert into["setup"][0] >= 0
 
 
-def test_a_timing_sample_adds_runs_up_to_its_wall_time(monkeypatch):
-    # each stand-in run takes 2 ms of real time and reports 1 ms of stepping over the
-    # whole 0.1 s: a 20 ms sample is about 10 runs (sleep overshoots: fewer, not more),
-    # one figure per sample, their totals over the simulated time they reached
+def test_a_timing_sample_is_the_least_of_its_runs_over_its_wall_time(monkeypatch):
+    # each stand-in run takes 2 ms of real time and reports 3, 1 or 2 ms of stepping (in
+    # turn) over the whole 0.1 s: a 20 ms sample is about 10 runs (sleep overshoots:
+    # fewer, not more), one figure per sample, the least of its runs' (the 1 ms one)
     calls = []
 
     def simulate(run, model, dt, steps):
         calls.append(run.label)
         time.sleep(0.002)
         times = np.arange(steps + 1) * dt
-        return verlet.Trajectory(times, np.zeros((steps + 1, 2, 2)), None, 1e-3)
+        wall = (3e-3, 1e-3, 2e-3)[(len(calls) - 1) % 3]
+        return verlet.Trajectory(times, np.zeros((steps + 1, 2, 2)), None, wall)
 
     monkeypatch.setattr(bench_runs, "simulate", simulate)
     into = bench.new_timings()
@@ -238,8 +239,9 @@ def test_a_timing_sample_adds_runs_up_to_its_wall_time(monkeypatch):
     bench.timed(run, syn.MODEL, 0.01, 10, into, min_sample=0.02)
     assert 2 <= len(calls) <= 10
     assert into["step"] == [pytest.approx(1e-3 / 0.1)] and len(into["setup"]) == 1
-    bench.timed(run, syn.MODEL, 0.01, 10, into)  # no min_sample: one run
-    assert len(calls) <= 11 and len(into["step"]) == 2
+    n = len(calls)
+    bench.timed(run, syn.MODEL, 0.01, 10, into)  # no min_sample: one run, as it came
+    assert len(calls) == n + 1 and len(into["step"]) == 2
 
 
 # ---------------------------------------------------------------- cost at equal accuracy

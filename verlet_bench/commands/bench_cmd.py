@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--repeats",
         help=f"repeats of the timing tables at every size (default 11 and 3 at 1000 links, "
-        f"--quick 9; at least {MIN_REPEATS})",
+        f"--quick 7; at least {MIN_REPEATS})",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     parser.add_argument(
