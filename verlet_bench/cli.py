@@ -114,6 +114,15 @@ def _terminate(signum: int, frame: object) -> None:
     raise Terminated
 
 
+# what an interrupted command leaves behind, where it writes anything
+_KEPT = {
+    "run": "; finished cells are kept, rerun to resume",
+    "suite": "; finished cells are kept, rerun to resume",
+    "check": "; finished cells are kept, rerun to resume",
+    "bench": "; nothing written (the bench writes its JSON at the end of a run)",
+}
+
+
 def main(argv: list[str] | None = None) -> int:
     if argv is None:  # the program itself (not a call from Python): its exit is the process's
         # every object frozen out of the collector before the interpreter's teardown, whose
@@ -152,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt as exc:
         name = "terminated" if isinstance(exc, Terminated) else "interrupted"
-        print(f"verlet-bench: {name}; finished cells are kept, rerun to resume", file=sys.stderr)
+        print(f"verlet-bench: {name}{_KEPT.get(args.command, '')}", file=sys.stderr)
         return 143 if isinstance(exc, Terminated) else 130
     finally:
         signal.signal(signal.SIGTERM, previous)

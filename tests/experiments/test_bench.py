@@ -719,6 +719,22 @@ def test_bad_options_give_one_line(argv, message, capsys):
     assert "\n" not in err
 
 
+def test_an_interrupted_bench_says_it_wrote_nothing(tmp_path, monkeypatch, capsys):
+    # the bench writes its JSON once, at the end: a Ctrl-C before that leaves no file and
+    # says so (not the suite's "finished cells are kept")
+    def interrupted(cfg, log):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench, "run_bench", interrupted)
+    out = tmp_path / "b.json"
+    assert main(["bench", "--quick", "--quiet", "--json", str(out)]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "verlet-bench: interrupted; nothing written (the bench writes its JSON at the end of a run)"
+    ]
+    assert not out.exists()
+
+
 @pytest.mark.parametrize(
     "content, message",
     [("{not json", "is not JSON"), ("[1, 2]", "not a JSON object"), ("{}", "no 'machine' field")],
