@@ -118,7 +118,7 @@ def _terminate(signum: int, frame: object) -> None:
 _KEPT = {
     "run": "; finished cells are kept, rerun to resume",
     "suite": "; finished cells are kept, rerun to resume",
-    "check": "; finished cells are kept, rerun to resume",
+    "check": "; the check did not finish, no verdict (rerun it: a check starts afresh)",
     "bench": "; nothing written (the bench writes its JSON at the end of a run)",
 }
 
