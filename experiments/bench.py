@@ -439,17 +439,38 @@ def measure_sizes(
             results.append(search_one(search, budget, model, truths[kind], start=start))
             before[search.name] = results[-1]["boundaries"]
         found = [r for r in results if "run" in r]
-        times: dict[str, Timings] = {r["name"]: new_timings() for r in found}
+        cands = {(r["name"], k): run for r in found for k, run in r.pop("candidates").items()}
+        each: dict[tuple[str, str], Timings] = {key: new_timings() for key in cands}
         repeats = family.repeats.get(n, cfg.repeats)
         for rep in range(repeats):
-            for r in found:
-                timed(r["run"], model, *outer(r["run"], cfg), times[r["name"]], cfg.min_sample)
+            for key, run in cands.items():
+                timed(run, model, *outer(run, cfg), each[key], cfg.min_sample)
             log(f"{family.label(n)}, timing repeat {rep + 1}/{repeats}")
+        times = {r["name"]: choose(r, cands, each) for r in found}
         entry = accuracy_entry(n, truths, results, times, key=family.key)
         if family.key != "links":
             entry |= {"particles": model.particle_count, "constraints": model.constraint_count}
         out.append(entry)
     return out
+
+
+def choose(
+    r: dict[str, Any],
+    cands: dict[tuple[str, str], Run],
+    each: dict[tuple[str, str], Timings],
+) -> Timings:
+    """The search result ``r``'s candidate (`search_one`'s ``candidates``, timed
+    interleaved in ``each`` by (search name, label)) of least median stepping: it becomes
+    ``r``'s ``found`` and ``run``, every candidate's median goes to ``r["selection"]``;
+    returns its timings."""
+    mine = {k: t for (name, k), t in each.items() if name == r["name"]}
+    label = min(mine, key=lambda k: float(np.median(mine[k]["step"])))
+    r["found"] = next(t for t in r["tried"] if t["label"] == label)
+    r["run"] = cands[(r["name"], label)]
+    r["selection"] = [
+        {"label": k, "wall_per_sim_second": float(np.median(t["step"]))} for k, t in mine.items()
+    ]
+    return mine[label]
 
 
 def accuracy_entry(
@@ -468,6 +489,7 @@ def accuracy_entry(
     verlets = [r for r in results if "run" in r and r["engine"] == "verlet"]
     best = min(verlets, key=lambda r: np.median(times[r["name"]]["step"])) if verlets else None
     for r in results:
+        r.pop("candidates", None)
         if r.pop("run", None) is not None:
             r |= timing_figures(times[r["name"]])
             if best is not None:

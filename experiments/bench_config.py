@@ -80,6 +80,10 @@ class BenchConfig:
     # 60 s allows one or two runs an engine
     link_budgets: tuple[tuple[int, float], ...] = ((1000, 200.0),)
     confirm_runs: int = 3
+    # the search's qualifying runs within this factor of its cheapest are timed again,
+    # interleaved, and the least median kept (a slow minute of this VM doubled verlet's
+    # cost during its search, measured)
+    near: float = 2.0
     # the three runs of a qualifying 1000-link configuration differed by 3 to 10 %
     # (pymunk 25.6, 26.1, 28.1 s; MuJoCo 142, 146, 146 s, measured): one such run costs it
     confirm_below: float = 5.0

@@ -95,7 +95,11 @@ def method(result: dict[str, Any]) -> list[str]:
         f"at one end and released from rest tilted {cfg['tilt']:g} degrees from straight down, "
         f"dt = {dt}, {cfg['duration']:g} simulated second(s). Each timing table is measured "
         f"{cfg['repeats']} times (`--repeats`"
-        + "".join(f"; {r} at {n} links" for n, r in cfg.get("link_repeats", []))
+        + "".join(
+            f"; {r} at {n} links"
+            for n, r in cfg.get("link_repeats", [])
+            if n in (*cfg["speed_sizes"], *cfg["accuracy_sizes"])
+        )
         + "), and every repeat runs every configuration of the table in turn, so a busy "
         "phase of the shared machine slows all rows alike"
         + (
@@ -160,8 +164,18 @@ def method(result: dict[str, Any]) -> list[str]:
         "truth is interpolated to each run's own sample times (cubic Hermite through the "
         "truth's positions and velocities at 1/240 s; its check, the spline through every "
         "second sample at the others, is shown). The cheapest measured qualifying run of "
-        "each engine is then timed together with the others and divided by the cheapest "
-        "qualifying verlet one; the cheapest peer's ratio is taken repeat by repeat "
+        "each engine"
+        + (
+            f", with every variant's cheapest qualifying run within {cfg['near']:g}x of its "
+            "cost (the search costs runs one after another, so a slow minute of the machine "
+            "can reorder them), is then timed together with the others; each engine keeps "
+            "its candidate of least median stepping, divided by the cheapest qualifying "
+            "verlet one"
+            if "near" in cfg
+            else " is then timed together with the others and divided by the cheapest "
+            "qualifying verlet one"
+        )
+        + "; the cheapest peer's ratio is taken repeat by repeat "
         "(whichever peer is cheapest in that repeat). "
         f"The truth up to {cfg['exact_max_links']} links is the exact engine (DOP853; for "
         "pybullet-p2p the rigid-link chain of its sphere inertia); beyond, verlet direct "

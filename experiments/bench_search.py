@@ -418,7 +418,9 @@ def search_one(
     ``wall_once``: the stepping of that run per simulated second, for a qualifying one
     the least of ``cfg.confirm_runs`` runs, all in ``wall_runs``; and `judge`'s figures),
     ``boundaries`` (per variant: the rates that failed and qualified, or why the variant
-    ended), then ``found`` (the cheapest qualifying record) and ``run`` (its Run), and
+    ended), then ``found`` (the cheapest qualifying record), ``run`` (its Run) and
+    ``candidates`` (label -> Run: it and every variant's cheapest qualifying run within
+    ``cfg.near`` times its cost, for the bench to time interleaved), and
     ``stopped`` when the budget ran out; without a qualifying run, ``stopped`` and
     ``closest`` (the nearest miss); or ``unsupported``. ``simulate``: how a run is made
     (`bench_runs.simulate`, or a stand-in in the tests); ``start``: the rate each variant
@@ -569,6 +571,14 @@ def search_one(
     if best is not None:
         result["found"] = best
         result["run"] = runs[best["label"]]
+        # every variant's cheapest qualifying run within cfg.near of the best: the search
+        # costs runs one after another, so a slow minute of the machine can reorder them
+        # (measured: verlet's 1/307 s at 2.92 ms against 1/540 s at 2.47 ms, 2x its
+        # cost in an idle minute); the bench times these again, interleaved, and keeps
+        # the least
+        near = [done[(v, hi[v])] for v in search.variants(cfg) if v in hi]
+        near = [r for r in near if r["ok"] and r["wall_once"] <= cfg.near * best["wall_once"]]
+        result["candidates"] = {r["label"]: runs[r["label"]] for r in [best, *near]}
         return result
     result.setdefault("stopped", "no variant qualifies within the searched rates")
     if tried:

@@ -121,7 +121,7 @@ def speed_table(result: dict[str, Any]) -> Table:
     notes = (
         f"rope tilted {cfg['tilt']:g} deg, dt = 1/{round(1 / cfg['dt'])}, no substeps, 10 "
         "iterations (shake gauss-seidel: to 1e-10, cap 100; direct: cap 50); "
-        f"{cfg['repeats']} repeats, interleaved" + _repeats_at(cfg),
+        f"{cfg['repeats']} repeats, interleaved" + _repeats_at(cfg, "speed_sizes"),
         "step: the stepping alone, s per simulated second; readout: reading the positions, s "
         "per simulated second; setup: the rest of the call, s per run",
         f"x verlet: step / verlet jakobsen's step, {spread_words()}; strain: max over the run",
@@ -130,9 +130,11 @@ def speed_table(result: dict[str, Any]) -> Table:
     return Table("2. WALL SECONDS PER SIMULATED SECOND", notes, header, tuple(rows))
 
 
-def _repeats_at(cfg: dict[str, Any]) -> str:
-    """The sizes timed over fewer repeats, in words (empty when none)."""
-    return "".join(f" ({r} at {n} links)" for n, r in cfg.get("link_repeats", []))
+def _repeats_at(cfg: dict[str, Any], sizes: str) -> str:
+    """The sizes of ``cfg[sizes]`` timed over other repeats, in words (empty when none)."""
+    return "".join(
+        f" ({r} at {n} links)" for n, r in cfg.get("link_repeats", []) if n in cfg[sizes]
+    )
 
 
 def _truth_line(size: str, kind: str, t: dict[str, Any]) -> str:
@@ -220,8 +222,14 @@ def accuracy_tables(result: dict[str, Any]) -> list[Table]:
         f"cheapest measured configuration with max strain < {cfg['strain_limit']:.0%} and max "
         f"position error over {cfg['duration']:g} s < {cfg['error_limit'] * 100:g} cm",
         search_words(cfg),
-        f"the qualifying configurations timed together, {cfg['repeats']} repeats"
-        + _repeats_at(cfg)
+        (
+            f"each engine's qualifying runs within {cfg['near']:g}x of its cheapest in the "
+            "search timed together, the least median kept"
+            if "near" in cfg
+            else "the qualifying configurations timed together"
+        )
+        + f", {cfg['repeats']} repeats"
+        + _repeats_at(cfg, "accuracy_sizes")
         + "; step, readout, setup as in table 2",
         f"x best verlet: {spread_words()}; none found: strain and error of the nearest miss "
         "(of the runs that went the whole way, if any did)",

@@ -349,6 +349,35 @@ def test_a_search_seeded_from_the_size_before_finds_the_same_boundary_in_fewer_r
     assert bench.seeds([{"settings": {}, "qualifies_hz": None, "fails_hz": None}], 2, syn.CFG) == {}
 
 
+def test_the_candidates_are_each_variants_boundary_near_the_cheapest():
+    # pymunk_rule: 10 iterations qualify from 1/240 s (4.8 ms), 1 iteration from 1/480 s
+    # (5.28 ms, within 2x), so both boundaries are candidates, each its variant's cheapest
+    out = syn.search("pymunk", syn.pymunk_rule)
+    cands = out["candidates"]
+    assert out["found"]["label"] in cands
+    assert {"pymunk dt=1/240 it=10", "pymunk dt=1/480 it=1"} <= set(cands)
+    walls = {t["label"]: t["wall_once"] for t in out["tried"]}
+    assert all(walls[k] <= syn.CFG.near * out["found"]["wall_once"] for k in cands)
+    # the variant whose boundary costs more than near x the cheapest is left out
+    far = [k for k, w in walls.items() if w > syn.CFG.near * out["found"]["wall_once"]]
+    assert not set(far) & set(cands)
+
+
+def test_the_bench_keeps_the_candidate_of_least_interleaved_median():
+    # the search measured 1/240 s cheapest; timed interleaved, 1/480 s is: it is kept
+    out = syn.search("pymunk", syn.pymunk_rule)
+    cands = {("pymunk", k): run for k, run in out.pop("candidates").items()}
+    each = {key: bench.new_timings() for key in cands}
+    for (_, label), t in each.items():
+        t["step"] += [1.0, 1.1, 0.9] if label.endswith("it=1") else [2.0, 2.0, 2.0]
+    kept = bench.choose(out, cands, each)
+    assert out["found"]["label"] == out["run"].label and out["found"]["label"].endswith("it=1")
+    assert kept["step"] == [1.0, 1.1, 0.9]
+    assert {s["label"]: s["wall_per_sim_second"] for s in out["selection"]}[
+        out["found"]["label"]
+    ] == pytest.approx(1.0)
+
+
 def test_the_cheapest_measured_variant_wins_and_a_hopeless_one_stops():
     out = syn.search("pymunk", syn.pymunk_rule)
     # 10 iterations at 1/240 s (4.8 ms) beat 1 iteration at 1/480 s (5.28 ms)
