@@ -738,8 +738,16 @@ def test_direct_shake_on_100_links_needs_half_the_bench_dt():
         (["--repeats", "five"], "--repeats: 'five' is not an integer"),
         (["--json", "."], "--json: '.' is a folder, not a file"),
         (["--markdown", "no-such.json"], "--markdown: 'no-such.json' is not a file"),
+        # /proc takes no new file, even from root: refused before the run, not after it
+        (["--json", "/proc/b.json"], "--json: '/proc' cannot take a file"),
     ],
-    ids=["too-few-repeats", "repeats-not-integer", "json-is-a-folder", "markdown-missing"],
+    ids=[
+        "too-few-repeats",
+        "repeats-not-integer",
+        "json-is-a-folder",
+        "markdown-missing",
+        "json-folder-takes-no-file",
+    ],
 )
 def test_bad_options_give_one_line(argv, message, capsys):
     assert main(["bench", *argv]) == 2

@@ -66,18 +66,40 @@ def _repeats(value: str | None) -> int | None:
 
 
 def json_path(args: argparse.Namespace) -> Path:
-    """Where the JSON goes; UsageError for a folder that is a file."""
+    """Where the JSON goes; UsageError for a folder that is a file, or one that cannot
+    take a file (the bench writes its JSON after the whole run: a bad path fails first)."""
     from verlet_bench.cli import UsageError
 
     if args.json is not None:
         path = Path(args.json)
         if path.is_dir():
             raise UsageError(f"--json: {args.json!r} is a folder, not a file")
+        _probe_folder(path.absolute().parent, "--json")
         return path
     out = Path(args.out or ".")
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out: {args.out!r} exists and is not a folder")
+    _probe_folder(out.absolute(), "--out")
     return out / "bench.json"
+
+
+def _probe_folder(folder: Path, option: str) -> None:
+    """UsageError unless a file can be made in ``folder`` (one is made and removed), or,
+    where it does not exist yet, its nearest existing parent is a writable folder."""
+    import tempfile
+
+    from verlet_bench.cli import UsageError
+    from verlet_bench.preflight import check_writable
+
+    check_writable(folder, option)
+    if folder.is_dir():
+        try:
+            with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
+                pass
+        except OSError as exc:
+            raise UsageError(
+                f"{option}: {str(folder)!r} cannot take a file ({exc.strerror or exc})"
+            ) from None
 
 
 def read_result(value: str) -> dict:
