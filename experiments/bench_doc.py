@@ -19,6 +19,7 @@ from experiments.bench_text import (
     goal_lines,
     goal_rule,
     machine_lines,
+    per_size,
     search_words,
     tables,
 )
@@ -97,8 +98,7 @@ def method(result: dict[str, Any]) -> list[str]:
         f"{cfg['repeats']} times (`--repeats`"
         + "".join(
             f"; {r} at {n} links"
-            for n, r in cfg.get("link_repeats", [])
-            if n in (*cfg["speed_sizes"], *cfg["accuracy_sizes"])
+            for n, r in per_size(cfg, "link_repeats", "speed_sizes", "accuracy_sizes")
         )
         + "), and every repeat runs every configuration of the table in turn, so a busy "
         "phase of the shared machine slows all rows alike"

@@ -466,17 +466,15 @@ def search_one(
             "wall_once": wall_per_sim_second(traj, dt, steps),
             **judge(traj, model, truth, cfg, steps),
         }
-        # a candidate for the cheapest: the least of a few runs, not one (a long run once)
-        if rec["ok"] and rec["wall_once"] * cfg.duration < cfg.confirm_below:
+        if rec["ok"]:  # a candidate for the cheapest: the least of a few runs (a long run once)
             walls = [rec["wall_once"]]
-            for _ in range(cfg.confirm_runs - 1):
-                t0 = time.perf_counter()
-                again = simulate(run, model, dt, steps)
-                spent += time.perf_counter() - t0
-                walls.append(wall_per_sim_second(again, dt, steps))
+            if rec["wall_once"] * cfg.duration < cfg.confirm_below:
+                for _ in range(cfg.confirm_runs - 1):
+                    t0 = time.perf_counter()
+                    again = simulate(run, model, dt, steps)
+                    spent += time.perf_counter() - t0
+                    walls.append(wall_per_sim_second(again, dt, steps))
             rec["wall_once"], rec["wall_runs"] = min(walls), walls
-        elif rec["ok"]:
-            rec["wall_runs"] = [rec["wall_once"]]
         tried.append(rec)
         runs[run.label] = run
         done[(variant, hz)] = rec

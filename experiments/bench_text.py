@@ -130,11 +130,16 @@ def speed_table(result: dict[str, Any]) -> Table:
     return Table("2. WALL SECONDS PER SIMULATED SECOND", notes, header, tuple(rows))
 
 
+def per_size(cfg: dict[str, Any], key: str, *sizes: str) -> list[tuple[int, Any]]:
+    """The (links, value) pairs of ``cfg[key]`` (`link_budgets`, `link_repeats`) whose
+    size the run has, in ``cfg[s]`` for s in ``sizes``: a quick run names no 1000 links."""
+    run = {n for s in sizes for n in cfg[s]}
+    return [(n, v) for n, v in cfg.get(key, []) if n in run]
+
+
 def _repeats_at(cfg: dict[str, Any], sizes: str) -> str:
     """The sizes of ``cfg[sizes]`` timed over other repeats, in words (empty when none)."""
-    return "".join(
-        f" ({r} at {n} links)" for n, r in cfg.get("link_repeats", []) if n in cfg[sizes]
-    )
+    return "".join(f" ({r} at {n} links)" for n, r in per_size(cfg, "link_repeats", sizes))
 
 
 def _truth_line(size: str, kind: str, t: dict[str, Any]) -> str:
@@ -211,7 +216,8 @@ def search_words(cfg: dict[str, Any]) -> str:
         f"1/{cfg['max_hz']} s), to a factor {cfg['resolution']:g}; "
         f"{cfg['search_budget']:g} s budget per engine"
         + "".join(
-            f" ({budget:g} s at {links} links)" for links, budget in cfg.get("link_budgets", [])
+            f" ({budget:g} s at {links} links)"
+            for links, budget in per_size(cfg, "link_budgets", "accuracy_sizes")
         )
     )
 
