@@ -62,8 +62,9 @@ JSON_FIELDS = """\
   `truth`, `boundaries[]` (per setting variant: `settings`, `fails_hz`, `qualifies_hz`,
   `ended`), `tried[]` (every configuration run: `label`, `settings`, `hz`, `wall_once`
   (the stepping of that run per simulated second; for a qualifying one the least of
-  `wall_runs`), `max_strain`, `max_error` [m], `blew_up_at`, `ok`), then
-  `found` (the qualifying entry), the timing fields of `speed[]` and
+  `wall_runs`), `max_strain`, `max_error` [m], `blew_up_at`, `ok`), then `found`
+  (the qualifying entry), `selection` (each candidate timed interleaved: `label`,
+  `wall_per_sim_second`, the median), the timing fields of `speed[]` and
   `ratio_to_best_verlet`; or `stopped` and `closest` (the nearest miss); or `unsupported`.
 - `goals[]`: `name`, `goal`, `at_least` (true: the ratio must be at least the goal),
   `ratio`, `verdict` (`goal met`, `not met`, `inside the noise`, `not measurable`), and
@@ -94,7 +95,7 @@ def method(result: dict[str, Any]) -> list[str]:
         "",
         "Everything runs on one rope: `n` links of 1/n m and 1/n kg (1 m, 1 kg in all), pinned "
         f"at one end and released from rest tilted {cfg['tilt']:g} degrees from straight down, "
-        f"dt = {dt}, {cfg['duration']:g} simulated second(s). Each timing table is measured "
+        f"dt = {dt}, {cfg['duration']:g} simulated s per run. Each timing table is measured "
         f"{cfg['repeats']} times (`--repeats`"
         + "".join(
             f"; {r} at {n} links"
@@ -130,7 +131,10 @@ def method(result: dict[str, Any]) -> list[str]:
         f"{cfg['kernel_sweeps']} sweeps per projection (direct SHAKE: Newton to 1e-10). The "
         "floor is this machine's, measured in the same run: one planar distance projection "
         "per link down the chain (`experiments/bench_floor.py`), the dependent load, "
-        "compute and store chain a sequential projection cannot beat. Floor and kernel "
+        "square root, divide and store chain that a sequential distance projection "
+        "(jakobsen's, xpbd's) cannot beat. Two kinds of kernel can fall below it: the "
+        "coloured orderings, which break the dependency, and SHAKE's, whose correction "
+        "along the previous step's bond needs no square root. Floor and kernel "
         f"samples alternate, {cfg['kernel_repeats']} of each per kernel, and `x floor` is "
         "each kernel sample over the floor sample just before it"
         + (f"; the goal is at most {floor_goal:g}x." if floor_goal is not None else "."),

@@ -8,8 +8,9 @@ constraint's load waits for that store. The floor kernel is that chain and nothi
 one planar distance projection per link of a chain in index order (particle k to k + 1),
 no index arrays, no branches, no convergence test. Its arithmetic is
 `verlet.projections.project_jakobsen`'s, operation for operation, so on a chain the two
-give the same positions bit for bit; a projection kernel cannot beat it per constraint
-and sweep without breaking the dependency (colouring).
+give the same positions bit for bit; a distance projection cannot beat it per constraint
+and sweep without breaking the dependency (colouring). SHAKE's sweep can: its correction
+runs along the previous step's bond, so its chain has a divide and no square root.
 """
 
 from __future__ import annotations

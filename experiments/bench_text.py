@@ -256,7 +256,8 @@ def size_table(title: str, notes: tuple[str, ...], size: str, acc: dict[str, Any
     rows and the cheapest peer's ratio below."""
     truths = tuple(_truth_line(size, kind, t) for kind, t in acc["truths"].items())
     after = (
-        f"best verlet: {acc['best_verlet']}; cheapest peer / best verlet, repeat by repeat: "
+        f"best verlet: {acc['best_verlet'] or 'none qualified'}; cheapest peer / best verlet, "
+        "repeat by repeat: "
         f"{ratio_text(acc['cheapest_peer_ratio'])}",
     )
     rows = tuple(_accuracy_row(r) for r in acc["engines"])

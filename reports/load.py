@@ -412,6 +412,12 @@ def load_results(root: Path | str) -> Results:
         raise ResultsError(f"results folder: {str(root)!r} is not a directory")
     parts = ("manifest.json", "metrics.csv", "failures.csv", "cells")
     if not any((root / p).exists() for p in parts):
+        if (root / "bench.json").is_file():  # `bench --out` into a folder of its own
+            raise ResultsError(
+                f"results folder: {str(root)!r} holds a bench.json and no results of `run` or "
+                "`suite` (the report shows the bench beside them); the bench's own page: "
+                f"verlet-bench bench --markdown {str(root / 'bench.json')!r}"
+            )
         raise ResultsError(
             f"results folder: {str(root)!r} holds none of {', '.join(parts)} (see docs/RESULTS.md)"
         )

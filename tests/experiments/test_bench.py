@@ -736,6 +736,7 @@ def test_direct_shake_on_100_links_needs_half_the_bench_dt():
     [
         (["--repeats", "3"], "--repeats: '3' must be at least 5"),
         (["--repeats", "five"], "--repeats: 'five' is not an integer"),
+        (["--repeats", "1000"], "--repeats: '1000' must be at most 101"),
         (["--json", "."], "--json: '.' is a folder, not a file"),
         (["--markdown", "no-such.json"], "--markdown: 'no-such.json' is not a file"),
         # /proc takes no new file, even from root: refused before the run, not after it
@@ -744,6 +745,7 @@ def test_direct_shake_on_100_links_needs_half_the_bench_dt():
     ids=[
         "too-few-repeats",
         "repeats-not-integer",
+        "too-many-repeats",
         "json-is-a-folder",
         "markdown-missing",
         "json-folder-takes-no-file",
@@ -784,6 +786,29 @@ def test_a_bad_markdown_source_gives_one_line(content, message, tmp_path, capsys
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"verlet-bench: error: --markdown: {str(path)!r} ") and message in err
     assert "\n" not in err
+
+
+def test_a_bench_json_with_a_field_cut_gives_one_line(result, tmp_path, capsys):
+    # every top-level field there, one inside lost (a hand edit, a file from another
+    # version): a line naming the option and the field, not a traceback
+    cut = json.loads(json.dumps(result))  # the module's result stays whole
+    del cut["accuracy"][0]["best_verlet"]
+    path = tmp_path / "bench.json"
+    path.write_text(json.dumps(cut))
+    assert main(["bench", "--markdown", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"verlet-bench: error: --markdown: {str(path)!r} is not a bench.json this version can "
+        "read (KeyError: 'best_verlet')"
+    )
+
+
+def test_a_size_where_no_verlet_qualified_says_so(result, text):
+    from experiments.bench_text import size_table
+
+    acc = {**result["accuracy"][0], "best_verlet": None, "cheapest_peer_ratio": None}
+    (after,) = size_table("t", (), "10 links", acc).after
+    assert after == "best verlet: none qualified; cheapest peer / best verlet, repeat by repeat: -"
 
 
 # ---------------------------------------------------------------- the cloth

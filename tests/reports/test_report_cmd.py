@@ -12,13 +12,20 @@ import pytest
 from verlet_bench.cli import main
 
 
+def bench_only(tmp: Path) -> Path:
+    """A folder that `verlet-bench bench --out` made, nothing else in it."""
+    (tmp / "bench.json").write_text("{}")
+    return tmp
+
+
 @pytest.mark.parametrize(
     ("make", "needle"),
     [
         (lambda tmp: tmp / "nowhere", "is not a directory"),
         (lambda tmp: tmp, "holds none of manifest.json"),
+        (bench_only, "bench --markdown"),
     ],
-    ids=["missing-folder", "empty-folder"],
+    ids=["missing-folder", "empty-folder", "bench-json-alone"],
 )
 def test_user_errors_are_one_line_exit_2(tmp_path, capsys, make, needle):
     code = main(["report", str(make(tmp_path))])

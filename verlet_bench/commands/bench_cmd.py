@@ -21,6 +21,8 @@ EXAMPLE = "verlet-bench bench --quick --json bench.json"
 # docs/BENCH.md is this command's output, never edited by hand
 MARKDOWN_EXAMPLE = "verlet-bench bench --markdown bench.json > docs/BENCH.md"
 MIN_REPEATS = 5
+# one repeat of the 1000-link timing tables is about 190 s (session 10): 101 are 5 hours
+MAX_REPEATS = 101
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--repeats",
         help=f"repeats of the timing tables at every size (default 11 and 3 at 1000 links, "
-        f"--quick 7; at least {MIN_REPEATS})",
+        f"--quick 7; {MIN_REPEATS} to {MAX_REPEATS})",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     parser.add_argument(
@@ -62,6 +64,11 @@ def _repeats(value: str | None) -> int | None:
         raise UsageError(f"--repeats: {value!r} is not an integer") from None
     if repeats < MIN_REPEATS:
         raise UsageError(f"--repeats: {value!r} must be at least {MIN_REPEATS} (medians of >= 5)")
+    if repeats > MAX_REPEATS:
+        raise UsageError(
+            f"--repeats: {value!r} must be at most {MAX_REPEATS} (each repeat of the full "
+            "bench's timing tables takes minutes)"
+        )
     return repeats
 
 
@@ -140,7 +147,15 @@ def run(args: argparse.Namespace) -> int:
         if args.json is not None:
             raise UsageError("--json: --markdown runs nothing and prints Markdown; drop one")
 
-        print(markdown(read_result(args.markdown)), end="")
+        result = read_result(args.markdown)
+        try:
+            text = markdown(result)
+        except (KeyError, TypeError, ValueError, IndexError) as err:  # a field mistyped or cut
+            raise UsageError(
+                f"--markdown: {args.markdown!r} is not a bench.json this version can read "
+                f"({type(err).__name__}: {err})"
+            ) from None
+        print(text, end="")
         return 0
     repeats = _repeats(args.repeats)
     path = None if args.json == "-" else json_path(args)  # None: the result on stdout
@@ -153,7 +168,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"bench: {text}", file=sys.stderr, flush=True)
 
     result = bench.run_bench(cfg, log)
-    result["command"] = "verlet-bench bench" + " --quick" * args.quick
+    result["command"] = (
+        "verlet-bench bench"
+        + " --quick" * args.quick
+        + (f" --repeats {repeats}" if repeats is not None else "")
+    )
     if path is None:
         from verlet_bench.json_output import document, emit
 
