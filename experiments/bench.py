@@ -464,12 +464,11 @@ def choose(
     ``r``'s ``found`` and ``run``, every candidate's median goes to ``r["selection"]``;
     returns its timings."""
     mine = {k: t for (name, k), t in each.items() if name == r["name"]}
-    label = min(mine, key=lambda k: float(np.median(mine[k]["step"])))
+    medians = {k: float(np.median(t["step"])) for k, t in mine.items()}
+    label = min(medians, key=medians.__getitem__)
     r["found"] = next(t for t in r["tried"] if t["label"] == label)
     r["run"] = cands[(r["name"], label)]
-    r["selection"] = [
-        {"label": k, "wall_per_sim_second": float(np.median(t["step"]))} for k, t in mine.items()
-    ]
+    r["selection"] = [{"label": k, "wall_per_sim_second": m} for k, m in medians.items()]
     return mine[label]
 
 

@@ -803,7 +803,7 @@ def test_a_bench_json_with_a_field_cut_gives_one_line(result, tmp_path, capsys):
     )
 
 
-def test_a_size_where_no_verlet_qualified_says_so(result, text):
+def test_a_size_where_no_verlet_qualified_says_so(result):
     from experiments.bench_text import size_table
 
     acc = {**result["accuracy"][0], "best_verlet": None, "cheapest_peer_ratio": None}

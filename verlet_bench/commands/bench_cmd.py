@@ -21,7 +21,7 @@ EXAMPLE = "verlet-bench bench --quick --json bench.json"
 # docs/BENCH.md is this command's output, never edited by hand
 MARKDOWN_EXAMPLE = "verlet-bench bench --markdown bench.json > docs/BENCH.md"
 MIN_REPEATS = 5
-# one repeat of the 1000-link timing tables is about 190 s (session 10): 101 are 5 hours
+# one repeat of the 1000-link timing tables is about 190 s (measured): 101 are 5 hours
 MAX_REPEATS = 101
 
 
